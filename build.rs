@@ -1,0 +1,36 @@
+//! Generates the C header with cbindgen into OUT_DIR/dlsm.h on every build.
+//! The committed `include/dlsm.h` is compared with it by `tests/header.rs`; set
+//! `DLSM_UPDATE_HEADER=1` to copy the fresh header over the committed one.
+
+use std::path::PathBuf;
+
+fn main() {
+    let crate_dir = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").unwrap());
+    let out_dir = PathBuf::from(std::env::var("OUT_DIR").unwrap());
+    println!("cargo:rerun-if-changed=src");
+    println!("cargo:rerun-if-changed=cbindgen.toml");
+    println!("cargo:rerun-if-changed=Cargo.toml");
+    println!("cargo:rerun-if-env-changed=DLSM_UPDATE_HEADER");
+
+    let config = cbindgen::Config::from_file(crate_dir.join("cbindgen.toml")).expect("cbindgen.toml");
+    let generated = out_dir.join("dlsm.h");
+    match cbindgen::Builder::new()
+        .with_crate(&crate_dir)
+        .with_config(config)
+        .generate()
+    {
+        Ok(b) => {
+            b.write_to_file(&generated);
+        }
+        Err(e) => {
+            // A header that cannot be generated is a build error: the C ABI is the product.
+            panic!("cbindgen failed: {e}");
+        }
+    }
+    // Tell the header test where the fresh copy is.
+    println!("cargo:rustc-env=DLSM_GENERATED_HEADER={}", generated.display());
+    if std::env::var("DLSM_UPDATE_HEADER").map(|v| v == "1").unwrap_or(false) {
+        std::fs::create_dir_all(crate_dir.join("include")).unwrap();
+        std::fs::copy(&generated, crate_dir.join("include/dlsm.h")).unwrap();
+    }
+}

@@ -1,0 +1,72 @@
+//! Library-wide C entry points: versions, status strings, the per-thread last error.
+
+use super::{dlsm_status, LAST_ERROR};
+use std::os::raw::c_char;
+
+/// Major version, equal to the `DLSM_VERSION_MAJOR` header macro.
+pub const DLSM_VERSION_MAJOR: u32 = 0;
+/// Minor version, equal to the `DLSM_VERSION_MINOR` header macro.
+pub const DLSM_VERSION_MINOR: u32 = 1;
+/// Patch version, equal to the `DLSM_VERSION_PATCH` header macro.
+pub const DLSM_VERSION_PATCH: u32 = 0;
+/// ABI version: raised whenever a change breaks binary compatibility.
+pub const DLSM_ABI_VERSION: u32 = 1;
+
+/// Runtime library version as major*10000 + minor*100 + patch.
+/// Compare with the header macros to detect a header/library mismatch. Thread-safe.
+#[no_mangle]
+pub extern "C" fn dlsm_version() -> u32 {
+    DLSM_VERSION_MAJOR * 10000 + DLSM_VERSION_MINOR * 100 + DLSM_VERSION_PATCH
+}
+
+/// Runtime ABI version; equal to `DLSM_ABI_VERSION` when header and library match. Thread-safe.
+#[no_mangle]
+pub extern "C" fn dlsm_abi_version() -> u32 {
+    DLSM_ABI_VERSION
+}
+
+/// A static, NUL-terminated name for a status code (any int32_t value is accepted) (never NULL, never to be freed). Thread-safe.
+#[no_mangle]
+pub extern "C" fn dlsm_status_str(status: i32) -> *const c_char {
+    let s: &'static [u8] = match status {
+        0 => b"ok\0",
+        1 => b"null argument\0",
+        2 => b"invalid argument\0",
+        3 => b"buffer too small\0",
+        4 => b"invalid state\0",
+        5 => b"numerical failure\0",
+        6 => b"internal error\0",
+        _ => b"unknown status\0",
+    };
+    s.as_ptr() as *const c_char
+}
+
+/// Copy the calling thread's last error message (empty after a successful call) into `buf`.
+///
+/// Two-call pattern: `*needed` (if not NULL) receives the size in bytes including the final NUL.
+/// With `buf == NULL` or `capacity < *needed` nothing is copied and
+/// `DLSM_STATUS_BUFFER_TOO_SMALL` is returned. This function never changes the last error.
+/// The message is per thread: it describes the last dlsm call made on this thread.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_last_error_message(
+    buf: *mut c_char,
+    capacity: usize,
+    needed: *mut usize,
+) -> dlsm_status {
+    let r = std::panic::catch_unwind(|| {
+        LAST_ERROR.with(|e| {
+            let e = e.borrow();
+            let need = e.len() + 1;
+            if !needed.is_null() {
+                *needed = need;
+            }
+            if buf.is_null() || capacity < need {
+                return dlsm_status::DLSM_STATUS_BUFFER_TOO_SMALL;
+            }
+            std::ptr::copy_nonoverlapping(e.as_ptr(), buf as *mut u8, e.len());
+            *buf.add(e.len()) = 0;
+            dlsm_status::DLSM_STATUS_OK
+        })
+    });
+    r.unwrap_or(dlsm_status::DLSM_STATUS_INTERNAL)
+}

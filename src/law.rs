@@ -1,1 +1,638 @@
+//! The cohesive bond law of Kazerani, Zhao & Zhao (Eqs. 11-16): a linear phase, a hardening
+//! (rate-independent: flat) phase and a linear softening phase, with the softening stiffness and
+//! the ultimate deformation raised by the bond deformation rate (Eq. 15). SI units throughout:
+//! m for deformations, N for forces, N/m for stiffnesses, m/s for rates, J for work.
+//!
+//! This module is the law and nothing else: one bond, one scalar law variable `u` (> 0 opening),
+//! a small history record ([`BondState`]). How `u` is taken from the lattice (normal elongation
+//! or the norm of normal plus shear deformation) is the caller's choice.
+//!
+//! Choices the paper leaves open, made here:
+//! - **Rate.** [`CohesiveLaw::eval`] takes the backward difference `(u - u_prev) / dt` of the law
+//!   variable, the natural reading of the paper's "instantaneous" rate. Closing rates are clipped
+//!   to zero, so a closing bond sees the static (rate-independent) values of Eq. 15.
+//! - **Compression.** `u < 0` gives the contact force `k_n u`, for intact and broken bonds alike:
+//!   a broken bond never carries tension but still resists interpenetration.
+//! - **Unloading.** The paper gives no unloading branch. Below the history maximum `u_max` the
+//!   bond follows the secant to the origin through `(u_max, f_max)`, where `f_max` is the
+//!   *rate-independent* envelope (Eq. 11) at `u_max`: damage is a function of `u_max` alone, so
+//!   it never heals. Eq. 16 raises the force with the rate at fixed `u` with no work paid for the
+//!   boost; treating the boost as the viscous part of the law (it is, with closing rates clipped
+//!   to zero, the static law that holds on unloading) keeps the bond's dissipation,
+//!   work minus `1/2 (f_max / u_max) u^2`, non-negative. A secant through the boosted force
+//!   would return more energy than the loading put in (negative dissipation in
+//!   `examples_c/law_bar.c` with RD-F at low pull speeds, before this choice).
+//! - **Breaking.** A bond breaks for good once `u >= u*-hat` at the current rate, or when it
+//!   unloads after `u_max` passed the static `u*` (its static secant is then zero).
 
+// `!(a < b)` is used on purpose: it also refuses NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+use crate::error::{check_finite, check_positive, Error, Result};
+
+/// Which version of the law a bond follows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LawKind {
+    /// Linear spring `k_n u`, never breaks (for reference runs and static stages).
+    Elastic,
+    /// Rate-independent law, Eq. 11.
+    Ri,
+    /// Rate-dependent ultimate deformation only (Eq. 15 for `u*`, `k_red` fixed): "RD-P".
+    RdP,
+    /// Fully rate-dependent law, Eq. 16 with both parts of Eq. 15: "RD-F".
+    RdF,
+}
+
+/// Parameters of Eq. 15.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RateParams {
+    /// Reference rate of the ultimate deformation, `u-dot_ref^u` (m/s).
+    pub udot_ref_u: f64,
+    /// Reference rate of the softening stiffness, `u-dot_ref^k` (m/s).
+    pub udot_ref_k: f64,
+    /// Exponent of the ultimate deformation, `eta` (dimensionless).
+    pub eta: f64,
+    /// Exponent of the softening stiffness, `xi` (dimensionless).
+    pub xi: f64,
+}
+
+impl RateParams {
+    /// The paper's RD-P values: `u-dot_ref^u = 16 m/s`, `eta = 1`. RD-P keeps `k_red` fixed, so
+    /// `udot_ref_k` and `xi` are unused; they are set to the RD-F values (5 m/s, 0.2) so the
+    /// record is complete.
+    pub fn paper_rdp() -> Self {
+        RateParams {
+            udot_ref_u: 16.0,
+            udot_ref_k: 5.0,
+            eta: 1.0,
+            xi: 0.2,
+        }
+    }
+
+    /// The paper's RD-F values: `u-dot_ref^u = 40 m/s`, `u-dot_ref^k = 5 m/s`, `eta = 4`,
+    /// `xi = 0.2`.
+    pub fn paper_rdf() -> Self {
+        RateParams {
+            udot_ref_u: 40.0,
+            udot_ref_k: 5.0,
+            eta: 4.0,
+            xi: 0.2,
+        }
+    }
+}
+
+/// The law's own parameters (the static ones of Eq. 11 plus the rate parameters of Eq. 15).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LawParams {
+    pub kind: LawKind,
+    /// Normal stiffness `k_n` (N/m).
+    pub kn: f64,
+    /// Static ultimate deformation `u*` (m).
+    pub u_ult: f64,
+    /// End of the linear phase as a fraction of `u*`.
+    pub delta1: f64,
+    /// Start of softening as a fraction of `u*`.
+    pub delta2: f64,
+    /// Static initial softening stiffness `k_red` (N/m).
+    pub kred: f64,
+    /// Eq. 15 parameters; read only by `RdP` (the `u` half) and `RdF` (both halves).
+    pub rate: RateParams,
+}
+
+/// Material inputs from which Eqs. 12-14 give `u*`, `k_red` (and `delta1` unless fixed).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MaterialLawInputs {
+    /// Young's modulus `E` (Pa).
+    pub e: f64,
+    /// Tensile strength `sigma_max` (Pa).
+    pub sigma_max: f64,
+    /// Fracture energy `G_f` (N/m).
+    pub gf: f64,
+    /// Mean bond length `l*` (m).
+    pub l_star: f64,
+    /// Start of softening as a fraction of `u*`.
+    pub delta2: f64,
+    /// End of the linear phase as a fraction of `u*`. `None`: derived from
+    /// `delta1 u* = (sigma_max / E) l*`, i.e. phase I ends at the tensile strain `sigma_max / E`
+    /// (this is what the paper's numbers imply: 0.3575 against its rounded 0.358).
+    pub delta1: Option<f64>,
+}
+
+impl MaterialLawInputs {
+    /// PMMA as in the paper, Sect. 4: `E = 3.09 GPa`, `sigma_max = 75 MPa`, `G_f = 300 N/m`,
+    /// `l* = 0.1 mm`, `delta2 = 0.536`, `delta1` derived.
+    pub fn pmma() -> Self {
+        MaterialLawInputs {
+            e: 3.09e9,
+            sigma_max: 75e6,
+            gf: 300.0,
+            l_star: 1e-4,
+            delta2: 0.536,
+            delta1: None,
+        }
+    }
+}
+
+/// History of one bond; the same record crosses the C ABI.
+///
+/// A zeroed record (`dlsm_law_state_init`) is a virgin bond at rest.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct dlsm_bond_state {
+    /// Law variable at the previous evaluation (m); the rate is taken from it.
+    pub u_prev: f64,
+    /// History maximum of `u` (m).
+    pub u_max: f64,
+    /// Force reached at `u_max` (N); the damaged secant stiffness is `f_max / u_max`.
+    pub f_max: f64,
+    /// 0 intact, 1 broken for good.
+    pub broken: u32,
+    /// 1 once the bond has entered softening (phase III, `u_max > delta2 u*`).
+    pub past_peak: u32,
+}
+
+/// Rust name of [`dlsm_bond_state`].
+pub type BondState = dlsm_bond_state;
+
+/// Outcome of one law evaluation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Eval {
+    /// Bond force (N), > 0 in tension.
+    pub force: f64,
+    /// Secant stiffness `force / u` (N/m); at `u == 0` the stiffness of the branch taken
+    /// (`k_n` for an undamaged bond, `f_max / u_max` for a damaged one, 0 for a broken one).
+    pub secant: f64,
+    /// Tangent stiffness `d force / d u` on the branch taken (N/m).
+    pub tangent: f64,
+    /// The bond's history after this evaluation.
+    pub state: BondState,
+    /// True only in the evaluation in which the bond broke.
+    pub broke_now: bool,
+    /// The rate used (m/s), after clipping closing rates to zero.
+    pub rate: f64,
+}
+
+/// A validated cohesive law. Immutable, cheap to copy around by reference, `Send + Sync`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CohesiveLaw {
+    params: LawParams,
+    /// `delta1 u*` (m): end of phase I (static `u*`, as in Eq. 16).
+    u1: f64,
+    /// `delta2 u*` (m): start of phase III (static `u*`, as in Eq. 16).
+    u2: f64,
+    /// `k_n delta1 u*` (N): force at the end of phase I.
+    f1: f64,
+}
+
+/// Closing (negative) rates and NaN give the static values: clip to zero.
+#[inline]
+fn clip_rate(rate: f64) -> f64 {
+    if rate > 0.0 {
+        rate
+    } else {
+        0.0
+    }
+}
+
+/// Refuse a bond record the law can never have produced (NaN, negative maximum, flag not 0/1).
+pub(crate) fn check_state(s: &BondState, what: &str) -> Result<()> {
+    if !(s.u_prev.is_finite() && s.u_max.is_finite() && s.f_max.is_finite()) {
+        return Err(Error::invalid(format!(
+            "{what}: u_prev, u_max and f_max must be finite, got {}, {}, {}",
+            s.u_prev, s.u_max, s.f_max
+        )));
+    }
+    if s.u_max < 0.0 || s.f_max < 0.0 {
+        return Err(Error::invalid(format!(
+            "{what}: u_max and f_max must be >= 0, got {}, {}",
+            s.u_max, s.f_max
+        )));
+    }
+    if s.broken > 1 || s.past_peak > 1 {
+        return Err(Error::invalid(format!(
+            "{what}: broken and past_peak must be 0 or 1, got {}, {}",
+            s.broken, s.past_peak
+        )));
+    }
+    Ok(())
+}
+
+impl CohesiveLaw {
+    /// Validate and build. All kinds need a finite `k_n > 0`; `Elastic` reads nothing else.
+    /// The others need `u* > 0`, `0 < delta1 < delta2 < 1` and `k_red > 0`; `RdP` needs
+    /// `udot_ref_u > 0`, `eta > 0` (its unused `udot_ref_k`, `xi` only finite), `RdF` all four
+    /// rate parameters > 0. `Ri` ignores the rate parameters.
+    pub fn new(p: LawParams) -> Result<Self> {
+        check_positive("kn", p.kn)?;
+        if p.kind != LawKind::Elastic {
+            check_positive("u_ult", p.u_ult)?;
+            check_finite("delta1", p.delta1)?;
+            check_finite("delta2", p.delta2)?;
+            if !(p.delta1 > 0.0) {
+                return Err(Error::invalid(format!(
+                    "delta1 must be > 0, got {}",
+                    p.delta1
+                )));
+            }
+            if !(p.delta1 < p.delta2) {
+                return Err(Error::invalid(format!(
+                    "delta1 = {} must be < delta2 = {}",
+                    p.delta1, p.delta2
+                )));
+            }
+            if !(p.delta2 < 1.0) {
+                return Err(Error::invalid(format!(
+                    "delta2 must be < 1, got {}",
+                    p.delta2
+                )));
+            }
+            check_positive("kred", p.kred)?;
+        }
+        let r = &p.rate;
+        match p.kind {
+            LawKind::RdP => {
+                check_positive("rate.udot_ref_u", r.udot_ref_u)?;
+                check_positive("rate.eta", r.eta)?;
+                check_finite("rate.udot_ref_k", r.udot_ref_k)?;
+                check_finite("rate.xi", r.xi)?;
+            }
+            LawKind::RdF => {
+                check_positive("rate.udot_ref_u", r.udot_ref_u)?;
+                check_positive("rate.udot_ref_k", r.udot_ref_k)?;
+                check_positive("rate.eta", r.eta)?;
+                check_positive("rate.xi", r.xi)?;
+            }
+            LawKind::Elastic | LawKind::Ri => {}
+        }
+        let u1 = p.delta1 * p.u_ult;
+        let u2 = p.delta2 * p.u_ult;
+        let f1 = p.kn * u1;
+        if p.kind != LawKind::Elastic && !(u1.is_finite() && u2.is_finite() && f1.is_finite()) {
+            return Err(Error::invalid(format!(
+                "k_n delta1 u* overflows (kn = {}, u_ult = {})",
+                p.kn, p.u_ult
+            )));
+        }
+        Ok(CohesiveLaw {
+            params: p,
+            u1,
+            u2,
+            f1,
+        })
+    }
+
+    /// Build from material properties by Eqs. 12-14, with `s = (sigma_max / E) l*` the bond
+    /// elongation at the tensile strength.
+    ///
+    /// - `delta1 = None`: `delta1 = s / u*`, so Eq. 14 gives `k_red / k_n = delta1 / delta2`
+    ///   (flat phase II) and Eq. 13 `alpha = delta1 (1 + delta2 - delta1)`. Eq. 12 is then linear
+    ///   in `u*`: `u* = (2 l* G_f / (E s) + s) / (1 + delta2)`.
+    /// - `delta1 = Some(d1)`: Eq. 14 `k_red / k_n = s / (delta2 u*)`, Eq. 13
+    ///   `alpha = d1 delta2 + (s / u*)(1 - d1)`, and Eq. 12 is the quadratic
+    ///   `d1 delta2 u*^2 + s (1 - d1) u* = 2 l* G_f / E`; its positive root is taken.
+    ///
+    /// Refused when an input is not finite and positive or when the solution has
+    /// `delta1 >= delta2` (a bond spacing too large for the strength: `s >= 2 delta2 G_f/sigma_max`).
+    pub fn from_material(
+        kind: LawKind,
+        kn: f64,
+        m: &MaterialLawInputs,
+        rate: RateParams,
+    ) -> Result<Self> {
+        check_positive("kn", kn)?;
+        check_positive("E", m.e)?;
+        check_positive("sigma_max", m.sigma_max)?;
+        check_positive("G_f", m.gf)?;
+        check_positive("l_star", m.l_star)?;
+        check_finite("delta2", m.delta2)?;
+        if !(m.delta2 > 0.0 && m.delta2 < 1.0) {
+            return Err(Error::invalid(format!(
+                "delta2 must lie in (0, 1), got {}",
+                m.delta2
+            )));
+        }
+        let d2 = m.delta2;
+        let s = m.sigma_max / m.e * m.l_star;
+        let (u_ult, delta1) = match m.delta1 {
+            None => {
+                let u = (2.0 * m.l_star * m.gf / (m.e * s) + s) / (1.0 + d2);
+                (u, s / u)
+            }
+            Some(d1) => {
+                check_finite("delta1", d1)?;
+                if !(d1 > 0.0) {
+                    return Err(Error::invalid(format!("delta1 must be > 0, got {d1}")));
+                }
+                if !(d1 < d2) {
+                    return Err(Error::invalid(format!(
+                        "delta1 = {d1} must be < delta2 = {d2}"
+                    )));
+                }
+                // a u^2 + b u - c = 0 with a, b, c > 0; the cancellation-free form of the root.
+                let a = d1 * d2;
+                let b = s * (1.0 - d1);
+                let c = 2.0 * m.l_star * m.gf / m.e;
+                let u = 2.0 * c / (b + (b * b + 4.0 * a * c).sqrt());
+                (u, d1)
+            }
+        };
+        if !(u_ult.is_finite() && u_ult > 0.0) {
+            return Err(Error::invalid(format!(
+                "Eqs. 12-14 give no finite u* > 0 (u* = {u_ult}) for these material inputs"
+            )));
+        }
+        if !(delta1 < d2) {
+            let l_mm = (m.l_star * 1e3 * 1e6).round() / 1e6;
+            return Err(Error::invalid(format!(
+                "delta1 = {delta1:.3} >= delta2 = {d2:.3}: no solution of Eqs. 12-14 at \
+                 l* = {l_mm} mm; use a smaller spacing or a larger delta2"
+            )));
+        }
+        // Eq. 14.
+        let kred = kn * s / (d2 * u_ult);
+        CohesiveLaw::new(LawParams {
+            kind,
+            kn,
+            u_ult,
+            delta1,
+            delta2: d2,
+            kred,
+            rate,
+        })
+    }
+
+    /// A linear spring `k_n u` that never breaks. The other parameters are placeholders:
+    /// `u_ult = inf`, `delta1 = delta2 = kred = 0`, rate parameters zero.
+    pub fn elastic(kn: f64) -> Result<Self> {
+        CohesiveLaw::new(LawParams {
+            kind: LawKind::Elastic,
+            kn,
+            u_ult: f64::INFINITY,
+            delta1: 0.0,
+            delta2: 0.0,
+            kred: 0.0,
+            rate: RateParams {
+                udot_ref_u: 0.0,
+                udot_ref_k: 0.0,
+                eta: 0.0,
+                xi: 0.0,
+            },
+        })
+    }
+
+    pub fn params(&self) -> &LawParams {
+        &self.params
+    }
+
+    pub fn kind(&self) -> LawKind {
+        self.params.kind
+    }
+
+    /// Eq. 13's `alpha` from the stored `delta1`, `delta2` and `k_red / k_n`
+    /// (meaningless for `Elastic`).
+    pub fn alpha_eq13(&self) -> f64 {
+        let p = &self.params;
+        let r = p.kred / p.kn;
+        let (d1, d2) = (p.delta1, p.delta2);
+        d1 * d1 + (d2 - d1) * (d1 + r * d2) + r * (1.0 - d2) * d2
+    }
+
+    /// `G_f` (N/m) recomputed by Eq. 12 from this law's `u*` and `alpha` with Young's modulus
+    /// `e` (Pa) and mean bond length `l_star` (m).
+    pub fn gf_eq12(&self, e: f64, l_star: f64) -> f64 {
+        let x = self.params.u_ult / l_star;
+        0.5 * self.alpha_eq13() * e * x * x * l_star
+    }
+
+    /// `u*-hat` of Eq. 15 (m). `Ri`: `u*`; `RdP`, `RdF`: `u* (1 + (rate/udot_ref_u)^eta)`;
+    /// `Elastic`: infinity. Negative rates count as zero.
+    pub fn u_ult_hat(&self, rate: f64) -> f64 {
+        let p = &self.params;
+        match p.kind {
+            LawKind::Elastic => f64::INFINITY,
+            LawKind::Ri => p.u_ult,
+            LawKind::RdP | LawKind::RdF => {
+                p.u_ult * (1.0 + (clip_rate(rate) / p.rate.udot_ref_u).powf(p.rate.eta))
+            }
+        }
+    }
+
+    /// `k_red-hat` of Eq. 15 (N/m). Only `RdF` raises it: `k_red (1 + (rate/udot_ref_k)^xi)`;
+    /// every other kind returns the stored `k_red`. Negative rates count as zero.
+    pub fn kred_hat(&self, rate: f64) -> f64 {
+        let p = &self.params;
+        match p.kind {
+            LawKind::RdF => p.kred * (1.0 + (clip_rate(rate) / p.rate.udot_ref_k).powf(p.rate.xi)),
+            _ => p.kred,
+        }
+    }
+
+    /// Eq. 16 force and slope at `u >= 0` for given `u*-hat`, `k_red-hat`. The phase limits
+    /// `delta1 u*`, `delta2 u*` use the static `u*`; only the end point moves to `u*-hat`.
+    #[inline]
+    fn env(&self, u: f64, uh: f64, kh: f64) -> (f64, f64) {
+        let kn = self.params.kn;
+        if u <= self.u1 {
+            (kn * u, kn)
+        } else if u <= self.u2 {
+            let slope = (kh * self.u2 - self.f1) / (self.u2 - self.u1);
+            (self.f1 + slope * (u - self.u1), slope)
+        } else if u < uh {
+            let top = kh * self.u2;
+            if uh.is_infinite() {
+                // Infinite rate: the softening line is flat (limit of Eq. 16); avoids inf/inf.
+                (top, 0.0)
+            } else {
+                (top * (uh - u) / (uh - self.u2), -top / (uh - self.u2))
+            }
+        } else {
+            (0.0, 0.0)
+        }
+    }
+
+    /// Eq. 16 envelope force (N) at `u` for a virgin bond at `rate`: 0 beyond `u*-hat`,
+    /// `k_n u` for `u < 0` (contact) and for `Elastic`.
+    pub fn envelope(&self, u: f64, rate: f64) -> f64 {
+        if u < 0.0 || self.params.kind == LawKind::Elastic {
+            return self.params.kn * u;
+        }
+        self.env(u, self.u_ult_hat(rate), self.kred_hat(rate)).0
+    }
+
+    /// Slope `d f / d u` (N/m) of [`envelope`](Self::envelope) (at a phase limit: the slope of
+    /// the phase that ends there).
+    pub fn envelope_slope(&self, u: f64, rate: f64) -> f64 {
+        if u < 0.0 || self.params.kind == LawKind::Elastic {
+            return self.params.kn;
+        }
+        self.env(u, self.u_ult_hat(rate), self.kred_hat(rate)).1
+    }
+
+    /// Highest envelope force (N) at `rate`: `max(k_n delta1 u*, k_red-hat delta2 u*)`
+    /// (the end of phase I or of phase II; infinity for `Elastic`).
+    pub fn peak_force(&self, rate: f64) -> f64 {
+        if self.params.kind == LawKind::Elastic {
+            return f64::INFINITY;
+        }
+        self.f1.max(self.kred_hat(rate) * self.u2)
+    }
+
+    /// Work (J) to break a virgin bond pulled at the fixed `rate`: the integral of Eq. 16 from 0
+    /// to `u*-hat`, a triangle, a trapezoid and a triangle. At rate 0 it equals
+    /// `alpha k_n u*^2 / 2` (Eq. 12 per bond). Infinity for `Elastic`.
+    pub fn work_to_break(&self, rate: f64) -> f64 {
+        if self.params.kind == LawKind::Elastic {
+            return f64::INFINITY;
+        }
+        let kh = self.kred_hat(rate);
+        let uh = self.u_ult_hat(rate);
+        let (u1, u2, f1) = (self.u1, self.u2, self.f1);
+        0.5 * self.params.kn * u1 * u1
+            + 0.5 * (u2 - u1) * (f1 + kh * u2)
+            + 0.5 * kh * u2 * (uh - u2)
+    }
+
+    /// Evaluate at `u` (m) after the step `dt` (s, > 0 and finite) from `old`: the rate is the
+    /// backward difference `max(0, (u - old.u_prev) / dt)`. `u` must be finite.
+    #[inline]
+    pub fn eval(&self, old: &BondState, u: f64, dt: f64) -> Eval {
+        debug_assert!(dt > 0.0, "dt must be > 0, got {dt}");
+        self.eval_with_rate(old, u, (u - old.u_prev) / dt)
+    }
+
+    /// Evaluate at `u` (m) with the deformation rate given (m/s; negative and NaN count as 0).
+    ///
+    /// Branches, in order:
+    /// 1. `Elastic`: `k_n u`.
+    /// 2. `u < 0`: contact `k_n u`, intact or broken; the history is kept.
+    /// 3. broken: no tension, force 0.
+    /// 4. `u >= u*-hat(rate)`: the bond breaks now, for good.
+    /// 5. `u < u_max`: secant to the origin, `(f_max / u_max) u` (no healing); if `u_max` passed
+    ///    the static `u*` the secant is zero and the bond breaks now.
+    /// 6. `u >= u_max`: the Eq. 16 envelope at `rate` (the RD-F hardening may make `f/u` exceed
+    ///    `k_n` at high rates, as Eq. 16 says).
+    ///
+    /// `state.u_prev` is always set to `u`; on branch 6 `u_max = u` and `f_max` = the static
+    /// envelope at `u`; `past_peak` is set once `u_max > delta2 u*`.
+    pub fn eval_with_rate(&self, old: &BondState, u: f64, rate: f64) -> Eval {
+        let rate = clip_rate(rate);
+        let kn = self.params.kn;
+        let mut st = *old;
+        st.u_prev = u;
+        let done =
+            |force: f64, secant: f64, tangent: f64, state: BondState, broke_now: bool| Eval {
+                force,
+                secant,
+                tangent,
+                state,
+                broke_now,
+                rate,
+            };
+        if self.params.kind == LawKind::Elastic || u < 0.0 {
+            return done(kn * u, kn, kn, st, false);
+        }
+        if old.broken != 0 {
+            return done(0.0, 0.0, 0.0, st, false);
+        }
+        let uh = self.u_ult_hat(rate);
+        let break_now = |mut st: BondState| {
+            st.broken = 1;
+            st.past_peak = 1;
+            if u > st.u_max {
+                st.u_max = u;
+            }
+            st.f_max = 0.0;
+            done(0.0, 0.0, 0.0, st, true)
+        };
+        if u >= uh {
+            return break_now(st);
+        }
+        if u < old.u_max {
+            if old.f_max <= 0.0 {
+                return break_now(st);
+            }
+            let k = old.f_max / old.u_max;
+            return done(k * u, k, k, st, false);
+        }
+        let (force, tangent) = self.env(u, uh, self.kred_hat(rate));
+        st.u_max = u;
+        st.f_max = self.env(u, self.params.u_ult, self.params.kred).0;
+        if u > self.u2 {
+            st.past_peak = 1;
+        }
+        let secant = if u > 0.0 { force / u } else { kn };
+        done(force, secant, tangent, st, false)
+    }
+
+    /// [`eval`](Self::eval) over arrays: `new[i]`, `force[i]`, `tangent[i]`, `broke[i]` (1 when
+    /// bond `i` broke in this call) from `old[i]`, `u[i]`, bit for bit the same as one call per
+    /// bond. All slices must have the length of `old`; `dt` must be finite and > 0, every `u[i]`
+    /// finite and every `old[i]` a record the law can produce. Everything is checked before
+    /// anything is written, so the outputs are untouched on error. No allocation.
+    #[allow(clippy::too_many_arguments)]
+    pub fn eval_batch(
+        &self,
+        old: &[BondState],
+        u: &[f64],
+        dt: f64,
+        new: &mut [BondState],
+        force: &mut [f64],
+        tangent: Option<&mut [f64]>,
+        broke: &mut [u8],
+    ) -> Result<()> {
+        self.eval_batch_impl(old, u, dt, new, force, tangent, Some(broke))
+    }
+
+    /// [`eval_batch`](Self::eval_batch) with `broke` optional too (for the C layer).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn eval_batch_impl(
+        &self,
+        old: &[BondState],
+        u: &[f64],
+        dt: f64,
+        new: &mut [BondState],
+        force: &mut [f64],
+        mut tangent: Option<&mut [f64]>,
+        mut broke: Option<&mut [u8]>,
+    ) -> Result<()> {
+        let n = old.len();
+        let len_ok = |name: &str, len: usize| -> Result<()> {
+            if len == n {
+                Ok(())
+            } else {
+                Err(Error::invalid(format!(
+                    "eval_batch: `{name}` has {len} elements but `old` has {n}"
+                )))
+            }
+        };
+        len_ok("u", u.len())?;
+        len_ok("new", new.len())?;
+        len_ok("force", force.len())?;
+        if let Some(t) = tangent.as_deref() {
+            len_ok("tangent", t.len())?;
+        }
+        if let Some(b) = broke.as_deref() {
+            len_ok("broke", b.len())?;
+        }
+        check_positive("dt", dt)?;
+        for (i, (s, &ui)) in old.iter().zip(u).enumerate() {
+            if !ui.is_finite() {
+                return Err(Error::invalid(format!("u[{i}] must be finite, got {ui}")));
+            }
+            check_state(s, "old")
+                .map_err(|e| Error::invalid(format!("bond {i}: {}", e.message)))?;
+        }
+        for i in 0..n {
+            let e = self.eval(&old[i], u[i], dt);
+            new[i] = e.state;
+            force[i] = e.force;
+            if let Some(t) = tangent.as_deref_mut() {
+                t[i] = e.tangent;
+            }
+            if let Some(b) = broke.as_deref_mut() {
+                b[i] = e.broke_now as u8;
+            }
+        }
+        Ok(())
+    }
+}

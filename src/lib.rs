@@ -7,3 +7,17 @@ pub mod error;
 pub mod law;
 
 pub use error::{Error, ErrorKind, Result};
+pub mod boundary;
+pub mod integrator;
+pub mod lattice;
+pub mod material;
+pub mod model;
+pub mod springs;
+pub mod strain;
+
+pub use boundary::Prescribed;
+pub use integrator::Damping;
+pub use lattice::Lattice;
+pub use material::{AlphaConvention, Material, MicroParams};
+pub use model::{Energies, Model, SolveInfo};
+pub use springs::ShearModel;

@@ -7,6 +7,7 @@ use crate::error::{Error, ErrorKind};
 use std::cell::RefCell;
 
 pub mod common;
+pub mod law;
 
 /// Status returned by every dlsm function except `_free` and the version queries.
 /// Values are explicit and never reused.

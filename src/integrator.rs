@@ -1,0 +1,58 @@
+//! Explicit central-difference time stepping (Eqs. 9-10), damping, and the critical time step.
+
+use crate::error::{check_finite, Error, Result};
+use crate::lattice::Lattice;
+
+/// Optional damping. Both default to zero (undamped, energy-conserving dynamics).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Damping {
+    /// Mass-proportional damping coefficient c (1/s): force -c m v.
+    pub mass_proportional: f64,
+    /// Cundall local damping alpha in [0, 1): force -alpha |F| sign(v), per component.
+    pub local: f64,
+}
+
+impl Damping {
+    pub fn validate(&self) -> Result<()> {
+        check_finite("mass-proportional damping", self.mass_proportional)?;
+        check_finite("local damping", self.local)?;
+        if self.mass_proportional < 0.0 {
+            return Err(Error::invalid("mass-proportional damping must be >= 0"));
+        }
+        if !(0.0..1.0).contains(&self.local) {
+            return Err(Error::invalid(format!("local damping must lie in [0, 1), got {}", self.local)));
+        }
+        Ok(())
+    }
+}
+
+/// Critical time step 2 / omega_max with omega_max^2 bounded by a Gershgorin-type bound on the
+/// lattice stiffness: omega_max^2 <= max_p 2 sum_{bonds of p} (k_n + |k_s|) / m.
+///
+/// For normal and two-body shear springs this is a rigorous upper bound (each bond adds a 3x3
+/// block of norm <= k_n + |k_s| at both ends). For the multi-body shear spring it is checked
+/// against the power-iterated largest eigenvalue of the assembled operator in the tests.
+pub fn critical_dt(lat: &Lattice, kn: f64, ks: f64, mass: f64) -> f64 {
+    let max_bonds = (0..lat.num_particles()).map(|p| lat.adj(p).len()).max().unwrap_or(0);
+    if max_bonds == 0 {
+        return f64::INFINITY;
+    }
+    let lambda = 2.0 * max_bonds as f64 * (kn + ks.abs()) / mass;
+    2.0 / lambda.sqrt()
+}
+
+/// Update one free degree of freedom over one step.
+/// `f` is the total force on it at t_n, `v` the velocity at t_{n-1/2}; returns v at t_{n+1/2}.
+#[inline]
+pub fn free_velocity(v: f64, f: f64, inv_mass: f64, dt: f64, damping: &Damping) -> f64 {
+    let mut f = f;
+    if damping.local > 0.0 && v != 0.0 {
+        f -= damping.local * f.abs() * v.signum();
+    }
+    if damping.mass_proportional > 0.0 {
+        let h = 0.5 * damping.mass_proportional * dt;
+        ((1.0 - h) * v + dt * f * inv_mass) / (1.0 + h)
+    } else {
+        v + dt * f * inv_mass
+    }
+}

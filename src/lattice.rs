@@ -1,0 +1,309 @@
+//! Lattice geometry: reference positions, bonds and the per-particle bond adjacency.
+//!
+//! Storage is struct-of-arrays: one flat array per quantity in particle (or bond) order,
+//! xyz interleaved inside a vector quantity so a bond reads each partner with one load.
+//! Box lattices order particles x fastest, then y, then z; bonds are generated particle by
+//! particle (bond i < j), so a bond sweep walks memory nearly sequentially.
+
+use crate::error::{check_positive, Error, Result};
+
+/// Forward half of the 18 simple-cubic neighbour offsets (the other 9 are their negatives):
+/// 3 axial bonds at d and 6 face diagonals at sqrt(2) d. Each has j > i in x-fastest order.
+pub const SC18_FORWARD: [[i64; 3]; 9] = [
+    [1, 0, 0],
+    [0, 1, 0],
+    [0, 0, 1],
+    [1, 1, 0],
+    [-1, 1, 0],
+    [1, 0, 1],
+    [-1, 0, 1],
+    [0, 1, 1],
+    [0, -1, 1],
+];
+
+/// Immutable lattice geometry.
+#[derive(Clone, Debug)]
+pub struct Lattice {
+    /// Particle spacing d (m): particle diameter, mass rho d^3.
+    pub spacing: f64,
+    /// Reference positions (m).
+    pub pos: Vec<[f64; 3]>,
+    /// Box dimensions (nx, ny, nz) when built as a box, else None.
+    pub dims: Option<[usize; 3]>,
+    /// First and second particle of each bond (i < j).
+    pub bond_i: Vec<u32>,
+    pub bond_j: Vec<u32>,
+    /// Reference unit normal from i to j.
+    pub bond_n: Vec<[f64; 3]>,
+    /// Reference bond length (m).
+    pub bond_len: Vec<f64>,
+    /// CSR adjacency: bonds of particle p are adj[adj_start[p]..adj_start[p+1]],
+    /// in increasing bond index (a fixed order, so every gather sums identically).
+    pub adj_start: Vec<u32>,
+    pub adj_bond: Vec<u32>,
+    /// The other particle of that bond.
+    pub adj_other: Vec<u32>,
+    /// +1 when p is the bond's i (force on p is +f_b), -1 when p is its j.
+    pub adj_sign: Vec<f64>,
+}
+
+impl Lattice {
+    /// Simple cubic nx x ny x nz box, spacing d, first particle at the origin, 18 neighbours.
+    pub fn new_box(nx: usize, ny: usize, nz: usize, d: f64) -> Result<Self> {
+        check_positive("spacing", d)?;
+        if nx == 0 || ny == 0 || nz == 0 {
+            return Err(Error::invalid(format!("box dimensions must be >= 1, got {nx} x {ny} x {nz}")));
+        }
+        let n = nx
+            .checked_mul(ny)
+            .and_then(|v| v.checked_mul(nz))
+            .filter(|&v| v < u32::MAX as usize / 2)
+            .ok_or_else(|| Error::invalid(format!("box {nx} x {ny} x {nz} has too many particles")))?;
+        let mut pos = Vec::with_capacity(n);
+        for iz in 0..nz {
+            for iy in 0..ny {
+                for ix in 0..nx {
+                    pos.push([ix as f64 * d, iy as f64 * d, iz as f64 * d]);
+                }
+            }
+        }
+        let mut bi = Vec::with_capacity(9 * n);
+        let mut bj = Vec::with_capacity(9 * n);
+        let (sx, sy, sz) = (nx as i64, ny as i64, nz as i64);
+        for iz in 0..sz {
+            for iy in 0..sy {
+                for ix in 0..sx {
+                    let p = ix + sx * (iy + sy * iz);
+                    for o in SC18_FORWARD.iter() {
+                        let (jx, jy, jz) = (ix + o[0], iy + o[1], iz + o[2]);
+                        if jx < 0 || jy < 0 || jz < 0 || jx >= sx || jy >= sy || jz >= sz {
+                            continue;
+                        }
+                        bi.push(p as u32);
+                        bj.push((jx + sx * (jy + sy * jz)) as u32);
+                    }
+                }
+            }
+        }
+        Ok(Self::from_bonds(d, pos, Some([nx, ny, nz]), bi, bj))
+    }
+
+    /// Lattice from host-given points: a bond joins every pair closer than `radius`
+    /// (default 1.5 x spacing: the 18 simple-cubic neighbours). Cell list, O(N).
+    pub fn from_points(points: &[[f64; 3]], spacing: f64, radius: Option<f64>) -> Result<Self> {
+        check_positive("spacing", spacing)?;
+        let r = radius.unwrap_or(1.5 * spacing);
+        check_positive("radius", r)?;
+        if points.is_empty() {
+            return Err(Error::invalid("no points given"));
+        }
+        if points.len() >= u32::MAX as usize / 2 {
+            return Err(Error::invalid("too many points"));
+        }
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for (k, p) in points.iter().enumerate() {
+            for a in 0..3 {
+                if !p[a].is_finite() {
+                    return Err(Error::invalid(format!("point {k} has a non-finite coordinate")));
+                }
+                lo[a] = lo[a].min(p[a]);
+                hi[a] = hi[a].max(p[a]);
+            }
+        }
+        let mut nc = [0usize; 3];
+        for a in 0..3 {
+            nc[a] = (((hi[a] - lo[a]) / r).floor() as usize + 1).min(1 << 20);
+        }
+        let ncell = nc[0]
+            .checked_mul(nc[1])
+            .and_then(|v| v.checked_mul(nc[2]))
+            .filter(|&v| v <= 64 * points.len() + 64)
+            .ok_or_else(|| Error::invalid("points too sparse for the bond radius (cell grid too large)"))?;
+        let cell_of = |p: &[f64; 3]| -> [usize; 3] {
+            let mut c = [0usize; 3];
+            for a in 0..3 {
+                c[a] = (((p[a] - lo[a]) / r) as usize).min(nc[a] - 1);
+            }
+            c
+        };
+        // Counting sort of particles into cells.
+        let mut start = vec![0u32; ncell + 1];
+        let cid: Vec<usize> = points
+            .iter()
+            .map(|p| {
+                let c = cell_of(p);
+                c[0] + nc[0] * (c[1] + nc[1] * c[2])
+            })
+            .collect();
+        for &c in &cid {
+            start[c + 1] += 1;
+        }
+        for c in 0..ncell {
+            start[c + 1] += start[c];
+        }
+        let mut fill = start.clone();
+        let mut members = vec![0u32; points.len()];
+        for (k, &c) in cid.iter().enumerate() {
+            members[fill[c] as usize] = k as u32;
+            fill[c] += 1;
+        }
+        let r2 = r * r;
+        let tiny = 1e-12 * spacing * spacing;
+        let mut bi = Vec::new();
+        let mut bj = Vec::new();
+        let mut partners: Vec<u32> = Vec::new();
+        for (i, p) in points.iter().enumerate() {
+            let c = cell_of(p);
+            partners.clear();
+            for dz in -1i64..=1 {
+                for dy in -1i64..=1 {
+                    for dx in -1i64..=1 {
+                        let q = [c[0] as i64 + dx, c[1] as i64 + dy, c[2] as i64 + dz];
+                        if (0..3).any(|a| q[a] < 0 || q[a] >= nc[a] as i64) {
+                            continue;
+                        }
+                        let cc = q[0] as usize + nc[0] * (q[1] as usize + nc[1] * q[2] as usize);
+                        for &j in &members[start[cc] as usize..start[cc + 1] as usize] {
+                            if (j as usize) <= i {
+                                continue;
+                            }
+                            let pj = &points[j as usize];
+                            let d2 = (0..3).map(|a| (pj[a] - p[a]).powi(2)).sum::<f64>();
+                            if d2 < tiny {
+                                return Err(Error::invalid(format!("points {i} and {j} coincide")));
+                            }
+                            if d2 <= r2 {
+                                partners.push(j);
+                            }
+                        }
+                    }
+                }
+            }
+            partners.sort_unstable();
+            for &j in &partners {
+                bi.push(i as u32);
+                bj.push(j);
+            }
+        }
+        Ok(Self::from_bonds(spacing, points.to_vec(), None, bi, bj))
+    }
+
+    fn from_bonds(spacing: f64, pos: Vec<[f64; 3]>, dims: Option<[usize; 3]>, bi: Vec<u32>, bj: Vec<u32>) -> Self {
+        let nb = bi.len();
+        let mut bond_n = Vec::with_capacity(nb);
+        let mut bond_len = Vec::with_capacity(nb);
+        for b in 0..nb {
+            let (pi, pj) = (pos[bi[b] as usize], pos[bj[b] as usize]);
+            let dx = [pj[0] - pi[0], pj[1] - pi[1], pj[2] - pi[2]];
+            let l = (dx[0] * dx[0] + dx[1] * dx[1] + dx[2] * dx[2]).sqrt();
+            bond_n.push([dx[0] / l, dx[1] / l, dx[2] / l]);
+            bond_len.push(l);
+        }
+        let n = pos.len();
+        let mut adj_start = vec![0u32; n + 1];
+        for b in 0..nb {
+            adj_start[bi[b] as usize + 1] += 1;
+            adj_start[bj[b] as usize + 1] += 1;
+        }
+        for p in 0..n {
+            adj_start[p + 1] += adj_start[p];
+        }
+        let m = 2 * nb;
+        let mut adj_bond = vec![0u32; m];
+        let mut adj_other = vec![0u32; m];
+        let mut adj_sign = vec![0f64; m];
+        let mut fill: Vec<u32> = adj_start[..n].to_vec();
+        // Bonds visited in increasing index: each particle's list comes out sorted by bond.
+        for b in 0..nb {
+            let (i, j) = (bi[b] as usize, bj[b] as usize);
+            let k = fill[i] as usize;
+            adj_bond[k] = b as u32;
+            adj_other[k] = j as u32;
+            adj_sign[k] = 1.0;
+            fill[i] += 1;
+            let k = fill[j] as usize;
+            adj_bond[k] = b as u32;
+            adj_other[k] = i as u32;
+            adj_sign[k] = -1.0;
+            fill[j] += 1;
+        }
+        Lattice { spacing, pos, dims, bond_i: bi, bond_j: bj, bond_n, bond_len, adj_start, adj_bond, adj_other, adj_sign }
+    }
+
+    pub fn num_particles(&self) -> usize {
+        self.pos.len()
+    }
+
+    pub fn num_bonds(&self) -> usize {
+        self.bond_i.len()
+    }
+
+    /// Range of particle p's entries in the adjacency arrays.
+    #[inline]
+    pub fn adj(&self, p: usize) -> std::ops::Range<usize> {
+        self.adj_start[p] as usize..self.adj_start[p + 1] as usize
+    }
+
+    /// Sum of squared bond lengths (m^2), the numerator of Eq. 3.
+    pub fn sum_len_sq(&self) -> f64 {
+        self.bond_len.iter().map(|l| l * l).sum()
+    }
+
+    /// Bounding box of the reference positions (min, max).
+    pub fn bounds(&self) -> ([f64; 3], [f64; 3]) {
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for p in &self.pos {
+            for a in 0..3 {
+                lo[a] = lo[a].min(p[a]);
+                hi[a] = hi[a].max(p[a]);
+            }
+        }
+        (lo, hi)
+    }
+
+    /// Particles whose coordinate on `axis` (0 = x, 1 = y, 2 = z) lies within a quarter spacing
+    /// of the lattice's minimum (`upper = false`) or maximum (`upper = true`): a box face.
+    pub fn face(&self, axis: usize, upper: bool) -> Vec<usize> {
+        assert!(axis < 3);
+        let (lo, hi) = self.bounds();
+        let target = if upper { hi[axis] } else { lo[axis] };
+        let tol = 0.25 * self.spacing;
+        (0..self.pos.len()).filter(|&p| (self.pos[p][axis] - target).abs() <= tol).collect()
+    }
+
+    /// Particles inside the axis-aligned box [lo, hi] (inclusive).
+    pub fn inside(&self, lo: [f64; 3], hi: [f64; 3]) -> Vec<usize> {
+        (0..self.pos.len())
+            .filter(|&p| (0..3).all(|a| self.pos[p][a] >= lo[a] && self.pos[p][a] <= hi[a]))
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn box_counts_match_the_paper_block() {
+        let l = Lattice::new_box(320, 160, 10, 1e-4).unwrap();
+        assert_eq!(l.num_particles(), 512_000);
+        assert_eq!(l.num_bonds(), 4_328_980);
+    }
+
+    #[test]
+    fn points_give_the_same_bonds_as_the_box() {
+        let b = Lattice::new_box(5, 4, 3, 1e-3).unwrap();
+        let p = Lattice::from_points(&b.pos, 1e-3, None).unwrap();
+        assert_eq!(b.num_bonds(), p.num_bonds());
+        let mut eb: Vec<(u32, u32)> = b.bond_i.iter().zip(&b.bond_j).map(|(a, c)| (*a, *c)).collect();
+        let mut ep: Vec<(u32, u32)> = p.bond_i.iter().zip(&p.bond_j).map(|(a, c)| (*a, *c)).collect();
+        eb.sort();
+        ep.sort();
+        assert_eq!(eb, ep);
+        // Interior particle has all 18 neighbours.
+        let centre = 2 + 5 * (1 + 4 * 1);
+        assert_eq!(b.adj(centre).len(), 18);
+    }
+}

@@ -8,6 +8,7 @@ pub mod law;
 
 pub use error::{Error, ErrorKind, Result};
 pub mod boundary;
+pub mod fracture;
 pub mod integrator;
 pub mod lattice;
 pub mod material;
@@ -16,8 +17,10 @@ pub mod springs;
 pub mod strain;
 
 pub use boundary::Prescribed;
+pub use fracture::{Breakable, BrokenBond, LawVariable};
+pub use law::{CohesiveLaw, LawKind, MaterialLawInputs, RateParams};
 pub use integrator::Damping;
 pub use lattice::Lattice;
 pub use material::{AlphaConvention, Material, MicroParams};
-pub use model::{Energies, Model, SolveInfo};
+pub use model::{Energies, FitUpdate, FitWeight, Model, SolveInfo};
 pub use springs::ShearModel;

@@ -11,8 +11,13 @@ use crate::error::{check_finite, check_positive, Error, Result};
 use crate::integrator::{critical_dt, free_velocity, Damping};
 use crate::lattice::Lattice;
 use crate::material::{AlphaConvention, Material, MicroParams};
+use crate::fracture::{
+    broken_response, crosses_rectangle, elastic_response, law_response, secant_ratio, start_record, stored_energy, BondRecord,
+    Breakable, BrokenBond, LawVariable,
+};
+use crate::law::CohesiveLaw;
 use crate::springs::{bond_force, kinematics, BondKinematics, ShearModel};
-use crate::strain::{self, Sym3};
+use crate::strain::{self, FitData, Sym3};
 use rayon::prelude::*;
 use std::sync::Arc;
 
@@ -21,7 +26,7 @@ const CHUNK: usize = 4096;
 
 /// A particle whose displacement grows by more than this fraction of the spacing in one step
 /// marks the run unstable (a stable explicit run moves particles far less per step).
-pub const UNSTABLE_STEP_FRACTION: f64 = 0.1;
+pub(crate) const UNSTABLE_STEP_FRACTION: f64 = 0.1;
 
 /// Energies of the lattice at the last completed integer time level t_n (J).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -36,6 +41,9 @@ pub struct Energies {
     pub external_work: f64,
     /// Energy removed by damping.
     pub damping: f64,
+    /// Energy dissipated by the bonds' cohesive law: work done on them beyond what their damaged
+    /// secants store (J).
+    pub dissipated: f64,
 }
 
 /// Result of a static solve.
@@ -61,10 +69,31 @@ pub struct Model {
     pub(crate) eps: Vec<Sym3>,
     /// Per-bond weight in the strain fit (1 intact, 0 out).
     pub(crate) fit_w: Vec<f64>,
+    /// Per-bond weight in the fit matrix B (0 for pre-crack cuts; follows fit_w under Refit).
+    fit_b: Vec<f64>,
+    /// Per-bond frozen relative displacement in the fit (Freeze), oriented i -> j (m).
+    fit_frozen: Vec<[f64; 3]>,
+    fit_update: FitUpdate,
     fit_inv: Vec<Sym3>,
     fit_ok: Vec<bool>,
     bond_f: Vec<[f64; 3]>,
     scratch: Scratch,
+    /// 1 for a bond broken by the law or cut by a pre-crack.
+    pub(crate) broken: Vec<u8>,
+    /// The cohesive law of breakable bonds (None: every bond elastic).
+    law: Option<CohesiveLaw>,
+    law_var: LawVariable,
+    fracture_on: bool,
+    /// 1 for a bond that may break.
+    breakable: Vec<u8>,
+    /// Per-bond law records (allocated with the law; touched only for breakable bonds).
+    recs: Vec<BondRecord>,
+    /// Bonds broken by the law, in the order they broke.
+    log: Vec<BrokenBond>,
+    cut: usize,
+    /// Dissipation banked when records were restarted (J).
+    dissipated_banked: f64,
+    fit_mode: FitWeight,
     pub(crate) bc: Boundary,
     dt: f64,
     dt_crit: f64,
@@ -103,10 +132,23 @@ impl Model {
             f_ext: vec![[0.0; 3]; n],
             eps: vec![[0.0; 6]; n],
             fit_w: vec![1.0; nb],
+            fit_b: vec![1.0; nb],
+            fit_frozen: Vec::new(),
+            fit_update: FitUpdate::Freeze,
             fit_inv: vec![[0.0; 6]; n],
             fit_ok: vec![false; n],
             bond_f: vec![[0.0; 3]; nb],
             scratch: Scratch::default(),
+            broken: vec![0; nb],
+            law: None,
+            law_var: LawVariable::Normal,
+            fracture_on: false,
+            breakable: vec![1; nb],
+            recs: Vec::new(),
+            log: Vec::new(),
+            cut: 0,
+            dissipated_banked: 0.0,
+            fit_mode: FitWeight::Fade,
             bc: Boundary::new(n),
             dt: 0.5 * dt_crit,
             dt_crit,
@@ -318,25 +360,26 @@ impl Model {
 
     /// Recompute the strain-fit inverses after fit weights changed.
     pub(crate) fn refresh_fit(&mut self) {
-        let (lat, w, inv, ok) = (&self.lat, &self.fit_w, &mut self.fit_inv, &mut self.fit_ok);
+        let (lat, w, inv, ok) = (&self.lat, &self.fit_b, &mut self.fit_inv, &mut self.fit_ok);
         self.pool.install(|| strain::fit_inverses(lat, w, inv, ok));
     }
 
     fn update_strain_of_u(&mut self) {
-        let (lat, w, inv, ok, u, eps) = (&self.lat, &self.fit_w, &self.fit_inv, &self.fit_ok, &self.u, &mut self.eps);
-        self.pool.install(|| strain::particle_strains(lat, w, inv, ok, u, eps));
+        let (lat, inv, ok, u, eps) = (&self.lat, &self.fit_inv, &self.fit_ok, &self.u, &mut self.eps);
+        let fit = FitData { weight: &self.fit_w, frozen: &self.fit_frozen };
+        self.pool.install(|| strain::particle_strains(lat, fit, inv, ok, u, eps));
     }
 
     /// Internal force on every particle for displacements `u` (linear elastic springs).
     /// Uses `eps` and `bond_f` as scratch.
     fn internal_forces_of(&mut self, u: &[[f64; 3]], out: &mut [[f64; 3]]) {
-        let Model { lat, fit_w, fit_inv, fit_ok, eps, bond_f, micro, shear, pool, scratch, .. } = self;
+        let Model { lat, fit_w, fit_frozen, fit_inv, fit_ok, eps, bond_f, micro, shear, pool, scratch, broken, .. } = self;
         let (kn, ks, shear) = (micro.kn, micro.ks, *shear);
         pool.install(|| {
             if shear != ShearModel::TwoBody {
-                strain::particle_strains(lat, fit_w, fit_inv, fit_ok, u, eps);
+                strain::particle_strains(lat, FitData { weight: fit_w, frozen: fit_frozen }, fit_inv, fit_ok, u, eps);
             }
-            bond_pass(lat, shear, ks, u, eps, fit_w, fit_inv, scratch, bond_f, |_, k| (kn * k.un, 1.0));
+            bond_pass(lat, shear, kn, ks, u, eps, fit_w, fit_inv, broken, &PassMode::Linear, scratch, bond_f);
             out.par_iter_mut().enumerate().with_min_len(512).for_each(|(p, f)| {
                 *f = gather(lat, bond_f, p);
             });
@@ -354,16 +397,52 @@ impl Model {
     }
 
     fn step_once(&mut self) -> Result<()> {
-        let Model { lat, fit_w, fit_inv, fit_ok, eps, bond_f, micro, shear, pool, u, v, v_prev, f_ext, bc, dt, time, damping, scratch, .. } =
-            self;
+        let Model {
+            lat,
+            fit_w,
+            fit_frozen,
+            fit_inv,
+            fit_ok,
+            eps,
+            bond_f,
+            micro,
+            shear,
+            pool,
+            u,
+            v,
+            v_prev,
+            f_ext,
+            bc,
+            dt,
+            time,
+            damping,
+            scratch,
+            broken,
+            law,
+            law_var,
+            fracture_on,
+            breakable,
+            recs,
+            fit_mode,
+            ..
+        } = self;
         let (kn, ks, shear, mass, dt, t) = (micro.kn, micro.ks, *shear, micro.mass, *dt, *time);
         let limit = UNSTABLE_STEP_FRACTION * lat.spacing;
         let damping = *damping;
+        let mode = PassMode::Dynamic {
+            law: match law {
+                Some(l) if *fracture_on => {
+                    Some(LawCtx { law: l, var: *law_var, breakable, recs: RecPtr(recs.as_mut_ptr()), dt, fit: *fit_mode })
+                }
+                _ => None,
+            },
+        };
+        let mut newly_broken = Vec::new();
         let partial: Vec<(f64, f64, bool)> = pool.install(|| {
             if shear != ShearModel::TwoBody {
-                strain::particle_strains(lat, fit_w, fit_inv, fit_ok, u, eps);
+                strain::particle_strains(lat, FitData { weight: fit_w, frozen: fit_frozen }, fit_inv, fit_ok, u, eps);
             }
-            bond_pass(lat, shear, ks, u, eps, fit_w, fit_inv, scratch, bond_f, |_, k| (kn * k.un, 1.0));
+            newly_broken = bond_pass(lat, shear, kn, ks, u, eps, fit_w, fit_inv, broken, &mode, scratch, bond_f);
             // Check first, apply after: an unstable step must not leave non-finite state.
             u.par_chunks_mut(CHUNK)
                 .zip(v.par_chunks_mut(CHUNK))
@@ -413,6 +492,10 @@ impl Model {
             self.work_damp += wd;
             bad |= b;
         }
+        // Bonds that broke at t_n leave the strain fit from the next step on.
+        if !newly_broken.is_empty() {
+            self.record_breaks(&newly_broken, t);
+        }
         self.time += self.dt;
         self.steps += 1;
         if bad {
@@ -446,7 +529,7 @@ impl Model {
             .zip(self.v.par_iter())
             .map(|(u, v)| [u[0] - dt * v[0], u[1] - dt * v[1], u[2] - dt * v[2]])
             .collect();
-        let elastic = self.elastic_energy_of(&un);
+        let (elastic, dissipated) = self.bond_energies_of(&un);
         let m = self.micro.mass;
         let kinetic = chunked_sum(self.u.len(), |p| {
             let (a, b) = (self.v_prev[p], self.v[p]);
@@ -458,27 +541,300 @@ impl Model {
             elastic,
             external_work: self.work_ext,
             damping: self.work_damp,
+            dissipated,
         }
     }
 
     /// Elastic energy of the springs at the current displacements (J).
     pub fn elastic_energy(&mut self) -> f64 {
         let u = self.u.clone();
-        self.elastic_energy_of(&u)
+        self.bond_energies_of(&u).0
     }
 
-    fn elastic_energy_of(&mut self, u: &[[f64; 3]]) -> f64 {
-        let Model { lat, fit_w, fit_inv, fit_ok, eps, micro, shear, pool, .. } = self;
-        let (kn, ks, shear) = (micro.kn, micro.ks, *shear);
+    /// (stored, dissipated) energy of all bonds at displacements `u` with the current records.
+    fn bond_energies_of(&mut self, u: &[[f64; 3]]) -> (f64, f64) {
+        let Model { lat, fit_w, fit_frozen, fit_inv, fit_ok, eps, micro, shear, pool, broken, law, law_var, breakable, recs, .. } =
+            self;
+        let (kn, ks, shear, var) = (micro.kn, micro.ks, *shear, *law_var);
+        let with_law = law.is_some() && !recs.is_empty();
+        let banked = self.dissipated_banked;
         pool.install(|| {
             if shear != ShearModel::TwoBody {
-                strain::particle_strains(lat, fit_w, fit_inv, fit_ok, u, eps);
+                strain::particle_strains(lat, FitData { weight: fit_w, frozen: fit_frozen }, fit_inv, fit_ok, u, eps);
             }
-            chunked_sum(lat.num_bonds(), |b| {
+            let stored = chunked_sum(lat.num_bonds(), |b| {
                 let k = bond_kin(lat, shear, u, eps, b);
-                0.5 * kn * k.un * k.un + 0.5 * ks * (k.us[0] * k.us[0] + k.us[1] * k.us[1] + k.us[2] * k.us[2])
-            })
+                if with_law && breakable[b] != 0 && recs[b].started {
+                    stored_energy(var, kn, ks, &k, &recs[b].state)
+                } else if broken[b] != 0 {
+                    broken_response(kn, &k).stored
+                } else {
+                    elastic_response(kn, ks, &k).stored
+                }
+            });
+            let dissipated = if with_law {
+                // The records hold the work done up to the last bond pass (t_n); their stored
+                // energy is evaluated there too.
+                banked
+                    + chunked_sum(lat.num_bonds(), |b| {
+                        if breakable[b] == 0 || !recs[b].started {
+                            return 0.0;
+                        }
+                        let k = bond_kin(lat, shear, u, eps, b);
+                        recs[b].work - stored_energy(var, kn, ks, &k, &recs[b].state)
+                    })
+            } else {
+                banked
+            };
+            (stored, dissipated)
         })
+    }
+
+    // ---- fracture --------------------------------------------------------------------------
+
+    /// Set the cohesive law followed by breakable bonds. Its k_n must equal the model's (build it
+    /// with [`Model::law_from_material`]). Fracture stays as switched (off until `set_fracture`).
+    pub fn set_law(&mut self, law: CohesiveLaw) -> Result<()> {
+        let kn_law = law.params().kn;
+        if (kn_law - self.micro.kn).abs() > 1e-9 * self.micro.kn {
+            return Err(Error::invalid(format!(
+                "the law's k_n = {kn_law:.6e} N/m differs from the lattice's k_n = {:.6e} N/m",
+                self.micro.kn
+            )));
+        }
+        if self.recs.is_empty() {
+            self.recs = vec![BondRecord::default(); self.num_bonds()];
+        }
+        self.law = Some(law);
+        if self.fracture_on {
+            self.start_records();
+        }
+        Ok(())
+    }
+
+    /// A law with the lattice's k_n and parameters from material by Eqs. 12-14 (l* = spacing).
+    pub fn law_from_material(
+        &self,
+        kind: crate::law::LawKind,
+        m: &crate::law::MaterialLawInputs,
+        rate: crate::law::RateParams,
+    ) -> Result<CohesiveLaw> {
+        CohesiveLaw::from_material(kind, self.micro.kn, m, rate)
+    }
+
+    pub fn law(&self) -> Option<&CohesiveLaw> {
+        self.law.as_ref()
+    }
+
+    /// How damaged bonds leave the particles' strain fit (see [`FitWeight`]).
+    pub fn set_fit_weight(&mut self, f: FitWeight) {
+        self.fit_mode = f;
+    }
+    /// What the fit does with the weight a bond loses (see [`FitUpdate`]). Set it before any
+    /// bond breaks.
+    pub fn set_fit_update(&mut self, f: FitUpdate) -> Result<()> {
+        if f != self.fit_update && self.fit_w.iter().zip(&self.broken).any(|(w, b)| *w < 1.0 && *b == 0) {
+            return Err(Error::state("the fit update rule cannot change once bonds have left the fit"));
+        }
+        if !self.log.is_empty() && f != self.fit_update {
+            return Err(Error::state("the fit update rule cannot change once bonds have broken"));
+        }
+        self.fit_update = f;
+        Ok(())
+    }
+    pub fn fit_update(&self) -> FitUpdate {
+        self.fit_update
+    }
+    pub fn fit_weight(&self) -> FitWeight {
+        self.fit_mode
+    }
+
+    pub fn set_law_variable(&mut self, v: LawVariable) {
+        self.law_var = v;
+    }
+    pub fn law_variable(&self) -> LawVariable {
+        self.law_var
+    }
+
+    /// Switch fracture on (bonds follow the law from the next step; each record starts at the
+    /// current deformation, so the first step sees no rate spike) or off (bonds elastic, broken
+    /// bonds stay broken).
+    pub fn set_fracture(&mut self, on: bool) -> Result<()> {
+        if on && self.law.is_none() {
+            return Err(Error::state("set a cohesive law before switching fracture on"));
+        }
+        if on && !self.fracture_on {
+            self.fracture_on = true;
+            self.start_records();
+        } else if !on {
+            self.fracture_on = false;
+        }
+        Ok(())
+    }
+    pub fn fracture_enabled(&self) -> bool {
+        self.fracture_on
+    }
+
+    /// (Re)start the records of intact breakable bonds at the current displacements, banking
+    /// what they had dissipated.
+    fn start_records(&mut self) {
+        let u = self.u.clone();
+        let (_, d) = self.bond_energies_of(&u);
+        self.dissipated_banked = d;
+        let Model { lat, fit_w, fit_frozen, fit_inv, fit_ok, eps, micro, shear, pool, broken, law_var, breakable, recs, .. } = self;
+        let (kn, ks, shear, var) = (micro.kn, micro.ks, *shear, *law_var);
+        pool.install(|| {
+            if shear != ShearModel::TwoBody {
+                strain::particle_strains(lat, FitData { weight: fit_w, frozen: fit_frozen }, fit_inv, fit_ok, &u, eps);
+            }
+            recs.par_iter_mut().enumerate().with_min_len(2048).for_each(|(b, r)| {
+                if breakable[b] != 0 && broken[b] == 0 {
+                    let k = bond_kin(lat, shear, &u, eps, b);
+                    start_record(var, kn, ks, &k, r);
+                }
+            });
+        });
+    }
+
+    /// Choose which bonds may break. Bonds already broken stay broken.
+    pub fn set_breakable(&mut self, which: Breakable) -> Result<()> {
+        match which {
+            Breakable::CrossingPlane { axis, value } if axis > 2 || !value.is_finite() => {
+                return Err(Error::invalid("breakable plane: axis must be 0, 1 or 2 and the value finite"));
+            }
+            Breakable::InsideBox { lo, hi } if lo.iter().chain(hi.iter()).any(|x| !x.is_finite()) => {
+                return Err(Error::invalid("breakable box: coordinates must be finite"));
+            }
+            _ => {}
+        }
+        for b in 0..self.num_bonds() {
+            self.breakable[b] = which.admits(&self.lat, b) as u8;
+        }
+        if self.fracture_on {
+            self.start_records();
+        }
+        Ok(())
+    }
+
+    /// Per-bond breakable flags (1 may break).
+    pub fn breakable_mask(&self) -> &[u8] {
+        &self.breakable
+    }
+
+    /// Cut every bond crossing the rectangle in the plane x[axis] = value spanning [lo, hi] in
+    /// the two other axes (a pre-crack). Cut bonds are broken from the start: they leave the
+    /// strain fit and keep only compression contact. They are not in the broken-bond log.
+    /// Returns the number of bonds cut.
+    pub fn cut_rectangle(&mut self, axis: usize, value: f64, lo: [f64; 3], hi: [f64; 3]) -> Result<usize> {
+        if axis > 2 {
+            return Err(Error::invalid(format!("axis must be 0, 1 or 2, got {axis}")));
+        }
+        if !value.is_finite() || lo.iter().chain(hi.iter()).any(|x| !x.is_finite()) {
+            return Err(Error::invalid("pre-crack rectangle: coordinates must be finite"));
+        }
+        let mut touched = Vec::new();
+        let mut count = 0;
+        for b in 0..self.num_bonds() {
+            if self.broken[b] != 0 {
+                continue;
+            }
+            let (i, j) = (self.lat.bond_i[b] as usize, self.lat.bond_j[b] as usize);
+            if crosses_rectangle(&self.lat.pos[i], &self.lat.pos[j], axis, value, &lo, &hi) {
+                self.broken[b] = 1;
+                self.fit_w[b] = 0.0;
+                self.fit_b[b] = 0.0;
+                if !self.recs.is_empty() {
+                    self.recs[b].state.broken = 1;
+                }
+                touched.push(i);
+                touched.push(j);
+                count += 1;
+            }
+        }
+        self.cut += count;
+        self.refit_particles(&mut touched);
+        Ok(count)
+    }
+
+    fn record_breaks(&mut self, events: &[FitEvent], t: f64) {
+        let mut touched = Vec::with_capacity(2 * events.len());
+        for ev in events {
+            let b = ev.bond as usize;
+            let (i, j) = (self.lat.bond_i[b] as usize, self.lat.bond_j[b] as usize);
+            let lost = self.fit_w[b] - ev.weight;
+            self.fit_w[b] = ev.weight;
+            match self.fit_update {
+                FitUpdate::Refit => {
+                    self.fit_b[b] = ev.weight;
+                    touched.push(i);
+                    touched.push(j);
+                }
+                FitUpdate::Freeze => {
+                    if self.fit_frozen.is_empty() {
+                        self.fit_frozen = vec![[0.0; 3]; self.lat.num_bonds()];
+                    }
+                    let fz = &mut self.fit_frozen[b];
+                    for a in 0..3 {
+                        fz[a] += lost * ev.du[a];
+                    }
+                }
+            }
+            if !ev.broke_now {
+                continue;
+            }
+            self.broken[b] = 1;
+            let (pi, pj) = (self.lat.pos[i], self.lat.pos[j]);
+            self.log.push(BrokenBond {
+                i: i as u32,
+                j: j as u32,
+                time: t,
+                midpoint: [0.5 * (pi[0] + pj[0]), 0.5 * (pi[1] + pj[1]), 0.5 * (pi[2] + pj[2])],
+            });
+        }
+        self.refit_particles(&mut touched);
+    }
+
+    /// Recompute the strain-fit inverses of the given particles (after their bonds changed).
+    fn refit_particles(&mut self, ps: &mut Vec<usize>) {
+        ps.sort_unstable();
+        ps.dedup();
+        for &p in ps.iter() {
+            let (inv, ok) = strain::fit_inverse_at(&self.lat, &self.fit_b, p);
+            self.fit_inv[p] = inv;
+            self.fit_ok[p] = ok;
+        }
+    }
+
+    /// Number of bonds broken by the law so far (pre-crack cuts not included).
+    pub fn num_broken(&self) -> usize {
+        self.log.len()
+    }
+    /// Number of bonds cut by pre-cracks.
+    pub fn num_cut(&self) -> usize {
+        self.cut
+    }
+    /// Bonds broken by the law, in the order they broke; `&log[cursor..]` are those broken
+    /// since a caller last read `cursor = log.len()`.
+    pub fn broken_log(&self) -> &[BrokenBond] {
+        &self.log
+    }
+    /// Per-bond broken flags (law breaks and cuts).
+    pub fn broken_mask(&self) -> &[u8] {
+        &self.broken
+    }
+
+    /// Per-particle damage: fraction of its bonds broken (law or cut).
+    pub fn damage(&self) -> Vec<f64> {
+        (0..self.num_particles())
+            .map(|p| {
+                let r = self.lat.adj(p);
+                if r.is_empty() {
+                    return 0.0;
+                }
+                let nb = r.len() as f64;
+                r.filter(|&k| self.broken[self.lat.adj_bond[k] as usize] != 0).count() as f64 / nb
+            })
+            .collect()
     }
 
     // ---- static preload -------------------------------------------------------------------
@@ -620,55 +976,178 @@ pub(crate) struct Scratch {
     pub m: Vec<[f64; 9]>,
 }
 
-/// Passes 2-4: the force on each bond's first particle into `out`.
-/// `normal(b, kin)` returns the bond's normal force (N, > 0 in tension) and shear scale.
+/// How pass 2 treats bonds.
+pub(crate) enum PassMode<'a> {
+    /// Linear operator of the intact lattice (static solve): broken bonds open, no contact.
+    Linear,
+    /// A time step: broken bonds keep compression-only contact; with `law`, breakable intact
+    /// bonds follow it and their records are updated.
+    Dynamic { law: Option<LawCtx<'a>> },
+}
+
+pub(crate) struct LawCtx<'a> {
+    pub law: &'a CohesiveLaw,
+    pub var: LawVariable,
+    pub breakable: &'a [u8],
+    pub recs: RecPtr,
+    pub dt: f64,
+    pub fit: FitWeight,
+}
+
+/// How a damaged bond's weight in the particles' strain fit follows its damage.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FitWeight {
+    /// 1 while intact, 0 once broken (the paper's DLSM).
+    Binary,
+    /// Default. The bond's damaged-secant ratio d = k_sec / k_n (1 intact, 0 broken): the bond
+    /// fades out of the fit as it softens, so no strain changes abruptly.
+    Fade,
+}
+
+/// What happens to the fit when a bond's weight drops.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FitUpdate {
+    /// Remove the lost weight from the fit (A and B) and refit: the literal reading of "broken
+    /// bonds drop out of the fit". Removing a stretched bond changes its particles' strain at
+    /// fixed displacements, and with k_s < 0 the shear energy of their other bonds with it, with
+    /// no work paid: energy is created (22-48 % of the external work in the notched-block test).
+    Refit,
+    /// Default. The bond's current relative displacement leaves the fit (A), but the part of it
+    /// that the lost weight carried is kept, frozen at its value when the weight dropped, and the
+    /// fit matrix B keeps the bond. The strain is then continuous when a bond leaves, the forces
+    /// stay the exact gradient of the energy, and no energy is created; the fit never becomes
+    /// ill-conditioned. The cost: a frozen residual in the strain of crack-face particles.
+    Freeze,
+}
+
+/// A change of one bond's fit weight found by the bond pass.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct FitEvent {
+    pub bond: u32,
+    pub weight: f64,
+    pub broke_now: bool,
+    /// Relative displacement u_j - u_i when the weight dropped (m).
+    pub du: [f64; 3],
+}
+
+/// Raw access to the per-bond records from the parallel bond pass: each bond's record is
+/// touched by exactly one iteration, so no two threads alias.
+#[derive(Clone, Copy)]
+pub(crate) struct RecPtr(pub *mut BondRecord);
+unsafe impl Send for RecPtr {}
+unsafe impl Sync for RecPtr {}
+
+/// Passes 2-4: the force on each bond's first particle into `out`. Returns the bonds that
+/// broke in this pass, in increasing order.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn bond_pass<N>(
+pub(crate) fn bond_pass(
     lat: &Lattice,
     shear: ShearModel,
+    kn: f64,
     ks: f64,
     u: &[[f64; 3]],
     eps: &[Sym3],
     fit_w: &[f64],
     fit_inv: &[Sym3],
+    broken: &[u8],
+    mode: &PassMode,
     scratch: &mut Scratch,
     out: &mut [[f64; 3]],
-    normal: N,
-) where
-    N: Fn(usize, &BondKinematics) -> (f64, f64) + Sync,
-{
-    if shear != ShearModel::MultiBody {
-        out.par_iter_mut().enumerate().with_min_len(2048).for_each(|(b, f)| {
-            let k = bond_kin(lat, shear, u, eps, b);
-            let (fnorm, sc) = normal(b, &k);
-            *f = bond_force(&lat.bond_n[b], &k, fnorm, ks, sc);
-        });
-        return;
-    }
+) -> Vec<FitEvent> {
     let nb = lat.num_bonds();
     let n = lat.num_particles();
-    scratch.q.resize(nb, [0.0; 3]);
-    scratch.m.resize(n, [0.0; 9]);
-    // Pass 2: normal force now (kept in out), shear force vector in q.
-    out.par_iter_mut().zip(scratch.q.par_iter_mut()).enumerate().with_min_len(2048).for_each(|(b, (f, q))| {
-        let k = bond_kin(lat, shear, u, eps, b);
-        let (fnorm, sc) = normal(b, &k);
-        let nrm = &lat.bond_n[b];
-        *f = [fnorm * nrm[0], fnorm * nrm[1], fnorm * nrm[2]];
-        let s = ks * sc;
-        *q = [s * k.us[0], s * k.us[1], s * k.us[2]];
-    });
-    // Pass 3: T_p = 1/2 sum w sym(q_b dx_b^T) over p's fitted bonds, M_p = T_p B_p^-1.
+    let multibody = shear == ShearModel::MultiBody;
+    if multibody {
+        scratch.q.resize(nb, [0.0; 3]);
+        scratch.m.resize(n, [0.0; 9]);
+    }
+    let respond = |b: usize, k: &BondKinematics| -> (f64, f64, Option<FitEvent>) {
+        if broken[b] != 0 {
+            return match mode {
+                PassMode::Linear => (0.0, 0.0, None),
+                PassMode::Dynamic { .. } => (kn * k.un.min(0.0), 0.0, None),
+            };
+        }
+        if let PassMode::Dynamic { law: Some(c) } = mode {
+            if c.breakable[b] != 0 {
+                // SAFETY: bond b's record is only touched by this iteration (see RecPtr).
+                let rec = unsafe { &mut *c.recs.0.add(b) };
+                let (r, now) = law_response(c.law, c.var, kn, ks, c.dt, k, rec);
+                let du = || {
+                    let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
+                    [u[j][0] - u[i][0], u[j][1] - u[i][1], u[j][2] - u[i][2]]
+                };
+                let ev = if now {
+                    Some(FitEvent { bond: b as u32, weight: 0.0, broke_now: true, du: du() })
+                } else if c.fit == FitWeight::Fade {
+                    let d = secant_ratio(kn, &rec.state).clamp(0.0, 1.0);
+                    if d < fit_w[b] {
+                        Some(FitEvent { bond: b as u32, weight: d, broke_now: false, du: du() })
+                    } else {
+                        None
+                    }
+                } else {
+                    None
+                };
+                return (r.fnorm, r.shear_scale, ev);
+            }
+        }
+        (kn * k.un, 1.0, None)
+    };
+    // Pass 2, in fixed chunks so the list of broken bonds comes out in bond order.
+    let qs: &mut [[f64; 3]] = if multibody { &mut scratch.q } else { &mut [] };
+    let lists: Vec<Vec<FitEvent>> = if multibody {
+        out.par_chunks_mut(CHUNK)
+            .zip(qs.par_chunks_mut(CHUNK))
+            .enumerate()
+            .map(|(c, (fc, qc))| {
+                let mut now = Vec::new();
+                for k in 0..fc.len() {
+                    let b = c * CHUNK + k;
+                    let kin = bond_kin(lat, shear, u, eps, b);
+                    let (fnorm, sc, ev) = respond(b, &kin);
+                    if let Some(e) = ev {
+                        now.push(e);
+                    }
+                    let nrm = &lat.bond_n[b];
+                    fc[k] = [fnorm * nrm[0], fnorm * nrm[1], fnorm * nrm[2]];
+                    let s = ks * sc;
+                    qc[k] = [s * kin.us[0], s * kin.us[1], s * kin.us[2]];
+                }
+                now
+            })
+            .collect()
+    } else {
+        out.par_chunks_mut(CHUNK)
+            .enumerate()
+            .map(|(c, fc)| {
+                let mut now = Vec::new();
+                for k in 0..fc.len() {
+                    let b = c * CHUNK + k;
+                    let kin = bond_kin(lat, shear, u, eps, b);
+                    let (fnorm, sc, ev) = respond(b, &kin);
+                    if let Some(e) = ev {
+                        now.push(e);
+                    }
+                    fc[k] = bond_force(&lat.bond_n[b], &kin, fnorm, ks, sc);
+                }
+                now
+            })
+            .collect()
+    };
+    let broke: Vec<FitEvent> = lists.into_iter().flatten().collect();
+    if !multibody {
+        return broke;
+    }
+    // Pass 3: T_p = dU_s/deps_p = 1/2 sum_b sym(q_b dx_b^T) over p's bonds, M_p = T_p B_p^-1.
     let q = &scratch.q;
     scratch.m.par_iter_mut().enumerate().with_min_len(512).for_each(|(p, m)| {
         let mut t = [0.0f64; 6];
         for k in lat.adj(p) {
             let b = lat.adj_bond[k] as usize;
-            // dx orientation cancels in q dx^T (q flips with n), so no sign is needed.
-            let w = 0.5 * fit_w[b] * lat.bond_len[b];
-            if w == 0.0 {
-                continue;
-            }
+            // dx orientation cancels in q dx^T (q flips with n), so no sign is needed. No fit
+            // weight here: a bond's shear energy depends on eps_b whatever its own weight.
+            let w = 0.5 * lat.bond_len[b];
             let (qb, nb_) = (&q[b], &lat.bond_n[b]);
             t[0] += w * qb[0] * nb_[0];
             t[1] += w * qb[1] * nb_[1];
@@ -694,12 +1173,14 @@ pub(crate) fn bond_pass<N>(
             return;
         }
         let (mi, mj) = (&m[lat.bond_i[b] as usize], &m[lat.bond_j[b] as usize]);
-        let l = lat.bond_len[b] * w;
+        let l = lat.bond_len[b];
         let nb_ = &lat.bond_n[b];
+        let lw = l * w;
         for r in 0..3 {
-            f[r] += l * ((mi[3 * r] + mj[3 * r]) * nb_[0] + (mi[3 * r + 1] + mj[3 * r + 1]) * nb_[1] + (mi[3 * r + 2] + mj[3 * r + 2]) * nb_[2]);
+            f[r] += lw * ((mi[3 * r] + mj[3 * r]) * nb_[0] + (mi[3 * r + 1] + mj[3 * r + 1]) * nb_[1] + (mi[3 * r + 2] + mj[3 * r + 2]) * nb_[2]);
         }
     });
+    broke
 }
 
 /// Pass 3 gather: total bond force on particle p, summed in the adjacency's fixed order.

@@ -1,15 +1,18 @@
 //! Particle strain by least squares over a particle's bonds (the DLSM local strain):
 //! eps_i = sym[(sum_j w du_ij dx_ij^T)(sum_j w dx_ij dx_ij^T)^-1], w the bond's fit weight.
 //!
-//! Strain is stored as [xx, yy, zz, yz, xz, xy].
+//! Strain is stored as [xx, yy, zz, yz, xz, xy]. A particle without fitted bonds has zero strain.
 
 use crate::lattice::Lattice;
 use rayon::prelude::*;
 
-/// Smallest eigenvalue of sum(w dx dx^T), relative to d^2, below which the fit is taken as
-/// singular (bonds all in a plane or on a line). Such a particle gets zero strain: its bonds
-/// then see only the partner's half of the bond strain (documented fallback).
-pub const FIT_MIN_EIG_REL: f64 = 1e-3;
+/// Floor on the eigenvalues of a particle's fit matrix sum(w dx dx^T), relative to d^2 (the bulk
+/// SC-18 value is 10 d^2, a box corner's smallest 2 d^2). A particle left with few or faded bonds
+/// has directions its bonds barely span; fitting a strain there amplifies noise into large,
+/// spurious strains, which with k_s < 0 feed negative-stiffness runaways. Eigenvalues below the
+/// floor are raised to it (a continuous regularisation, so the strain does not jump when a bond
+/// leaves the fit): the strain along a poorly spanned direction is damped, not invented.
+pub(crate) const FIT_EIG_FLOOR_REL: f64 = 1.0;
 
 pub type Sym3 = [f64; 6];
 
@@ -22,88 +25,118 @@ pub fn sym_mul_vec(e: &Sym3, n: &[f64; 3]) -> [f64; 3] {
     ]
 }
 
-/// Inverse of a symmetric 3x3 [xx, yy, zz, yz, xz, xy], or None when its smallest eigenvalue is
-/// below `min_eig` (checked through the determinant against the largest-eigenvalue bound).
-fn sym_inverse(m: &Sym3, min_eig: f64) -> Option<Sym3> {
-    let [a, b, c, d, e, f] = *m; // xx yy zz yz xz xy
-    let c00 = b * c - d * d;
-    let c11 = a * c - e * e;
-    let c22 = a * b - f * f;
-    let c12 = e * f - a * d; // yz cofactor
-    let c02 = f * d - b * e; // xz
-    let c01 = d * e - c * f; // xy
-    let det = a * c00 + f * c01 + e * c02;
-    let trace = a + b + c;
-    // lambda_min >= det / lambda_max^2 and lambda_max <= trace.
-    if !(det > 0.0) || det / (trace * trace) < min_eig {
+/// Inverse of a symmetric 3x3 [xx, yy, zz, yz, xz, xy] with its eigenvalues floored at `floor`;
+/// None when the matrix is zero (no bonds).
+fn sym_inverse_floored(m: &Sym3, floor: f64) -> Option<Sym3> {
+    if m.iter().all(|&x| x == 0.0) {
         return None;
     }
-    Some([c00 / det, c11 / det, c22 / det, c12 / det, c02 / det, c01 / det])
-}
-
-/// Per-particle inverse fit matrices for the given bond weights (1 intact, 0 out of the fit).
-/// `ok[p]` is false where the fit is singular.
-pub fn fit_inverses(lat: &Lattice, weight: &[f64], inv: &mut [Sym3], ok: &mut [bool]) {
-    let d2 = lat.spacing * lat.spacing;
-    inv.par_iter_mut().zip(ok.par_iter_mut()).enumerate().with_min_len(512).for_each(|(p, (inv, ok))| {
-        let mut m = [0.0; 6];
-        for k in lat.adj(p) {
-            let b = lat.adj_bond[k] as usize;
-            let w = weight[b];
-            if w == 0.0 {
-                continue;
-            }
-            let n = &lat.bond_n[b];
-            let l2 = lat.bond_len[b] * lat.bond_len[b] * w;
-            m[0] += l2 * n[0] * n[0];
-            m[1] += l2 * n[1] * n[1];
-            m[2] += l2 * n[2] * n[2];
-            m[3] += l2 * n[1] * n[2];
-            m[4] += l2 * n[0] * n[2];
-            m[5] += l2 * n[0] * n[1];
-        }
-        match sym_inverse(&m, FIT_MIN_EIG_REL * d2) {
-            Some(v) => {
-                *inv = v;
-                *ok = true;
-            }
-            None => {
-                *inv = [0.0; 6];
-                *ok = false;
-            }
-        }
-    });
-}
-
-/// Fitted strain of every particle from displacements `u`.
-pub fn particle_strains(lat: &Lattice, weight: &[f64], inv: &[Sym3], ok: &[bool], u: &[[f64; 3]], eps: &mut [Sym3]) {
-    eps.par_iter_mut().enumerate().with_min_len(512).for_each(|(p, e)| {
-        *e = strain_at(lat, weight, &inv[p], ok[p], u, p);
-    });
-}
-
-#[inline]
-pub fn strain_at(lat: &Lattice, weight: &[f64], inv: &Sym3, ok: bool, u: &[[f64; 3]], p: usize) -> Sym3 {
-    if !ok {
-        return [0.0; 6];
+    let mat = nalgebra::Matrix3::new(m[0], m[5], m[4], m[5], m[1], m[3], m[4], m[3], m[2]);
+    let eig = mat.symmetric_eigen();
+    let q = eig.eigenvectors;
+    let mut inv = [0.0; 6];
+    for k in 0..3 {
+        let l = 1.0 / eig.eigenvalues[k].max(floor);
+        let v = q.column(k);
+        inv[0] += l * v[0] * v[0];
+        inv[1] += l * v[1] * v[1];
+        inv[2] += l * v[2] * v[2];
+        inv[3] += l * v[1] * v[2];
+        inv[4] += l * v[0] * v[2];
+        inv[5] += l * v[0] * v[1];
     }
-    // A = sum w du dx^T (full 3x3, row = du component).
-    let mut a = [[0.0f64; 3]; 3];
-    let up = u[p];
+    Some(inv)
+}
+
+/// Inverse fit matrix of particle p for the given bond weights; false where singular.
+pub fn fit_inverse_at(lat: &Lattice, weight: &[f64], p: usize) -> (Sym3, bool) {
+    let d2 = lat.spacing * lat.spacing;
+    let mut m = [0.0; 6];
     for k in lat.adj(p) {
         let b = lat.adj_bond[k] as usize;
         let w = weight[b];
         if w == 0.0 {
             continue;
         }
-        let o = lat.adj_other[k] as usize;
-        let s = lat.adj_sign[k] * lat.bond_len[b] * w;
         let n = &lat.bond_n[b];
-        let dx = [s * n[0], s * n[1], s * n[2]];
-        let du = [u[o][0] - up[0], u[o][1] - up[1], u[o][2] - up[2]];
-        for r in 0..3 {
-            for c in 0..3 {
-                a[r][c] += du[r] * dx[c];
+        let l2 = lat.bond_len[b] * lat.bond_len[b] * w;
+        m[0] += l2 * n[0] * n[0];
+        m[1] += l2 * n[1] * n[1];
+        m[2] += l2 * n[2] * n[2];
+        m[3] += l2 * n[1] * n[2];
+        m[4] += l2 * n[0] * n[2];
+        m[5] += l2 * n[0] * n[1];
+    }
+    match sym_inverse_floored(&m, FIT_EIG_FLOOR_REL * d2) {
+        Some(v) => (v, true),
+        None => ([0.0; 6], false),
+    }
+}
+
+/// Per-particle inverse fit matrices for the given bond weights (1 intact, 0 out of the fit).
+/// `ok[p]` is false where the fit is singular.
+pub fn fit_inverses(lat: &Lattice, weight: &[f64], inv: &mut [Sym3], ok: &mut [bool]) {
+    inv.par_iter_mut().zip(ok.par_iter_mut()).enumerate().with_min_len(512).for_each(|(p, (inv, ok))| {
+        let (v, o) = fit_inverse_at(lat, weight, p);
+        *inv = v;
+        *ok = o;
+    });
+}
+
+/// What the fit reads: each bond's weight on its current relative displacement, and a frozen
+/// relative displacement (oriented i -> j) kept for the part of the weight it lost (see
+/// `model::FitUpdate::Freeze`). `frozen` may be empty when nothing is frozen.
+#[derive(Clone, Copy)]
+pub struct FitData<'a> {
+    pub weight: &'a [f64],
+    pub frozen: &'a [[f64; 3]],
+}
+
+/// Fitted strain of every particle from displacements `u`.
+pub fn particle_strains(lat: &Lattice, fit: FitData, inv: &[Sym3], ok: &[bool], u: &[[f64; 3]], eps: &mut [Sym3]) {
+    eps.par_iter_mut().enumerate().with_min_len(512).for_each(|(p, e)| {
+        *e = strain_at(lat, fit, &inv[p], ok[p], u, p);
+    });
+}
+
+#[inline]
+pub fn strain_at(lat: &Lattice, fit: FitData, inv: &Sym3, ok: bool, u: &[[f64; 3]], p: usize) -> Sym3 {
+    let g = gradient_at(lat, fit, inv, ok, u, p);
+    [g[0][0], g[1][1], g[2][2], 0.5 * (g[1][2] + g[2][1]), 0.5 * (g[0][2] + g[2][0]), 0.5 * (g[0][1] + g[1][0])]
+}
+
+/// Fitted displacement gradient G = A B^-1 of particle p (zero where the fit is singular).
+#[inline]
+pub fn gradient_at(lat: &Lattice, fit: FitData, inv: &Sym3, ok: bool, u: &[[f64; 3]], p: usize) -> [[f64; 3]; 3] {
+    if !ok {
+        return [[0.0; 3]; 3];
+    }
+    // A = sum (w du + frozen) dx^T (full 3x3, row = du component). Both du and dx flip with the
+    // bond's orientation, so the frozen vector (stored i -> j) enters with the bond's own dx.
+    let mut a = [[0.0f64; 3]; 3];
+    let up = u[p];
+    for k in lat.adj(p) {
+        let b = lat.adj_bond[k] as usize;
+        let w = fit.weight[b];
+        let n = &lat.bond_n[b];
+        let l = lat.bond_len[b];
+        if w != 0.0 {
+            let o = lat.adj_other[k] as usize;
+            let s = lat.adj_sign[k] * l * w;
+            let dx = [s * n[0], s * n[1], s * n[2]];
+            let du = [u[o][0] - up[0], u[o][1] - up[1], u[o][2] - up[2]];
+            for r in 0..3 {
+                for c in 0..3 {
+                    a[r][c] += du[r] * dx[c];
+                }
+            }
+        }
+        if w != 1.0 && !fit.frozen.is_empty() {
+            let fz = &fit.frozen[b];
+            for r in 0..3 {
+                for c in 0..3 {
+                    a[r][c] += fz[r] * l * n[c];
+                }
             }
         }
     }
@@ -115,5 +148,5 @@ pub fn strain_at(lat: &Lattice, weight: &[f64], inv: &Sym3, ok: bool, u: &[[f64;
             g[r][c] = a[r][0] * bi[0][c] + a[r][1] * bi[1][c] + a[r][2] * bi[2][c];
         }
     }
-    [g[0][0], g[1][1], g[2][2], 0.5 * (g[1][2] + g[2][1]), 0.5 * (g[0][2] + g[2][0]), 0.5 * (g[0][1] + g[1][0])]
+    g
 }

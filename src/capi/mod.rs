@@ -8,6 +8,7 @@ use std::cell::RefCell;
 
 pub mod common;
 pub mod law;
+pub mod lattice;
 
 /// Status returned by every dlsm function except `_free` and the version queries.
 /// Values are explicit and never reused.

@@ -1,0 +1,863 @@
+//! C API of a lattice model (`crate::model::Model`): build a lattice, set the material, the
+//! boundary conditions and the time step, run explicit steps or a static solve, read the state
+//! back into caller buffers. A thin layer: every check that belongs to the physics is made by the
+//! Rust API; this file converts pointers, validates C enums and buffer sizes, and maps errors.
+//!
+//! Conventions (see `dlsm.h`): SI units, caller-owned buffers sized in elements, vectors
+//! interleaved x0,y0,z0,x1,..., outputs written only on success (except the `*count` of the
+//! two-call selection functions, which always receives the size needed).
+
+// The pointer contracts are stated in each function's C documentation (cbindgen copies it).
+#![allow(clippy::missing_safety_doc)]
+
+use super::{boundary, check_capacity, deref, deref_mut, dlsm_status, slice, slice_mut, FfiError};
+use crate::boundary::Prescribed;
+use crate::error::{check_finite, Error};
+use crate::integrator::Damping;
+use crate::lattice::Lattice;
+use crate::material::{AlphaConvention, Material};
+use crate::model::Model;
+use crate::springs::ShearModel;
+
+/// An opaque lattice model: geometry, material, boundary conditions, state and time step.
+///
+/// Threads: a lattice may move between threads but must not be used from two threads at once
+/// (not even for queries: guard it with a lock if several threads share it). Its internal
+/// parallelism runs in the lattice's own thread pool (`dlsm_lattice_set_threads`); results are
+/// bit-identical for any thread count.
+/// Create with `dlsm_lattice_new_box` or `dlsm_lattice_new_from_points`, release with
+/// `dlsm_lattice_free`.
+pub struct dlsm_lattice {
+    pub(crate) inner: Model,
+}
+
+// A lattice handle may move between threads: keep it so.
+const _: () = {
+    const fn assert_send<T: Send>() {}
+    assert_send::<dlsm_lattice>();
+};
+
+/// How alpha^3D = sum(l^2) / V of Eq. 3 (1/m) is taken when spring stiffnesses are derived
+/// from E and nu. Functions take it as an `int32_t` and refuse other values.
+#[repr(i32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum dlsm_alpha_convention {
+    /// Over the model's own bonds with V = N d^3, surfaces included (the paper's convention:
+    /// alpha = 140.19 /mm for its 320 x 160 x 10 block at d = 0.1 mm). Stiffens a thin model a
+    /// little relative to E, since surface particles lack bonds.
+    DLSM_ALPHA_MODEL = 0,
+    /// The bulk value of the 18-neighbour simple-cubic lattice, 15 / d: the interior reproduces
+    /// E and nu exactly.
+    DLSM_ALPHA_BULK = 1,
+}
+
+/// How a bond's shear displacement is obtained. Functions take it as an `int32_t` and refuse
+/// other values.
+#[repr(i32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum dlsm_shear_model {
+    /// DLSM multi-body shear spring, energy-consistent form (the default): symmetric stiffness,
+    /// conserves energy, stable with the negative k_s of nu > 0.25, rotation invariant.
+    DLSM_SHEAR_MULTIBODY = 0,
+    /// The multi-body spring as printed in the paper (Eq. 8): non-symmetric stiffness, so
+    /// undamped energy is not conserved. For comparison with the paper.
+    DLSM_SHEAR_MULTIBODY_LITERAL = 1,
+    /// Classic two-body shear spring: not rotation invariant, unstable for nu > 0.25 (k_s < 0).
+    /// For comparison only.
+    DLSM_SHEAR_TWOBODY = 2,
+}
+
+/// Prescription of one degree of freedom (`dlsm_lattice_prescribe`). Functions take it as an
+/// `int32_t` and refuse other values.
+#[repr(i32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum dlsm_bc_kind {
+    /// Free: the DOF moves under bond and external forces.
+    DLSM_BC_FREE = 0,
+    /// Held at a displacement (m); the particle is moved there at once, its velocity zeroed.
+    DLSM_BC_VALUE = 1,
+    /// Moves at a constant velocity (m/s) from its displacement at the time of the call.
+    DLSM_BC_VELOCITY = 2,
+}
+
+/// A coordinate axis. Functions take it as an `int32_t` and refuse other values.
+#[repr(i32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum dlsm_axis {
+    /// x, the first component of an interleaved vector.
+    DLSM_AXIS_X = 0,
+    /// y, the second component.
+    DLSM_AXIS_Y = 1,
+    /// z, the third component.
+    DLSM_AXIS_Z = 2,
+}
+
+// ---- helpers --------------------------------------------------------------------------------
+
+unsafe fn model<'a>(lat: *const dlsm_lattice) -> Result<&'a Model, FfiError> {
+    Ok(&deref(lat, "lat")?.inner)
+}
+
+unsafe fn model_mut<'a>(lat: *mut dlsm_lattice) -> Result<&'a mut Model, FfiError> {
+    Ok(&mut deref_mut(lat, "lat")?.inner)
+}
+
+/// Write `v` through `p` unless `p` is NULL (an output the caller does not want).
+unsafe fn put<T>(p: *mut T, v: T) {
+    if !p.is_null() {
+        *p = v;
+    }
+}
+
+/// `n * per` elements of type `T`, refused when the byte size of the array would overflow.
+fn elements<T>(n: usize, per: usize, name: &str) -> Result<usize, FfiError> {
+    n.checked_mul(per)
+        .filter(|&m| m <= isize::MAX as usize / std::mem::size_of::<T>().max(1))
+        .ok_or_else(|| Error::invalid(format!("{name} = {n} is too large")).into())
+}
+
+fn axis_of(axis: i32) -> Result<usize, FfiError> {
+    match axis {
+        0..=2 => Ok(axis as usize),
+        a => Err(Error::invalid(format!("axis = {a} is not a dlsm_axis (0 X, 1 Y, 2 Z)")).into()),
+    }
+}
+
+fn alpha_of(conv: i32) -> Result<AlphaConvention, FfiError> {
+    match conv {
+        0 => Ok(AlphaConvention::Model),
+        1 => Ok(AlphaConvention::Bulk),
+        c => Err(Error::invalid(format!(
+            "alpha_convention = {c} is not a dlsm_alpha_convention (0 MODEL, 1 BULK)"
+        ))
+        .into()),
+    }
+}
+
+fn shear_of(s: i32) -> Result<ShearModel, FfiError> {
+    match s {
+        0 => Ok(ShearModel::MultiBody),
+        1 => Ok(ShearModel::MultiBodyLiteral),
+        2 => Ok(ShearModel::TwoBody),
+        s => Err(Error::invalid(format!(
+            "shear_model = {s} is not a dlsm_shear_model (0 MULTIBODY, 1 MULTIBODY_LITERAL, 2 TWOBODY)"
+        ))
+        .into()),
+    }
+}
+
+fn flag_of(v: u8, name: &str) -> Result<bool, FfiError> {
+    match v {
+        0 => Ok(false),
+        1 => Ok(true),
+        v => Err(Error::invalid(format!("{name} = {v} must be 0 or 1")).into()),
+    }
+}
+
+/// A caller array of `n` xyz triples as vectors.
+unsafe fn vec3_in(p: *const f64, n: usize, name: &'static str) -> Result<Vec<[f64; 3]>, FfiError> {
+    let len = elements::<f64>(n, 3, "n")?;
+    let s = slice(p, len, name)?;
+    Ok(s.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect())
+}
+
+/// Copy vectors into a caller buffer of `capacity` doubles (3 per vector needed).
+unsafe fn vec3_out(buf: *mut f64, capacity: usize, data: &[[f64; 3]]) -> Result<(), FfiError> {
+    let need = 3 * data.len();
+    check_capacity("buf", capacity, need)?;
+    let out = slice_mut(buf, need, "buf")?;
+    for (o, v) in out.chunks_exact_mut(3).zip(data) {
+        o.copy_from_slice(v);
+    }
+    Ok(())
+}
+
+/// The two-call pattern of the selections: `*count` gets the size, then the buffer is filled.
+unsafe fn selection_out(
+    sel: &[usize],
+    particles: *mut usize,
+    capacity: usize,
+    count: &mut usize,
+) -> Result<(), FfiError> {
+    *count = sel.len();
+    check_capacity("particles", capacity, sel.len())?;
+    slice_mut(particles, sel.len(), "particles")?.copy_from_slice(sel);
+    Ok(())
+}
+
+/// Refuse the first particle index that is out of range, naming its position in the array.
+fn check_indices(idx: &[usize], n: usize) -> Result<(), FfiError> {
+    match idx.iter().enumerate().find(|(_, &p)| p >= n) {
+        Some((k, &p)) => Err(Error::invalid(format!(
+            "particles[{k}] = {p} is out of range (the lattice has {n} particles)"
+        ))
+        .into()),
+        None => Ok(()),
+    }
+}
+
+unsafe fn new_model(lattice: Lattice, out: &mut *mut dlsm_lattice) -> Result<(), FfiError> {
+    let inner = Model::new(lattice, Material::pmma(), AlphaConvention::Model)?;
+    *out = Box::into_raw(Box::new(dlsm_lattice { inner }));
+    Ok(())
+}
+
+// ---- creation -------------------------------------------------------------------------------
+
+/// Create a simple-cubic box of `nx` x `ny` x `nz` particles (each >= 1) at spacing `spacing`
+/// (m, finite, > 0), 18 neighbours per interior particle (3 axial bonds at d, 6 face diagonals
+/// at sqrt(2) d, each counted from both ends).
+///
+/// Particle `ix + nx (iy + ny iz)` sits at (ix d, iy d, iz d) (m): x fastest, then y, then z.
+/// The material defaults to PMMA (E = 3.09e9 Pa, nu = 0.35, rho = 1180 kg/m^3) with
+/// `DLSM_ALPHA_MODEL`; change it with `dlsm_lattice_set_material`. The model starts at rest at
+/// t = 0, every DOF free, no external force, no damping, multi-body shear, one thread, and a
+/// time step of 0.5 x the critical one.
+/// On success `*out` receives a new lattice (free with `dlsm_lattice_free`); on failure `*out`
+/// is untouched. The new lattice belongs to the caller and may be used from any one thread.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_new_box(
+    nx: usize,
+    ny: usize,
+    nz: usize,
+    spacing: f64,
+    out: *mut *mut dlsm_lattice,
+) -> dlsm_status {
+    boundary("dlsm_lattice_new_box", || {
+        let out = deref_mut(out, "out")?;
+        new_model(Lattice::new_box(nx, ny, nz, spacing)?, out)
+    })
+}
+
+/// Create a lattice from `n_points` (>= 1) host-given particle positions `xyz[3 n_points]`
+/// (m, finite, interleaved x0,y0,z0,x1,...; no two coincident). A bond joins every pair closer
+/// than `radius` (m); `radius <= 0` means the default 1.5 x `spacing` (the 18 simple-cubic
+/// neighbours on a cubic arrangement); NaN/Inf is refused. `spacing` (m, > 0) is the particle
+/// size d: each particle has mass rho d^3.
+///
+/// Particles keep the order of `xyz`. Material defaults as for `dlsm_lattice_new_box` (PMMA,
+/// `DLSM_ALPHA_MODEL`, here alpha = sum(l^2) / (N d^3) over the bonds found).
+/// On success `*out` receives a new lattice (free with `dlsm_lattice_free`); on failure `*out`
+/// is untouched.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_new_from_points(
+    xyz: *const f64,
+    n_points: usize,
+    spacing: f64,
+    radius: f64,
+    out: *mut *mut dlsm_lattice,
+) -> dlsm_status {
+    boundary("dlsm_lattice_new_from_points", || {
+        let out = deref_mut(out, "out")?;
+        let points = vec3_in(xyz, n_points, "xyz")?;
+        check_finite("radius", radius)?;
+        let radius = if radius > 0.0 { Some(radius) } else { None };
+        new_model(Lattice::from_points(&points, spacing, radius)?, out)
+    })
+}
+
+/// Release a lattice. NULL is accepted and ignored. Never changes the thread's last error
+/// message, so it is safe in cleanup code before reading it. The lattice must not be in use on
+/// another thread.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_free(lat: *mut dlsm_lattice) {
+    if lat.is_null() {
+        return;
+    }
+    let _ = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| drop(Box::from_raw(lat))));
+}
+
+// ---- material, springs, time step -----------------------------------------------------------
+
+/// Set the material: Young's modulus `e` (Pa, > 0), Poisson ratio `nu` (in (-1, 0.5)), density
+/// `rho` (kg/m^3, > 0), and `alpha_convention` (a `dlsm_alpha_convention`). Recomputes k_n, k_s
+/// (Eq. 2), the particle mass rho d^3 and the critical time step; if the current time step
+/// exceeds the new critical one it is lowered to 0.5 x critical (read it with
+/// `dlsm_lattice_get_dt`). Displacements, velocities and boundary conditions are kept.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_set_material(
+    lat: *mut dlsm_lattice,
+    e: f64,
+    nu: f64,
+    rho: f64,
+    alpha_convention: i32,
+) -> dlsm_status {
+    boundary("dlsm_lattice_set_material", || {
+        let m = model_mut(lat)?;
+        let conv = alpha_of(alpha_convention)?;
+        let mat = Material {
+            youngs_modulus: e,
+            poisson_ratio: nu,
+            density: rho,
+        };
+        m.set_material(mat, conv)?;
+        Ok(())
+    })
+}
+
+/// The material: `e` (Pa), `nu` (-), `rho` (kg/m^3), `alpha_convention`. Each output may be
+/// NULL (not wanted).
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_get_material(
+    lat: *const dlsm_lattice,
+    e: *mut f64,
+    nu: *mut f64,
+    rho: *mut f64,
+    alpha_convention: *mut dlsm_alpha_convention,
+) -> dlsm_status {
+    boundary("dlsm_lattice_get_material", || {
+        let m = model(lat)?;
+        let mat = m.material();
+        put(e, mat.youngs_modulus);
+        put(nu, mat.poisson_ratio);
+        put(rho, mat.density);
+        put(
+            alpha_convention,
+            match m.alpha_convention() {
+                AlphaConvention::Model => dlsm_alpha_convention::DLSM_ALPHA_MODEL,
+                AlphaConvention::Bulk => dlsm_alpha_convention::DLSM_ALPHA_BULK,
+            },
+        );
+        Ok(())
+    })
+}
+
+/// The DLSM micro-parameters derived from the material (Eq. 2). Each output may be NULL.
+/// `kn`: normal spring stiffness (N/m). `ks`: shear spring stiffness (N/m; negative for
+/// nu > 0.25). `alpha`: alpha^3D of Eq. 3 (1/m). `mass`: particle mass rho d^3 (kg).
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_micro_params(
+    lat: *const dlsm_lattice,
+    kn: *mut f64,
+    ks: *mut f64,
+    alpha: *mut f64,
+    mass: *mut f64,
+) -> dlsm_status {
+    boundary("dlsm_lattice_micro_params", || {
+        let p = *model(lat)?.micro();
+        put(kn, p.kn);
+        put(ks, p.ks);
+        put(alpha, p.alpha);
+        put(mass, p.mass);
+        Ok(())
+    })
+}
+
+/// Choose the shear spring (`shear_model`: a `dlsm_shear_model`). The default is
+/// `DLSM_SHEAR_MULTIBODY`. The critical time step does not change.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_set_shear_model(
+    lat: *mut dlsm_lattice,
+    shear_model: i32,
+) -> dlsm_status {
+    boundary("dlsm_lattice_set_shear_model", || {
+        let m = model_mut(lat)?;
+        let s = shear_of(shear_model)?;
+        m.set_shear_model(s);
+        Ok(())
+    })
+}
+
+/// The shear spring in use (`shear_model` required).
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_get_shear_model(
+    lat: *const dlsm_lattice,
+    shear_model: *mut dlsm_shear_model,
+) -> dlsm_status {
+    boundary("dlsm_lattice_get_shear_model", || {
+        let m = model(lat)?;
+        let out = deref_mut(shear_model, "shear_model")?;
+        *out = match m.shear_model() {
+            ShearModel::MultiBody => dlsm_shear_model::DLSM_SHEAR_MULTIBODY,
+            ShearModel::MultiBodyLiteral => dlsm_shear_model::DLSM_SHEAR_MULTIBODY_LITERAL,
+            ShearModel::TwoBody => dlsm_shear_model::DLSM_SHEAR_TWOBODY,
+        };
+        Ok(())
+    })
+}
+
+/// The critical time step of the explicit integration (s; `dt` required): 2 / omega_max from a
+/// bound on the highest eigenfrequency, so every step up to it is stable.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_critical_dt(
+    lat: *const dlsm_lattice,
+    dt: *mut f64,
+) -> dlsm_status {
+    boundary("dlsm_lattice_critical_dt", || {
+        let m = model(lat)?;
+        *deref_mut(dt, "dt")? = m.critical_dt();
+        Ok(())
+    })
+}
+
+/// Set the time step `dt` (s, finite, > 0, at most `dlsm_lattice_critical_dt`; a larger one is
+/// refused with DLSM_STATUS_INVALID_ARGUMENT and a message giving the critical step).
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_set_dt(lat: *mut dlsm_lattice, dt: f64) -> dlsm_status {
+    boundary("dlsm_lattice_set_dt", || {
+        model_mut(lat)?.set_dt(dt)?;
+        Ok(())
+    })
+}
+
+/// The time step in use (s; `dt` required).
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_get_dt(
+    lat: *const dlsm_lattice,
+    dt: *mut f64,
+) -> dlsm_status {
+    boundary("dlsm_lattice_get_dt", || {
+        let m = model(lat)?;
+        *deref_mut(dt, "dt")? = m.dt();
+        Ok(())
+    })
+}
+
+/// Set the damping of the free DOFs (both 0 by default: undamped, energy-conserving).
+/// `mass_proportional`: coefficient c (1/s, finite, >= 0) of the force -c m v.
+/// `local`: Cundall local damping coefficient (dimensionless, in [0, 1)) of the force
+/// -local |F| sign(v), per component.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_set_damping(
+    lat: *mut dlsm_lattice,
+    mass_proportional: f64,
+    local: f64,
+) -> dlsm_status {
+    boundary("dlsm_lattice_set_damping", || {
+        model_mut(lat)?.set_damping(Damping {
+            mass_proportional,
+            local,
+        })?;
+        Ok(())
+    })
+}
+
+/// Size of the lattice's own thread pool: `threads` >= 1, or 0 for one thread per core.
+/// The default is 1, so a host that runs its own MPI ranks or OpenMP threads is not
+/// oversubscribed. Results are bit-identical for any thread count. The pool belongs to this
+/// lattice; it is used only inside calls on the lattice.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_set_threads(
+    lat: *mut dlsm_lattice,
+    threads: usize,
+) -> dlsm_status {
+    boundary("dlsm_lattice_set_threads", || {
+        model_mut(lat)?.set_threads(threads)?;
+        Ok(())
+    })
+}
+
+/// The number of threads of the lattice's pool (`threads` required; 0 was resolved to the
+/// core count when set).
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_get_threads(
+    lat: *const dlsm_lattice,
+    threads: *mut usize,
+) -> dlsm_status {
+    boundary("dlsm_lattice_get_threads", || {
+        let m = model(lat)?;
+        *deref_mut(threads, "threads")? = m.threads();
+        Ok(())
+    })
+}
+
+// ---- boundary conditions and loads ----------------------------------------------------------
+
+/// Prescribe (or free) the DOF `axis` (a `dlsm_axis`) of each of the `n` particles
+/// `particles[n]` (indices < `dlsm_lattice_num_particles`).
+///
+/// `kind` (a `dlsm_bc_kind`): `DLSM_BC_FREE` frees the DOF; `DLSM_BC_VALUE` holds it at
+/// `value` (m) and moves the particle there now (its velocity on that axis is zeroed);
+/// `DLSM_BC_VELOCITY` moves it at `value` (m/s) from its current displacement. `value` must be
+/// finite (FREE ignores it). Call again at any time to change a prescription (e.g. a VALUE
+/// re-prescribed every step drives a DOF along a curve). Every index and argument is checked
+/// before anything changes: on failure no DOF is touched. With `n == 0` `particles` may be NULL.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_prescribe(
+    lat: *mut dlsm_lattice,
+    particles: *const usize,
+    n: usize,
+    axis: i32,
+    kind: i32,
+    value: f64,
+) -> dlsm_status {
+    boundary("dlsm_lattice_prescribe", || {
+        let m = model_mut(lat)?;
+        let idx = slice(particles, elements::<usize>(n, 1, "n")?, "particles")?;
+        let axis = axis_of(axis)?;
+        check_finite("value", value)?;
+        let what = match kind {
+            0 => Prescribed::Free,
+            1 => Prescribed::Value(value),
+            2 => Prescribed::Velocity(value),
+            k => {
+                return Err(Error::invalid(format!(
+                    "kind = {k} is not a dlsm_bc_kind (0 FREE, 1 VALUE, 2 VELOCITY)"
+                ))
+                .into())
+            }
+        };
+        check_indices(idx, m.num_particles())?;
+        for &p in idx {
+            m.prescribe(p, axis, what)?;
+        }
+        Ok(())
+    })
+}
+
+/// Select the particles of a box face: those whose coordinate on `axis` (a `dlsm_axis`) lies
+/// within d/4 of the lattice's minimum (`upper` = 0) or maximum (`upper` = 1; other values are
+/// refused). Indices are written in increasing order into `particles[capacity]`.
+///
+/// Two-call pattern: `*count` (required) always receives the number of particles selected;
+/// when `capacity` is smaller, nothing is written to `particles` and
+/// DLSM_STATUS_BUFFER_TOO_SMALL is returned with a message giving the size needed.
+/// `particles` may be NULL when `capacity` is 0.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_select_face(
+    lat: *const dlsm_lattice,
+    axis: i32,
+    upper: u8,
+    particles: *mut usize,
+    capacity: usize,
+    count: *mut usize,
+) -> dlsm_status {
+    boundary("dlsm_lattice_select_face", || {
+        let m = model(lat)?;
+        let axis = axis_of(axis)?;
+        let upper = flag_of(upper, "upper")?;
+        let count = deref_mut(count, "count")?;
+        let sel = m.lattice().face(axis, upper);
+        selection_out(&sel, particles, capacity, count)
+    })
+}
+
+/// Select the particles whose reference position lies in the axis-aligned box
+/// [lo, hi] (m, bounds included): `lo[3]` and `hi[3]` (required; not NaN, +-infinity allowed
+/// for an open side; lo <= hi on every axis). Indices are written in increasing order.
+/// Two-call pattern as for `dlsm_lattice_select_face`; `*count` may be 0.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_select_box(
+    lat: *const dlsm_lattice,
+    lo: *const f64,
+    hi: *const f64,
+    particles: *mut usize,
+    capacity: usize,
+    count: *mut usize,
+) -> dlsm_status {
+    boundary("dlsm_lattice_select_box", || {
+        let m = model(lat)?;
+        let lo = slice(lo, 3, "lo")?;
+        let hi = slice(hi, 3, "hi")?;
+        let count = deref_mut(count, "count")?;
+        let (mut l, mut h) = ([0.0; 3], [0.0; 3]);
+        for a in 0..3 {
+            if lo[a].is_nan() || hi[a].is_nan() {
+                return Err(Error::invalid(format!("lo[{a}] and hi[{a}] must not be NaN")).into());
+            }
+            if lo[a] > hi[a] {
+                return Err(Error::invalid(format!(
+                    "lo[{a}] = {} > hi[{a}] = {}: an empty box",
+                    lo[a], hi[a]
+                ))
+                .into());
+            }
+            l[a] = lo[a];
+            h[a] = hi[a];
+        }
+        let sel = m.lattice().inside(l, h);
+        selection_out(&sel, particles, capacity, count)
+    })
+}
+
+/// Set the external force on each of the `n` particles `particles[n]` to
+/// `forces[3 n]` (N, finite, interleaved fx0,fy0,fz0,...). Forces are held until changed (set
+/// 0 to remove one) and act on free DOFs only. A particle listed twice gets its last force.
+/// Every index and force is checked before anything changes. With `n == 0` both arrays may be
+/// NULL.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_set_external_forces(
+    lat: *mut dlsm_lattice,
+    particles: *const usize,
+    n: usize,
+    forces: *const f64,
+) -> dlsm_status {
+    boundary("dlsm_lattice_set_external_forces", || {
+        let m = model_mut(lat)?;
+        let idx = slice(particles, elements::<usize>(n, 1, "n")?, "particles")?;
+        let f = vec3_in(forces, n, "forces")?;
+        check_indices(idx, m.num_particles())?;
+        if let Some(k) = f.iter().position(|v| v.iter().any(|x| !x.is_finite())) {
+            return Err(Error::invalid(format!(
+                "forces[{}..{}] (particle {}) must be finite",
+                3 * k,
+                3 * k + 3,
+                idx[k]
+            ))
+            .into());
+        }
+        for (&p, fp) in idx.iter().zip(&f) {
+            m.set_external_force(p, *fp)?;
+        }
+        Ok(())
+    })
+}
+
+/// Replace every displacement with `u[3 n]` (m, finite, interleaved); `n` must equal
+/// `dlsm_lattice_num_particles`. Prescriptions are kept (a prescribed DOF returns to its
+/// prescribed path at the next step). Velocities are not changed.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_set_displacements(
+    lat: *mut dlsm_lattice,
+    u: *const f64,
+    n: usize,
+) -> dlsm_status {
+    boundary("dlsm_lattice_set_displacements", || {
+        let m = model_mut(lat)?;
+        let u = vec3_in(u, n, "u")?;
+        m.set_displacements(&u)?;
+        Ok(())
+    })
+}
+
+/// Replace every velocity with `v[3 n]` (m/s, finite, interleaved); `n` must equal
+/// `dlsm_lattice_num_particles`. Taken as the velocity at both half steps around the current
+/// time.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_set_velocities(
+    lat: *mut dlsm_lattice,
+    v: *const f64,
+    n: usize,
+) -> dlsm_status {
+    boundary("dlsm_lattice_set_velocities", || {
+        let m = model_mut(lat)?;
+        let v = vec3_in(v, n, "v")?;
+        m.set_velocities(&v)?;
+        Ok(())
+    })
+}
+
+// ---- solving --------------------------------------------------------------------------------
+
+/// Static equilibrium of the linear-elastic lattice under the current prescriptions and
+/// external forces: Jacobi-preconditioned conjugate gradients on the free DOFs until the
+/// out-of-balance force is at most `tol` (finite, > 0) times the internal force norm, within
+/// `max_iter` iterations. On success the displacements hold the solution and velocities are
+/// zeroed (prescribed-velocity DOFs keep their velocity); `*iterations` (may be NULL) and
+/// `*residual` (relative, dimensionless; may be NULL) are written. Not converging, or a model
+/// not constrained against rigid motion, returns DLSM_STATUS_NUMERICAL with the reached residual
+/// in the message. Time does not advance.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_static_solve(
+    lat: *mut dlsm_lattice,
+    tol: f64,
+    max_iter: usize,
+    iterations: *mut usize,
+    residual: *mut f64,
+) -> dlsm_status {
+    boundary("dlsm_lattice_static_solve", || {
+        let info = model_mut(lat)?.static_solve(tol, max_iter)?;
+        put(iterations, info.iterations);
+        put(residual, info.relative_residual);
+        Ok(())
+    })
+}
+
+/// Advance `n_steps` explicit central-difference steps of `dlsm_lattice_get_dt` each.
+/// An instability (a particle moving more than 0.1 spacing in one step, or a non-finite value)
+/// stops the run and returns DLSM_STATUS_NUMERICAL with the step and time in the message; the
+/// offending step is not applied and the state stays finite (the steps before it are kept:
+/// read `dlsm_lattice_steps`). Uses the lattice's thread pool.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_step(lat: *mut dlsm_lattice, n_steps: u64) -> dlsm_status {
+    boundary("dlsm_lattice_step", || {
+        model_mut(lat)?.step(n_steps)?;
+        Ok(())
+    })
+}
+
+// ---- queries --------------------------------------------------------------------------------
+
+/// The number of particles N (`n` required).
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_num_particles(
+    lat: *const dlsm_lattice,
+    n: *mut usize,
+) -> dlsm_status {
+    boundary("dlsm_lattice_num_particles", || {
+        let m = model(lat)?;
+        *deref_mut(n, "n")? = m.num_particles();
+        Ok(())
+    })
+}
+
+/// The number of bonds (`n` required).
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_num_bonds(
+    lat: *const dlsm_lattice,
+    n: *mut usize,
+) -> dlsm_status {
+    boundary("dlsm_lattice_num_bonds", || {
+        let m = model(lat)?;
+        *deref_mut(n, "n")? = m.num_bonds();
+        Ok(())
+    })
+}
+
+/// The particle spacing d (m; `spacing` required).
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_spacing(
+    lat: *const dlsm_lattice,
+    spacing: *mut f64,
+) -> dlsm_status {
+    boundary("dlsm_lattice_spacing", || {
+        let m = model(lat)?;
+        *deref_mut(spacing, "spacing")? = m.lattice().spacing;
+        Ok(())
+    })
+}
+
+/// The bonds' particle pairs into `ij[capacity]`, interleaved i0,j0,i1,j1,... with i < j:
+/// 2 x `dlsm_lattice_num_bonds` values are needed (a smaller `capacity` returns
+/// DLSM_STATUS_BUFFER_TOO_SMALL stating the size). Bond b's index is its position here.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_bonds(
+    lat: *const dlsm_lattice,
+    ij: *mut u32,
+    capacity: usize,
+) -> dlsm_status {
+    boundary("dlsm_lattice_bonds", || {
+        let l = model(lat)?.lattice();
+        let need = 2 * l.num_bonds();
+        check_capacity("ij", capacity, need)?;
+        let out = slice_mut(ij, need, "ij")?;
+        for (b, o) in out.chunks_exact_mut(2).enumerate() {
+            o[0] = l.bond_i[b];
+            o[1] = l.bond_j[b];
+        }
+        Ok(())
+    })
+}
+
+/// Reference positions (m) into `buf[capacity]`, interleaved x0,y0,z0,...: 3N doubles are
+/// needed (a smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size).
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_positions(
+    lat: *const dlsm_lattice,
+    buf: *mut f64,
+    capacity: usize,
+) -> dlsm_status {
+    boundary("dlsm_lattice_positions", || {
+        vec3_out(buf, capacity, model(lat)?.positions())
+    })
+}
+
+/// Displacements at the current time (m) into `buf[capacity]`, interleaved: 3N doubles needed
+/// (a smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size).
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_displacements(
+    lat: *const dlsm_lattice,
+    buf: *mut f64,
+    capacity: usize,
+) -> dlsm_status {
+    boundary("dlsm_lattice_displacements", || {
+        vec3_out(buf, capacity, model(lat)?.displacements())
+    })
+}
+
+/// Velocities (m/s) of the last half step (t - dt/2, the leapfrog velocity) into
+/// `buf[capacity]`, interleaved: 3N doubles needed (a smaller `capacity` returns
+/// DLSM_STATUS_BUFFER_TOO_SMALL stating the size).
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_velocities(
+    lat: *const dlsm_lattice,
+    buf: *mut f64,
+    capacity: usize,
+) -> dlsm_status {
+    boundary("dlsm_lattice_velocities", || {
+        vec3_out(buf, capacity, model(lat)?.velocities())
+    })
+}
+
+/// Internal (bond) force on each particle (N) at the current displacements into
+/// `buf[capacity]`, interleaved: 3N doubles needed. At a held DOF in equilibrium, minus this
+/// force is the support reaction. Computed on demand (one force pass).
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_internal_forces(
+    lat: *mut dlsm_lattice,
+    buf: *mut f64,
+    capacity: usize,
+) -> dlsm_status {
+    boundary("dlsm_lattice_internal_forces", || {
+        let m = model_mut(lat)?;
+        check_capacity("buf", capacity, 3 * m.num_particles())?;
+        let f = m.internal_forces();
+        vec3_out(buf, capacity, &f)
+    })
+}
+
+/// Least-squares particle strains (dimensionless) of the current displacements into
+/// `buf[capacity]`: 6N doubles needed, per particle [xx, yy, zz, yz, xz, xy] (tensor shear
+/// components, not engineering ones). Computed on demand; a smaller `capacity` returns
+/// DLSM_STATUS_BUFFER_TOO_SMALL stating the size.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_strains(
+    lat: *mut dlsm_lattice,
+    buf: *mut f64,
+    capacity: usize,
+) -> dlsm_status {
+    boundary("dlsm_lattice_strains", || {
+        let m = model_mut(lat)?;
+        let need = elements::<f64>(m.num_particles(), 6, "N")?;
+        check_capacity("buf", capacity, need)?;
+        let out = slice_mut(buf, need, "buf")?;
+        for (o, e) in out.chunks_exact_mut(6).zip(m.strains()) {
+            o.copy_from_slice(e);
+        }
+        Ok(())
+    })
+}
+
+/// Energies (J) at the last completed integer time level, t - dt (t itself before the first
+/// step). Each output may be NULL. `kinetic`: 1/2 sum m v(t-3dt/2) . v(t-dt/2), the kinetic
+/// energy central differences conserve. `elastic`: spring energy. `external_work`: work done
+/// on the lattice by prescribed DOFs and external forces since creation. `damping_work`:
+/// energy removed by damping. Undamped, kinetic + elastic = external_work up to round-off,
+/// except that `dlsm_lattice_static_solve` sets displacements without counting their work.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_energies(
+    lat: *mut dlsm_lattice,
+    kinetic: *mut f64,
+    elastic: *mut f64,
+    external_work: *mut f64,
+    damping_work: *mut f64,
+) -> dlsm_status {
+    boundary("dlsm_lattice_energies", || {
+        let e = model_mut(lat)?.energies();
+        put(kinetic, e.kinetic);
+        put(elastic, e.elastic);
+        put(external_work, e.external_work);
+        put(damping_work, e.damping);
+        Ok(())
+    })
+}
+
+/// The simulated time t (s; `t` required): steps taken x their time steps.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_time(lat: *const dlsm_lattice, t: *mut f64) -> dlsm_status {
+    boundary("dlsm_lattice_time", || {
+        let m = model(lat)?;
+        *deref_mut(t, "t")? = m.time();
+        Ok(())
+    })
+}
+
+/// The number of steps taken since creation (`n` required).
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_steps(lat: *const dlsm_lattice, n: *mut u64) -> dlsm_status {
+    boundary("dlsm_lattice_steps", || {
+        let m = model(lat)?;
+        *deref_mut(n, "n")? = m.steps_taken();
+        Ok(())
+    })
+}

@@ -1,0 +1,196 @@
+//! Fracture bookkeeping of a lattice: which bonds may break, each bond's law state and energy
+//! account, pre-cracks, and the log of broken bonds. The law itself is in `law.rs`.
+
+use crate::law::{BondState, CohesiveLaw};
+use crate::lattice::Lattice;
+use crate::springs::BondKinematics;
+
+/// What the cohesive law reads as a bond's deformation `u`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LawVariable {
+    /// The normal elongation u_ij . n (default).
+    Normal,
+    /// The norm of normal plus shear deformation, sqrt(u_n^2 + |u_s|^2), while the bond is in
+    /// tension (u_n > 0); in compression the normal elongation (contact, no cohesive damage).
+    /// The paper writes "u represents the norm of u".
+    Norm,
+}
+
+/// Which bonds may break.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Breakable {
+    /// Every bond.
+    All,
+    /// Only bonds that cross the plane `x[axis] = value` (their ends lie strictly on both sides).
+    CrossingPlane { axis: usize, value: f64 },
+    /// Only bonds whose midpoint lies inside the box [lo, hi].
+    InsideBox { lo: [f64; 3], hi: [f64; 3] },
+}
+
+impl Breakable {
+    pub(crate) fn admits(&self, lat: &Lattice, b: usize) -> bool {
+        let (pi, pj) = (lat.pos[lat.bond_i[b] as usize], lat.pos[lat.bond_j[b] as usize]);
+        match *self {
+            Breakable::All => true,
+            Breakable::CrossingPlane { axis, value } => (pi[axis] - value) * (pj[axis] - value) < 0.0,
+            Breakable::InsideBox { lo, hi } => (0..3).all(|a| {
+                let m = 0.5 * (pi[a] + pj[a]);
+                m >= lo[a] && m <= hi[a]
+            }),
+        }
+    }
+}
+
+/// A bond broken by the law.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C)]
+pub struct BrokenBond {
+    pub i: u32,
+    pub j: u32,
+    /// Time (s) of the step in which it broke (the law evaluated at that time level).
+    pub time: f64,
+    /// Reference midpoint (m).
+    pub midpoint: [f64; 3],
+}
+
+/// Per-bond law record. Touched only for breakable bonds, so a model where few bonds may
+/// break pays little for it (untouched pages of a zeroed allocation stay unmapped).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct BondRecord {
+    pub state: BondState,
+    /// Work done on the bond since fracture was switched on, plus the energy it then stored (J).
+    pub work: f64,
+    /// Previous (u_n, u_s) and their forces, for the trapezoidal work increment.
+    pub x_old: [f64; 4],
+    pub f_old: [f64; 4],
+    /// True once the record was started (fracture switched on with this bond intact).
+    pub started: bool,
+}
+
+/// Forces and stored energy of one bond for its kinematics and law record.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct BondResponse {
+    /// Normal force (N, > 0 tension).
+    pub fnorm: f64,
+    /// Factor on k_s u_s.
+    pub shear_scale: f64,
+    /// Stored (recoverable) energy (J): the damaged secant's.
+    pub stored: f64,
+}
+
+/// Response of a broken bond: compression-only contact, no shear.
+#[inline]
+pub fn broken_response(kn: f64, k: &BondKinematics) -> BondResponse {
+    let c = k.un.min(0.0);
+    BondResponse { fnorm: kn * c, shear_scale: 0.0, stored: 0.5 * kn * c * c }
+}
+
+/// Response of an intact linear spring.
+#[inline]
+pub fn elastic_response(kn: f64, ks: f64, k: &BondKinematics) -> BondResponse {
+    let us2 = k.us[0] * k.us[0] + k.us[1] * k.us[1] + k.us[2] * k.us[2];
+    BondResponse { fnorm: kn * k.un, shear_scale: 1.0, stored: 0.5 * kn * k.un * k.un + 0.5 * ks * us2 }
+}
+
+#[inline]
+pub fn law_variable(var: LawVariable, k: &BondKinematics) -> f64 {
+    match var {
+        LawVariable::Normal => k.un,
+        LawVariable::Norm => {
+            if k.un > 0.0 {
+                (k.un * k.un + k.us[0] * k.us[0] + k.us[1] * k.us[1] + k.us[2] * k.us[2]).sqrt()
+            } else {
+                k.un
+            }
+        }
+    }
+}
+
+/// Ratio of a state's damaged secant to k_n (1 undamaged, 0 broken).
+#[inline]
+pub fn secant_ratio(kn: f64, s: &BondState) -> f64 {
+    if s.broken != 0 {
+        0.0
+    } else if s.u_max > 0.0 {
+        (s.f_max / s.u_max) / kn
+    } else {
+        1.0
+    }
+}
+
+/// Evaluate the law for one breakable bond and update its record. Returns the response and
+/// whether it broke now. Normal and shear forces are scaled by the same ratio f / (k_n u).
+#[inline]
+pub fn law_response(
+    law: &CohesiveLaw,
+    var: LawVariable,
+    kn: f64,
+    ks: f64,
+    dt: f64,
+    k: &BondKinematics,
+    rec: &mut BondRecord,
+) -> (BondResponse, bool) {
+    let u = law_variable(var, k);
+    let e = law.eval(&rec.state, u, dt);
+    rec.state = e.state;
+    let resp = if e.state.broken != 0 {
+        broken_response(kn, k)
+    } else {
+        let d = secant_ratio(kn, &e.state);
+        let us2 = k.us[0] * k.us[0] + k.us[1] * k.us[1] + k.us[2] * k.us[2];
+        if u > 0.0 {
+            let s = e.force / (kn * u);
+            let kn_st = if k.un > 0.0 { d * kn } else { kn };
+            BondResponse { fnorm: s * kn * k.un, shear_scale: s, stored: 0.5 * kn_st * k.un * k.un + 0.5 * d * ks * us2 }
+        } else {
+            BondResponse { fnorm: kn * k.un, shear_scale: d, stored: 0.5 * kn * k.un * k.un + 0.5 * d * ks * us2 }
+        }
+    };
+    // Work done on the bond over the step (trapezoid in u_n and u_s).
+    let fs = ks * resp.shear_scale;
+    let x = [k.un, k.us[0], k.us[1], k.us[2]];
+    let f = [resp.fnorm, fs * k.us[0], fs * k.us[1], fs * k.us[2]];
+    for a in 0..4 {
+        rec.work += 0.5 * (rec.f_old[a] + f[a]) * (x[a] - rec.x_old[a]);
+    }
+    rec.x_old = x;
+    rec.f_old = f;
+    (resp, e.broke_now)
+}
+
+/// Start a record at the current kinematics: no rate spike on the first step, work = stored.
+pub fn start_record(var: LawVariable, kn: f64, ks: f64, k: &BondKinematics, rec: &mut BondRecord) {
+    let r = elastic_response(kn, ks, k);
+    rec.state.u_prev = law_variable(var, k);
+    rec.x_old = [k.un, k.us[0], k.us[1], k.us[2]];
+    rec.f_old = [r.fnorm, ks * k.us[0], ks * k.us[1], ks * k.us[2]];
+    rec.work = r.stored;
+    rec.started = true;
+}
+
+/// Stored energy of a breakable bond for its record at kinematics k (no state change).
+#[inline]
+pub fn stored_energy(var: LawVariable, kn: f64, ks: f64, k: &BondKinematics, s: &BondState) -> f64 {
+    if s.broken != 0 {
+        return broken_response(kn, k).stored;
+    }
+    let d = secant_ratio(kn, s);
+    let us2 = k.us[0] * k.us[0] + k.us[1] * k.us[1] + k.us[2] * k.us[2];
+    let u = law_variable(var, k);
+    let kn_st = if u > 0.0 && k.un > 0.0 { d * kn } else { kn };
+    0.5 * kn_st * k.un * k.un + 0.5 * d * ks * us2
+}
+
+/// Does the bond from a to b cross the axis-aligned rectangle in the plane x[axis] = value,
+/// spanning [lo, hi] in the other two axes (lo/hi given as 3-vectors; the `axis` entry ignored)?
+pub fn crosses_rectangle(a: &[f64; 3], b: &[f64; 3], axis: usize, value: f64, lo: &[f64; 3], hi: &[f64; 3]) -> bool {
+    let (da, db) = (a[axis] - value, b[axis] - value);
+    if da * db >= 0.0 {
+        return false;
+    }
+    let t = da / (da - db);
+    (0..3).filter(|&c| c != axis).all(|c| {
+        let x = a[c] + t * (b[c] - a[c]);
+        x >= lo[c] && x <= hi[c]
+    })
+}

@@ -1,0 +1,615 @@
+//! The C examples harness: compiles every `examples_c/*.c` (C99, -Wall -Wextra -Werror) and
+//! every `examples_c/*.cpp` (-Wall -Werror) against `include/dlsm.h` and the static library this
+//! test binary was built with, runs each (with a timeout), and checks that it exits with 0 and
+//! that its stdout ends with the line `<name>: OK` (`<stem>` for C, `<stem>_cpp` or `<stem>`
+//! for C++). Examples listed in `CHECKS` also get their printed values checked.
+//!
+//! Adding an example: drop the file into `examples_c/`; it is picked up automatically.
+//! Adding a check: write `fn check_<name>(stdout: &str) -> Result<(), String>` and add one line
+//! to `CHECKS`.
+//!
+//! `DLSM_C_EXAMPLES=wave_speed,errors cargo test --test c_examples` runs only those examples.
+
+// Negated comparisons are meant: a NaN must fail each check.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+use std::collections::HashMap;
+use std::ffi::CStr;
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// A run that takes longer is killed and fails.
+const RUN_TIMEOUT: Duration = Duration::from_secs(120);
+
+type Check = fn(&str) -> Result<(), String>;
+
+/// Per-example checks of printed values, by file stem. One line per example.
+const CHECKS: &[(&str, Check)] = &[
+    ("wave_speed", check_wave_speed),
+    ("errors", check_errors),
+    ("law_bar", check_law_bar),
+    ("law_batch", check_law_batch),
+];
+
+// ---- build and run ------------------------------------------------------------------------
+
+fn manifest_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The target triple of this test binary (tests always run on the host): `TARGET` if set,
+/// else the host line of `rustc -vV`, else a guess from the build constants.
+fn target_triple() -> String {
+    if let Ok(t) = std::env::var("TARGET") {
+        return t;
+    }
+    let rustc = std::env::var("RUSTC").unwrap_or_else(|_| "rustc".to_string());
+    if let Ok(out) = Command::new(rustc).arg("-vV").output() {
+        let text = String::from_utf8_lossy(&out.stdout);
+        if let Some(h) = text.lines().find_map(|l| l.strip_prefix("host: ")) {
+            return h.trim().to_string();
+        }
+    }
+    match std::env::consts::OS {
+        "macos" => format!("{}-apple-darwin", std::env::consts::ARCH),
+        _ => format!("{}-unknown-linux-gnu", std::env::consts::ARCH),
+    }
+}
+
+/// The C or C++ compiler the `cc` crate picks (honours CC / CXX / CFLAGS / CXXFLAGS).
+/// Outside a build script cargo sets none of TARGET, HOST, OPT_LEVEL: set them here.
+fn compiler(cpp: bool) -> cc::Tool {
+    let triple = target_triple();
+    cc::Build::new()
+        .target(&triple)
+        .host(&triple)
+        .opt_level(2)
+        .debug(false)
+        .cargo_metadata(false)
+        .warnings(false)
+        .cpp(cpp)
+        .try_get_compiler()
+        .unwrap_or_else(|e| panic!("no C{} compiler found: {e}", if cpp { "++" } else { "" }))
+}
+
+/// Libraries the Rust standard library needs when linked statically into a C program.
+fn system_libs() -> &'static [&'static str] {
+    if cfg!(target_os = "macos") {
+        &["-lSystem", "-lc", "-lm"]
+    } else {
+        &[
+            "-lgcc_s",
+            "-lutil",
+            "-lrt",
+            "-lpthread",
+            "-lm",
+            "-ldl",
+            "-lc",
+        ]
+    }
+}
+
+/// `libdlsm.a` built together with this test binary's library.
+///
+/// The crate lists `staticlib` in `crate-type`, so every build of the library (one rustc run)
+/// writes `libdlsm.a` next to `libdlsm.rlib` in `target/<profile>/deps/`, the folder of this
+/// executable. `cargo test` does not copy them up to `target/<profile>/` (only `cargo build`
+/// does), so the copy there may be older or from the dev profile: the one in `deps/` is used,
+/// and it must come from the same build as the rlib this test links (same rustc run, so
+/// written within seconds of it); otherwise the C examples would test other code than the
+/// Rust tests.
+fn static_lib() -> PathBuf {
+    let exe = std::env::current_exe().expect("current_exe");
+    let deps = exe.parent().expect("deps dir");
+    let profile = deps.parent().expect("profile dir");
+    let (name, rlib) = if cfg!(windows) {
+        ("dlsm.lib", "libdlsm.rlib")
+    } else {
+        ("libdlsm.a", "libdlsm.rlib")
+    };
+    let mtime = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
+    for dir in [deps, profile] {
+        let (lib, rl) = (dir.join(name), dir.join(rlib));
+        let (Some(tl), Some(tr)) = (mtime(&lib), mtime(&rl)) else {
+            continue;
+        };
+        let gap = tl
+            .duration_since(tr)
+            .or_else(|e| Ok::<_, ()>(e.duration()))
+            .unwrap();
+        assert!(
+            gap < Duration::from_secs(120),
+            "{} and {} were written {:.0} s apart: they are not from the same build; \
+             run `cargo test` again (or `cargo clean -p dlsm`)",
+            lib.display(),
+            rl.display(),
+            gap.as_secs_f64()
+        );
+        return lib;
+    }
+    panic!(
+        "{name} not found next to {rlib} in {} or {}: is `staticlib` still in the crate-type?",
+        deps.display(),
+        profile.display()
+    );
+}
+
+fn out_dir() -> PathBuf {
+    let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("c_examples");
+    std::fs::create_dir_all(&d).expect("create the examples build folder");
+    d
+}
+
+/// One example source: its stem and language.
+#[derive(Clone, Debug)]
+struct Example {
+    src: PathBuf,
+    stem: String,
+    cpp: bool,
+}
+
+impl Example {
+    /// Executable and log names: `<stem>_c` / `<stem>_cpp`, so `x.c` and `x.cpp` may coexist.
+    fn id(&self) -> String {
+        format!("{}_{}", self.stem, if self.cpp { "cpp" } else { "c" })
+    }
+    /// Accepted final lines.
+    fn ok_lines(&self) -> Vec<String> {
+        if self.cpp {
+            vec![
+                format!("{}_cpp: OK", self.stem),
+                format!("{}: OK", self.stem),
+            ]
+        } else {
+            vec![format!("{}: OK", self.stem)]
+        }
+    }
+}
+
+fn examples() -> Vec<Example> {
+    let dir = manifest_dir().join("examples_c");
+    let mut v: Vec<Example> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", dir.display()))
+        .flatten()
+        .map(|e| e.path())
+        .filter_map(|p| {
+            let cpp = match p.extension().and_then(|e| e.to_str()) {
+                Some("c") => false,
+                Some("cpp") => true,
+                _ => return None,
+            };
+            let stem = p.file_stem()?.to_str()?.to_string();
+            Some(Example { src: p, stem, cpp })
+        })
+        .collect();
+    v.sort_by(|a, b| a.src.cmp(&b.src));
+    v
+}
+
+/// Compile and link one example; returns the executable.
+fn build(ex: &Example, lib: &Path) -> Result<PathBuf, String> {
+    let exe = out_dir().join(ex.id());
+    let tool = compiler(ex.cpp);
+    let mut cmd = tool.to_command();
+    if ex.cpp {
+        cmd.args(["-Wall", "-Werror"]);
+    } else {
+        cmd.args(["-std=c99", "-Wall", "-Wextra", "-Werror"]);
+    }
+    cmd.arg("-I")
+        .arg(manifest_dir().join("include"))
+        .arg(&ex.src)
+        .arg(lib)
+        .args(system_libs())
+        .arg("-o")
+        .arg(&exe);
+    let out = cmd
+        .output()
+        .map_err(|e| format!("cannot run {:?}: {e}", tool.path()))?;
+    if !out.status.success() {
+        return Err(format!(
+            "compiling {} failed ({}):\n{:?}\n{}{}",
+            ex.src.display(),
+            out.status,
+            cmd,
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        ));
+    }
+    Ok(exe)
+}
+
+/// Run an executable with a timeout; returns (stdout, stderr) when it exits with 0.
+fn run(ex: &Example, exe: &Path) -> Result<(String, String), String> {
+    let dir = out_dir();
+    let (so, se) = (
+        dir.join(format!("{}.stdout", ex.id())),
+        dir.join(format!("{}.stderr", ex.id())),
+    );
+    let mut child = Command::new(exe)
+        .current_dir(manifest_dir())
+        .stdin(Stdio::null())
+        .stdout(File::create(&so).map_err(|e| e.to_string())?)
+        .stderr(File::create(&se).map_err(|e| e.to_string())?)
+        .spawn()
+        .map_err(|e| format!("cannot start {}: {e}", exe.display()))?;
+    let t0 = Instant::now();
+    let status = loop {
+        match child.try_wait().map_err(|e| e.to_string())? {
+            Some(s) => break Some(s),
+            None if t0.elapsed() > RUN_TIMEOUT => {
+                let _ = child.kill();
+                let _ = child.wait();
+                break None;
+            }
+            None => std::thread::sleep(Duration::from_millis(20)),
+        }
+    };
+    let stdout = std::fs::read_to_string(&so).unwrap_or_default();
+    let stderr = std::fs::read_to_string(&se).unwrap_or_default();
+    match status {
+        None => Err(format!(
+            "timed out after {RUN_TIMEOUT:?}\nstdout:\n{stdout}\nstderr:\n{stderr}"
+        )),
+        Some(s) if !s.success() => Err(format!(
+            "exited with {s}\nstdout:\n{stdout}\nstderr:\n{stderr}"
+        )),
+        Some(_) => Ok((stdout, stderr)),
+    }
+}
+
+/// Build, run and check one example; the summary on success, the reason on failure.
+fn build_run_check(ex: &Example, lib: &Path) -> Result<String, String> {
+    let t0 = Instant::now();
+    let exe = build(ex, lib)?;
+    let (stdout, stderr) = run(ex, &exe)?;
+    let last = stdout
+        .lines()
+        .rev()
+        .find(|l| !l.trim().is_empty())
+        .unwrap_or("");
+    if !ex.ok_lines().iter().any(|ok| last.trim_end() == ok) {
+        return Err(format!(
+            "stdout does not end with `{}` (last line: `{last}`)\nstdout:\n{stdout}\nstderr:\n{stderr}",
+            ex.ok_lines()[0]
+        ));
+    }
+    if let Some((_, check)) = CHECKS.iter().find(|(n, _)| *n == ex.stem) {
+        check(&stdout).map_err(|e| format!("{e}\nstdout:\n{stdout}"))?;
+    }
+    Ok(format!("{} ({:.1} s)", ex.id(), t0.elapsed().as_secs_f64()))
+}
+
+#[test]
+fn c_examples() {
+    let lib = static_lib();
+    let all = examples();
+    for (name, _) in CHECKS {
+        assert!(
+            all.iter().any(|e| e.stem == *name),
+            "CHECKS names `{name}` but examples_c/ has no {name}.c or {name}.cpp"
+        );
+    }
+    let only: Option<Vec<String>> = std::env::var("DLSM_C_EXAMPLES").ok().map(|s| {
+        s.split(',')
+            .map(|x| x.trim().to_string())
+            .filter(|x| !x.is_empty())
+            .collect()
+    });
+    let chosen: Vec<Example> = all
+        .into_iter()
+        .filter(|e| {
+            only.as_ref()
+                .is_none_or(|o| o.contains(&e.stem) || o.contains(&e.id()))
+        })
+        .collect();
+    assert!(!chosen.is_empty(), "no C examples selected");
+    // Examples run in parallel, each in its own thread (they are separate processes).
+    let results: Vec<(String, Result<String, String>)> = std::thread::scope(|s| {
+        let handles: Vec<_> = chosen
+            .iter()
+            .map(|ex| (ex.id(), s.spawn(|| build_run_check(ex, &lib))))
+            .collect();
+        handles
+            .into_iter()
+            .map(|(id, h)| {
+                (
+                    id,
+                    h.join()
+                        .unwrap_or_else(|_| Err("the check panicked".to_string())),
+                )
+            })
+            .collect()
+    });
+    let mut failures = Vec::new();
+    for (id, r) in &results {
+        match r {
+            Ok(summary) => eprintln!("c example passed: {summary}"),
+            Err(e) => failures.push(format!("==== {id} ====\n{e}")),
+        }
+    }
+    assert!(
+        failures.is_empty(),
+        "{} of {} C examples failed:\n{}",
+        failures.len(),
+        results.len(),
+        failures.join("\n")
+    );
+}
+
+// ---- parsing helpers ----------------------------------------------------------------------
+
+/// The `key = value` pairs of one line (keys and values are single tokens).
+fn pairs(line: &str) -> HashMap<&str, &str> {
+    let t: Vec<&str> = line.split_whitespace().collect();
+    let mut m = HashMap::new();
+    for i in 0..t.len().saturating_sub(2) {
+        if t[i + 1] == "=" && t[i] != "=" && t[i + 2] != "=" {
+            m.insert(t[i], t[i + 2]);
+        }
+    }
+    m
+}
+
+fn num(m: &HashMap<&str, &str>, key: &str, line: &str) -> Result<f64, String> {
+    m.get(key)
+        .ok_or_else(|| format!("no `{key} = ` in `{line}`"))?
+        .parse::<f64>()
+        .map_err(|e| format!("`{key}` in `{line}`: {e}"))
+}
+
+/// The value of `key = value` on the first line that has it.
+fn value_of(stdout: &str, key: &str) -> Result<f64, String> {
+    for line in stdout.lines() {
+        let m = pairs(line);
+        if m.contains_key(key) {
+            return num(&m, key, line);
+        }
+    }
+    Err(format!("`{key} = ` was not printed"))
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs()
+}
+
+// ---- per-example checks -------------------------------------------------------------------
+
+/// The measured P-wave speed is within 3 % of theory, and the printed theory is the PMMA one.
+fn check_wave_speed(stdout: &str) -> Result<(), String> {
+    let sim = value_of(stdout, "c_p_sim_m_s")?;
+    let theory = value_of(stdout, "c_p_theory_m_s")?;
+    let pmma = dlsm::Material::pmma().p_wave_speed();
+    if rel(theory, pmma) > 1e-4 {
+        return Err(format!(
+            "c_p_theory_m_s = {theory}, but PMMA gives {pmma:.1} m/s"
+        ));
+    }
+    if !(rel(sim, theory) < 0.03) {
+        return Err(format!(
+            "c_p_sim_m_s = {sim} is not within 3 % of c_p_theory_m_s = {theory}"
+        ));
+    }
+    eprintln!(
+        "wave_speed: c_p = {sim} m/s against {theory} m/s ({:+.2} %)",
+        100.0 * (sim / theory - 1.0)
+    );
+    Ok(())
+}
+
+/// Every expected case was printed with its expected status, the status text is the library's
+/// own `dlsm_status_str`, and each message is present; the buffer message states the size.
+fn check_errors(stdout: &str) -> Result<(), String> {
+    const EXPECTED: &[(&str, &str)] = &[
+        ("new_box_null_out", "DLSM_STATUS_NULL_ARGUMENT"),
+        ("new_box_nan_spacing", "DLSM_STATUS_INVALID_ARGUMENT"),
+        ("new_box_zero_size", "DLSM_STATUS_INVALID_ARGUMENT"),
+        ("new_from_points_null_xyz", "DLSM_STATUS_NULL_ARGUMENT"),
+        ("set_material_poisson_0_5", "DLSM_STATUS_INVALID_ARGUMENT"),
+        (
+            "set_material_bad_alpha_convention",
+            "DLSM_STATUS_INVALID_ARGUMENT",
+        ),
+        ("set_shear_model_bad_enum", "DLSM_STATUS_INVALID_ARGUMENT"),
+        ("set_dt_above_critical", "DLSM_STATUS_INVALID_ARGUMENT"),
+        ("set_dt_nan", "DLSM_STATUS_INVALID_ARGUMENT"),
+        ("set_damping_local_1", "DLSM_STATUS_INVALID_ARGUMENT"),
+        ("critical_dt_null_out", "DLSM_STATUS_NULL_ARGUMENT"),
+        ("positions_buffer_too_small", "DLSM_STATUS_BUFFER_TOO_SMALL"),
+        ("positions_null_buffer", "DLSM_STATUS_NULL_ARGUMENT"),
+        ("select_face_count", "DLSM_STATUS_BUFFER_TOO_SMALL"),
+        ("select_face_bad_axis", "DLSM_STATUS_INVALID_ARGUMENT"),
+        ("select_face_bad_upper", "DLSM_STATUS_INVALID_ARGUMENT"),
+        ("prescribe_bad_axis", "DLSM_STATUS_INVALID_ARGUMENT"),
+        ("prescribe_bad_kind", "DLSM_STATUS_INVALID_ARGUMENT"),
+        ("prescribe_nan_value", "DLSM_STATUS_INVALID_ARGUMENT"),
+        ("prescribe_null_particles", "DLSM_STATUS_NULL_ARGUMENT"),
+        (
+            "prescribe_index_out_of_range",
+            "DLSM_STATUS_INVALID_ARGUMENT",
+        ),
+        (
+            "set_displacements_wrong_count",
+            "DLSM_STATUS_INVALID_ARGUMENT",
+        ),
+        ("step_null_lattice", "DLSM_STATUS_NULL_ARGUMENT"),
+        ("step_instability", "DLSM_STATUS_NUMERICAL"),
+        ("static_solve_not_converged", "DLSM_STATUS_NUMERICAL"),
+        ("law_delta1_ge_delta2", "DLSM_STATUS_INVALID_ARGUMENT"),
+        ("law_negative_gf", "DLSM_STATUS_INVALID_ARGUMENT"),
+        ("law_nan_sigma_max", "DLSM_STATUS_INVALID_ARGUMENT"),
+        ("law_zero_reference_rate", "DLSM_STATUS_INVALID_ARGUMENT"),
+        ("law_bad_kind", "DLSM_STATUS_INVALID_ARGUMENT"),
+        ("law_null_rate", "DLSM_STATUS_NULL_ARGUMENT"),
+    ];
+    const CHECKS_PRINTED: &[&str] = &[
+        "header_matches_library",
+        "failed_creation_leaves_out_untouched",
+        "buffer_message_states_size",
+        "select_face_count_written",
+        "failed_prescribe_changed_nothing",
+        "state_finite_after_instability",
+        "free_null_keeps_last_error",
+        "failed_law_creation_leaves_out_untouched",
+    ];
+    let status_text = |code: i32| -> String {
+        let p = dlsm::capi::common::dlsm_status_str(code);
+        unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()
+    };
+    let codes: HashMap<&str, i32> = [
+        ("DLSM_STATUS_OK", 0),
+        ("DLSM_STATUS_NULL_ARGUMENT", 1),
+        ("DLSM_STATUS_INVALID_ARGUMENT", 2),
+        ("DLSM_STATUS_BUFFER_TOO_SMALL", 3),
+        ("DLSM_STATUS_INVALID_STATE", 4),
+        ("DLSM_STATUS_NUMERICAL", 5),
+        ("DLSM_STATUS_INTERNAL", 6),
+    ]
+    .into_iter()
+    .collect();
+    let mut problems = Vec::new();
+    for (case, status) in EXPECTED {
+        let code = codes[status];
+        let head = format!(
+            "case {case}: status = {status} \"{}\" ({code}): ",
+            status_text(code)
+        );
+        match stdout
+            .lines()
+            .find(|l| l.starts_with(&format!("case {case}: ")))
+        {
+            None => problems.push(format!("case `{case}` was not printed")),
+            Some(l) if !l.starts_with(&head) => problems.push(format!(
+                "case `{case}`: expected a line starting `{head}`, got `{l}`"
+            )),
+            Some(l) => {
+                let msg = &l[head.len()..];
+                if !msg.starts_with("dlsm_") {
+                    problems.push(format!(
+                        "case `{case}`: the message `{msg}` does not name the function"
+                    ));
+                }
+                if *status == "DLSM_STATUS_BUFFER_TOO_SMALL" && !msg.contains("needed") {
+                    problems.push(format!(
+                        "case `{case}`: the message `{msg}` does not state the size needed"
+                    ));
+                }
+            }
+        }
+    }
+    for c in CHECKS_PRINTED {
+        if !stdout
+            .lines()
+            .any(|l| l.starts_with(&format!("check {c}: ok")))
+        {
+            problems.push(format!("`check {c}: ok` was not printed"));
+        }
+    }
+    if problems.is_empty() {
+        Ok(())
+    } else {
+        Err(problems.join("\n"))
+    }
+}
+
+/// law_bar: the single-bond works equal the same drive in Rust (1e-12 relative, same number of
+/// increments); the bar's dissipated energies are at least one element's static work to break,
+/// and the fastest pull dissipates more than twice the slowest.
+fn check_law_bar(stdout: &str) -> Result<(), String> {
+    use dlsm::law::{BondState, CohesiveLaw, LawKind, MaterialLawInputs, RateParams};
+    let law = CohesiveLaw::from_material(
+        LawKind::RdF,
+        2.204e5,
+        &MaterialLawInputs::pmma(),
+        RateParams::paper_rdf(),
+    )
+    .map_err(|e| e.to_string())?;
+    let drive = |rate: f64| -> (f64, u64) {
+        let du = law.params().u_ult / 20000.0;
+        let dt = du / rate;
+        let mut s = BondState::default();
+        let (mut f_prev, mut u_prev, mut w) = (0.0f64, 0.0f64, 0.0f64);
+        let mut k = 1u64;
+        loop {
+            let u = k as f64 * du;
+            let e = law.eval(&s, u, dt);
+            s = e.state;
+            w += 0.5 * (f_prev + e.force) * (u - u_prev);
+            if e.broke_now {
+                return (w, k);
+            }
+            f_prev = e.force;
+            u_prev = u;
+            k += 1;
+            assert!(k < 50_000_000, "the Rust drive at {rate} m/s never broke");
+        }
+    };
+    let mut problems = Vec::new();
+    let mut singles = 0;
+    let mut bar: Vec<(f64, f64)> = Vec::new();
+    for line in stdout.lines() {
+        let m = pairs(line);
+        if m.contains_key("single_rate") {
+            singles += 1;
+            let rate = num(&m, "single_rate", line)?;
+            let w_c = num(&m, "work_J", line)?;
+            let k_c = num(&m, "increments", line)? as u64;
+            let (w_r, k_r) = drive(rate);
+            if !(rel(w_c, w_r) <= 1e-12) {
+                problems.push(format!(
+                    "rate {rate} m/s: C work_J = {w_c:e}, Rust {w_r:e} (rel {:e})",
+                    rel(w_c, w_r)
+                ));
+            }
+            if k_c != k_r {
+                problems.push(format!(
+                    "rate {rate} m/s: C broke after {k_c} increments, Rust after {k_r}"
+                ));
+            }
+        } else if m.contains_key("rate_m_s") && m.contains_key("dissipated_J") {
+            bar.push((num(&m, "rate_m_s", line)?, num(&m, "dissipated_J", line)?));
+        }
+    }
+    if singles == 0 {
+        problems.push("no `single_rate = ` lines".to_string());
+    }
+    if bar.is_empty() {
+        problems.push("no `rate_m_s = ... dissipated_J = ` lines".to_string());
+    }
+    for &(r, w) in &bar {
+        if !(w >= 0.0) {
+            problems.push(format!("rate {r} m/s: dissipated_J = {w:e} < 0"));
+        }
+    }
+    // Each run breaks one element completely: at least its static work to break is dissipated.
+    // (Not monotonic in the rate: at 40 m/s the element next to the driven end breaks after a
+    // shorter loading history than the one that breaks at 10 m/s.)
+    let w_static = law.work_to_break(0.0);
+    for &(r, w) in &bar {
+        if !(w >= w_static) {
+            problems.push(format!("rate {r} m/s: dissipated_J = {w:e} below one element's static work {w_static:e}"));
+        }
+    }
+    let lo = bar.iter().copied().min_by(|a, b| a.0.total_cmp(&b.0));
+    let hi = bar.iter().copied().max_by(|a, b| a.0.total_cmp(&b.0));
+    if let (Some(lo), Some(hi)) = (lo, hi) {
+        if !(hi.1 > 2.0 * lo.1) {
+            problems.push(format!(
+                "dissipation at {} m/s ({:e} J) not well above that at {} m/s ({:e} J)",
+                hi.0, hi.1, lo.0, lo.1
+            ));
+        }
+    }
+    if problems.is_empty() {
+        Ok(())
+    } else {
+        Err(problems.join("\n"))
+    }
+}
+
+/// law_batch (C++) checks itself bit for bit; its OK line is all there is to see.
+fn check_law_batch(_stdout: &str) -> Result<(), String> {
+    Ok(())
+}

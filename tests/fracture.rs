@@ -1,0 +1,229 @@
+//! Fracture in the engine: breakable masks, pre-cracks, the energy audit, the broken-bond log,
+//! damage, and determinism of a fracturing run.
+
+mod common;
+use common::*;
+use dlsm::*;
+
+const D: f64 = 1e-4;
+
+struct Notched {
+    m: Model,
+    cut: usize,
+    ymid: f64,
+}
+
+/// A 30 x 16 x nz PMMA block with a 6.5 d edge notch on its centre plane, only that plane
+/// breakable, top and bottom rows pulled apart at `vel` (m/s) each.
+fn notched(nz: usize, kind: LawKind, vel: f64, configure: impl FnOnce(&mut Model)) -> Notched {
+    let (nx, ny) = (30usize, 16usize);
+    let lat = Lattice::new_box(nx, ny, nz, D).unwrap();
+    let mut m = Model::new(lat, Material::pmma(), AlphaConvention::Model).unwrap();
+    configure(&mut m);
+    let ymid = 0.5 * (ny - 1) as f64 * D;
+    let cut = m.cut_rectangle(1, ymid, [-1.0, 0.0, -1.0], [6.5 * D, 0.0, 1.0]).unwrap();
+    m.set_breakable(Breakable::CrossingPlane { axis: 1, value: ymid }).unwrap();
+    let rate = if kind == LawKind::RdP { RateParams::paper_rdp() } else { RateParams::paper_rdf() };
+    let law = m.law_from_material(kind, &MaterialLawInputs::pmma(), rate).unwrap();
+    m.set_law(law).unwrap();
+    m.set_fracture(true).unwrap();
+    for p in m.lattice().face(1, false) {
+        m.prescribe(p, 1, Prescribed::Velocity(-vel)).unwrap();
+    }
+    for p in m.lattice().face(1, true) {
+        m.prescribe(p, 1, Prescribed::Velocity(vel)).unwrap();
+    }
+    m.set_dt(0.5 * m.critical_dt()).unwrap();
+    Notched { m, cut, ymid }
+}
+
+/// Run until every breakable bond is broken; returns the largest audit imbalance relative to
+/// the external work done by then, and the broken bonds read through a cursor.
+fn run_to_separation(n: &mut Notched) -> (f64, Vec<BrokenBond>) {
+    let m = &mut n.m;
+    let e0 = m.energies();
+    let base = e0.kinetic + e0.elastic;
+    let breakable = m.breakable_mask().iter().filter(|&&b| b != 0).count();
+    let mut worst = 0.0f64;
+    let mut cursor = 0usize;
+    let mut fetched = Vec::new();
+    let mut w_max = 0.0f64;
+    let mut imbalances = Vec::new();
+    for _ in 0..1000 {
+        m.step(50).unwrap();
+        let e = m.energies();
+        let bal = e.external_work - (e.kinetic + e.elastic + e.dissipated - base);
+        w_max = w_max.max(e.external_work);
+        imbalances.push(bal);
+        // The cursor hands out only what broke since the last read.
+        let log = m.broken_log();
+        fetched.extend_from_slice(&log[cursor..]);
+        cursor = log.len();
+        if m.num_broken() + n.cut >= breakable {
+            break;
+        }
+    }
+    assert_eq!(m.num_broken() + n.cut, breakable, "the block did not separate");
+    for b in imbalances {
+        worst = worst.max(b.abs() / w_max);
+    }
+    (worst, fetched)
+}
+
+#[test]
+fn notched_block_breaks_only_breakable_bonds_and_closes_the_energy_audit() {
+    for kind in [LawKind::Ri, LawKind::RdF] {
+        let mut n = notched(2, kind, 1.0, |_| {});
+        let (worst, fetched) = run_to_separation(&mut n);
+        let m = &n.m;
+        eprintln!("{kind:?}: {} broken, {} cut, audit imbalance {:.3} % of the external work", m.num_broken(), n.cut, 100.0 * worst);
+        assert!(worst < 0.02, "{kind:?}: energy audit off by {:.2} %", 100.0 * worst);
+        // Only bonds crossing the centre plane broke, and each is reported once.
+        let lat = m.lattice();
+        let mask = m.breakable_mask();
+        let mut seen = std::collections::HashSet::new();
+        for bb in &fetched {
+            let (pi, pj) = (lat.pos[bb.i as usize], lat.pos[bb.j as usize]);
+            assert!((pi[1] - n.ymid) * (pj[1] - n.ymid) < 0.0, "bond {bb:?} does not cross the plane");
+            assert!(seen.insert((bb.i, bb.j)), "bond {:?} reported twice", (bb.i, bb.j));
+            assert!((bb.midpoint[1] - n.ymid).abs() < 1e-12);
+        }
+        assert_eq!(fetched.len(), m.num_broken());
+        assert_eq!(fetched, m.broken_log());
+        let broken_flags = m.broken_mask().iter().zip(mask).filter(|(b, k)| **b != 0 && **k == 0).count();
+        assert_eq!(broken_flags, 0, "a non-breakable bond broke");
+        // Times are non-decreasing and the notch-tip bonds go first.
+        assert!(fetched.windows(2).all(|w| w[0].time <= w[1].time));
+        assert!(fetched[0].midpoint[0] < 10.0 * D, "first break far from the notch: {:?}", fetched[0]);
+        // The lattice dissipated energy and the law never gave a negative account.
+        let mut m = n.m;
+        let e = m.energies();
+        assert!(e.dissipated > 0.0);
+        // Damage: the particles of the crack faces lost their crossing bonds (5 of 18 in the bulk).
+        let dmg = m.damage();
+        assert!(dmg.iter().all(|&x| (0.0..=1.0).contains(&x)));
+        assert!(dmg.iter().cloned().fold(0.0, f64::max) > 0.2);
+    }
+}
+
+/// The literal formulation (a broken bond removed from the fit at once) creates energy with
+/// k_s < 0: the audit must see it. This is what the default (freeze + fade) remedies.
+#[test]
+fn naive_fit_removal_creates_energy_and_the_audit_shows_it() {
+    let mut n = notched(2, LawKind::RdF, 1.0, |m| {
+        m.set_fit_weight(FitWeight::Binary);
+        m.set_fit_update(FitUpdate::Refit).unwrap();
+    });
+    let (worst, _) = run_to_separation(&mut n);
+    eprintln!("refit: audit imbalance {:.1} %", 100.0 * worst);
+    assert!(worst > 0.10, "expected the naive formulation to create > 10 % energy, saw {:.2} %", 100.0 * worst);
+}
+
+#[test]
+fn precrack_cuts_exactly_the_crossing_bonds() {
+    let lat = Lattice::new_box(12, 8, 3, D).unwrap();
+    let mut m = Model::new(lat, Material::pmma(), AlphaConvention::Model).unwrap();
+    let ymid = 3.5 * D;
+    let xend = 4.5 * D;
+    let cut = m.cut_rectangle(1, ymid, [-1.0, 0.0, -1.0], [xend, 0.0, 1.0]).unwrap();
+    // Brute force: bonds whose ends straddle y = ymid with the crossing point at x <= xend.
+    let l = m.lattice();
+    let mut expect = 0;
+    for b in 0..l.num_bonds() {
+        let (a, c) = (l.pos[l.bond_i[b] as usize], l.pos[l.bond_j[b] as usize]);
+        if (a[1] - ymid) * (c[1] - ymid) < 0.0 && 0.5 * (a[0] + c[0]) <= xend {
+            expect += 1;
+        }
+    }
+    // Per column of the notch (x = 0..4, 5 columns, 3 layers): 1 axial + up to 4 diagonals.
+    assert_eq!(cut, expect);
+    assert_eq!(m.num_cut(), cut);
+    assert_eq!(m.num_broken(), 0, "cuts are not law breaks");
+    // A cut bond carries no tension: pull the faces apart statically.
+    for p in m.lattice().face(1, false) {
+        m.prescribe(p, 1, Prescribed::Value(-1e-6)).unwrap();
+    }
+    for p in m.lattice().face(1, true) {
+        m.prescribe(p, 1, Prescribed::Value(1e-6)).unwrap();
+    }
+    m.static_solve(1e-10, 10_000).unwrap();
+    let f = m.bond_forces();
+    for b in 0..m.num_bonds() {
+        if m.broken_mask()[b] != 0 {
+            assert_eq!(f[b], [0.0; 3]);
+        }
+    }
+    // The notch opens: the faces at x = 0 separate more than far from it.
+    let u = m.displacements();
+    let at = |x: usize, y: usize| u[x + 12 * y][1];
+    assert!(at(0, 4) - at(0, 3) > 5.0 * (at(11, 4) - at(11, 3)));
+}
+
+#[test]
+fn fracture_off_keeps_bonds_elastic_and_switching_on_has_no_rate_spike() {
+    let mut n = notched(2, LawKind::RdF, 0.0, |_| {});
+    let m = &mut n.m;
+    m.set_fracture(false).unwrap();
+    // Overload statically far beyond strength: nothing breaks with fracture off.
+    for p in m.lattice().face(1, false) {
+        m.prescribe(p, 1, Prescribed::Value(-5e-5)).unwrap();
+    }
+    for p in m.lattice().face(1, true) {
+        m.prescribe(p, 1, Prescribed::Value(5e-5)).unwrap();
+    }
+    m.static_solve(1e-10, 10_000).unwrap();
+    m.step(20).unwrap();
+    assert_eq!(m.num_broken(), 0);
+    // Switch on: the first step evaluates rates from the current deformation, not from zero.
+    // At rest a static RD-F law equals RI; with a spike (u/dt ~ 1e3 m/s) u*-hat would be huge
+    // and the overloaded notch-tip bonds would survive. They must break at once instead.
+    let f = m.bond_forces();
+    let kn = m.micro().kn;
+    let u_ult = m.law().unwrap().params().u_ult;
+    let umax = (0..m.num_bonds())
+        .filter(|&b| m.breakable_mask()[b] != 0 && m.broken_mask()[b] == 0)
+        .map(|b| f[b].iter().zip(&m.lattice().bond_n[b]).map(|(a, c)| a * c).sum::<f64>() / kn)
+        .fold(0.0, f64::max);
+    assert!(umax > 1.2 * u_ult, "the static overload should exceed u*: {umax:.3e} vs {u_ult:.3e}");
+    m.set_fracture(true).unwrap();
+    m.step(1).unwrap();
+    assert!(m.num_broken() > 0, "overloaded notch-tip bonds should break in the first step");
+    let err = {
+        let lat = Lattice::new_box(3, 3, 3, D).unwrap();
+        let mut m2 = Model::new(lat, Material::pmma(), AlphaConvention::Model).unwrap();
+        m2.set_fracture(true).unwrap_err()
+    };
+    assert_eq!(err.kind, ErrorKind::InvalidState);
+}
+
+#[test]
+fn law_must_match_the_lattice_stiffness() {
+    let lat = Lattice::new_box(3, 3, 3, D).unwrap();
+    let mut m = Model::new(lat, Material::pmma(), AlphaConvention::Model).unwrap();
+    let law = CohesiveLaw::from_material(LawKind::Ri, 1.0e5, &MaterialLawInputs::pmma(), RateParams::paper_rdf()).unwrap();
+    assert_eq!(m.set_law(law).unwrap_err().kind, ErrorKind::InvalidArgument);
+    assert!(m.cut_rectangle(3, 0.0, [0.0; 3], [1.0; 3]).is_err());
+    assert!(m.cut_rectangle(1, f64::NAN, [0.0; 3], [1.0; 3]).is_err());
+    assert!(m.set_breakable(Breakable::CrossingPlane { axis: 5, value: 0.0 }).is_err());
+}
+
+#[test]
+fn fracturing_run_is_bit_identical_for_1_2_3_threads() {
+    let run = |threads: usize| {
+        let mut n = notched(3, LawKind::RdF, 2.0, |m| m.set_threads(threads).unwrap());
+        n.m.step(2500).unwrap();
+        assert!(n.m.num_broken() > 0, "no fracture happened in the window");
+        let u: Vec<u64> = n.m.displacements().iter().flatten().map(|x| x.to_bits()).collect();
+        let log: Vec<(u32, u32, u64)> = n.m.broken_log().iter().map(|b| (b.i, b.j, b.time.to_bits())).collect();
+        let e = n.m.energies();
+        (u, log, e.dissipated.to_bits(), e.elastic.to_bits())
+    };
+    let a = run(1);
+    assert_eq!(a, run(2));
+    assert_eq!(a, run(3));
+}
+
+#[allow(dead_code)]
+fn unused() {
+    let _ = rel(1.0, 1.0);
+}

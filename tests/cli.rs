@@ -1,0 +1,58 @@
+//! The `dlsm` command line: `dlsm params` prints the paper's numbers.
+
+use std::collections::HashMap;
+use std::process::Command;
+
+fn run(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_dlsm")).args(args).output().expect("run dlsm");
+    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into(), String::from_utf8_lossy(&out.stderr).into())
+}
+
+fn values(stdout: &str) -> HashMap<String, f64> {
+    stdout
+        .lines()
+        .filter_map(|l| {
+            let (k, v) = l.split_once(" = ")?;
+            Some((k.trim().to_string(), v.trim().parse::<f64>().ok()?))
+        })
+        .collect()
+}
+
+fn near(v: &HashMap<String, f64>, key: &str, want: f64, tol: f64) {
+    let got = *v.get(key).unwrap_or_else(|| panic!("`{key}` not printed"));
+    assert!(((got - want) / want).abs() <= tol, "{key} = {got}, want {want} within {tol}");
+}
+
+#[test]
+fn params_prints_the_paper_plate() {
+    let (code, out, err) = run(&["params"]);
+    assert_eq!(code, 0, "{err}");
+    let v = values(&out);
+    assert_eq!(v["particles"], 512_000.0);
+    assert_eq!(v["bonds"], 4_328_980.0);
+    near(&v, "alpha_per_m", 140.19e3, 1e-4);
+    near(&v, "kn_N_per_m", 220.4e3, 1e-3);
+    near(&v, "ks_N_per_m", -65.3e3, 1e-3);
+    near(&v, "mass_kg", 1.18e-9, 1e-6);
+    assert!(v["dt_crit_s"] > 1e-8 && v["dt_crit_s"] < 1e-7, "the paper's 0.01 us must be stable");
+    near(&v, "u_ult_m", 6.79e-6, 5e-3);
+    near(&v, "delta1", 0.3575, 1.5e-3);
+    near(&v, "kred_over_kn", 0.667, 1.5e-3);
+    near(&v, "alpha_eq13", 0.4213, 5e-4);
+    near(&v, "gf_N_per_m", 300.0, 1e-3);
+    // Peak force of the rate-independent law: the plateau k_n delta1 u* = k_n (sigma/E) l*.
+    near(&v, "peak_force_N", v["kn_N_per_m"] * 75e6 / 3.09e9 * 1e-4, 2e-6);
+}
+
+#[test]
+fn params_refuses_bad_input_with_a_message() {
+    let (code, _, err) = run(&["params", "--spacing-mm", "0.4"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("delta1") && err.contains("delta2"), "{err}");
+    let (code, _, err) = run(&["params", "--nu", "0.5"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("Poisson"), "{err}");
+    let (code, _, err) = run(&["params", "--bogus", "1"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("unknown option"), "{err}");
+}

@@ -84,6 +84,47 @@ enum dlsm_bc_kind
 typedef int32_t dlsm_bc_kind;
 #endif // __cplusplus
 
+// What the strain fit does with the weight a bond loses (`dlsm_lattice_set_fit_update`).
+// Functions take it as an `int32_t` and refuse other values.
+enum dlsm_fit_update
+#ifdef __cplusplus
+  : int32_t
+#endif // __cplusplus
+ {
+  // Remove the lost weight from the fit and refit: the literal reading of "broken bonds drop
+  // out of the fit". Removing a stretched bond changes its particles' strain at fixed
+  // displacements and, with k_s < 0 (nu > 0.25), the shear energy of their other bonds with
+  // it, with no work paid: energy is created (22-48 % of the external work in a notched-block
+  // test; `dlsm_lattice_energy_audit` shows it). For comparison with the paper.
+  DLSM_FIT_UPDATE_REFIT = 0,
+  // The default. The bond's current relative displacement leaves the fit, but the part of it
+  // that the lost weight carried is kept, frozen at its value when the weight dropped, and the
+  // fit matrix keeps the bond. The strain is continuous when a bond leaves, the forces stay
+  // the exact gradient of the energy, no energy is created, and the fit never becomes
+  // ill-conditioned. The cost: a frozen residual in the strain of crack-face particles.
+  DLSM_FIT_UPDATE_FREEZE = 1,
+};
+#ifndef __cplusplus
+typedef int32_t dlsm_fit_update;
+#endif // __cplusplus
+
+// How a damaged bond's weight in the particles' least-squares strain fit follows its damage
+// (`dlsm_lattice_set_fit_weight`). Functions take it as an `int32_t` and refuse other values.
+enum dlsm_fit_weight
+#ifdef __cplusplus
+  : int32_t
+#endif // __cplusplus
+ {
+  // 1 while intact, 0 once broken (the paper's DLSM).
+  DLSM_FIT_WEIGHT_BINARY = 0,
+  // The default. The bond's damaged-secant ratio d = k_sec / k_n (1 intact, 0 broken): the
+  // bond fades out of the fit as it softens, so no strain changes abruptly.
+  DLSM_FIT_WEIGHT_FADE = 1,
+};
+#ifndef __cplusplus
+typedef int32_t dlsm_fit_weight;
+#endif // __cplusplus
+
 // Which version of the law. Functions take the kind as an `int32_t` and refuse other values.
 enum dlsm_law_kind
 #ifdef __cplusplus
@@ -101,6 +142,24 @@ enum dlsm_law_kind
 };
 #ifndef __cplusplus
 typedef int32_t dlsm_law_kind;
+#endif // __cplusplus
+
+// What the cohesive law reads as a bond's deformation u (`dlsm_lattice_set_law_variable`).
+// Functions take it as an `int32_t` and refuse other values.
+enum dlsm_law_variable
+#ifdef __cplusplus
+  : int32_t
+#endif // __cplusplus
+ {
+  // The normal elongation u_ij . n (m) (the default).
+  DLSM_LAW_VARIABLE_NORMAL = 0,
+  // The norm of normal plus shear deformation, sqrt(u_n^2 + |u_s|^2) (m), while the bond is
+  // in tension (u_n > 0); in compression the normal elongation (contact, no cohesive damage).
+  // The paper writes "u represents the norm of u".
+  DLSM_LAW_VARIABLE_NORM = 1,
+};
+#ifndef __cplusplus
+typedef int32_t dlsm_law_variable;
 #endif // __cplusplus
 
 // How a bond's shear displacement is obtained. Functions take it as an `int32_t` and refuse
@@ -177,6 +236,18 @@ typedef struct {
   double xi;
 } dlsm_rate_params;
 
+// One bond broken by the cohesive law (`dlsm_lattice_broken_bonds`).
+typedef struct {
+  // First particle of the bond (i < j).
+  uint32_t i;
+  // Second particle of the bond.
+  uint32_t j;
+  // Time of the step in which the bond broke (s): the time level the law was evaluated at.
+  double time;
+  // Midpoint of the bond's reference positions (m), x, y, z.
+  double midpoint[3];
+} dlsm_broken_bond;
+
 // History of one bond; the same record crosses the C ABI.
 //
 // A zeroed record (`dlsm_law_state_init`) is a virgin bond at rest.
@@ -214,6 +285,163 @@ const char *dlsm_status_str(int32_t status);
 // `DLSM_STATUS_BUFFER_TOO_SMALL` is returned. This function never changes the last error.
 // The message is per thread: it describes the last dlsm call made on this thread.
 dlsm_status dlsm_last_error_message(char *buf, size_t capacity, size_t *needed);
+
+// Give the lattice a cohesive law for its breakable bonds. The lattice keeps its own copy:
+// `law` (required) may be freed, or used elsewhere, right after the call.
+//
+// The law's k_n must equal the lattice's (`dlsm_lattice_micro_params`, within 1e-9 relative):
+// otherwise DLSM_STATUS_INVALID_ARGUMENT with both values in the message. Build it with
+// `dlsm_lattice_new_law` to get the lattice's k_n. Fracture stays as it was switched (off
+// until `dlsm_lattice_set_fracture`); if it is on, the law records of the intact breakable bonds
+// restart at the current deformation (what they had dissipated is kept in the audit).
+// Note: a later `dlsm_lattice_set_material` changes k_n but not the law: set a new law after it.
+dlsm_status dlsm_lattice_set_law(dlsm_lattice *lat, const dlsm_law *law);
+
+// Create a law from material properties (Eqs. 12-14) with this lattice's normal stiffness
+// k_n (N/m), Young's modulus E (Pa) and mean bond length l* = the spacing d (m), as
+// `dlsm_law_new_from_material` would with those three values.
+//
+// `kind`: a `dlsm_law_kind`. `sigma_max`: tensile strength (Pa, > 0). `gf`: fracture energy
+// (N/m, > 0). `delta2`: start of softening as a fraction of u*, in (0, 1). `delta1`: end of
+// the linear phase as a fraction of u*; a value `<= 0` means "derive it" from
+// delta1 u* = (sigma_max / E) l*; NaN/Inf is refused. `rate`: the Eq. 15 parameters, required
+// (non-NULL) for RDP and RDF, may be NULL for ELASTIC and RI (which ignore it).
+// On success `*out` (required) receives a new law, independent of the lattice (free it with
+// `dlsm_law_free`; it is immutable and may be shared between threads); on failure `*out` is
+// untouched. The lattice is not changed: pass the law to `dlsm_lattice_set_law`.
+dlsm_status dlsm_lattice_new_law(const dlsm_lattice *lat,
+                                 int32_t kind,
+                                 double sigma_max,
+                                 double gf,
+                                 double delta2,
+                                 double delta1,
+                                 const dlsm_rate_params *rate,
+                                 dlsm_law **out);
+
+// Choose what the law reads as a bond's deformation (`variable`: a `dlsm_law_variable`; the
+// default is `DLSM_LAW_VARIABLE_NORMAL`). Takes effect from the next step; set it before
+// switching fracture on, since running law records are not restarted.
+dlsm_status dlsm_lattice_set_law_variable(dlsm_lattice *lat, int32_t variable);
+
+// Choose how a damaged bond's weight in the strain fit follows its damage (`weight`: a
+// `dlsm_fit_weight`). The default is `DLSM_FIT_WEIGHT_FADE` (the weight is the damaged-secant
+// ratio k_sec / k_n, so a softening bond fades out of the fit and no strain jumps);
+// `DLSM_FIT_WEIGHT_BINARY` keeps a bond at weight 1 until it breaks, then 0 (the paper's DLSM).
+// Takes effect from the next step.
+dlsm_status dlsm_lattice_set_fit_weight(dlsm_lattice *lat, int32_t weight);
+
+// Choose what the strain fit does with the weight a bond loses (`update`: a
+// `dlsm_fit_update`). The default is `DLSM_FIT_UPDATE_FREEZE` (the lost part of the bond's
+// relative displacement stays in the fit, frozen: continuous strains, no energy created);
+// `DLSM_FIT_UPDATE_REFIT` removes it and refits (the literal formulation, which creates energy
+// when k_s < 0). Set it before any bond loses weight: changing the rule once bonds have left
+// the fit or broken returns DLSM_STATUS_INVALID_STATE (setting the rule in force is always
+// accepted).
+dlsm_status dlsm_lattice_set_fit_update(dlsm_lattice *lat, int32_t update);
+
+// Switch fracture on (`on` = 1) or off (`on` = 0; other values are refused).
+//
+// On: from the next step the breakable bonds follow the lattice's law; each intact breakable
+// bond's record starts at its current deformation, so the first step sees no rate spike.
+// Without a law (`dlsm_lattice_set_law`) this returns DLSM_STATUS_INVALID_STATE. Off: every
+// bond is elastic again; broken bonds stay broken. Fracture is off when a lattice is created.
+dlsm_status dlsm_lattice_set_fracture(dlsm_lattice *lat, uint8_t on);
+
+// Make every bond breakable (the default of a new lattice). Bonds already broken or cut stay
+// so. If fracture is on, the records of intact breakable bonds restart at the current
+// deformation.
+dlsm_status dlsm_lattice_set_breakable_all(dlsm_lattice *lat);
+
+// Make breakable only the bonds that cross the plane x[`axis`] = `value` (`axis`: a
+// `dlsm_axis`; `value` in m, finite): those whose two reference positions lie strictly on
+// opposite sides of it. Every other bond stays elastic. Replaces the previous choice; bonds
+// already broken or cut stay so. Records restart as for `dlsm_lattice_set_breakable_all`.
+// A bond with an end on the plane is not admitted: pick a plane between particle rows.
+dlsm_status dlsm_lattice_set_breakable_plane(dlsm_lattice *lat, int32_t axis, double value);
+
+// Make breakable only the bonds whose reference midpoint lies in the box [lo, hi] (m, bounds
+// included): `lo[3]`, `hi[3]` required, finite, lo <= hi on every axis. Every other bond stays
+// elastic. Replaces the previous choice; bonds already broken or cut stay so. Records restart
+// as for `dlsm_lattice_set_breakable_all`.
+dlsm_status dlsm_lattice_set_breakable_box(dlsm_lattice *lat, const double *lo, const double *hi);
+
+// Cut a pre-crack: every intact bond that crosses the plane x[`axis`] = `value` (`axis`: a
+// `dlsm_axis`; `value` in m, finite) at a point inside the rectangle spanned by `lo[3]` and
+// `hi[3]` (m, required, finite) on the two other axes (bounds included; the components of
+// `lo` and `hi` on `axis` itself are ignored, and lo <= hi is required on the other two).
+//
+// Cut bonds are broken from the start: they leave the strain fit and keep only compression
+// contact. They count in `dlsm_lattice_num_cut`, the broken mask and the damage, but not in
+// `dlsm_lattice_num_broken` nor in the broken-bond log. `*n_cut` (may be NULL) receives the
+// number of bonds this call cut. Cut before switching fracture on.
+dlsm_status dlsm_lattice_cut_rectangle(dlsm_lattice *lat,
+                                       int32_t axis,
+                                       double value,
+                                       const double *lo,
+                                       const double *hi,
+                                       size_t *n_cut);
+
+// The number of bonds broken by the law so far (`n` required); pre-crack cuts are not counted.
+// Equal to the length of the broken-bond log read by `dlsm_lattice_broken_bonds`.
+dlsm_status dlsm_lattice_num_broken(const dlsm_lattice *lat, size_t *n);
+
+// The number of bonds cut by pre-cracks (`dlsm_lattice_cut_rectangle`) so far (`n` required).
+dlsm_status dlsm_lattice_num_cut(const dlsm_lattice *lat, size_t *n);
+
+// Read the bonds broken by the law, in the order they broke, through a caller-kept cursor.
+//
+// The log grows by the bonds each step breaks and never shrinks. Start with `*cursor` = 0
+// and pass the same cursor back each time: every broken bond is then returned exactly once.
+// Each call copies the bonds `log[*cursor .. *cursor + w]` into `buf[capacity]`, with
+// w = min(`capacity`, pending) and pending = `dlsm_lattice_num_broken` - `*cursor`; advances
+// `*cursor` by w; writes w to `*written` and pending - w to `*remaining` (may be NULL): call
+// again while it is non-zero. `capacity` 0 (then `buf` may be NULL) writes no bond and reports
+// in `*remaining` how many are pending (the two-call pattern). A small buffer is not an error.
+// `cursor` and `written` are required; a `*cursor` beyond the log returns
+// DLSM_STATUS_INVALID_ARGUMENT. Pre-crack cuts are not in the log. Outputs, `*cursor`
+// included, are written only on success.
+dlsm_status dlsm_lattice_broken_bonds(const dlsm_lattice *lat,
+                                      uint64_t *cursor,
+                                      dlsm_broken_bond *buf,
+                                      size_t capacity,
+                                      size_t *written,
+                                      size_t *remaining);
+
+// Per-bond broken flags into `buf[capacity]`: `dlsm_lattice_num_bonds` bytes are needed (a
+// smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size), 1 for a bond
+// broken by the law or cut by a pre-crack, 0 otherwise. Bond b is the b-th pair of
+// `dlsm_lattice_bonds`.
+dlsm_status dlsm_lattice_broken_mask(const dlsm_lattice *lat, uint8_t *buf, size_t capacity);
+
+// Per-bond breakable flags into `buf[capacity]`: `dlsm_lattice_num_bonds` bytes are needed (a
+// smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size), 1 for a bond that
+// follows the law when fracture is on, 0 for one that stays elastic. A flag stays 1 after its
+// bond broke or was cut.
+dlsm_status dlsm_lattice_breakable_mask(const dlsm_lattice *lat, uint8_t *buf, size_t capacity);
+
+// Per-particle damage (dimensionless, in [0, 1]) into `buf[capacity]`:
+// `dlsm_lattice_num_particles` doubles are needed (a smaller `capacity` returns
+// DLSM_STATUS_BUFFER_TOO_SMALL stating the size). The damage of a particle is the fraction of
+// its bonds broken by the law or cut (0 for a particle without bonds).
+dlsm_status dlsm_lattice_damage(const dlsm_lattice *lat, double *buf, size_t capacity);
+
+// The energy account (J) at the last completed integer time level, t - dt (t itself before
+// the first step). Each output may be NULL (not wanted).
+//
+// `kinetic`: 1/2 sum m v(t-3dt/2) . v(t-dt/2). `elastic`: energy the springs store (damaged
+// bonds at their secant). `dissipated`: energy the cohesive law dissipated, the work done on
+// the law-following bonds beyond what they store. `external_work`: work done by prescribed
+// DOFs and external forces since creation. `damping_work`: energy removed by damping.
+// Audit: kinetic + elastic + dissipated + damping_work - external_work stays constant up to
+// the step error. `dlsm_lattice_static_solve` sets displacements without adding their work to
+// `external_work`, and prescribed-velocity DOFs start with kinetic energy, so audit a dynamic
+// stage against the energies at its own start (as `fracture_demo.c` does).
+dlsm_status dlsm_lattice_energy_audit(dlsm_lattice *lat,
+                                      double *kinetic,
+                                      double *elastic,
+                                      double *dissipated,
+                                      double *external_work,
+                                      double *damping_work);
 
 // Create a law from its own parameters.
 //

@@ -13,6 +13,7 @@ pub mod integrator;
 pub mod lattice;
 pub mod material;
 pub mod model;
+pub mod scene;
 pub mod springs;
 pub mod strain;
 

@@ -590,6 +590,26 @@ impl Model {
         })
     }
 
+    /// Stored energy of the bonds whose reference midpoint lies at x > `x` (J), at the current
+    /// displacements.
+    pub fn bond_energy_beyond_x(&mut self, x: f64) -> f64 {
+        let u = self.u.clone();
+        let Model { lat, fit_w, fit_frozen, fit_inv, fit_ok, eps, micro, shear, pool, broken, .. } = self;
+        let (kn, ks, shear) = (micro.kn, micro.ks, *shear);
+        pool.install(|| {
+            if shear != ShearModel::TwoBody {
+                strain::particle_strains(lat, FitData { weight: fit_w, frozen: fit_frozen }, fit_inv, fit_ok, &u, eps);
+            }
+            chunked_sum(lat.num_bonds(), |b| {
+                let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
+                if 0.5 * (lat.pos[i][0] + lat.pos[j][0]) <= x || broken[b] != 0 {
+                    return 0.0;
+                }
+                elastic_response(kn, ks, &bond_kin(lat, shear, &u, eps, b)).stored
+            })
+        })
+    }
+
     // ---- fracture --------------------------------------------------------------------------
 
     /// Set the cohesive law followed by breakable bonds. Its k_n must equal the model's (build it

@@ -31,6 +31,7 @@ const CHECKS: &[(&str, Check)] = &[
     ("errors", check_errors),
     ("law_bar", check_law_bar),
     ("law_batch", check_law_batch),
+    ("fracture_demo", check_fracture_demo),
 ];
 
 // ---- build and run ------------------------------------------------------------------------
@@ -612,4 +613,44 @@ fn check_law_bar(stdout: &str) -> Result<(), String> {
 /// law_batch (C++) checks itself bit for bit; its OK line is all there is to see.
 fn check_law_batch(_stdout: &str) -> Result<(), String> {
     Ok(())
+}
+
+/// fracture_demo: the notched block separates as in Rust (180 broken + 56 cut for this scene),
+/// every broken bond is fetched once through the cursor, the energy audit closes within 2 %,
+/// and the first break is at the notch tip (x < 1 mm).
+fn check_fracture_demo(stdout: &str) -> Result<(), String> {
+    let broken = value_of(stdout, "broken")?;
+    let cut = value_of(stdout, "cut")?;
+    let fetched = value_of(stdout, "fetched")?;
+    let dup = value_of(stdout, "duplicates")?;
+    let audit = value_of(stdout, "audit_pct")?;
+    let x0 = value_of(stdout, "first_break_x_m")?;
+    let mut problems = Vec::new();
+    if !(broken + cut == 236.0) {
+        problems.push(format!(
+            "broken + cut = {broken} + {cut}, expected 236 (180 + 56 in Rust)"
+        ));
+    }
+    if !(fetched == broken) {
+        problems.push(format!("fetched = {fetched} but broken = {broken}"));
+    }
+    if !(dup == 0.0) {
+        problems.push(format!("duplicates = {dup}"));
+    }
+    if !(audit < 2.0) {
+        problems.push(format!("audit_pct = {audit} is not below 2 %"));
+    }
+    if !(x0 < 1e-3) {
+        problems.push(format!(
+            "first_break_x_m = {x0} is not at the notch tip (< 1e-3 m)"
+        ));
+    }
+    eprintln!(
+        "fracture_demo: {broken} broken + {cut} cut, audit {audit} %, first break at x = {x0} m"
+    );
+    if problems.is_empty() {
+        Ok(())
+    } else {
+        Err(problems.join("\n"))
+    }
 }

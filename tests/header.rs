@@ -223,6 +223,12 @@ fn rust_layouts() -> Vec<Layout> {
             eta,
             xi
         }),
+        layout!(dlsm::capi::fracture::dlsm_broken_bond {
+            i,
+            j,
+            time,
+            midpoint
+        }),
     ]
 }
 

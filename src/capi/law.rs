@@ -15,7 +15,7 @@ use crate::law::{
 /// Immutable after creation: safe to share between threads and to use from several at once.
 /// Create with `dlsm_law_new` or `dlsm_law_new_from_material`, release with `dlsm_law_free`.
 pub struct dlsm_law {
-    inner: CohesiveLaw,
+    pub(crate) inner: CohesiveLaw,
 }
 
 /// Which version of the law. Functions take the kind as an `int32_t` and refuse other values.

@@ -7,6 +7,7 @@ use crate::error::{Error, ErrorKind};
 use std::cell::RefCell;
 
 pub mod common;
+pub mod fracture;
 pub mod law;
 pub mod lattice;
 

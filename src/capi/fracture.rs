@@ -1,0 +1,592 @@
+//! C API of fracture in a lattice (`crate::model::Model`, section "fracture"): give the lattice
+//! a cohesive law, choose which bonds may break, cut pre-cracks, switch fracture on, and read
+//! back what broke (a cursor over the broken-bond log), the broken and breakable masks, the
+//! per-particle damage and the energy audit. A thin layer: every check that belongs to the
+//! physics is made by the Rust API; this file converts pointers, validates C enums and buffer
+//! sizes, and maps errors.
+//!
+//! Conventions (see `dlsm.h`): SI units, caller-owned buffers sized in elements, outputs written
+//! only on success. Threads: as for every lattice function, a lattice may move between threads
+//! but must not be used from two at once; a `dlsm_law` may be shared freely.
+
+// The pointer contracts are stated in each function's C documentation (cbindgen copies it).
+#![allow(clippy::missing_safety_doc)]
+
+use super::lattice::dlsm_lattice;
+use super::law::{dlsm_law, dlsm_rate_params};
+use super::{boundary, check_capacity, deref, deref_mut, dlsm_status, slice, slice_mut, FfiError};
+use crate::error::{check_finite, Error};
+use crate::fracture::{Breakable, LawVariable};
+use crate::law::{LawKind, MaterialLawInputs, RateParams};
+use crate::model::{FitUpdate, FitWeight, Model};
+
+/// What the cohesive law reads as a bond's deformation u (`dlsm_lattice_set_law_variable`).
+/// Functions take it as an `int32_t` and refuse other values.
+#[repr(i32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum dlsm_law_variable {
+    /// The normal elongation u_ij . n (m) (the default).
+    DLSM_LAW_VARIABLE_NORMAL = 0,
+    /// The norm of normal plus shear deformation, sqrt(u_n^2 + |u_s|^2) (m), while the bond is
+    /// in tension (u_n > 0); in compression the normal elongation (contact, no cohesive damage).
+    /// The paper writes "u represents the norm of u".
+    DLSM_LAW_VARIABLE_NORM = 1,
+}
+
+/// How a damaged bond's weight in the particles' least-squares strain fit follows its damage
+/// (`dlsm_lattice_set_fit_weight`). Functions take it as an `int32_t` and refuse other values.
+#[repr(i32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum dlsm_fit_weight {
+    /// 1 while intact, 0 once broken (the paper's DLSM).
+    DLSM_FIT_WEIGHT_BINARY = 0,
+    /// The default. The bond's damaged-secant ratio d = k_sec / k_n (1 intact, 0 broken): the
+    /// bond fades out of the fit as it softens, so no strain changes abruptly.
+    DLSM_FIT_WEIGHT_FADE = 1,
+}
+
+/// What the strain fit does with the weight a bond loses (`dlsm_lattice_set_fit_update`).
+/// Functions take it as an `int32_t` and refuse other values.
+#[repr(i32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum dlsm_fit_update {
+    /// Remove the lost weight from the fit and refit: the literal reading of "broken bonds drop
+    /// out of the fit". Removing a stretched bond changes its particles' strain at fixed
+    /// displacements and, with k_s < 0 (nu > 0.25), the shear energy of their other bonds with
+    /// it, with no work paid: energy is created (22-48 % of the external work in a notched-block
+    /// test; `dlsm_lattice_energy_audit` shows it). For comparison with the paper.
+    DLSM_FIT_UPDATE_REFIT = 0,
+    /// The default. The bond's current relative displacement leaves the fit, but the part of it
+    /// that the lost weight carried is kept, frozen at its value when the weight dropped, and the
+    /// fit matrix keeps the bond. The strain is continuous when a bond leaves, the forces stay
+    /// the exact gradient of the energy, no energy is created, and the fit never becomes
+    /// ill-conditioned. The cost: a frozen residual in the strain of crack-face particles.
+    DLSM_FIT_UPDATE_FREEZE = 1,
+}
+
+/// One bond broken by the cohesive law (`dlsm_lattice_broken_bonds`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct dlsm_broken_bond {
+    /// First particle of the bond (i < j).
+    pub i: u32,
+    /// Second particle of the bond.
+    pub j: u32,
+    /// Time of the step in which the bond broke (s): the time level the law was evaluated at.
+    pub time: f64,
+    /// Midpoint of the bond's reference positions (m), x, y, z.
+    pub midpoint: [f64; 3],
+}
+
+// ---- helpers --------------------------------------------------------------------------------
+
+unsafe fn model<'a>(lat: *const dlsm_lattice) -> Result<&'a Model, FfiError> {
+    Ok(&deref(lat, "lat")?.inner)
+}
+
+unsafe fn model_mut<'a>(lat: *mut dlsm_lattice) -> Result<&'a mut Model, FfiError> {
+    Ok(&mut deref_mut(lat, "lat")?.inner)
+}
+
+/// Write `v` through `p` unless `p` is NULL (an output the caller does not want).
+unsafe fn put<T>(p: *mut T, v: T) {
+    if !p.is_null() {
+        *p = v;
+    }
+}
+
+fn axis_of(axis: i32) -> Result<usize, FfiError> {
+    match axis {
+        0..=2 => Ok(axis as usize),
+        a => Err(Error::invalid(format!("axis = {a} is not a dlsm_axis (0 X, 1 Y, 2 Z)")).into()),
+    }
+}
+
+fn kind_of(kind: i32) -> Result<LawKind, FfiError> {
+    match kind {
+        0 => Ok(LawKind::Elastic),
+        1 => Ok(LawKind::Ri),
+        2 => Ok(LawKind::RdP),
+        3 => Ok(LawKind::RdF),
+        k => Err(Error::invalid(format!(
+            "kind = {k} is not a dlsm_law_kind (0 ELASTIC, 1 RI, 2 RDP, 3 RDF)"
+        ))
+        .into()),
+    }
+}
+
+/// The rate parameters, required for RDP/RDF; for ELASTIC/RI a NULL pointer gives zeros (unused).
+unsafe fn rate_of(kind: LawKind, rate: *const dlsm_rate_params) -> Result<RateParams, FfiError> {
+    if rate.is_null() {
+        return match kind {
+            LawKind::RdP | LawKind::RdF => Err(FfiError::Null("rate")),
+            LawKind::Elastic | LawKind::Ri => Ok(RateParams {
+                udot_ref_u: 0.0,
+                udot_ref_k: 0.0,
+                eta: 0.0,
+                xi: 0.0,
+            }),
+        };
+    }
+    let r = *rate;
+    Ok(RateParams {
+        udot_ref_u: r.udot_ref_u,
+        udot_ref_k: r.udot_ref_k,
+        eta: r.eta,
+        xi: r.xi,
+    })
+}
+
+/// A required xyz triple (m).
+unsafe fn vec3(p: *const f64, name: &'static str) -> Result<[f64; 3], FfiError> {
+    let s = slice(p, 3, name)?;
+    Ok([s[0], s[1], s[2]])
+}
+
+/// Refuse lo > hi on the given axes (an empty box or rectangle is a caller mistake). NaN and
+/// infinities are left to the Rust API, which refuses them with its own message.
+fn check_ordered(
+    lo: &[f64; 3],
+    hi: &[f64; 3],
+    axes: impl Iterator<Item = usize>,
+) -> Result<(), FfiError> {
+    for a in axes {
+        if lo[a] > hi[a] {
+            return Err(Error::invalid(format!(
+                "lo[{a}] = {} > hi[{a}] = {}: an empty region",
+                lo[a], hi[a]
+            ))
+            .into());
+        }
+    }
+    Ok(())
+}
+
+/// Copy a per-bond 0/1 mask into a caller buffer of `capacity` bytes (`num_bonds` needed).
+unsafe fn mask_out(mask: &[u8], buf: *mut u8, capacity: usize) -> Result<(), FfiError> {
+    check_capacity("buf", capacity, mask.len())?;
+    let out = slice_mut(buf, mask.len(), "buf")?;
+    for (o, &m) in out.iter_mut().zip(mask) {
+        *o = (m != 0) as u8;
+    }
+    Ok(())
+}
+
+// ---- the law --------------------------------------------------------------------------------
+
+/// Give the lattice a cohesive law for its breakable bonds. The lattice keeps its own copy:
+/// `law` (required) may be freed, or used elsewhere, right after the call.
+///
+/// The law's k_n must equal the lattice's (`dlsm_lattice_micro_params`, within 1e-9 relative):
+/// otherwise DLSM_STATUS_INVALID_ARGUMENT with both values in the message. Build it with
+/// `dlsm_lattice_new_law` to get the lattice's k_n. Fracture stays as it was switched (off
+/// until `dlsm_lattice_set_fracture`); if it is on, the law records of the intact breakable bonds
+/// restart at the current deformation (what they had dissipated is kept in the audit).
+/// Note: a later `dlsm_lattice_set_material` changes k_n but not the law: set a new law after it.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_set_law(
+    lat: *mut dlsm_lattice,
+    law: *const dlsm_law,
+) -> dlsm_status {
+    boundary("dlsm_lattice_set_law", || {
+        let m = model_mut(lat)?;
+        let law = deref(law, "law")?;
+        m.set_law(law.inner.clone())?;
+        Ok(())
+    })
+}
+
+/// Create a law from material properties (Eqs. 12-14) with this lattice's normal stiffness
+/// k_n (N/m), Young's modulus E (Pa) and mean bond length l* = the spacing d (m), as
+/// `dlsm_law_new_from_material` would with those three values.
+///
+/// `kind`: a `dlsm_law_kind`. `sigma_max`: tensile strength (Pa, > 0). `gf`: fracture energy
+/// (N/m, > 0). `delta2`: start of softening as a fraction of u*, in (0, 1). `delta1`: end of
+/// the linear phase as a fraction of u*; a value `<= 0` means "derive it" from
+/// delta1 u* = (sigma_max / E) l*; NaN/Inf is refused. `rate`: the Eq. 15 parameters, required
+/// (non-NULL) for RDP and RDF, may be NULL for ELASTIC and RI (which ignore it).
+/// On success `*out` (required) receives a new law, independent of the lattice (free it with
+/// `dlsm_law_free`; it is immutable and may be shared between threads); on failure `*out` is
+/// untouched. The lattice is not changed: pass the law to `dlsm_lattice_set_law`.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_new_law(
+    lat: *const dlsm_lattice,
+    kind: i32,
+    sigma_max: f64,
+    gf: f64,
+    delta2: f64,
+    delta1: f64,
+    rate: *const dlsm_rate_params,
+    out: *mut *mut dlsm_law,
+) -> dlsm_status {
+    boundary("dlsm_lattice_new_law", || {
+        let m = model(lat)?;
+        let out = deref_mut(out, "out")?;
+        let kind = kind_of(kind)?;
+        let rate = rate_of(kind, rate)?;
+        check_finite("delta1", delta1)?;
+        let inputs = MaterialLawInputs {
+            e: m.material().youngs_modulus,
+            sigma_max,
+            gf,
+            l_star: m.lattice().spacing,
+            delta2,
+            delta1: if delta1 > 0.0 { Some(delta1) } else { None },
+        };
+        let inner = m.law_from_material(kind, &inputs, rate)?;
+        *out = Box::into_raw(Box::new(dlsm_law { inner }));
+        Ok(())
+    })
+}
+
+/// Choose what the law reads as a bond's deformation (`variable`: a `dlsm_law_variable`; the
+/// default is `DLSM_LAW_VARIABLE_NORMAL`). Takes effect from the next step; set it before
+/// switching fracture on, since running law records are not restarted.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_set_law_variable(
+    lat: *mut dlsm_lattice,
+    variable: i32,
+) -> dlsm_status {
+    boundary("dlsm_lattice_set_law_variable", || {
+        let m = model_mut(lat)?;
+        let v = match variable {
+            0 => LawVariable::Normal,
+            1 => LawVariable::Norm,
+            v => {
+                return Err(Error::invalid(format!(
+                    "variable = {v} is not a dlsm_law_variable (0 NORMAL, 1 NORM)"
+                ))
+                .into())
+            }
+        };
+        m.set_law_variable(v);
+        Ok(())
+    })
+}
+
+/// Choose how a damaged bond's weight in the strain fit follows its damage (`weight`: a
+/// `dlsm_fit_weight`). The default is `DLSM_FIT_WEIGHT_FADE` (the weight is the damaged-secant
+/// ratio k_sec / k_n, so a softening bond fades out of the fit and no strain jumps);
+/// `DLSM_FIT_WEIGHT_BINARY` keeps a bond at weight 1 until it breaks, then 0 (the paper's DLSM).
+/// Takes effect from the next step.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_set_fit_weight(
+    lat: *mut dlsm_lattice,
+    weight: i32,
+) -> dlsm_status {
+    boundary("dlsm_lattice_set_fit_weight", || {
+        let m = model_mut(lat)?;
+        let w = match weight {
+            0 => FitWeight::Binary,
+            1 => FitWeight::Fade,
+            w => {
+                return Err(Error::invalid(format!(
+                    "weight = {w} is not a dlsm_fit_weight (0 BINARY, 1 FADE)"
+                ))
+                .into())
+            }
+        };
+        m.set_fit_weight(w);
+        Ok(())
+    })
+}
+
+/// Choose what the strain fit does with the weight a bond loses (`update`: a
+/// `dlsm_fit_update`). The default is `DLSM_FIT_UPDATE_FREEZE` (the lost part of the bond's
+/// relative displacement stays in the fit, frozen: continuous strains, no energy created);
+/// `DLSM_FIT_UPDATE_REFIT` removes it and refits (the literal formulation, which creates energy
+/// when k_s < 0). Set it before any bond loses weight: changing the rule once bonds have left
+/// the fit or broken returns DLSM_STATUS_INVALID_STATE (setting the rule in force is always
+/// accepted).
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_set_fit_update(
+    lat: *mut dlsm_lattice,
+    update: i32,
+) -> dlsm_status {
+    boundary("dlsm_lattice_set_fit_update", || {
+        let m = model_mut(lat)?;
+        let u = match update {
+            0 => FitUpdate::Refit,
+            1 => FitUpdate::Freeze,
+            u => {
+                return Err(Error::invalid(format!(
+                    "update = {u} is not a dlsm_fit_update (0 REFIT, 1 FREEZE)"
+                ))
+                .into())
+            }
+        };
+        m.set_fit_update(u)?;
+        Ok(())
+    })
+}
+
+/// Switch fracture on (`on` = 1) or off (`on` = 0; other values are refused).
+///
+/// On: from the next step the breakable bonds follow the lattice's law; each intact breakable
+/// bond's record starts at its current deformation, so the first step sees no rate spike.
+/// Without a law (`dlsm_lattice_set_law`) this returns DLSM_STATUS_INVALID_STATE. Off: every
+/// bond is elastic again; broken bonds stay broken. Fracture is off when a lattice is created.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_set_fracture(lat: *mut dlsm_lattice, on: u8) -> dlsm_status {
+    boundary("dlsm_lattice_set_fracture", || {
+        let m = model_mut(lat)?;
+        let on = match on {
+            0 => false,
+            1 => true,
+            v => return Err(Error::invalid(format!("on = {v} must be 0 or 1")).into()),
+        };
+        m.set_fracture(on)?;
+        Ok(())
+    })
+}
+
+// ---- which bonds may break, pre-cracks ------------------------------------------------------
+
+/// Make every bond breakable (the default of a new lattice). Bonds already broken or cut stay
+/// so. If fracture is on, the records of intact breakable bonds restart at the current
+/// deformation.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_set_breakable_all(lat: *mut dlsm_lattice) -> dlsm_status {
+    boundary("dlsm_lattice_set_breakable_all", || {
+        model_mut(lat)?.set_breakable(Breakable::All)?;
+        Ok(())
+    })
+}
+
+/// Make breakable only the bonds that cross the plane x[`axis`] = `value` (`axis`: a
+/// `dlsm_axis`; `value` in m, finite): those whose two reference positions lie strictly on
+/// opposite sides of it. Every other bond stays elastic. Replaces the previous choice; bonds
+/// already broken or cut stay so. Records restart as for `dlsm_lattice_set_breakable_all`.
+/// A bond with an end on the plane is not admitted: pick a plane between particle rows.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_set_breakable_plane(
+    lat: *mut dlsm_lattice,
+    axis: i32,
+    value: f64,
+) -> dlsm_status {
+    boundary("dlsm_lattice_set_breakable_plane", || {
+        let m = model_mut(lat)?;
+        let axis = axis_of(axis)?;
+        m.set_breakable(Breakable::CrossingPlane { axis, value })?;
+        Ok(())
+    })
+}
+
+/// Make breakable only the bonds whose reference midpoint lies in the box [lo, hi] (m, bounds
+/// included): `lo[3]`, `hi[3]` required, finite, lo <= hi on every axis. Every other bond stays
+/// elastic. Replaces the previous choice; bonds already broken or cut stay so. Records restart
+/// as for `dlsm_lattice_set_breakable_all`.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_set_breakable_box(
+    lat: *mut dlsm_lattice,
+    lo: *const f64,
+    hi: *const f64,
+) -> dlsm_status {
+    boundary("dlsm_lattice_set_breakable_box", || {
+        let m = model_mut(lat)?;
+        let (lo, hi) = (vec3(lo, "lo")?, vec3(hi, "hi")?);
+        check_ordered(&lo, &hi, 0..3)?;
+        m.set_breakable(Breakable::InsideBox { lo, hi })?;
+        Ok(())
+    })
+}
+
+/// Cut a pre-crack: every intact bond that crosses the plane x[`axis`] = `value` (`axis`: a
+/// `dlsm_axis`; `value` in m, finite) at a point inside the rectangle spanned by `lo[3]` and
+/// `hi[3]` (m, required, finite) on the two other axes (bounds included; the components of
+/// `lo` and `hi` on `axis` itself are ignored, and lo <= hi is required on the other two).
+///
+/// Cut bonds are broken from the start: they leave the strain fit and keep only compression
+/// contact. They count in `dlsm_lattice_num_cut`, the broken mask and the damage, but not in
+/// `dlsm_lattice_num_broken` nor in the broken-bond log. `*n_cut` (may be NULL) receives the
+/// number of bonds this call cut. Cut before switching fracture on.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_cut_rectangle(
+    lat: *mut dlsm_lattice,
+    axis: i32,
+    value: f64,
+    lo: *const f64,
+    hi: *const f64,
+    n_cut: *mut usize,
+) -> dlsm_status {
+    boundary("dlsm_lattice_cut_rectangle", || {
+        let m = model_mut(lat)?;
+        let axis = axis_of(axis)?;
+        let (lo, hi) = (vec3(lo, "lo")?, vec3(hi, "hi")?);
+        check_ordered(&lo, &hi, (0..3).filter(|&a| a != axis))?;
+        let n = m.cut_rectangle(axis, value, lo, hi)?;
+        put(n_cut, n);
+        Ok(())
+    })
+}
+
+// ---- what broke -----------------------------------------------------------------------------
+
+/// The number of bonds broken by the law so far (`n` required); pre-crack cuts are not counted.
+/// Equal to the length of the broken-bond log read by `dlsm_lattice_broken_bonds`.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_num_broken(
+    lat: *const dlsm_lattice,
+    n: *mut usize,
+) -> dlsm_status {
+    boundary("dlsm_lattice_num_broken", || {
+        let m = model(lat)?;
+        *deref_mut(n, "n")? = m.num_broken();
+        Ok(())
+    })
+}
+
+/// The number of bonds cut by pre-cracks (`dlsm_lattice_cut_rectangle`) so far (`n` required).
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_num_cut(
+    lat: *const dlsm_lattice,
+    n: *mut usize,
+) -> dlsm_status {
+    boundary("dlsm_lattice_num_cut", || {
+        let m = model(lat)?;
+        *deref_mut(n, "n")? = m.num_cut();
+        Ok(())
+    })
+}
+
+/// Read the bonds broken by the law, in the order they broke, through a caller-kept cursor.
+///
+/// The log grows by the bonds each step breaks and never shrinks. Start with `*cursor` = 0
+/// and pass the same cursor back each time: every broken bond is then returned exactly once.
+/// Each call copies the bonds `log[*cursor .. *cursor + w]` into `buf[capacity]`, with
+/// w = min(`capacity`, pending) and pending = `dlsm_lattice_num_broken` - `*cursor`; advances
+/// `*cursor` by w; writes w to `*written` and pending - w to `*remaining` (may be NULL): call
+/// again while it is non-zero. `capacity` 0 (then `buf` may be NULL) writes no bond and reports
+/// in `*remaining` how many are pending (the two-call pattern). A small buffer is not an error.
+/// `cursor` and `written` are required; a `*cursor` beyond the log returns
+/// DLSM_STATUS_INVALID_ARGUMENT. Pre-crack cuts are not in the log. Outputs, `*cursor`
+/// included, are written only on success.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_broken_bonds(
+    lat: *const dlsm_lattice,
+    cursor: *mut u64,
+    buf: *mut dlsm_broken_bond,
+    capacity: usize,
+    written: *mut usize,
+    remaining: *mut usize,
+) -> dlsm_status {
+    boundary("dlsm_lattice_broken_bonds", || {
+        let m = model(lat)?;
+        if cursor.is_null() {
+            return Err(FfiError::Null("cursor"));
+        }
+        if written.is_null() {
+            return Err(FfiError::Null("written"));
+        }
+        if capacity > 0 && buf.is_null() {
+            return Err(FfiError::Null("buf"));
+        }
+        let log = m.broken_log();
+        let cur = *cursor;
+        let start = usize::try_from(cur)
+            .ok()
+            .filter(|&c| c <= log.len())
+            .ok_or_else(|| {
+                Error::invalid(format!(
+                    "*cursor = {cur} is beyond the broken-bond log ({} bonds so far); start at 0 \
+                     and pass back the cursor this function advanced",
+                    log.len()
+                ))
+            })?;
+        let pending = log.len() - start;
+        let w = pending.min(capacity);
+        let out = slice_mut(buf, w, "buf")?;
+        for (o, b) in out.iter_mut().zip(&log[start..start + w]) {
+            *o = dlsm_broken_bond {
+                i: b.i,
+                j: b.j,
+                time: b.time,
+                midpoint: b.midpoint,
+            };
+        }
+        *cursor = cur + w as u64;
+        *written = w;
+        put(remaining, pending - w);
+        Ok(())
+    })
+}
+
+/// Per-bond broken flags into `buf[capacity]`: `dlsm_lattice_num_bonds` bytes are needed (a
+/// smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size), 1 for a bond
+/// broken by the law or cut by a pre-crack, 0 otherwise. Bond b is the b-th pair of
+/// `dlsm_lattice_bonds`.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_broken_mask(
+    lat: *const dlsm_lattice,
+    buf: *mut u8,
+    capacity: usize,
+) -> dlsm_status {
+    boundary("dlsm_lattice_broken_mask", || {
+        mask_out(model(lat)?.broken_mask(), buf, capacity)
+    })
+}
+
+/// Per-bond breakable flags into `buf[capacity]`: `dlsm_lattice_num_bonds` bytes are needed (a
+/// smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size), 1 for a bond that
+/// follows the law when fracture is on, 0 for one that stays elastic. A flag stays 1 after its
+/// bond broke or was cut.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_breakable_mask(
+    lat: *const dlsm_lattice,
+    buf: *mut u8,
+    capacity: usize,
+) -> dlsm_status {
+    boundary("dlsm_lattice_breakable_mask", || {
+        mask_out(model(lat)?.breakable_mask(), buf, capacity)
+    })
+}
+
+/// Per-particle damage (dimensionless, in [0, 1]) into `buf[capacity]`:
+/// `dlsm_lattice_num_particles` doubles are needed (a smaller `capacity` returns
+/// DLSM_STATUS_BUFFER_TOO_SMALL stating the size). The damage of a particle is the fraction of
+/// its bonds broken by the law or cut (0 for a particle without bonds).
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_damage(
+    lat: *const dlsm_lattice,
+    buf: *mut f64,
+    capacity: usize,
+) -> dlsm_status {
+    boundary("dlsm_lattice_damage", || {
+        let m = model(lat)?;
+        check_capacity("buf", capacity, m.num_particles())?;
+        let d = m.damage();
+        slice_mut(buf, d.len(), "buf")?.copy_from_slice(&d);
+        Ok(())
+    })
+}
+
+/// The energy account (J) at the last completed integer time level, t - dt (t itself before
+/// the first step). Each output may be NULL (not wanted).
+///
+/// `kinetic`: 1/2 sum m v(t-3dt/2) . v(t-dt/2). `elastic`: energy the springs store (damaged
+/// bonds at their secant). `dissipated`: energy the cohesive law dissipated, the work done on
+/// the law-following bonds beyond what they store. `external_work`: work done by prescribed
+/// DOFs and external forces since creation. `damping_work`: energy removed by damping.
+/// Audit: kinetic + elastic + dissipated + damping_work - external_work stays constant up to
+/// the step error. `dlsm_lattice_static_solve` sets displacements without adding their work to
+/// `external_work`, and prescribed-velocity DOFs start with kinetic energy, so audit a dynamic
+/// stage against the energies at its own start (as `fracture_demo.c` does).
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_energy_audit(
+    lat: *mut dlsm_lattice,
+    kinetic: *mut f64,
+    elastic: *mut f64,
+    dissipated: *mut f64,
+    external_work: *mut f64,
+    damping_work: *mut f64,
+) -> dlsm_status {
+    boundary("dlsm_lattice_energy_audit", || {
+        let e = model_mut(lat)?.energies();
+        put(kinetic, e.kinetic);
+        put(elastic, e.elastic);
+        put(dissipated, e.dissipated);
+        put(external_work, e.external_work);
+        put(damping_work, e.damping);
+        Ok(())
+    })
+}

@@ -1,0 +1,453 @@
+//! The paper's PMMA strip test (Sect. 4-6): a pre-strained plate with an edge crack, a static
+//! preload with fracture off, then a dynamic run with fracture on, measuring the crack tip.
+//!
+//! Geometry: plate 32 x 16 mm, `layers` particle layers thick, spacing d; a 4 mm edge crack on the
+//! centre plane from the left edge (bonds crossing it cut); Delta prescribed in y on the top and
+//! bottom rows (x and z free). A single-layer plate has no out-of-plane stiffness but k_s < 0, so
+//! its z displacements are held at zero (plane stress in 2-D).
+
+use crate::boundary::Prescribed;
+use crate::error::{check_positive, Error, Result};
+use crate::fracture::{Breakable, LawVariable};
+use crate::lattice::Lattice;
+use crate::law::{LawKind, MaterialLawInputs, RateParams};
+use crate::material::{AlphaConvention, Material};
+use crate::model::{FitUpdate, FitWeight, Model};
+use std::time::Instant;
+
+/// Eq. 1 fit to the experiments: v = v_L (1 - G_0 / W), v_L = 675 m/s, G_0 = 1000 N/m (0 below G_0).
+pub fn eq1_speed(w: f64) -> f64 {
+    (675.0 * (1.0 - 1000.0 / w)).max(0.0)
+}
+
+/// Eq. 17: stored energy per unit crack area W = 2 E Delta^2 / h (N/m).
+pub fn eq17_energy(e: f64, delta: f64, h: f64) -> f64 {
+    2.0 * e * delta * delta / h
+}
+
+/// The six loads of the paper (m).
+pub const PAPER_DELTAS: [f64; 6] = [0.06e-3, 0.08e-3, 0.10e-3, 0.12e-3, 0.14e-3, 0.16e-3];
+
+/// Which bonds may break.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BreakableSet {
+    /// The paper's choice: the crack plane only for Delta <= 0.14 mm, every bond above.
+    Paper,
+    Plane,
+    All,
+}
+
+/// Time step of the dynamic stage.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum TimeStep {
+    /// A fixed step (s); the paper's is 1e-8 s.
+    Fixed(f64),
+    /// A fraction of the lattice's critical step.
+    FractionOfCritical(f64),
+}
+
+#[derive(Clone, Debug)]
+pub struct PmmaConfig {
+    pub law: LawKind,
+    /// Prescribed displacement of each loaded row (m).
+    pub delta: f64,
+    pub spacing: f64,
+    pub layers: usize,
+    pub length: f64,
+    pub height: f64,
+    pub crack_length: f64,
+    pub material: Material,
+    pub sigma_max: f64,
+    pub gf: f64,
+    pub delta2: f64,
+    pub rate_rdp: RateParams,
+    pub rate_rdf: RateParams,
+    pub alpha: AlphaConvention,
+    pub law_variable: LawVariable,
+    pub fit_weight: FitWeight,
+    pub fit_update: FitUpdate,
+    pub breakable: BreakableSet,
+    pub dt: TimeStep,
+    /// Tip window of the speed fit, as distances from the left edge (m).
+    pub window: (f64, f64),
+    /// Longest simulated time (s).
+    pub max_time: f64,
+    pub threads: usize,
+    /// Simulated times (s) at which to hand a snapshot to the observer.
+    pub snapshot_times: Vec<f64>,
+}
+
+impl PmmaConfig {
+    /// The paper's set-up at a given law, load, spacing and layer count.
+    pub fn paper(law: LawKind, delta: f64) -> Self {
+        PmmaConfig {
+            law,
+            delta,
+            spacing: 1e-4,
+            layers: 10,
+            length: 32e-3,
+            height: 16e-3,
+            crack_length: 4e-3,
+            material: Material::pmma(),
+            sigma_max: 75e6,
+            gf: 300.0,
+            delta2: 0.536,
+            rate_rdp: RateParams::paper_rdp(),
+            rate_rdf: RateParams::paper_rdf(),
+            alpha: AlphaConvention::Model,
+            law_variable: LawVariable::Normal,
+            fit_weight: FitWeight::Fade,
+            fit_update: FitUpdate::Freeze,
+            breakable: BreakableSet::Paper,
+            dt: TimeStep::Fixed(1e-8),
+            window: (8e-3, 28e-3),
+            max_time: 250e-6,
+            threads: 1,
+            snapshot_times: Vec::new(),
+        }
+    }
+
+    /// Whether every bond may break in this run.
+    pub fn all_breakable(&self) -> bool {
+        match self.breakable {
+            BreakableSet::Paper => self.delta > 0.15e-3,
+            BreakableSet::Plane => false,
+            BreakableSet::All => true,
+        }
+    }
+}
+
+/// One (t, tip) sample (s, m from the left edge).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TipSample {
+    pub t: f64,
+    pub tip: f64,
+}
+
+/// Branching found in a run with every bond breakable.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Branching {
+    /// Longest x extent (m) over which the broken bonds form two or more separate fronts.
+    pub split_length: f64,
+    /// x (m) and time (s) where two fronts first appear, and the tip speed just before (m/s).
+    pub onset_x: f64,
+    pub onset_t: f64,
+    pub speed_before: f64,
+}
+
+#[derive(Clone, Debug)]
+pub struct PmmaResult {
+    pub particles: usize,
+    pub bonds: usize,
+    pub steps: u64,
+    pub dt: f64,
+    pub wall_s: f64,
+    pub static_iterations: usize,
+    pub static_wall_s: f64,
+    /// Eq. 17 (N/m).
+    pub w_eq17: f64,
+    /// Strain energy per unit crack area stored after the static stage, from the far half of
+    /// the plate (N/m).
+    pub w_lattice: f64,
+    pub v_exp: f64,
+    /// Steady tip speed (m/s); NaN when the tip did not cross the fit window.
+    pub v_sim: f64,
+    pub arrested: bool,
+    pub branched: bool,
+    pub branching: Branching,
+    /// `ok`, `unstable`, `runaway`, `timeout` or `short` (the tip never crossed the window).
+    pub status: String,
+    /// Largest |external work - (kinetic + stored + dissipated - their start)| over the run as a
+    /// percentage of the stored energy after the static stage.
+    pub energy_error_pct: f64,
+    /// Dissipated energy per unit of new crack area (N/m).
+    pub g_lattice: f64,
+    pub tip: Vec<TipSample>,
+    pub final_tip: f64,
+}
+
+/// What the scene hands to its observer.
+pub enum Event<'a> {
+    Progress { t: f64, steps: u64, tip: f64, steps_per_s: f64 },
+    Snapshot { t: f64, model: &'a mut Model },
+}
+
+/// Build the plate (static stage not run): the lattice, material, pre-crack, loads and law.
+pub fn build(cfg: &PmmaConfig) -> Result<(Model, f64)> {
+    check_positive("spacing", cfg.spacing)?;
+    check_positive("Delta", cfg.delta)?;
+    if cfg.layers == 0 {
+        return Err(Error::invalid("layers must be >= 1"));
+    }
+    let d = cfg.spacing;
+    let nx = (cfg.length / d).round() as usize;
+    let ny = (cfg.height / d).round() as usize;
+    if nx < 8 || ny < 4 {
+        return Err(Error::invalid(format!("spacing {d} m is too coarse for the plate")));
+    }
+    let lat = Lattice::new_box(nx, ny, cfg.layers, d)?;
+    let mut m = Model::new(lat, cfg.material, cfg.alpha)?;
+    m.set_threads(cfg.threads)?;
+    m.set_law_variable(cfg.law_variable);
+    m.set_fit_weight(cfg.fit_weight);
+    m.set_fit_update(cfg.fit_update)?;
+    let y_mid = 0.5 * (ny - 1) as f64 * d;
+    // The crack: bonds crossing the centre plane from the left edge to crack_length.
+    m.cut_rectangle(1, y_mid, [-1.0, 0.0, -1.0], [cfg.crack_length - 0.25 * d, 0.0, 1.0])?;
+    if cfg.all_breakable() {
+        m.set_breakable(Breakable::All)?;
+    } else {
+        m.set_breakable(Breakable::CrossingPlane { axis: 1, value: y_mid })?;
+    }
+    for p in m.lattice().face(1, false) {
+        m.prescribe(p, 1, Prescribed::Value(-cfg.delta))?;
+    }
+    for p in m.lattice().face(1, true) {
+        m.prescribe(p, 1, Prescribed::Value(cfg.delta))?;
+    }
+    if cfg.layers == 1 {
+        for p in 0..m.num_particles() {
+            m.prescribe(p, 2, Prescribed::Value(0.0))?;
+        }
+    }
+    let rate = if cfg.law == LawKind::RdP { cfg.rate_rdp } else { cfg.rate_rdf };
+    let inputs = MaterialLawInputs {
+        e: cfg.material.youngs_modulus,
+        sigma_max: cfg.sigma_max,
+        gf: cfg.gf,
+        l_star: d,
+        delta2: cfg.delta2,
+        delta1: None,
+    };
+    let law = m.law_from_material(cfg.law, &inputs, rate)?;
+    m.set_law(law)?;
+    Ok((m, y_mid))
+}
+
+/// Least-squares slope of tip against time over samples with tip in [a, b].
+pub fn fit_speed(tip: &[TipSample], a: f64, b: f64) -> Option<f64> {
+    let s: Vec<&TipSample> = tip.iter().filter(|s| s.tip >= a && s.tip <= b).collect();
+    if s.len() < 3 {
+        return None;
+    }
+    let n = s.len() as f64;
+    let (mt, mx) = (s.iter().map(|s| s.t).sum::<f64>() / n, s.iter().map(|s| s.tip).sum::<f64>() / n);
+    let sxx: f64 = s.iter().map(|s| (s.t - mt) * (s.t - mt)).sum();
+    let sxy: f64 = s.iter().map(|s| (s.t - mt) * (s.tip - mx)).sum();
+    if sxx > 0.0 {
+        Some(sxy / sxx)
+    } else {
+        None
+    }
+}
+
+/// Fronts of the broken-bond cloud: for each x column of width d, the y-runs of broken bonds
+/// separated by more than 2 d. Returns the branching summary.
+fn analyse_branching(m: &Model, y_mid: f64, tip: &[TipSample]) -> Branching {
+    let d = m.lattice().spacing;
+    let log = m.broken_log();
+    if log.is_empty() {
+        return Branching::default();
+    }
+    let nx = (m.lattice().bounds().1[0] / d).round() as usize + 1;
+    let mut cols: Vec<Vec<(f64, f64)>> = vec![Vec::new(); nx];
+    for b in log {
+        let c = ((b.midpoint[0] / d).round() as usize).min(nx - 1);
+        cols[c].push((b.midpoint[1], b.time));
+    }
+    let mut fronts = vec![0usize; nx];
+    let mut first_t = vec![f64::INFINITY; nx];
+    for (c, v) in cols.iter_mut().enumerate() {
+        if v.is_empty() {
+            continue;
+        }
+        v.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut runs = 1;
+        for w in v.windows(2) {
+            if w[1].0 - w[0].0 > 2.0 * d {
+                runs += 1;
+            }
+        }
+        fronts[c] = runs;
+        // Only runs away from the centre plane count as branches.
+        if runs >= 2 && v.iter().any(|(y, _)| (y - y_mid).abs() > 2.0 * d) {
+            first_t[c] = v.iter().filter(|(y, _)| (y - y_mid).abs() > 2.0 * d).map(|p| p.1).fold(f64::INFINITY, f64::min);
+        } else if runs >= 2 {
+            fronts[c] = 1;
+        }
+    }
+    let mut best = (0usize, 0usize);
+    let mut c = 0;
+    while c < nx {
+        if fronts[c] >= 2 {
+            let s = c;
+            // Allow one-column gaps inside a split.
+            while c < nx && (fronts[c] >= 2 || (c + 1 < nx && fronts[c + 1] >= 2)) {
+                c += 1;
+            }
+            if c - s > best.1 - best.0 {
+                best = (s, c);
+            }
+        }
+        c += 1;
+    }
+    let mut out = Branching { split_length: (best.1 - best.0) as f64 * d, ..Default::default() };
+    if out.split_length > 0.0 {
+        let (cx, ct) = (best.0..best.1).map(|c| (c, first_t[c])).min_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
+        out.onset_x = cx as f64 * d;
+        out.onset_t = ct;
+        let before: Vec<TipSample> = tip.iter().copied().filter(|s| s.t <= ct && s.t >= ct - 3e-6).collect();
+        out.speed_before = fit_speed(&before, 0.0, f64::INFINITY).unwrap_or(f64::NAN);
+    }
+    out
+}
+
+/// Run one load: static preload (fracture off), then dynamics with fracture on until the tip
+/// reaches the far edge, arrests, the run turns unstable, or `max_time` passes.
+pub fn run(cfg: &PmmaConfig, observer: &mut dyn FnMut(Event)) -> Result<PmmaResult> {
+    let t_start = Instant::now();
+    let (mut m, y_mid) = build(cfg)?;
+    let d = cfg.spacing;
+    let thickness = cfg.layers as f64 * d;
+    // Static stage.
+    m.set_fracture(false)?;
+    let ts = Instant::now();
+    let info = m.static_solve(1e-8, 50_000)?;
+    let static_wall_s = ts.elapsed().as_secs_f64();
+    // Stored energy per unit crack area: the far half of the plate, where the crack has no say.
+    let x_half = 0.5 * cfg.length;
+    let stored_total = m.elastic_energy();
+    let w_lattice = m.bond_energy_beyond_x(x_half) / ((cfg.length - x_half) * thickness);
+    let w_eq17 = eq17_energy(cfg.material.youngs_modulus, cfg.delta, cfg.height);
+    // Dynamic stage.
+    let dt = match cfg.dt {
+        TimeStep::Fixed(dt) => dt,
+        TimeStep::FractionOfCritical(f) => f * m.critical_dt(),
+    };
+    m.set_dt(dt)?;
+    m.set_fracture(true)?;
+    let e0 = m.energies();
+    let base = e0.kinetic + e0.elastic + e0.dissipated - e0.external_work;
+    let x_end = (m.lattice().bounds().1[0]) - 1.5 * d;
+    let all = cfg.all_breakable();
+    let mut tip = cfg.crack_length;
+    let mut tips = vec![TipSample { t: 0.0, tip }];
+    let mut cursor = 0;
+    let mut status = "ok".to_string();
+    let mut arrested = false;
+    let mut last_advance_t = 0.0;
+    let mut worst_audit = 0.0f64;
+    let block = 10u64;
+    let audit_every = 20u64;
+    let mut blocks = 0u64;
+    let mut snaps: Vec<f64> = cfg.snapshot_times.clone();
+    snaps.sort_by(|a, b| b.total_cmp(a));
+    let mut last_report = Instant::now();
+    let mut steps_at_report = 0u64;
+    // A crack that has not moved for this long has arrested: many times the time a wave needs
+    // to cross the plate height (the plate's own unloading time).
+    let arrest_time = (2.0 * cfg.height / cfg.material.s_wave_speed()).max(20e-6);
+    loop {
+        let t0 = m.time();
+        if let Err(e) = m.step(block) {
+            if e.kind == crate::error::ErrorKind::Numerical {
+                status = "unstable".into();
+                break;
+            }
+            return Err(e);
+        }
+        blocks += 1;
+        let t = m.time();
+        let log = m.broken_log();
+        let mut new_tip = tip;
+        for b in &log[cursor..] {
+            let on_plane = (b.midpoint[1] - y_mid).abs() < 0.25 * d;
+            if on_plane || all {
+                new_tip = new_tip.max(b.midpoint[0]);
+            }
+        }
+        cursor = log.len();
+        if new_tip > tip {
+            tip = new_tip;
+            last_advance_t = t;
+            tips.push(TipSample { t, tip });
+        }
+        if blocks % audit_every == 0 {
+            let e = m.energies();
+            let bal = e.external_work - (e.kinetic + e.elastic + e.dissipated - base);
+            worst_audit = worst_audit.max(bal.abs());
+            if !(e.kinetic.is_finite()) || e.kinetic > 2.0 * stored_total {
+                status = "runaway".into();
+                break;
+            }
+        }
+        while let Some(&ts) = snaps.last() {
+            if ts <= t && ts > t0 - 1e-15 {
+                observer(Event::Snapshot { t, model: &mut m });
+                snaps.pop();
+            } else if ts < t0 {
+                snaps.pop();
+            } else {
+                break;
+            }
+        }
+        if last_report.elapsed().as_secs_f64() > 2.0 {
+            let sps = (m.steps_taken() - steps_at_report) as f64 / last_report.elapsed().as_secs_f64();
+            observer(Event::Progress { t, steps: m.steps_taken(), tip, steps_per_s: sps });
+            last_report = Instant::now();
+            steps_at_report = m.steps_taken();
+        }
+        if tip >= x_end {
+            break;
+        }
+        if t - last_advance_t > arrest_time {
+            arrested = true;
+            break;
+        }
+        if t > cfg.max_time {
+            status = "timeout".into();
+            break;
+        }
+    }
+    let e = m.energies();
+    let bal = e.external_work - (e.kinetic + e.elastic + e.dissipated - base);
+    worst_audit = worst_audit.max(bal.abs());
+    let (a, b) = cfg.window;
+    let v = fit_speed(&tips, a, b);
+    let v_sim = match v {
+        Some(v) => v,
+        None if arrested => 0.0,
+        None => f64::NAN,
+    };
+    if v.is_none() && !arrested && status == "ok" {
+        status = "short".into();
+    }
+    if status == "unstable" || status == "runaway" {
+        // Never averaged into a speed.
+        let _ = v_sim;
+    }
+    let crack_area = (tip - cfg.crack_length).max(d) * thickness;
+    let branching = if all { analyse_branching(&m, y_mid, &tips) } else { Branching::default() };
+    let w_exp = w_eq17;
+    Ok(PmmaResult {
+        particles: m.num_particles(),
+        bonds: m.num_bonds(),
+        steps: m.steps_taken(),
+        dt,
+        wall_s: t_start.elapsed().as_secs_f64(),
+        static_iterations: info.iterations,
+        static_wall_s,
+        w_eq17,
+        w_lattice,
+        v_exp: eq1_speed(w_exp),
+        v_sim: if status == "unstable" || status == "runaway" { f64::NAN } else { v_sim },
+        arrested,
+        branched: branching.split_length >= 1e-3,
+        branching,
+        status,
+        energy_error_pct: 100.0 * worst_audit / stored_total,
+        g_lattice: e.dissipated / crack_area,
+        final_tip: tip,
+        tip: tips,
+    })
+}

@@ -45,6 +45,10 @@ pub struct Lattice {
     pub adj_other: Vec<u32>,
     /// +1 when p is the bond's i (force on p is +f_b), -1 when p is its j.
     pub adj_sign: Vec<f64>,
+    /// Box lattices: each bond's direction code into `dir_table` (the hot loops then read one
+    /// byte per bond instead of a normal and a length).
+    pub bond_dir: Vec<u8>,
+    pub dir_table: Option<Vec<([f64; 3], f64)>>,
 }
 
 impl Lattice {
@@ -85,7 +89,29 @@ impl Lattice {
                 }
             }
         }
-        Ok(Self::from_bonds(d, pos, Some([nx, ny, nz]), bi, bj))
+        let mut lat = Self::from_bonds(d, pos, Some([nx, ny, nz]), bi, bj);
+        // Direction table: the 9 forward offsets (every bond points forward, i < j).
+        let table: Vec<([f64; 3], f64)> = SC18_FORWARD
+            .iter()
+            .map(|o| {
+                let v = [o[0] as f64 * d, o[1] as f64 * d, o[2] as f64 * d];
+                let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+                ([v[0] / l, v[1] / l, v[2] / l], l)
+            })
+            .collect();
+        let mut dirs = Vec::with_capacity(lat.num_bonds());
+        for b in 0..lat.num_bonds() {
+            let (pi, pj) = (lat.pos[lat.bond_i[b] as usize], lat.pos[lat.bond_j[b] as usize]);
+            let o = [0, 1, 2].map(|a| ((pj[a] - pi[a]) / d).round() as i64);
+            let k = SC18_FORWARD.iter().position(|f| *f == o).expect("box bonds are SC-18 offsets");
+            dirs.push(k as u8);
+            // The table's normal and length are those of the arrays (same arithmetic).
+            lat.bond_n[b] = table[k].0;
+            lat.bond_len[b] = table[k].1;
+        }
+        lat.bond_dir = dirs;
+        lat.dir_table = Some(table);
+        Ok(lat)
     }
 
     /// Lattice from host-given points: a bond joins every pair closer than `radius`
@@ -228,7 +254,43 @@ impl Lattice {
             adj_sign[k] = -1.0;
             fill[j] += 1;
         }
-        Lattice { spacing, pos, dims, bond_i: bi, bond_j: bj, bond_n, bond_len, adj_start, adj_bond, adj_other, adj_sign }
+        Lattice {
+            spacing,
+            pos,
+            dims,
+            bond_i: bi,
+            bond_j: bj,
+            bond_n,
+            bond_len,
+            adj_start,
+            adj_bond,
+            adj_other,
+            adj_sign,
+            bond_dir: Vec::new(),
+            dir_table: None,
+        }
+    }
+
+    /// Unit normal and length of bond b.
+    #[inline(always)]
+    pub fn geom(&self, b: usize) -> (&[f64; 3], f64) {
+        match &self.dir_table {
+            Some(t) => {
+                let e = &t[self.bond_dir[b] as usize];
+                (&e.0, e.1)
+            }
+            None => (&self.bond_n[b], self.bond_len[b]),
+        }
+    }
+
+    /// +1 when p is the first particle of the bond behind adjacency entry k (bonds run i < j).
+    #[inline(always)]
+    pub fn sign(&self, p: usize, k: usize) -> f64 {
+        if (self.adj_other[k] as usize) > p {
+            1.0
+        } else {
+            -1.0
+        }
     }
 
     pub fn num_particles(&self) -> usize {

@@ -860,11 +860,20 @@ impl Model {
     // ---- static preload -------------------------------------------------------------------
 
     /// Static equilibrium of the linear lattice under the current prescriptions and external
-    /// forces: preconditioned conjugate gradients (Jacobi), matrix-free, on the free DOFs, until
-    /// |residual| <= tol x |internal force|. Velocities are zeroed. Err(Numerical) when it does
-    /// not converge in `max_iter`.
+    /// forces: preconditioned conjugate gradients (Jacobi), matrix-free, on the free DOFs, from the
+    /// current displacements as the initial guess, until |residual| <= tol x (|internal force| +
+    /// |external force|). Broken bonds count as open (no contact). Velocities are set to the
+    /// prescribed ones (zero elsewhere). Err(Numerical) when it does not converge in `max_iter`.
+    /// The conjugate-gradient method needs a symmetric stiffness: the default energy-consistent
+    /// multi-body and the two-body springs have one; the literal multi-body form does not, and is
+    /// refused.
     pub fn static_solve(&mut self, tol: f64, max_iter: usize) -> Result<SolveInfo> {
         check_positive("tolerance", tol)?;
+        if self.shear == ShearModel::MultiBodyLiteral {
+            return Err(Error::state(
+                "static solve needs a symmetric stiffness; the literal multi-body spring has none (use MultiBody)",
+            ));
+        }
         let n = self.num_particles();
         let t = self.time;
         for k in 0..3 * n {
@@ -872,41 +881,55 @@ impl Model {
                 self.u[k / 3][k % 3] = self.bc.value_at(k, t);
             }
         }
-        let free: Vec<f64> = (0..3 * n).map(|k| if self.bc.is_prescribed(k) { 0.0 } else { 1.0 }).collect();
+        let free: Vec<[f64; 3]> = (0..n)
+            .map(|p| [0, 1, 2].map(|a| if self.bc.is_prescribed(3 * p + a) { 0.0 } else { 1.0 }))
+            .collect();
         // Jacobi preconditioner from the normal springs (always positive).
-        let mut diag = vec![0.0f64; 3 * n];
+        let mut diag = vec![[0.0f64; 3]; n];
         let kn = self.micro.kn;
         for b in 0..self.num_bonds() {
+            if self.broken[b] != 0 {
+                continue;
+            }
             let nrm = self.lat.bond_n[b];
             for a in 0..3 {
                 let d = kn * nrm[a] * nrm[a];
-                diag[3 * self.lat.bond_i[b] as usize + a] += d;
-                diag[3 * self.lat.bond_j[b] as usize + a] += d;
+                diag[self.lat.bond_i[b] as usize][a] += d;
+                diag[self.lat.bond_j[b] as usize][a] += d;
             }
         }
-        let minv: Vec<f64> = diag.iter().zip(&free).map(|(d, f)| if *d > 0.0 { f / d } else { 0.0 }).collect();
-        let flat = |v: &[[f64; 3]]| -> Vec<f64> { v.iter().flatten().copied().collect() };
+        let minv: Vec<[f64; 3]> =
+            diag.iter().zip(&free).map(|(d, f)| [0, 1, 2].map(|a| if d[a] > 0.0 { f[a] / d[a] } else { 0.0 })).collect();
+        let dot = |a: &[[f64; 3]], b: &[[f64; 3]]| chunked_sum(a.len(), |k| a[k][0] * b[k][0] + a[k][1] * b[k][1] + a[k][2] * b[k][2]);
+        let fext_norm = dot(&self.f_ext, &self.f_ext).sqrt();
+        let mut x = self.u.clone();
         let mut fbuf = vec![[0.0; 3]; n];
-        // Residual r = F_int(u) + f_ext on free DOFs.
-        let u0 = self.u.clone();
-        self.internal_forces_of(&u0, &mut fbuf);
-        let fext = flat(&self.f_ext);
-        let mut r: Vec<f64> = flat(&fbuf).iter().zip(&fext).zip(&free).map(|((f, e), m)| (f + e) * m).collect();
-        let dotf = |a: &[f64], b: &[f64]| -> f64 { chunked_sum(a.len(), |k| a[k] * b[k]) };
-        let mut z: Vec<f64> = r.iter().zip(&minv).map(|(r, m)| r * m).collect();
-        let mut p = z.clone();
-        let mut rz = dotf(&r, &z);
-        let mut x = flat(&self.u);
-        let mut pv = vec![[0.0; 3]; n];
+        let mut r = vec![[0.0; 3]; n];
+        // r = (F_int(x) + f_ext) on free DOFs; returns the force scale |F_int| + |f_ext|.
+        let residual = |m: &mut Model, x: &[[f64; 3]], fbuf: &mut Vec<[f64; 3]>, r: &mut Vec<[f64; 3]>| -> f64 {
+            m.internal_forces_of(x, fbuf);
+            for p in 0..n {
+                for a in 0..3 {
+                    r[p][a] = (fbuf[p][a] + m.f_ext[p][a]) * free[p][a];
+                }
+            }
+            dot(fbuf, fbuf).sqrt() + fext_norm
+        };
+        let mut fscale = residual(self, &x, &mut fbuf, &mut r).max(1e-300);
+        let precond = |r: &[[f64; 3]], z: &mut Vec<[f64; 3]>| {
+            for p in 0..n {
+                for a in 0..3 {
+                    z[p][a] = r[p][a] * minv[p][a];
+                }
+            }
+        };
+        let mut z = vec![[0.0; 3]; n];
+        precond(&r, &mut z);
+        let mut pdir = z.clone();
+        let mut rz = dot(&r, &z);
         let mut kp = vec![[0.0; 3]; n];
         let mut iters = 0;
-        let mut res = dotf(&r, &r).sqrt();
-        let scale = |m: &mut Model, x: &[f64], fbuf: &mut Vec<[f64; 3]>| -> f64 {
-            let xv: Vec<[f64; 3]> = x.chunks(3).map(|c| [c[0], c[1], c[2]]).collect();
-            m.internal_forces_of(&xv, fbuf);
-            flat(fbuf).iter().map(|f| f * f).sum::<f64>().sqrt() + fext.iter().map(|f| f * f).sum::<f64>().sqrt()
-        };
-        let mut fscale = scale(self, &x, &mut fbuf).max(1e-300);
+        let mut res = dot(&r, &r).sqrt();
         while res > tol * fscale {
             if iters >= max_iter {
                 return Err(Error::numerical(format!(
@@ -914,44 +937,47 @@ impl Model {
                     res / fscale
                 )));
             }
-            for k in 0..3 * n {
-                pv[k / 3][k % 3] = p[k];
-            }
-            self.internal_forces_of(&pv, &mut kp);
+            self.internal_forces_of(&pdir, &mut kp);
             // K p = -F_int(p) on free DOFs.
-            let kpf: Vec<f64> = flat(&kp).iter().zip(&free).map(|(f, m)| -f * m).collect();
-            let pkp = dotf(&p, &kpf);
+            for p in 0..n {
+                for a in 0..3 {
+                    kp[p][a] = -kp[p][a] * free[p][a];
+                }
+            }
+            let pkp = dot(&pdir, &kp);
             if !(pkp > 0.0) {
                 return Err(Error::numerical(format!(
                     "static solve: the stiffness is not positive definite on the free DOFs (p.Kp = {pkp:.3e}); \
                      is the model constrained against rigid motion?"
                 )));
             }
-            let a = rz / pkp;
-            for k in 0..3 * n {
-                x[k] += a * p[k];
-                r[k] -= a * kpf[k];
+            let alpha = rz / pkp;
+            for p in 0..n {
+                for a in 0..3 {
+                    x[p][a] += alpha * pdir[p][a];
+                    r[p][a] -= alpha * kp[p][a];
+                }
             }
-            z = r.iter().zip(&minv).map(|(r, m)| r * m).collect();
-            let rz_new = dotf(&r, &z);
+            precond(&r, &mut z);
+            let rz_new = dot(&r, &z);
             let beta = rz_new / rz;
             rz = rz_new;
-            for k in 0..3 * n {
-                p[k] = z[k] + beta * p[k];
+            for p in 0..n {
+                for a in 0..3 {
+                    pdir[p][a] = z[p][a] + beta * pdir[p][a];
+                }
             }
             iters += 1;
-            res = dotf(&r, &r).sqrt();
-            if iters % 50 == 0 || res <= tol * fscale {
-                // Refresh the scale and the true residual (guards against drift in r).
-                fscale = scale(self, &x, &mut fbuf).max(1e-300);
-                let fr: Vec<f64> = flat(&fbuf).iter().zip(&fext).zip(&free).map(|((f, e), m)| (f + e) * m).collect();
-                r = fr;
-                res = dotf(&r, &r).sqrt();
+            res = dot(&r, &r).sqrt();
+            if iters % 200 == 0 || res <= tol * fscale {
+                // The true residual guards against drift of the recursive one.
+                fscale = residual(self, &x, &mut fbuf, &mut r).max(1e-300);
+                res = dot(&r, &r).sqrt();
+                precond(&r, &mut z);
+                rz = dot(&r, &z);
             }
         }
-        for k in 0..3 * n {
-            self.u[k / 3][k % 3] = x[k];
-        }
+        self.u = x;
         for p in 0..n {
             for a in 0..3 {
                 let dof = 3 * p + a;
@@ -981,10 +1007,11 @@ impl Model {
     }
 }
 
-#[inline]
+#[inline(always)]
 fn bond_kin(lat: &Lattice, shear: ShearModel, u: &[[f64; 3]], eps: &[Sym3], b: usize) -> BondKinematics {
     let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
-    kinematics(shear, &lat.bond_n[b], lat.bond_len[b], &u[i], &u[j], &eps[i], &eps[j])
+    let (n, l) = lat.geom(b);
+    kinematics(shear, n, l, &u[i], &u[j], &eps[i], &eps[j])
 }
 
 /// Scratch arrays of the force passes.
@@ -1129,7 +1156,7 @@ pub(crate) fn bond_pass(
                     if let Some(e) = ev {
                         now.push(e);
                     }
-                    let nrm = &lat.bond_n[b];
+                    let nrm = lat.geom(b).0;
                     fc[k] = [fnorm * nrm[0], fnorm * nrm[1], fnorm * nrm[2]];
                     let s = ks * sc;
                     qc[k] = [s * kin.us[0], s * kin.us[1], s * kin.us[2]];
@@ -1149,7 +1176,7 @@ pub(crate) fn bond_pass(
                     if let Some(e) = ev {
                         now.push(e);
                     }
-                    fc[k] = bond_force(&lat.bond_n[b], &kin, fnorm, ks, sc);
+                    fc[k] = bond_force(lat.geom(b).0, &kin, fnorm, ks, sc);
                 }
                 now
             })
@@ -1167,8 +1194,9 @@ pub(crate) fn bond_pass(
             let b = lat.adj_bond[k] as usize;
             // dx orientation cancels in q dx^T (q flips with n), so no sign is needed. No fit
             // weight here: a bond's shear energy depends on eps_b whatever its own weight.
-            let w = 0.5 * lat.bond_len[b];
-            let (qb, nb_) = (&q[b], &lat.bond_n[b]);
+            let (nb_, l) = lat.geom(b);
+            let w = 0.5 * l;
+            let qb = &q[b];
             t[0] += w * qb[0] * nb_[0];
             t[1] += w * qb[1] * nb_[1];
             t[2] += w * qb[2] * nb_[2];
@@ -1186,29 +1214,39 @@ pub(crate) fn bond_pass(
         }
     });
     // Pass 4: shear part of the bond force, w (M_i + M_j) dx_b (w: the bond's fit weight).
+    // (Fusing it into the gather was measured slower: the partner's M is a scattered read.)
     let m = &scratch.m;
     out.par_iter_mut().enumerate().with_min_len(2048).for_each(|(b, f)| {
         let w = fit_w[b];
         if w == 0.0 {
             return;
         }
-        let (mi, mj) = (&m[lat.bond_i[b] as usize], &m[lat.bond_j[b] as usize]);
-        let l = lat.bond_len[b];
-        let nb_ = &lat.bond_n[b];
-        let lw = l * w;
-        for r in 0..3 {
-            f[r] += lw * ((mi[3 * r] + mj[3 * r]) * nb_[0] + (mi[3 * r + 1] + mj[3 * r + 1]) * nb_[1] + (mi[3 * r + 2] + mj[3 * r + 2]) * nb_[2]);
-        }
+        let sh = mb_bond_force(lat, b, w, &m[lat.bond_i[b] as usize], &m[lat.bond_j[b] as usize]);
+        f[0] += sh[0];
+        f[1] += sh[1];
+        f[2] += sh[2];
     });
     broke
 }
 
-/// Pass 3 gather: total bond force on particle p, summed in the adjacency's fixed order.
+/// Shear part of bond b's force on its first particle: w (M_i + M_j) dx_b.
+#[inline(always)]
+fn mb_bond_force(lat: &Lattice, b: usize, w: f64, mi: &[f64; 9], mj: &[f64; 9]) -> [f64; 3] {
+    let (nb_, l) = lat.geom(b);
+    let lw = l * w;
+    let mut f = [0.0; 3];
+    for r in 0..3 {
+        f[r] = lw * ((mi[3 * r] + mj[3 * r]) * nb_[0] + (mi[3 * r + 1] + mj[3 * r + 1]) * nb_[1] + (mi[3 * r + 2] + mj[3 * r + 2]) * nb_[2]);
+    }
+    f
+}
+
+/// Pass 5 gather: total bond force on particle p, summed in the adjacency's fixed order.
 #[inline]
 fn gather(lat: &Lattice, bond_f: &[[f64; 3]], p: usize) -> [f64; 3] {
     let mut f = [0.0; 3];
     for k in lat.adj(p) {
-        let s = lat.adj_sign[k];
+        let s = lat.sign(p, k);
         let fb = &bond_f[lat.adj_bond[k] as usize];
         f[0] += s * fb[0];
         f[1] += s * fb[1];

@@ -58,8 +58,8 @@ pub fn fit_inverse_at(lat: &Lattice, weight: &[f64], p: usize) -> (Sym3, bool) {
         if w == 0.0 {
             continue;
         }
-        let n = &lat.bond_n[b];
-        let l2 = lat.bond_len[b] * lat.bond_len[b] * w;
+        let (n, l) = lat.geom(b);
+        let l2 = l * l * w;
         m[0] += l2 * n[0] * n[0];
         m[1] += l2 * n[1] * n[1];
         m[2] += l2 * n[2] * n[2];
@@ -118,11 +118,10 @@ pub fn gradient_at(lat: &Lattice, fit: FitData, inv: &Sym3, ok: bool, u: &[[f64;
     for k in lat.adj(p) {
         let b = lat.adj_bond[k] as usize;
         let w = fit.weight[b];
-        let n = &lat.bond_n[b];
-        let l = lat.bond_len[b];
+        let (n, l) = lat.geom(b);
         if w != 0.0 {
             let o = lat.adj_other[k] as usize;
-            let s = lat.adj_sign[k] * l * w;
+            let s = lat.sign(p, k) * l * w;
             let dx = [s * n[0], s * n[1], s * n[2]];
             let du = [u[o][0] - up[0], u[o][1] - up[1], u[o][2] - up[2]];
             for r in 0..3 {

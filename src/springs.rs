@@ -39,7 +39,7 @@ pub fn dot(a: &[f64; 3], b: &[f64; 3]) -> f64 {
 }
 
 /// Kinematics of one bond from the particle displacements (and strains for multi-body shear).
-#[inline]
+#[inline(always)]
 pub fn kinematics(
     model: ShearModel,
     n: &[f64; 3],

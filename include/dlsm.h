@@ -234,6 +234,9 @@ typedef struct {
   double eta;
   // Exponent of the softening stiffness (dimensionless); read by RDF only.
   double xi;
+  // Time constant of the rate filter (s); 0 = the instantaneous backward difference (the
+  // paper's reading). C initialisers that leave it out get 0.
+  double window;
 } dlsm_rate_params;
 
 // One bond broken by the cohesive law (`dlsm_lattice_broken_bonds`).
@@ -256,8 +259,11 @@ typedef struct {
   double u_prev;
   // History maximum of `u` (m).
   double u_max;
-  // Force reached at `u_max` (N); the damaged secant stiffness is `f_max / u_max`.
+  // Force of the rate-independent envelope at `u_max` (N); the damaged secant stiffness is
+  // `f_max / u_max`.
   double f_max;
+  // Deformation rate used by the last evaluation (m/s, >= 0): the filter's memory.
+  double rate;
   // 0 intact, 1 broken for good.
   uint32_t broken;
   // 1 once the bond has entered softening (phase III, `u_max > delta2 u*`).

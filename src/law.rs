@@ -54,6 +54,12 @@ pub struct RateParams {
     pub eta: f64,
     /// Exponent of the softening stiffness, `xi` (dimensionless).
     pub xi: f64,
+    /// Time constant (s) of the rate filter in [`CohesiveLaw::eval`]: the rate fed to Eq. 15 is an
+    /// exponential average of the backward-difference rate over this window. 0: the instantaneous
+    /// backward difference (the paper's reading). A lattice crack tip vibrates at the lattice's
+    /// highest frequencies, so the instantaneous rate, and with it the crack speed, depends on the
+    /// time step; a window of the order of d / c_S makes results converge as dt -> 0.
+    pub window: f64,
 }
 
 impl RateParams {
@@ -62,6 +68,7 @@ impl RateParams {
     /// record is complete.
     pub fn paper_rdp() -> Self {
         RateParams {
+            window: 0.0,
             udot_ref_u: 16.0,
             udot_ref_k: 5.0,
             eta: 1.0,
@@ -73,6 +80,7 @@ impl RateParams {
     /// `xi = 0.2`.
     pub fn paper_rdf() -> Self {
         RateParams {
+            window: 0.0,
             udot_ref_u: 40.0,
             udot_ref_k: 5.0,
             eta: 4.0,
@@ -143,8 +151,11 @@ pub struct dlsm_bond_state {
     pub u_prev: f64,
     /// History maximum of `u` (m).
     pub u_max: f64,
-    /// Force reached at `u_max` (N); the damaged secant stiffness is `f_max / u_max`.
+    /// Force of the rate-independent envelope at `u_max` (N); the damaged secant stiffness is
+    /// `f_max / u_max`.
     pub f_max: f64,
+    /// Deformation rate used by the last evaluation (m/s, >= 0): the filter's memory.
+    pub rate: f64,
     /// 0 intact, 1 broken for good.
     pub broken: u32,
     /// 1 once the bond has entered softening (phase III, `u_max > delta2 u*`).
@@ -196,11 +207,14 @@ fn clip_rate(rate: f64) -> f64 {
 
 /// Refuse a bond record the law can never have produced (NaN, negative maximum, flag not 0/1).
 pub(crate) fn check_state(s: &BondState, what: &str) -> Result<()> {
-    if !(s.u_prev.is_finite() && s.u_max.is_finite() && s.f_max.is_finite()) {
+    if !(s.u_prev.is_finite() && s.u_max.is_finite() && s.f_max.is_finite() && s.rate.is_finite()) {
         return Err(Error::invalid(format!(
-            "{what}: u_prev, u_max and f_max must be finite, got {}, {}, {}",
-            s.u_prev, s.u_max, s.f_max
+            "{what}: u_prev, u_max, f_max and rate must be finite, got {}, {}, {}, {}",
+            s.u_prev, s.u_max, s.f_max, s.rate
         )));
+    }
+    if s.rate < 0.0 {
+        return Err(Error::invalid(format!("{what}: rate must be >= 0, got {}", s.rate)));
     }
     if s.u_max < 0.0 || s.f_max < 0.0 {
         return Err(Error::invalid(format!(
@@ -249,6 +263,10 @@ impl CohesiveLaw {
             check_positive("kred", p.kred)?;
         }
         let r = &p.rate;
+        check_finite("rate.window", r.window)?;
+        if r.window < 0.0 {
+            return Err(Error::invalid(format!("rate.window must be >= 0 s, got {}", r.window)));
+        }
         match p.kind {
             LawKind::RdP => {
                 check_positive("rate.udot_ref_u", r.udot_ref_u)?;
@@ -374,6 +392,7 @@ impl CohesiveLaw {
             rate: RateParams {
                 udot_ref_u: 0.0,
                 udot_ref_k: 0.0,
+                window: 0.0,
                 eta: 0.0,
                 xi: 0.0,
             },
@@ -497,7 +516,10 @@ impl CohesiveLaw {
     #[inline]
     pub fn eval(&self, old: &BondState, u: f64, dt: f64) -> Eval {
         debug_assert!(dt > 0.0, "dt must be > 0, got {dt}");
-        self.eval_with_rate(old, u, (u - old.u_prev) / dt)
+        let inst = clip_rate((u - old.u_prev) / dt);
+        let tau = self.params.rate.window;
+        let rate = if tau > 0.0 { old.rate + (inst - old.rate) * (dt / tau).min(1.0) } else { inst };
+        self.eval_with_rate(old, u, rate)
     }
 
     /// Evaluate at `u` (m) with the deformation rate given (m/s; negative and NaN count as 0).
@@ -519,6 +541,7 @@ impl CohesiveLaw {
         let kn = self.params.kn;
         let mut st = *old;
         st.u_prev = u;
+        st.rate = rate;
         let done =
             |force: f64, secant: f64, tangent: f64, state: BondState, broke_now: bool| Eval {
                 force,

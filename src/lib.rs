@@ -1,21 +1,37 @@
 //! dlsm: the Distinct Lattice Spring Method for dynamic fracture of brittle solids, with the
 //! rate-dependent cohesive bond law of Kazerani, Zhao & Zhao. SI units throughout.
 #![allow(non_camel_case_types)]
+// Only `capi` (and `law`, which defines the C struct dlsm_bond_state) feed the C header:
+// every other module is marked `cbindgen:ignore`.
 
 pub mod capi;
+/// cbindgen:ignore
 pub mod error;
 pub mod law;
 
 pub use error::{Error, ErrorKind, Result};
+/// cbindgen:ignore
 pub mod boundary;
+/// cbindgen:ignore
 pub mod fracture;
+/// cbindgen:ignore
 pub mod integrator;
+/// cbindgen:ignore
 pub mod lattice;
+/// cbindgen:ignore
 pub mod material;
+/// cbindgen:ignore
 pub mod model;
+/// cbindgen:ignore
+pub mod report;
+/// cbindgen:ignore
 pub mod scene;
+/// cbindgen:ignore
 pub mod springs;
+/// cbindgen:ignore
 pub mod strain;
+/// cbindgen:ignore
+pub mod vtk;
 
 pub use boundary::Prescribed;
 pub use fracture::{Breakable, BrokenBond, LawVariable};

@@ -37,6 +37,17 @@ pub enum BreakableSet {
     All,
 }
 
+/// The rate filter's time constant.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RateWindow {
+    /// The paper's instantaneous backward difference (crack speeds then depend on dt).
+    Instantaneous,
+    /// d / c_S: the time a shear wave needs to cross one spacing (default).
+    ShearCrossing,
+    /// A given time constant (s).
+    Seconds(f64),
+}
+
 /// Time step of the dynamic stage.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum TimeStep {
@@ -62,6 +73,8 @@ pub struct PmmaConfig {
     pub delta2: f64,
     pub rate_rdp: RateParams,
     pub rate_rdf: RateParams,
+    /// Time constant of the bonds' rate filter (see `RateParams::window`).
+    pub rate_window: RateWindow,
     pub alpha: AlphaConvention,
     pub law_variable: LawVariable,
     pub fit_weight: FitWeight,
@@ -94,6 +107,7 @@ impl PmmaConfig {
             delta2: 0.536,
             rate_rdp: RateParams::paper_rdp(),
             rate_rdf: RateParams::paper_rdf(),
+            rate_window: RateWindow::ShearCrossing,
             alpha: AlphaConvention::Model,
             law_variable: LawVariable::Normal,
             fit_weight: FitWeight::Fade,
@@ -210,7 +224,25 @@ pub fn build(cfg: &PmmaConfig) -> Result<(Model, f64)> {
             m.prescribe(p, 2, Prescribed::Value(0.0))?;
         }
     }
-    let rate = if cfg.law == LawKind::RdP { cfg.rate_rdp } else { cfg.rate_rdf };
+    // Initial guess for the static solve: the uncracked plate's uniform strain (plane stress).
+    let eyy = cfg.delta / y_mid;
+    let nu = cfg.material.poisson_ratio;
+    let (xc, zc) = (0.5 * (nx - 1) as f64 * d, 0.5 * (cfg.layers - 1) as f64 * d);
+    let guess: Vec<[f64; 3]> = m
+        .positions()
+        .iter()
+        .map(|x| {
+            let uz = if cfg.layers > 1 { -nu * eyy * (x[2] - zc) } else { 0.0 };
+            [-nu * eyy * (x[0] - xc), eyy * (x[1] - y_mid), uz]
+        })
+        .collect();
+    m.set_displacements(&guess)?;
+    let mut rate = if cfg.law == LawKind::RdP { cfg.rate_rdp } else { cfg.rate_rdf };
+    rate.window = match cfg.rate_window {
+        RateWindow::Instantaneous => 0.0,
+        RateWindow::ShearCrossing => d / cfg.material.s_wave_speed(),
+        RateWindow::Seconds(s) => s,
+    };
     let inputs = MaterialLawInputs {
         e: cfg.material.youngs_modulus,
         sigma_max: cfg.sigma_max,

@@ -214,6 +214,7 @@ fn rust_layouts() -> Vec<Layout> {
             u_prev,
             u_max,
             f_max,
+            rate,
             broken,
             past_peak
         }),
@@ -221,7 +222,8 @@ fn rust_layouts() -> Vec<Layout> {
             udot_ref_u,
             udot_ref_k,
             eta,
-            xi
+            xi,
+            window
         }),
         layout!(dlsm::capi::fracture::dlsm_broken_bond {
             i,

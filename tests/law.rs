@@ -405,6 +405,7 @@ fn random_states(law: &CohesiveLaw, n: usize) -> (Vec<BondState>, Vec<f64>) {
             } else {
                 f_env * (0.5 + 0.5 * r.next())
             },
+            rate: 50.0 * r.next(),
             broken,
             past_peak: (u_max > p.delta2 * us || broken == 1) as u32,
         });
@@ -574,6 +575,7 @@ fn c_pmma_rdf() -> *mut dlsm_law {
         udot_ref_k: 5.0,
         eta: 4.0,
         xi: 0.2,
+        window: 0.0,
     };
     let mut law: *mut dlsm_law = std::ptr::null_mut();
     let st = unsafe {
@@ -668,6 +670,7 @@ fn c_api_refuses_bad_calls() {
             udot_ref_k: 5.0,
             eta: 4.0,
             xi: 0.2,
+            window: 0.0,
         };
         // Out-of-range kind, NULL rate for RDF, NULL out, NaN delta1, derive with too large l*.
         let st = dlsm_law_new(7, KN, 6.8e-6, 0.35, 0.536, 1e5, &rate, &mut out);
@@ -876,4 +879,33 @@ fn dissipation_is_never_negative() {
         }
         assert_eq!(s.broken, 1, "{kind:?}: the random walk should end in a break");
     }
+}
+
+/// The rate filter: an exponential average of the backward-difference rate with time constant
+/// `window`. A one-step spike is attenuated by dt / window; a constant rate passes unchanged.
+#[test]
+fn rate_filter_averages_the_backward_difference() {
+    let mut rate = RateParams::paper_rdf();
+    rate.window = 1e-7;
+    let law = CohesiveLaw::from_material(LawKind::RdF, KN, &MaterialLawInputs::pmma(), rate).unwrap();
+    let dt = 1e-9;
+    // A constant 0.01 m/s for 30 windows (u stays in phase I): the filtered rate reaches it.
+    let mut s = BondState::default();
+    let mut u = 0.0;
+    for _ in 0..3000 {
+        u += 0.01 * dt;
+        let e = law.eval(&s, u, dt);
+        s = e.state;
+    }
+    assert!(rel(s.rate, 0.01) < 1e-6, "filtered constant rate {}", s.rate);
+    // A one-step jump of du = 1e-8 m (instantaneous rate 10 m/s) on top: attenuated by dt/window.
+    let before = s.rate;
+    let e = law.eval(&s, u + 1e-8, dt);
+    let expect = before + (1e-8 / dt - before) * (dt / 1e-7);
+    assert!(rel(e.rate, expect) < 1e-12, "{} vs {expect}", e.rate);
+    assert!(e.rate < 0.2, "spike not attenuated: {}", e.rate);
+    // Negative windows are refused.
+    let mut bad = RateParams::paper_rdf();
+    bad.window = -1.0;
+    assert!(CohesiveLaw::from_material(LawKind::RdF, KN, &MaterialLawInputs::pmma(), bad).is_err());
 }

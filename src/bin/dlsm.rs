@@ -1,7 +1,8 @@
-//! The `dlsm` command line: `dlsm params` prints micro-parameters (more subcommands grow here).
+//! The `dlsm` command line: `dlsm params` prints micro-parameters; `dlsm pmma` runs the paper's
+//! PMMA strip tests and writes their tables and charts.
 
 use dlsm::*;
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::process::ExitCode;
 
 const USAGE: &str = "usage: dlsm <command> [options]
@@ -13,35 +14,97 @@ commands:
            --E PA --nu X --rho KG_M3  material (default PMMA: 3.09e9, 0.35, 1180)
            --alpha model|bulk         alpha of Eq. 3 over the model (paper) or the bulk 15/d
            --sigma-max PA --gf N_PER_M --delta2 X   law inputs (default 75e6, 300, 0.536)
+  pmma     the paper's PMMA strip tests: crack speed against stored energy for each law and load;
+           prints a table, writes DIR/pmma.csv, DIR/pmma_extra.csv, DIR/tip_<law>_<delta>.csv and
+           PNG charts (`dlsm pmma --help` for the options)
 ";
 
-/// `--key value` options after the subcommand.
-struct Opts(HashMap<String, String>);
+const PMMA_USAGE: &str = "usage: dlsm pmma [options]
+
+The PMMA strip fracture tests of Kazerani, Zhao & Zhao: a 32 x 16 mm plate with a 4 mm edge
+crack, pre-strained by Delta on its top and bottom rows, then released to crack. One run per
+(law, load), run one after the other; each row of the table is printed as soon as it is done.
+Progress goes to stderr, the table to stdout.
+
+options:
+  --law ri|rdp|rdf|all        cohesive law(s) (comma list allowed; default all)
+  --delta MM[,MM...]          loads Delta in mm (default 0.06,0.08,0.10,0.12,0.14,0.16)
+  --spacing-mm D              particle spacing (default 0.1)
+  --layers N                  particle layers through the thickness (default 1)
+  --out DIR                   output folder (default out)
+  --threads N                 threads per run (default: all cores)
+  --quiet                     no progress on stderr
+  --dt-us X | --dt-frac F     time step in us, or as a fraction of the critical step (default 0.9)
+  --max-time-us T             longest simulated time per run (default 250)
+  --law-variable normal|norm  the law's u: normal elongation or |normal + shear| (default normal)
+  --breakable paper|plane|all bonds that may break: the paper's choice (crack plane up to 0.14 mm,
+                              all at 0.16 mm), the crack plane, or all (default paper)
+  --fit-weight binary|fade    a damaged bond's weight in the strain fit (default fade)
+  --fit-update refit|freeze   what the fit does when a weight drops (default freeze)
+  --window-mm A,B             tip window of the speed fit, mm from the left edge
+                              (default 0.25 and 0.875 of the length: 8,28 on the paper's plate)
+  --vtk-every US              write DIR/vtk/<law>_<delta>_<t_us>.vtk every US of simulated time
+  --vtk-format binary|ascii   legacy VTK encoding (default binary)
+for quick checks only (the paper's plate is 32 x 16 mm with a 4 mm crack):
+  --length-mm L --height-mm H --crack-mm C
+
+outputs in DIR: pmma.csv, pmma_extra.csv, tip_<law>_<delta>.csv, v_vs_W.png, tip_<law>.png, and
+for an RD-F run at Delta = 0.16 mm eps_yy_5us.png and eps_yy_25us.png (Fig. 9).
+";
+
+/// `--key value` options (and `--flag`s without a value) after the subcommand.
+struct Opts(HashMap<String, String>, HashSet<String>);
 
 impl Opts {
     fn parse(args: &[String], known: &[&str]) -> std::result::Result<Self, String> {
+        Self::parse_with_flags(args, known, &[])
+    }
+    fn parse_with_flags(
+        args: &[String],
+        known: &[&str],
+        flags: &[&str],
+    ) -> std::result::Result<Self, String> {
         let mut m = HashMap::new();
+        let mut f = HashSet::new();
         let mut it = args.iter();
         while let Some(a) = it.next() {
-            let key = a.strip_prefix("--").ok_or_else(|| format!("unexpected argument `{a}`"))?;
+            let key = a
+                .strip_prefix("--")
+                .ok_or_else(|| format!("unexpected argument `{a}`"))?;
+            if flags.contains(&key) {
+                f.insert(key.to_string());
+                continue;
+            }
             if !known.contains(&key) {
                 return Err(format!("unknown option `--{key}`"));
             }
-            let v = it.next().ok_or_else(|| format!("option `--{key}` needs a value"))?;
+            let v = it
+                .next()
+                .ok_or_else(|| format!("option `--{key}` needs a value"))?;
             m.insert(key.to_string(), v.clone());
         }
-        Ok(Opts(m))
+        Ok(Opts(m, f))
+    }
+    fn flag(&self, key: &str) -> bool {
+        self.1.contains(key)
+    }
+    fn has(&self, key: &str) -> bool {
+        self.0.contains_key(key)
     }
     fn f64(&self, key: &str, default: f64) -> std::result::Result<f64, String> {
         match self.0.get(key) {
             None => Ok(default),
-            Some(v) => v.parse::<f64>().map_err(|_| format!("--{key}: `{v}` is not a number")),
+            Some(v) => v
+                .parse::<f64>()
+                .map_err(|_| format!("--{key}: `{v}` is not a number")),
         }
     }
     fn usize(&self, key: &str, default: usize) -> std::result::Result<usize, String> {
         match self.0.get(key) {
             None => Ok(default),
-            Some(v) => v.parse::<usize>().map_err(|_| format!("--{key}: `{v}` is not a count")),
+            Some(v) => v
+                .parse::<usize>()
+                .map_err(|_| format!("--{key}: `{v}` is not a count")),
         }
     }
     fn str<'a>(&'a self, key: &str, default: &'a str) -> &'a str {
@@ -50,10 +113,29 @@ impl Opts {
 }
 
 fn params(args: &[String]) -> std::result::Result<(), String> {
-    let o = Opts::parse(args, &["nx", "ny", "nz", "spacing-mm", "E", "nu", "rho", "alpha", "sigma-max", "gf", "delta2"])?;
+    let o = Opts::parse(
+        args,
+        &[
+            "nx",
+            "ny",
+            "nz",
+            "spacing-mm",
+            "E",
+            "nu",
+            "rho",
+            "alpha",
+            "sigma-max",
+            "gf",
+            "delta2",
+        ],
+    )?;
     let (nx, ny, nz) = (o.usize("nx", 320)?, o.usize("ny", 160)?, o.usize("nz", 10)?);
     let d = o.f64("spacing-mm", 0.1)? * 1e-3;
-    let mat = Material { youngs_modulus: o.f64("E", 3.09e9)?, poisson_ratio: o.f64("nu", 0.35)?, density: o.f64("rho", 1180.0)? };
+    let mat = Material {
+        youngs_modulus: o.f64("E", 3.09e9)?,
+        poisson_ratio: o.f64("nu", 0.35)?,
+        density: o.f64("rho", 1180.0)?,
+    };
     let conv = match o.str("alpha", "model") {
         "model" => AlphaConvention::Model,
         "bulk" => AlphaConvention::Bulk,
@@ -80,7 +162,8 @@ fn params(args: &[String]) -> std::result::Result<(), String> {
         delta2: o.f64("delta2", 0.536)?,
         delta1: None,
     };
-    let law = CohesiveLaw::from_material(LawKind::Ri, micro.kn, &inputs, RateParams::paper_rdf()).map_err(|e| e.to_string())?;
+    let law = CohesiveLaw::from_material(LawKind::Ri, micro.kn, &inputs, RateParams::paper_rdf())
+        .map_err(|e| e.to_string())?;
     let p = law.params();
     println!("u_ult_m = {:.6e}", p.u_ult);
     println!("delta1 = {:.6}", p.delta1);
@@ -92,10 +175,517 @@ fn params(args: &[String]) -> std::result::Result<(), String> {
     Ok(())
 }
 
+/// `dlsm pmma`: the paper's PMMA strip tests (Sect. 4-6).
+mod pmma {
+    use super::{Opts, PMMA_USAGE};
+    use dlsm::report::{self, FieldGrid, Run};
+    use dlsm::scene::{self, BreakableSet, Event, PmmaConfig, PmmaResult, TimeStep};
+    use dlsm::vtk;
+    use dlsm::{ErrorKind, FitUpdate, FitWeight, LawKind, LawVariable};
+    use std::fs::{self, OpenOptions};
+    use std::io::Write;
+    use std::path::{Path, PathBuf};
+
+    // ---- defaults (provisional: to be set after measuring) --------------------------------
+    /// Particle spacing (mm). 0.2 mm is not possible: Eqs. 12-14 have no solution there with the
+    /// paper's delta2 (`dlsm params --spacing-mm 0.2` says so).
+    pub const DEFAULT_SPACING_MM: f64 = 0.1;
+    /// Particle layers through the thickness.
+    pub const DEFAULT_LAYERS: usize = 1;
+    /// Time step as a fraction of the lattice's critical step.
+    pub const DEFAULT_DT_FRAC: f64 = 0.9;
+    /// The paper's six loads (mm).
+    pub const DEFAULT_DELTAS_MM: &str = "0.06,0.08,0.10,0.12,0.14,0.16";
+    pub const DEFAULT_OUT: &str = "out";
+    /// Longest simulated time per run (us).
+    pub const DEFAULT_MAX_TIME_US: f64 = 250.0;
+    /// Times (us) of the eps_yy maps of the RD-F run at Delta = 0.16 mm (Fig. 9).
+    pub const EPS_MAP_TIMES_US: [f64; 2] = [5.0, 25.0];
+    /// The load of Fig. 9 (mm).
+    pub const EPS_MAP_DELTA_MM: f64 = 0.16;
+
+    const KNOWN: &[&str] = &[
+        "law",
+        "delta",
+        "spacing-mm",
+        "layers",
+        "out",
+        "threads",
+        "dt-us",
+        "dt-frac",
+        "max-time-us",
+        "law-variable",
+        "breakable",
+        "fit-weight",
+        "fit-update",
+        "window-mm",
+        "vtk-every",
+        "vtk-format",
+        "length-mm",
+        "height-mm",
+        "crack-mm",
+    ];
+
+    type R<T> = std::result::Result<T, String>;
+
+    fn parse_list(key: &str, v: &str) -> R<Vec<f64>> {
+        v.split(',')
+            .map(|s| s.trim())
+            .filter(|s| !s.is_empty())
+            .map(|s| {
+                s.parse::<f64>()
+                    .map_err(|_| format!("--{key}: `{s}` is not a number"))
+            })
+            .collect()
+    }
+
+    fn parse_laws(v: &str) -> R<Vec<LawKind>> {
+        let mut out = Vec::new();
+        for w in v.split(',').map(|s| s.trim()) {
+            let add: &[LawKind] = match w {
+                "all" => &[LawKind::Ri, LawKind::RdP, LawKind::RdF],
+                "ri" => &[LawKind::Ri],
+                "rdp" => &[LawKind::RdP],
+                "rdf" => &[LawKind::RdF],
+                other => return Err(format!("--law must be ri, rdp, rdf or all, got `{other}`")),
+            };
+            for l in add {
+                if !out.contains(l) {
+                    out.push(*l);
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    /// One snapshot request: its time (s) and what to do with it.
+    struct Request {
+        t: f64,
+        vtk: bool,
+        eps_map: bool,
+    }
+
+    fn requests(vtk_every: Option<f64>, max_time: f64, eps_map: bool) -> Vec<Request> {
+        let mut r: Vec<Request> = Vec::new();
+        if let Some(every) = vtk_every {
+            let n = (max_time / every + 1e-9).floor() as usize;
+            r.extend((0..=n).map(|k| Request {
+                t: k as f64 * every,
+                vtk: true,
+                eps_map: false,
+            }));
+        }
+        if eps_map {
+            for t in EPS_MAP_TIMES_US {
+                r.push(Request {
+                    t: t * 1e-6,
+                    vtk: false,
+                    eps_map: true,
+                });
+            }
+        }
+        r.sort_by(|a, b| a.t.total_cmp(&b.t));
+        // Merge requests at the same time: the scene hands one snapshot per requested time.
+        let mut out: Vec<Request> = Vec::new();
+        for q in r {
+            match out.last_mut() {
+                Some(last) if (q.t - last.t).abs() < 1e-12 => {
+                    last.vtk |= q.vtk;
+                    last.eps_map |= q.eps_map;
+                }
+                _ => out.push(q),
+            }
+        }
+        out
+    }
+
+    fn row_table(run: &Run) -> String {
+        let r = &run.result;
+        let b = |x: bool| if x { "yes" } else { "no" };
+        let err = report::error_pct(r.v_sim, r.v_exp);
+        format!(
+            "{:<5} {:>8} {:>8} {:>9} {:>9} {:>8} {:>8} {:>8} {:>9} {:>10} {:>8}",
+            report::law_name(run.law),
+            report::fmt_delta_mm(run.delta),
+            report::fmt_fixed(r.w_eq17, 0),
+            report::fmt_fixed(r.v_exp, 1),
+            report::fmt_fixed(r.v_sim, 1),
+            if err.is_finite() {
+                format!("{err:+.1}")
+            } else {
+                "nan".into()
+            },
+            b(r.arrested),
+            b(r.branched),
+            r.status,
+            report::fmt_fixed(r.energy_error_pct, 2),
+            report::fmt_fixed(r.wall_s, 1),
+        )
+    }
+
+    const TABLE_HEADER: &str =
+        "law   delta_mm   W_N/m  v_exp_m/s v_sim_m/s  error_% arrested branched    status energy_err%   wall_s";
+
+    /// A result for a run that failed with an error (no numbers).
+    fn failed(cfg: &PmmaConfig) -> PmmaResult {
+        let w = scene::eq17_energy(cfg.material.youngs_modulus, cfg.delta, cfg.height);
+        PmmaResult {
+            particles: 0,
+            bonds: 0,
+            steps: 0,
+            dt: f64::NAN,
+            wall_s: 0.0,
+            static_iterations: 0,
+            static_wall_s: f64::NAN,
+            w_eq17: w,
+            w_lattice: f64::NAN,
+            v_exp: scene::eq1_speed(w),
+            v_sim: f64::NAN,
+            arrested: false,
+            branched: false,
+            branching: Default::default(),
+            status: "error".into(),
+            energy_error_pct: f64::NAN,
+            g_lattice: f64::NAN,
+            tip: Vec::new(),
+            final_tip: f64::NAN,
+        }
+    }
+
+    fn append(path: &Path, line: &str) -> R<()> {
+        let mut f = OpenOptions::new()
+            .append(true)
+            .open(path)
+            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+        writeln!(f, "{line}").map_err(|e| format!("cannot write {}: {e}", path.display()))
+    }
+
+    fn mid_layer_eps_yy(m: &mut dlsm::Model, t: f64) -> FieldGrid {
+        let d = m.lattice().spacing;
+        let nz = m.lattice().dims.map(|x| x[2]).unwrap_or(1);
+        let z = ((nz - 1) / 2) as f64 * d;
+        let eyy: Vec<f64> = m.strains().iter().map(|e| e[1]).collect();
+        FieldGrid::from_layer(m.positions(), &eyy, d, z, t)
+    }
+
+    pub fn main(args: &[String]) -> R<()> {
+        if args.iter().any(|a| a == "--help" || a == "-h") {
+            print!("{PMMA_USAGE}");
+            return Ok(());
+        }
+        let o = Opts::parse_with_flags(args, KNOWN, &["quiet"])?;
+        let quiet = o.flag("quiet");
+        let laws = parse_laws(o.str("law", "all"))?;
+        let deltas: Vec<f64> = parse_list("delta", o.str("delta", DEFAULT_DELTAS_MM))?
+            .iter()
+            .map(|d| d * 1e-3)
+            .collect();
+        if deltas.is_empty() || deltas.iter().any(|d| !(*d > 0.0) || !d.is_finite()) {
+            return Err("--delta needs one or more positive loads in mm".into());
+        }
+        let spacing = o.f64("spacing-mm", DEFAULT_SPACING_MM)? * 1e-3;
+        let layers = o.usize("layers", DEFAULT_LAYERS)?;
+        let out = PathBuf::from(o.str("out", DEFAULT_OUT));
+        let threads = match o.has("threads") {
+            true => o.usize("threads", 1)?,
+            false => std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1),
+        };
+        let dt = match (o.has("dt-us"), o.has("dt-frac")) {
+            (true, true) => return Err("give --dt-us or --dt-frac, not both".into()),
+            (true, false) => TimeStep::Fixed(o.f64("dt-us", 0.0)? * 1e-6),
+            (false, _) => TimeStep::FractionOfCritical(o.f64("dt-frac", DEFAULT_DT_FRAC)?),
+        };
+        match dt {
+            TimeStep::Fixed(x) | TimeStep::FractionOfCritical(x) if !(x > 0.0 && x.is_finite()) => {
+                return Err("the time step must be positive".into())
+            }
+            TimeStep::FractionOfCritical(f) if f > 1.0 => {
+                return Err(format!("--dt-frac {f} is above the critical step"))
+            }
+            _ => {}
+        }
+        let max_time = o.f64("max-time-us", DEFAULT_MAX_TIME_US)? * 1e-6;
+        if !(max_time > 0.0) {
+            return Err("--max-time-us must be positive".into());
+        }
+        let law_variable = match o.str("law-variable", "normal") {
+            "normal" => LawVariable::Normal,
+            "norm" => LawVariable::Norm,
+            other => {
+                return Err(format!(
+                    "--law-variable must be normal or norm, got `{other}`"
+                ))
+            }
+        };
+        let breakable = match o.str("breakable", "paper") {
+            "paper" => BreakableSet::Paper,
+            "plane" => BreakableSet::Plane,
+            "all" => BreakableSet::All,
+            other => {
+                return Err(format!(
+                    "--breakable must be paper, plane or all, got `{other}`"
+                ))
+            }
+        };
+        let fit_weight = match o.str("fit-weight", "fade") {
+            "binary" => FitWeight::Binary,
+            "fade" => FitWeight::Fade,
+            other => {
+                return Err(format!(
+                    "--fit-weight must be binary or fade, got `{other}`"
+                ))
+            }
+        };
+        let fit_update = match o.str("fit-update", "freeze") {
+            "refit" => FitUpdate::Refit,
+            "freeze" => FitUpdate::Freeze,
+            other => {
+                return Err(format!(
+                    "--fit-update must be refit or freeze, got `{other}`"
+                ))
+            }
+        };
+        let vtk_every = match o.has("vtk-every") {
+            true => {
+                let v = o.f64("vtk-every", 0.0)? * 1e-6;
+                if !(v > 0.0) {
+                    return Err("--vtk-every must be positive".into());
+                }
+                Some(v)
+            }
+            false => None,
+        };
+        let vtk_format = match o.str("vtk-format", "binary") {
+            "binary" => vtk::Format::Binary,
+            "ascii" => vtk::Format::Ascii,
+            other => {
+                return Err(format!(
+                    "--vtk-format must be binary or ascii, got `{other}`"
+                ))
+            }
+        };
+        let mut base = PmmaConfig::paper(laws[0], deltas[0]);
+        base.spacing = spacing;
+        base.layers = layers;
+        base.length = o.f64("length-mm", base.length * 1e3)? * 1e-3;
+        base.height = o.f64("height-mm", base.height * 1e3)? * 1e-3;
+        base.crack_length = o.f64("crack-mm", base.crack_length * 1e3)? * 1e-3;
+        if !(base.length > 0.0
+            && base.height > 0.0
+            && base.crack_length > 0.0
+            && base.crack_length < base.length)
+        {
+            return Err(
+                "the plate needs positive --length-mm and --height-mm, and 0 < --crack-mm < length"
+                    .into(),
+            );
+        }
+        base.window = match o.0.get("window-mm") {
+            Some(v) => {
+                let w = parse_list("window-mm", v)?;
+                if w.len() != 2 || !(w[0] < w[1]) {
+                    return Err("--window-mm needs two distances A,B in mm with A < B".into());
+                }
+                (w[0] * 1e-3, w[1] * 1e-3)
+            }
+            None => (0.25 * base.length, 0.875 * base.length),
+        };
+        if base.window.0 < base.crack_length || base.window.1 > base.length {
+            return Err(format!(
+                "--window-mm {},{} must lie between the crack tip ({} mm) and the far edge ({} mm)",
+                base.window.0 * 1e3,
+                base.window.1 * 1e3,
+                base.crack_length * 1e3,
+                base.length * 1e3
+            ));
+        }
+        base.material = dlsm::Material::pmma();
+        base.law_variable = law_variable;
+        base.fit_weight = fit_weight;
+        base.fit_update = fit_update;
+        base.breakable = breakable;
+        base.dt = dt;
+        base.max_time = max_time;
+        base.threads = threads;
+
+        fs::create_dir_all(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+        let vtk_dir = out.join("vtk");
+        if vtk_every.is_some() {
+            fs::create_dir_all(&vtk_dir)
+                .map_err(|e| format!("cannot create {}: {e}", vtk_dir.display()))?;
+        }
+        let csv = out.join("pmma.csv");
+        let extra = out.join("pmma_extra.csv");
+        report::write_csv(&csv, report::PMMA_HEADER, std::iter::empty())?;
+        report::write_csv(&extra, report::PMMA_EXTRA_HEADER, std::iter::empty())?;
+        let names = (
+            o.str("law-variable", "normal").to_string(),
+            o.str("fit-weight", "fade").to_string(),
+            o.str("fit-update", "freeze").to_string(),
+            o.str("breakable", "paper").to_string(),
+        );
+
+        println!("{TABLE_HEADER}");
+        let _ = std::io::stdout().flush();
+        let mut runs: Vec<Run> = Vec::new();
+        let mut failures = 0usize;
+        for &law in &laws {
+            for &delta in &deltas {
+                let mut cfg = base.clone();
+                cfg.law = law;
+                cfg.delta = delta;
+                let want_map = law == LawKind::RdF && (delta * 1e3 - EPS_MAP_DELTA_MM).abs() < 1e-9;
+                let reqs = requests(vtk_every, max_time, want_map);
+                cfg.snapshot_times = reqs.iter().map(|q| q.t).collect();
+                let tag = format!("{} {}", report::law_name(law), report::fmt_delta_mm(delta));
+                if !quiet {
+                    eprintln!("[{tag}] static preload, then dynamics (spacing {} mm, {} layer(s), {} thread(s))", spacing * 1e3, layers, threads);
+                }
+                let mut next = 0usize;
+                let mut maps: Vec<(f64, FieldGrid)> = Vec::new();
+                let mut snap_err: Option<String> = None;
+                let file_stem =
+                    format!("{}_{}", report::law_name(law), report::fmt_delta_mm(delta));
+                let mut observer = |ev: Event| match ev {
+                    Event::Progress {
+                        t,
+                        steps,
+                        tip,
+                        steps_per_s,
+                    } => {
+                        if !quiet {
+                            eprintln!(
+                                "[{tag}] t = {:8.2} us  tip = {:6.2} mm  {:8.0} steps/s  ({steps} steps)",
+                                t * 1e6,
+                                tip * 1e3,
+                                steps_per_s
+                            );
+                        }
+                    }
+                    Event::Snapshot { t, model } => {
+                        // The scene hands one snapshot per requested time, in ascending order.
+                        let Some(q) = reqs.get(next) else { return };
+                        next += 1;
+                        if q.vtk && snap_err.is_none() {
+                            let path = vtk_dir.join(format!(
+                                "{file_stem}_{}.vtk",
+                                report::fmt_decimal(q.t * 1e6, 0)
+                            ));
+                            let strain = model.strains().to_vec();
+                            let damage = model.damage();
+                            let p = vtk::Particles {
+                                time: t,
+                                positions: model.positions(),
+                                displacement: model.displacements(),
+                                velocity: model.velocities(),
+                                strain: &strain,
+                                damage: &damage,
+                            };
+                            let title = format!("dlsm pmma {tag} t = {:.3} us", t * 1e6);
+                            if let Err(e) = vtk::write_particles(&path, &title, &p, vtk_format) {
+                                snap_err = Some(e.to_string());
+                            }
+                        }
+                        if q.eps_map {
+                            maps.push((q.t, mid_layer_eps_yy(model, t)));
+                        }
+                    }
+                };
+                let result = match scene::run(&cfg, &mut observer) {
+                    Ok(r) => r,
+                    Err(e) if e.kind == ErrorKind::InvalidArgument => {
+                        return Err(format!("{tag}: {e}"))
+                    }
+                    Err(e) => {
+                        eprintln!("dlsm: [{tag}] failed: {e}");
+                        failures += 1;
+                        failed(&cfg)
+                    }
+                };
+                if let Some(e) = snap_err {
+                    return Err(e);
+                }
+                let run = Run {
+                    law,
+                    delta,
+                    result,
+                    spacing,
+                    layers,
+                    law_variable: names.0.clone(),
+                    fit_weight: names.1.clone(),
+                    fit_update: names.2.clone(),
+                    breakable: names.3.clone(),
+                };
+                println!("{}", row_table(&run));
+                let _ = std::io::stdout().flush();
+                append(&csv, &report::pmma_row(&run))?;
+                append(&extra, &report::extra_row(&run))?;
+                report::write_tip_csv(&out.join(format!("tip_{file_stem}.csv")), &run.result.tip)?;
+                if want_map {
+                    write_maps(&out, &maps, &tag)?;
+                }
+                runs.push(run);
+                // Charts after every run, so partial results can be looked at.
+                report::chart_v_vs_w(&out.join("v_vs_W.png"), &runs)?;
+                let of_law: Vec<&Run> = runs.iter().filter(|r| r.law == law).collect();
+                report::chart_tip(
+                    &out.join(format!("tip_{}.png", report::law_name(law))),
+                    law,
+                    &of_law,
+                    cfg.length,
+                )?;
+            }
+        }
+        if !quiet {
+            eprintln!("dlsm pmma: wrote {}", out.display());
+        }
+        if failures > 0 {
+            return Err(format!("{failures} run(s) failed"));
+        }
+        Ok(())
+    }
+
+    /// eps_yy maps of the Fig. 9 run, on a colour scale common to both times.
+    fn write_maps(out: &Path, maps: &[(f64, FieldGrid)], tag: &str) -> R<()> {
+        let mut lo = f64::INFINITY;
+        let mut hi = f64::NEG_INFINITY;
+        for (_, g) in maps {
+            if let Some((a, b)) = g.quantiles(0.002, 0.998) {
+                lo = lo.min(a);
+                hi = hi.max(b);
+            }
+        }
+        if !(hi > lo) {
+            lo = 0.0;
+            hi = if hi > 0.0 { hi } else { 1e-3 };
+        }
+        for t_us in EPS_MAP_TIMES_US {
+            let path = out.join(format!("eps_yy_{}us.png", report::fmt_decimal(t_us, 0)));
+            match maps.iter().find(|(t, _)| (t * 1e6 - t_us).abs() < 1e-6) {
+                Some((_, g)) => {
+                    let title = format!(
+                        "eps_yy (mid layer), RD-F, Delta = 0.16 mm, t = {:.1} us",
+                        g.time * 1e6
+                    );
+                    report::chart_field(&path, &title, g, (lo, hi), "eps_yy (%)")?;
+                }
+                None => eprintln!(
+                    "dlsm: warning: [{tag}] the run ended before t = {t_us} us: no {}",
+                    path.display()
+                ),
+            }
+        }
+        Ok(())
+    }
+}
+
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let result = match args.first().map(|s| s.as_str()) {
         Some("params") => params(&args[1..]),
+        Some("pmma") => pmma::main(&args[1..]),
         Some("-h") | Some("--help") | Some("help") => {
             print!("{USAGE}");
             return ExitCode::SUCCESS;

@@ -13,11 +13,11 @@
 #![allow(clippy::missing_safety_doc)]
 
 use super::lattice::dlsm_lattice;
-use super::law::{dlsm_law, dlsm_rate_params};
+use super::law::{dlsm_law, dlsm_rate_params, rate_of};
 use super::{boundary, check_capacity, deref, deref_mut, dlsm_status, slice, slice_mut, FfiError};
 use crate::error::{check_finite, Error};
 use crate::fracture::{Breakable, LawVariable};
-use crate::law::{LawKind, MaterialLawInputs, RateParams};
+use crate::law::{LawKind, MaterialLawInputs};
 use crate::model::{FitUpdate, FitWeight, Model};
 
 /// What the cohesive law reads as a bond's deformation u (`dlsm_lattice_set_law_variable`).
@@ -113,28 +113,6 @@ fn kind_of(kind: i32) -> Result<LawKind, FfiError> {
         ))
         .into()),
     }
-}
-
-/// The rate parameters, required for RDP/RDF; for ELASTIC/RI a NULL pointer gives zeros (unused).
-unsafe fn rate_of(kind: LawKind, rate: *const dlsm_rate_params) -> Result<RateParams, FfiError> {
-    if rate.is_null() {
-        return match kind {
-            LawKind::RdP | LawKind::RdF => Err(FfiError::Null("rate")),
-            LawKind::Elastic | LawKind::Ri => Ok(RateParams {
-                udot_ref_u: 0.0,
-                udot_ref_k: 0.0,
-                eta: 0.0,
-                xi: 0.0,
-            }),
-        };
-    }
-    let r = *rate;
-    Ok(RateParams {
-        udot_ref_u: r.udot_ref_u,
-        udot_ref_k: r.udot_ref_k,
-        eta: r.eta,
-        xi: r.xi,
-    })
 }
 
 /// A required xyz triple (m).

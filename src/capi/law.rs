@@ -44,6 +44,9 @@ pub struct dlsm_rate_params {
     pub eta: f64,
     /// Exponent of the softening stiffness (dimensionless); read by RDF only.
     pub xi: f64,
+    /// Time constant of the rate filter (s); 0 = the instantaneous backward difference (the
+    /// paper's reading). C initialisers that leave it out get 0.
+    pub window: f64,
 }
 
 fn kind_of(kind: i32) -> Result<LawKind, FfiError> {
@@ -69,7 +72,7 @@ fn kind_to_c(kind: LawKind) -> dlsm_law_kind {
 }
 
 /// The rate parameters, required for RDP/RDF; for ELASTIC/RI a NULL pointer gives zeros (unused).
-unsafe fn rate_of(kind: LawKind, rate: *const dlsm_rate_params) -> Result<RateParams, FfiError> {
+pub(crate) unsafe fn rate_of(kind: LawKind, rate: *const dlsm_rate_params) -> Result<RateParams, FfiError> {
     if rate.is_null() {
         return match kind {
             LawKind::RdP | LawKind::RdF => Err(FfiError::Null("rate")),
@@ -78,6 +81,7 @@ unsafe fn rate_of(kind: LawKind, rate: *const dlsm_rate_params) -> Result<RatePa
                 udot_ref_k: 0.0,
                 eta: 0.0,
                 xi: 0.0,
+                window: 0.0,
             }),
         };
     }
@@ -87,6 +91,7 @@ unsafe fn rate_of(kind: LawKind, rate: *const dlsm_rate_params) -> Result<RatePa
         udot_ref_k: r.udot_ref_k,
         eta: r.eta,
         xi: r.xi,
+        window: r.window,
     })
 }
 

@@ -1,0 +1,339 @@
+//! `dlsm pmma` on a small plate: the CSV contract, the tip history, the charts and the VTK files.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const HEADER: &str =
+    "law,delta_mm,W_N_per_m,v_exp_m_s,v_sim_m_s,error_pct,arrested,branched,particles,bonds,steps,wall_s,status,energy_error_pct";
+const PNG_SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', 0x0d, 0x0a, 0x1a, 0x0a];
+
+fn run(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_dlsm"))
+        .args(args)
+        .output()
+        .expect("run dlsm");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("dlsm_pmma_cli_{}_{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// Rows of a CSV file as header-keyed maps, and the header line.
+fn csv(path: &Path) -> (String, Vec<HashMap<String, String>>) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    let header = lines.next().expect("header").to_string();
+    let keys: Vec<&str> = header.split(',').collect();
+    let rows = lines
+        .filter(|l| !l.is_empty())
+        .map(|l| {
+            let v: Vec<&str> = l.split(',').collect();
+            assert_eq!(
+                v.len(),
+                keys.len(),
+                "row `{l}` has {} fields, header {}",
+                v.len(),
+                keys.len()
+            );
+            keys.iter()
+                .zip(v)
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+                .collect()
+        })
+        .collect();
+    (header, rows)
+}
+
+fn num(row: &HashMap<String, String>, key: &str) -> f64 {
+    let v = &row[key];
+    v.parse::<f64>()
+        .unwrap_or_else(|_| panic!("{key} = `{v}` is not a number"))
+}
+
+fn eq1(w: f64) -> f64 {
+    (675.0 * (1.0 - 1000.0 / w)).max(0.0)
+}
+
+fn assert_png(path: &Path) {
+    let b = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert!(
+        b.len() > 1000,
+        "{} is only {} bytes",
+        path.display(),
+        b.len()
+    );
+    assert_eq!(b[..8], PNG_SIGNATURE, "{} is not a PNG", path.display());
+}
+
+/// Tip CSV: the header, and t and tip non-decreasing, the first at the crack length.
+fn check_tip(path: &Path, crack_mm: f64) -> Vec<(f64, f64)> {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("t_us,tip_mm"));
+    let pts: Vec<(f64, f64)> = lines
+        .map(|l| {
+            let (t, x) = l.split_once(',').expect("two columns");
+            (t.parse().unwrap(), x.parse().unwrap())
+        })
+        .collect();
+    assert!(!pts.is_empty());
+    assert!(
+        (pts[0].1 - crack_mm).abs() < 1e-9,
+        "the tip starts at the crack: {:?}",
+        pts[0]
+    );
+    for w in pts.windows(2) {
+        assert!(
+            w[1].0 >= w[0].0 && w[1].1 >= w[0].1,
+            "tip history must not decrease: {w:?}"
+        );
+    }
+    pts
+}
+
+/// The VTK files written: each parses, with one point per particle and arrays of the right length.
+fn check_vtk(dir: &Path, prefix: &str, particles: usize, ascii: bool) -> usize {
+    let mut n = 0;
+    for e in std::fs::read_dir(dir).expect("vtk folder") {
+        let path = e.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().to_string();
+        assert!(
+            name.starts_with(prefix) && name.ends_with(".vtk"),
+            "unexpected file {name}"
+        );
+        let bytes = std::fs::read(&path).unwrap();
+        // The header, read here independently of the library's reader.
+        let head: Vec<&[u8]> = bytes.splitn(4, |b| *b == b'\n').take(3).collect();
+        assert_eq!(head[0], b"# vtk DataFile Version 3.0", "{name}");
+        assert_eq!(
+            head[2],
+            if ascii { &b"ASCII"[..] } else { &b"BINARY"[..] },
+            "{name}"
+        );
+        let p = dlsm::vtk::read(&bytes).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(p.points.len(), particles, "{name}: POINTS count");
+        assert_eq!(p.vertices, particles, "{name}: VERTICES count");
+        let want = [
+            ("displacement", 3),
+            ("velocity", 3),
+            ("strain", 9),
+            ("eps_xx", 1),
+            ("eps_yy", 1),
+            ("eps_xy", 1),
+            ("damage", 1),
+        ];
+        for (k, c) in want {
+            let (comps, v) = p
+                .point_data
+                .get(k)
+                .unwrap_or_else(|| panic!("{name}: no `{k}`"));
+            assert_eq!(*comps, c, "{name}: {k} components");
+            assert_eq!(v.len(), c * particles, "{name}: {k} length");
+            assert!(v.iter().all(|x| x.is_finite()), "{name}: {k} finite");
+        }
+        assert!(p.point_data["damage"]
+            .1
+            .iter()
+            .all(|d| (0.0..=1.0).contains(d)));
+        assert!(p.field.contains_key("TIME"));
+        n += 1;
+    }
+    n
+}
+
+#[test]
+fn pmma_small_plate_writes_the_contract() {
+    let out = tmpdir("contract");
+    let o = out.to_str().unwrap();
+    let args = [
+        "pmma",
+        "--law",
+        "ri",
+        "--delta",
+        "0.10",
+        "--spacing-mm",
+        "0.1",
+        "--layers",
+        "1",
+        "--length-mm",
+        "8",
+        "--height-mm",
+        "4",
+        "--crack-mm",
+        "1",
+        "--window-mm",
+        "2,7",
+        "--max-time-us",
+        "40",
+        "--vtk-every",
+        "10",
+        "--threads",
+        "1",
+        "--out",
+        o,
+        "--quiet",
+    ];
+    let (code, stdout, stderr) = run(&args);
+    assert_eq!(code, 0, "stdout:\n{stdout}\nstderr:\n{stderr}");
+    assert!(
+        !stderr.contains("steps/s"),
+        "--quiet prints no progress: {stderr}"
+    );
+    // The table: a header and one row.
+    let table: Vec<&str> = stdout.lines().collect();
+    assert_eq!(table.len(), 2, "{stdout}");
+    assert!(
+        table[0].contains("v_sim") && table[1].starts_with("ri"),
+        "{stdout}"
+    );
+
+    let (header, rows) = csv(&out.join("pmma.csv"));
+    assert_eq!(header, HEADER);
+    assert_eq!(rows.len(), 1);
+    let r = &rows[0];
+    assert_eq!(r["law"], "ri");
+    assert_eq!(r["delta_mm"], "0.10");
+    // Eq. 17 for h = 4 mm: 2 E Delta^2 / h.
+    let w = 2.0 * 3.09e9 * 0.1e-3f64.powi(2) / 4e-3;
+    let got_w = num(r, "W_N_per_m");
+    assert!(
+        got_w.is_finite() && ((got_w - w) / w).abs() < 1e-9,
+        "W = {got_w}, want {w}"
+    );
+    assert!((num(r, "v_exp_m_s") - eq1(w)).abs() < 1e-6 * eq1(w));
+    let v_sim = num(r, "v_sim_m_s");
+    let err = num(r, "error_pct");
+    if v_sim.is_nan() {
+        assert_eq!(r["v_sim_m_s"], "nan");
+        assert!(err.is_nan());
+    } else {
+        assert!((err - 100.0 * (v_sim / eq1(w) - 1.0)).abs() < 1e-6);
+    }
+    for k in ["arrested", "branched"] {
+        assert!(r[k] == "true" || r[k] == "false", "{k} = {}", r[k]);
+    }
+    assert_eq!(num(r, "particles"), 80.0 * 40.0);
+    assert!(num(r, "bonds") > 0.0 && num(r, "steps") > 0.0 && num(r, "wall_s") >= 0.0);
+    assert!(
+        ["ok", "unstable", "runaway", "timeout", "short"].contains(&r["status"].as_str()),
+        "{}",
+        r["status"]
+    );
+    assert!(!r["energy_error_pct"].is_empty());
+
+    // The extra CSV: a documented header with the lattice's own W, and one row.
+    let (eh, er) = csv(&out.join("pmma_extra.csv"));
+    assert!(
+        eh.starts_with("law,delta_mm,")
+            && eh.contains("w_lattice")
+            && eh.contains("w_ratio")
+            && eh.contains("static_iterations")
+    );
+    assert_eq!(er.len(), 1);
+    let ratio = num(&er[0], "w_ratio");
+    assert!((ratio - num(&er[0], "w_lattice_N_per_m") / w).abs() < 1e-9 * ratio.abs().max(1.0));
+
+    check_tip(&out.join("tip_ri_0.10.csv"), 1.0);
+    assert_png(&out.join("v_vs_W.png"));
+    assert_png(&out.join("tip_ri.png"));
+    // An RI run at 0.10 mm draws no eps_yy maps (those belong to RD-F at 0.16 mm).
+    assert!(!out.join("eps_yy_5us.png").exists());
+    let files = check_vtk(&out.join("vtk"), "ri_0.10_", 3200, false);
+    assert!(files >= 1, "at least the t = 0 snapshot");
+    assert!(out.join("vtk/ri_0.10_0.vtk").exists());
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn pmma_crack_runs_and_ascii_vtk_series() {
+    // Delta = 0.03 mm on the 4 mm plate is below the failure strain: the crack has to run.
+    let out = tmpdir("run");
+    let o = out.to_str().unwrap();
+    let args = [
+        "pmma",
+        "--law",
+        "rdf",
+        "--delta",
+        "0.03",
+        "--length-mm",
+        "8",
+        "--height-mm",
+        "4",
+        "--crack-mm",
+        "1",
+        "--window-mm",
+        "2,7",
+        "--max-time-us",
+        "40",
+        "--vtk-every",
+        "5",
+        "--vtk-format",
+        "ascii",
+        "--threads",
+        "2",
+        "--out",
+        o,
+    ];
+    let (code, stdout, stderr) = run(&args);
+    assert_eq!(code, 0, "stdout:\n{stdout}\nstderr:\n{stderr}");
+    let (_, rows) = csv(&out.join("pmma.csv"));
+    assert_eq!(rows.len(), 1);
+    assert_eq!(rows[0]["law"], "rdf");
+    assert_eq!(rows[0]["delta_mm"], "0.03");
+    let pts = check_tip(&out.join("tip_rdf_0.03.csv"), 1.0);
+    assert!(
+        pts.last().unwrap().1 > 2.0,
+        "the crack ran: {:?}",
+        pts.last()
+    );
+    let v = num(&rows[0], "v_sim_m_s");
+    assert!(v.is_finite() && v > 0.0, "v_sim = {v}");
+    let files = check_vtk(&out.join("vtk"), "rdf_0.03_", 3200, true);
+    assert!(files >= 3, "{files} VTK files");
+    assert!(out.join("vtk/rdf_0.03_5.vtk").exists());
+    assert_png(&out.join("tip_rdf.png"));
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn pmma_help_and_bad_options() {
+    let (code, stdout, _) = run(&["pmma", "--help"]);
+    assert_eq!(code, 0);
+    for opt in [
+        "--law",
+        "--delta",
+        "--spacing-mm",
+        "--layers",
+        "--out",
+        "--threads",
+        "--quiet",
+        "--length-mm",
+        "--height-mm",
+        "--crack-mm",
+        "--window-mm",
+        "--vtk-every",
+    ] {
+        assert!(stdout.contains(opt), "--help lists {opt}");
+    }
+    let (code, _, err) = run(&["pmma", "--law", "xyz"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("--law"), "{err}");
+    let (code, _, err) = run(&["pmma", "--bogus", "1"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("unknown option"), "{err}");
+    let (code, _, err) = run(&["pmma", "--dt-us", "0.01", "--dt-frac", "0.5"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("not both"), "{err}");
+    // The top-level help names the subcommand; `params` is untouched.
+    let (code, stdout, _) = run(&["--help"]);
+    assert_eq!(code, 0);
+    assert!(stdout.contains("pmma") && stdout.contains("params"));
+}

@@ -28,6 +28,7 @@ const CHUNK: usize = 4096;
 /// marks the run unstable (a stable explicit run moves particles far less per step).
 pub(crate) const UNSTABLE_STEP_FRACTION: f64 = 0.1;
 
+
 /// Energies of the lattice at the last completed integer time level t_n (J).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Energies {
@@ -580,6 +581,11 @@ impl Model {
                         if breakable[b] == 0 || !recs[b].started {
                             return 0.0;
                         }
+                        // A broken bond's account closed when it broke (in tension, storing
+                        // nothing); its later contact energy is stored energy, not a refund.
+                        if recs[b].state.broken != 0 {
+                            return recs[b].work;
+                        }
                         let k = bond_kin(lat, shear, u, eps, b);
                         recs[b].work - stored_energy(var, kn, ks, &k, &recs[b].state)
                     })
@@ -608,6 +614,34 @@ impl Model {
                 elastic_response(kn, ks, &bond_kin(lat, shear, &u, eps, b)).stored
             })
         })
+    }
+
+    /// Stored energy split into (normal springs, shear springs, by bond state: intact
+    /// undamaged, damaged, broken) at the current displacements, for diagnostics (J).
+    pub fn energy_breakdown(&mut self) -> [f64; 4] {
+        let u = self.u.clone();
+        let Model { lat, fit_w, fit_frozen, fit_inv, fit_ok, eps, micro, shear, pool, broken, recs, .. } = self;
+        let (kn, ks, shear) = (micro.kn, micro.ks, *shear);
+        pool.install(|| {
+            if shear != ShearModel::TwoBody {
+                strain::particle_strains(lat, FitData { weight: fit_w, frozen: fit_frozen }, fit_inv, fit_ok, &u, eps);
+            }
+        });
+        let mut out = [0.0; 4];
+        for b in 0..lat.num_bonds() {
+            let k = bond_kin(lat, shear, &u, eps, b);
+            let d = if recs.is_empty() { 1.0 } else { crate::fracture::secant_ratio(kn, &recs[b].state) };
+            let us2 = k.us[0] * k.us[0] + k.us[1] * k.us[1] + k.us[2] * k.us[2];
+            if broken[b] != 0 {
+                out[2] += 0.5 * kn * k.un.min(0.0).powi(2);
+            } else if d < 1.0 {
+                out[1] += 0.5 * d * ks * us2;
+                out[3] += 0.5 * d * kn * k.un * k.un;
+            } else {
+                out[0] += 0.5 * kn * k.un * k.un + 0.5 * ks * us2;
+            }
+        }
+        out
     }
 
     // ---- fracture --------------------------------------------------------------------------
@@ -783,11 +817,11 @@ impl Model {
             let (i, j) = (self.lat.bond_i[b] as usize, self.lat.bond_j[b] as usize);
             let lost = self.fit_w[b] - ev.weight;
             self.fit_w[b] = ev.weight;
+            touched.push(i);
+            touched.push(j);
             match self.fit_update {
                 FitUpdate::Refit => {
                     self.fit_b[b] = ev.weight;
-                    touched.push(i);
-                    touched.push(j);
                 }
                 FitUpdate::Freeze => {
                     if self.fit_frozen.is_empty() {
@@ -811,10 +845,13 @@ impl Model {
                 midpoint: [0.5 * (pi[0] + pj[0]), 0.5 * (pi[1] + pj[1]), 0.5 * (pi[2] + pj[2])],
             });
         }
-        self.refit_particles(&mut touched);
+        if self.fit_update == FitUpdate::Refit {
+            self.refit_particles(&mut touched);
+        }
     }
 
     /// Recompute the strain-fit inverses of the given particles (after their bonds changed).
+    /// Recompute the inverse fit matrices of the given particles after B changed.
     fn refit_particles(&mut self, ps: &mut Vec<usize>) {
         ps.sort_unstable();
         ps.dedup();
@@ -825,6 +862,7 @@ impl Model {
         }
     }
 
+
     /// Number of bonds broken by the law so far (pre-crack cuts not included).
     pub fn num_broken(&self) -> usize {
         self.log.len()
@@ -833,6 +871,7 @@ impl Model {
     pub fn num_cut(&self) -> usize {
         self.cut
     }
+
     /// Bonds broken by the law, in the order they broke; `&log[cursor..]` are those broken
     /// since a caller last read `cursor = log.len()`.
     pub fn broken_log(&self) -> &[BrokenBond] {

@@ -162,6 +162,50 @@ enum dlsm_law_variable
 typedef int32_t dlsm_law_variable;
 #endif // __cplusplus
 
+// Which bonds of the PMMA plate may break (`dlsm_pmma_config_set_breakable`). Functions take
+// it as an `int32_t` and refuse other values.
+enum dlsm_pmma_breakable
+#ifdef __cplusplus
+  : int32_t
+#endif // __cplusplus
+ {
+  // The paper's choice (the default): the bonds crossing the crack plane for
+  // Delta <= 0.15 mm, every bond above (where the paper's cracks branch).
+  DLSM_PMMA_BREAKABLE_PAPER = 0,
+  // Only the bonds crossing the crack plane, at any load.
+  DLSM_PMMA_BREAKABLE_PLANE = 1,
+  // Every bond, at any load.
+  DLSM_PMMA_BREAKABLE_ALL = 2,
+};
+#ifndef __cplusplus
+typedef int32_t dlsm_pmma_breakable;
+#endif // __cplusplus
+
+// How a PMMA run ended (`dlsm_pmma_result.status`). Physics, not an API error: a run with any
+// of these returns DLSM_STATUS_OK.
+enum dlsm_pmma_status
+#ifdef __cplusplus
+  : int32_t
+#endif // __cplusplus
+ {
+  // The tip reached the far edge (less 1.5 d), or arrested (`arrested` = 1).
+  DLSM_PMMA_STATUS_OK = 0,
+  // A step was unstable (a particle moved more than 0.1 d, or a value was not finite); the
+  // run stopped there. `v_sim` is NaN.
+  DLSM_PMMA_STATUS_UNSTABLE = 1,
+  // The kinetic energy exceeded twice the stored energy, or was not finite. `v_sim` is NaN.
+  DLSM_PMMA_STATUS_RUNAWAY = 2,
+  // The simulated time passed the configured maximum (`dlsm_pmma_config_set_max_time`)
+  // before the tip reached the far edge.
+  DLSM_PMMA_STATUS_TIMEOUT = 3,
+  // The run ended, but the tip history has fewer than 3 samples inside the speed window
+  // (`dlsm_pmma_config_set_window`) and the crack did not arrest: `v_sim` is NaN.
+  DLSM_PMMA_STATUS_SHORT = 4,
+};
+#ifndef __cplusplus
+typedef int32_t dlsm_pmma_status;
+#endif // __cplusplus
+
 // How a bond's shear displacement is obtained. Functions take it as an `int32_t` and refuse
 // other values.
 enum dlsm_shear_model
@@ -224,6 +268,16 @@ typedef struct dlsm_lattice dlsm_lattice;
 // Create with `dlsm_law_new` or `dlsm_law_new_from_material`, release with `dlsm_law_free`.
 typedef struct dlsm_law dlsm_law;
 
+// An opaque configuration of the PMMA strip test (Sect. 4-6 of Kazerani, Zhao & Zhao): a
+// plate with an edge crack on its centre plane, Delta prescribed in y on its top and bottom
+// rows, a static preload with fracture off, then dynamics with fracture on.
+//
+// Threads: may move between threads; a setter must not run while another thread uses the
+// configuration, but `dlsm_pmma_build` and `dlsm_pmma_run` only read it and may run at once
+// from several threads. Create with `dlsm_pmma_config_new`, release with
+// `dlsm_pmma_config_free`.
+typedef struct dlsm_pmma_config dlsm_pmma_config;
+
 // Parameters of Eq. 15.
 typedef struct {
   // Reference rate of the ultimate deformation (m/s).
@@ -269,6 +323,48 @@ typedef struct {
   // 1 once the bond has entered softening (phase III, `u_max > delta2 u*`).
   uint32_t past_peak;
 } dlsm_bond_state;
+
+// The outcome of `dlsm_pmma_run`.
+//
+// Versioned by its size: set `struct_size` to `sizeof(dlsm_pmma_result)` before the call (the
+// library refuses a size it does not know, and a later version that grows the struct will keep
+// accepting this size and fill only these fields). Written only when the call succeeds.
+typedef struct {
+  // Set by the caller to `sizeof(dlsm_pmma_result)` (bytes); left as it is.
+  size_t struct_size;
+  // Steady crack speed (m/s): least-squares slope of the tip position against time over the
+  // samples with the tip inside the speed window; 0 when the crack arrested before the window
+  // was crossed; NaN when the status is UNSTABLE, RUNAWAY or SHORT.
+  double v_sim;
+  // The experiments' speed at this load (m/s), Eq. 1 at W = `w_eq17`:
+  // 675 (1 - 1000 / W), 0 below W = 1000 N/m.
+  double v_exp;
+  // Stored energy per unit crack area, Eq. 17: W = 2 E Delta^2 / h (N/m).
+  double w_eq17;
+  // Strain energy per unit crack area the lattice stored after the static stage, measured on
+  // the far half of the plate (N/m).
+  double w_lattice;
+  // Worst energy-audit imbalance over the run, as a percentage of the stored energy after the
+  // static stage (%).
+  double energy_error_pct;
+  // Tip position at the end of the run (m from the left edge).
+  double final_tip;
+  // Wall-clock time of the whole run, static stage included (s).
+  double wall_s;
+  // Explicit steps taken.
+  uint64_t steps;
+  // Number of particles of the plate.
+  size_t particles;
+  // Number of bonds of the plate.
+  size_t bonds;
+  // 1 when the tip stopped advancing for longer than max(2 h / c_S, 20 us), 0 otherwise.
+  uint8_t arrested;
+  // 1 when every bond was breakable and the broken bonds formed two or more separate fronts
+  // over at least 1 mm of x, 0 otherwise.
+  uint8_t branched;
+  // How the run ended: a `dlsm_pmma_status`.
+  int32_t status;
+} dlsm_pmma_result;
 
 #ifdef __cplusplus
 extern "C" {
@@ -811,6 +907,113 @@ dlsm_status dlsm_lattice_time(const dlsm_lattice *lat, double *t);
 
 // The number of steps taken since creation (`n` required).
 dlsm_status dlsm_lattice_steps(const dlsm_lattice *lat, uint64_t *n);
+
+// Create a configuration of the paper's PMMA strip test at one load.
+//
+// `law_kind`: a `dlsm_law_kind` of a breaking law (DLSM_LAW_RI, DLSM_LAW_RDP or DLSM_LAW_RDF;
+// DLSM_LAW_ELASTIC is refused). `delta`: the y displacement prescribed on the top row (+Delta)
+// and the bottom row (-Delta) (m, finite, > 0; the paper's loads are 0.06e-3 to 0.16e-3 m).
+//
+// The paper's defaults: spacing d = 1e-4 m, 10 particle layers, a 32e-3 x 16e-3 m plate with a
+// 4e-3 m edge crack on its centre plane, PMMA (E = 3.09e9 Pa, nu = 0.35, rho = 1180 kg/m^3),
+// sigma_max = 75e6 Pa, G_f = 300 N/m, delta2 = 0.536, the paper's Eq. 15 parameters, a rate
+// filter over d / c_S, the normal elongation as the law variable, the paper's breakable set,
+// a fixed time step of 1e-8 s, a speed window from 8e-3 to 28e-3 m, at most 250e-6 s simulated,
+// one thread. On success `*out` (required) receives a new configuration (free it with
+// `dlsm_pmma_config_free`); on failure `*out` is untouched.
+dlsm_status dlsm_pmma_config_new(int32_t law_kind, double delta, dlsm_pmma_config **out);
+
+// Release a configuration. NULL is accepted and ignored. Never changes the thread's last error
+// message, so it is safe in cleanup code before reading it. Lattices built from the
+// configuration are independent of it and stay valid.
+void dlsm_pmma_config_free(dlsm_pmma_config *cfg);
+
+// Set the particle spacing d (m, finite, > 0; default 1e-4). The plate has
+// round(length / d) x round(height / d) particles per layer, at least 8 x 4 (checked by
+// `dlsm_pmma_build` and `dlsm_pmma_run`). The time step is not rescaled: at a finer spacing
+// choose one with `dlsm_pmma_config_set_dt` or `dlsm_pmma_config_set_dt_fraction`.
+dlsm_status dlsm_pmma_config_set_spacing(dlsm_pmma_config *cfg, double spacing);
+
+// Set the number of particle layers through the thickness (>= 1; default 10). The plate is
+// layers x d thick. A single layer has its z displacements held at zero (plane stress in 2-D).
+dlsm_status dlsm_pmma_config_set_layers(dlsm_pmma_config *cfg, size_t layers);
+
+// Set the plate: its `length` in x and `height` in y (m, finite, > 0; defaults 32e-3 and
+// 16e-3) and the length of the edge crack cut from the left edge along the centre plane
+// (`crack_length`, m, finite, 0 < crack_length < length; default 4e-3). The speed window
+// (`dlsm_pmma_config_set_window`) is not changed: keep it inside the plate.
+dlsm_status dlsm_pmma_config_set_plate(dlsm_pmma_config *cfg,
+                                       double length,
+                                       double height,
+                                       double crack_length);
+
+// Set the window of the speed fit: the tip samples with the tip between `a` and `b` (m from
+// the left edge, finite, 0 <= a < b; default 8e-3 and 28e-3) are fitted by a least-squares
+// line; fewer than 3 such samples make the run SHORT.
+dlsm_status dlsm_pmma_config_set_window(dlsm_pmma_config *cfg, double a, double b);
+
+// Set the time step of the dynamic stage: `dt` > 0 is a fixed step (s, finite, at most the
+// lattice's critical step, which `dlsm_pmma_run` checks; default 1e-8, the paper's);
+// `dt` <= 0 selects 0.9 x the lattice's critical step (the `dlsm pmma` command line's default;
+// another fraction: `dlsm_pmma_config_set_dt_fraction`). NaN/Inf is refused. The last call of
+// this function or `dlsm_pmma_config_set_dt_fraction` wins.
+dlsm_status dlsm_pmma_config_set_dt(dlsm_pmma_config *cfg, double dt);
+
+// Set the time step of the dynamic stage to the fraction `f` (dimensionless, finite,
+// 0 < f <= 1) of the lattice's critical step. The last call of this function or
+// `dlsm_pmma_config_set_dt` wins.
+dlsm_status dlsm_pmma_config_set_dt_fraction(dlsm_pmma_config *cfg, double f);
+
+// Set the size of the thread pool of the scene's lattice: `threads` >= 1, or 0 for one per
+// core (default 1). Results are bit-identical for any thread count. `dlsm_pmma_build` and
+// `dlsm_pmma_run` refuse an unreasonable count (above 1024).
+dlsm_status dlsm_pmma_config_set_threads(dlsm_pmma_config *cfg, size_t threads);
+
+// Set the longest simulated time of the dynamic stage (s, finite, > 0; default 250e-6): a run
+// still going after it ends with DLSM_PMMA_STATUS_TIMEOUT.
+dlsm_status dlsm_pmma_config_set_max_time(dlsm_pmma_config *cfg, double max_time);
+
+// Choose what the law reads as a bond's deformation (`variable`: a `dlsm_law_variable`;
+// default DLSM_LAW_VARIABLE_NORMAL), as `dlsm_lattice_set_law_variable` does on a lattice.
+dlsm_status dlsm_pmma_config_set_law_variable(dlsm_pmma_config *cfg, int32_t variable);
+
+// Choose which bonds may break (`breakable`: a `dlsm_pmma_breakable`; default
+// DLSM_PMMA_BREAKABLE_PAPER).
+dlsm_status dlsm_pmma_config_set_breakable(dlsm_pmma_config *cfg, int32_t breakable);
+
+// Build the scene's lattice, ready for its static stage, for a host that runs the stages
+// itself: a box of round(length / d) x round(height / d) x layers particles at spacing d
+// (particle `ix + nx (iy + ny iz)` at (ix d, iy d, iz d) m), the configured material and
+// law variable, the crack (bonds crossing y = y_mid for x < crack_length cut), the breakable
+// bonds, -Delta / +Delta prescribed in y on the bottom / top rows (and z held at 0 on a single
+// layer), the cohesive law set, fracture off, the uncracked plate's uniform plane-stress strain
+// as the displacements (a starting guess for `dlsm_lattice_static_solve`), t = 0. The time
+// step is the lattice's default (0.5 x critical): the configured one is applied by
+// `dlsm_pmma_run` only.
+//
+// What `dlsm_pmma_run` then does, and a host can do with the lattice functions: static solve
+// with fracture off (tolerance 1e-8, at most 50000 iterations), set the time step, fracture on,
+// steps in blocks of 10, the tip after each block = the largest midpoint x of the bonds broken
+// within d/4 of y_mid (of any broken bond when every bond is breakable), starting at
+// crack_length.
+//
+// On success `*out` (required) receives a new lattice (free it with `dlsm_lattice_free`;
+// independent of `cfg`) and `*y_mid` (may be NULL) the y of the crack plane (m), halfway
+// between the two middle rows; on failure neither is written.
+dlsm_status dlsm_pmma_build(const dlsm_pmma_config *cfg, dlsm_lattice **out, double *y_mid);
+
+// Run the whole experiment on a lattice of its own: build (as `dlsm_pmma_build`), static
+// preload with fracture off, then dynamics with fracture on until the tip reaches the far edge
+// less 1.5 d, the crack arrests, the run turns unstable or runs away, or the maximum time
+// passes; then fit the speed. Uses the configured thread count; blocks until done.
+//
+// `result` (required) must have `struct_size` = `sizeof(dlsm_pmma_result)` (otherwise
+// DLSM_STATUS_INVALID_ARGUMENT naming both sizes). On success it is filled and
+// DLSM_STATUS_OK is returned whatever the physics did: read `result->status` (a
+// `dlsm_pmma_status`). A configuration the scene cannot build (a spacing too coarse for the
+// plate, a fixed time step above the critical one, ...) returns DLSM_STATUS_INVALID_ARGUMENT, a
+// static stage that does not converge DLSM_STATUS_NUMERICAL; on failure `*result` is untouched.
+dlsm_status dlsm_pmma_run(const dlsm_pmma_config *cfg, dlsm_pmma_result *result);
 
 #ifdef __cplusplus
 }  // extern "C"

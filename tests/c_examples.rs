@@ -32,6 +32,7 @@ const CHECKS: &[(&str, Check)] = &[
     ("law_bar", check_law_bar),
     ("law_batch", check_law_batch),
     ("fracture_demo", check_fracture_demo),
+    ("pmma_plate", check_pmma_plate),
 ];
 
 // ---- build and run ------------------------------------------------------------------------
@@ -647,6 +648,40 @@ fn check_fracture_demo(stdout: &str) -> Result<(), String> {
     }
     eprintln!(
         "fracture_demo: {broken} broken + {cut} cut, audit {audit} %, first break at x = {x0} m"
+    );
+    if problems.is_empty() {
+        Ok(())
+    } else {
+        Err(problems.join("\n"))
+    }
+}
+
+/// pmma_plate: the crack speed measured stage by stage through the lattice functions agrees
+/// within 5 % with `dlsm_pmma_run` on the same configuration, that run ended with status ok,
+/// and the static stage took iterations.
+fn check_pmma_plate(stdout: &str) -> Result<(), String> {
+    let iterations = value_of(stdout, "static_iterations")?;
+    let v_c = value_of(stdout, "v_c_m_s")?;
+    let v_run = value_of(stdout, "v_run_m_s")?;
+    let status = stdout
+        .lines()
+        .find_map(|l| pairs(l).get("status").map(|s| s.to_string()))
+        .ok_or("`status = ` was not printed")?;
+    let mut problems = Vec::new();
+    if !(iterations > 0.0) {
+        problems.push(format!("static_iterations = {iterations}, expected > 0"));
+    }
+    if !(v_c > 0.0 && v_run > 0.0 && rel(v_c, v_run) <= 0.05) {
+        problems.push(format!(
+            "v_c_m_s = {v_c} is not within 5 % of v_run_m_s = {v_run}"
+        ));
+    }
+    if status != "ok" {
+        problems.push(format!("dlsm_pmma_run status = {status}, expected ok"));
+    }
+    eprintln!(
+        "pmma_plate: v = {v_c} m/s by hand, {v_run} m/s by dlsm_pmma_run ({:+.3} %), {iterations} static iterations",
+        100.0 * (v_c / v_run - 1.0)
     );
     if problems.is_empty() {
         Ok(())

@@ -231,6 +231,22 @@ fn rust_layouts() -> Vec<Layout> {
             time,
             midpoint
         }),
+        layout!(dlsm::capi::scene::dlsm_pmma_result {
+            struct_size,
+            v_sim,
+            v_exp,
+            w_eq17,
+            w_lattice,
+            energy_error_pct,
+            final_tip,
+            wall_s,
+            steps,
+            particles,
+            bonds,
+            arrested,
+            branched,
+            status
+        }),
     ]
 }
 

@@ -10,6 +10,7 @@ pub mod common;
 pub mod fracture;
 pub mod law;
 pub mod lattice;
+pub mod scene;
 
 /// Status returned by every dlsm function except `_free` and the version queries.
 /// Values are explicit and never reused.

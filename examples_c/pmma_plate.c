@@ -1,0 +1,246 @@
+/* pmma_plate.c: one load of the paper's PMMA strip test through the C API, twice: stage by
+ * stage with the lattice functions (what a host that drives the run itself would do), then in
+ * one call with dlsm_pmma_run. Both follow the same recipe, so their crack speeds agree.
+ *
+ * The scene at a small resolution: RD-F, Delta = 0.03e-3 m on an 8e-3 x 4e-3 m plate, one
+ * layer at d = 1e-4 m (80 x 40 particles), a 1e-3 m edge crack. The stored energy per unit
+ * crack area is W = 2 E Delta^2 / h = 1390 N/m (Eq. 17), the paper's lowest load (its
+ * Delta = 0.06e-3 m on a 16e-3 m plate); the paper's Delta on this half-height plate would
+ * strain it past the failure strain. Time step 0.9 x critical, speed window 2e-3 .. 7e-3 m,
+ * at most 100e-6 s simulated (the crack runs at about 74 m/s here and reaches the far edge
+ * after about 87e-6 s).
+ *
+ * By hand: dlsm_pmma_build -> fracture off -> static solve (tol 1e-8, 50000 iterations) ->
+ * dt = 0.9 x critical -> fracture on -> steps in blocks of 10; after each block the new broken
+ * bonds are read through the cursor, the tip is the largest midpoint x of those within d/4 of
+ * the crack plane (starting at the crack length), and (t, tip) is recorded when it advances.
+ * Stops when the tip passes the last column less 1.5 d, when it has not advanced for 20e-6 s
+ * (arrest), or after 100e-6 s. The speed is the least-squares slope of tip against t over the
+ * samples with the tip in the window. Printed:
+ *   particles = <n> bonds = <n> y_mid_m = <y> dt_s = <dt>
+ *   static_iterations = <n> residual = <r> steps = <n> samples = <n> tip_mm = <final tip>
+ *     v_c_m_s = <speed by hand>
+ *   v_run_m_s = <speed of dlsm_pmma_run> status = <ok|unstable|runaway|timeout|short>
+ *     run_steps = <n> final_tip_mm = <x> v_exp_m_s = <Eq. 1> w_eq17_N_m = <W>
+ *     energy_error_pct = <x> arrested = <0|1>
+ *   rel_diff = <|v_c - v_run| / v_run>
+ * after "check refusals: ok" (an elastic law, a bad dlsm_pmma_breakable and a wrong struct_size
+ * are refused, outputs untouched).
+ * and "pmma_plate: OK" when both speeds are finite, positive and within 5 % of each other and
+ * dlsm_pmma_run ended with status ok (the two runs take the same steps: the speeds are equal). */
+#include "dlsm.h"
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+
+#define BLOCK 10
+#define FETCH_CAPACITY 64
+
+/* On failure: print the status and the thread's last error message, and say so. */
+static int failed(dlsm_status st, const char *what) {
+    char msg[1024];
+    size_t need = 0;
+    if (st == DLSM_STATUS_OK) return 0;
+    if (dlsm_last_error_message(msg, sizeof msg, &need) != DLSM_STATUS_OK) msg[0] = '\0';
+    fprintf(stderr, "pmma_plate: %s failed (%s): %s\n", what, dlsm_status_str(st), msg);
+    return 1;
+}
+
+#define CHECK(call)                           \
+    do {                                      \
+        if (failed((call), #call)) goto fail; \
+    } while (0)
+
+static const char *pmma_status_name(int32_t s) {
+    switch (s) {
+    case DLSM_PMMA_STATUS_OK: return "ok";
+    case DLSM_PMMA_STATUS_UNSTABLE: return "unstable";
+    case DLSM_PMMA_STATUS_RUNAWAY: return "runaway";
+    case DLSM_PMMA_STATUS_TIMEOUT: return "timeout";
+    case DLSM_PMMA_STATUS_SHORT: return "short";
+    default: return "unknown";
+    }
+}
+
+/* Least-squares slope of tip against t over the samples with a <= tip <= b; NAN with fewer
+ * than 3 such samples. */
+static double fit_speed(const double *t, const double *tip, size_t n, double a, double b) {
+    double mt = 0.0, mx = 0.0, sxx = 0.0, sxy = 0.0;
+    size_t i, k = 0;
+    for (i = 0; i < n; i++)
+        if (tip[i] >= a && tip[i] <= b) {
+            mt += t[i];
+            mx += tip[i];
+            k++;
+        }
+    if (k < 3) return NAN;
+    mt /= (double)k;
+    mx /= (double)k;
+    for (i = 0; i < n; i++)
+        if (tip[i] >= a && tip[i] <= b) {
+            sxx += (t[i] - mt) * (t[i] - mt);
+            sxy += (t[i] - mt) * (tip[i] - mx);
+        }
+    return sxx > 0.0 ? sxy / sxx : NAN;
+}
+
+int main(void) {
+    const double d = 1e-4, delta = 0.03e-3;
+    const double length = 8e-3, height = 4e-3, crack = 1e-3;
+    const double win_a = 2e-3, win_b = 7e-3, max_time = 100e-6, arrest_time = 20e-6;
+    const double dt_fraction = 0.9;
+    dlsm_pmma_config *cfg = NULL;
+    dlsm_lattice *lat = NULL;
+    double *pos = NULL, *ts = NULL, *tips = NULL;
+    dlsm_broken_bond chunk[FETCH_CAPACITY];
+    dlsm_pmma_result res;
+    size_t n_particles = 0, n_bonds = 0, iterations = 0, n_samples = 0, cap = 0, i;
+    size_t written = 0, remaining = 0;
+    uint64_t cursor = 0, steps = 0;
+    double y_mid = 0.0, residual = 0.0, dt_crit = 0.0, dt = 0.0, x_max = -INFINITY;
+    double x_end, tip = crack, t = 0.0, last_advance_t = 0.0, v_c, v_run, rel_diff;
+    int ok = 1;
+
+    /* Refusals first: an elastic law never breaks; a bad enum; a result of another size. */
+    if (dlsm_pmma_config_new(DLSM_LAW_ELASTIC, delta, &cfg) != DLSM_STATUS_INVALID_ARGUMENT ||
+        cfg != NULL) {
+        fprintf(stderr, "pmma_plate: an elastic law was not refused\n");
+        goto fail;
+    }
+    CHECK(dlsm_pmma_config_new(DLSM_LAW_RDF, delta, &cfg));
+    if (dlsm_pmma_config_set_breakable(cfg, 3) != DLSM_STATUS_INVALID_ARGUMENT) {
+        fprintf(stderr, "pmma_plate: breakable = 3 was not refused\n");
+        goto fail;
+    }
+    res.struct_size = sizeof res - 1;
+    res.steps = 12345;
+    if (dlsm_pmma_run(cfg, &res) != DLSM_STATUS_INVALID_ARGUMENT || res.steps != 12345) {
+        fprintf(stderr, "pmma_plate: a wrong struct_size was not refused, or *result changed\n");
+        goto fail;
+    }
+    printf("check refusals: ok\n");
+
+    /* The configuration: shared by both runs. */
+    CHECK(dlsm_pmma_config_set_spacing(cfg, d));
+    CHECK(dlsm_pmma_config_set_layers(cfg, 1));
+    CHECK(dlsm_pmma_config_set_plate(cfg, length, height, crack));
+    CHECK(dlsm_pmma_config_set_window(cfg, win_a, win_b));
+    CHECK(dlsm_pmma_config_set_dt_fraction(cfg, dt_fraction));
+    CHECK(dlsm_pmma_config_set_max_time(cfg, max_time));
+    CHECK(dlsm_pmma_config_set_threads(cfg, 1));
+
+    /* ---- stage by stage ---- */
+    CHECK(dlsm_pmma_build(cfg, &lat, &y_mid));
+    CHECK(dlsm_lattice_num_particles(lat, &n_particles));
+    CHECK(dlsm_lattice_num_bonds(lat, &n_bonds));
+    pos = (double *)malloc(3 * n_particles * sizeof *pos);
+    if (pos == NULL) {
+        fprintf(stderr, "pmma_plate: out of memory\n");
+        goto fail;
+    }
+    CHECK(dlsm_lattice_positions(lat, pos, 3 * n_particles));
+    for (i = 0; i < n_particles; i++)
+        if (pos[3 * i] > x_max) x_max = pos[3 * i];
+    x_end = x_max - 1.5 * d;
+
+    /* Static preload with fracture off, then the dynamic stage. */
+    CHECK(dlsm_lattice_set_fracture(lat, 0));
+    CHECK(dlsm_lattice_static_solve(lat, 1e-8, 50000, &iterations, &residual));
+    CHECK(dlsm_lattice_critical_dt(lat, &dt_crit));
+    CHECK(dlsm_lattice_set_dt(lat, dt_fraction * dt_crit));
+    CHECK(dlsm_lattice_get_dt(lat, &dt));
+    CHECK(dlsm_lattice_set_fracture(lat, 1));
+    printf("particles = %zu bonds = %zu y_mid_m = %.6e dt_s = %.6e\n", n_particles, n_bonds,
+           y_mid, dt);
+
+    cap = 1024;
+    ts = (double *)malloc(cap * sizeof *ts);
+    tips = (double *)malloc(cap * sizeof *tips);
+    if (ts == NULL || tips == NULL) {
+        fprintf(stderr, "pmma_plate: out of memory\n");
+        goto fail;
+    }
+    ts[0] = 0.0;
+    tips[0] = tip;
+    n_samples = 1;
+    for (;;) {
+        double new_tip = tip;
+        CHECK(dlsm_lattice_step(lat, BLOCK));
+        CHECK(dlsm_lattice_time(lat, &t));
+        do {
+            CHECK(dlsm_lattice_broken_bonds(lat, &cursor, chunk, FETCH_CAPACITY, &written,
+                                            &remaining));
+            for (i = 0; i < written; i++)
+                if (fabs(chunk[i].midpoint[1] - y_mid) < 0.25 * d && chunk[i].midpoint[0] > new_tip)
+                    new_tip = chunk[i].midpoint[0];
+        } while (remaining > 0);
+        if (new_tip > tip) {
+            tip = new_tip;
+            last_advance_t = t;
+            if (n_samples == cap) {
+                double *a, *b;
+                cap *= 2;
+                a = (double *)realloc(ts, cap * sizeof *ts);
+                if (a != NULL) ts = a;
+                b = (double *)realloc(tips, cap * sizeof *tips);
+                if (b != NULL) tips = b;
+                if (a == NULL || b == NULL) {
+                    fprintf(stderr, "pmma_plate: out of memory\n");
+                    goto fail;
+                }
+            }
+            ts[n_samples] = t;
+            tips[n_samples] = tip;
+            n_samples++;
+        }
+        if (tip >= x_end || t - last_advance_t > arrest_time || t > max_time) break;
+    }
+    CHECK(dlsm_lattice_steps(lat, &steps));
+    v_c = fit_speed(ts, tips, n_samples, win_a, win_b);
+    printf("static_iterations = %zu residual = %.3e steps = %llu samples = %zu tip_mm = %.4f "
+           "v_c_m_s = %.4f\n",
+           iterations, residual, (unsigned long long)steps, n_samples, 1e3 * tip, v_c);
+    dlsm_lattice_free(lat);
+    lat = NULL;
+
+    /* ---- the same experiment in one call ---- */
+    res.struct_size = sizeof res;
+    CHECK(dlsm_pmma_run(cfg, &res));
+    v_run = res.v_sim;
+    printf("v_run_m_s = %.4f status = %s run_steps = %llu final_tip_mm = %.4f v_exp_m_s = %.2f "
+           "w_eq17_N_m = %.1f energy_error_pct = %.3f arrested = %d\n",
+           v_run, pmma_status_name(res.status), (unsigned long long)res.steps,
+           1e3 * res.final_tip, res.v_exp, res.w_eq17, res.energy_error_pct, (int)res.arrested);
+    rel_diff = fabs(v_c - v_run) / fabs(v_run);
+    printf("rel_diff = %.3e\n", rel_diff);
+
+    if (!(isfinite(v_c) && v_c > 0.0 && isfinite(v_run) && v_run > 0.0)) {
+        fprintf(stderr, "pmma_plate: the speeds are not finite and positive\n");
+        ok = 0;
+    } else if (!(rel_diff <= 0.05)) {
+        fprintf(stderr, "pmma_plate: v_c = %g m/s and v_run = %g m/s differ by more than 5 %%\n",
+                v_c, v_run);
+        ok = 0;
+    }
+    if (res.status != DLSM_PMMA_STATUS_OK) {
+        fprintf(stderr, "pmma_plate: dlsm_pmma_run ended with status %s\n",
+                pmma_status_name(res.status));
+        ok = 0;
+    }
+
+    free(pos);
+    free(ts);
+    free(tips);
+    dlsm_pmma_config_free(cfg);
+    if (!ok) return 1;
+    printf("pmma_plate: OK\n");
+    return 0;
+
+fail:
+    dlsm_lattice_free(lat);
+    dlsm_pmma_config_free(cfg);
+    free(pos);
+    free(ts);
+    free(tips);
+    return 1;
+}

@@ -1,0 +1,500 @@
+//! C API of the paper's PMMA strip test (`crate::scene`): an opaque configuration grown by
+//! setters, the scene's lattice ready for its static stage (for hosts that run the stages
+//! themselves), and the whole experiment in one call with its result in a versioned struct.
+//! A thin layer: the scene, its physics and its measurements live in `crate::scene`; this file
+//! converts pointers, validates C enums and arguments, and maps errors.
+//!
+//! Conventions (see `dlsm.h`): SI units, outputs written only on success. Threads: a
+//! configuration may move between threads; its setters must not run while another thread uses
+//! it, but `dlsm_pmma_build` and `dlsm_pmma_run` only read it and may run at once from several
+//! threads on the same configuration.
+
+// The pointer contracts are stated in each function's C documentation (cbindgen copies it).
+#![allow(clippy::missing_safety_doc)]
+
+use super::lattice::dlsm_lattice;
+use super::{boundary, deref, deref_mut, dlsm_status, FfiError};
+use crate::error::{check_finite, check_positive, Error};
+use crate::fracture::LawVariable;
+use crate::law::LawKind;
+use crate::scene::{self, BreakableSet, PmmaConfig, PmmaResult, TimeStep};
+
+/// The fraction of the critical step that `dlsm_pmma_config_set_dt` with `dt <= 0` selects
+/// (the `dlsm pmma` command line's default).
+const DEFAULT_DT_FRACTION: f64 = 0.9;
+
+/// An opaque configuration of the PMMA strip test (Sect. 4-6 of Kazerani, Zhao & Zhao): a
+/// plate with an edge crack on its centre plane, Delta prescribed in y on its top and bottom
+/// rows, a static preload with fracture off, then dynamics with fracture on.
+///
+/// Threads: may move between threads; a setter must not run while another thread uses the
+/// configuration, but `dlsm_pmma_build` and `dlsm_pmma_run` only read it and may run at once
+/// from several threads. Create with `dlsm_pmma_config_new`, release with
+/// `dlsm_pmma_config_free`.
+pub struct dlsm_pmma_config {
+    pub(crate) inner: PmmaConfig,
+}
+
+const _: () = {
+    const fn assert_send_sync<T: Send + Sync>() {}
+    assert_send_sync::<dlsm_pmma_config>();
+};
+
+/// Which bonds of the PMMA plate may break (`dlsm_pmma_config_set_breakable`). Functions take
+/// it as an `int32_t` and refuse other values.
+#[repr(i32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum dlsm_pmma_breakable {
+    /// The paper's choice (the default): the bonds crossing the crack plane for
+    /// Delta <= 0.15 mm, every bond above (where the paper's cracks branch).
+    DLSM_PMMA_BREAKABLE_PAPER = 0,
+    /// Only the bonds crossing the crack plane, at any load.
+    DLSM_PMMA_BREAKABLE_PLANE = 1,
+    /// Every bond, at any load.
+    DLSM_PMMA_BREAKABLE_ALL = 2,
+}
+
+/// How a PMMA run ended (`dlsm_pmma_result.status`). Physics, not an API error: a run with any
+/// of these returns DLSM_STATUS_OK.
+#[repr(i32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum dlsm_pmma_status {
+    /// The tip reached the far edge (less 1.5 d), or arrested (`arrested` = 1).
+    DLSM_PMMA_STATUS_OK = 0,
+    /// A step was unstable (a particle moved more than 0.1 d, or a value was not finite); the
+    /// run stopped there. `v_sim` is NaN.
+    DLSM_PMMA_STATUS_UNSTABLE = 1,
+    /// The kinetic energy exceeded twice the stored energy, or was not finite. `v_sim` is NaN.
+    DLSM_PMMA_STATUS_RUNAWAY = 2,
+    /// The simulated time passed the configured maximum (`dlsm_pmma_config_set_max_time`)
+    /// before the tip reached the far edge.
+    DLSM_PMMA_STATUS_TIMEOUT = 3,
+    /// The run ended, but the tip history has fewer than 3 samples inside the speed window
+    /// (`dlsm_pmma_config_set_window`) and the crack did not arrest: `v_sim` is NaN.
+    DLSM_PMMA_STATUS_SHORT = 4,
+}
+
+/// The outcome of `dlsm_pmma_run`.
+///
+/// Versioned by its size: set `struct_size` to `sizeof(dlsm_pmma_result)` before the call (the
+/// library refuses a size it does not know, and a later version that grows the struct will keep
+/// accepting this size and fill only these fields). Written only when the call succeeds.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct dlsm_pmma_result {
+    /// Set by the caller to `sizeof(dlsm_pmma_result)` (bytes); left as it is.
+    pub struct_size: usize,
+    /// Steady crack speed (m/s): least-squares slope of the tip position against time over the
+    /// samples with the tip inside the speed window; 0 when the crack arrested before the window
+    /// was crossed; NaN when the status is UNSTABLE, RUNAWAY or SHORT.
+    pub v_sim: f64,
+    /// The experiments' speed at this load (m/s), Eq. 1 at W = `w_eq17`:
+    /// 675 (1 - 1000 / W), 0 below W = 1000 N/m.
+    pub v_exp: f64,
+    /// Stored energy per unit crack area, Eq. 17: W = 2 E Delta^2 / h (N/m).
+    pub w_eq17: f64,
+    /// Strain energy per unit crack area the lattice stored after the static stage, measured on
+    /// the far half of the plate (N/m).
+    pub w_lattice: f64,
+    /// Worst energy-audit imbalance over the run, as a percentage of the stored energy after the
+    /// static stage (%).
+    pub energy_error_pct: f64,
+    /// Tip position at the end of the run (m from the left edge).
+    pub final_tip: f64,
+    /// Wall-clock time of the whole run, static stage included (s).
+    pub wall_s: f64,
+    /// Explicit steps taken.
+    pub steps: u64,
+    /// Number of particles of the plate.
+    pub particles: usize,
+    /// Number of bonds of the plate.
+    pub bonds: usize,
+    /// 1 when the tip stopped advancing for longer than max(2 h / c_S, 20 us), 0 otherwise.
+    pub arrested: u8,
+    /// 1 when every bond was breakable and the broken bonds formed two or more separate fronts
+    /// over at least 1 mm of x, 0 otherwise.
+    pub branched: u8,
+    /// How the run ended: a `dlsm_pmma_status`.
+    pub status: i32,
+}
+
+// ---- helpers --------------------------------------------------------------------------------
+
+unsafe fn config<'a>(cfg: *const dlsm_pmma_config) -> Result<&'a PmmaConfig, FfiError> {
+    Ok(&deref(cfg, "cfg")?.inner)
+}
+
+unsafe fn config_mut<'a>(cfg: *mut dlsm_pmma_config) -> Result<&'a mut PmmaConfig, FfiError> {
+    Ok(&mut deref_mut(cfg, "cfg")?.inner)
+}
+
+fn law_kind_of(kind: i32) -> Result<LawKind, FfiError> {
+    match kind {
+        1 => Ok(LawKind::Ri),
+        2 => Ok(LawKind::RdP),
+        3 => Ok(LawKind::RdF),
+        0 => Err(Error::invalid(
+            "law_kind = 0 (DLSM_LAW_ELASTIC) never breaks: the PMMA scene needs 1 RI, 2 RDP or 3 RDF",
+        )
+        .into()),
+        k => Err(Error::invalid(format!(
+            "law_kind = {k} is not a dlsm_law_kind of a breaking law (1 RI, 2 RDP, 3 RDF)"
+        ))
+        .into()),
+    }
+}
+
+fn status_of_scene(s: &str) -> dlsm_pmma_status {
+    match s {
+        "ok" => dlsm_pmma_status::DLSM_PMMA_STATUS_OK,
+        "unstable" => dlsm_pmma_status::DLSM_PMMA_STATUS_UNSTABLE,
+        "runaway" => dlsm_pmma_status::DLSM_PMMA_STATUS_RUNAWAY,
+        "timeout" => dlsm_pmma_status::DLSM_PMMA_STATUS_TIMEOUT,
+        "short" => dlsm_pmma_status::DLSM_PMMA_STATUS_SHORT,
+        // The scene names its statuses itself: an unknown one is a bug here (caught as INTERNAL).
+        other => panic!("the PMMA scene returned an unknown status `{other}`"),
+    }
+}
+
+fn result_of(r: &PmmaResult, struct_size: usize) -> dlsm_pmma_result {
+    dlsm_pmma_result {
+        struct_size,
+        v_sim: r.v_sim,
+        v_exp: r.v_exp,
+        w_eq17: r.w_eq17,
+        w_lattice: r.w_lattice,
+        energy_error_pct: r.energy_error_pct,
+        final_tip: r.final_tip,
+        wall_s: r.wall_s,
+        steps: r.steps,
+        particles: r.particles,
+        bonds: r.bonds,
+        arrested: r.arrested as u8,
+        branched: r.branched as u8,
+        status: status_of_scene(&r.status) as i32,
+    }
+}
+
+// ---- the configuration ----------------------------------------------------------------------
+
+/// Create a configuration of the paper's PMMA strip test at one load.
+///
+/// `law_kind`: a `dlsm_law_kind` of a breaking law (DLSM_LAW_RI, DLSM_LAW_RDP or DLSM_LAW_RDF;
+/// DLSM_LAW_ELASTIC is refused). `delta`: the y displacement prescribed on the top row (+Delta)
+/// and the bottom row (-Delta) (m, finite, > 0; the paper's loads are 0.06e-3 to 0.16e-3 m).
+///
+/// The paper's defaults: spacing d = 1e-4 m, 10 particle layers, a 32e-3 x 16e-3 m plate with a
+/// 4e-3 m edge crack on its centre plane, PMMA (E = 3.09e9 Pa, nu = 0.35, rho = 1180 kg/m^3),
+/// sigma_max = 75e6 Pa, G_f = 300 N/m, delta2 = 0.536, the paper's Eq. 15 parameters, a rate
+/// filter over d / c_S, the normal elongation as the law variable, the paper's breakable set,
+/// a fixed time step of 1e-8 s, a speed window from 8e-3 to 28e-3 m, at most 250e-6 s simulated,
+/// one thread. On success `*out` (required) receives a new configuration (free it with
+/// `dlsm_pmma_config_free`); on failure `*out` is untouched.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_pmma_config_new(
+    law_kind: i32,
+    delta: f64,
+    out: *mut *mut dlsm_pmma_config,
+) -> dlsm_status {
+    boundary("dlsm_pmma_config_new", || {
+        let out = deref_mut(out, "out")?;
+        let law = law_kind_of(law_kind)?;
+        check_positive("delta", delta)?;
+        let inner = PmmaConfig::paper(law, delta);
+        *out = Box::into_raw(Box::new(dlsm_pmma_config { inner }));
+        Ok(())
+    })
+}
+
+/// Release a configuration. NULL is accepted and ignored. Never changes the thread's last error
+/// message, so it is safe in cleanup code before reading it. Lattices built from the
+/// configuration are independent of it and stay valid.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_pmma_config_free(cfg: *mut dlsm_pmma_config) {
+    if cfg.is_null() {
+        return;
+    }
+    let _ = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| drop(Box::from_raw(cfg))));
+}
+
+/// Set the particle spacing d (m, finite, > 0; default 1e-4). The plate has
+/// round(length / d) x round(height / d) particles per layer, at least 8 x 4 (checked by
+/// `dlsm_pmma_build` and `dlsm_pmma_run`). The time step is not rescaled: at a finer spacing
+/// choose one with `dlsm_pmma_config_set_dt` or `dlsm_pmma_config_set_dt_fraction`.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_pmma_config_set_spacing(
+    cfg: *mut dlsm_pmma_config,
+    spacing: f64,
+) -> dlsm_status {
+    boundary("dlsm_pmma_config_set_spacing", || {
+        let c = config_mut(cfg)?;
+        check_positive("spacing", spacing)?;
+        c.spacing = spacing;
+        Ok(())
+    })
+}
+
+/// Set the number of particle layers through the thickness (>= 1; default 10). The plate is
+/// layers x d thick. A single layer has its z displacements held at zero (plane stress in 2-D).
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_pmma_config_set_layers(
+    cfg: *mut dlsm_pmma_config,
+    layers: usize,
+) -> dlsm_status {
+    boundary("dlsm_pmma_config_set_layers", || {
+        let c = config_mut(cfg)?;
+        if layers == 0 {
+            return Err(Error::invalid("layers must be >= 1, got 0").into());
+        }
+        c.layers = layers;
+        Ok(())
+    })
+}
+
+/// Set the plate: its `length` in x and `height` in y (m, finite, > 0; defaults 32e-3 and
+/// 16e-3) and the length of the edge crack cut from the left edge along the centre plane
+/// (`crack_length`, m, finite, 0 < crack_length < length; default 4e-3). The speed window
+/// (`dlsm_pmma_config_set_window`) is not changed: keep it inside the plate.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_pmma_config_set_plate(
+    cfg: *mut dlsm_pmma_config,
+    length: f64,
+    height: f64,
+    crack_length: f64,
+) -> dlsm_status {
+    boundary("dlsm_pmma_config_set_plate", || {
+        let c = config_mut(cfg)?;
+        check_positive("length", length)?;
+        check_positive("height", height)?;
+        check_positive("crack_length", crack_length)?;
+        if crack_length >= length {
+            return Err(Error::invalid(format!(
+                "crack_length = {crack_length} m must be shorter than length = {length} m"
+            ))
+            .into());
+        }
+        c.length = length;
+        c.height = height;
+        c.crack_length = crack_length;
+        Ok(())
+    })
+}
+
+/// Set the window of the speed fit: the tip samples with the tip between `a` and `b` (m from
+/// the left edge, finite, 0 <= a < b; default 8e-3 and 28e-3) are fitted by a least-squares
+/// line; fewer than 3 such samples make the run SHORT.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_pmma_config_set_window(
+    cfg: *mut dlsm_pmma_config,
+    a: f64,
+    b: f64,
+) -> dlsm_status {
+    boundary("dlsm_pmma_config_set_window", || {
+        let c = config_mut(cfg)?;
+        check_finite("a", a)?;
+        check_finite("b", b)?;
+        if !(a >= 0.0 && a < b) {
+            return Err(Error::invalid(format!(
+                "the window [a, b] = [{a}, {b}] m needs 0 <= a < b"
+            ))
+            .into());
+        }
+        c.window = (a, b);
+        Ok(())
+    })
+}
+
+/// Set the time step of the dynamic stage: `dt` > 0 is a fixed step (s, finite, at most the
+/// lattice's critical step, which `dlsm_pmma_run` checks; default 1e-8, the paper's);
+/// `dt` <= 0 selects 0.9 x the lattice's critical step (the `dlsm pmma` command line's default;
+/// another fraction: `dlsm_pmma_config_set_dt_fraction`). NaN/Inf is refused. The last call of
+/// this function or `dlsm_pmma_config_set_dt_fraction` wins.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_pmma_config_set_dt(
+    cfg: *mut dlsm_pmma_config,
+    dt: f64,
+) -> dlsm_status {
+    boundary("dlsm_pmma_config_set_dt", || {
+        let c = config_mut(cfg)?;
+        check_finite("dt", dt)?;
+        c.dt = if dt > 0.0 {
+            TimeStep::Fixed(dt)
+        } else {
+            TimeStep::FractionOfCritical(DEFAULT_DT_FRACTION)
+        };
+        Ok(())
+    })
+}
+
+/// Set the time step of the dynamic stage to the fraction `f` (dimensionless, finite,
+/// 0 < f <= 1) of the lattice's critical step. The last call of this function or
+/// `dlsm_pmma_config_set_dt` wins.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_pmma_config_set_dt_fraction(
+    cfg: *mut dlsm_pmma_config,
+    f: f64,
+) -> dlsm_status {
+    boundary("dlsm_pmma_config_set_dt_fraction", || {
+        let c = config_mut(cfg)?;
+        check_positive("f", f)?;
+        if f > 1.0 {
+            return Err(
+                Error::invalid(format!("f = {f} is above the critical step (0 < f <= 1)")).into(),
+            );
+        }
+        c.dt = TimeStep::FractionOfCritical(f);
+        Ok(())
+    })
+}
+
+/// Set the size of the thread pool of the scene's lattice: `threads` >= 1, or 0 for one per
+/// core (default 1). Results are bit-identical for any thread count. `dlsm_pmma_build` and
+/// `dlsm_pmma_run` refuse an unreasonable count (above 1024).
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_pmma_config_set_threads(
+    cfg: *mut dlsm_pmma_config,
+    threads: usize,
+) -> dlsm_status {
+    boundary("dlsm_pmma_config_set_threads", || {
+        config_mut(cfg)?.threads = threads;
+        Ok(())
+    })
+}
+
+/// Set the longest simulated time of the dynamic stage (s, finite, > 0; default 250e-6): a run
+/// still going after it ends with DLSM_PMMA_STATUS_TIMEOUT.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_pmma_config_set_max_time(
+    cfg: *mut dlsm_pmma_config,
+    max_time: f64,
+) -> dlsm_status {
+    boundary("dlsm_pmma_config_set_max_time", || {
+        let c = config_mut(cfg)?;
+        check_positive("max_time", max_time)?;
+        c.max_time = max_time;
+        Ok(())
+    })
+}
+
+/// Choose what the law reads as a bond's deformation (`variable`: a `dlsm_law_variable`;
+/// default DLSM_LAW_VARIABLE_NORMAL), as `dlsm_lattice_set_law_variable` does on a lattice.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_pmma_config_set_law_variable(
+    cfg: *mut dlsm_pmma_config,
+    variable: i32,
+) -> dlsm_status {
+    boundary("dlsm_pmma_config_set_law_variable", || {
+        let c = config_mut(cfg)?;
+        c.law_variable = match variable {
+            0 => LawVariable::Normal,
+            1 => LawVariable::Norm,
+            v => {
+                return Err(Error::invalid(format!(
+                    "variable = {v} is not a dlsm_law_variable (0 NORMAL, 1 NORM)"
+                ))
+                .into())
+            }
+        };
+        Ok(())
+    })
+}
+
+/// Choose which bonds may break (`breakable`: a `dlsm_pmma_breakable`; default
+/// DLSM_PMMA_BREAKABLE_PAPER).
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_pmma_config_set_breakable(
+    cfg: *mut dlsm_pmma_config,
+    breakable: i32,
+) -> dlsm_status {
+    boundary("dlsm_pmma_config_set_breakable", || {
+        let c = config_mut(cfg)?;
+        c.breakable = match breakable {
+            0 => BreakableSet::Paper,
+            1 => BreakableSet::Plane,
+            2 => BreakableSet::All,
+            b => {
+                return Err(Error::invalid(format!(
+                    "breakable = {b} is not a dlsm_pmma_breakable (0 PAPER, 1 PLANE, 2 ALL)"
+                ))
+                .into())
+            }
+        };
+        Ok(())
+    })
+}
+
+// ---- the scene ------------------------------------------------------------------------------
+
+/// Build the scene's lattice, ready for its static stage, for a host that runs the stages
+/// itself: a box of round(length / d) x round(height / d) x layers particles at spacing d
+/// (particle `ix + nx (iy + ny iz)` at (ix d, iy d, iz d) m), the configured material and
+/// law variable, the crack (bonds crossing y = y_mid for x < crack_length cut), the breakable
+/// bonds, -Delta / +Delta prescribed in y on the bottom / top rows (and z held at 0 on a single
+/// layer), the cohesive law set, fracture off, the uncracked plate's uniform plane-stress strain
+/// as the displacements (a starting guess for `dlsm_lattice_static_solve`), t = 0. The time
+/// step is the lattice's default (0.5 x critical): the configured one is applied by
+/// `dlsm_pmma_run` only.
+///
+/// What `dlsm_pmma_run` then does, and a host can do with the lattice functions: static solve
+/// with fracture off (tolerance 1e-8, at most 50000 iterations), set the time step, fracture on,
+/// steps in blocks of 10, the tip after each block = the largest midpoint x of the bonds broken
+/// within d/4 of y_mid (of any broken bond when every bond is breakable), starting at
+/// crack_length.
+///
+/// On success `*out` (required) receives a new lattice (free it with `dlsm_lattice_free`;
+/// independent of `cfg`) and `*y_mid` (may be NULL) the y of the crack plane (m), halfway
+/// between the two middle rows; on failure neither is written.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_pmma_build(
+    cfg: *const dlsm_pmma_config,
+    out: *mut *mut dlsm_lattice,
+    y_mid: *mut f64,
+) -> dlsm_status {
+    boundary("dlsm_pmma_build", || {
+        let c = config(cfg)?;
+        let out = deref_mut(out, "out")?;
+        let (inner, y) = scene::build(c)?;
+        *out = Box::into_raw(Box::new(dlsm_lattice { inner }));
+        if !y_mid.is_null() {
+            *y_mid = y;
+        }
+        Ok(())
+    })
+}
+
+/// Run the whole experiment on a lattice of its own: build (as `dlsm_pmma_build`), static
+/// preload with fracture off, then dynamics with fracture on until the tip reaches the far edge
+/// less 1.5 d, the crack arrests, the run turns unstable or runs away, or the maximum time
+/// passes; then fit the speed. Uses the configured thread count; blocks until done.
+///
+/// `result` (required) must have `struct_size` = `sizeof(dlsm_pmma_result)` (otherwise
+/// DLSM_STATUS_INVALID_ARGUMENT naming both sizes). On success it is filled and
+/// DLSM_STATUS_OK is returned whatever the physics did: read `result->status` (a
+/// `dlsm_pmma_status`). A configuration the scene cannot build (a spacing too coarse for the
+/// plate, a fixed time step above the critical one, ...) returns DLSM_STATUS_INVALID_ARGUMENT, a
+/// static stage that does not converge DLSM_STATUS_NUMERICAL; on failure `*result` is untouched.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_pmma_run(
+    cfg: *const dlsm_pmma_config,
+    result: *mut dlsm_pmma_result,
+) -> dlsm_status {
+    boundary("dlsm_pmma_run", || {
+        let c = config(cfg)?;
+        if result.is_null() {
+            return Err(FfiError::Null("result"));
+        }
+        // Only the leading field is read before the size is known to be ours.
+        let size = std::ptr::read(result as *const usize);
+        let ours = std::mem::size_of::<dlsm_pmma_result>();
+        if size != ours {
+            return Err(Error::invalid(format!(
+                "result->struct_size = {size} bytes, but this library's dlsm_pmma_result has \
+                 {ours}: set it to sizeof(dlsm_pmma_result) (is the header from another version?)"
+            ))
+            .into());
+        }
+        let r = scene::run(c, &mut |_| {})?;
+        result.write(result_of(&r, size));
+        Ok(())
+    })
+}

@@ -12,7 +12,8 @@ fn main() {
     println!("cargo:rerun-if-changed=Cargo.toml");
     println!("cargo:rerun-if-env-changed=DLSM_UPDATE_HEADER");
 
-    let config = cbindgen::Config::from_file(crate_dir.join("cbindgen.toml")).expect("cbindgen.toml");
+    let config =
+        cbindgen::Config::from_file(crate_dir.join("cbindgen.toml")).expect("cbindgen.toml");
     let generated = out_dir.join("dlsm.h");
     match cbindgen::Builder::new()
         .with_crate(&crate_dir)
@@ -28,8 +29,14 @@ fn main() {
         }
     }
     // Tell the header test where the fresh copy is.
-    println!("cargo:rustc-env=DLSM_GENERATED_HEADER={}", generated.display());
-    if std::env::var("DLSM_UPDATE_HEADER").map(|v| v == "1").unwrap_or(false) {
+    println!(
+        "cargo:rustc-env=DLSM_GENERATED_HEADER={}",
+        generated.display()
+    );
+    if std::env::var("DLSM_UPDATE_HEADER")
+        .map(|v| v == "1")
+        .unwrap_or(false)
+    {
         std::fs::create_dir_all(crate_dir.join("include")).unwrap();
         std::fs::copy(&generated, crate_dir.join("include/dlsm.h")).unwrap();
     }

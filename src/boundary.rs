@@ -28,17 +28,34 @@ pub struct Boundary {
 
 impl Boundary {
     pub fn new(n: usize) -> Self {
-        Boundary { kind: vec![0; 3 * n], u0: vec![0.0; 3 * n], vel: vec![0.0; 3 * n], t0: vec![0.0; 3 * n] }
+        Boundary {
+            kind: vec![0; 3 * n],
+            u0: vec![0.0; 3 * n],
+            vel: vec![0.0; 3 * n],
+            t0: vec![0.0; 3 * n],
+        }
     }
 
     /// Set one DOF. `u_now` is the DOF's current displacement (used by `Velocity`), `t` the time.
-    pub fn set(&mut self, p: usize, axis: usize, what: Prescribed, u_now: f64, t: f64) -> Result<()> {
+    pub fn set(
+        &mut self,
+        p: usize,
+        axis: usize,
+        what: Prescribed,
+        u_now: f64,
+        t: f64,
+    ) -> Result<()> {
         if axis > 2 {
-            return Err(Error::invalid(format!("axis must be 0, 1 or 2, got {axis}")));
+            return Err(Error::invalid(format!(
+                "axis must be 0, 1 or 2, got {axis}"
+            )));
         }
         let k = 3 * p + axis;
         if k >= self.kind.len() {
-            return Err(Error::invalid(format!("particle index {p} out of range (n = {})", self.kind.len() / 3)));
+            return Err(Error::invalid(format!(
+                "particle index {p} out of range (n = {})",
+                self.kind.len() / 3
+            )));
         }
         match what {
             Prescribed::Free => {

@@ -24,16 +24,28 @@ pub struct Error {
 
 impl Error {
     pub fn invalid(msg: impl Into<String>) -> Self {
-        Error { kind: ErrorKind::InvalidArgument, message: msg.into() }
+        Error {
+            kind: ErrorKind::InvalidArgument,
+            message: msg.into(),
+        }
     }
     pub fn state(msg: impl Into<String>) -> Self {
-        Error { kind: ErrorKind::InvalidState, message: msg.into() }
+        Error {
+            kind: ErrorKind::InvalidState,
+            message: msg.into(),
+        }
     }
     pub fn numerical(msg: impl Into<String>) -> Self {
-        Error { kind: ErrorKind::Numerical, message: msg.into() }
+        Error {
+            kind: ErrorKind::Numerical,
+            message: msg.into(),
+        }
     }
     pub fn buffer(msg: impl Into<String>) -> Self {
-        Error { kind: ErrorKind::BufferTooSmall, message: msg.into() }
+        Error {
+            kind: ErrorKind::BufferTooSmall,
+            message: msg.into(),
+        }
     }
 }
 

@@ -1,8 +1,8 @@
 //! Fracture bookkeeping of a lattice: which bonds may break, each bond's law state and energy
 //! account, pre-cracks, and the log of broken bonds. The law itself is in `law.rs`.
 
-use crate::law::{BondState, CohesiveLaw};
 use crate::lattice::Lattice;
+use crate::law::{BondState, CohesiveLaw};
 use crate::springs::BondKinematics;
 
 /// What the cohesive law reads as a bond's deformation `u`.
@@ -29,10 +29,15 @@ pub enum Breakable {
 
 impl Breakable {
     pub(crate) fn admits(&self, lat: &Lattice, b: usize) -> bool {
-        let (pi, pj) = (lat.pos[lat.bond_i[b] as usize], lat.pos[lat.bond_j[b] as usize]);
+        let (pi, pj) = (
+            lat.pos[lat.bond_i[b] as usize],
+            lat.pos[lat.bond_j[b] as usize],
+        );
         match *self {
             Breakable::All => true,
-            Breakable::CrossingPlane { axis, value } => (pi[axis] - value) * (pj[axis] - value) < 0.0,
+            Breakable::CrossingPlane { axis, value } => {
+                (pi[axis] - value) * (pj[axis] - value) < 0.0
+            }
             Breakable::InsideBox { lo, hi } => (0..3).all(|a| {
                 let m = 0.5 * (pi[a] + pj[a]);
                 m >= lo[a] && m <= hi[a]
@@ -82,14 +87,22 @@ pub struct BondResponse {
 #[inline]
 pub fn broken_response(kn: f64, k: &BondKinematics) -> BondResponse {
     let c = k.un.min(0.0);
-    BondResponse { fnorm: kn * c, shear_scale: 0.0, stored: 0.5 * kn * c * c }
+    BondResponse {
+        fnorm: kn * c,
+        shear_scale: 0.0,
+        stored: 0.5 * kn * c * c,
+    }
 }
 
 /// Response of an intact linear spring.
 #[inline]
 pub fn elastic_response(kn: f64, ks: f64, k: &BondKinematics) -> BondResponse {
     let us2 = k.us[0] * k.us[0] + k.us[1] * k.us[1] + k.us[2] * k.us[2];
-    BondResponse { fnorm: kn * k.un, shear_scale: 1.0, stored: 0.5 * kn * k.un * k.un + 0.5 * ks * us2 }
+    BondResponse {
+        fnorm: kn * k.un,
+        shear_scale: 1.0,
+        stored: 0.5 * kn * k.un * k.un + 0.5 * ks * us2,
+    }
 }
 
 #[inline]
@@ -141,9 +154,17 @@ pub fn law_response(
         if u > 0.0 {
             let s = e.force / (kn * u);
             let kn_st = if k.un > 0.0 { d * kn } else { kn };
-            BondResponse { fnorm: s * kn * k.un, shear_scale: s, stored: 0.5 * kn_st * k.un * k.un + 0.5 * d * ks * us2 }
+            BondResponse {
+                fnorm: s * kn * k.un,
+                shear_scale: s,
+                stored: 0.5 * kn_st * k.un * k.un + 0.5 * d * ks * us2,
+            }
         } else {
-            BondResponse { fnorm: kn * k.un, shear_scale: d, stored: 0.5 * kn * k.un * k.un + 0.5 * d * ks * us2 }
+            BondResponse {
+                fnorm: kn * k.un,
+                shear_scale: d,
+                stored: 0.5 * kn * k.un * k.un + 0.5 * d * ks * us2,
+            }
         }
     };
     // Work done on the bond over the step (trapezoid in u_n and u_s).
@@ -183,7 +204,14 @@ pub fn stored_energy(var: LawVariable, kn: f64, ks: f64, k: &BondKinematics, s: 
 
 /// Does the bond from a to b cross the axis-aligned rectangle in the plane x[axis] = value,
 /// spanning [lo, hi] in the other two axes (lo/hi given as 3-vectors; the `axis` entry ignored)?
-pub fn crosses_rectangle(a: &[f64; 3], b: &[f64; 3], axis: usize, value: f64, lo: &[f64; 3], hi: &[f64; 3]) -> bool {
+pub fn crosses_rectangle(
+    a: &[f64; 3],
+    b: &[f64; 3],
+    axis: usize,
+    value: f64,
+    lo: &[f64; 3],
+    hi: &[f64; 3],
+) -> bool {
     let (da, db) = (a[axis] - value, b[axis] - value);
     if da * db >= 0.0 {
         return false;

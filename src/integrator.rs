@@ -20,7 +20,10 @@ impl Damping {
             return Err(Error::invalid("mass-proportional damping must be >= 0"));
         }
         if !(0.0..1.0).contains(&self.local) {
-            return Err(Error::invalid(format!("local damping must lie in [0, 1), got {}", self.local)));
+            return Err(Error::invalid(format!(
+                "local damping must lie in [0, 1), got {}",
+                self.local
+            )));
         }
         Ok(())
     }
@@ -33,7 +36,10 @@ impl Damping {
 /// block of norm <= k_n + |k_s| at both ends). For the multi-body shear spring it is checked
 /// against the power-iterated largest eigenvalue of the assembled operator in the tests.
 pub fn critical_dt(lat: &Lattice, kn: f64, ks: f64, mass: f64) -> f64 {
-    let max_bonds = (0..lat.num_particles()).map(|p| lat.adj(p).len()).max().unwrap_or(0);
+    let max_bonds = (0..lat.num_particles())
+        .map(|p| lat.adj(p).len())
+        .max()
+        .unwrap_or(0);
     if max_bonds == 0 {
         return f64::INFINITY;
     }

@@ -56,13 +56,17 @@ impl Lattice {
     pub fn new_box(nx: usize, ny: usize, nz: usize, d: f64) -> Result<Self> {
         check_positive("spacing", d)?;
         if nx == 0 || ny == 0 || nz == 0 {
-            return Err(Error::invalid(format!("box dimensions must be >= 1, got {nx} x {ny} x {nz}")));
+            return Err(Error::invalid(format!(
+                "box dimensions must be >= 1, got {nx} x {ny} x {nz}"
+            )));
         }
         let n = nx
             .checked_mul(ny)
             .and_then(|v| v.checked_mul(nz))
             .filter(|&v| v < u32::MAX as usize / 2)
-            .ok_or_else(|| Error::invalid(format!("box {nx} x {ny} x {nz} has too many particles")))?;
+            .ok_or_else(|| {
+                Error::invalid(format!("box {nx} x {ny} x {nz} has too many particles"))
+            })?;
         let mut pos = Vec::with_capacity(n);
         for iz in 0..nz {
             for iy in 0..ny {
@@ -101,9 +105,15 @@ impl Lattice {
             .collect();
         let mut dirs = Vec::with_capacity(lat.num_bonds());
         for b in 0..lat.num_bonds() {
-            let (pi, pj) = (lat.pos[lat.bond_i[b] as usize], lat.pos[lat.bond_j[b] as usize]);
+            let (pi, pj) = (
+                lat.pos[lat.bond_i[b] as usize],
+                lat.pos[lat.bond_j[b] as usize],
+            );
             let o = [0, 1, 2].map(|a| ((pj[a] - pi[a]) / d).round() as i64);
-            let k = SC18_FORWARD.iter().position(|f| *f == o).expect("box bonds are SC-18 offsets");
+            let k = SC18_FORWARD
+                .iter()
+                .position(|f| *f == o)
+                .expect("box bonds are SC-18 offsets");
             dirs.push(k as u8);
             // The table's normal and length are those of the arrays (same arithmetic).
             lat.bond_n[b] = table[k].0;
@@ -131,7 +141,9 @@ impl Lattice {
         for (k, p) in points.iter().enumerate() {
             for a in 0..3 {
                 if !p[a].is_finite() {
-                    return Err(Error::invalid(format!("point {k} has a non-finite coordinate")));
+                    return Err(Error::invalid(format!(
+                        "point {k} has a non-finite coordinate"
+                    )));
                 }
                 lo[a] = lo[a].min(p[a]);
                 hi[a] = hi[a].max(p[a]);
@@ -145,7 +157,9 @@ impl Lattice {
             .checked_mul(nc[1])
             .and_then(|v| v.checked_mul(nc[2]))
             .filter(|&v| v <= 64 * points.len() + 64)
-            .ok_or_else(|| Error::invalid("points too sparse for the bond radius (cell grid too large)"))?;
+            .ok_or_else(|| {
+                Error::invalid("points too sparse for the bond radius (cell grid too large)")
+            })?;
         let cell_of = |p: &[f64; 3]| -> [usize; 3] {
             let mut c = [0usize; 3];
             for a in 0..3 {
@@ -215,7 +229,13 @@ impl Lattice {
         Ok(Self::from_bonds(spacing, points.to_vec(), None, bi, bj))
     }
 
-    fn from_bonds(spacing: f64, pos: Vec<[f64; 3]>, dims: Option<[usize; 3]>, bi: Vec<u32>, bj: Vec<u32>) -> Self {
+    fn from_bonds(
+        spacing: f64,
+        pos: Vec<[f64; 3]>,
+        dims: Option<[usize; 3]>,
+        bi: Vec<u32>,
+        bj: Vec<u32>,
+    ) -> Self {
         let nb = bi.len();
         let mut bond_n = Vec::with_capacity(nb);
         let mut bond_len = Vec::with_capacity(nb);
@@ -332,7 +352,9 @@ impl Lattice {
         let (lo, hi) = self.bounds();
         let target = if upper { hi[axis] } else { lo[axis] };
         let tol = 0.25 * self.spacing;
-        (0..self.pos.len()).filter(|&p| (self.pos[p][axis] - target).abs() <= tol).collect()
+        (0..self.pos.len())
+            .filter(|&p| (self.pos[p][axis] - target).abs() <= tol)
+            .collect()
     }
 
     /// Particles inside the axis-aligned box [lo, hi] (inclusive).
@@ -359,8 +381,18 @@ mod tests {
         let b = Lattice::new_box(5, 4, 3, 1e-3).unwrap();
         let p = Lattice::from_points(&b.pos, 1e-3, None).unwrap();
         assert_eq!(b.num_bonds(), p.num_bonds());
-        let mut eb: Vec<(u32, u32)> = b.bond_i.iter().zip(&b.bond_j).map(|(a, c)| (*a, *c)).collect();
-        let mut ep: Vec<(u32, u32)> = p.bond_i.iter().zip(&p.bond_j).map(|(a, c)| (*a, *c)).collect();
+        let mut eb: Vec<(u32, u32)> = b
+            .bond_i
+            .iter()
+            .zip(&b.bond_j)
+            .map(|(a, c)| (*a, *c))
+            .collect();
+        let mut ep: Vec<(u32, u32)> = p
+            .bond_i
+            .iter()
+            .zip(&p.bond_j)
+            .map(|(a, c)| (*a, *c))
+            .collect();
         eb.sort();
         ep.sort();
         assert_eq!(eb, ep);

@@ -214,7 +214,10 @@ pub(crate) fn check_state(s: &BondState, what: &str) -> Result<()> {
         )));
     }
     if s.rate < 0.0 {
-        return Err(Error::invalid(format!("{what}: rate must be >= 0, got {}", s.rate)));
+        return Err(Error::invalid(format!(
+            "{what}: rate must be >= 0, got {}",
+            s.rate
+        )));
     }
     if s.u_max < 0.0 || s.f_max < 0.0 {
         return Err(Error::invalid(format!(
@@ -265,7 +268,10 @@ impl CohesiveLaw {
         let r = &p.rate;
         check_finite("rate.window", r.window)?;
         if r.window < 0.0 {
-            return Err(Error::invalid(format!("rate.window must be >= 0 s, got {}", r.window)));
+            return Err(Error::invalid(format!(
+                "rate.window must be >= 0 s, got {}",
+                r.window
+            )));
         }
         match p.kind {
             LawKind::RdP => {
@@ -518,7 +524,11 @@ impl CohesiveLaw {
         debug_assert!(dt > 0.0, "dt must be > 0, got {dt}");
         let inst = clip_rate((u - old.u_prev) / dt);
         let tau = self.params.rate.window;
-        let rate = if tau > 0.0 { old.rate + (inst - old.rate) * (dt / tau).min(1.0) } else { inst };
+        let rate = if tau > 0.0 {
+            old.rate + (inst - old.rate) * (dt / tau).min(1.0)
+        } else {
+            inst
+        };
         self.eval_with_rate(old, u, rate)
     }
 

@@ -35,9 +35,9 @@ pub mod vtk;
 
 pub use boundary::Prescribed;
 pub use fracture::{Breakable, BrokenBond, LawVariable};
-pub use law::{CohesiveLaw, LawKind, MaterialLawInputs, RateParams};
 pub use integrator::Damping;
 pub use lattice::Lattice;
+pub use law::{CohesiveLaw, LawKind, MaterialLawInputs, RateParams};
 pub use material::{AlphaConvention, Material, MicroParams};
 pub use model::{Energies, FitUpdate, FitWeight, Model, SolveInfo};
 pub use springs::ShearModel;

@@ -14,7 +14,11 @@ pub struct Material {
 impl Material {
     /// PMMA as in the paper (Sect. 4.1): E = 3090 MPa, nu = 0.35, rho = 1180 kg/m^3.
     pub fn pmma() -> Self {
-        Material { youngs_modulus: 3.09e9, poisson_ratio: 0.35, density: 1180.0 }
+        Material {
+            youngs_modulus: 3.09e9,
+            poisson_ratio: 0.35,
+            density: 1180.0,
+        }
     }
 
     pub fn validate(&self) -> Result<()> {
@@ -72,7 +76,9 @@ impl MicroParams {
         mat.validate()?;
         let d = lattice.spacing;
         let alpha = match conv {
-            AlphaConvention::Model => lattice.sum_len_sq() / (lattice.num_particles() as f64 * d * d * d),
+            AlphaConvention::Model => {
+                lattice.sum_len_sq() / (lattice.num_particles() as f64 * d * d * d)
+            }
             AlphaConvention::Bulk => 15.0 / d,
         };
         if !(alpha > 0.0) {
@@ -81,6 +87,11 @@ impl MicroParams {
         let (e, nu) = (mat.youngs_modulus, mat.poisson_ratio);
         let kn = 3.0 * e / (alpha * (1.0 - 2.0 * nu));
         let ks = 3.0 * (1.0 - 4.0 * nu) * e / (alpha * (1.0 + nu) * (1.0 - 2.0 * nu));
-        Ok(MicroParams { alpha, kn, ks, mass: mat.density * d * d * d })
+        Ok(MicroParams {
+            alpha,
+            kn,
+            ks,
+            mass: mat.density * d * d * d,
+        })
     }
 }

@@ -8,14 +8,14 @@
 
 use crate::boundary::{Boundary, Prescribed};
 use crate::error::{check_finite, check_positive, Error, Result};
+use crate::fracture::{
+    broken_response, crosses_rectangle, elastic_response, law_response, secant_ratio, start_record,
+    stored_energy, BondRecord, Breakable, BrokenBond, LawVariable,
+};
 use crate::integrator::{critical_dt, free_velocity, Damping};
 use crate::lattice::Lattice;
-use crate::material::{AlphaConvention, Material, MicroParams};
-use crate::fracture::{
-    broken_response, crosses_rectangle, elastic_response, law_response, secant_ratio, start_record, stored_energy, BondRecord,
-    Breakable, BrokenBond, LawVariable,
-};
 use crate::law::CohesiveLaw;
+use crate::material::{AlphaConvention, Material, MicroParams};
 use crate::springs::{bond_force, kinematics, BondKinematics, ShearModel};
 use crate::strain::{self, FitData, Sym3};
 use rayon::prelude::*;
@@ -27,7 +27,6 @@ const CHUNK: usize = 4096;
 /// A particle whose displacement grows by more than this fraction of the spacing in one step
 /// marks the run unstable (a stable explicit run moves particles far less per step).
 pub(crate) const UNSTABLE_STEP_FRACTION: f64 = 0.1;
-
 
 /// Energies of the lattice at the last completed integer time level t_n (J).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -112,7 +111,11 @@ fn make_pool(threads: usize) -> Result<Arc<rayon::ThreadPool>> {
         .num_threads(threads)
         .build()
         .map(Arc::new)
-        .map_err(|e| Error::invalid(format!("cannot build a thread pool of {threads} threads: {e}")))
+        .map_err(|e| {
+            Error::invalid(format!(
+                "cannot build a thread pool of {threads} threads: {e}"
+            ))
+        })
 }
 
 impl Model {
@@ -246,7 +249,13 @@ impl Model {
 
     /// Threads of this model's own rayon pool (0 = one per core). Results do not depend on it.
     pub fn set_threads(&mut self, threads: usize) -> Result<()> {
-        let t = if threads == 0 { std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1) } else { threads };
+        let t = if threads == 0 {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+        } else {
+            threads
+        };
         if t > 1024 {
             return Err(Error::invalid(format!("thread count {t} is unreasonable")));
         }
@@ -273,7 +282,10 @@ impl Model {
 
     fn check_particle(&self, p: usize) -> Result<()> {
         if p >= self.num_particles() {
-            Err(Error::invalid(format!("particle index {p} out of range (n = {})", self.num_particles())))
+            Err(Error::invalid(format!(
+                "particle index {p} out of range (n = {})",
+                self.num_particles()
+            )))
         } else {
             Ok(())
         }
@@ -283,7 +295,9 @@ impl Model {
     pub fn prescribe(&mut self, p: usize, axis: usize, what: Prescribed) -> Result<()> {
         self.check_particle(p)?;
         if axis > 2 {
-            return Err(Error::invalid(format!("axis must be 0, 1 or 2, got {axis}")));
+            return Err(Error::invalid(format!(
+                "axis must be 0, 1 or 2, got {axis}"
+            )));
         }
         self.bc.set(p, axis, what, self.u[p][axis], self.time)?;
         match what {
@@ -334,7 +348,10 @@ impl Model {
 
     fn check_len(&self, n: usize) -> Result<()> {
         if n != self.num_particles() {
-            Err(Error::invalid(format!("expected {} particles, got {n}", self.num_particles())))
+            Err(Error::invalid(format!(
+                "expected {} particles, got {n}",
+                self.num_particles()
+            )))
         } else {
             Ok(())
         }
@@ -366,24 +383,74 @@ impl Model {
     }
 
     fn update_strain_of_u(&mut self) {
-        let (lat, inv, ok, u, eps) = (&self.lat, &self.fit_inv, &self.fit_ok, &self.u, &mut self.eps);
-        let fit = FitData { weight: &self.fit_w, frozen: &self.fit_frozen };
-        self.pool.install(|| strain::particle_strains(lat, fit, inv, ok, u, eps));
+        let (lat, inv, ok, u, eps) = (
+            &self.lat,
+            &self.fit_inv,
+            &self.fit_ok,
+            &self.u,
+            &mut self.eps,
+        );
+        let fit = FitData {
+            weight: &self.fit_w,
+            frozen: &self.fit_frozen,
+        };
+        self.pool
+            .install(|| strain::particle_strains(lat, fit, inv, ok, u, eps));
     }
 
     /// Internal force on every particle for displacements `u` (linear elastic springs).
     /// Uses `eps` and `bond_f` as scratch.
     fn internal_forces_of(&mut self, u: &[[f64; 3]], out: &mut [[f64; 3]]) {
-        let Model { lat, fit_w, fit_frozen, fit_inv, fit_ok, eps, bond_f, micro, shear, pool, scratch, broken, .. } = self;
+        let Model {
+            lat,
+            fit_w,
+            fit_frozen,
+            fit_inv,
+            fit_ok,
+            eps,
+            bond_f,
+            micro,
+            shear,
+            pool,
+            scratch,
+            broken,
+            ..
+        } = self;
         let (kn, ks, shear) = (micro.kn, micro.ks, *shear);
         pool.install(|| {
             if shear != ShearModel::TwoBody {
-                strain::particle_strains(lat, FitData { weight: fit_w, frozen: fit_frozen }, fit_inv, fit_ok, u, eps);
+                strain::particle_strains(
+                    lat,
+                    FitData {
+                        weight: fit_w,
+                        frozen: fit_frozen,
+                    },
+                    fit_inv,
+                    fit_ok,
+                    u,
+                    eps,
+                );
             }
-            bond_pass(lat, shear, kn, ks, u, eps, fit_w, fit_inv, broken, &PassMode::Linear, scratch, bond_f);
-            out.par_iter_mut().enumerate().with_min_len(512).for_each(|(p, f)| {
-                *f = gather(lat, bond_f, p);
-            });
+            bond_pass(
+                lat,
+                shear,
+                kn,
+                ks,
+                u,
+                eps,
+                fit_w,
+                fit_inv,
+                broken,
+                &PassMode::Linear,
+                scratch,
+                bond_f,
+            );
+            out.par_iter_mut()
+                .enumerate()
+                .with_min_len(512)
+                .for_each(|(p, f)| {
+                    *f = gather(lat, bond_f, p);
+                });
         });
     }
 
@@ -432,18 +499,35 @@ impl Model {
         let damping = *damping;
         let mode = PassMode::Dynamic {
             law: match law {
-                Some(l) if *fracture_on => {
-                    Some(LawCtx { law: l, var: *law_var, breakable, recs: RecPtr(recs.as_mut_ptr()), dt, fit: *fit_mode })
-                }
+                Some(l) if *fracture_on => Some(LawCtx {
+                    law: l,
+                    var: *law_var,
+                    breakable,
+                    recs: RecPtr(recs.as_mut_ptr()),
+                    dt,
+                    fit: *fit_mode,
+                }),
                 _ => None,
             },
         };
         let mut newly_broken = Vec::new();
         let partial: Vec<(f64, f64, bool)> = pool.install(|| {
             if shear != ShearModel::TwoBody {
-                strain::particle_strains(lat, FitData { weight: fit_w, frozen: fit_frozen }, fit_inv, fit_ok, u, eps);
+                strain::particle_strains(
+                    lat,
+                    FitData {
+                        weight: fit_w,
+                        frozen: fit_frozen,
+                    },
+                    fit_inv,
+                    fit_ok,
+                    u,
+                    eps,
+                );
             }
-            newly_broken = bond_pass(lat, shear, kn, ks, u, eps, fit_w, fit_inv, broken, &mode, scratch, bond_f);
+            newly_broken = bond_pass(
+                lat, shear, kn, ks, u, eps, fit_w, fit_inv, broken, &mode, scratch, bond_f,
+            );
             // Check first, apply after: an unstable step must not leave non-finite state.
             u.par_chunks_mut(CHUNK)
                 .zip(v.par_chunks_mut(CHUNK))
@@ -475,7 +559,9 @@ impl Model {
                                 w_damp += (ftot - mass * (vn - v_old) / dt) * dt * vmid;
                                 (uc[k][a] + dt * vn, vn)
                             };
-                            if !(u_new.is_finite() && v_new.is_finite()) || (u_new - uc[k][a]).abs() > limit {
+                            if !(u_new.is_finite() && v_new.is_finite())
+                                || (u_new - uc[k][a]).abs() > limit
+                            {
                                 bad = true;
                             }
                             vpc[k][a] = v_old;
@@ -554,14 +640,39 @@ impl Model {
 
     /// (stored, dissipated) energy of all bonds at displacements `u` with the current records.
     fn bond_energies_of(&mut self, u: &[[f64; 3]]) -> (f64, f64) {
-        let Model { lat, fit_w, fit_frozen, fit_inv, fit_ok, eps, micro, shear, pool, broken, law, law_var, breakable, recs, .. } =
-            self;
+        let Model {
+            lat,
+            fit_w,
+            fit_frozen,
+            fit_inv,
+            fit_ok,
+            eps,
+            micro,
+            shear,
+            pool,
+            broken,
+            law,
+            law_var,
+            breakable,
+            recs,
+            ..
+        } = self;
         let (kn, ks, shear, var) = (micro.kn, micro.ks, *shear, *law_var);
         let with_law = law.is_some() && !recs.is_empty();
         let banked = self.dissipated_banked;
         pool.install(|| {
             if shear != ShearModel::TwoBody {
-                strain::particle_strains(lat, FitData { weight: fit_w, frozen: fit_frozen }, fit_inv, fit_ok, u, eps);
+                strain::particle_strains(
+                    lat,
+                    FitData {
+                        weight: fit_w,
+                        frozen: fit_frozen,
+                    },
+                    fit_inv,
+                    fit_ok,
+                    u,
+                    eps,
+                );
             }
             let stored = chunked_sum(lat.num_bonds(), |b| {
                 let k = bond_kin(lat, shear, u, eps, b);
@@ -600,11 +711,33 @@ impl Model {
     /// displacements.
     pub fn bond_energy_beyond_x(&mut self, x: f64) -> f64 {
         let u = self.u.clone();
-        let Model { lat, fit_w, fit_frozen, fit_inv, fit_ok, eps, micro, shear, pool, broken, .. } = self;
+        let Model {
+            lat,
+            fit_w,
+            fit_frozen,
+            fit_inv,
+            fit_ok,
+            eps,
+            micro,
+            shear,
+            pool,
+            broken,
+            ..
+        } = self;
         let (kn, ks, shear) = (micro.kn, micro.ks, *shear);
         pool.install(|| {
             if shear != ShearModel::TwoBody {
-                strain::particle_strains(lat, FitData { weight: fit_w, frozen: fit_frozen }, fit_inv, fit_ok, &u, eps);
+                strain::particle_strains(
+                    lat,
+                    FitData {
+                        weight: fit_w,
+                        frozen: fit_frozen,
+                    },
+                    fit_inv,
+                    fit_ok,
+                    &u,
+                    eps,
+                );
             }
             chunked_sum(lat.num_bonds(), |b| {
                 let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
@@ -620,17 +753,44 @@ impl Model {
     /// undamaged, damaged, broken) at the current displacements, for diagnostics (J).
     pub fn energy_breakdown(&mut self) -> [f64; 4] {
         let u = self.u.clone();
-        let Model { lat, fit_w, fit_frozen, fit_inv, fit_ok, eps, micro, shear, pool, broken, recs, .. } = self;
+        let Model {
+            lat,
+            fit_w,
+            fit_frozen,
+            fit_inv,
+            fit_ok,
+            eps,
+            micro,
+            shear,
+            pool,
+            broken,
+            recs,
+            ..
+        } = self;
         let (kn, ks, shear) = (micro.kn, micro.ks, *shear);
         pool.install(|| {
             if shear != ShearModel::TwoBody {
-                strain::particle_strains(lat, FitData { weight: fit_w, frozen: fit_frozen }, fit_inv, fit_ok, &u, eps);
+                strain::particle_strains(
+                    lat,
+                    FitData {
+                        weight: fit_w,
+                        frozen: fit_frozen,
+                    },
+                    fit_inv,
+                    fit_ok,
+                    &u,
+                    eps,
+                );
             }
         });
         let mut out = [0.0; 4];
         for b in 0..lat.num_bonds() {
             let k = bond_kin(lat, shear, &u, eps, b);
-            let d = if recs.is_empty() { 1.0 } else { crate::fracture::secant_ratio(kn, &recs[b].state) };
+            let d = if recs.is_empty() {
+                1.0
+            } else {
+                crate::fracture::secant_ratio(kn, &recs[b].state)
+            };
             let us2 = k.us[0] * k.us[0] + k.us[1] * k.us[1] + k.us[2] * k.us[2];
             if broken[b] != 0 {
                 out[2] += 0.5 * kn * k.un.min(0.0).powi(2);
@@ -687,11 +847,21 @@ impl Model {
     /// What the fit does with the weight a bond loses (see [`FitUpdate`]). Set it before any
     /// bond breaks.
     pub fn set_fit_update(&mut self, f: FitUpdate) -> Result<()> {
-        if f != self.fit_update && self.fit_w.iter().zip(&self.broken).any(|(w, b)| *w < 1.0 && *b == 0) {
-            return Err(Error::state("the fit update rule cannot change once bonds have left the fit"));
+        if f != self.fit_update
+            && self
+                .fit_w
+                .iter()
+                .zip(&self.broken)
+                .any(|(w, b)| *w < 1.0 && *b == 0)
+        {
+            return Err(Error::state(
+                "the fit update rule cannot change once bonds have left the fit",
+            ));
         }
         if !self.log.is_empty() && f != self.fit_update {
-            return Err(Error::state("the fit update rule cannot change once bonds have broken"));
+            return Err(Error::state(
+                "the fit update rule cannot change once bonds have broken",
+            ));
         }
         self.fit_update = f;
         Ok(())
@@ -715,7 +885,9 @@ impl Model {
     /// bonds stay broken).
     pub fn set_fracture(&mut self, on: bool) -> Result<()> {
         if on && self.law.is_none() {
-            return Err(Error::state("set a cohesive law before switching fracture on"));
+            return Err(Error::state(
+                "set a cohesive law before switching fracture on",
+            ));
         }
         if on && !self.fracture_on {
             self.fracture_on = true;
@@ -735,18 +907,46 @@ impl Model {
         let u = self.u.clone();
         let (_, d) = self.bond_energies_of(&u);
         self.dissipated_banked = d;
-        let Model { lat, fit_w, fit_frozen, fit_inv, fit_ok, eps, micro, shear, pool, broken, law_var, breakable, recs, .. } = self;
+        let Model {
+            lat,
+            fit_w,
+            fit_frozen,
+            fit_inv,
+            fit_ok,
+            eps,
+            micro,
+            shear,
+            pool,
+            broken,
+            law_var,
+            breakable,
+            recs,
+            ..
+        } = self;
         let (kn, ks, shear, var) = (micro.kn, micro.ks, *shear, *law_var);
         pool.install(|| {
             if shear != ShearModel::TwoBody {
-                strain::particle_strains(lat, FitData { weight: fit_w, frozen: fit_frozen }, fit_inv, fit_ok, &u, eps);
+                strain::particle_strains(
+                    lat,
+                    FitData {
+                        weight: fit_w,
+                        frozen: fit_frozen,
+                    },
+                    fit_inv,
+                    fit_ok,
+                    &u,
+                    eps,
+                );
             }
-            recs.par_iter_mut().enumerate().with_min_len(2048).for_each(|(b, r)| {
-                if breakable[b] != 0 && broken[b] == 0 {
-                    let k = bond_kin(lat, shear, &u, eps, b);
-                    start_record(var, kn, ks, &k, r);
-                }
-            });
+            recs.par_iter_mut()
+                .enumerate()
+                .with_min_len(2048)
+                .for_each(|(b, r)| {
+                    if breakable[b] != 0 && broken[b] == 0 {
+                        let k = bond_kin(lat, shear, &u, eps, b);
+                        start_record(var, kn, ks, &k, r);
+                    }
+                });
         });
     }
 
@@ -754,9 +954,13 @@ impl Model {
     pub fn set_breakable(&mut self, which: Breakable) -> Result<()> {
         match which {
             Breakable::CrossingPlane { axis, value } if axis > 2 || !value.is_finite() => {
-                return Err(Error::invalid("breakable plane: axis must be 0, 1 or 2 and the value finite"));
+                return Err(Error::invalid(
+                    "breakable plane: axis must be 0, 1 or 2 and the value finite",
+                ));
             }
-            Breakable::InsideBox { lo, hi } if lo.iter().chain(hi.iter()).any(|x| !x.is_finite()) => {
+            Breakable::InsideBox { lo, hi }
+                if lo.iter().chain(hi.iter()).any(|x| !x.is_finite()) =>
+            {
                 return Err(Error::invalid("breakable box: coordinates must be finite"));
             }
             _ => {}
@@ -779,12 +983,22 @@ impl Model {
     /// the two other axes (a pre-crack). Cut bonds are broken from the start: they leave the
     /// strain fit and keep only compression contact. They are not in the broken-bond log.
     /// Returns the number of bonds cut.
-    pub fn cut_rectangle(&mut self, axis: usize, value: f64, lo: [f64; 3], hi: [f64; 3]) -> Result<usize> {
+    pub fn cut_rectangle(
+        &mut self,
+        axis: usize,
+        value: f64,
+        lo: [f64; 3],
+        hi: [f64; 3],
+    ) -> Result<usize> {
         if axis > 2 {
-            return Err(Error::invalid(format!("axis must be 0, 1 or 2, got {axis}")));
+            return Err(Error::invalid(format!(
+                "axis must be 0, 1 or 2, got {axis}"
+            )));
         }
         if !value.is_finite() || lo.iter().chain(hi.iter()).any(|x| !x.is_finite()) {
-            return Err(Error::invalid("pre-crack rectangle: coordinates must be finite"));
+            return Err(Error::invalid(
+                "pre-crack rectangle: coordinates must be finite",
+            ));
         }
         let mut touched = Vec::new();
         let mut count = 0;
@@ -842,7 +1056,11 @@ impl Model {
                 i: i as u32,
                 j: j as u32,
                 time: t,
-                midpoint: [0.5 * (pi[0] + pj[0]), 0.5 * (pi[1] + pj[1]), 0.5 * (pi[2] + pj[2])],
+                midpoint: [
+                    0.5 * (pi[0] + pj[0]),
+                    0.5 * (pi[1] + pj[1]),
+                    0.5 * (pi[2] + pj[2]),
+                ],
             });
         }
         if self.fit_update == FitUpdate::Refit {
@@ -861,7 +1079,6 @@ impl Model {
             self.fit_ok[p] = ok;
         }
     }
-
 
     /// Number of bonds broken by the law so far (pre-crack cuts not included).
     pub fn num_broken(&self) -> usize {
@@ -891,7 +1108,9 @@ impl Model {
                     return 0.0;
                 }
                 let nb = r.len() as f64;
-                r.filter(|&k| self.broken[self.lat.adj_bond[k] as usize] != 0).count() as f64 / nb
+                r.filter(|&k| self.broken[self.lat.adj_bond[k] as usize] != 0)
+                    .count() as f64
+                    / nb
             })
             .collect()
     }
@@ -921,7 +1140,15 @@ impl Model {
             }
         }
         let free: Vec<[f64; 3]> = (0..n)
-            .map(|p| [0, 1, 2].map(|a| if self.bc.is_prescribed(3 * p + a) { 0.0 } else { 1.0 }))
+            .map(|p| {
+                [0, 1, 2].map(|a| {
+                    if self.bc.is_prescribed(3 * p + a) {
+                        0.0
+                    } else {
+                        1.0
+                    }
+                })
+            })
             .collect();
         // Jacobi preconditioner from the normal springs (always positive).
         let mut diag = vec![[0.0f64; 3]; n];
@@ -937,15 +1164,26 @@ impl Model {
                 diag[self.lat.bond_j[b] as usize][a] += d;
             }
         }
-        let minv: Vec<[f64; 3]> =
-            diag.iter().zip(&free).map(|(d, f)| [0, 1, 2].map(|a| if d[a] > 0.0 { f[a] / d[a] } else { 0.0 })).collect();
-        let dot = |a: &[[f64; 3]], b: &[[f64; 3]]| chunked_sum(a.len(), |k| a[k][0] * b[k][0] + a[k][1] * b[k][1] + a[k][2] * b[k][2]);
+        let minv: Vec<[f64; 3]> = diag
+            .iter()
+            .zip(&free)
+            .map(|(d, f)| [0, 1, 2].map(|a| if d[a] > 0.0 { f[a] / d[a] } else { 0.0 }))
+            .collect();
+        let dot = |a: &[[f64; 3]], b: &[[f64; 3]]| {
+            chunked_sum(a.len(), |k| {
+                a[k][0] * b[k][0] + a[k][1] * b[k][1] + a[k][2] * b[k][2]
+            })
+        };
         let fext_norm = dot(&self.f_ext, &self.f_ext).sqrt();
         let mut x = self.u.clone();
         let mut fbuf = vec![[0.0; 3]; n];
         let mut r = vec![[0.0; 3]; n];
         // r = (F_int(x) + f_ext) on free DOFs; returns the force scale |F_int| + |f_ext|.
-        let residual = |m: &mut Model, x: &[[f64; 3]], fbuf: &mut Vec<[f64; 3]>, r: &mut Vec<[f64; 3]>| -> f64 {
+        let residual = |m: &mut Model,
+                        x: &[[f64; 3]],
+                        fbuf: &mut Vec<[f64; 3]>,
+                        r: &mut Vec<[f64; 3]>|
+         -> f64 {
             m.internal_forces_of(x, fbuf);
             for p in 0..n {
                 for a in 0..3 {
@@ -1020,12 +1258,20 @@ impl Model {
         for p in 0..n {
             for a in 0..3 {
                 let dof = 3 * p + a;
-                let vel = if self.bc.is_prescribed(dof) { self.bc.vel[dof] } else { 0.0 };
+                let vel = if self.bc.is_prescribed(dof) {
+                    self.bc.vel[dof]
+                } else {
+                    0.0
+                };
                 self.v[p][a] = vel;
                 self.v_prev[p][a] = vel;
             }
         }
-        Ok(SolveInfo { iterations: iters, residual: res, relative_residual: res / fscale })
+        Ok(SolveInfo {
+            iterations: iters,
+            residual: res,
+            relative_residual: res / fscale,
+        })
     }
 
     /// Force of every bond on its first particle `bond_i` (N; the force on `bond_j` is its
@@ -1047,7 +1293,13 @@ impl Model {
 }
 
 #[inline(always)]
-fn bond_kin(lat: &Lattice, shear: ShearModel, u: &[[f64; 3]], eps: &[Sym3], b: usize) -> BondKinematics {
+fn bond_kin(
+    lat: &Lattice,
+    shear: ShearModel,
+    u: &[[f64; 3]],
+    eps: &[Sym3],
+    b: usize,
+) -> BondKinematics {
     let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
     let (n, l) = lat.geom(b);
     kinematics(shear, n, l, &u[i], &u[j], &eps[i], &eps[j])
@@ -1164,11 +1416,21 @@ pub(crate) fn bond_pass(
                     [u[j][0] - u[i][0], u[j][1] - u[i][1], u[j][2] - u[i][2]]
                 };
                 let ev = if now {
-                    Some(FitEvent { bond: b as u32, weight: 0.0, broke_now: true, du: du() })
+                    Some(FitEvent {
+                        bond: b as u32,
+                        weight: 0.0,
+                        broke_now: true,
+                        du: du(),
+                    })
                 } else if c.fit == FitWeight::Fade {
                     let d = secant_ratio(kn, &rec.state).clamp(0.0, 1.0);
                     if d < fit_w[b] {
-                        Some(FitEvent { bond: b as u32, weight: d, broke_now: false, du: du() })
+                        Some(FitEvent {
+                            bond: b as u32,
+                            weight: d,
+                            broke_now: false,
+                            du: du(),
+                        })
                     } else {
                         None
                     }
@@ -1227,44 +1489,62 @@ pub(crate) fn bond_pass(
     }
     // Pass 3: T_p = dU_s/deps_p = 1/2 sum_b sym(q_b dx_b^T) over p's bonds, M_p = T_p B_p^-1.
     let q = &scratch.q;
-    scratch.m.par_iter_mut().enumerate().with_min_len(512).for_each(|(p, m)| {
-        let mut t = [0.0f64; 6];
-        for k in lat.adj(p) {
-            let b = lat.adj_bond[k] as usize;
-            // dx orientation cancels in q dx^T (q flips with n), so no sign is needed. No fit
-            // weight here: a bond's shear energy depends on eps_b whatever its own weight.
-            let (nb_, l) = lat.geom(b);
-            let w = 0.5 * l;
-            let qb = &q[b];
-            t[0] += w * qb[0] * nb_[0];
-            t[1] += w * qb[1] * nb_[1];
-            t[2] += w * qb[2] * nb_[2];
-            t[3] += w * 0.5 * (qb[1] * nb_[2] + qb[2] * nb_[1]);
-            t[4] += w * 0.5 * (qb[0] * nb_[2] + qb[2] * nb_[0]);
-            t[5] += w * 0.5 * (qb[0] * nb_[1] + qb[1] * nb_[0]);
-        }
-        let bi = &fit_inv[p];
-        let tm = [[t[0], t[5], t[4]], [t[5], t[1], t[3]], [t[4], t[3], t[2]]];
-        let bm = [[bi[0], bi[5], bi[4]], [bi[5], bi[1], bi[3]], [bi[4], bi[3], bi[2]]];
-        for r in 0..3 {
-            for c in 0..3 {
-                m[3 * r + c] = tm[r][0] * bm[0][c] + tm[r][1] * bm[1][c] + tm[r][2] * bm[2][c];
+    scratch
+        .m
+        .par_iter_mut()
+        .enumerate()
+        .with_min_len(512)
+        .for_each(|(p, m)| {
+            let mut t = [0.0f64; 6];
+            for k in lat.adj(p) {
+                let b = lat.adj_bond[k] as usize;
+                // dx orientation cancels in q dx^T (q flips with n), so no sign is needed. No fit
+                // weight here: a bond's shear energy depends on eps_b whatever its own weight.
+                let (nb_, l) = lat.geom(b);
+                let w = 0.5 * l;
+                let qb = &q[b];
+                t[0] += w * qb[0] * nb_[0];
+                t[1] += w * qb[1] * nb_[1];
+                t[2] += w * qb[2] * nb_[2];
+                t[3] += w * 0.5 * (qb[1] * nb_[2] + qb[2] * nb_[1]);
+                t[4] += w * 0.5 * (qb[0] * nb_[2] + qb[2] * nb_[0]);
+                t[5] += w * 0.5 * (qb[0] * nb_[1] + qb[1] * nb_[0]);
             }
-        }
-    });
+            let bi = &fit_inv[p];
+            let tm = [[t[0], t[5], t[4]], [t[5], t[1], t[3]], [t[4], t[3], t[2]]];
+            let bm = [
+                [bi[0], bi[5], bi[4]],
+                [bi[5], bi[1], bi[3]],
+                [bi[4], bi[3], bi[2]],
+            ];
+            for r in 0..3 {
+                for c in 0..3 {
+                    m[3 * r + c] = tm[r][0] * bm[0][c] + tm[r][1] * bm[1][c] + tm[r][2] * bm[2][c];
+                }
+            }
+        });
     // Pass 4: shear part of the bond force, w (M_i + M_j) dx_b (w: the bond's fit weight).
     // (Fusing it into the gather was measured slower: the partner's M is a scattered read.)
     let m = &scratch.m;
-    out.par_iter_mut().enumerate().with_min_len(2048).for_each(|(b, f)| {
-        let w = fit_w[b];
-        if w == 0.0 {
-            return;
-        }
-        let sh = mb_bond_force(lat, b, w, &m[lat.bond_i[b] as usize], &m[lat.bond_j[b] as usize]);
-        f[0] += sh[0];
-        f[1] += sh[1];
-        f[2] += sh[2];
-    });
+    out.par_iter_mut()
+        .enumerate()
+        .with_min_len(2048)
+        .for_each(|(b, f)| {
+            let w = fit_w[b];
+            if w == 0.0 {
+                return;
+            }
+            let sh = mb_bond_force(
+                lat,
+                b,
+                w,
+                &m[lat.bond_i[b] as usize],
+                &m[lat.bond_j[b] as usize],
+            );
+            f[0] += sh[0];
+            f[1] += sh[1];
+            f[2] += sh[2];
+        });
     broke
 }
 
@@ -1275,7 +1555,10 @@ fn mb_bond_force(lat: &Lattice, b: usize, w: f64, mi: &[f64; 9], mj: &[f64; 9]) 
     let lw = l * w;
     let mut f = [0.0; 3];
     for r in 0..3 {
-        f[r] = lw * ((mi[3 * r] + mj[3 * r]) * nb_[0] + (mi[3 * r + 1] + mj[3 * r + 1]) * nb_[1] + (mi[3 * r + 2] + mj[3 * r + 2]) * nb_[2]);
+        f[r] = lw
+            * ((mi[3 * r] + mj[3 * r]) * nb_[0]
+                + (mi[3 * r + 1] + mj[3 * r + 1]) * nb_[1]
+                + (mi[3 * r + 2] + mj[3 * r + 2]) * nb_[2]);
     }
     f
 }

@@ -182,8 +182,16 @@ pub struct PmmaResult {
 
 /// What the scene hands to its observer.
 pub enum Event<'a> {
-    Progress { t: f64, steps: u64, tip: f64, steps_per_s: f64 },
-    Snapshot { t: f64, model: &'a mut Model },
+    Progress {
+        t: f64,
+        steps: u64,
+        tip: f64,
+        steps_per_s: f64,
+    },
+    Snapshot {
+        t: f64,
+        model: &'a mut Model,
+    },
 }
 
 /// Build the plate (static stage not run): the lattice, material, pre-crack, loads and law.
@@ -197,7 +205,9 @@ pub fn build(cfg: &PmmaConfig) -> Result<(Model, f64)> {
     let nx = (cfg.length / d).round() as usize;
     let ny = (cfg.height / d).round() as usize;
     if nx < 8 || ny < 4 {
-        return Err(Error::invalid(format!("spacing {d} m is too coarse for the plate")));
+        return Err(Error::invalid(format!(
+            "spacing {d} m is too coarse for the plate"
+        )));
     }
     let lat = Lattice::new_box(nx, ny, cfg.layers, d)?;
     let mut m = Model::new(lat, cfg.material, cfg.alpha)?;
@@ -207,11 +217,19 @@ pub fn build(cfg: &PmmaConfig) -> Result<(Model, f64)> {
     m.set_fit_update(cfg.fit_update)?;
     let y_mid = 0.5 * (ny - 1) as f64 * d;
     // The crack: bonds crossing the centre plane from the left edge to crack_length.
-    m.cut_rectangle(1, y_mid, [-1.0, 0.0, -1.0], [cfg.crack_length - 0.25 * d, 0.0, 1.0])?;
+    m.cut_rectangle(
+        1,
+        y_mid,
+        [-1.0, 0.0, -1.0],
+        [cfg.crack_length - 0.25 * d, 0.0, 1.0],
+    )?;
     if cfg.all_breakable() {
         m.set_breakable(Breakable::All)?;
     } else {
-        m.set_breakable(Breakable::CrossingPlane { axis: 1, value: y_mid })?;
+        m.set_breakable(Breakable::CrossingPlane {
+            axis: 1,
+            value: y_mid,
+        })?;
     }
     for p in m.lattice().face(1, false) {
         m.prescribe(p, 1, Prescribed::Value(-cfg.delta))?;
@@ -232,12 +250,20 @@ pub fn build(cfg: &PmmaConfig) -> Result<(Model, f64)> {
         .positions()
         .iter()
         .map(|x| {
-            let uz = if cfg.layers > 1 { -nu * eyy * (x[2] - zc) } else { 0.0 };
+            let uz = if cfg.layers > 1 {
+                -nu * eyy * (x[2] - zc)
+            } else {
+                0.0
+            };
             [-nu * eyy * (x[0] - xc), eyy * (x[1] - y_mid), uz]
         })
         .collect();
     m.set_displacements(&guess)?;
-    let mut rate = if cfg.law == LawKind::RdP { cfg.rate_rdp } else { cfg.rate_rdf };
+    let mut rate = if cfg.law == LawKind::RdP {
+        cfg.rate_rdp
+    } else {
+        cfg.rate_rdf
+    };
     rate.window = match cfg.rate_window {
         RateWindow::Instantaneous => 0.0,
         RateWindow::ShearCrossing => d / cfg.material.s_wave_speed(),
@@ -263,7 +289,10 @@ pub fn fit_speed(tip: &[TipSample], a: f64, b: f64) -> Option<f64> {
         return None;
     }
     let n = s.len() as f64;
-    let (mt, mx) = (s.iter().map(|s| s.t).sum::<f64>() / n, s.iter().map(|s| s.tip).sum::<f64>() / n);
+    let (mt, mx) = (
+        s.iter().map(|s| s.t).sum::<f64>() / n,
+        s.iter().map(|s| s.tip).sum::<f64>() / n,
+    );
     let sxx: f64 = s.iter().map(|s| (s.t - mt) * (s.t - mt)).sum();
     let sxy: f64 = s.iter().map(|s| (s.t - mt) * (s.tip - mx)).sum();
     if sxx > 0.0 {
@@ -303,7 +332,11 @@ fn analyse_branching(m: &Model, y_mid: f64, tip: &[TipSample]) -> Branching {
         fronts[c] = runs;
         // Only runs away from the centre plane count as branches.
         if runs >= 2 && v.iter().any(|(y, _)| (y - y_mid).abs() > 2.0 * d) {
-            first_t[c] = v.iter().filter(|(y, _)| (y - y_mid).abs() > 2.0 * d).map(|p| p.1).fold(f64::INFINITY, f64::min);
+            first_t[c] = v
+                .iter()
+                .filter(|(y, _)| (y - y_mid).abs() > 2.0 * d)
+                .map(|p| p.1)
+                .fold(f64::INFINITY, f64::min);
         } else if runs >= 2 {
             fronts[c] = 1;
         }
@@ -323,12 +356,22 @@ fn analyse_branching(m: &Model, y_mid: f64, tip: &[TipSample]) -> Branching {
         }
         c += 1;
     }
-    let mut out = Branching { split_length: (best.1 - best.0) as f64 * d, ..Default::default() };
+    let mut out = Branching {
+        split_length: (best.1 - best.0) as f64 * d,
+        ..Default::default()
+    };
     if out.split_length > 0.0 {
-        let (cx, ct) = (best.0..best.1).map(|c| (c, first_t[c])).min_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
+        let (cx, ct) = (best.0..best.1)
+            .map(|c| (c, first_t[c]))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap();
         out.onset_x = cx as f64 * d;
         out.onset_t = ct;
-        let before: Vec<TipSample> = tip.iter().copied().filter(|s| s.t <= ct && s.t >= ct - 3e-6).collect();
+        let before: Vec<TipSample> = tip
+            .iter()
+            .copied()
+            .filter(|s| s.t <= ct && s.t >= ct - 3e-6)
+            .collect();
         out.speed_before = fit_speed(&before, 0.0, f64::INFINITY).unwrap_or(f64::NAN);
     }
     out
@@ -424,8 +467,14 @@ pub fn run(cfg: &PmmaConfig, observer: &mut dyn FnMut(Event)) -> Result<PmmaResu
             }
         }
         if last_report.elapsed().as_secs_f64() > 2.0 {
-            let sps = (m.steps_taken() - steps_at_report) as f64 / last_report.elapsed().as_secs_f64();
-            observer(Event::Progress { t, steps: m.steps_taken(), tip, steps_per_s: sps });
+            let sps =
+                (m.steps_taken() - steps_at_report) as f64 / last_report.elapsed().as_secs_f64();
+            observer(Event::Progress {
+                t,
+                steps: m.steps_taken(),
+                tip,
+                steps_per_s: sps,
+            });
             last_report = Instant::now();
             steps_at_report = m.steps_taken();
         }
@@ -459,7 +508,11 @@ pub fn run(cfg: &PmmaConfig, observer: &mut dyn FnMut(Event)) -> Result<PmmaResu
         let _ = v_sim;
     }
     let crack_area = (tip - cfg.crack_length).max(d) * thickness;
-    let branching = if all { analyse_branching(&m, y_mid, &tips) } else { Branching::default() };
+    let branching = if all {
+        analyse_branching(&m, y_mid, &tips)
+    } else {
+        Branching::default()
+    };
     let w_exp = w_eq17;
     Ok(PmmaResult {
         particles: m.num_particles(),
@@ -472,7 +525,11 @@ pub fn run(cfg: &PmmaConfig, observer: &mut dyn FnMut(Event)) -> Result<PmmaResu
         w_eq17,
         w_lattice,
         v_exp: eq1_speed(w_exp),
-        v_sim: if status == "unstable" || status == "runaway" { f64::NAN } else { v_sim },
+        v_sim: if status == "unstable" || status == "runaway" {
+            f64::NAN
+        } else {
+            v_sim
+        },
         arrested,
         branched: branching.split_length >= 1e-3,
         branching,

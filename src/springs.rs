@@ -63,7 +63,11 @@ pub fn kinematics(
             ];
             let t = sym_mul_vec(&eb, n);
             let tn = dot(&t, n);
-            [l * (t[0] - tn * n[0]), l * (t[1] - tn * n[1]), l * (t[2] - tn * n[2])]
+            [
+                l * (t[0] - tn * n[0]),
+                l * (t[1] - tn * n[1]),
+                l * (t[2] - tn * n[2]),
+            ]
         }
         ShearModel::TwoBody => [du[0] - un * n[0], du[1] - un * n[1], du[2] - un * n[2]],
     };
@@ -73,7 +77,17 @@ pub fn kinematics(
 /// Force on particle i (the force on j is its negative) for normal force `fnorm` (N, > 0 in
 /// tension) and shear force k_s u_s scaled by `shear_scale`.
 #[inline]
-pub fn bond_force(n: &[f64; 3], k: &BondKinematics, fnorm: f64, ks: f64, shear_scale: f64) -> [f64; 3] {
+pub fn bond_force(
+    n: &[f64; 3],
+    k: &BondKinematics,
+    fnorm: f64,
+    ks: f64,
+    shear_scale: f64,
+) -> [f64; 3] {
     let s = ks * shear_scale;
-    [fnorm * n[0] + s * k.us[0], fnorm * n[1] + s * k.us[1], fnorm * n[2] + s * k.us[2]]
+    [
+        fnorm * n[0] + s * k.us[0],
+        fnorm * n[1] + s * k.us[1],
+        fnorm * n[2] + s * k.us[2],
+    ]
 }

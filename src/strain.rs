@@ -76,11 +76,15 @@ pub fn fit_inverse_at(lat: &Lattice, weight: &[f64], p: usize) -> (Sym3, bool) {
 /// Per-particle inverse fit matrices for the given bond weights (1 intact, 0 out of the fit).
 /// `ok[p]` is false where the fit is singular.
 pub fn fit_inverses(lat: &Lattice, weight: &[f64], inv: &mut [Sym3], ok: &mut [bool]) {
-    inv.par_iter_mut().zip(ok.par_iter_mut()).enumerate().with_min_len(512).for_each(|(p, (inv, ok))| {
-        let (v, o) = fit_inverse_at(lat, weight, p);
-        *inv = v;
-        *ok = o;
-    });
+    inv.par_iter_mut()
+        .zip(ok.par_iter_mut())
+        .enumerate()
+        .with_min_len(512)
+        .for_each(|(p, (inv, ok))| {
+            let (v, o) = fit_inverse_at(lat, weight, p);
+            *inv = v;
+            *ok = o;
+        });
 }
 
 /// What the fit reads: each bond's weight on its current relative displacement, and a frozen
@@ -93,21 +97,52 @@ pub struct FitData<'a> {
 }
 
 /// Fitted strain of every particle from displacements `u`.
-pub fn particle_strains(lat: &Lattice, fit: FitData, inv: &[Sym3], ok: &[bool], u: &[[f64; 3]], eps: &mut [Sym3]) {
-    eps.par_iter_mut().enumerate().with_min_len(512).for_each(|(p, e)| {
-        *e = strain_at(lat, fit, &inv[p], ok[p], u, p);
-    });
+pub fn particle_strains(
+    lat: &Lattice,
+    fit: FitData,
+    inv: &[Sym3],
+    ok: &[bool],
+    u: &[[f64; 3]],
+    eps: &mut [Sym3],
+) {
+    eps.par_iter_mut()
+        .enumerate()
+        .with_min_len(512)
+        .for_each(|(p, e)| {
+            *e = strain_at(lat, fit, &inv[p], ok[p], u, p);
+        });
 }
 
 #[inline]
-pub fn strain_at(lat: &Lattice, fit: FitData, inv: &Sym3, ok: bool, u: &[[f64; 3]], p: usize) -> Sym3 {
+pub fn strain_at(
+    lat: &Lattice,
+    fit: FitData,
+    inv: &Sym3,
+    ok: bool,
+    u: &[[f64; 3]],
+    p: usize,
+) -> Sym3 {
     let g = gradient_at(lat, fit, inv, ok, u, p);
-    [g[0][0], g[1][1], g[2][2], 0.5 * (g[1][2] + g[2][1]), 0.5 * (g[0][2] + g[2][0]), 0.5 * (g[0][1] + g[1][0])]
+    [
+        g[0][0],
+        g[1][1],
+        g[2][2],
+        0.5 * (g[1][2] + g[2][1]),
+        0.5 * (g[0][2] + g[2][0]),
+        0.5 * (g[0][1] + g[1][0]),
+    ]
 }
 
 /// Fitted displacement gradient G = A B^-1 of particle p (zero where the fit is singular).
 #[inline]
-pub fn gradient_at(lat: &Lattice, fit: FitData, inv: &Sym3, ok: bool, u: &[[f64; 3]], p: usize) -> [[f64; 3]; 3] {
+pub fn gradient_at(
+    lat: &Lattice,
+    fit: FitData,
+    inv: &Sym3,
+    ok: bool,
+    u: &[[f64; 3]],
+    p: usize,
+) -> [[f64; 3]; 3] {
     if !ok {
         return [[0.0; 3]; 3];
     }
@@ -140,7 +175,11 @@ pub fn gradient_at(lat: &Lattice, fit: FitData, inv: &Sym3, ok: bool, u: &[[f64;
         }
     }
     // G = A B^-1 with B^-1 symmetric.
-    let bi = [[inv[0], inv[5], inv[4]], [inv[5], inv[1], inv[3]], [inv[4], inv[3], inv[2]]];
+    let bi = [
+        [inv[0], inv[5], inv[4]],
+        [inv[5], inv[1], inv[3]],
+        [inv[4], inv[3], inv[2]],
+    ];
     let mut g = [[0.0f64; 3]; 3];
     for r in 0..3 {
         for c in 0..3 {

@@ -591,7 +591,9 @@ fn check_law_bar(stdout: &str) -> Result<(), String> {
     let w_static = law.work_to_break(0.0);
     for &(r, w) in &bar {
         if !(w >= w_static) {
-            problems.push(format!("rate {r} m/s: dissipated_J = {w:e} below one element's static work {w_static:e}"));
+            problems.push(format!(
+                "rate {r} m/s: dissipated_J = {w:e} below one element's static work {w_static:e}"
+            ));
         }
     }
     let lo = bar.iter().copied().min_by(|a, b| a.0.total_cmp(&b.0));

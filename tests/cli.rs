@@ -4,8 +4,15 @@ use std::collections::HashMap;
 use std::process::Command;
 
 fn run(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_dlsm")).args(args).output().expect("run dlsm");
-    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into(), String::from_utf8_lossy(&out.stderr).into())
+    let out = Command::new(env!("CARGO_BIN_EXE_dlsm"))
+        .args(args)
+        .output()
+        .expect("run dlsm");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
 }
 
 fn values(stdout: &str) -> HashMap<String, f64> {
@@ -20,7 +27,10 @@ fn values(stdout: &str) -> HashMap<String, f64> {
 
 fn near(v: &HashMap<String, f64>, key: &str, want: f64, tol: f64) {
     let got = *v.get(key).unwrap_or_else(|| panic!("`{key}` not printed"));
-    assert!(((got - want) / want).abs() <= tol, "{key} = {got}, want {want} within {tol}");
+    assert!(
+        ((got - want) / want).abs() <= tol,
+        "{key} = {got}, want {want} within {tol}"
+    );
 }
 
 #[test]
@@ -34,14 +44,22 @@ fn params_prints_the_paper_plate() {
     near(&v, "kn_N_per_m", 220.4e3, 1e-3);
     near(&v, "ks_N_per_m", -65.3e3, 1e-3);
     near(&v, "mass_kg", 1.18e-9, 1e-6);
-    assert!(v["dt_crit_s"] > 1e-8 && v["dt_crit_s"] < 1e-7, "the paper's 0.01 us must be stable");
+    assert!(
+        v["dt_crit_s"] > 1e-8 && v["dt_crit_s"] < 1e-7,
+        "the paper's 0.01 us must be stable"
+    );
     near(&v, "u_ult_m", 6.79e-6, 5e-3);
     near(&v, "delta1", 0.3575, 1.5e-3);
     near(&v, "kred_over_kn", 0.667, 1.5e-3);
     near(&v, "alpha_eq13", 0.4213, 5e-4);
     near(&v, "gf_N_per_m", 300.0, 1e-3);
     // Peak force of the rate-independent law: the plateau k_n delta1 u* = k_n (sigma/E) l*.
-    near(&v, "peak_force_N", v["kn_N_per_m"] * 75e6 / 3.09e9 * 1e-4, 2e-6);
+    near(
+        &v,
+        "peak_force_N",
+        v["kn_N_per_m"] * 75e6 / 3.09e9 * 1e-4,
+        2e-6,
+    );
 }
 
 #[test]

@@ -39,9 +39,12 @@ fn uniaxial(nu: f64) -> (f64, f64, f64) {
         m.prescribe(p, 0, Prescribed::Value(e * len)).unwrap();
     }
     let (cy, cz) = (n[1] / 2, n[2] / 2);
-    m.prescribe(idx(0, cy, cz), 1, Prescribed::Value(0.0)).unwrap();
-    m.prescribe(idx(0, cy, cz), 2, Prescribed::Value(0.0)).unwrap();
-    m.prescribe(idx(0, cy + 3, cz), 2, Prescribed::Value(0.0)).unwrap();
+    m.prescribe(idx(0, cy, cz), 1, Prescribed::Value(0.0))
+        .unwrap();
+    m.prescribe(idx(0, cy, cz), 2, Prescribed::Value(0.0))
+        .unwrap();
+    m.prescribe(idx(0, cy + 3, cz), 2, Prescribed::Value(0.0))
+        .unwrap();
     let info = m.static_solve(1e-10, 20_000).unwrap();
     assert!(info.relative_residual <= 1e-10);
     let bf = m.bond_forces();
@@ -118,7 +121,10 @@ fn run_bounded(nu: f64, shear: ShearModel, steps: u64) -> std::result::Result<(f
 fn negative_shear_stiffness_stable_with_multibody_only() {
     // nu = 0.35: k_s < 0. Multi-body stays bounded, energy within 1 %.
     let (lo, hi) = run_bounded(0.35, ShearModel::MultiBody, 20_000).unwrap();
-    assert!(lo > 0.99 && hi < 1.01, "multi-body nu=0.35 energy range {lo}..{hi}");
+    assert!(
+        lo > 0.99 && hi < 1.01,
+        "multi-body nu=0.35 energy range {lo}..{hi}"
+    );
     // Two-body: detected and reported, state stays finite.
     let mut m = block([10, 10, 10], 0.35, AlphaConvention::Bulk);
     m.set_shear_model(ShearModel::TwoBody);
@@ -132,7 +138,10 @@ fn negative_shear_stiffness_stable_with_multibody_only() {
     // nu = 0.2: k_s > 0, both bounded.
     for s in [ShearModel::MultiBody, ShearModel::TwoBody] {
         let (lo, hi) = run_bounded(0.2, s, 20_000).unwrap();
-        assert!(lo > 0.99 && hi < 1.01, "{s:?} nu=0.2 energy range {lo}..{hi}");
+        assert!(
+            lo > 0.99 && hi < 1.01,
+            "{s:?} nu=0.2 energy range {lo}..{hi}"
+        );
     }
 }
 
@@ -203,7 +212,11 @@ fn wave_speeds_match_theory() {
     let mat = material(0.35);
     let cp = wave_speed(0);
     let cs = wave_speed(1);
-    eprintln!("c_P = {cp:.1} m/s (theory {:.1}), c_S = {cs:.1} m/s (theory {:.1})", mat.p_wave_speed(), mat.s_wave_speed());
+    eprintln!(
+        "c_P = {cp:.1} m/s (theory {:.1}), c_S = {cs:.1} m/s (theory {:.1})",
+        mat.p_wave_speed(),
+        mat.s_wave_speed()
+    );
     assert!(rel(mat.p_wave_speed(), 2050.0) < 0.005);
     assert!(rel(mat.s_wave_speed(), 985.0) < 0.005);
     assert!(rel(cp, 2050.0) < 0.03, "c_P = {cp}");
@@ -225,9 +238,17 @@ fn bad_time_steps_and_inputs_refused() {
     assert!(m.prescribe(0, 0, Prescribed::Value(f64::INFINITY)).is_err());
     assert!(m.prescribe(0, 3, Prescribed::Value(0.0)).is_err());
     assert!(m.prescribe(64, 0, Prescribed::Value(0.0)).is_err());
-    let bad = Material { youngs_modulus: f64::NAN, poisson_ratio: 0.3, density: 1000.0 };
+    let bad = Material {
+        youngs_modulus: f64::NAN,
+        poisson_ratio: 0.3,
+        density: 1000.0,
+    };
     assert!(m.set_material(bad, AlphaConvention::Model).is_err());
-    let bad = Material { youngs_modulus: 1e9, poisson_ratio: 0.5, density: 1000.0 };
+    let bad = Material {
+        youngs_modulus: 1e9,
+        poisson_ratio: 0.5,
+        density: 1000.0,
+    };
     assert!(m.set_material(bad, AlphaConvention::Model).is_err());
     assert!(Lattice::new_box(0, 3, 3, 1e-4).is_err());
     assert!(Lattice::new_box(3, 3, 3, f64::NAN).is_err());
@@ -236,7 +257,12 @@ fn bad_time_steps_and_inputs_refused() {
 #[test]
 fn critical_step_bounds_the_true_one() {
     // Power iteration for the largest eigenvalue of K/m; the bound must not exceed 2/omega_max.
-    for (nu, shear) in [(0.1, ShearModel::MultiBody), (0.35, ShearModel::MultiBody), (0.45, ShearModel::MultiBody), (0.2, ShearModel::TwoBody)] {
+    for (nu, shear) in [
+        (0.1, ShearModel::MultiBody),
+        (0.35, ShearModel::MultiBody),
+        (0.45, ShearModel::MultiBody),
+        (0.2, ShearModel::TwoBody),
+    ] {
         let mut m = block([8, 7, 6], nu, AlphaConvention::Bulk);
         m.set_shear_model(shear);
         perturb(&mut m, 1.0, 3);
@@ -245,15 +271,30 @@ fn critical_step_bounds_the_true_one() {
             let f = m.internal_forces();
             let z = m.displacements().to_vec();
             let zz: f64 = z.iter().flatten().map(|x| x * x).sum();
-            let zf: f64 = z.iter().flatten().zip(f.iter().flatten()).map(|(a, b)| a * b).sum();
+            let zf: f64 = z
+                .iter()
+                .flatten()
+                .zip(f.iter().flatten())
+                .map(|(a, b)| a * b)
+                .sum();
             lam = -zf / zz;
             let nf: f64 = f.iter().flatten().map(|x| x * x).sum::<f64>().sqrt();
-            let next: Vec<[f64; 3]> = f.iter().map(|v| [-v[0] / nf, -v[1] / nf, -v[2] / nf]).collect();
+            let next: Vec<[f64; 3]> = f
+                .iter()
+                .map(|v| [-v[0] / nf, -v[1] / nf, -v[2] / nf])
+                .collect();
             m.set_displacements(&next).unwrap();
         }
         let dt_true = 2.0 / (lam / m.micro().mass).sqrt();
-        eprintln!("nu = {nu} {shear:?}: bound {:.4e} s, power iteration {:.4e} s", m.critical_dt(), dt_true);
-        assert!(m.critical_dt() <= dt_true, "bound above the true critical step");
+        eprintln!(
+            "nu = {nu} {shear:?}: bound {:.4e} s, power iteration {:.4e} s",
+            m.critical_dt(),
+            dt_true
+        );
+        assert!(
+            m.critical_dt() <= dt_true,
+            "bound above the true critical step"
+        );
         // ... and not uselessly small.
         assert!(m.critical_dt() > 0.3 * dt_true);
     }
@@ -271,7 +312,11 @@ fn bit_identical_for_one_and_two_threads() {
         m.set_dt(0.5 * m.critical_dt()).unwrap();
         m.step(1000).unwrap();
         let en = m.energies();
-        (m.displacements().to_vec(), en.kinetic.to_bits(), en.external_work.to_bits())
+        (
+            m.displacements().to_vec(),
+            en.kinetic.to_bits(),
+            en.external_work.to_bits(),
+        )
     };
     let a = run(1);
     let b = run(2);
@@ -298,12 +343,31 @@ fn static_equals_damped_dynamic() {
     let mut d = setup();
     d.set_dt(0.9 * d.critical_dt()).unwrap();
     // Damping near critical for the lowest mode.
-    d.set_damping(Damping { mass_proportional: 2.0e6, local: 0.0 }).unwrap();
+    d.set_damping(Damping {
+        mass_proportional: 2.0e6,
+        local: 0.0,
+    })
+    .unwrap();
     d.step(60_000).unwrap();
     let us = s.displacements();
     let ud = d.displacements();
-    let num: f64 = us.iter().flatten().zip(ud.iter().flatten()).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
+    let num: f64 = us
+        .iter()
+        .flatten()
+        .zip(ud.iter().flatten())
+        .map(|(a, b)| (a - b) * (a - b))
+        .sum::<f64>()
+        .sqrt();
     let den: f64 = us.iter().flatten().map(|a| a * a).sum::<f64>().sqrt();
-    eprintln!("static: {} iterations, residual {:.2e}; |u_s - u_d|/|u_s| = {:.2e}", info.iterations, info.relative_residual, num / den);
-    assert!(num / den < 1e-6, "static vs dynamic differ by {}", num / den);
+    eprintln!(
+        "static: {} iterations, residual {:.2e}; |u_s - u_d|/|u_s| = {:.2e}",
+        info.iterations,
+        info.relative_residual,
+        num / den
+    );
+    assert!(
+        num / den < 1e-6,
+        "static vs dynamic differ by {}",
+        num / den
+    );
 }

@@ -21,10 +21,22 @@ fn notched(nz: usize, kind: LawKind, vel: f64, configure: impl FnOnce(&mut Model
     let mut m = Model::new(lat, Material::pmma(), AlphaConvention::Model).unwrap();
     configure(&mut m);
     let ymid = 0.5 * (ny - 1) as f64 * D;
-    let cut = m.cut_rectangle(1, ymid, [-1.0, 0.0, -1.0], [6.5 * D, 0.0, 1.0]).unwrap();
-    m.set_breakable(Breakable::CrossingPlane { axis: 1, value: ymid }).unwrap();
-    let rate = if kind == LawKind::RdP { RateParams::paper_rdp() } else { RateParams::paper_rdf() };
-    let law = m.law_from_material(kind, &MaterialLawInputs::pmma(), rate).unwrap();
+    let cut = m
+        .cut_rectangle(1, ymid, [-1.0, 0.0, -1.0], [6.5 * D, 0.0, 1.0])
+        .unwrap();
+    m.set_breakable(Breakable::CrossingPlane {
+        axis: 1,
+        value: ymid,
+    })
+    .unwrap();
+    let rate = if kind == LawKind::RdP {
+        RateParams::paper_rdp()
+    } else {
+        RateParams::paper_rdf()
+    };
+    let law = m
+        .law_from_material(kind, &MaterialLawInputs::pmma(), rate)
+        .unwrap();
     m.set_law(law).unwrap();
     m.set_fracture(true).unwrap();
     for p in m.lattice().face(1, false) {
@@ -63,7 +75,11 @@ fn run_to_separation(n: &mut Notched) -> (f64, Vec<BrokenBond>) {
             break;
         }
     }
-    assert_eq!(m.num_broken() + n.cut, breakable, "the block did not separate");
+    assert_eq!(
+        m.num_broken() + n.cut,
+        breakable,
+        "the block did not separate"
+    );
     for b in imbalances {
         worst = worst.max(b.abs() / w_max);
     }
@@ -76,25 +92,50 @@ fn notched_block_breaks_only_breakable_bonds_and_closes_the_energy_audit() {
         let mut n = notched(2, kind, 1.0, |_| {});
         let (worst, fetched) = run_to_separation(&mut n);
         let m = &n.m;
-        eprintln!("{kind:?}: {} broken, {} cut, audit imbalance {:.3} % of the external work", m.num_broken(), n.cut, 100.0 * worst);
-        assert!(worst < 0.02, "{kind:?}: energy audit off by {:.2} %", 100.0 * worst);
+        eprintln!(
+            "{kind:?}: {} broken, {} cut, audit imbalance {:.3} % of the external work",
+            m.num_broken(),
+            n.cut,
+            100.0 * worst
+        );
+        assert!(
+            worst < 0.02,
+            "{kind:?}: energy audit off by {:.2} %",
+            100.0 * worst
+        );
         // Only bonds crossing the centre plane broke, and each is reported once.
         let lat = m.lattice();
         let mask = m.breakable_mask();
         let mut seen = std::collections::HashSet::new();
         for bb in &fetched {
             let (pi, pj) = (lat.pos[bb.i as usize], lat.pos[bb.j as usize]);
-            assert!((pi[1] - n.ymid) * (pj[1] - n.ymid) < 0.0, "bond {bb:?} does not cross the plane");
-            assert!(seen.insert((bb.i, bb.j)), "bond {:?} reported twice", (bb.i, bb.j));
+            assert!(
+                (pi[1] - n.ymid) * (pj[1] - n.ymid) < 0.0,
+                "bond {bb:?} does not cross the plane"
+            );
+            assert!(
+                seen.insert((bb.i, bb.j)),
+                "bond {:?} reported twice",
+                (bb.i, bb.j)
+            );
             assert!((bb.midpoint[1] - n.ymid).abs() < 1e-12);
         }
         assert_eq!(fetched.len(), m.num_broken());
         assert_eq!(fetched, m.broken_log());
-        let broken_flags = m.broken_mask().iter().zip(mask).filter(|(b, k)| **b != 0 && **k == 0).count();
+        let broken_flags = m
+            .broken_mask()
+            .iter()
+            .zip(mask)
+            .filter(|(b, k)| **b != 0 && **k == 0)
+            .count();
         assert_eq!(broken_flags, 0, "a non-breakable bond broke");
         // Times are non-decreasing and the notch-tip bonds go first.
         assert!(fetched.windows(2).all(|w| w[0].time <= w[1].time));
-        assert!(fetched[0].midpoint[0] < 10.0 * D, "first break far from the notch: {:?}", fetched[0]);
+        assert!(
+            fetched[0].midpoint[0] < 10.0 * D,
+            "first break far from the notch: {:?}",
+            fetched[0]
+        );
         // The lattice dissipated energy and the law never gave a negative account.
         let mut m = n.m;
         let e = m.energies();
@@ -116,7 +157,11 @@ fn naive_fit_removal_creates_energy_and_the_audit_shows_it() {
     });
     let (worst, _) = run_to_separation(&mut n);
     eprintln!("refit: audit imbalance {:.1} %", 100.0 * worst);
-    assert!(worst > 0.10, "expected the naive formulation to create > 10 % energy, saw {:.2} %", 100.0 * worst);
+    assert!(
+        worst > 0.10,
+        "expected the naive formulation to create > 10 % energy, saw {:.2} %",
+        100.0 * worst
+    );
 }
 
 #[test]
@@ -125,7 +170,9 @@ fn precrack_cuts_exactly_the_crossing_bonds() {
     let mut m = Model::new(lat, Material::pmma(), AlphaConvention::Model).unwrap();
     let ymid = 3.5 * D;
     let xend = 4.5 * D;
-    let cut = m.cut_rectangle(1, ymid, [-1.0, 0.0, -1.0], [xend, 0.0, 1.0]).unwrap();
+    let cut = m
+        .cut_rectangle(1, ymid, [-1.0, 0.0, -1.0], [xend, 0.0, 1.0])
+        .unwrap();
     // Brute force: bonds whose ends straddle y = ymid with the crossing point at x <= xend.
     let l = m.lattice();
     let mut expect = 0;
@@ -182,12 +229,24 @@ fn fracture_off_keeps_bonds_elastic_and_switching_on_has_no_rate_spike() {
     let u_ult = m.law().unwrap().params().u_ult;
     let umax = (0..m.num_bonds())
         .filter(|&b| m.breakable_mask()[b] != 0 && m.broken_mask()[b] == 0)
-        .map(|b| f[b].iter().zip(&m.lattice().bond_n[b]).map(|(a, c)| a * c).sum::<f64>() / kn)
+        .map(|b| {
+            f[b].iter()
+                .zip(&m.lattice().bond_n[b])
+                .map(|(a, c)| a * c)
+                .sum::<f64>()
+                / kn
+        })
         .fold(0.0, f64::max);
-    assert!(umax > 1.2 * u_ult, "the static overload should exceed u*: {umax:.3e} vs {u_ult:.3e}");
+    assert!(
+        umax > 1.2 * u_ult,
+        "the static overload should exceed u*: {umax:.3e} vs {u_ult:.3e}"
+    );
     m.set_fracture(true).unwrap();
     m.step(1).unwrap();
-    assert!(m.num_broken() > 0, "overloaded notch-tip bonds should break in the first step");
+    assert!(
+        m.num_broken() > 0,
+        "overloaded notch-tip bonds should break in the first step"
+    );
     let err = {
         let lat = Lattice::new_box(3, 3, 3, D).unwrap();
         let mut m2 = Model::new(lat, Material::pmma(), AlphaConvention::Model).unwrap();
@@ -200,11 +259,22 @@ fn fracture_off_keeps_bonds_elastic_and_switching_on_has_no_rate_spike() {
 fn law_must_match_the_lattice_stiffness() {
     let lat = Lattice::new_box(3, 3, 3, D).unwrap();
     let mut m = Model::new(lat, Material::pmma(), AlphaConvention::Model).unwrap();
-    let law = CohesiveLaw::from_material(LawKind::Ri, 1.0e5, &MaterialLawInputs::pmma(), RateParams::paper_rdf()).unwrap();
+    let law = CohesiveLaw::from_material(
+        LawKind::Ri,
+        1.0e5,
+        &MaterialLawInputs::pmma(),
+        RateParams::paper_rdf(),
+    )
+    .unwrap();
     assert_eq!(m.set_law(law).unwrap_err().kind, ErrorKind::InvalidArgument);
     assert!(m.cut_rectangle(3, 0.0, [0.0; 3], [1.0; 3]).is_err());
     assert!(m.cut_rectangle(1, f64::NAN, [0.0; 3], [1.0; 3]).is_err());
-    assert!(m.set_breakable(Breakable::CrossingPlane { axis: 5, value: 0.0 }).is_err());
+    assert!(m
+        .set_breakable(Breakable::CrossingPlane {
+            axis: 5,
+            value: 0.0
+        })
+        .is_err());
 }
 
 #[test]
@@ -213,8 +283,17 @@ fn fracturing_run_is_bit_identical_for_1_2_3_threads() {
         let mut n = notched(3, LawKind::RdF, 2.0, |m| m.set_threads(threads).unwrap());
         n.m.step(2500).unwrap();
         assert!(n.m.num_broken() > 0, "no fracture happened in the window");
-        let u: Vec<u64> = n.m.displacements().iter().flatten().map(|x| x.to_bits()).collect();
-        let log: Vec<(u32, u32, u64)> = n.m.broken_log().iter().map(|b| (b.i, b.j, b.time.to_bits())).collect();
+        let u: Vec<u64> =
+            n.m.displacements()
+                .iter()
+                .flatten()
+                .map(|x| x.to_bits())
+                .collect();
+        let log: Vec<(u32, u32, u64)> =
+            n.m.broken_log()
+                .iter()
+                .map(|b| (b.i, b.j, b.time.to_bits()))
+                .collect();
         let e = n.m.energies();
         (u, log, e.dissipated.to_bits(), e.elastic.to_bits())
     };

@@ -202,7 +202,10 @@ fn rdf_constant_rate_pulls_follow_eq15() {
             d.increments
         );
         // The same figures law_bar.c prints as `single_rate = .. work_J = ..`.
-        println!("single_rate = {rate} work_J = {:e} u_break_m = {:e}", d.work, d.u_break);
+        println!(
+            "single_rate = {rate} work_J = {:e} u_break_m = {:e}",
+            d.work, d.u_break
+        );
         assert!(d.increments >= 20000);
         assert!(rel(d.u_break, uh) < 1e-3, "u_break {} vs {}", d.u_break, uh);
         assert!(rel(d.work, wa) < 1e-2, "work {} vs {}", d.work, wa);
@@ -293,10 +296,17 @@ fn unload_reload_after_peak_never_heals() {
             assert_eq!(e.force, KN * u);
         }
         if u > 0.0 {
-            assert!(e.force <= f_max / u_max * u * (1.0 + 1e-12), "rose above the secant at {u}");
+            assert!(
+                e.force <= f_max / u_max * u * (1.0 + 1e-12),
+                "rose above the secant at {u}"
+            );
         }
     }
-    assert_eq!((s.u_max, s.f_max), (u_max, f_max), "history kept through unloading");
+    assert_eq!(
+        (s.u_max, s.f_max),
+        (u_max, f_max),
+        "history kept through unloading"
+    );
     // Reload quasi-statically (dt = 1e300 s: rate -> 0, below what xi = 0.2 can feel) past u_max:
     // the secant up to u_max, then the static envelope, which lies below the secant's extension
     // (softening): never above the damaged secant.
@@ -305,12 +315,18 @@ fn unload_reload_after_peak_never_heals() {
         u += du;
         let e = step(&mut s, u, 1e300, &mut last_secant);
         if u > 0.0 && !e.broke_now {
-            assert!(e.force <= f_max / u_max * u * (1.0 + 1e-9), "above the damaged secant at {u}");
+            assert!(
+                e.force <= f_max / u_max * u * (1.0 + 1e-9),
+                "above the damaged secant at {u}"
+            );
         }
         broke = e.broke_now;
         assert!(u < 100.0 * us);
     }
-    assert!(rel(u, us) < 2e-3, "slow reload breaks at the static u*: {u} vs {us}");
+    assert!(
+        rel(u, us) < 2e-3,
+        "slow reload breaks at the static u*: {u} vs {us}"
+    );
     // Broken for good: no tension at any u or rate, contact in compression.
     for (u, rate) in [
         (0.0, 0.0),
@@ -853,7 +869,9 @@ fn dissipation_is_never_negative() {
         let (mut u, mut f, mut w) = (0.0f64, 0.0f64, 0.0f64);
         let mut seed = 12345u64;
         let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (seed >> 11) as f64 / (1u64 << 53) as f64
         };
         for _ in 0..200_000 {
@@ -872,12 +890,19 @@ fn dissipation_is_never_negative() {
             } else {
                 0.5 * (s.f_max / s.u_max) * u * u.min(s.u_max) + 0.0
             };
-            assert!(w - stored >= -1e-9 * law.work_to_break(0.0), "{kind:?}: dissipation {} < 0 at u = {u}", w - stored);
+            assert!(
+                w - stored >= -1e-9 * law.work_to_break(0.0),
+                "{kind:?}: dissipation {} < 0 at u = {u}",
+                w - stored
+            );
             if s.broken != 0 {
                 break;
             }
         }
-        assert_eq!(s.broken, 1, "{kind:?}: the random walk should end in a break");
+        assert_eq!(
+            s.broken, 1,
+            "{kind:?}: the random walk should end in a break"
+        );
     }
 }
 
@@ -887,7 +912,8 @@ fn dissipation_is_never_negative() {
 fn rate_filter_averages_the_backward_difference() {
     let mut rate = RateParams::paper_rdf();
     rate.window = 1e-7;
-    let law = CohesiveLaw::from_material(LawKind::RdF, KN, &MaterialLawInputs::pmma(), rate).unwrap();
+    let law =
+        CohesiveLaw::from_material(LawKind::RdF, KN, &MaterialLawInputs::pmma(), rate).unwrap();
     let dt = 1e-9;
     // A constant 0.01 m/s for 30 windows (u stays in phase I): the filtered rate reaches it.
     let mut s = BondState::default();
@@ -897,7 +923,11 @@ fn rate_filter_averages_the_backward_difference() {
         let e = law.eval(&s, u, dt);
         s = e.state;
     }
-    assert!(rel(s.rate, 0.01) < 1e-6, "filtered constant rate {}", s.rate);
+    assert!(
+        rel(s.rate, 0.01) < 1e-6,
+        "filtered constant rate {}",
+        s.rate
+    );
     // A one-step jump of du = 1e-8 m (instantaneous rate 10 m/s) on top: attenuated by dt/window.
     let before = s.rate;
     let e = law.eval(&s, u + 1e-8, dt);

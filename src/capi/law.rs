@@ -72,7 +72,10 @@ fn kind_to_c(kind: LawKind) -> dlsm_law_kind {
 }
 
 /// The rate parameters, required for RDP/RDF; for ELASTIC/RI a NULL pointer gives zeros (unused).
-pub(crate) unsafe fn rate_of(kind: LawKind, rate: *const dlsm_rate_params) -> Result<RateParams, FfiError> {
+pub(crate) unsafe fn rate_of(
+    kind: LawKind,
+    rate: *const dlsm_rate_params,
+) -> Result<RateParams, FfiError> {
     if rate.is_null() {
         return match kind {
             LawKind::RdP | LawKind::RdF => Err(FfiError::Null("rate")),

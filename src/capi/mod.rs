@@ -8,8 +8,8 @@ use std::cell::RefCell;
 
 pub mod common;
 pub mod fracture;
-pub mod law;
 pub mod lattice;
+pub mod law;
 pub mod scene;
 
 /// Status returned by every dlsm function except `_free` and the version queries.
@@ -108,7 +108,10 @@ pub(crate) unsafe fn deref<'a, T>(p: *const T, name: &'static str) -> Result<&'a
 }
 
 /// Turn a possibly-NULL mut pointer into a mutable reference, naming the argument on failure.
-pub(crate) unsafe fn deref_mut<'a, T>(p: *mut T, name: &'static str) -> Result<&'a mut T, FfiError> {
+pub(crate) unsafe fn deref_mut<'a, T>(
+    p: *mut T,
+    name: &'static str,
+) -> Result<&'a mut T, FfiError> {
     if p.is_null() {
         Err(FfiError::Null(name))
     } else {
@@ -117,7 +120,11 @@ pub(crate) unsafe fn deref_mut<'a, T>(p: *mut T, name: &'static str) -> Result<&
 }
 
 /// A caller array of `len` elements as a slice. NULL is allowed only when `len == 0`.
-pub(crate) unsafe fn slice<'a, T>(p: *const T, len: usize, name: &'static str) -> Result<&'a [T], FfiError> {
+pub(crate) unsafe fn slice<'a, T>(
+    p: *const T,
+    len: usize,
+    name: &'static str,
+) -> Result<&'a [T], FfiError> {
     if len == 0 {
         return Ok(&[]);
     }
@@ -128,7 +135,11 @@ pub(crate) unsafe fn slice<'a, T>(p: *const T, len: usize, name: &'static str) -
 }
 
 /// A caller output array of `len` elements. NULL is allowed only when `len == 0`.
-pub(crate) unsafe fn slice_mut<'a, T>(p: *mut T, len: usize, name: &'static str) -> Result<&'a mut [T], FfiError> {
+pub(crate) unsafe fn slice_mut<'a, T>(
+    p: *mut T,
+    len: usize,
+    name: &'static str,
+) -> Result<&'a mut [T], FfiError> {
     if len == 0 {
         return Ok(&mut []);
     }
@@ -148,4 +159,3 @@ pub(crate) fn check_capacity(name: &str, capacity: usize, need: usize) -> Result
         Ok(())
     }
 }
-

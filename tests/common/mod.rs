@@ -7,13 +7,20 @@ use dlsm::*;
 pub struct Lcg(pub u64);
 impl Lcg {
     pub fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((self.0 >> 11) as f64 / (1u64 << 53) as f64) - 0.5
     }
 }
 
 pub fn material(nu: f64) -> Material {
-    Material { youngs_modulus: 3.09e9, poisson_ratio: nu, density: 1180.0 }
+    Material {
+        youngs_modulus: 3.09e9,
+        poisson_ratio: nu,
+        density: 1180.0,
+    }
 }
 
 pub fn block(n: [usize; 3], nu: f64, conv: AlphaConvention) -> Model {
@@ -24,7 +31,9 @@ pub fn block(n: [usize; 3], nu: f64, conv: AlphaConvention) -> Model {
 /// Random displacements of amplitude `amp` (m).
 pub fn perturb(m: &mut Model, amp: f64, seed: u64) {
     let mut r = Lcg(seed);
-    let u: Vec<[f64; 3]> = (0..m.num_particles()).map(|_| [amp * r.next(), amp * r.next(), amp * r.next()]).collect();
+    let u: Vec<[f64; 3]> = (0..m.num_particles())
+        .map(|_| [amp * r.next(), amp * r.next(), amp * r.next()])
+        .collect();
     m.set_displacements(&u).unwrap();
 }
 

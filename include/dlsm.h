@@ -545,130 +545,6 @@ dlsm_status dlsm_lattice_energy_audit(dlsm_lattice *lat,
                                       double *external_work,
                                       double *damping_work);
 
-// Create a law from its own parameters.
-//
-// `kind`: a `dlsm_law_kind` value. `kn`: normal stiffness (N/m, > 0). `u_ult`: static ultimate
-// deformation u* (m, > 0). `delta1`, `delta2`: phase limits as fractions of u*,
-// 0 < delta1 < delta2 < 1. `kred`: static initial softening stiffness (N/m, > 0).
-// ELASTIC reads only `kn`. `rate`: Eq. 15 parameters, required (non-NULL) for RDP (udot_ref_u,
-// eta > 0) and RDF (all four > 0); may be NULL for ELASTIC and RI, which ignore it.
-// On success `*out` receives a new law (free with `dlsm_law_free`); on failure `*out` is untouched.
-dlsm_status dlsm_law_new(int32_t kind,
-                         double kn,
-                         double u_ult,
-                         double delta1,
-                         double delta2,
-                         double kred,
-                         const dlsm_rate_params *rate,
-                         dlsm_law **out);
-
-// Create a law from material properties by Eqs. 12-14 (u* and k_red; delta1 too unless given).
-//
-// `kn`: normal stiffness (N/m). `e`: Young's modulus (Pa). `sigma_max`: tensile strength (Pa).
-// `gf`: fracture energy (N/m). `l_star`: mean bond length (m). `delta2`: start of softening as a
-// fraction of u*, in (0, 1). `delta1`: end of the linear phase as a fraction of u*; a value
-// `<= 0` means "derive it" from delta1 u* = (sigma_max / E) l*; NaN/Inf is refused.
-// `rate`: as for `dlsm_law_new`. With PMMA (E = 3.09e9, sigma_max = 75e6, gf = 300,
-// l_star = 1e-4, delta2 = 0.536, delta1 derived) this gives u* = 6.789e-6 m, delta1 = 0.3575,
-// k_red / k_n = 0.667. Inputs with no solution (delta1 >= delta2) are refused with a message.
-// On success `*out` receives a new law; on failure `*out` is untouched.
-dlsm_status dlsm_law_new_from_material(int32_t kind,
-                                       double kn,
-                                       double e,
-                                       double sigma_max,
-                                       double gf,
-                                       double l_star,
-                                       double delta2,
-                                       double delta1,
-                                       const dlsm_rate_params *rate,
-                                       dlsm_law **out);
-
-// Release a law. NULL is accepted and ignored. Never changes the thread's last error message,
-// so it is safe in cleanup code before reading it.
-void dlsm_law_free(dlsm_law *law);
-
-// The law's kind (`kind` required).
-dlsm_status dlsm_law_get_kind(const dlsm_law *law, dlsm_law_kind *kind);
-
-// The law's static parameters. Each output may be NULL (not wanted).
-//
-// `u_ult`: u* (m; infinity for ELASTIC). `delta1`, `delta2`: fractions of u*. `kred`: static
-// k_red (N/m). `kn`: N/m. `alpha_eq13`: the Eq. 13 coefficient (dimensionless; G_f of Eq. 12 is
-// alpha E u*^2 / (2 l*)). `peak_force_static`: the highest force of the rate-independent
-// envelope, max(k_n delta1 u*, k_red delta2 u*) (N; infinity for ELASTIC).
-dlsm_status dlsm_law_params(const dlsm_law *law,
-                            double *u_ult,
-                            double *delta1,
-                            double *delta2,
-                            double *kred,
-                            double *kn,
-                            double *alpha_eq13,
-                            double *peak_force_static);
-
-// Eq. 15 values at a deformation rate `rate` (m/s, finite; negative counts as 0).
-// Each output may be NULL. `u_ult_hat`: u*-hat (m). `kred_hat`: k_red-hat (N/m).
-// `peak_force`: the highest envelope force at that rate (N).
-dlsm_status dlsm_law_rate_values(const dlsm_law *law,
-                                 double rate,
-                                 double *u_ult_hat,
-                                 double *kred_hat,
-                                 double *peak_force);
-
-// Work (J) to break a virgin bond pulled at the constant rate `rate` (m/s, finite; negative
-// counts as 0): the integral of Eq. 16 from 0 to u*-hat. `work_J` required.
-dlsm_status dlsm_law_work_to_break(const dlsm_law *law, double rate, double *work_J);
-
-// Evaluate one bond at the law variable `u` (m, finite, > 0 opening) after a step `dt`
-// (s, finite, > 0) from the record `old`; the rate is max(0, (u - old->u_prev) / dt).
-//
-// Outputs: `force` (N, > 0 tension; required), `secant` (N/m), `tangent` (N/m),
-// `new_state` (required), `broke_now` (1 if the bond broke in this call). `secant`, `tangent`
-// and `broke_now` may be NULL. `old` and `new_state` MAY be the same pointer (update in place).
-// Outputs are written only on success.
-dlsm_status dlsm_law_eval(const dlsm_law *law,
-                          const dlsm_bond_state *old,
-                          double u,
-                          double dt,
-                          double *force,
-                          double *secant,
-                          double *tangent,
-                          dlsm_bond_state *new_state,
-                          uint8_t *broke_now);
-
-// As `dlsm_law_eval`, with the deformation rate `rate` (m/s, finite; negative counts as 0)
-// given instead of taken from `old->u_prev` and a step.
-dlsm_status dlsm_law_eval_rate(const dlsm_law *law,
-                               const dlsm_bond_state *old,
-                               double u,
-                               double rate,
-                               double *force,
-                               double *secant,
-                               double *tangent,
-                               dlsm_bond_state *new_state,
-                               uint8_t *broke_now);
-
-// Evaluate `n` bonds as `dlsm_law_eval` would one at a time (bit for bit the same results),
-// all with the same step `dt` (s, finite, > 0).
-//
-// Inputs: `old[n]`, `u[n]` (m, all finite). Outputs: `new_state[n]`, `force[n]` (N),
-// `tangent[n]` (N/m; may be NULL), `broke[n]` (1 where the bond broke in this call; may be NULL).
-// Output arrays must not overlap each other or the inputs (in particular `old` and `new_state`
-// must be distinct arrays); overlapping buffers are refused with DLSM_STATUS_INVALID_ARGUMENT.
-// Every input is checked before anything is written: on failure no output is touched.
-// No allocation. With `n == 0` the array pointers may be NULL.
-dlsm_status dlsm_law_eval_batch(const dlsm_law *law,
-                                size_t n,
-                                const dlsm_bond_state *old,
-                                const double *u,
-                                double dt,
-                                dlsm_bond_state *new_state,
-                                double *force,
-                                double *tangent,
-                                uint8_t *broke);
-
-// Reset a bond record to a virgin bond at rest (all fields zero). `state` required.
-dlsm_status dlsm_law_state_init(dlsm_bond_state *state);
-
 // Create a simple-cubic box of `nx` x `ny` x `nz` particles (each >= 1) at spacing `spacing`
 // (m, finite, > 0), 18 neighbours per interior particle (3 axial bonds at d, 6 face diagonals
 // at sqrt(2) d, each counted from both ends).
@@ -907,6 +783,130 @@ dlsm_status dlsm_lattice_time(const dlsm_lattice *lat, double *t);
 
 // The number of steps taken since creation (`n` required).
 dlsm_status dlsm_lattice_steps(const dlsm_lattice *lat, uint64_t *n);
+
+// Create a law from its own parameters.
+//
+// `kind`: a `dlsm_law_kind` value. `kn`: normal stiffness (N/m, > 0). `u_ult`: static ultimate
+// deformation u* (m, > 0). `delta1`, `delta2`: phase limits as fractions of u*,
+// 0 < delta1 < delta2 < 1. `kred`: static initial softening stiffness (N/m, > 0).
+// ELASTIC reads only `kn`. `rate`: Eq. 15 parameters, required (non-NULL) for RDP (udot_ref_u,
+// eta > 0) and RDF (all four > 0); may be NULL for ELASTIC and RI, which ignore it.
+// On success `*out` receives a new law (free with `dlsm_law_free`); on failure `*out` is untouched.
+dlsm_status dlsm_law_new(int32_t kind,
+                         double kn,
+                         double u_ult,
+                         double delta1,
+                         double delta2,
+                         double kred,
+                         const dlsm_rate_params *rate,
+                         dlsm_law **out);
+
+// Create a law from material properties by Eqs. 12-14 (u* and k_red; delta1 too unless given).
+//
+// `kn`: normal stiffness (N/m). `e`: Young's modulus (Pa). `sigma_max`: tensile strength (Pa).
+// `gf`: fracture energy (N/m). `l_star`: mean bond length (m). `delta2`: start of softening as a
+// fraction of u*, in (0, 1). `delta1`: end of the linear phase as a fraction of u*; a value
+// `<= 0` means "derive it" from delta1 u* = (sigma_max / E) l*; NaN/Inf is refused.
+// `rate`: as for `dlsm_law_new`. With PMMA (E = 3.09e9, sigma_max = 75e6, gf = 300,
+// l_star = 1e-4, delta2 = 0.536, delta1 derived) this gives u* = 6.789e-6 m, delta1 = 0.3575,
+// k_red / k_n = 0.667. Inputs with no solution (delta1 >= delta2) are refused with a message.
+// On success `*out` receives a new law; on failure `*out` is untouched.
+dlsm_status dlsm_law_new_from_material(int32_t kind,
+                                       double kn,
+                                       double e,
+                                       double sigma_max,
+                                       double gf,
+                                       double l_star,
+                                       double delta2,
+                                       double delta1,
+                                       const dlsm_rate_params *rate,
+                                       dlsm_law **out);
+
+// Release a law. NULL is accepted and ignored. Never changes the thread's last error message,
+// so it is safe in cleanup code before reading it.
+void dlsm_law_free(dlsm_law *law);
+
+// The law's kind (`kind` required).
+dlsm_status dlsm_law_get_kind(const dlsm_law *law, dlsm_law_kind *kind);
+
+// The law's static parameters. Each output may be NULL (not wanted).
+//
+// `u_ult`: u* (m; infinity for ELASTIC). `delta1`, `delta2`: fractions of u*. `kred`: static
+// k_red (N/m). `kn`: N/m. `alpha_eq13`: the Eq. 13 coefficient (dimensionless; G_f of Eq. 12 is
+// alpha E u*^2 / (2 l*)). `peak_force_static`: the highest force of the rate-independent
+// envelope, max(k_n delta1 u*, k_red delta2 u*) (N; infinity for ELASTIC).
+dlsm_status dlsm_law_params(const dlsm_law *law,
+                            double *u_ult,
+                            double *delta1,
+                            double *delta2,
+                            double *kred,
+                            double *kn,
+                            double *alpha_eq13,
+                            double *peak_force_static);
+
+// Eq. 15 values at a deformation rate `rate` (m/s, finite; negative counts as 0).
+// Each output may be NULL. `u_ult_hat`: u*-hat (m). `kred_hat`: k_red-hat (N/m).
+// `peak_force`: the highest envelope force at that rate (N).
+dlsm_status dlsm_law_rate_values(const dlsm_law *law,
+                                 double rate,
+                                 double *u_ult_hat,
+                                 double *kred_hat,
+                                 double *peak_force);
+
+// Work (J) to break a virgin bond pulled at the constant rate `rate` (m/s, finite; negative
+// counts as 0): the integral of Eq. 16 from 0 to u*-hat. `work_J` required.
+dlsm_status dlsm_law_work_to_break(const dlsm_law *law, double rate, double *work_J);
+
+// Evaluate one bond at the law variable `u` (m, finite, > 0 opening) after a step `dt`
+// (s, finite, > 0) from the record `old`; the rate is max(0, (u - old->u_prev) / dt).
+//
+// Outputs: `force` (N, > 0 tension; required), `secant` (N/m), `tangent` (N/m),
+// `new_state` (required), `broke_now` (1 if the bond broke in this call). `secant`, `tangent`
+// and `broke_now` may be NULL. `old` and `new_state` MAY be the same pointer (update in place).
+// Outputs are written only on success.
+dlsm_status dlsm_law_eval(const dlsm_law *law,
+                          const dlsm_bond_state *old,
+                          double u,
+                          double dt,
+                          double *force,
+                          double *secant,
+                          double *tangent,
+                          dlsm_bond_state *new_state,
+                          uint8_t *broke_now);
+
+// As `dlsm_law_eval`, with the deformation rate `rate` (m/s, finite; negative counts as 0)
+// given instead of taken from `old->u_prev` and a step.
+dlsm_status dlsm_law_eval_rate(const dlsm_law *law,
+                               const dlsm_bond_state *old,
+                               double u,
+                               double rate,
+                               double *force,
+                               double *secant,
+                               double *tangent,
+                               dlsm_bond_state *new_state,
+                               uint8_t *broke_now);
+
+// Evaluate `n` bonds as `dlsm_law_eval` would one at a time (bit for bit the same results),
+// all with the same step `dt` (s, finite, > 0).
+//
+// Inputs: `old[n]`, `u[n]` (m, all finite). Outputs: `new_state[n]`, `force[n]` (N),
+// `tangent[n]` (N/m; may be NULL), `broke[n]` (1 where the bond broke in this call; may be NULL).
+// Output arrays must not overlap each other or the inputs (in particular `old` and `new_state`
+// must be distinct arrays); overlapping buffers are refused with DLSM_STATUS_INVALID_ARGUMENT.
+// Every input is checked before anything is written: on failure no output is touched.
+// No allocation. With `n == 0` the array pointers may be NULL.
+dlsm_status dlsm_law_eval_batch(const dlsm_law *law,
+                                size_t n,
+                                const dlsm_bond_state *old,
+                                const double *u,
+                                double dt,
+                                dlsm_bond_state *new_state,
+                                double *force,
+                                double *tangent,
+                                uint8_t *broke);
+
+// Reset a bond record to a virgin bond at rest (all fields zero). `state` required.
+dlsm_status dlsm_law_state_init(dlsm_bond_state *state);
 
 // Create a configuration of the paper's PMMA strip test at one load.
 //

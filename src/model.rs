@@ -418,19 +418,18 @@ impl Model {
         } = self;
         let (kn, ks, shear) = (micro.kn, micro.ks, *shear);
         pool.install(|| {
-            if shear != ShearModel::TwoBody {
-                strain::particle_strains(
-                    lat,
-                    FitData {
-                        weight: fit_w,
-                        frozen: fit_frozen,
-                    },
-                    fit_inv,
-                    fit_ok,
-                    u,
-                    eps,
-                );
-            }
+            fit_strains(
+                lat,
+                shear,
+                FitData {
+                    weight: fit_w,
+                    frozen: fit_frozen,
+                },
+                fit_inv,
+                fit_ok,
+                u,
+                eps,
+            );
             bond_pass(
                 lat,
                 shear,
@@ -512,19 +511,18 @@ impl Model {
         };
         let mut newly_broken = Vec::new();
         let partial: Vec<(f64, f64, bool)> = pool.install(|| {
-            if shear != ShearModel::TwoBody {
-                strain::particle_strains(
-                    lat,
-                    FitData {
-                        weight: fit_w,
-                        frozen: fit_frozen,
-                    },
-                    fit_inv,
-                    fit_ok,
-                    u,
-                    eps,
-                );
-            }
+            fit_strains(
+                lat,
+                shear,
+                FitData {
+                    weight: fit_w,
+                    frozen: fit_frozen,
+                },
+                fit_inv,
+                fit_ok,
+                u,
+                eps,
+            );
             newly_broken = bond_pass(
                 lat, shear, kn, ks, u, eps, fit_w, fit_inv, broken, &mode, scratch, bond_f,
             );
@@ -661,19 +659,18 @@ impl Model {
         let with_law = law.is_some() && !recs.is_empty();
         let banked = self.dissipated_banked;
         pool.install(|| {
-            if shear != ShearModel::TwoBody {
-                strain::particle_strains(
-                    lat,
-                    FitData {
-                        weight: fit_w,
-                        frozen: fit_frozen,
-                    },
-                    fit_inv,
-                    fit_ok,
-                    u,
-                    eps,
-                );
-            }
+            fit_strains(
+                lat,
+                shear,
+                FitData {
+                    weight: fit_w,
+                    frozen: fit_frozen,
+                },
+                fit_inv,
+                fit_ok,
+                u,
+                eps,
+            );
             let stored = chunked_sum(lat.num_bonds(), |b| {
                 let k = bond_kin(lat, shear, u, eps, b);
                 if with_law && breakable[b] != 0 && recs[b].started {
@@ -726,19 +723,18 @@ impl Model {
         } = self;
         let (kn, ks, shear) = (micro.kn, micro.ks, *shear);
         pool.install(|| {
-            if shear != ShearModel::TwoBody {
-                strain::particle_strains(
-                    lat,
-                    FitData {
-                        weight: fit_w,
-                        frozen: fit_frozen,
-                    },
-                    fit_inv,
-                    fit_ok,
-                    &u,
-                    eps,
-                );
-            }
+            fit_strains(
+                lat,
+                shear,
+                FitData {
+                    weight: fit_w,
+                    frozen: fit_frozen,
+                },
+                fit_inv,
+                fit_ok,
+                &u,
+                eps,
+            );
             chunked_sum(lat.num_bonds(), |b| {
                 let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
                 if 0.5 * (lat.pos[i][0] + lat.pos[j][0]) <= x || broken[b] != 0 {
@@ -769,19 +765,18 @@ impl Model {
         } = self;
         let (kn, ks, shear) = (micro.kn, micro.ks, *shear);
         pool.install(|| {
-            if shear != ShearModel::TwoBody {
-                strain::particle_strains(
-                    lat,
-                    FitData {
-                        weight: fit_w,
-                        frozen: fit_frozen,
-                    },
-                    fit_inv,
-                    fit_ok,
-                    &u,
-                    eps,
-                );
-            }
+            fit_strains(
+                lat,
+                shear,
+                FitData {
+                    weight: fit_w,
+                    frozen: fit_frozen,
+                },
+                fit_inv,
+                fit_ok,
+                &u,
+                eps,
+            );
         });
         let mut out = [0.0; 4];
         for b in 0..lat.num_bonds() {
@@ -925,19 +920,18 @@ impl Model {
         } = self;
         let (kn, ks, shear, var) = (micro.kn, micro.ks, *shear, *law_var);
         pool.install(|| {
-            if shear != ShearModel::TwoBody {
-                strain::particle_strains(
-                    lat,
-                    FitData {
-                        weight: fit_w,
-                        frozen: fit_frozen,
-                    },
-                    fit_inv,
-                    fit_ok,
-                    &u,
-                    eps,
-                );
-            }
+            fit_strains(
+                lat,
+                shear,
+                FitData {
+                    weight: fit_w,
+                    frozen: fit_frozen,
+                },
+                fit_inv,
+                fit_ok,
+                &u,
+                eps,
+            );
             recs.par_iter_mut()
                 .enumerate()
                 .with_min_len(2048)
@@ -1289,6 +1283,22 @@ impl Model {
         let mut out = vec![[0.0; 3]; u.len()];
         self.internal_forces_of(&u, &mut out);
         out
+    }
+}
+
+/// Particle strains for `u` when the shear model needs them (the two-body spring does not).
+#[allow(clippy::too_many_arguments)]
+fn fit_strains(
+    lat: &Lattice,
+    shear: ShearModel,
+    fit: FitData,
+    fit_inv: &[Sym3],
+    fit_ok: &[bool],
+    u: &[[f64; 3]],
+    eps: &mut [Sym3],
+) {
+    if shear != ShearModel::TwoBody {
+        strain::particle_strains(lat, fit, fit_inv, fit_ok, u, eps);
     }
 }
 

@@ -13,12 +13,14 @@
 #![allow(clippy::missing_safety_doc)]
 
 use super::lattice::dlsm_lattice;
-use super::law::{dlsm_law, dlsm_rate_params, rate_of};
+use super::lattice::{axis_of, model, model_mut};
+use super::law::{dlsm_law, dlsm_rate_params, kind_of, rate_of};
+use super::put;
 use super::{boundary, check_capacity, deref, deref_mut, dlsm_status, slice, slice_mut, FfiError};
 use crate::error::{check_finite, Error};
 use crate::fracture::{Breakable, LawVariable};
-use crate::law::{LawKind, MaterialLawInputs};
-use crate::model::{FitUpdate, FitWeight, Model};
+use crate::law::MaterialLawInputs;
+use crate::model::{FitUpdate, FitWeight};
 
 /// What the cohesive law reads as a bond's deformation u (`dlsm_lattice_set_law_variable`).
 /// Functions take it as an `int32_t` and refuse other values.
@@ -79,41 +81,6 @@ pub struct dlsm_broken_bond {
 }
 
 // ---- helpers --------------------------------------------------------------------------------
-
-unsafe fn model<'a>(lat: *const dlsm_lattice) -> Result<&'a Model, FfiError> {
-    Ok(&deref(lat, "lat")?.inner)
-}
-
-unsafe fn model_mut<'a>(lat: *mut dlsm_lattice) -> Result<&'a mut Model, FfiError> {
-    Ok(&mut deref_mut(lat, "lat")?.inner)
-}
-
-/// Write `v` through `p` unless `p` is NULL (an output the caller does not want).
-unsafe fn put<T>(p: *mut T, v: T) {
-    if !p.is_null() {
-        *p = v;
-    }
-}
-
-fn axis_of(axis: i32) -> Result<usize, FfiError> {
-    match axis {
-        0..=2 => Ok(axis as usize),
-        a => Err(Error::invalid(format!("axis = {a} is not a dlsm_axis (0 X, 1 Y, 2 Z)")).into()),
-    }
-}
-
-fn kind_of(kind: i32) -> Result<LawKind, FfiError> {
-    match kind {
-        0 => Ok(LawKind::Elastic),
-        1 => Ok(LawKind::Ri),
-        2 => Ok(LawKind::RdP),
-        3 => Ok(LawKind::RdF),
-        k => Err(Error::invalid(format!(
-            "kind = {k} is not a dlsm_law_kind (0 ELASTIC, 1 RI, 2 RDP, 3 RDF)"
-        ))
-        .into()),
-    }
-}
 
 /// A required xyz triple (m).
 unsafe fn vec3(p: *const f64, name: &'static str) -> Result<[f64; 3], FfiError> {

@@ -10,7 +10,9 @@
 // The pointer contracts are stated in each function's C documentation (cbindgen copies it).
 #![allow(clippy::missing_safety_doc)]
 
-use super::{boundary, check_capacity, deref, deref_mut, dlsm_status, slice, slice_mut, FfiError};
+use super::{
+    boundary, check_capacity, deref, deref_mut, dlsm_status, put, slice, slice_mut, FfiError,
+};
 use crate::boundary::Prescribed;
 use crate::error::{check_finite, Error};
 use crate::integrator::Damping;
@@ -94,19 +96,12 @@ pub enum dlsm_axis {
 
 // ---- helpers --------------------------------------------------------------------------------
 
-unsafe fn model<'a>(lat: *const dlsm_lattice) -> Result<&'a Model, FfiError> {
+pub(crate) unsafe fn model<'a>(lat: *const dlsm_lattice) -> Result<&'a Model, FfiError> {
     Ok(&deref(lat, "lat")?.inner)
 }
 
-unsafe fn model_mut<'a>(lat: *mut dlsm_lattice) -> Result<&'a mut Model, FfiError> {
+pub(crate) unsafe fn model_mut<'a>(lat: *mut dlsm_lattice) -> Result<&'a mut Model, FfiError> {
     Ok(&mut deref_mut(lat, "lat")?.inner)
-}
-
-/// Write `v` through `p` unless `p` is NULL (an output the caller does not want).
-unsafe fn put<T>(p: *mut T, v: T) {
-    if !p.is_null() {
-        *p = v;
-    }
 }
 
 /// `n * per` elements of type `T`, refused when the byte size of the array would overflow.
@@ -116,7 +111,7 @@ fn elements<T>(n: usize, per: usize, name: &str) -> Result<usize, FfiError> {
         .ok_or_else(|| Error::invalid(format!("{name} = {n} is too large")).into())
 }
 
-fn axis_of(axis: i32) -> Result<usize, FfiError> {
+pub(crate) fn axis_of(axis: i32) -> Result<usize, FfiError> {
     match axis {
         0..=2 => Ok(axis as usize),
         a => Err(Error::invalid(format!("axis = {a} is not a dlsm_axis (0 X, 1 Y, 2 Z)")).into()),

@@ -4,7 +4,7 @@
 // The pointer contracts are stated in each function's C documentation (cbindgen copies it).
 #![allow(clippy::missing_safety_doc)]
 
-use super::{boundary, deref, deref_mut, dlsm_status, slice, slice_mut, FfiError};
+use super::{boundary, deref, deref_mut, dlsm_status, put, slice, slice_mut, FfiError};
 use crate::error::{check_finite, check_positive, Error};
 use crate::law::{
     check_state, dlsm_bond_state, CohesiveLaw, Eval, LawKind, LawParams, MaterialLawInputs,
@@ -49,7 +49,7 @@ pub struct dlsm_rate_params {
     pub window: f64,
 }
 
-fn kind_of(kind: i32) -> Result<LawKind, FfiError> {
+pub(crate) fn kind_of(kind: i32) -> Result<LawKind, FfiError> {
     match kind {
         0 => Ok(LawKind::Elastic),
         1 => Ok(LawKind::Ri),
@@ -96,13 +96,6 @@ pub(crate) unsafe fn rate_of(
         xi: r.xi,
         window: r.window,
     })
-}
-
-/// Write `v` through `p` unless `p` is NULL (an output the caller does not want).
-unsafe fn put<T>(p: *mut T, v: T) {
-    if !p.is_null() {
-        *p = v;
-    }
 }
 
 /// Create a law from its own parameters.

@@ -149,6 +149,13 @@ pub(crate) unsafe fn slice_mut<'a, T>(
     Ok(std::slice::from_raw_parts_mut(p, len))
 }
 
+/// Write `v` through `p` unless `p` is NULL (an output the caller does not want).
+pub(crate) unsafe fn put<T>(p: *mut T, v: T) {
+    if !p.is_null() {
+        *p = v;
+    }
+}
+
 /// Check a caller capacity against what is needed; write the need to `needed` when given.
 pub(crate) fn check_capacity(name: &str, capacity: usize, need: usize) -> Result<(), FfiError> {
     if capacity < need {

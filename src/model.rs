@@ -799,6 +799,43 @@ impl Model {
         out
     }
 
+    /// Heap bytes held by the model's arrays (lattice, state, records, scratch).
+    pub fn memory_bytes(&self) -> usize {
+        fn v<T>(x: &Vec<T>) -> usize {
+            x.capacity() * std::mem::size_of::<T>()
+        }
+        let l = &self.lat;
+        v(&l.pos)
+            + v(&l.bond_i)
+            + v(&l.bond_j)
+            + v(&l.bond_n)
+            + v(&l.bond_len)
+            + v(&l.adj_start)
+            + v(&l.adj_bond)
+            + v(&l.adj_other)
+            + v(&l.adj_sign)
+            + v(&l.bond_dir)
+            + v(&self.u)
+            + v(&self.v)
+            + v(&self.v_prev)
+            + v(&self.f_ext)
+            + v(&self.eps)
+            + v(&self.fit_w)
+            + v(&self.fit_b)
+            + v(&self.fit_frozen)
+            + v(&self.fit_inv)
+            + v(&self.fit_ok)
+            + v(&self.bond_f)
+            + v(&self.scratch.q)
+            + v(&self.scratch.m)
+            + v(&self.broken)
+            + v(&self.breakable)
+            + v(&self.recs)
+            + v(&self.log)
+            + self.bc.kind.capacity()
+            + 8 * (self.bc.u0.capacity() + self.bc.vel.capacity() + self.bc.t0.capacity())
+    }
+
     // ---- fracture --------------------------------------------------------------------------
 
     /// Set the cohesive law followed by breakable bonds. Its k_n must equal the model's (build it

@@ -74,3 +74,44 @@ fn params_refuses_bad_input_with_a_message() {
     assert_eq!(code, 2);
     assert!(err.contains("unknown option"), "{err}");
 }
+
+#[test]
+fn bench_writes_its_csv_contract() {
+    let dir = std::env::temp_dir().join(format!("dlsm-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("bench.csv");
+    let (code, out, err) = run(&[
+        "bench",
+        "--sizes",
+        "40x20x2",
+        "--threads",
+        "1,2",
+        "--steps",
+        "2",
+        "--rounds",
+        "1",
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("ms_per_step"), "{out}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next(),
+        Some("particles,bonds,threads,ms_per_step,bond_steps_per_s,bytes_per_particle")
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 2);
+    for (r, th) in rows.iter().zip([1.0, 2.0]) {
+        assert_eq!(r[0], 1600.0);
+        assert_eq!(r[2], th);
+        assert!(r[3] > 0.0 && r[4] > 0.0);
+        // bond-steps per second is bonds over the step time
+        assert!(((r[4] * r[3] * 1e-3) / r[1] - 1.0).abs() < 1e-3);
+        assert!(r[5] > 100.0 && r[5] < 1e5, "bytes per particle {}", r[5]);
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -14,6 +14,10 @@ commands:
            --E PA --nu X --rho KG_M3  material (default PMMA: 3.09e9, 0.35, 1180)
            --alpha model|bulk         alpha of Eq. 3 over the model (paper) or the bulk 15/d
            --sigma-max PA --gf N_PER_M --delta2 X   law inputs (default 75e6, 300, 0.536)
+  bench    ms per step of the full step (normal + multi-body shear + RD-F law, fracture on) on
+           the PMMA plate at given sizes and thread counts, interleaved; static preload time
+           --sizes NXxNYxNZ[,...] (default 320x160x1,320x160x10) --threads N[,...] (default 1,2)
+           --steps N (default 20) --rounds R (default 3) --csv FILE
   pmma     the paper's PMMA strip tests: crack speed against stored energy for each law and load;
            prints a table, writes DIR/pmma.csv, DIR/pmma_extra.csv, DIR/tip_<law>_<delta>.csv and
            PNG charts (`dlsm pmma --help` for the options)
@@ -110,6 +114,107 @@ impl Opts {
     fn str<'a>(&'a self, key: &str, default: &'a str) -> &'a str {
         self.0.get(key).map(|s| s.as_str()).unwrap_or(default)
     }
+}
+
+/// `dlsm bench`: the full step on the PMMA plate (RD-F, fracture on, after the static stage).
+fn bench(args: &[String]) -> std::result::Result<(), String> {
+    use std::io::Write;
+    let o = Opts::parse(args, &["sizes", "threads", "steps", "rounds", "csv"])?;
+    let sizes: Vec<[usize; 3]> = o
+        .str("sizes", "320x160x1,320x160x10")
+        .split(',')
+        .map(|t| {
+            let v: Vec<usize> = t.split('x').filter_map(|x| x.parse().ok()).collect();
+            if v.len() == 3 {
+                Ok([v[0], v[1], v[2]])
+            } else {
+                Err(format!("--sizes: `{t}` is not NXxNYxNZ"))
+            }
+        })
+        .collect::<std::result::Result<_, _>>()?;
+    let threads: Vec<usize> = o
+        .str("threads", "1,2")
+        .split(',')
+        .map(|t| {
+            t.parse()
+                .map_err(|_| format!("--threads: `{t}` is not a count"))
+        })
+        .collect::<std::result::Result<_, _>>()?;
+    let steps = o.usize("steps", 20)? as u64;
+    let rounds = o.usize("rounds", 3)?;
+    let mut rows = Vec::new();
+    println!(
+        "{:>9} {:>9} {:>7} {:>11} {:>15} {:>10} {:>9}",
+        "particles",
+        "bonds",
+        "threads",
+        "ms_per_step",
+        "bond_steps_per_s",
+        "B/particle",
+        "static_s"
+    );
+    for n in sizes {
+        let mut cfg = scene::PmmaConfig::paper(LawKind::RdF, 0.1e-3);
+        // Spacing 0.1 mm; the plate is as large as the size asks (the paper's is 320 x 160).
+        cfg.length = cfg.spacing * n[0] as f64;
+        cfg.height = cfg.spacing * n[1] as f64;
+        cfg.crack_length = cfg.length / 8.0;
+        cfg.layers = n[2];
+        let (mut m, _) = scene::build(&cfg).map_err(|e| e.to_string())?;
+        let t = std::time::Instant::now();
+        m.set_fracture(false).map_err(|e| e.to_string())?;
+        m.static_solve(1e-8, 50_000).map_err(|e| e.to_string())?;
+        let static_s = t.elapsed().as_secs_f64();
+        m.set_dt(0.9 * m.critical_dt()).map_err(|e| e.to_string())?;
+        m.set_fracture(true).map_err(|e| e.to_string())?;
+        m.step(2).map_err(|e| e.to_string())?;
+        // Interleave thread counts round by round (the second core comes and goes); keep the best.
+        let mut best = vec![f64::INFINITY; threads.len()];
+        for _ in 0..rounds {
+            for (k, &th) in threads.iter().enumerate() {
+                m.set_threads(th).map_err(|e| e.to_string())?;
+                let t = std::time::Instant::now();
+                m.step(steps).map_err(|e| e.to_string())?;
+                best[k] = best[k].min(t.elapsed().as_secs_f64() * 1e3 / steps as f64);
+            }
+        }
+        let bpp = m.memory_bytes() as f64 / m.num_particles() as f64;
+        for (k, &th) in threads.iter().enumerate() {
+            let bsps = m.num_bonds() as f64 / (best[k] * 1e-3);
+            println!(
+                "{:>9} {:>9} {:>7} {:>11.2} {:>15.3e} {:>10.0} {:>9.2}",
+                m.num_particles(),
+                m.num_bonds(),
+                th,
+                best[k],
+                bsps,
+                bpp,
+                static_s
+            );
+            rows.push(format!(
+                "{},{},{},{:.4},{:.6e},{:.1}",
+                m.num_particles(),
+                m.num_bonds(),
+                th,
+                best[k],
+                bsps,
+                bpp
+            ));
+        }
+    }
+    if o.has("csv") {
+        let path = o.str("csv", "");
+        let mut f = std::fs::File::create(path).map_err(|e| format!("{path}: {e}"))?;
+        writeln!(
+            f,
+            "particles,bonds,threads,ms_per_step,bond_steps_per_s,bytes_per_particle"
+        )
+        .map_err(|e| e.to_string())?;
+        for r in rows {
+            writeln!(f, "{r}").map_err(|e| e.to_string())?;
+        }
+    }
+    Ok(())
 }
 
 fn params(args: &[String]) -> std::result::Result<(), String> {
@@ -686,6 +791,7 @@ fn main() -> ExitCode {
     let result = match args.first().map(|s| s.as_str()) {
         Some("params") => params(&args[1..]),
         Some("pmma") => pmma::main(&args[1..]),
+        Some("bench") => bench(&args[1..]),
         Some("-h") | Some("--help") | Some("help") => {
             print!("{USAGE}");
             return ExitCode::SUCCESS;

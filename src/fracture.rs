@@ -16,6 +16,30 @@ pub enum LawVariable {
     Norm,
 }
 
+/// How a softening bond's shear spring follows its damage.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DamagedShear {
+    /// Default. The shear force is scaled by the same ratio f / (k_n u) as the normal force.
+    SameRatio,
+    /// As `SameRatio` when k_s >= 0; when k_s < 0 the shear spring is scaled once more by the
+    /// damage ratio d = k_sec / k_n (shear ~ d^2, normal ~ d). Scaled like the normal spring, the
+    /// damaged bonds of a fracture zone can build up negative shear energy faster than their
+    /// normal springs resist it: with every bond breakable the PMMA plate at Delta = 0.16 mm
+    /// (one layer, RD-F) ran away, energy conserved while the stored energy went negative. This
+    /// option kept that run bounded at dt = 0.4 dt_crit (not at 0.9, nor for RI): an experiment,
+    /// not yet a cure.
+    NegativeSquared,
+}
+
+/// Extra factor on a damaged bond's shear spring (see [`DamagedShear`]).
+#[inline]
+pub fn shear_damage(ds: DamagedShear, ks: f64, d: f64) -> f64 {
+    match ds {
+        DamagedShear::NegativeSquared if ks < 0.0 => d,
+        _ => 1.0,
+    }
+}
+
 /// Which bonds may break.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Breakable {
@@ -134,9 +158,11 @@ pub fn secant_ratio(kn: f64, s: &BondState) -> f64 {
 /// Evaluate the law for one breakable bond and update its record. Returns the response and
 /// whether it broke now. Normal and shear forces are scaled by the same ratio f / (k_n u).
 #[inline]
+#[allow(clippy::too_many_arguments)]
 pub fn law_response(
     law: &CohesiveLaw,
     var: LawVariable,
+    ds: DamagedShear,
     kn: f64,
     ks: f64,
     dt: f64,
@@ -150,20 +176,21 @@ pub fn law_response(
         broken_response(kn, k)
     } else {
         let d = secant_ratio(kn, &e.state);
+        let g = shear_damage(ds, ks, d);
         let us2 = k.us[0] * k.us[0] + k.us[1] * k.us[1] + k.us[2] * k.us[2];
         if u > 0.0 {
             let s = e.force / (kn * u);
             let kn_st = if k.un > 0.0 { d * kn } else { kn };
             BondResponse {
                 fnorm: s * kn * k.un,
-                shear_scale: s,
-                stored: 0.5 * kn_st * k.un * k.un + 0.5 * d * ks * us2,
+                shear_scale: s * g,
+                stored: 0.5 * kn_st * k.un * k.un + 0.5 * g * d * ks * us2,
             }
         } else {
             BondResponse {
                 fnorm: kn * k.un,
-                shear_scale: d,
-                stored: 0.5 * kn * k.un * k.un + 0.5 * d * ks * us2,
+                shear_scale: g * d,
+                stored: 0.5 * kn * k.un * k.un + 0.5 * g * d * ks * us2,
             }
         }
     };
@@ -191,7 +218,14 @@ pub fn start_record(var: LawVariable, kn: f64, ks: f64, k: &BondKinematics, rec:
 
 /// Stored energy of a breakable bond for its record at kinematics k (no state change).
 #[inline]
-pub fn stored_energy(var: LawVariable, kn: f64, ks: f64, k: &BondKinematics, s: &BondState) -> f64 {
+pub fn stored_energy(
+    var: LawVariable,
+    ds: DamagedShear,
+    kn: f64,
+    ks: f64,
+    k: &BondKinematics,
+    s: &BondState,
+) -> f64 {
     if s.broken != 0 {
         return broken_response(kn, k).stored;
     }
@@ -199,7 +233,7 @@ pub fn stored_energy(var: LawVariable, kn: f64, ks: f64, k: &BondKinematics, s: 
     let us2 = k.us[0] * k.us[0] + k.us[1] * k.us[1] + k.us[2] * k.us[2];
     let u = law_variable(var, k);
     let kn_st = if u > 0.0 && k.un > 0.0 { d * kn } else { kn };
-    0.5 * kn_st * k.un * k.un + 0.5 * d * ks * us2
+    0.5 * kn_st * k.un * k.un + 0.5 * shear_damage(ds, ks, d) * d * ks * us2
 }
 
 /// Does the bond from a to b cross the axis-aligned rectangle in the plane x[axis] = value,

@@ -10,7 +10,7 @@ use crate::boundary::{Boundary, Prescribed};
 use crate::error::{check_finite, check_positive, Error, Result};
 use crate::fracture::{
     broken_response, crosses_rectangle, elastic_response, law_response, secant_ratio, start_record,
-    stored_energy, BondRecord, Breakable, BrokenBond, LawVariable,
+    stored_energy, BondRecord, Breakable, BrokenBond, DamagedShear, LawVariable,
 };
 use crate::integrator::{critical_dt, free_velocity, Damping};
 use crate::lattice::Lattice;
@@ -94,6 +94,7 @@ pub struct Model {
     /// Dissipation banked when records were restarted (J).
     dissipated_banked: f64,
     fit_mode: FitWeight,
+    damaged_shear: DamagedShear,
     pub(crate) bc: Boundary,
     dt: f64,
     dt_crit: f64,
@@ -153,6 +154,7 @@ impl Model {
             cut: 0,
             dissipated_banked: 0.0,
             fit_mode: FitWeight::Fade,
+            damaged_shear: DamagedShear::SameRatio,
             bc: Boundary::new(n),
             dt: 0.5 * dt_crit,
             dt_crit,
@@ -491,6 +493,7 @@ impl Model {
             breakable,
             recs,
             fit_mode,
+            damaged_shear,
             ..
         } = self;
         let (kn, ks, shear, mass, dt, t) = (micro.kn, micro.ks, *shear, micro.mass, *dt, *time);
@@ -505,6 +508,7 @@ impl Model {
                     recs: RecPtr(recs.as_mut_ptr()),
                     dt,
                     fit: *fit_mode,
+                    shear_damage: *damaged_shear,
                 }),
                 _ => None,
             },
@@ -656,6 +660,7 @@ impl Model {
             ..
         } = self;
         let (kn, ks, shear, var) = (micro.kn, micro.ks, *shear, *law_var);
+        let ds = self.damaged_shear;
         let with_law = law.is_some() && !recs.is_empty();
         let banked = self.dissipated_banked;
         pool.install(|| {
@@ -674,7 +679,7 @@ impl Model {
             let stored = chunked_sum(lat.num_bonds(), |b| {
                 let k = bond_kin(lat, shear, u, eps, b);
                 if with_law && breakable[b] != 0 && recs[b].started {
-                    stored_energy(var, kn, ks, &k, &recs[b].state)
+                    stored_energy(var, ds, kn, ks, &k, &recs[b].state)
                 } else if broken[b] != 0 {
                     broken_response(kn, &k).stored
                 } else {
@@ -695,7 +700,7 @@ impl Model {
                             return recs[b].work;
                         }
                         let k = bond_kin(lat, shear, u, eps, b);
-                        recs[b].work - stored_energy(var, kn, ks, &k, &recs[b].state)
+                        recs[b].work - stored_energy(var, ds, kn, ks, &k, &recs[b].state)
                     })
             } else {
                 banked
@@ -903,6 +908,14 @@ impl Model {
     }
     pub fn fit_weight(&self) -> FitWeight {
         self.fit_mode
+    }
+
+    /// How a softening bond's shear spring follows its damage (see [`DamagedShear`]).
+    pub fn set_damaged_shear(&mut self, d: DamagedShear) {
+        self.damaged_shear = d;
+    }
+    pub fn damaged_shear(&self) -> DamagedShear {
+        self.damaged_shear
     }
 
     pub fn set_law_variable(&mut self, v: LawVariable) {
@@ -1377,6 +1390,7 @@ pub(crate) struct LawCtx<'a> {
     pub recs: RecPtr,
     pub dt: f64,
     pub fit: FitWeight,
+    pub shear_damage: DamagedShear,
 }
 
 /// How a damaged bond's weight in the particles' strain fit follows its damage.
@@ -1457,7 +1471,7 @@ pub(crate) fn bond_pass(
             if c.breakable[b] != 0 {
                 // SAFETY: bond b's record is only touched by this iteration (see RecPtr).
                 let rec = unsafe { &mut *c.recs.0.add(b) };
-                let (r, now) = law_response(c.law, c.var, kn, ks, c.dt, k, rec);
+                let (r, now) = law_response(c.law, c.var, c.shear_damage, kn, ks, c.dt, k, rec);
                 let du = || {
                     let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
                     [u[j][0] - u[i][0], u[j][1] - u[i][1], u[j][2] - u[i][2]]

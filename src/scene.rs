@@ -8,7 +8,7 @@
 
 use crate::boundary::Prescribed;
 use crate::error::{check_positive, Error, Result};
-use crate::fracture::{Breakable, LawVariable};
+use crate::fracture::{Breakable, DamagedShear, LawVariable};
 use crate::lattice::Lattice;
 use crate::law::{LawKind, MaterialLawInputs, RateParams};
 use crate::material::{AlphaConvention, Material};
@@ -77,6 +77,7 @@ pub struct PmmaConfig {
     pub rate_window: RateWindow,
     pub alpha: AlphaConvention,
     pub law_variable: LawVariable,
+    pub damaged_shear: DamagedShear,
     pub fit_weight: FitWeight,
     pub fit_update: FitUpdate,
     pub breakable: BreakableSet,
@@ -110,6 +111,7 @@ impl PmmaConfig {
             rate_window: RateWindow::ShearCrossing,
             alpha: AlphaConvention::Model,
             law_variable: LawVariable::Normal,
+            damaged_shear: DamagedShear::SameRatio,
             fit_weight: FitWeight::Fade,
             fit_update: FitUpdate::Freeze,
             breakable: BreakableSet::Paper,
@@ -213,6 +215,7 @@ pub fn build(cfg: &PmmaConfig) -> Result<(Model, f64)> {
     let mut m = Model::new(lat, cfg.material, cfg.alpha)?;
     m.set_threads(cfg.threads)?;
     m.set_law_variable(cfg.law_variable);
+    m.set_damaged_shear(cfg.damaged_shear);
     m.set_fit_weight(cfg.fit_weight);
     m.set_fit_update(cfg.fit_update)?;
     let y_mid = 0.5 * (ny - 1) as f64 * d;

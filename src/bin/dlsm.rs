@@ -41,6 +41,8 @@ options:
   --dt-us X | --dt-frac F     time step in us, or as a fraction of the critical step (default 0.9)
   --max-time-us T             longest simulated time per run (default 250)
   --law-variable normal|norm  the law's u: normal elongation or |normal + shear| (default normal)
+  --damaged-shear same|squared a softening bond's shear spring: scaled like its normal one
+                              (same, default), or once more by its damage when k_s < 0
   --breakable paper|plane|all bonds that may break: the paper's choice (crack plane up to 0.14 mm,
                               all at 0.16 mm), the crack plane, or all (default paper)
   --fit-weight binary|fade    a damaged bond's weight in the strain fit (default fade)
@@ -286,7 +288,7 @@ mod pmma {
     use dlsm::report::{self, FieldGrid, Run};
     use dlsm::scene::{self, BreakableSet, Event, PmmaConfig, PmmaResult, TimeStep};
     use dlsm::vtk;
-    use dlsm::{ErrorKind, FitUpdate, FitWeight, LawKind, LawVariable};
+    use dlsm::{DamagedShear, ErrorKind, FitUpdate, FitWeight, LawKind, LawVariable};
     use std::fs::{self, OpenOptions};
     use std::io::Write;
     use std::path::{Path, PathBuf};
@@ -320,6 +322,7 @@ mod pmma {
         "dt-frac",
         "max-time-us",
         "law-variable",
+        "damaged-shear",
         "breakable",
         "fit-weight",
         "fit-update",
@@ -524,6 +527,15 @@ mod pmma {
                 ))
             }
         };
+        let damaged_shear = match o.str("damaged-shear", "same") {
+            "same" => DamagedShear::SameRatio,
+            "squared" => DamagedShear::NegativeSquared,
+            other => {
+                return Err(format!(
+                    "--damaged-shear must be same or squared, got `{other}`"
+                ))
+            }
+        };
         let breakable = match o.str("breakable", "paper") {
             "paper" => BreakableSet::Paper,
             "plane" => BreakableSet::Plane,
@@ -608,6 +620,7 @@ mod pmma {
         }
         base.material = dlsm::Material::pmma();
         base.law_variable = law_variable;
+        base.damaged_shear = damaged_shear;
         base.fit_weight = fit_weight;
         base.fit_update = fit_update;
         base.breakable = breakable;

@@ -17,7 +17,7 @@ commands:
   bench    ms per step of the full step (normal + multi-body shear + RD-F law, fracture on) on
            the PMMA plate at given sizes and thread counts, interleaved; static preload time
            --sizes NXxNYxNZ[,...] (default 320x160x1,320x160x10) --threads N[,...] (default 1,2)
-           --steps N (default 20) --rounds R (default 3) --csv FILE
+           --steps N (default 20) --rounds R (default 3) --csv FILE --no-static (skip the preload)
   pmma     the paper's PMMA strip tests: crack speed against stored energy for each law and load;
            prints a table, writes DIR/pmma.csv, DIR/pmma_extra.csv, DIR/tip_<law>_<delta>.csv and
            PNG charts (`dlsm pmma --help` for the options)
@@ -121,7 +121,11 @@ impl Opts {
 /// `dlsm bench`: the full step on the PMMA plate (RD-F, fracture on, after the static stage).
 fn bench(args: &[String]) -> std::result::Result<(), String> {
     use std::io::Write;
-    let o = Opts::parse(args, &["sizes", "threads", "steps", "rounds", "csv"])?;
+    let o = Opts::parse_with_flags(
+        args,
+        &["sizes", "threads", "steps", "rounds", "csv"],
+        &["no-static"],
+    )?;
     let sizes: Vec<[usize; 3]> = o
         .str("sizes", "320x160x1,320x160x10")
         .split(',')
@@ -165,8 +169,14 @@ fn bench(args: &[String]) -> std::result::Result<(), String> {
         let (mut m, _) = scene::build(&cfg).map_err(|e| e.to_string())?;
         let t = std::time::Instant::now();
         m.set_fracture(false).map_err(|e| e.to_string())?;
-        m.static_solve(1e-8, 50_000).map_err(|e| e.to_string())?;
-        let static_s = t.elapsed().as_secs_f64();
+        // Without the preload the loaded rows start a wave from the affine initial guess: the
+        // step costs the same.
+        let static_s = if o.flag("no-static") {
+            f64::NAN
+        } else {
+            m.static_solve(1e-8, 50_000).map_err(|e| e.to_string())?;
+            t.elapsed().as_secs_f64()
+        };
         m.set_dt(0.9 * m.critical_dt()).map_err(|e| e.to_string())?;
         m.set_fracture(true).map_err(|e| e.to_string())?;
         m.step(2).map_err(|e| e.to_string())?;

@@ -384,6 +384,26 @@ impl Model {
         self.pool.install(|| strain::fit_inverses(lat, w, inv, ok));
     }
 
+    /// Fill `eps` with the particle strains of displacements `u` (nothing for two-body shear).
+    fn strains_of(&mut self, u: &[[f64; 3]]) {
+        let Model {
+            lat,
+            fit_w,
+            fit_frozen,
+            fit_inv,
+            fit_ok,
+            eps,
+            shear,
+            pool,
+            ..
+        } = self;
+        let fit = FitData {
+            weight: fit_w,
+            frozen: fit_frozen,
+        };
+        pool.install(|| fit_strains(lat, *shear, fit, fit_inv, fit_ok, u, eps));
+    }
+
     fn update_strain_of_u(&mut self) {
         let (lat, inv, ok, u, eps) = (
             &self.lat,
@@ -642,12 +662,9 @@ impl Model {
 
     /// (stored, dissipated) energy of all bonds at displacements `u` with the current records.
     fn bond_energies_of(&mut self, u: &[[f64; 3]]) -> (f64, f64) {
+        self.strains_of(u);
         let Model {
             lat,
-            fit_w,
-            fit_frozen,
-            fit_inv,
-            fit_ok,
             eps,
             micro,
             shear,
@@ -664,18 +681,6 @@ impl Model {
         let with_law = law.is_some() && !recs.is_empty();
         let banked = self.dissipated_banked;
         pool.install(|| {
-            fit_strains(
-                lat,
-                shear,
-                FitData {
-                    weight: fit_w,
-                    frozen: fit_frozen,
-                },
-                fit_inv,
-                fit_ok,
-                u,
-                eps,
-            );
             let stored = chunked_sum(lat.num_bonds(), |b| {
                 let k = bond_kin(lat, shear, u, eps, b);
                 if with_law && breakable[b] != 0 && recs[b].started {
@@ -713,12 +718,9 @@ impl Model {
     /// displacements.
     pub fn bond_energy_beyond_x(&mut self, x: f64) -> f64 {
         let u = self.u.clone();
+        self.strains_of(&u);
         let Model {
             lat,
-            fit_w,
-            fit_frozen,
-            fit_inv,
-            fit_ok,
             eps,
             micro,
             shear,
@@ -728,18 +730,6 @@ impl Model {
         } = self;
         let (kn, ks, shear) = (micro.kn, micro.ks, *shear);
         pool.install(|| {
-            fit_strains(
-                lat,
-                shear,
-                FitData {
-                    weight: fit_w,
-                    frozen: fit_frozen,
-                },
-                fit_inv,
-                fit_ok,
-                &u,
-                eps,
-            );
             chunked_sum(lat.num_bonds(), |b| {
                 let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
                 if 0.5 * (lat.pos[i][0] + lat.pos[j][0]) <= x || broken[b] != 0 {
@@ -754,35 +744,17 @@ impl Model {
     /// undamaged, damaged, broken) at the current displacements, for diagnostics (J).
     pub fn energy_breakdown(&mut self) -> [f64; 4] {
         let u = self.u.clone();
+        self.strains_of(&u);
         let Model {
             lat,
-            fit_w,
-            fit_frozen,
-            fit_inv,
-            fit_ok,
             eps,
             micro,
             shear,
-            pool,
             broken,
             recs,
             ..
         } = self;
         let (kn, ks, shear) = (micro.kn, micro.ks, *shear);
-        pool.install(|| {
-            fit_strains(
-                lat,
-                shear,
-                FitData {
-                    weight: fit_w,
-                    frozen: fit_frozen,
-                },
-                fit_inv,
-                fit_ok,
-                &u,
-                eps,
-            );
-        });
         let mut out = [0.0; 4];
         for b in 0..lat.num_bonds() {
             let k = bond_kin(lat, shear, &u, eps, b);
@@ -952,12 +924,9 @@ impl Model {
         let u = self.u.clone();
         let (_, d) = self.bond_energies_of(&u);
         self.dissipated_banked = d;
+        self.strains_of(&u);
         let Model {
             lat,
-            fit_w,
-            fit_frozen,
-            fit_inv,
-            fit_ok,
             eps,
             micro,
             shear,
@@ -970,18 +939,6 @@ impl Model {
         } = self;
         let (kn, ks, shear, var) = (micro.kn, micro.ks, *shear, *law_var);
         pool.install(|| {
-            fit_strains(
-                lat,
-                shear,
-                FitData {
-                    weight: fit_w,
-                    frozen: fit_frozen,
-                },
-                fit_inv,
-                fit_ok,
-                &u,
-                eps,
-            );
             recs.par_iter_mut()
                 .enumerate()
                 .with_min_len(2048)

@@ -740,42 +740,6 @@ impl Model {
         })
     }
 
-    /// Stored energy split into (normal springs, shear springs, by bond state: intact
-    /// undamaged, damaged, broken) at the current displacements, for diagnostics (J).
-    pub fn energy_breakdown(&mut self) -> [f64; 4] {
-        let u = self.u.clone();
-        self.strains_of(&u);
-        let Model {
-            lat,
-            eps,
-            micro,
-            shear,
-            broken,
-            recs,
-            ..
-        } = self;
-        let (kn, ks, shear) = (micro.kn, micro.ks, *shear);
-        let mut out = [0.0; 4];
-        for b in 0..lat.num_bonds() {
-            let k = bond_kin(lat, shear, &u, eps, b);
-            let d = if recs.is_empty() {
-                1.0
-            } else {
-                crate::fracture::secant_ratio(kn, &recs[b].state)
-            };
-            let us2 = k.us[0] * k.us[0] + k.us[1] * k.us[1] + k.us[2] * k.us[2];
-            if broken[b] != 0 {
-                out[2] += 0.5 * kn * k.un.min(0.0).powi(2);
-            } else if d < 1.0 {
-                out[1] += 0.5 * d * ks * us2;
-                out[3] += 0.5 * d * kn * k.un * k.un;
-            } else {
-                out[0] += 0.5 * kn * k.un * k.un + 0.5 * ks * us2;
-            }
-        }
-        out
-    }
-
     /// Heap bytes held by the model's arrays (lattice, state, records, scratch).
     pub fn memory_bytes(&self) -> usize {
         fn v<T>(x: &Vec<T>) -> usize {
@@ -922,9 +886,9 @@ impl Model {
     /// what they had dissipated.
     fn start_records(&mut self) {
         let u = self.u.clone();
+        // bond_energies_of leaves the strains of `u` in eps for the records below.
         let (_, d) = self.bond_energies_of(&u);
         self.dissipated_banked = d;
-        self.strains_of(&u);
         let Model {
             lat,
             eps,

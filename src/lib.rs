@@ -17,6 +17,8 @@ pub mod fracture;
 /// cbindgen:ignore
 pub mod integrator;
 /// cbindgen:ignore
+mod kernel;
+/// cbindgen:ignore
 pub mod lattice;
 /// cbindgen:ignore
 pub mod material;

@@ -1,5 +1,7 @@
 //! The simulation state of one lattice: displacements, velocities, boundary conditions and
-//! the time step. Each step runs three passes over flat arrays:
+//! the time step. The multi-body step runs the per-particle kernel of `kernel` (strain, shear
+//! stress, force + integrate, with a sparse pass for the law bonds between). The other shear
+//! models, the static solve and the inspection functions use the per-bond reference passes:
 //!   1. per particle: least-squares strain (multi-body shear only);
 //!   2. per bond: the bond force, written to the bond's own slot;
 //!   3. per particle: gather the forces of its bonds in a fixed order, then integrate.
@@ -13,6 +15,7 @@ use crate::fracture::{
     stored_energy, BondRecord, Breakable, BrokenBond, DamagedShear, LawVariable,
 };
 use crate::integrator::{critical_dt, free_velocity, Damping};
+use crate::kernel::{self, Classify, Kernel};
 use crate::lattice::Lattice;
 use crate::law::CohesiveLaw;
 use crate::material::{AlphaConvention, Material, MicroParams};
@@ -56,6 +59,7 @@ pub struct SolveInfo {
     pub relative_residual: f64,
 }
 
+#[derive(Clone)]
 pub struct Model {
     pub(crate) lat: Lattice,
     mat: Material,
@@ -78,6 +82,9 @@ pub struct Model {
     fit_ok: Vec<bool>,
     bond_f: Vec<[f64; 3]>,
     scratch: Scratch,
+    /// The multi-body step's per-particle kernel state (classification, M_p).
+    kern: Kernel,
+    reference_kernel: bool,
     /// 1 for a bond broken by the law or cut by a pre-crack.
     pub(crate) broken: Vec<u8>,
     /// The cohesive law of breakable bonds (None: every bond elastic).
@@ -144,6 +151,8 @@ impl Model {
             fit_ok: vec![false; n],
             bond_f: vec![[0.0; 3]; nb],
             scratch: Scratch::default(),
+            kern: Kernel::new(),
+            reference_kernel: false,
             broken: vec![0; nb],
             law: None,
             law_var: LawVariable::Normal,
@@ -382,6 +391,7 @@ impl Model {
     pub(crate) fn refresh_fit(&mut self) {
         let (lat, w, inv, ok) = (&self.lat, &self.fit_b, &mut self.fit_inv, &mut self.fit_ok);
         self.pool.install(|| strain::fit_inverses(lat, w, inv, ok));
+        self.kern.dirty = true;
     }
 
     /// Fill `eps` with the particle strains of displacements `u` (nothing for two-body shear).
@@ -485,7 +495,26 @@ impl Model {
         Ok(())
     }
 
+    /// Use the per-bond reference passes (bond forces, then a gather) instead of the
+    /// per-particle kernel for the multi-body step: slower, kept to check the kernel against.
+    #[doc(hidden)]
+    pub fn set_reference_kernel(&mut self, on: bool) {
+        self.reference_kernel = on;
+    }
+
     fn step_once(&mut self) -> Result<()> {
+        let use_kernel = self.shear == ShearModel::MultiBody && !self.reference_kernel;
+        if use_kernel && self.kern.dirty {
+            let law_on = self.law.is_some() && self.fracture_on;
+            let c = Classify {
+                broken: &self.broken,
+                fit_w: &self.fit_w,
+                fit_ok: &self.fit_ok,
+                law_breakable: law_on.then_some(&self.breakable[..]),
+                fit_inv: &self.fit_inv,
+            };
+            self.kern.rebuild(&self.lat, &c);
+        }
         let Model {
             lat,
             fit_w,
@@ -506,6 +535,7 @@ impl Model {
             time,
             damping,
             scratch,
+            kern,
             broken,
             law,
             law_var,
@@ -519,87 +549,79 @@ impl Model {
         let (kn, ks, shear, mass, dt, t) = (micro.kn, micro.ks, *shear, micro.mass, *dt, *time);
         let limit = UNSTABLE_STEP_FRACTION * lat.spacing;
         let damping = *damping;
-        let mode = PassMode::Dynamic {
-            law: match law {
-                Some(l) if *fracture_on => Some(LawCtx {
-                    law: l,
-                    var: *law_var,
-                    breakable,
-                    recs: RecPtr(recs.as_mut_ptr()),
-                    dt,
-                    fit: *fit_mode,
-                    shear_damage: *damaged_shear,
-                }),
-                _ => None,
-            },
+        let active_law = if *fracture_on { law.as_ref() } else { None };
+        let fit = FitData {
+            weight: fit_w,
+            frozen: fit_frozen,
         };
         let mut newly_broken = Vec::new();
+        scratch.u_new.resize(u.len(), [0.0; 3]);
         let partial: Vec<(f64, f64, bool)> = pool.install(|| {
-            fit_strains(
-                lat,
-                shear,
-                FitData {
-                    weight: fit_w,
-                    frozen: fit_frozen,
-                },
-                fit_inv,
-                fit_ok,
-                u,
-                eps,
-            );
-            newly_broken = bond_pass(
-                lat, shear, kn, ks, u, eps, fit_w, fit_inv, broken, &mode, scratch, bond_f,
-            );
-            // Check first, apply after: an unstable step must not leave non-finite state.
-            u.par_chunks_mut(CHUNK)
-                .zip(v.par_chunks_mut(CHUNK))
-                .zip(v_prev.par_chunks_mut(CHUNK))
-                .enumerate()
-                .map(|(c, ((uc, vc), vpc))| {
-                    let mut w_ext = 0.0;
-                    let mut w_damp = 0.0;
-                    let mut bad = false;
-                    for k in 0..uc.len() {
-                        let p = c * CHUNK + k;
-                        let fi = gather(lat, bond_f, p);
-                        let fe = f_ext[p];
-                        for a in 0..3 {
-                            let dof = 3 * p + a;
-                            let v_old = vc[k][a];
-                            let (u_new, v_new) = if bc.is_prescribed(dof) {
-                                let un = bc.value_at(dof, t + dt);
-                                let vn = (un - uc[k][a]) / dt;
-                                // Reaction of the support: what keeps this DOF on its path.
-                                let reaction = mass * (vn - v_old) / dt - fi[a];
-                                w_ext += reaction * 0.5 * dt * (vn + v_old);
-                                (un, vn)
-                            } else {
-                                let ftot = fi[a] + fe[a];
-                                let vn = free_velocity(v_old, ftot, 1.0 / mass, dt, &damping);
-                                let vmid = 0.5 * (vn + v_old);
-                                w_ext += fe[a] * dt * vmid;
-                                w_damp += (ftot - mass * (vn - v_old) / dt) * dt * vmid;
-                                (uc[k][a] + dt * vn, vn)
-                            };
-                            if !(u_new.is_finite() && v_new.is_finite())
-                                || (u_new - uc[k][a]).abs() > limit
-                            {
-                                bad = true;
-                            }
-                            vpc[k][a] = v_old;
-                            vc[k][a] = v_new;
-                            uc[k][a] = u_new;
-                        }
-                    }
-                    (w_ext, w_damp, bad)
+            let integ = Integrate {
+                bc,
+                f_ext,
+                mass,
+                dt,
+                t,
+                limit,
+                damping,
+            };
+            if use_kernel {
+                // The per-particle kernel (see `kernel`).
+                kernel::strains(kern, lat, fit, fit_inv, fit_ok, u, eps);
+                if let Some(l) = active_law {
+                    let lp = kernel::LawPass {
+                        law: l,
+                        var: *law_var,
+                        shear_damage: *damaged_shear,
+                        fit_mode: *fit_mode,
+                        dt,
+                    };
+                    newly_broken = kernel::law_pass(
+                        kern, lat, &lp, kn, ks, u, eps, broken, fit_w, recs, bond_f,
+                    );
+                }
+                let bonds = kernel::Bonds {
+                    broken,
+                    fit,
+                    law_breakable: active_law.map(|_| &breakable[..]),
+                    law_out: bond_f,
+                };
+                kernel::stress(kern, lat, &bonds, ks, fit_inv, eps);
+                let kern = &*kern;
+                integ.run(u, &mut scratch.u_new, v, v_prev, |p, u| {
+                    kernel::force_at(kern, lat, &bonds, kn, u, p)
                 })
-                .collect()
+            } else {
+                let mode = PassMode::Dynamic {
+                    law: active_law.map(|l| LawCtx {
+                        law: l,
+                        var: *law_var,
+                        breakable,
+                        recs: RecPtr(recs.as_mut_ptr()),
+                        dt,
+                        fit: *fit_mode,
+                        shear_damage: *damaged_shear,
+                    }),
+                };
+                fit_strains(lat, shear, fit, fit_inv, fit_ok, u, eps);
+                newly_broken = bond_pass(
+                    lat, shear, kn, ks, u, eps, fit_w, fit_inv, broken, &mode, scratch, bond_f,
+                );
+                let bond_f = &*bond_f;
+                integ.run(u, &mut scratch.u_new, v, v_prev, |p, _| {
+                    gather(lat, bond_f, p)
+                })
+            }
         });
         let mut bad = false;
         for (we, wd, b) in partial {
             self.work_ext += we;
             self.work_damp += wd;
             bad |= b;
+        }
+        if !bad {
+            std::mem::swap(&mut self.u, &mut self.scratch.u_new);
         }
         // Bonds that broke at t_n leave the strain fit from the next step on.
         if !newly_broken.is_empty() {
@@ -608,14 +630,9 @@ impl Model {
         self.time += self.dt;
         self.steps += 1;
         if bad {
-            // Roll back to the last finite state so the caller never sees NaN.
-            for p in 0..self.u.len() {
-                for a in 0..3 {
-                    let un = self.u[p][a] - self.dt * self.v[p][a];
-                    self.u[p][a] = if un.is_finite() { un } else { 0.0 };
-                    self.v[p][a] = self.v_prev[p][a];
-                }
-            }
+            // Roll back to the last finite state so the caller never sees NaN: u was not
+            // replaced, v returns to its value at the start of the step.
+            self.v.copy_from_slice(&self.v_prev);
             self.time -= self.dt;
             self.steps -= 1;
             return Err(Error::numerical(format!(
@@ -769,10 +786,12 @@ impl Model {
             + v(&self.bond_f)
             + v(&self.scratch.q)
             + v(&self.scratch.m)
+            + v(&self.scratch.u_new)
             + v(&self.broken)
             + v(&self.breakable)
             + v(&self.recs)
             + v(&self.log)
+            + self.kern.bytes()
             + self.bc.kind.capacity()
             + 8 * (self.bc.u0.capacity() + self.bc.vel.capacity() + self.bc.t0.capacity())
     }
@@ -793,6 +812,7 @@ impl Model {
             self.recs = vec![BondRecord::default(); self.num_bonds()];
         }
         self.law = Some(law);
+        self.kern.dirty = true;
         if self.fracture_on {
             self.start_records();
         }
@@ -870,6 +890,7 @@ impl Model {
                 "set a cohesive law before switching fracture on",
             ));
         }
+        self.kern.dirty = true;
         if on && !self.fracture_on {
             self.fracture_on = true;
             self.start_records();
@@ -933,6 +954,7 @@ impl Model {
         for b in 0..self.num_bonds() {
             self.breakable[b] = which.admits(&self.lat, b) as u8;
         }
+        self.kern.dirty = true;
         if self.fracture_on {
             self.start_records();
         }
@@ -985,6 +1007,7 @@ impl Model {
             }
         }
         self.cut += count;
+        self.kern.dirty = true;
         self.refit_particles(&mut touched);
         Ok(count)
     }
@@ -996,6 +1019,8 @@ impl Model {
             let (i, j) = (self.lat.bond_i[b] as usize, self.lat.bond_j[b] as usize);
             let lost = self.fit_w[b] - ev.weight;
             self.fit_w[b] = ev.weight;
+            self.kern.mark_generic(i);
+            self.kern.mark_generic(j);
             touched.push(i);
             touched.push(j);
             match self.fit_update {
@@ -1257,6 +1282,93 @@ impl Model {
     }
 }
 
+/// The central-difference update of one step (prescribed DOFs follow their path, free DOFs
+/// their force), with the work of supports, external forces and damping.
+struct Integrate<'a> {
+    bc: &'a Boundary,
+    f_ext: &'a [[f64; 3]],
+    mass: f64,
+    dt: f64,
+    t: f64,
+    limit: f64,
+    damping: Damping,
+}
+
+impl Integrate<'_> {
+    /// One step from displacements `u` into `u_new` (so every force reads the old
+    /// neighbours), v updated in place and its old value kept in `v_prev`; internal force of
+    /// particle p is `force(p, u)`. Returns per chunk (external work, damping work, unstable).
+    fn run<F>(
+        &self,
+        u: &[[f64; 3]],
+        u_new: &mut [[f64; 3]],
+        v: &mut [[f64; 3]],
+        v_prev: &mut [[f64; 3]],
+        force: F,
+    ) -> Vec<(f64, f64, bool)>
+    where
+        F: Fn(usize, &[[f64; 3]]) -> [f64; 3] + Sync,
+    {
+        let (bc, f_ext, mass, dt, t, limit, damping) = (
+            self.bc,
+            self.f_ext,
+            self.mass,
+            self.dt,
+            self.t,
+            self.limit,
+            &self.damping,
+        );
+        let damped = damping.local > 0.0 || damping.mass_proportional > 0.0;
+        u_new
+            .par_chunks_mut(CHUNK)
+            .zip(v.par_chunks_mut(CHUNK))
+            .zip(v_prev.par_chunks_mut(CHUNK))
+            .enumerate()
+            .map(|(c, ((unc, vc), vpc))| {
+                let mut w_ext = 0.0;
+                let mut w_damp = 0.0;
+                let mut bad = false;
+                for k in 0..unc.len() {
+                    let p = c * CHUNK + k;
+                    let fi = force(p, u);
+                    let fe = f_ext[p];
+                    let up = &u[p];
+                    for a in 0..3 {
+                        let dof = 3 * p + a;
+                        let v_old = vc[k][a];
+                        let (u_new, v_new) = if bc.is_prescribed(dof) {
+                            let un = bc.value_at(dof, t + dt);
+                            let vn = (un - up[a]) / dt;
+                            // Reaction of the support: what keeps this DOF on its path.
+                            let reaction = mass * (vn - v_old) / dt - fi[a];
+                            w_ext += reaction * 0.5 * dt * (vn + v_old);
+                            (un, vn)
+                        } else {
+                            let ftot = fi[a] + fe[a];
+                            let vn = free_velocity(v_old, ftot, 1.0 / mass, dt, damping);
+                            let vmid = 0.5 * (vn + v_old);
+                            w_ext += fe[a] * dt * vmid;
+                            if damped {
+                                w_damp += (ftot - mass * (vn - v_old) / dt) * dt * vmid;
+                            }
+                            (up[a] + dt * vn, vn)
+                        };
+                        if !(u_new.is_finite() && v_new.is_finite())
+                            || (u_new - up[a]).abs() > limit
+                        {
+                            bad = true;
+                        }
+                        vpc[k][a] = v_old;
+                        vc[k][a] = v_new;
+                        unc[k][a] = u_new;
+                    }
+                }
+                (w_ext, w_damp, bad)
+            })
+            .collect()
+    }
+}
+
 /// Particle strains for `u` when the shear model needs them (the two-body spring does not).
 #[allow(clippy::too_many_arguments)]
 fn fit_strains(
@@ -1287,12 +1399,14 @@ fn bond_kin(
 }
 
 /// Scratch arrays of the force passes.
-#[derive(Default)]
+#[derive(Clone, Default)]
 pub(crate) struct Scratch {
     /// Bond shear force vector s k_s u_s (N), pass 2.
     pub q: Vec<[f64; 3]>,
     /// M_p = T_p B_p^-1 (row-major 3x3) of the energy-consistent multi-body spring, pass 3.
     pub m: Vec<[f64; 9]>,
+    /// The displacements a step writes (then swapped with the model's).
+    pub u_new: Vec<[f64; 3]>,
 }
 
 /// How pass 2 treats bonds.

@@ -302,6 +302,82 @@ fn fracturing_run_is_bit_identical_for_1_2_3_threads() {
     assert_eq!(a, run(3));
 }
 
+/// The per-particle kernel of the multi-body step against the per-bond reference passes,
+/// from the same states of a fracturing run (law bonds, breaks, fading fit weights, a
+/// pre-crack, free faces, the one-layer case): each step agrees to rounding. (Whole
+/// trajectories do not: the law's thresholds turn rounding into O(1) differences later.)
+#[test]
+fn per_particle_kernel_matches_the_per_bond_reference() {
+    for (nz, all) in [(3, false), (1, true), (2, true)] {
+        let mut n = notched(nz, LawKind::RdF, 3.0, |m| {
+            m.set_reference_kernel(true);
+            perturb(m, 1e-11, 7);
+            if nz == 1 {
+                // One layer: out-of-plane motion has only the negative shear stiffness, so it
+                // is held (as the PMMA scene does).
+                for p in 0..m.num_particles() {
+                    m.prescribe(p, 2, Prescribed::Value(0.0)).unwrap();
+                }
+            }
+        });
+        if all {
+            n.m.set_breakable(Breakable::All).unwrap();
+        }
+        let mut worst = 0.0f64;
+        let mut checked_damaged = 0;
+        for _ in 0..30 {
+            // Every bond breakable runs away in the end (the open stability problem at the
+            // paper's highest load): compare up to there.
+            if let Err(e) = n.m.step(50) {
+                println!("nz = {nz}: stopped at {} broken: {e:?}", n.m.num_broken());
+                break;
+            }
+            let mut k = n.m.clone();
+            k.set_reference_kernel(false);
+            for _ in 0..3 {
+                assert_eq!(k.step(1).is_ok(), n.m.step(1).is_ok());
+            }
+            let (a, b) = (k.displacements(), n.m.displacements());
+            let scale = b.iter().flatten().fold(0.0f64, |s, x| s.max(x.abs()));
+            let diff = a
+                .iter()
+                .flatten()
+                .zip(b.iter().flatten())
+                .fold(0.0f64, |s, (x, y)| s.max((x - y).abs()));
+            worst = worst.max(diff / scale);
+            assert_eq!(k.broken_log().len(), n.m.broken_log().len(), "nz = {nz}");
+            let (ek, er) = (k.energies(), n.m.energies());
+            assert!(
+                (ek.dissipated - er.dissipated).abs()
+                    <= 1e-9 * er.elastic.abs().max(er.dissipated.abs()),
+                "nz = {nz}: dissipated {:e} vs {:e} (elastic {:e})",
+                ek.dissipated,
+                er.dissipated,
+                er.elastic
+            );
+            if n.m.energies().dissipated > 0.0 {
+                checked_damaged += 1;
+            }
+        }
+        assert!(
+            n.m.num_broken() > 3,
+            "nz = {nz}: too little fracture to test the law path"
+        );
+        assert!(
+            checked_damaged > 5,
+            "nz = {nz}: too few damaged states checked"
+        );
+        assert!(
+            worst < 1e-12,
+            "nz = {nz}: kernel and reference differ by {worst:e} (relative)"
+        );
+        println!(
+            "nz = {nz}: {} broken, max relative difference per 3 steps {worst:.2e}",
+            n.m.num_broken()
+        );
+    }
+}
+
 #[allow(dead_code)]
 fn unused() {
     let _ = rel(1.0, 1.0);

@@ -49,6 +49,8 @@ pub(crate) struct Kernel {
     pub law_bonds: Vec<u32>,
     /// Flags and law list must be rebuilt before the next step.
     pub dirty: bool,
+    /// Whether the flags were built with the law active (law bonds sent down the generic path).
+    pub built_law_on: bool,
 }
 
 #[derive(Clone, Copy, Default)]
@@ -173,6 +175,7 @@ impl Kernel {
             );
         }
         self.dirty = false;
+        self.built_law_on = c.law_breakable.is_some();
     }
 
     /// Send particle p down the generic path from now on.
@@ -609,6 +612,9 @@ pub(crate) struct Bonds<'a> {
     pub law_breakable: Option<&'a [u8]>,
     /// [f_n (N), shear scale, 0] of each law bond, written by the law pass.
     pub law_out: &'a [[f64; 3]],
+    /// Broken bonds resist closing (compression-only contact, the dynamic step) or carry
+    /// nothing (the linear operator of the static solve).
+    pub contact: bool,
 }
 
 impl Bonds<'_> {
@@ -673,7 +679,11 @@ fn generic_force(
         let du = sub(&u[o], &u[p]);
         let un = s * (du[0] * n[0] + du[1] * n[1] + du[2] * n[2]);
         let fnorm = if bonds.broken[b] != 0 {
-            kn * un.min(0.0)
+            if bonds.contact {
+                kn * un.min(0.0)
+            } else {
+                0.0
+            }
         } else if bonds.is_law_bond(b) {
             bonds.law_out[b][0]
         } else {

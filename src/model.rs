@@ -433,6 +433,53 @@ impl Model {
     /// Internal force on every particle for displacements `u` (linear elastic springs).
     /// Uses `eps` and `bond_f` as scratch.
     fn internal_forces_of(&mut self, u: &[[f64; 3]], out: &mut [[f64; 3]]) {
+        if self.uses_kernel() {
+            // The linear operator through the per-particle kernel: no law, broken bonds open.
+            self.ensure_kernel(false);
+            let Model {
+                lat,
+                fit_w,
+                fit_frozen,
+                fit_inv,
+                fit_ok,
+                eps,
+                bond_f,
+                micro,
+                pool,
+                kern,
+                broken,
+                ..
+            } = self;
+            let (kn, ks) = (micro.kn, micro.ks);
+            let fit = FitData {
+                weight: fit_w,
+                frozen: fit_frozen,
+            };
+            let bonds = kernel::Bonds {
+                broken,
+                fit,
+                law_breakable: None,
+                law_out: bond_f,
+                contact: false,
+            };
+            pool.install(|| {
+                kernel::strains(kern, lat, fit, fit_inv, fit_ok, u, eps);
+                kernel::stress(kern, lat, &bonds, ks, fit_inv, eps);
+                let kern = &*kern;
+                out.par_chunks_mut(CHUNK).enumerate().for_each(|(c, oc)| {
+                    for (i, f) in oc.iter_mut().enumerate() {
+                        *f = kernel::force_at(kern, lat, &bonds, kn, u, c * CHUNK + i);
+                    }
+                });
+            });
+            return;
+        }
+        self.reference_forces_of(u, out);
+    }
+
+    /// `internal_forces_of` by the per-bond reference passes (leaves each bond's force in
+    /// `bond_f`).
+    fn reference_forces_of(&mut self, u: &[[f64; 3]], out: &mut [[f64; 3]]) {
         let Model {
             lat,
             fit_w,
@@ -502,10 +549,14 @@ impl Model {
         self.reference_kernel = on;
     }
 
-    fn step_once(&mut self) -> Result<()> {
-        let use_kernel = self.shear == ShearModel::MultiBody && !self.reference_kernel;
-        if use_kernel && self.kern.dirty {
-            let law_on = self.law.is_some() && self.fracture_on;
+    fn uses_kernel(&self) -> bool {
+        self.shear == ShearModel::MultiBody && !self.reference_kernel
+    }
+
+    /// Rebuild the kernel's classification when the bonds changed or the law's activity differs
+    /// from what it was built for.
+    fn ensure_kernel(&mut self, law_on: bool) {
+        if self.kern.dirty || self.kern.built_law_on != law_on {
             let c = Classify {
                 broken: &self.broken,
                 fit_w: &self.fit_w,
@@ -514,6 +565,13 @@ impl Model {
                 fit_inv: &self.fit_inv,
             };
             self.kern.rebuild(&self.lat, &c);
+        }
+    }
+
+    fn step_once(&mut self) -> Result<()> {
+        let use_kernel = self.uses_kernel();
+        if use_kernel {
+            self.ensure_kernel(self.law.is_some() && self.fracture_on);
         }
         let Model {
             lat,
@@ -586,6 +644,7 @@ impl Model {
                     fit,
                     law_breakable: active_law.map(|_| &breakable[..]),
                     law_out: bond_f,
+                    contact: true,
                 };
                 kernel::stress(kern, lat, &bonds, ks, fit_inv, eps);
                 let kern = &*kern;
@@ -1269,7 +1328,7 @@ impl Model {
     pub fn bond_forces(&mut self) -> Vec<[f64; 3]> {
         let u = self.u.clone();
         let mut out = vec![[0.0; 3]; u.len()];
-        self.internal_forces_of(&u, &mut out);
+        self.reference_forces_of(&u, &mut out);
         self.bond_f.clone()
     }
 

@@ -380,9 +380,46 @@ fn analyse_branching(m: &Model, y_mid: f64, tip: &[TipSample]) -> Branching {
     out
 }
 
+/// Static solutions kept between runs of the same plate. The static stage (fracture off, the
+/// pre-crack open) is linear in Delta and does not depend on the law, so a run that differs from
+/// an earlier one only in load, law or dynamic settings starts its solve from the scaled
+/// earlier solution, and converges in a few iterations instead of over a thousand.
+#[derive(Default)]
+pub struct StaticCache {
+    entries: Vec<(String, f64, Vec<[f64; 3]>)>,
+}
+
+impl StaticCache {
+    /// What the static solution depends on besides Delta.
+    fn key(cfg: &PmmaConfig) -> String {
+        format!(
+            "{:?}",
+            (
+                cfg.spacing,
+                cfg.layers,
+                cfg.length,
+                cfg.height,
+                cfg.crack_length,
+                cfg.material,
+                cfg.alpha,
+            )
+        )
+    }
+}
+
 /// Run one load: static preload (fracture off), then dynamics with fracture on until the tip
 /// reaches the far edge, arrests, the run turns unstable, or `max_time` passes.
 pub fn run(cfg: &PmmaConfig, observer: &mut dyn FnMut(Event)) -> Result<PmmaResult> {
+    run_cached(cfg, &mut StaticCache::default(), observer)
+}
+
+/// `run`, starting the static solve from a cached solution of the same plate when there is one
+/// (and caching this run's).
+pub fn run_cached(
+    cfg: &PmmaConfig,
+    cache: &mut StaticCache,
+    observer: &mut dyn FnMut(Event),
+) -> Result<PmmaResult> {
     let t_start = Instant::now();
     let (mut m, y_mid) = build(cfg)?;
     let d = cfg.spacing;
@@ -390,7 +427,19 @@ pub fn run(cfg: &PmmaConfig, observer: &mut dyn FnMut(Event)) -> Result<PmmaResu
     // Static stage.
     m.set_fracture(false)?;
     let ts = Instant::now();
+    let key = StaticCache::key(cfg);
+    let cached = cache.entries.iter().find(|e| e.0 == key);
+    if let Some((_, d0, u0)) = cached {
+        let s = cfg.delta / d0;
+        let guess: Vec<[f64; 3]> = u0.iter().map(|u| [s * u[0], s * u[1], s * u[2]]).collect();
+        m.set_displacements(&guess)?;
+    }
     let info = m.static_solve(1e-8, 50_000)?;
+    if cached.is_none() && cfg.delta != 0.0 {
+        cache
+            .entries
+            .push((key, cfg.delta, m.displacements().to_vec()));
+    }
     let static_wall_s = ts.elapsed().as_secs_f64();
     // Stored energy per unit crack area: the far half of the plate, where the crack has no say.
     let x_half = 0.5 * cfg.length;

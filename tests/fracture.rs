@@ -378,6 +378,37 @@ fn per_particle_kernel_matches_the_per_bond_reference() {
     }
 }
 
+/// The static solve's linear operator through the kernel against the per-bond reference
+/// (bond forces gathered by hand): cut and faded bonds carry nothing, no contact.
+#[test]
+fn kernel_linear_operator_matches_the_bond_forces() {
+    let mut n = notched(3, LawKind::RdF, 3.0, |m| perturb(m, 1e-9, 3));
+    n.m.step(1500).unwrap();
+    assert!(n.m.num_broken() > 0);
+    n.m.set_fracture(false).unwrap();
+    let f = n.m.internal_forces();
+    let bf = n.m.bond_forces();
+    let lat = n.m.lattice().clone();
+    let mut g = vec![[0.0f64; 3]; f.len()];
+    for b in 0..lat.num_bonds() {
+        let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
+        for a in 0..3 {
+            g[i][a] += bf[b][a];
+            g[j][a] -= bf[b][a];
+        }
+    }
+    let scale = g.iter().flatten().fold(0.0f64, |s, x| s.max(x.abs()));
+    let diff = f
+        .iter()
+        .flatten()
+        .zip(g.iter().flatten())
+        .fold(0.0f64, |s, (x, y)| s.max((x - y).abs()));
+    assert!(
+        scale > 0.0 && diff < 1e-12 * scale,
+        "difference {diff:e} of {scale:e}"
+    );
+}
+
 #[allow(dead_code)]
 fn unused() {
     let _ = rel(1.0, 1.0);

@@ -659,6 +659,8 @@ mod pmma {
         let _ = std::io::stdout().flush();
         let mut runs: Vec<Run> = Vec::new();
         let mut failures = 0usize;
+        // The static stage is linear in Delta: later loads start from the first one's solution.
+        let mut static_cache = scene::StaticCache::default();
         for &law in &laws {
             for &delta in &deltas {
                 let mut cfg = base.clone();
@@ -721,7 +723,7 @@ mod pmma {
                         }
                     }
                 };
-                let result = match scene::run(&cfg, &mut observer) {
+                let result = match scene::run_cached(&cfg, &mut static_cache, &mut observer) {
                     Ok(r) => r,
                     Err(e) if e.kind == ErrorKind::InvalidArgument => {
                         return Err(format!("{tag}: {e}"))

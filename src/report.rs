@@ -675,6 +675,134 @@ pub fn chart_field(
     root.present().map_err(de)
 }
 
+/// One point of the speed-accuracy sweep chart.
+#[derive(Clone, Debug)]
+pub struct SweepPoint {
+    /// Series (one per load), e.g. "Delta = 0.10 mm".
+    pub series: String,
+    pub label: String,
+    pub wall_s: f64,
+    /// |crack-speed error| against the finest run (%).
+    pub err_pct: f64,
+}
+
+/// `sweep.png`: |speed error against the finest run| against wall time, log-log, one colour per
+/// load, each load's Pareto front (no other run both cheaper and more accurate) joined.
+pub fn chart_pareto(path: &Path, title: &str, pts: &[SweepPoint]) -> DrawResult {
+    let text = init_fonts();
+    let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
+    root.fill(&WHITE).map_err(de)?;
+    let ok: Vec<&SweepPoint> = pts
+        .iter()
+        .filter(|p| p.wall_s.is_finite() && p.wall_s > 0.0 && p.err_pct.is_finite())
+        .collect();
+    // The finest run has error 0: draw errors below 0.01 % at 0.01 %.
+    const FLOOR: f64 = 0.01;
+    let (mut x_lo, mut x_hi) = (f64::INFINITY, 0.0f64);
+    let mut y_hi = 10.0f64;
+    for p in &ok {
+        x_lo = x_lo.min(p.wall_s);
+        x_hi = x_hi.max(p.wall_s);
+        y_hi = y_hi.max(p.err_pct.abs());
+    }
+    if ok.is_empty() {
+        (x_lo, x_hi) = (1.0, 10.0);
+    }
+    let mut b = ChartBuilder::on(&root);
+    b.margin(20)
+        .margin_right(40)
+        .x_label_area_size(if text { 60 } else { 10 })
+        .y_label_area_size(if text { 80 } else { 10 });
+    if text {
+        b.caption(title, (FONT, 26));
+    }
+    let mut chart = b
+        .build_cartesian_2d(
+            (x_lo / 1.5..x_hi * 1.5).log_scale(),
+            (FLOOR / 1.5..y_hi * 1.5).log_scale(),
+        )
+        .map_err(de)?;
+    let mut mesh = chart.configure_mesh();
+    mesh.light_line_style(RGBColor(235, 235, 235));
+    if text {
+        mesh.x_desc("wall time per run, one thread (s)")
+            .y_desc("|crack-speed error| vs the finest run (%)")
+            .label_style((FONT, 18))
+            .axis_desc_style((FONT, 22))
+            .x_label_formatter(&|v| tick(*v))
+            .y_label_formatter(&|v| tick(*v));
+    } else {
+        mesh.x_labels(0).y_labels(0);
+    }
+    mesh.draw().map_err(de)?;
+    let grey = RGBColor(90, 90, 90);
+    let s = chart
+        .draw_series(DashedLineSeries::new(
+            vec![(x_lo / 1.5, 3.0), (x_hi * 1.5, 3.0)],
+            12,
+            8,
+            grey.stroke_width(2),
+        ))
+        .map_err(de)?;
+    if text {
+        s.label("3 % of the finest run")
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 30, y)], grey.stroke_width(2)));
+    }
+    let mut series: Vec<&str> = Vec::new();
+    for p in &ok {
+        if !series.contains(&p.series.as_str()) {
+            series.push(&p.series);
+        }
+    }
+    for (k, name) in series.iter().enumerate() {
+        let c = SERIES_COLORS[k % SERIES_COLORS.len()];
+        let mut sp: Vec<(f64, f64, &str)> = ok
+            .iter()
+            .filter(|p| p.series == *name)
+            .map(|p| (p.wall_s, p.err_pct.abs().max(FLOOR), p.label.as_str()))
+            .collect();
+        sp.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut front: Vec<(f64, f64)> = Vec::new();
+        for &(x, y, _) in &sp {
+            if front.last().is_none_or(|l| y < l.1) {
+                front.push((x, y));
+            }
+        }
+        chart
+            .draw_series(LineSeries::new(front, c.stroke_width(2)))
+            .map_err(de)?;
+        let s = chart
+            .draw_series(sp.iter().map(|&(x, y, _)| Circle::new((x, y), 6, c.filled())))
+            .map_err(de)?;
+        if text {
+            s.label(format!("{name} (line: Pareto front)"))
+                .legend(move |(x, y)| {
+                    EmptyElement::at((x + 15, y))
+                        + Circle::new((0, 0), 6, c.filled())
+                        + PathElement::new(vec![(-15, 0), (15, 0)], c.stroke_width(2))
+                });
+            chart
+                .draw_series(sp.iter().map(|&(x, y, l)| {
+                    EmptyElement::at((x, y))
+                        + Text::new(l.to_string(), (9, -4), (FONT, 13).into_font().color(&grey))
+                }))
+                .map_err(de)?;
+        }
+    }
+    if text {
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .margin(12)
+            .label_font((FONT, 18))
+            .background_style(WHITE.mix(0.9))
+            .border_style(BLACK)
+            .draw()
+            .map_err(de)?;
+    }
+    root.present().map_err(de)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -28,6 +28,31 @@ pub fn eq17_energy(e: f64, delta: f64, h: f64) -> f64 {
 /// The six loads of the paper (m).
 pub const PAPER_DELTAS: [f64; 6] = [0.06e-3, 0.08e-3, 0.10e-3, 0.12e-3, 0.14e-3, 0.16e-3];
 
+/// delta_2 for a run at spacing `l_star` (m): the paper's `delta2` where Eqs. 12-14 have a
+/// solution with it, else the midpoint between the smallest feasible value and 1.
+///
+/// With phase II flat (Eq. 14), Eqs. 12-14 give delta_1 = s (1 + delta_2) / (g + s), where
+/// s = (sigma_max / E) l* is the elongation at the tensile strength and g = 2 G_f / sigma_max;
+/// delta_1 < delta_2 needs delta_2 > s / g. At the paper's 0.1 mm s / g = 0.30 and 0.536
+/// works; at 0.2 mm s / g = 0.61 and the rule gives 0.80; at 0.4 mm s / g = 1.21 > 1 and no
+/// delta_2 < 1 exists (a bond stores more elastic energy at the strength than G_f allows): Err.
+pub fn delta2_for_spacing(cfg: &PmmaConfig, l_star: f64) -> Result<f64> {
+    let s = cfg.sigma_max / cfg.material.youngs_modulus * l_star;
+    let g = 2.0 * cfg.gf / cfg.sigma_max;
+    let lower = s / g;
+    if cfg.delta2 > lower {
+        Ok(cfg.delta2)
+    } else if lower < 1.0 {
+        Ok(0.5 * (lower + 1.0))
+    } else {
+        Err(Error::invalid(format!(
+            "no delta_2 < 1 solves Eqs. 12-14 at l* = {} mm: s / g = {lower:.3} >= 1 (the bond's \
+             elastic energy at sigma_max exceeds what G_f allows)",
+            l_star * 1e3
+        )))
+    }
+}
+
 /// Which bonds may break.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BreakableSet {

@@ -18,6 +18,9 @@ commands:
            the PMMA plate at given sizes and thread counts, interleaved; static preload time
            --sizes NXxNYxNZ[,...] (default 320x160x1,320x160x10) --threads N[,...] (default 1,2)
            --steps N (default 20) --rounds R (default 3) --csv FILE --no-static (skip the preload)
+  sweep    crack-speed error against run time over spacing, layers and time step (RD-F at
+           0.10 and 0.16 mm by default): sweep.csv, a Pareto chart, the cheapest configuration
+           within 3 % of the finest run (`dlsm sweep --help` for the options)
   pmma     the paper's PMMA strip tests: crack speed against stored energy for each law and load;
            prints a table, writes DIR/pmma.csv, DIR/pmma_extra.csv, DIR/tip_<law>_<delta>.csv and
            PNG charts (`dlsm pmma --help` for the options)
@@ -293,6 +296,9 @@ fn params(args: &[String]) -> std::result::Result<(), String> {
 }
 
 /// `dlsm pmma`: the paper's PMMA strip tests (Sect. 4-6).
+#[path = "dlsm/sweep.rs"]
+mod sweep;
+
 mod pmma {
     use super::{Opts, PMMA_USAGE};
     use dlsm::report::{self, FieldGrid, Run};
@@ -346,7 +352,7 @@ mod pmma {
 
     type R<T> = std::result::Result<T, String>;
 
-    fn parse_list(key: &str, v: &str) -> R<Vec<f64>> {
+    pub(super) fn parse_list(key: &str, v: &str) -> R<Vec<f64>> {
         v.split(',')
             .map(|s| s.trim())
             .filter(|s| !s.is_empty())
@@ -357,7 +363,7 @@ mod pmma {
             .collect()
     }
 
-    fn parse_laws(v: &str) -> R<Vec<LawKind>> {
+    pub(super) fn parse_laws(v: &str) -> R<Vec<LawKind>> {
         let mut out = Vec::new();
         for w in v.split(',').map(|s| s.trim()) {
             let add: &[LawKind] = match w {
@@ -817,6 +823,7 @@ fn main() -> ExitCode {
         Some("params") => params(&args[1..]),
         Some("pmma") => pmma::main(&args[1..]),
         Some("bench") => bench(&args[1..]),
+        Some("sweep") => sweep::main(&args[1..]),
         Some("-h") | Some("--help") | Some("help") => {
             print!("{USAGE}");
             return ExitCode::SUCCESS;

@@ -1,0 +1,423 @@
+//! `dlsm sweep`: crack speed against run time over particle spacing, thickness layers and time
+//! step, for one law at a few loads: a CSV row per run, a Pareto chart, the cheapest
+//! configuration within a tolerance of the finest run, and the observed convergence orders.
+
+use super::pmma::{parse_laws, parse_list};
+use super::Opts;
+use dlsm::report::{self, SweepPoint};
+use dlsm::scene::{self, PmmaConfig, TimeStep};
+use dlsm::LawVariable;
+use std::fs;
+use std::io::Write;
+use std::path::PathBuf;
+
+pub const USAGE: &str = "usage: dlsm sweep [options]
+
+Speed against accuracy on the PMMA plate: one run per (load, spacing, layers, time step), every
+combination of the lists, one thread each, then the error of each run's crack speed against the
+finest run (smallest spacing, most layers, smallest time step) of its load and against Eq. 1.
+
+options:
+  --law ri|rdp|rdf            the law (default rdf)
+  --delta MM[,MM...]          loads (default 0.10,0.16)
+  --spacing-mm D[,D...]       spacings (default 0.4,0.2,0.1)
+  --layers N[,N...]           layer counts (default 1,2,4,10)
+  --dt LIST                   time steps: a number is in us, `Fcrit` a fraction of the critical
+                              step (default 0.01,0.02,0.9crit)
+  --law-variable normal|norm  the law's u (default normal)
+  --tolerance-pct P           accuracy asked of the cheapest configuration (default 3)
+  --max-time-us T             longest simulated time per run (default 250)
+  --out DIR                   output folder (default out/sweep)
+  --quiet                     no progress on stderr
+
+delta_2: the paper's 0.536 where Eqs. 12-14 allow it, else the midpoint between the smallest
+feasible value and 1 (0.80 at 0.2 mm); at 0.4 mm no delta_2 < 1 exists: those runs are listed
+with status `infeasible`.
+
+outputs in DIR: sweep.csv, sweep.png (Pareto chart).
+";
+
+/// The sweep's CSV header.
+pub const HEADER: &str = "law,delta_mm,spacing_mm,layers,dt_us,dt_label,delta2,particles,steps,wall_s,static_s,\
+v_sim_m_s,v_exp_m_s,err_vs_finest_pct,err_vs_eq1_pct,status,energy_error_pct";
+
+#[derive(Clone)]
+struct Row {
+    delta: f64,
+    spacing: f64,
+    layers: usize,
+    dt_label: String,
+    dt: f64,
+    delta2: f64,
+    particles: usize,
+    steps: u64,
+    wall_s: f64,
+    static_s: f64,
+    v_sim: f64,
+    v_exp: f64,
+    status: String,
+    energy_err: f64,
+    err_finest: f64,
+}
+
+#[derive(Clone, Copy)]
+enum Dt {
+    Us(f64),
+    Crit(f64),
+}
+
+fn parse_dt(v: &str) -> Result<Vec<(String, Dt)>, String> {
+    let mut out = Vec::new();
+    for s in v.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        let d = if let Some(f) = s.strip_suffix("crit") {
+            let f: f64 = f
+                .parse()
+                .map_err(|_| format!("--dt: `{s}` is not a fraction of critical"))?;
+            if !(f > 0.0 && f <= 1.0) {
+                return Err(format!("--dt: {s}: the fraction must lie in (0, 1]"));
+            }
+            Dt::Crit(f)
+        } else {
+            let us: f64 = s
+                .parse()
+                .map_err(|_| format!("--dt: `{s}` is not a number of us"))?;
+            if !(us > 0.0 && us.is_finite()) {
+                return Err(format!("--dt: {s} must be positive"));
+            }
+            Dt::Us(us)
+        };
+        out.push((s.to_string(), d));
+    }
+    if out.is_empty() {
+        return Err("--dt needs at least one time step".into());
+    }
+    Ok(out)
+}
+
+fn f(x: f64, dec: usize) -> String {
+    if x.is_finite() {
+        format!("{x:.dec$}")
+    } else {
+        "nan".into()
+    }
+}
+
+/// Observed order p of v(h) = v0 + C h^p from three (h, v) samples (h ascending), by bisection
+/// on the ratio of successive differences; None when the differences are not monotone.
+fn order(s: &[(f64, f64)]) -> Option<f64> {
+    if s.len() < 3 {
+        return None;
+    }
+    let (h1, v1) = s[0];
+    let (h2, v2) = s[1];
+    let (h3, v3) = s[2];
+    let r = (v3 - v2) / (v2 - v1);
+    if !(r.is_finite() && r > 0.0) {
+        return None;
+    }
+    let g = |p: f64| (h3.powf(p) - h2.powf(p)) / (h2.powf(p) - h1.powf(p)) - r;
+    let (mut lo, mut hi) = (0.05, 8.0);
+    if g(lo) * g(hi) > 0.0 {
+        return None;
+    }
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if g(lo) * g(mid) <= 0.0 {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    Some(0.5 * (lo + hi))
+}
+
+pub fn main(args: &[String]) -> Result<(), String> {
+    if args.iter().any(|a| a == "--help" || a == "-h") {
+        print!("{USAGE}");
+        return Ok(());
+    }
+    let o = Opts::parse_with_flags(
+        args,
+        &[
+            "law",
+            "delta",
+            "spacing-mm",
+            "layers",
+            "dt",
+            "law-variable",
+            "tolerance-pct",
+            "max-time-us",
+            "out",
+        ],
+        &["quiet"],
+    )?;
+    let laws = parse_laws(o.str("law", "rdf"))?;
+    if laws.len() != 1 {
+        return Err("--law takes one law (ri, rdp or rdf)".into());
+    }
+    let law = laws[0];
+    let deltas = parse_list("delta", o.str("delta", "0.10,0.16"))?;
+    let spacings = parse_list("spacing-mm", o.str("spacing-mm", "0.4,0.2,0.1"))?;
+    let layers: Vec<usize> = o
+        .str("layers", "1,2,4,10")
+        .split(',')
+        .map(|s| {
+            s.trim()
+                .parse::<usize>()
+                .ok()
+                .filter(|&n| n > 0)
+                .ok_or_else(|| format!("--layers: `{s}` is not a positive count"))
+        })
+        .collect::<Result<_, _>>()?;
+    let dts = parse_dt(o.str("dt", "0.01,0.02,0.9crit"))?;
+    let law_variable = match o.str("law-variable", "normal") {
+        "normal" => LawVariable::Normal,
+        "norm" => LawVariable::Norm,
+        other => return Err(format!("--law-variable must be normal or norm, got `{other}`")),
+    };
+    let tol = o.f64("tolerance-pct", 3.0)?;
+    let max_time = o.f64("max-time-us", 250.0)? * 1e-6;
+    if deltas.iter().chain(&spacings).any(|x| !(*x > 0.0)) || !(tol > 0.0 && max_time > 0.0) {
+        return Err("loads, spacings, tolerance and max time must be positive".into());
+    }
+    let quiet = o.flag("quiet");
+    let out = PathBuf::from(o.str("out", "out/sweep"));
+    fs::create_dir_all(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+
+    println!(
+        "{:>6} {:>7} {:>6} {:>9} {:>9} {:>6} {:>9} {:>8} {:>8} {:>9} {:>11}",
+        "delta", "d_mm", "layers", "dt", "particles", "delta2", "v_sim", "wall_s", "err_eq1%",
+        "status", "energy_err%"
+    );
+    let mut rows: Vec<Row> = Vec::new();
+    for &delta_mm in &deltas {
+        for &d_mm in &spacings {
+            for &nl in &layers {
+                for (label, dt) in &dts {
+                    let mut cfg = PmmaConfig::paper(law, delta_mm * 1e-3);
+                    cfg.spacing = d_mm * 1e-3;
+                    cfg.layers = nl;
+                    cfg.threads = 1;
+                    cfg.max_time = max_time;
+                    cfg.law_variable = law_variable;
+                    cfg.dt = match *dt {
+                        Dt::Us(us) => TimeStep::Fixed(us * 1e-6),
+                        Dt::Crit(f) => TimeStep::FractionOfCritical(f),
+                    };
+                    let mut row = Row {
+                        delta: delta_mm,
+                        spacing: d_mm,
+                        layers: nl,
+                        dt_label: label.clone(),
+                        dt: f64::NAN,
+                        delta2: f64::NAN,
+                        particles: 0,
+                        steps: 0,
+                        wall_s: f64::NAN,
+                        static_s: f64::NAN,
+                        v_sim: f64::NAN,
+                        v_exp: scene::eq1_speed(scene::eq17_energy(
+                            cfg.material.youngs_modulus,
+                            cfg.delta,
+                            cfg.height,
+                        )),
+                        status: String::new(),
+                        energy_err: f64::NAN,
+                        err_finest: f64::NAN,
+                    };
+                    match scene::delta2_for_spacing(&cfg, cfg.spacing) {
+                        Err(e) => {
+                            if !quiet {
+                                eprintln!("dlsm sweep: d = {d_mm} mm: {e}");
+                            }
+                            row.status = "infeasible".into();
+                        }
+                        Ok(d2) => {
+                            cfg.delta2 = d2;
+                            row.delta2 = d2;
+                            let tag = format!("{delta_mm} mm, d {d_mm} mm, {nl} layers, dt {label}");
+                            let mut progress = |e: scene::Event| {
+                                if let scene::Event::Progress {
+                                    t, tip, steps_per_s, ..
+                                } = e
+                                {
+                                    if !quiet {
+                                        eprintln!(
+                                            "[{tag}] t = {:7.2} us  tip = {:6.2} mm  {:8.0} steps/s",
+                                            t * 1e6,
+                                            tip * 1e3,
+                                            steps_per_s
+                                        );
+                                    }
+                                }
+                            };
+                            match scene::run(&cfg, &mut progress) {
+                                Ok(r) => {
+                                    row.dt = r.dt;
+                                    row.particles = r.particles;
+                                    row.steps = r.steps;
+                                    row.wall_s = r.wall_s;
+                                    row.static_s = r.static_wall_s;
+                                    row.v_sim = r.v_sim;
+                                    row.status = r.status.clone();
+                                    row.energy_err = r.energy_error_pct;
+                                }
+                                Err(e) => {
+                                    eprintln!("dlsm sweep: [{tag}] failed: {e}");
+                                    row.status = "failed".into();
+                                }
+                            }
+                        }
+                    }
+                    println!(
+                        "{:>6} {:>7} {:>6} {:>9} {:>9} {:>6} {:>9} {:>8} {:>8} {:>9} {:>11}",
+                        f(delta_mm, 2),
+                        f(d_mm, 2),
+                        nl,
+                        label,
+                        row.particles,
+                        f(row.delta2, 3),
+                        f(row.v_sim, 1),
+                        f(row.wall_s, 1),
+                        f(report::error_pct(row.v_sim, row.v_exp), 1),
+                        row.status,
+                        f(row.energy_err, 2)
+                    );
+                    let _ = std::io::stdout().flush();
+                    rows.push(row);
+                }
+            }
+        }
+    }
+
+    // Errors against the finest run of each load.
+    let dt_rank = |r: &Row| r.dt;
+    for &delta_mm in &deltas {
+        let finest = rows
+            .iter()
+            .filter(|r| r.delta == delta_mm && r.status == "ok" && r.v_sim.is_finite())
+            .min_by(|a, b| {
+                a.spacing
+                    .total_cmp(&b.spacing)
+                    .then(b.layers.cmp(&a.layers))
+                    .then(dt_rank(a).total_cmp(&dt_rank(b)))
+            })
+            .cloned();
+        if let Some(fr) = finest {
+            for r in rows.iter_mut().filter(|r| r.delta == delta_mm) {
+                if r.status == "ok" {
+                    r.err_finest = report::error_pct(r.v_sim, fr.v_sim);
+                }
+            }
+            println!(
+                "finest run at {delta_mm} mm: d {} mm, {} layers, dt {}: v = {:.1} m/s",
+                fr.spacing, fr.layers, fr.dt_label, fr.v_sim
+            );
+        }
+    }
+    let csv = out.join("sweep.csv");
+    let lines = rows.iter().map(|r| {
+        format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            report::law_name(law),
+            report::fmt_decimal(r.delta, 2),
+            r.spacing,
+            r.layers,
+            f(r.dt * 1e6, 5),
+            r.dt_label,
+            f(r.delta2, 4),
+            r.particles,
+            r.steps,
+            f(r.wall_s, 2),
+            f(r.static_s, 2),
+            f(r.v_sim, 2),
+            f(r.v_exp, 2),
+            f(r.err_finest, 2),
+            f(report::error_pct(r.v_sim, r.v_exp), 2),
+            r.status,
+            f(r.energy_err, 3)
+        )
+    });
+    report::write_csv(&csv, HEADER, lines)?;
+
+    // The cheapest configuration within the tolerance at every load.
+    let key = |r: &Row| (r.spacing.to_bits(), r.layers, r.dt_label.clone());
+    let mut configs: Vec<(u64, usize, String)> = Vec::new();
+    for r in &rows {
+        if !configs.contains(&key(r)) {
+            configs.push(key(r));
+        }
+    }
+    let mut best: Option<(f64, (u64, usize, String), Vec<f64>)> = None;
+    for c in &configs {
+        let of: Vec<&Row> = rows.iter().filter(|r| key(r) == *c).collect();
+        if of.len() != deltas.len() || of.iter().any(|r| !(r.err_finest.abs() <= tol)) {
+            continue;
+        }
+        let cost: f64 = of.iter().map(|r| r.wall_s).sum();
+        if best.as_ref().is_none_or(|b| cost < b.0) {
+            best = Some((cost, c.clone(), of.iter().map(|r| r.err_finest).collect()));
+        }
+    }
+    match &best {
+        Some((cost, (d, l, dt), errs)) => println!(
+            "cheapest within {tol} % of the finest run at every load: d {} mm, {l} layers, dt {dt}: \
+             {:.1} s for the {} loads, errors {} %",
+            f64::from_bits(*d),
+            cost,
+            deltas.len(),
+            errs.iter().map(|e| format!("{e:+.2}")).collect::<Vec<_>>().join(", ")
+        ),
+        None => println!("no configuration is within {tol} % of the finest run at every load"),
+    }
+
+    // Observed orders: in dt over the fixed steps, in d over the spacings, at each load.
+    for &delta_mm in &deltas {
+        let ok = |r: &&Row| r.delta == delta_mm && r.status == "ok" && r.v_sim.is_finite();
+        let max_layers = layers.iter().copied().max().unwrap_or(1);
+        let d_min = spacings.iter().copied().fold(f64::INFINITY, f64::min);
+        let mut in_dt: Vec<(f64, f64)> = rows
+            .iter()
+            .filter(ok)
+            .filter(|r| r.spacing == d_min && r.layers == max_layers && !r.dt_label.ends_with("crit"))
+            .map(|r| (r.dt, r.v_sim))
+            .collect();
+        in_dt.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let dt_min = in_dt.first().map(|x| x.0);
+        let mut in_d: Vec<(f64, f64)> = rows
+            .iter()
+            .filter(ok)
+            .filter(|r| r.layers == max_layers && Some(r.dt) == dt_min)
+            .map(|r| (r.spacing, r.v_sim))
+            .collect();
+        in_d.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let show = |o: Option<f64>, n: usize| match o {
+            Some(p) => format!("{p:.2}"),
+            None => format!("not measurable ({n} usable runs, 3 monotone ones needed)"),
+        };
+        println!(
+            "observed order at {delta_mm} mm: in dt {}; in d {}",
+            show(order(&in_dt), in_dt.len()),
+            show(order(&in_d), in_d.len())
+        );
+    }
+
+    let pts: Vec<SweepPoint> = rows
+        .iter()
+        .filter(|r| r.err_finest.is_finite())
+        .map(|r| SweepPoint {
+            series: format!("Delta = {} mm", report::fmt_decimal(r.delta, 2)),
+            label: format!("{}/{}L/{}", r.spacing, r.layers, r.dt_label),
+            wall_s: r.wall_s,
+            err_pct: r.err_finest,
+        })
+        .collect();
+    let png = out.join("sweep.png");
+    report::chart_pareto(
+        &png,
+        &format!("{}: crack-speed error against run time", report::law_label(law)),
+        &pts,
+    )?;
+    eprintln!("dlsm sweep: wrote {} and {}", csv.display(), png.display());
+    Ok(())
+}

@@ -974,7 +974,8 @@ dlsm_status dlsm_pmma_config_set_threads(dlsm_pmma_config *cfg, size_t threads);
 dlsm_status dlsm_pmma_config_set_max_time(dlsm_pmma_config *cfg, double max_time);
 
 // Choose what the law reads as a bond's deformation (`variable`: a `dlsm_law_variable`;
-// default DLSM_LAW_VARIABLE_NORMAL), as `dlsm_lattice_set_law_variable` does on a lattice.
+// default DLSM_LAW_VARIABLE_NORM, the paper's "u represents the norm of u"), as
+// `dlsm_lattice_set_law_variable` does on a lattice.
 dlsm_status dlsm_pmma_config_set_law_variable(dlsm_pmma_config *cfg, int32_t variable);
 
 // Choose which bonds may break (`breakable`: a `dlsm_pmma_breakable`; default

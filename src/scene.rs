@@ -101,6 +101,9 @@ pub struct PmmaConfig {
     /// Time constant of the bonds' rate filter (see `RateParams::window`).
     pub rate_window: RateWindow,
     pub alpha: AlphaConvention,
+    /// What the law reads as u. Default `Norm`: |normal + shear deformation|, the paper's "u
+    /// represents the norm of u"; `Normal` (the normal elongation alone) runs RD-F 25-35 %
+    /// slower (README).
     pub law_variable: LawVariable,
     pub damaged_shear: DamagedShear,
     pub fit_weight: FitWeight,
@@ -135,7 +138,7 @@ impl PmmaConfig {
             rate_rdf: RateParams::paper_rdf(),
             rate_window: RateWindow::ShearCrossing,
             alpha: AlphaConvention::Model,
-            law_variable: LawVariable::Normal,
+            law_variable: LawVariable::Norm,
             damaged_shear: DamagedShear::SameRatio,
             fit_weight: FitWeight::Fade,
             fit_update: FitUpdate::Freeze,

@@ -43,7 +43,8 @@ options:
   --quiet                     no progress on stderr
   --dt-us X | --dt-frac F     time step in us, or as a fraction of the critical step (default 0.9)
   --max-time-us T             longest simulated time per run (default 250)
-  --law-variable normal|norm  the law's u: normal elongation or |normal + shear| (default normal)
+  --law-variable norm|normal  the law's u: |normal + shear deformation| (norm, default; the
+                              paper's u 'represents the norm of u'), or the normal elongation
   --damaged-shear same|squared a softening bond's shear spring: scaled like its normal one
                               (same, default), or once more by its damage when k_s < 0
   --breakable paper|plane|all bonds that may break: the paper's choice (crack plane up to 0.14 mm,
@@ -534,7 +535,7 @@ mod pmma {
         if !(max_time > 0.0) {
             return Err("--max-time-us must be positive".into());
         }
-        let law_variable = match o.str("law-variable", "normal") {
+        let law_variable = match o.str("law-variable", "norm") {
             "normal" => LawVariable::Normal,
             "norm" => LawVariable::Norm,
             other => {
@@ -655,7 +656,7 @@ mod pmma {
         report::write_csv(&csv, report::PMMA_HEADER, std::iter::empty())?;
         report::write_csv(&extra, report::PMMA_EXTRA_HEADER, std::iter::empty())?;
         let names = (
-            o.str("law-variable", "normal").to_string(),
+            o.str("law-variable", "norm").to_string(),
             o.str("fit-weight", "fade").to_string(),
             o.str("fit-update", "freeze").to_string(),
             o.str("breakable", "paper").to_string(),

@@ -377,7 +377,8 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_max_time(
 }
 
 /// Choose what the law reads as a bond's deformation (`variable`: a `dlsm_law_variable`;
-/// default DLSM_LAW_VARIABLE_NORMAL), as `dlsm_lattice_set_law_variable` does on a lattice.
+/// default DLSM_LAW_VARIABLE_NORM, the paper's "u represents the norm of u"), as
+/// `dlsm_lattice_set_law_variable` does on a lattice.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_pmma_config_set_law_variable(
     cfg: *mut dlsm_pmma_config,

@@ -24,7 +24,7 @@ options:
   --layers N[,N...]           layer counts (default 1,2,4,10)
   --dt LIST                   time steps: a number is in us, `Fcrit` a fraction of the critical
                               step (default 0.01,0.02,0.9crit)
-  --law-variable normal|norm  the law's u (default normal)
+  --law-variable normal|norm  the law's u (default norm, as dlsm pmma)
   --tolerance-pct P           accuracy asked of the cheapest configuration (default 3)
   --max-time-us T             longest simulated time per run (default 250)
   --out DIR                   output folder (default out/sweep)
@@ -170,7 +170,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
         })
         .collect::<Result<_, _>>()?;
     let dts = parse_dt(o.str("dt", "0.01,0.02,0.9crit"))?;
-    let law_variable = match o.str("law-variable", "normal") {
+    let law_variable = match o.str("law-variable", "norm") {
         "normal" => LawVariable::Normal,
         "norm" => LawVariable::Norm,
         other => return Err(format!("--law-variable must be normal or norm, got `{other}`")),

@@ -745,8 +745,9 @@ pub fn chart_pareto(path: &Path, title: &str, pts: &[SweepPoint]) -> DrawResult 
         ))
         .map_err(de)?;
     if text {
-        s.label("3 % of the finest run")
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 30, y)], grey.stroke_width(2)));
+        s.label("3 % of the finest run").legend(move |(x, y)| {
+            PathElement::new(vec![(x, y), (x + 30, y)], grey.stroke_width(2))
+        });
     }
     let mut series: Vec<&str> = Vec::new();
     for p in &ok {
@@ -772,7 +773,10 @@ pub fn chart_pareto(path: &Path, title: &str, pts: &[SweepPoint]) -> DrawResult 
             .draw_series(LineSeries::new(front, c.stroke_width(2)))
             .map_err(de)?;
         let s = chart
-            .draw_series(sp.iter().map(|&(x, y, _)| Circle::new((x, y), 6, c.filled())))
+            .draw_series(
+                sp.iter()
+                    .map(|&(x, y, _)| Circle::new((x, y), 6, c.filled())),
+            )
             .map_err(de)?;
         if text {
             s.label(format!("{name} (line: Pareto front)"))

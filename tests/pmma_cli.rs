@@ -337,3 +337,121 @@ fn pmma_help_and_bad_options() {
     assert_eq!(code, 0);
     assert!(stdout.contains("pmma") && stdout.contains("params"));
 }
+
+/// `dlsm sweep` on a small plate: one CSV row per configuration, coarse spacings without a
+/// solution of Eqs. 12-14 flagged, errors against the finest run, the Pareto chart.
+#[test]
+fn sweep_writes_rows_errors_and_chart() {
+    let dir = tmpdir("sweep");
+    let d = dir.to_str().unwrap();
+    let (code, stdout, stderr) = run(&[
+        "sweep",
+        "--length-mm",
+        "8",
+        "--height-mm",
+        "4",
+        "--crack-mm",
+        "1.5",
+        "--delta",
+        "0.04",
+        "--spacing-mm",
+        "0.4,0.2,0.1",
+        "--layers",
+        "1",
+        "--dt",
+        "0.01,0.9crit",
+        "--out",
+        d,
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    let (header, rows) = csv(&dir.join("sweep.csv"));
+    assert!(
+        header.starts_with("law,delta_mm,spacing_mm,layers,dt_us"),
+        "{header}"
+    );
+    assert_eq!(rows.len(), 6);
+    for r in &rows {
+        let infeasible = r["spacing_mm"] == "0.4";
+        assert_eq!(r["status"] == "infeasible", infeasible, "{r:?}");
+        if !infeasible {
+            assert_eq!(r["status"], "ok", "{r:?}");
+            assert!(num(r, "v_sim_m_s") > 100.0 && num(r, "wall_s") > 0.0);
+        }
+    }
+    // The finest run (0.1 mm, dt 0.01 us) is the reference: error 0 there, finite elsewhere.
+    let finest = rows
+        .iter()
+        .find(|r| r["spacing_mm"] == "0.1" && r["dt_label"] == "0.01")
+        .unwrap();
+    assert_eq!(num(finest, "err_vs_finest_pct"), 0.0);
+    let coarse = rows
+        .iter()
+        .find(|r| r["spacing_mm"] == "0.2" && r["dt_label"] == "0.01")
+        .unwrap();
+    // delta_2 rule at 0.2 mm: midpoint between the feasibility bound 0.607 and 1.
+    assert!((num(coarse, "delta2") - 0.8034).abs() < 1e-3, "{coarse:?}");
+    assert!(num(coarse, "err_vs_finest_pct").is_finite());
+    assert!(
+        stdout.contains("cheapest within 3 %") || stdout.contains("no configuration is within")
+    );
+    let png = std::fs::read(dir.join("sweep.png")).unwrap();
+    assert_eq!(png[..8], PNG_SIGNATURE);
+}
+
+/// `dlsm calibrate` on a small plate: it starts at the paper's parameters, keeps the best
+/// evaluation (never worse than the start) and writes one CSV row per evaluation.
+#[test]
+fn calibrate_records_evaluations_and_keeps_the_best() {
+    let dir = tmpdir("calibrate");
+    let d = dir.to_str().unwrap();
+    let (code, stdout, stderr) = run(&[
+        "calibrate",
+        "--length-mm",
+        "8",
+        "--height-mm",
+        "4",
+        "--crack-mm",
+        "1.5",
+        "--delta",
+        "0.04,0.05",
+        "--evals",
+        "5",
+        "--out",
+        d,
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    let (header, rows) = csv(&dir.join("calibrate.csv"));
+    assert_eq!(
+        header,
+        "eval,udot_ref_u_m_s,udot_ref_k_m_s,eta,xi,residual_pct,v_0.04_m_s,v_0.05_m_s"
+    );
+    assert_eq!(rows.len(), 5);
+    assert_eq!(num(&rows[0], "udot_ref_u_m_s"), 40.0);
+    assert!((num(&rows[0], "xi") - 0.2).abs() < 1e-12);
+    let best = rows
+        .iter()
+        .map(|r| num(r, "residual_pct"))
+        .fold(f64::INFINITY, f64::min);
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("best of 5 evaluations"))
+        .expect("best line");
+    assert!(
+        line.contains(&format!("residual {best:.2} %")),
+        "{line} vs {best}"
+    );
+    // The residual is the RMS of the two relative errors it lists.
+    let r0 = &rows[0];
+    let e = |v: f64, w: f64| v / (675.0 * (1.0 - 1000.0 / w)) - 1.0;
+    let rms = 100.0
+        * ((e(num(r0, "v_0.04_m_s"), 2472.0).powi(2) + e(num(r0, "v_0.05_m_s"), 3862.5).powi(2))
+            / 2.0)
+            .sqrt();
+    assert!(
+        (rms - num(r0, "residual_pct")).abs() < 0.05,
+        "{rms} vs {}",
+        num(r0, "residual_pct")
+    );
+}

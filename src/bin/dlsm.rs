@@ -21,6 +21,8 @@ commands:
   sweep    crack-speed error against run time over spacing, layers and time step (RD-F at
            0.10 and 0.16 mm by default): sweep.csv, a Pareto chart, the cheapest configuration
            within 3 % of the finest run (`dlsm sweep --help` for the options)
+  calibrate  fit the RD-F rate parameters of Eq. 15 to the six speeds of Eq. 1 (Nelder-Mead,
+           each evaluation a set of PMMA runs; `dlsm calibrate --help`)
   pmma     the paper's PMMA strip tests: crack speed against stored energy for each law and load;
            prints a table, writes DIR/pmma.csv, DIR/pmma_extra.csv, DIR/tip_<law>_<delta>.csv and
            PNG charts (`dlsm pmma --help` for the options)
@@ -170,12 +172,28 @@ fn bench(args: &[String]) -> std::result::Result<(), String> {
         cfg.height = cfg.spacing * n[1] as f64;
         cfg.crack_length = cfg.length / 8.0;
         cfg.layers = n[2];
+        // The strain of the paper's Delta = 0.10 mm load on its 16 mm plate, whatever the size.
+        cfg.delta = 0.1e-3 * cfg.height / 16e-3;
         let (mut m, _) = scene::build(&cfg).map_err(|e| e.to_string())?;
         let t = std::time::Instant::now();
         m.set_fracture(false).map_err(|e| e.to_string())?;
-        // Without the preload the loaded rows start a wave from the affine initial guess: the
-        // step costs the same.
+        // Without the preload the plate starts from the affine field (u_y linear from -Delta to
+        // +Delta between the loaded rows), so the rows do not jump by Delta in the first step;
+        // the step costs the same.
         let static_s = if o.flag("no-static") {
+            let (lo, hi) = m.lattice().bounds();
+            let u: Vec<[f64; 3]> = m
+                .positions()
+                .iter()
+                .map(|x| {
+                    [
+                        0.0,
+                        cfg.delta * (2.0 * (x[1] - lo[1]) / (hi[1] - lo[1]) - 1.0),
+                        0.0,
+                    ]
+                })
+                .collect();
+            m.set_displacements(&u).map_err(|e| e.to_string())?;
             f64::NAN
         } else {
             m.static_solve(1e-8, 50_000).map_err(|e| e.to_string())?;
@@ -297,6 +315,26 @@ fn params(args: &[String]) -> std::result::Result<(), String> {
 }
 
 /// `dlsm pmma`: the paper's PMMA strip tests (Sect. 4-6).
+/// `--length-mm`, `--height-mm`, `--crack-mm` (a smaller plate for quick checks) onto `cfg`,
+/// with the speed-fit window at 0.25 and 0.875 of the length (8 and 28 mm on the paper's plate).
+fn plate_options(o: &Opts, cfg: &mut scene::PmmaConfig) -> std::result::Result<(), String> {
+    cfg.length = o.f64("length-mm", cfg.length * 1e3)? * 1e-3;
+    cfg.height = o.f64("height-mm", cfg.height * 1e3)? * 1e-3;
+    cfg.crack_length = o.f64("crack-mm", cfg.crack_length * 1e3)? * 1e-3;
+    if !(cfg.length > 0.0 && cfg.height > 0.0 && cfg.crack_length > 0.0)
+        || cfg.crack_length >= 0.25 * cfg.length
+    {
+        return Err(
+            "the plate needs positive --length-mm and --height-mm, and 0 < --crack-mm < a quarter of the length"
+                .into(),
+        );
+    }
+    cfg.window = (0.25 * cfg.length, 0.875 * cfg.length);
+    Ok(())
+}
+
+#[path = "dlsm/calibrate.rs"]
+mod calibrate;
 #[path = "dlsm/sweep.rs"]
 mod sweep;
 
@@ -825,6 +863,7 @@ fn main() -> ExitCode {
         Some("pmma") => pmma::main(&args[1..]),
         Some("bench") => bench(&args[1..]),
         Some("sweep") => sweep::main(&args[1..]),
+        Some("calibrate") => calibrate::main(&args[1..]),
         Some("-h") | Some("--help") | Some("help") => {
             print!("{USAGE}");
             return ExitCode::SUCCESS;

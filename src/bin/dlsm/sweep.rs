@@ -28,6 +28,7 @@ options:
   --tolerance-pct P           accuracy asked of the cheapest configuration (default 3)
   --max-time-us T             longest simulated time per run (default 250)
   --out DIR                   output folder (default out/sweep)
+  --length-mm L --height-mm H --crack-mm C   a smaller plate, for quick checks only
   --quiet                     no progress on stderr
 
 delta_2: the paper's 0.536 where Eqs. 12-14 allow it, else the midpoint between the smallest
@@ -38,7 +39,8 @@ outputs in DIR: sweep.csv, sweep.png (Pareto chart).
 ";
 
 /// The sweep's CSV header.
-pub const HEADER: &str = "law,delta_mm,spacing_mm,layers,dt_us,dt_label,delta2,particles,steps,wall_s,static_s,\
+pub const HEADER: &str =
+    "law,delta_mm,spacing_mm,layers,dt_us,dt_label,delta2,particles,steps,wall_s,static_s,\
 v_sim_m_s,v_exp_m_s,err_vs_finest_pct,err_vs_eq1_pct,status,energy_error_pct";
 
 #[derive(Clone)]
@@ -148,6 +150,9 @@ pub fn main(args: &[String]) -> Result<(), String> {
             "tolerance-pct",
             "max-time-us",
             "out",
+            "length-mm",
+            "height-mm",
+            "crack-mm",
         ],
         &["quiet"],
     )?;
@@ -173,7 +178,11 @@ pub fn main(args: &[String]) -> Result<(), String> {
     let law_variable = match o.str("law-variable", "norm") {
         "normal" => LawVariable::Normal,
         "norm" => LawVariable::Norm,
-        other => return Err(format!("--law-variable must be normal or norm, got `{other}`")),
+        other => {
+            return Err(format!(
+                "--law-variable must be normal or norm, got `{other}`"
+            ))
+        }
     };
     let tol = o.f64("tolerance-pct", 3.0)?;
     let max_time = o.f64("max-time-us", 250.0)? * 1e-6;
@@ -186,8 +195,17 @@ pub fn main(args: &[String]) -> Result<(), String> {
 
     println!(
         "{:>6} {:>7} {:>6} {:>9} {:>9} {:>6} {:>9} {:>8} {:>8} {:>9} {:>11}",
-        "delta", "d_mm", "layers", "dt", "particles", "delta2", "v_sim", "wall_s", "err_eq1%",
-        "status", "energy_err%"
+        "delta",
+        "d_mm",
+        "layers",
+        "dt",
+        "particles",
+        "delta2",
+        "v_sim",
+        "wall_s",
+        "err_eq1%",
+        "status",
+        "energy_err%"
     );
     let mut rows: Vec<Row> = Vec::new();
     for &delta_mm in &deltas {
@@ -200,6 +218,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
                     cfg.threads = 1;
                     cfg.max_time = max_time;
                     cfg.law_variable = law_variable;
+                    super::plate_options(&o, &mut cfg)?;
                     cfg.dt = match *dt {
                         Dt::Us(us) => TimeStep::Fixed(us * 1e-6),
                         Dt::Crit(f) => TimeStep::FractionOfCritical(f),
@@ -235,10 +254,14 @@ pub fn main(args: &[String]) -> Result<(), String> {
                         Ok(d2) => {
                             cfg.delta2 = d2;
                             row.delta2 = d2;
-                            let tag = format!("{delta_mm} mm, d {d_mm} mm, {nl} layers, dt {label}");
+                            let tag =
+                                format!("{delta_mm} mm, d {d_mm} mm, {nl} layers, dt {label}");
                             let mut progress = |e: scene::Event| {
                                 if let scene::Event::Progress {
-                                    t, tip, steps_per_s, ..
+                                    t,
+                                    tip,
+                                    steps_per_s,
+                                    ..
                                 } = e
                                 {
                                     if !quiet {
@@ -379,7 +402,9 @@ pub fn main(args: &[String]) -> Result<(), String> {
         let mut in_dt: Vec<(f64, f64)> = rows
             .iter()
             .filter(ok)
-            .filter(|r| r.spacing == d_min && r.layers == max_layers && !r.dt_label.ends_with("crit"))
+            .filter(|r| {
+                r.spacing == d_min && r.layers == max_layers && !r.dt_label.ends_with("crit")
+            })
             .map(|r| (r.dt, r.v_sim))
             .collect();
         in_dt.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -415,7 +440,10 @@ pub fn main(args: &[String]) -> Result<(), String> {
     let png = out.join("sweep.png");
     report::chart_pareto(
         &png,
-        &format!("{}: crack-speed error against run time", report::law_label(law)),
+        &format!(
+            "{}: crack-speed error against run time",
+            report::law_label(law)
+        ),
         &pts,
     )?;
     eprintln!("dlsm sweep: wrote {} and {}", csv.display(), png.display());

@@ -435,6 +435,93 @@ impl StaticCache {
     }
 }
 
+/// The crack grown from the pre-crack: broken-bond midpoints (projected on the x-y plane, in
+/// cells of d/2) joined when within 1.5 d of each other, flood-filled from the pre-crack. Its tip
+/// is the largest x it reaches; bonds that break away from it (ahead of the tip, at a loaded
+/// corner) do not move the tip until the crack joins them.
+struct CrackFront {
+    x0: f64,
+    y0: f64,
+    h: f64,
+    nx: usize,
+    ny: usize,
+    /// 0 empty, 1 broken but not joined, 2 joined to the crack.
+    cell: Vec<u8>,
+    tip: f64,
+}
+
+impl CrackFront {
+    /// Cells within this many cells (1.5 d) are joined.
+    const REACH: i64 = 3;
+
+    fn new(lo: [f64; 3], hi: [f64; 3], d: f64, y_mid: f64, crack: f64) -> Self {
+        let h = 0.5 * d;
+        let nx = ((hi[0] - lo[0]) / h).round() as usize + 1;
+        let ny = ((hi[1] - lo[1]) / h).round() as usize + 1;
+        let mut f = CrackFront {
+            x0: lo[0],
+            y0: lo[1],
+            h,
+            nx,
+            ny,
+            cell: vec![0; nx * ny],
+            tip: crack,
+        };
+        // The pre-crack: the crack plane from the left edge to its tip.
+        let iy = f.iy(y_mid);
+        for ix in 0..nx {
+            if lo[0] + ix as f64 * h <= crack {
+                f.cell[iy * nx + ix] = 2;
+            }
+        }
+        f
+    }
+
+    fn ix(&self, x: f64) -> usize {
+        (((x - self.x0) / self.h).round().max(0.0) as usize).min(self.nx - 1)
+    }
+    fn iy(&self, y: f64) -> usize {
+        (((y - self.y0) / self.h).round().max(0.0) as usize).min(self.ny - 1)
+    }
+
+    /// Record a broken bond at (x, y); returns the tip.
+    fn add(&mut self, x: f64, y: f64) -> f64 {
+        let (ix, iy) = (self.ix(x), self.iy(y));
+        let k = iy * self.nx + ix;
+        if self.cell[k] != 0 {
+            return self.tip;
+        }
+        self.cell[k] = 1;
+        let joined = self.around(ix, iy).any(|j| self.cell[j] == 2);
+        if joined {
+            // Join this cell and everything broken it reaches.
+            let mut queue = vec![k];
+            self.cell[k] = 2;
+            while let Some(c) = queue.pop() {
+                let (cx, cy) = (c % self.nx, c / self.nx);
+                self.tip = self.tip.max(self.x0 + cx as f64 * self.h);
+                let next: Vec<usize> = self.around(cx, cy).filter(|&j| self.cell[j] == 1).collect();
+                for j in next {
+                    self.cell[j] = 2;
+                    queue.push(j);
+                }
+            }
+        }
+        self.tip
+    }
+
+    fn around(&self, ix: usize, iy: usize) -> impl Iterator<Item = usize> + '_ {
+        let r = Self::REACH;
+        let (nx, ny) = (self.nx as i64, self.ny as i64);
+        (-r..=r).flat_map(move |dy| {
+            (-r..=r).filter_map(move |dx| {
+                let (x, y) = (ix as i64 + dx, iy as i64 + dy);
+                (x >= 0 && x < nx && y >= 0 && y < ny).then_some((y * nx + x) as usize)
+            })
+        })
+    }
+}
+
 /// Run one load: static preload (fracture off), then dynamics with fracture on until the tip
 /// reaches the far edge, arrests, the run turns unstable, or `max_time` passes.
 pub fn run(cfg: &PmmaConfig, observer: &mut dyn FnMut(Event)) -> Result<PmmaResult> {
@@ -486,6 +573,8 @@ pub fn run_cached(
     let x_end = (m.lattice().bounds().1[0]) - 1.5 * d;
     let all = cfg.all_breakable();
     let mut tip = cfg.crack_length;
+    let (lo, hi) = m.lattice().bounds();
+    let mut front = CrackFront::new(lo, hi, d, y_mid, cfg.crack_length);
     let mut tips = vec![TipSample { t: 0.0, tip }];
     let mut cursor = 0;
     let mut status = "ok".to_string();
@@ -518,7 +607,7 @@ pub fn run_cached(
         for b in &log[cursor..] {
             let on_plane = (b.midpoint[1] - y_mid).abs() < 0.25 * d;
             if on_plane || all {
-                new_tip = new_tip.max(b.midpoint[0]);
+                new_tip = new_tip.max(front.add(b.midpoint[0], b.midpoint[1]));
             }
         }
         cursor = log.len();
@@ -559,9 +648,11 @@ pub fn run_cached(
             steps_at_report = m.steps_taken();
         }
         if tip >= x_end {
-            break;
-        }
-        if t - last_advance_t > arrest_time {
+            // Done, unless a requested snapshot (a Fig. 9 map) is still ahead.
+            if snaps.iter().all(|&ts| ts > cfg.max_time) {
+                break;
+            }
+        } else if t - last_advance_t > arrest_time {
             arrested = true;
             break;
         }
@@ -619,4 +710,31 @@ pub fn run_cached(
         final_tip: tip,
         tip: tips,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::CrackFront;
+
+    #[test]
+    fn crack_front_follows_only_the_crack_joined_to_the_precrack() {
+        let d = 1e-4;
+        let (lo, hi) = ([0.0; 3], [31.9e-3, 15.9e-3, 0.0]);
+        let y = 7.95e-3;
+        let mut f = CrackFront::new(lo, hi, d, y, 4e-3);
+        // A bond breaking far ahead (a loaded corner) does not move the tip.
+        assert_eq!(f.add(31.5e-3, 15.8e-3), 4e-3);
+        // One 1.5 d gap is bridged, a 2 d gap is not.
+        assert!((f.add(4.15e-3, y) - 4.15e-3).abs() < 1e-9);
+        assert!((f.add(4.3e-3, y + 0.05e-3) - 4.3e-3).abs() < 1e-9);
+        assert!((f.add(4.55e-3, y) - 4.3e-3).abs() < 1e-9);
+        // The gap closes: the waiting piece joins and the tip jumps to it.
+        assert!((f.add(4.45e-3, y) - 4.55e-3).abs() < 1e-9);
+        // A branch leaving the plane is followed.
+        let mut t = 0.0;
+        for k in 1..=10 {
+            t = f.add(4.55e-3 + k as f64 * 0.1e-3, y + k as f64 * 0.1e-3);
+        }
+        assert!((t - 5.55e-3).abs() < 1e-9);
+    }
 }

@@ -162,7 +162,7 @@ impl Model {
             log: Vec::new(),
             cut: 0,
             dissipated_banked: 0.0,
-            fit_mode: FitWeight::Fade,
+            fit_mode: FitWeight::Binary,
             damaged_shear: DamagedShear::SameRatio,
             bc: Boundary::new(n),
             dt: 0.5 * dt_crit,
@@ -1490,10 +1490,13 @@ pub(crate) struct LawCtx<'a> {
 /// How a damaged bond's weight in the particles' strain fit follows its damage.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum FitWeight {
-    /// 1 while intact, 0 once broken (the paper's DLSM).
+    /// Default. 1 while intact, 0 once broken (the paper's DLSM). With `FitUpdate::Freeze` the
+    /// strain stays continuous when the bond leaves and no energy is created.
     Binary,
-    /// Default. The bond's damaged-secant ratio d = k_sec / k_n (1 intact, 0 broken): the bond
-    /// fades out of the fit as it softens, so no strain changes abruptly.
+    /// The bond's damaged-secant ratio d = k_sec / k_n (1 intact, 0 broken): the bond fades out
+    /// of the fit as it softens. Also energy-honest with `Freeze`, but a softening bond then
+    /// stops carrying its share of the strain early, which slows RD-F cracks by about 10 %
+    /// (README).
     Fade,
 }
 

@@ -140,7 +140,7 @@ impl PmmaConfig {
             alpha: AlphaConvention::Model,
             law_variable: LawVariable::Norm,
             damaged_shear: DamagedShear::SameRatio,
-            fit_weight: FitWeight::Fade,
+            fit_weight: FitWeight::Binary,
             fit_update: FitUpdate::Freeze,
             breakable: BreakableSet::Paper,
             dt: TimeStep::Fixed(1e-8),

@@ -312,6 +312,10 @@ fn per_particle_kernel_matches_the_per_bond_reference() {
         let mut n = notched(nz, LawKind::RdF, 3.0, |m| {
             m.set_reference_kernel(true);
             perturb(m, 1e-11, 7);
+            if nz == 3 {
+                // Partial fit weights and frozen fit data (the default is binary).
+                m.set_fit_weight(FitWeight::Fade);
+            }
             if nz == 1 {
                 // One layer: out-of-plane motion has only the negative shear stiffness, so it
                 // is held (as the PMMA scene does).

@@ -51,7 +51,8 @@ options:
                               (same, default), or once more by its damage when k_s < 0
   --breakable paper|plane|all bonds that may break: the paper's choice (crack plane up to 0.14 mm,
                               all at 0.16 mm), the crack plane, or all (default paper)
-  --fit-weight binary|fade    a damaged bond's weight in the strain fit (default fade)
+  --fit-weight binary|fade    a damaged bond's weight in the strain fit: 1 until it breaks
+                              (binary, default: the paper's), or its damaged-secant ratio
   --fit-update refit|freeze   what the fit does when a weight drops (default freeze)
   --window-mm A,B             tip window of the speed fit, mm from the left edge
                               (default 0.25 and 0.875 of the length: 8,28 on the paper's plate)
@@ -601,7 +602,7 @@ mod pmma {
                 ))
             }
         };
-        let fit_weight = match o.str("fit-weight", "fade") {
+        let fit_weight = match o.str("fit-weight", "binary") {
             "binary" => FitWeight::Binary,
             "fade" => FitWeight::Fade,
             other => {
@@ -695,7 +696,7 @@ mod pmma {
         report::write_csv(&extra, report::PMMA_EXTRA_HEADER, std::iter::empty())?;
         let names = (
             o.str("law-variable", "norm").to_string(),
-            o.str("fit-weight", "fade").to_string(),
+            o.str("fit-weight", "binary").to_string(),
             o.str("fit-update", "freeze").to_string(),
             o.str("breakable", "paper").to_string(),
         );

@@ -40,10 +40,11 @@ pub enum dlsm_law_variable {
 #[repr(i32)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum dlsm_fit_weight {
-    /// 1 while intact, 0 once broken (the paper's DLSM).
+    /// The default. 1 while intact, 0 once broken (the paper's DLSM; with the default
+    /// DLSM_FIT_UPDATE_FREEZE no energy is created when a bond leaves).
     DLSM_FIT_WEIGHT_BINARY = 0,
-    /// The default. The bond's damaged-secant ratio d = k_sec / k_n (1 intact, 0 broken): the
-    /// bond fades out of the fit as it softens, so no strain changes abruptly.
+    /// The bond's damaged-secant ratio d = k_sec / k_n (1 intact, 0 broken): the bond fades out
+    /// of the fit as it softens (slows RD-F cracks by about 10 % in the PMMA scene).
     DLSM_FIT_WEIGHT_FADE = 1,
 }
 
@@ -210,9 +211,9 @@ pub unsafe extern "C" fn dlsm_lattice_set_law_variable(
 }
 
 /// Choose how a damaged bond's weight in the strain fit follows its damage (`weight`: a
-/// `dlsm_fit_weight`). The default is `DLSM_FIT_WEIGHT_FADE` (the weight is the damaged-secant
-/// ratio k_sec / k_n, so a softening bond fades out of the fit and no strain jumps);
-/// `DLSM_FIT_WEIGHT_BINARY` keeps a bond at weight 1 until it breaks, then 0 (the paper's DLSM).
+/// `dlsm_fit_weight`). The default is `DLSM_FIT_WEIGHT_BINARY`: weight 1 until the bond breaks,
+/// then 0 (the paper's DLSM); `DLSM_FIT_WEIGHT_FADE` makes the weight the damaged-secant ratio
+/// k_sec / k_n, so a softening bond fades out of the fit.
 /// Takes effect from the next step.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_set_fit_weight(

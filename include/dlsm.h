@@ -152,11 +152,11 @@ enum dlsm_law_variable
   : int32_t
 #endif // __cplusplus
  {
-  // The normal elongation u_ij . n (m) (the default).
+  // The normal elongation u_ij . n (m).
   DLSM_LAW_VARIABLE_NORMAL = 0,
-  // The norm of normal plus shear deformation, sqrt(u_n^2 + |u_s|^2) (m), while the bond is
-  // in tension (u_n > 0); in compression the normal elongation (contact, no cohesive damage).
-  // The paper writes "u represents the norm of u".
+  // The default. The norm of normal plus shear deformation, sqrt(u_n^2 + |u_s|^2) (m), while
+  // the bond is in tension (u_n > 0); in compression the normal elongation (contact, no
+  // cohesive damage). The paper writes "u represents the norm of u".
   DLSM_LAW_VARIABLE_NORM = 1,
 };
 #ifndef __cplusplus
@@ -422,7 +422,7 @@ dlsm_status dlsm_lattice_new_law(const dlsm_lattice *lat,
                                  dlsm_law **out);
 
 // Choose what the law reads as a bond's deformation (`variable`: a `dlsm_law_variable`; the
-// default is `DLSM_LAW_VARIABLE_NORMAL`). Takes effect from the next step; set it before
+// default is `DLSM_LAW_VARIABLE_NORM`). Takes effect from the next step; set it before
 // switching fracture on, since running law records are not restarted.
 dlsm_status dlsm_lattice_set_law_variable(dlsm_lattice *lat, int32_t variable);
 

@@ -8,11 +8,11 @@ use crate::springs::BondKinematics;
 /// What the cohesive law reads as a bond's deformation `u`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum LawVariable {
-    /// The normal elongation u_ij . n (default).
+    /// The normal elongation u_ij . n.
     Normal,
-    /// The norm of normal plus shear deformation, sqrt(u_n^2 + |u_s|^2), while the bond is in
-    /// tension (u_n > 0); in compression the normal elongation (contact, no cohesive damage).
-    /// The paper writes "u represents the norm of u".
+    /// Default. The norm of normal plus shear deformation, sqrt(u_n^2 + |u_s|^2), while the
+    /// bond is in tension (u_n > 0); in compression the normal elongation (contact, no cohesive
+    /// damage). The paper writes "u represents the norm of u".
     Norm,
 }
 

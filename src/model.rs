@@ -155,7 +155,7 @@ impl Model {
             reference_kernel: false,
             broken: vec![0; nb],
             law: None,
-            law_var: LawVariable::Normal,
+            law_var: LawVariable::Norm,
             fracture_on: false,
             breakable: vec![1; nb],
             recs: Vec::new(),

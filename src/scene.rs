@@ -196,6 +196,9 @@ pub struct PmmaResult {
     pub v_exp: f64,
     /// Steady tip speed (m/s); NaN when the tip did not cross the fit window.
     pub v_sim: f64,
+    /// The front's own speed in the window (m/s), link-ups with cracks that broke ahead of it
+    /// left out (`front_speed`); equals `v_sim` closely for a single steady crack.
+    pub v_front: f64,
     pub arrested: bool,
     pub branched: bool,
     pub branching: Branching,
@@ -314,6 +317,23 @@ pub fn build(cfg: &PmmaConfig) -> Result<(Model, f64)> {
 }
 
 /// Least-squares slope of tip against time over samples with tip in [a, b].
+/// Speed (m/s) of the front itself between tips a and b: the tip's advance without the
+/// link-ups (single advances longer than `jump`, where the crack joins a crack that broke ahead
+/// of it) over the time it took. None with fewer than 3 samples in the window.
+pub fn front_speed(tip: &[TipSample], a: f64, b: f64, jump: f64) -> Option<f64> {
+    let s: Vec<&TipSample> = tip.iter().filter(|s| s.tip >= a && s.tip <= b).collect();
+    if s.len() < 3 {
+        return None;
+    }
+    let advance: f64 = s
+        .windows(2)
+        .map(|w| w[1].tip - w[0].tip)
+        .filter(|&dx| dx <= jump)
+        .sum();
+    let span = s[s.len() - 1].t - s[0].t;
+    (span > 0.0).then(|| advance / span)
+}
+
 pub fn fit_speed(tip: &[TipSample], a: f64, b: f64) -> Option<f64> {
     let s: Vec<&TipSample> = tip.iter().filter(|s| s.tip >= a && s.tip <= b).collect();
     if s.len() < 3 {
@@ -409,15 +429,18 @@ fn analyse_branching(m: &Model, y_mid: f64, tip: &[TipSample]) -> Branching {
 }
 
 /// Static solutions kept between runs of the same plate. The static stage (fracture off, the
-/// pre-crack open) is linear in Delta and does not depend on the law, so a run that differs from
-/// an earlier one only in load, law or dynamic settings starts its solve from the scaled
-/// earlier solution, and converges in a few iterations instead of over a thousand.
+/// pre-crack open) is linear in Delta and does not depend on the law: it is solved once at
+/// `DELTA_REF` and each run starts from that field scaled to its load, on which the solve
+/// then stops at once (its relative residual scales with it).
 #[derive(Default)]
 pub struct StaticCache {
     entries: Vec<(String, f64, Vec<[f64; 3]>)>,
 }
 
 impl StaticCache {
+    /// The load (m) at which the cached solutions are solved.
+    pub const DELTA_REF: f64 = 1e-4;
+
     /// What the static solution depends on besides Delta.
     fn key(cfg: &PmmaConfig) -> String {
         format!(
@@ -543,18 +566,23 @@ pub fn run_cached(
     m.set_fracture(false)?;
     let ts = Instant::now();
     let key = StaticCache::key(cfg);
-    let cached = cache.entries.iter().find(|e| e.0 == key);
-    if let Some((_, d0, u0)) = cached {
-        let s = cfg.delta / d0;
-        let guess: Vec<[f64; 3]> = u0.iter().map(|u| [s * u[0], s * u[1], s * u[2]]).collect();
-        m.set_displacements(&guess)?;
+    let mut ref_iterations = 0;
+    if !cache.entries.iter().any(|e| e.0 == key) {
+        // Solve once at the reference load; every load then starts from the same scaled field,
+        // so a run gives the same numbers alone or in a batch (runs with every bond breakable are
+        // chaotic enough that solver-tolerance differences would show in their speeds).
+        let mut rc = cfg.clone();
+        rc.delta = StaticCache::DELTA_REF;
+        let (mut r, _) = build(&rc)?;
+        r.set_fracture(false)?;
+        ref_iterations = r.static_solve(1e-8, 50_000)?.iterations;
+        cache.entries.push((key.clone(), rc.delta, r.displacements().to_vec()));
     }
+    let (_, d0, u0) = cache.entries.iter().find(|e| e.0 == key).expect("cached above");
+    let s = cfg.delta / d0;
+    let guess: Vec<[f64; 3]> = u0.iter().map(|u| [s * u[0], s * u[1], s * u[2]]).collect();
+    m.set_displacements(&guess)?;
     let info = m.static_solve(1e-8, 50_000)?;
-    if cached.is_none() && cfg.delta != 0.0 {
-        cache
-            .entries
-            .push((key, cfg.delta, m.displacements().to_vec()));
-    }
     let static_wall_s = ts.elapsed().as_secs_f64();
     // Stored energy per unit crack area: the far half of the plate, where the crack has no say.
     let x_half = 0.5 * cfg.length;
@@ -679,6 +707,8 @@ pub fn run_cached(
         let _ = v_sim;
     }
     let crack_area = (tip - cfg.crack_length).max(d) * thickness;
+    // Link-ups: advances over 5 spacings in one block of steps.
+    let v_front = front_speed(&tips, a, b, 5.0 * d).unwrap_or(f64::NAN);
     let branching = if all {
         analyse_branching(&m, y_mid, &tips)
     } else {
@@ -691,7 +721,8 @@ pub fn run_cached(
         steps: m.steps_taken(),
         dt,
         wall_s: t_start.elapsed().as_secs_f64(),
-        static_iterations: info.iterations,
+        // The reference solve's iterations (0 when this run reused a cached solution).
+        static_iterations: ref_iterations + info.iterations,
         static_wall_s,
         w_eq17,
         w_lattice,
@@ -700,6 +731,11 @@ pub fn run_cached(
             f64::NAN
         } else {
             v_sim
+        },
+        v_front: if status == "unstable" || status == "runaway" {
+            f64::NAN
+        } else {
+            v_front
         },
         arrested,
         branched: branching.split_length >= 1e-3,

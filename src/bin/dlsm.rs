@@ -505,6 +505,7 @@ mod pmma {
             w_lattice: f64::NAN,
             v_exp: scene::eq1_speed(w),
             v_sim: f64::NAN,
+            v_front: f64::NAN,
             arrested: false,
             branched: false,
             branching: Default::default(),

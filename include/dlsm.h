@@ -337,6 +337,11 @@ typedef struct {
   // samples with the tip inside the speed window; 0 when the crack arrested before the window
   // was crossed; NaN when the status is UNSTABLE, RUNAWAY or SHORT.
   double v_sim;
+  // The front's own speed in the window (m/s): the tip's advance without link-ups (single
+  // advances over 5 spacings, where the crack joins one that broke ahead of it) over the
+  // time it took; close to `v_sim` for one steady crack. NaN as `v_sim`, or with too few
+  // samples.
+  double v_front;
   // The experiments' speed at this load (m/s), Eq. 1 at W = `w_eq17`:
   // 675 (1 - 1000 / W), 0 below W = 1000 N/m.
   double v_exp;

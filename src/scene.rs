@@ -576,9 +576,15 @@ pub fn run_cached(
         let (mut r, _) = build(&rc)?;
         r.set_fracture(false)?;
         ref_iterations = r.static_solve(1e-8, 50_000)?.iterations;
-        cache.entries.push((key.clone(), rc.delta, r.displacements().to_vec()));
+        cache
+            .entries
+            .push((key.clone(), rc.delta, r.displacements().to_vec()));
     }
-    let (_, d0, u0) = cache.entries.iter().find(|e| e.0 == key).expect("cached above");
+    let (_, d0, u0) = cache
+        .entries
+        .iter()
+        .find(|e| e.0 == key)
+        .expect("cached above");
     let s = cfg.delta / d0;
     let guess: Vec<[f64; 3]> = u0.iter().map(|u| [s * u[0], s * u[1], s * u[2]]).collect();
     m.set_displacements(&guess)?;

@@ -234,6 +234,7 @@ fn rust_layouts() -> Vec<Layout> {
         layout!(dlsm::capi::scene::dlsm_pmma_result {
             struct_size,
             v_sim,
+            v_front,
             v_exp,
             w_eq17,
             w_lattice,

@@ -88,6 +88,11 @@ pub struct dlsm_pmma_result {
     /// samples with the tip inside the speed window; 0 when the crack arrested before the window
     /// was crossed; NaN when the status is UNSTABLE, RUNAWAY or SHORT.
     pub v_sim: f64,
+    /// The front's own speed in the window (m/s): the tip's advance without link-ups (single
+    /// advances over 5 spacings, where the crack joins one that broke ahead of it) over the
+    /// time it took; close to `v_sim` for one steady crack. NaN as `v_sim`, or with too few
+    /// samples.
+    pub v_front: f64,
     /// The experiments' speed at this load (m/s), Eq. 1 at W = `w_eq17`:
     /// 675 (1 - 1000 / W), 0 below W = 1000 N/m.
     pub v_exp: f64,
@@ -160,6 +165,7 @@ fn result_of(r: &PmmaResult, struct_size: usize) -> dlsm_pmma_result {
     dlsm_pmma_result {
         struct_size,
         v_sim: r.v_sim,
+        v_front: r.v_front,
         v_exp: r.v_exp,
         w_eq17: r.w_eq17,
         w_lattice: r.w_lattice,

@@ -319,6 +319,21 @@ fn force_dir<const X: i32, const Y: i32, const Z: i32>(
     mo: &[f64; 9],
     single: bool,
 ) {
+    normal_dir::<X, Y, Z>(gn, du);
+    let v = mat_c::<X, Y, Z>(mo);
+    for r in 0..3 {
+        gm[r] += v[r];
+    }
+    if single {
+        cs[0] += X;
+        cs[1] += Y;
+        cs[2] += Z;
+    }
+}
+
+/// Normal part of a force pass term: gn += (du . c) c / |c|^2 (times k_n later).
+#[inline(always)]
+fn normal_dir<const X: i32, const Y: i32, const Z: i32>(gn: &mut [f64; 3], du: &[f64; 3]) {
     let s = dot_c::<X, Y, Z>(du) * inv_len2(X, Y, Z);
     if X != 0 {
         gn[0] += X as f64 * s;
@@ -328,15 +343,6 @@ fn force_dir<const X: i32, const Y: i32, const Z: i32>(
     }
     if Z != 0 {
         gn[2] += Z as f64 * s;
-    }
-    let v = mat_c::<X, Y, Z>(mo);
-    for r in 0..3 {
-        gm[r] += v[r];
-    }
-    if single {
-        cs[0] += X;
-        cs[1] += Y;
-        cs[2] += Z;
     }
 }
 
@@ -350,16 +356,7 @@ fn force_pair<const X: i32, const Y: i32, const Z: i32>(
     ma: &[f64; 9],
     mb: &[f64; 9],
 ) {
-    let s = dot_c::<X, Y, Z>(du) * inv_len2(X, Y, Z);
-    if X != 0 {
-        gn[0] += X as f64 * s;
-    }
-    if Y != 0 {
-        gn[1] += Y as f64 * s;
-    }
-    if Z != 0 {
-        gn[2] += Z as f64 * s;
-    }
+    normal_dir::<X, Y, Z>(gn, du);
     let (va, vb) = (mat_c::<X, Y, Z>(ma), mat_c::<X, Y, Z>(mb));
     for r in 0..3 {
         gm[r] += va[r] - vb[r];

@@ -316,6 +316,17 @@ fn params(args: &[String]) -> std::result::Result<(), String> {
 }
 
 /// `dlsm pmma`: the paper's PMMA strip tests (Sect. 4-6).
+/// `--law-variable norm|normal` (default norm).
+fn law_variable_option(o: &Opts) -> std::result::Result<LawVariable, String> {
+    match o.str("law-variable", "norm") {
+        "norm" => Ok(LawVariable::Norm),
+        "normal" => Ok(LawVariable::Normal),
+        other => Err(format!(
+            "--law-variable must be norm or normal, got `{other}`"
+        )),
+    }
+}
+
 /// `--length-mm`, `--height-mm`, `--crack-mm` (a smaller plate for quick checks) onto `cfg`,
 /// with the speed-fit window at 0.25 and 0.875 of the length (8 and 28 mm on the paper's plate).
 fn plate_options(o: &Opts, cfg: &mut scene::PmmaConfig) -> std::result::Result<(), String> {
@@ -344,7 +355,7 @@ mod pmma {
     use dlsm::report::{self, FieldGrid, Run};
     use dlsm::scene::{self, BreakableSet, Event, PmmaConfig, PmmaResult, TimeStep};
     use dlsm::vtk;
-    use dlsm::{DamagedShear, ErrorKind, FitUpdate, FitWeight, LawKind, LawVariable};
+    use dlsm::{DamagedShear, ErrorKind, FitUpdate, FitWeight, LawKind};
     use std::fs::{self, OpenOptions};
     use std::io::Write;
     use std::path::{Path, PathBuf};
@@ -575,15 +586,7 @@ mod pmma {
         if !(max_time > 0.0) {
             return Err("--max-time-us must be positive".into());
         }
-        let law_variable = match o.str("law-variable", "norm") {
-            "normal" => LawVariable::Normal,
-            "norm" => LawVariable::Norm,
-            other => {
-                return Err(format!(
-                    "--law-variable must be normal or norm, got `{other}`"
-                ))
-            }
-        };
+        let law_variable = super::law_variable_option(&o)?;
         let damaged_shear = match o.str("damaged-shear", "same") {
             "same" => DamagedShear::SameRatio,
             "squared" => DamagedShear::NegativeSquared,

@@ -6,7 +6,7 @@ use super::pmma::parse_list;
 use super::Opts;
 use dlsm::report;
 use dlsm::scene::{self, PmmaConfig, StaticCache, TimeStep};
-use dlsm::{LawKind, LawVariable, RateParams};
+use dlsm::{LawKind, RateParams};
 use std::fs;
 use std::io::Write;
 use std::path::PathBuf;
@@ -220,15 +220,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
         return Err("--dt-frac must lie in (0, 1]".into());
     }
     base.dt = TimeStep::FractionOfCritical(frac);
-    base.law_variable = match o.str("law-variable", "norm") {
-        "norm" => LawVariable::Norm,
-        "normal" => LawVariable::Normal,
-        other => {
-            return Err(format!(
-                "--law-variable must be norm or normal, got `{other}`"
-            ))
-        }
-    };
+    base.law_variable = super::law_variable_option(&o)?;
     base.threads = o.usize("threads", 1)?;
     base.max_time = o.f64("max-time-us", 250.0)? * 1e-6;
     super::plate_options(&o, &mut base)?;

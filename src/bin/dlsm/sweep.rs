@@ -6,7 +6,6 @@ use super::pmma::{parse_laws, parse_list};
 use super::Opts;
 use dlsm::report::{self, SweepPoint};
 use dlsm::scene::{self, PmmaConfig, TimeStep};
-use dlsm::LawVariable;
 use std::fs;
 use std::io::Write;
 use std::path::PathBuf;
@@ -175,15 +174,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
         })
         .collect::<Result<_, _>>()?;
     let dts = parse_dt(o.str("dt", "0.01,0.02,0.9crit"))?;
-    let law_variable = match o.str("law-variable", "norm") {
-        "normal" => LawVariable::Normal,
-        "norm" => LawVariable::Norm,
-        other => {
-            return Err(format!(
-                "--law-variable must be normal or norm, got `{other}`"
-            ))
-        }
-    };
+    let law_variable = super::law_variable_option(&o)?;
     let tol = o.f64("tolerance-pct", 3.0)?;
     let max_time = o.f64("max-time-us", 250.0)? * 1e-6;
     if deltas.iter().chain(&spacings).any(|x| !(*x > 0.0)) || !(tol > 0.0 && max_time > 0.0) {

@@ -567,7 +567,13 @@ impl CohesiveLaw {
         if old.broken != 0 {
             return done(0.0, 0.0, 0.0, st, false);
         }
-        let uh = self.u_ult_hat(rate);
+        // Phase I (u <= delta1 u*) does not depend on the rate (u*-hat >= u* > delta1 u*): skip
+        // the powers of Eq. 15 there, where most bonds of a lattice are.
+        let (uh, kh) = if u <= self.u1 {
+            (self.params.u_ult, self.params.kred)
+        } else {
+            (self.u_ult_hat(rate), self.kred_hat(rate))
+        };
         let break_now = |mut st: BondState| {
             st.broken = 1;
             st.past_peak = 1;
@@ -587,7 +593,7 @@ impl CohesiveLaw {
             let k = old.f_max / old.u_max;
             return done(k * u, k, k, st, false);
         }
-        let (force, tangent) = self.env(u, uh, self.kred_hat(rate));
+        let (force, tangent) = self.env(u, uh, kh);
         st.u_max = u;
         st.f_max = self.env(u, self.params.u_ult, self.params.kred).0;
         if u > self.u2 {

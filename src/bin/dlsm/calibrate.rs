@@ -16,7 +16,8 @@ pub const USAGE: &str = "usage: dlsm calibrate [options]
 Fits the four RD-F rate parameters of Eq. 15 (u-dot_ref^u, u-dot_ref^k, eta, xi) to the crack
 speeds of Eq. 1 at the given loads: Nelder-Mead on their logarithms, starting from the paper's
 values (40 m/s, 5 m/s, 4.0, 0.2). Each evaluation runs every load once at the given resolution (the
-static stage is solved once and reused). The residual is the root mean square of the relative
+static stage is solved once and reused). The speed is the fitted tip speed, or the front's own
+speed (v_front) where every bond may break (Delta = 0.16 mm). The residual is the root mean square of the relative
 speed errors over the loads, in %; a run without a measured speed (arrest, timeout, instability)
 counts as -100 %. Prints every evaluation, then the best parameters, their residual and table.
 
@@ -79,6 +80,11 @@ impl Problem {
                 cfg.height,
             ));
             let v = match scene::run_cached(&cfg, &mut self.cache, &mut |_| {}) {
+                // With every bond breakable the fitted speed includes link-ups with cracks that
+                // broke ahead: the front's own speed is what Eq. 1 describes.
+                Ok(r) if r.status == "ok" && cfg.all_breakable() && r.v_front.is_finite() => {
+                    r.v_front
+                }
                 Ok(r) if r.status == "ok" && r.v_sim.is_finite() => r.v_sim,
                 Ok(_) => f64::NAN,
                 Err(e) => {

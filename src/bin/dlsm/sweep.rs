@@ -25,6 +25,9 @@ options:
                               step (default 0.01,0.02,0.9crit)
   --law-variable normal|norm  the law's u (default norm, as dlsm pmma)
   --tolerance-pct P           accuracy asked of the cheapest configuration (default 3)
+  --max-particles-all N       skip runs with every bond breakable (Delta = 0.16 mm) above about
+                              N particles (default 60000; status `skipped`): every particle
+                              there takes the slow general path, ~25x the cost of a plain step
   --max-time-us T             longest simulated time per run (default 250)
   --out DIR                   output folder (default out/sweep)
   --length-mm L --height-mm H --crack-mm C   a smaller plate, for quick checks only
@@ -34,13 +37,17 @@ delta_2: the paper's 0.536 where Eqs. 12-14 allow it, else the midpoint between 
 feasible value and 1 (0.80 at 0.2 mm); at 0.4 mm no delta_2 < 1 exists: those runs are listed
 with status `infeasible`.
 
+The speed compared is the fitted tip speed (v_sim of dlsm pmma), except where every bond may
+break: there the crack links up with cracks that broke ahead of it and the front's own speed
+(v_front) is compared. Both are in the CSV.
+
 outputs in DIR: sweep.csv, sweep.png (Pareto chart).
 ";
 
 /// The sweep's CSV header.
 pub const HEADER: &str =
     "law,delta_mm,spacing_mm,layers,dt_us,dt_label,delta2,particles,steps,wall_s,static_s,\
-v_sim_m_s,v_exp_m_s,err_vs_finest_pct,err_vs_eq1_pct,status,energy_error_pct";
+v_sim_m_s,v_exp_m_s,err_vs_finest_pct,err_vs_eq1_pct,status,energy_error_pct,v_fit_m_s,v_front_m_s";
 
 #[derive(Clone)]
 struct Row {
@@ -54,7 +61,10 @@ struct Row {
     steps: u64,
     wall_s: f64,
     static_s: f64,
+    /// The speed compared: `v_fit`, or `v_front` when every bond may break (see USAGE).
     v_sim: f64,
+    v_fit: f64,
+    v_front: f64,
     v_exp: f64,
     status: String,
     energy_err: f64,
@@ -149,6 +159,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
             "tolerance-pct",
             "max-time-us",
             "out",
+            "max-particles-all",
             "length-mm",
             "height-mm",
             "crack-mm",
@@ -180,6 +191,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
     if deltas.iter().chain(&spacings).any(|x| !(*x > 0.0)) || !(tol > 0.0 && max_time > 0.0) {
         return Err("loads, spacings, tolerance and max time must be positive".into());
     }
+    let max_all = o.usize("max-particles-all", 60_000)?;
     let quiet = o.flag("quiet");
     let out = PathBuf::from(o.str("out", "out/sweep"));
     fs::create_dir_all(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
@@ -226,6 +238,8 @@ pub fn main(args: &[String]) -> Result<(), String> {
                         wall_s: f64::NAN,
                         static_s: f64::NAN,
                         v_sim: f64::NAN,
+                        v_fit: f64::NAN,
+                        v_front: f64::NAN,
                         v_exp: scene::eq1_speed(scene::eq17_energy(
                             cfg.material.youngs_modulus,
                             cfg.delta,
@@ -235,7 +249,14 @@ pub fn main(args: &[String]) -> Result<(), String> {
                         energy_err: f64::NAN,
                         err_finest: f64::NAN,
                     };
+                    // Particles, as scene::build makes them.
+                    let nx = (cfg.length / cfg.spacing).round() as usize;
+                    let ny = (cfg.height / cfg.spacing).round() as usize;
+                    let estimate = nx * ny * nl;
                     match scene::delta2_for_spacing(&cfg, cfg.spacing) {
+                        _ if cfg.all_breakable() && estimate > max_all => {
+                            row.status = "skipped".into();
+                        }
                         Err(e) => {
                             if !quiet {
                                 eprintln!("dlsm sweep: d = {d_mm} mm: {e}");
@@ -272,7 +293,13 @@ pub fn main(args: &[String]) -> Result<(), String> {
                                     row.steps = r.steps;
                                     row.wall_s = r.wall_s;
                                     row.static_s = r.static_wall_s;
-                                    row.v_sim = r.v_sim;
+                                    row.v_fit = r.v_sim;
+                                    row.v_front = r.v_front;
+                                    row.v_sim = if cfg.all_breakable() {
+                                        r.v_front
+                                    } else {
+                                        r.v_sim
+                                    };
                                     row.status = r.status.clone();
                                     row.energy_err = r.energy_error_pct;
                                 }
@@ -332,7 +359,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
     let csv = out.join("sweep.csv");
     let lines = rows.iter().map(|r| {
         format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             report::law_name(law),
             report::fmt_decimal(r.delta, 2),
             r.spacing,
@@ -349,7 +376,9 @@ pub fn main(args: &[String]) -> Result<(), String> {
             f(r.err_finest, 2),
             f(report::error_pct(r.v_sim, r.v_exp), 2),
             r.status,
-            f(r.energy_err, 3)
+            f(r.energy_err, 3),
+            f(r.v_fit, 2),
+            f(r.v_front, 2)
         )
     });
     report::write_csv(&csv, HEADER, lines)?;

@@ -797,7 +797,7 @@ pub fn chart_pareto(path: &Path, title: &str, pts: &[SweepPoint]) -> DrawResult 
     if text {
         chart
             .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
+            .position(SeriesLabelPosition::LowerLeft)
             .margin(12)
             .label_font((FONT, 18))
             .background_style(WHITE.mix(0.9))

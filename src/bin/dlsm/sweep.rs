@@ -31,6 +31,8 @@ options:
   --max-time-us T             longest simulated time per run (default 250)
   --out DIR                   output folder (default out/sweep)
   --length-mm L --height-mm H --crack-mm C   a smaller plate, for quick checks only
+  --from-csv A.csv[,B.csv]    summarise earlier sweeps (merged) instead of running: errors, the
+                              cheapest configuration, orders, CSV and chart anew
   --quiet                     no progress on stderr
 
 delta_2: the paper's 0.536 where Eqs. 12-14 allow it, else the midpoint between the smallest
@@ -113,6 +115,71 @@ fn f(x: f64, dec: usize) -> String {
     }
 }
 
+/// Rows of a sweep.csv written earlier.
+fn read_rows(path: &str) -> Result<Vec<Row>, String> {
+    let text = fs::read_to_string(path).map_err(|e| format!("--from-csv {path}: {e}"))?;
+    let mut lines = text.lines();
+    let keys: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let col = |k: &str| {
+        keys.iter()
+            .position(|x| *x == k)
+            .ok_or(format!("{path}: no column {k}"))
+    };
+    let idx: Vec<usize> = [
+        "delta_mm",
+        "spacing_mm",
+        "layers",
+        "dt_us",
+        "dt_label",
+        "delta2",
+        "particles",
+        "steps",
+        "wall_s",
+        "static_s",
+        "v_sim_m_s",
+        "v_exp_m_s",
+        "status",
+        "energy_error_pct",
+        "v_fit_m_s",
+        "v_front_m_s",
+    ]
+    .iter()
+    .map(|k| col(k))
+    .collect::<Result<_, _>>()?;
+    let mut rows = Vec::new();
+    for l in lines.filter(|l| !l.is_empty()) {
+        let v: Vec<&str> = l.split(',').collect();
+        if v.len() != keys.len() {
+            return Err(format!(
+                "{path}: row `{l}` has {} fields, the header {}",
+                v.len(),
+                keys.len()
+            ));
+        }
+        let num = |i: usize| v[idx[i]].parse::<f64>().unwrap_or(f64::NAN);
+        rows.push(Row {
+            delta: num(0),
+            spacing: num(1),
+            layers: num(2) as usize,
+            dt: num(3) * 1e-6,
+            dt_label: v[idx[4]].to_string(),
+            delta2: num(5),
+            particles: num(6) as usize,
+            steps: num(7) as u64,
+            wall_s: num(8),
+            static_s: num(9),
+            v_sim: num(10),
+            v_exp: num(11),
+            status: v[idx[12]].to_string(),
+            energy_err: num(13),
+            v_fit: num(14),
+            v_front: num(15),
+            err_finest: f64::NAN,
+        });
+    }
+    Ok(rows)
+}
+
 /// Observed order p of v(h) = v0 + C h^p from three (h, v) samples (h ascending), by bisection
 /// on the ratio of successive differences; None when the differences are not monotone.
 fn order(s: &[(f64, f64)]) -> Option<f64> {
@@ -160,6 +227,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
             "max-time-us",
             "out",
             "max-particles-all",
+            "from-csv",
             "length-mm",
             "height-mm",
             "crack-mm",
@@ -171,9 +239,9 @@ pub fn main(args: &[String]) -> Result<(), String> {
         return Err("--law takes one law (ri, rdp or rdf)".into());
     }
     let law = laws[0];
-    let deltas = parse_list("delta", o.str("delta", "0.10,0.16"))?;
-    let spacings = parse_list("spacing-mm", o.str("spacing-mm", "0.4,0.2,0.1"))?;
-    let layers: Vec<usize> = o
+    let mut deltas = parse_list("delta", o.str("delta", "0.10,0.16"))?;
+    let mut spacings = parse_list("spacing-mm", o.str("spacing-mm", "0.4,0.2,0.1"))?;
+    let mut layers: Vec<usize> = o
         .str("layers", "1,2,4,10")
         .split(',')
         .map(|s| {
@@ -211,7 +279,25 @@ pub fn main(args: &[String]) -> Result<(), String> {
         "energy_err%"
     );
     let mut rows: Vec<Row> = Vec::new();
-    for &delta_mm in &deltas {
+    if let Some(files) = o.0.get("from-csv") {
+        // Summarise earlier sweeps instead of running: their rows, merged.
+        for path in files.split(',').filter(|s| !s.is_empty()) {
+            rows.extend(read_rows(path)?);
+        }
+        let uniq = |v: Vec<f64>| {
+            let mut v = v;
+            v.sort_by(|a, b| a.total_cmp(b));
+            v.dedup();
+            v
+        };
+        deltas = uniq(rows.iter().map(|r| r.delta).collect());
+        spacings = uniq(rows.iter().map(|r| r.spacing).collect());
+        layers = uniq(rows.iter().map(|r| r.layers as f64).collect())
+            .into_iter()
+            .map(|l| l as usize)
+            .collect();
+    }
+    for &delta_mm in deltas.clone().iter().filter(|_| !o.has("from-csv")) {
         for &d_mm in &spacings {
             for &nl in &layers {
                 for (label, dt) in &dts {
@@ -414,37 +500,57 @@ pub fn main(args: &[String]) -> Result<(), String> {
         None => println!("no configuration is within {tol} % of the finest run at every load"),
     }
 
-    // Observed orders: in dt over the fixed steps, in d over the spacings, at each load.
+    // Observed orders, at each load: in dt over the fixed steps of one (d, layers), in d over
+    // the spacings of one (layers, dt); of the series with three or more runs, the finest.
     for &delta_mm in &deltas {
-        let ok = |r: &&Row| r.delta == delta_mm && r.status == "ok" && r.v_sim.is_finite();
-        let max_layers = layers.iter().copied().max().unwrap_or(1);
-        let d_min = spacings.iter().copied().fold(f64::INFINITY, f64::min);
-        let mut in_dt: Vec<(f64, f64)> = rows
+        let ok: Vec<&Row> = rows
             .iter()
-            .filter(ok)
-            .filter(|r| {
-                r.spacing == d_min && r.layers == max_layers && !r.dt_label.ends_with("crit")
-            })
-            .map(|r| (r.dt, r.v_sim))
+            .filter(|r| r.delta == delta_mm && r.status == "ok" && r.v_sim.is_finite())
             .collect();
-        in_dt.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let dt_min = in_dt.first().map(|x| x.0);
-        let mut in_d: Vec<(f64, f64)> = rows
-            .iter()
-            .filter(ok)
-            .filter(|r| r.layers == max_layers && Some(r.dt) == dt_min)
-            .map(|r| (r.spacing, r.v_sim))
-            .collect();
-        in_d.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let show = |o: Option<f64>, n: usize| match o {
-            Some(p) => format!("{p:.2}"),
-            None => format!("not measurable ({n} usable runs, 3 monotone ones needed)"),
+        let mut dt_series: Vec<(f64, usize, Vec<(f64, f64)>)> = Vec::new();
+        let mut d_series: Vec<(usize, f64, Vec<(f64, f64)>)> = Vec::new();
+        for r in ok.iter().filter(|r| !r.dt_label.ends_with("crit")) {
+            match dt_series
+                .iter_mut()
+                .find(|s| s.0 == r.spacing && s.1 == r.layers)
+            {
+                Some(s) => s.2.push((r.dt, r.v_sim)),
+                None => dt_series.push((r.spacing, r.layers, vec![(r.dt, r.v_sim)])),
+            }
+            match d_series.iter_mut().find(|s| s.0 == r.layers && s.1 == r.dt) {
+                Some(s) => s.2.push((r.spacing, r.v_sim)),
+                None => d_series.push((r.layers, r.dt, vec![(r.spacing, r.v_sim)])),
+            }
+        }
+        let dt_best = dt_series
+            .iter_mut()
+            .filter(|s| s.2.len() >= 3)
+            .min_by(|a, b| a.0.total_cmp(&b.0).then(b.1.cmp(&a.1)));
+        let dt_text = match dt_best {
+            Some(s) => {
+                s.2.sort_by(|a, b| a.0.total_cmp(&b.0));
+                match order(&s.2) {
+                    Some(p) => format!("{p:.2} (d {} mm, {} layers)", s.0, s.1),
+                    None => format!("not monotone (d {} mm, {} layers)", s.0, s.1),
+                }
+            }
+            None => "not measurable (no series of 3 fixed time steps)".into(),
         };
-        println!(
-            "observed order at {delta_mm} mm: in dt {}; in d {}",
-            show(order(&in_dt), in_dt.len()),
-            show(order(&in_d), in_d.len())
-        );
+        let d_best = d_series
+            .iter_mut()
+            .filter(|s| s.2.len() >= 3)
+            .min_by(|a, b| b.0.cmp(&a.0).then(a.1.total_cmp(&b.1)));
+        let d_text = match d_best {
+            Some(s) => {
+                s.2.sort_by(|a, b| a.0.total_cmp(&b.0));
+                match order(&s.2) {
+                    Some(p) => format!("{p:.2} ({} layers, dt {} us)", s.0, s.1 * 1e6),
+                    None => format!("not monotone ({} layers, dt {} us)", s.0, s.1 * 1e6),
+                }
+            }
+            None => "not measurable (no series of 3 feasible spacings)".into(),
+        };
+        println!("observed order at {delta_mm} mm: in dt {dt_text}; in d {d_text}");
     }
 
     let pts: Vec<SweepPoint> = rows

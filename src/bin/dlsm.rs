@@ -360,11 +360,13 @@ mod pmma {
     use std::io::Write;
     use std::path::{Path, PathBuf};
 
-    // ---- defaults (provisional: to be set after measuring) --------------------------------
-    /// Particle spacing (mm). 0.2 mm is not possible: Eqs. 12-14 have no solution there with the
-    /// paper's delta2 (`dlsm params --spacing-mm 0.2` says so).
+    // ---- defaults, from `dlsm sweep` (README, Performance) ----------------------------------
+    /// Particle spacing (mm). 0.2 mm is not possible with the paper's delta2 (Eqs. 12-14 have
+    /// no solution); with the sweep's delta2 rule RD-F runs 60-80 % faster there.
     pub const DEFAULT_SPACING_MM: f64 = 0.1;
-    /// Particle layers through the thickness.
+    /// Particle layers through the thickness. Two layers would be the cheapest within 3 % of the
+    /// paper's 10 for RD-F at Delta = 0.10 mm (-2.9 %; one layer is -11 %), but with them every
+    /// RD-P run goes unstable (README): one layer, where every run of every law ends ok.
     pub const DEFAULT_LAYERS: usize = 1;
     /// Time step as a fraction of the lattice's critical step.
     pub const DEFAULT_DT_FRAC: f64 = 0.9;

@@ -282,7 +282,16 @@ pub fn main(args: &[String]) -> Result<(), String> {
     if let Some(files) = o.0.get("from-csv") {
         // Summarise earlier sweeps instead of running: their rows, merged.
         for path in files.split(',').filter(|s| !s.is_empty()) {
-            rows.extend(read_rows(path)?);
+            for r in read_rows(path)? {
+                // A configuration run twice counts once (the first file's row).
+                let same = |q: &Row| {
+                    (q.delta, q.spacing, q.layers, &q.dt_label)
+                        == (r.delta, r.spacing, r.layers, &r.dt_label)
+                };
+                if !rows.iter().any(same) {
+                    rows.push(r);
+                }
+            }
         }
         let uniq = |v: Vec<f64>| {
             let mut v = v;

@@ -447,6 +447,23 @@ macro_rules! at {
         unsafe { $a.get_unchecked($i) }
     }};
 }
+/// Pair k of particle p: whether p + c and p - c exist (c = dir(k)), and their indices (only
+/// meaningful where they exist).
+#[inline(always)]
+fn pair<const CHECK: bool>(
+    p: usize,
+    mask: u32,
+    stride: &[isize; 18],
+    k: usize,
+) -> (bool, bool, usize, usize) {
+    (
+        !CHECK || mask & (1 << k) != 0,
+        !CHECK || mask & (1 << (k + 9)) != 0,
+        (p as isize).wrapping_add(stride[k]) as usize,
+        (p as isize).wrapping_add(stride[k + 9]) as usize,
+    )
+}
+
 // Opposite neighbours p + c and p - c are taken together where both exist: the pair's terms
 // share one evaluation of the direction algebra (u_p cancels from the strain, the shear
 // operator is even in c, the multi-body term odd), which halves the work in the bulk.
@@ -464,12 +481,7 @@ fn plain_strain<const CHECK: bool>(
     let mut a = [[0.0f64; 3]; 3];
     macro_rules! term {
         ($k:expr, $x:expr, $y:expr, $z:expr) => {
-            let plus = !CHECK || mask & (1 << $k) != 0;
-            let minus = !CHECK || mask & (1 << ($k + 9)) != 0;
-            let (op, om) = (
-                (p as isize + stride[$k]) as usize,
-                (p as isize + stride[$k + 9]) as usize,
-            );
+            let (plus, minus, op, om) = pair::<CHECK>(p, mask, stride, $k);
             if plus && minus {
                 strain_dir::<{ $x }, { $y }, { $z }>(&mut a, &sub(at!(u, op), at!(u, om)));
             } else if plus {
@@ -511,12 +523,7 @@ fn plain_stress<const CHECK: bool>(
     let mut t = [0.0f64; 6];
     macro_rules! term {
         ($k:expr, $x:expr, $y:expr, $z:expr) => {
-            let plus = !CHECK || mask & (1 << $k) != 0;
-            let minus = !CHECK || mask & (1 << ($k + 9)) != 0;
-            let (op, om) = (
-                (p as isize + stride[$k]) as usize,
-                (p as isize + stride[$k + 9]) as usize,
-            );
+            let (plus, minus, op, om) = pair::<CHECK>(p, mask, stride, $k);
             if plus && minus {
                 let es = add6(&ep2, &add6(at!(eps, op), at!(eps, om)));
                 stress_dir::<{ $x }, { $y }, { $z }>(&mut t, &es);
@@ -547,12 +554,7 @@ fn plain_force<const CHECK: bool>(
     let mut cs = [0i32; 3];
     macro_rules! term {
         ($k:expr, $x:expr, $y:expr, $z:expr) => {
-            let plus = !CHECK || mask & (1 << $k) != 0;
-            let minus = !CHECK || mask & (1 << ($k + 9)) != 0;
-            let (op, om) = (
-                (p as isize + stride[$k]) as usize,
-                (p as isize + stride[$k + 9]) as usize,
-            );
+            let (plus, minus, op, om) = pair::<CHECK>(p, mask, stride, $k);
             if plus && minus {
                 // (u_+ - u_p) + (u_- - u_p) . c and M_+ c + M_- (-c).
                 let (a, b) = (at!(u, op), at!(u, om));

@@ -428,8 +428,36 @@ fn calibrate_records_evaluations_and_keeps_the_best() {
         "eval,udot_ref_u_m_s,udot_ref_k_m_s,eta,xi,residual_pct,v_0.04_m_s,v_0.05_m_s"
     );
     assert_eq!(rows.len(), 5);
+    // The start is the paper's parameters exactly, so its run is the one `dlsm pmma` makes.
     assert_eq!(num(&rows[0], "udot_ref_u_m_s"), 40.0);
-    assert!((num(&rows[0], "xi") - 0.2).abs() < 1e-12);
+    assert_eq!(num(&rows[0], "udot_ref_k_m_s"), 5.0);
+    assert_eq!(num(&rows[0], "eta"), 4.0);
+    assert_eq!(num(&rows[0], "xi"), 0.2);
+    let pdir = tmpdir("calibrate_pmma");
+    let (code, out, err) = run(&[
+        "pmma",
+        "--law",
+        "rdf",
+        "--length-mm",
+        "8",
+        "--height-mm",
+        "4",
+        "--crack-mm",
+        "1.5",
+        "--delta",
+        "0.04",
+        "--out",
+        pdir.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{out}\n{err}");
+    let (_, prow) = csv(&pdir.join("pmma.csv"));
+    assert!(
+        (num(&prow[0], "v_sim_m_s") - num(&rows[0], "v_0.04_m_s")).abs() < 0.01,
+        "pmma {} vs calibrate {}",
+        num(&prow[0], "v_sim_m_s"),
+        num(&rows[0], "v_0.04_m_s")
+    );
     let best = rows
         .iter()
         .map(|r| num(r, "residual_pct"))

@@ -45,6 +45,10 @@ struct Eval {
 }
 
 struct Problem {
+    /// The starting parameters and their logarithms: the start is evaluated with the given
+    /// values exactly (exp(ln x) is not always x, and the runs are sensitive to the last bit).
+    start: [f64; 4],
+    x0: [f64; 4],
     base: PmmaConfig,
     deltas: Vec<f64>,
     cache: StaticCache,
@@ -52,19 +56,25 @@ struct Problem {
     evals: Vec<Eval>,
 }
 
-fn params(x: &[f64; 4]) -> RateParams {
-    let mut r = RateParams::paper_rdf();
-    r.udot_ref_u = x[0].exp();
-    r.udot_ref_k = x[1].exp();
-    r.eta = x[2].exp();
-    r.xi = x[3].exp();
-    r
-}
-
 impl Problem {
+    /// Rate parameters of the log-parameters `x`.
+    fn params(&self, x: &[f64; 4]) -> RateParams {
+        let v: [f64; 4] = if *x == self.x0 {
+            self.start
+        } else {
+            x.map(f64::exp)
+        };
+        let mut r = RateParams::paper_rdf();
+        r.udot_ref_u = v[0];
+        r.udot_ref_k = v[1];
+        r.eta = v[2];
+        r.xi = v[3];
+        r
+    }
+
     /// Residual (%) of the log-parameters `x`; every evaluation is recorded.
     fn residual(&mut self, x: &[f64; 4]) -> f64 {
-        let rp = params(x);
+        let rp = self.params(x);
         let mut sum = 0.0;
         let mut speeds = Vec::new();
         for &delta in &self.deltas {
@@ -236,14 +246,16 @@ pub fn main(args: &[String]) -> Result<(), String> {
     }
     let out = PathBuf::from(o.str("out", "out/calibrate"));
     fs::create_dir_all(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let x0: [f64; 4] = std::array::from_fn(|k| start[k].ln());
     let mut p = Problem {
+        start: std::array::from_fn(|k| start[k]),
+        x0,
         base,
         deltas: deltas.iter().map(|d| d * 1e-3).collect(),
         cache: StaticCache::default(),
         quiet: o.flag("quiet"),
         evals: Vec::new(),
     };
-    let x0: [f64; 4] = std::array::from_fn(|k| start[k].ln());
     // Initial steps of 0.2 in the logarithms: factors of 1.22 on each parameter.
     nelder_mead(&mut p, x0, 0.2, budget);
 
@@ -252,7 +264,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
         .iter()
         .min_by(|a, b| a.residual.total_cmp(&b.residual))
         .ok_or("no evaluation ran")?;
-    let rp = params(&best.x);
+    let rp = p.params(&best.x);
     println!(
         "best of {} evaluations: u_ref^u = {:.4} m/s, u_ref^k = {:.4} m/s, eta = {:.4}, xi = {:.4}; \
          residual {:.2} % (start: {:.2} %)",
@@ -291,7 +303,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
             .join(",")
     );
     let rows = p.evals.iter().enumerate().map(|(i, e)| {
-        let r = params(&e.x);
+        let r = p.params(&e.x);
         format!(
             "{},{},{},{},{},{:.3},{}",
             i + 1,

@@ -378,45 +378,13 @@ macro_rules! each_pair {
     };
 }
 
-#[inline(always)]
-fn sym_times(a: &[[f64; 3]; 3], bi: &Sym3) -> Sym3 {
-    let b = [
-        [bi[0], bi[5], bi[4]],
-        [bi[5], bi[1], bi[3]],
-        [bi[4], bi[3], bi[2]],
-    ];
-    let mut g = [[0.0f64; 3]; 3];
-    for r in 0..3 {
-        for c in 0..3 {
-            g[r][c] = a[r][0] * b[0][c] + a[r][1] * b[1][c] + a[r][2] * b[2][c];
-        }
-    }
-    [
-        g[0][0],
-        g[1][1],
-        g[2][2],
-        0.5 * (g[1][2] + g[2][1]),
-        0.5 * (g[0][2] + g[2][0]),
-        0.5 * (g[0][1] + g[1][0]),
-    ]
-}
-
-/// M = T B^-1 for symmetric T and B^-1.
+/// M = T B^-1 (row-major) for symmetric T and B^-1.
 #[inline(always)]
 fn m_of(t: &Sym3, bi: &Sym3) -> [f64; 9] {
-    let tm = [[t[0], t[5], t[4]], [t[5], t[1], t[3]], [t[4], t[3], t[2]]];
-    let bm = [
-        [bi[0], bi[5], bi[4]],
-        [bi[5], bi[1], bi[3]],
-        [bi[4], bi[3], bi[2]],
-    ];
-    let mut m = [0.0; 9];
-    for r in 0..3 {
-        for c in 0..3 {
-            m[3 * r + c] = tm[r][0] * bm[0][c] + tm[r][1] * bm[1][c] + tm[r][2] * bm[2][c];
-        }
-    }
-    m
+    let m = strain::times_sym(&strain::sym_full(t), bi);
+    [
+        m[0][0], m[0][1], m[0][2], m[1][0], m[1][1], m[1][2], m[2][0], m[2][1], m[2][2],
+    ]
 }
 
 #[inline(always)]
@@ -508,7 +476,7 @@ fn plain_strain<const CHECK: bool>(
             *x *= d;
         }
     }
-    sym_times(&a, &class.inv)
+    strain::sym_part(&strain::times_sym(&a, &class.inv))
 }
 
 #[inline(always)]

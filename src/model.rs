@@ -1,7 +1,7 @@
 //! The simulation state of one lattice: displacements, velocities, boundary conditions and
-//! the time step. The multi-body step runs the per-particle kernel of `kernel` (strain, shear
-//! stress, force + integrate, with a sparse pass for the law bonds between). The other shear
-//! models, the static solve and the inspection functions use the per-bond reference passes:
+//! the time step. The multi-body step and the static solve run the per-particle kernel of
+//! `kernel` (strain, shear stress, force + integrate, with a sparse pass for the law bonds
+//! between). The other shear models and `bond_forces` use the per-bond reference passes:
 //!   1. per particle: least-squares strain (multi-body shear only);
 //!   2. per bond: the bond force, written to the bond's own slot;
 //!   3. per particle: gather the forces of its bonds in a fixed order, then integrate.
@@ -1668,17 +1668,9 @@ pub(crate) fn bond_pass(
                 t[4] += w * 0.5 * (qb[0] * nb_[2] + qb[2] * nb_[0]);
                 t[5] += w * 0.5 * (qb[0] * nb_[1] + qb[1] * nb_[0]);
             }
-            let bi = &fit_inv[p];
-            let tm = [[t[0], t[5], t[4]], [t[5], t[1], t[3]], [t[4], t[3], t[2]]];
-            let bm = [
-                [bi[0], bi[5], bi[4]],
-                [bi[5], bi[1], bi[3]],
-                [bi[4], bi[3], bi[2]],
-            ];
+            let g = strain::times_sym(&strain::sym_full(&t), &fit_inv[p]);
             for r in 0..3 {
-                for c in 0..3 {
-                    m[3 * r + c] = tm[r][0] * bm[0][c] + tm[r][1] * bm[1][c] + tm[r][2] * bm[2][c];
-                }
+                m[3 * r..3 * r + 3].copy_from_slice(&g[r]);
             }
         });
     // Pass 4: shear part of the bond force, w (M_i + M_j) dx_b (w: the bond's fit weight).

@@ -756,7 +756,37 @@ pub fn run_cached(
 
 #[cfg(test)]
 mod tests {
-    use super::CrackFront;
+    use super::{fit_speed, front_speed, CrackFront, TipSample};
+
+    #[test]
+    fn front_speed_leaves_out_link_ups_and_equals_the_fit_without_them() {
+        let s = |t_us: f64, mm: f64| TipSample {
+            t: t_us * 1e-6,
+            tip: mm * 1e-3,
+        };
+        // 1 mm per us (1000 m/s), with a 5 mm link-up between 2.0 and 2.1 us.
+        let tip = [
+            s(0.0, 8.0),
+            s(1.0, 9.0),
+            s(2.0, 10.0),
+            s(2.1, 15.0),
+            s(3.1, 16.0),
+        ];
+        let v = front_speed(&tip, 8e-3, 28e-3, 2e-3).unwrap();
+        assert!((v - 3e-3 / 3.1e-6).abs() < 1e-9 * v, "{v}");
+        // A steady front: both measures give its speed.
+        let steady: Vec<TipSample> = (0..10).map(|k| s(k as f64, 8.0 + 0.5 * k as f64)).collect();
+        let (f, g) = (
+            front_speed(&steady, 8e-3, 28e-3, 0.6e-3).unwrap(),
+            fit_speed(&steady, 8e-3, 28e-3).unwrap(),
+        );
+        assert!(
+            (f - 500.0).abs() < 1e-9 && (g - 500.0).abs() < 1e-9,
+            "{f} {g}"
+        );
+        // Samples outside the window do not count; fewer than 3 inside give none.
+        assert!(front_speed(&tip[..2], 8e-3, 28e-3, 0.5e-3).is_none());
+    }
 
     #[test]
     fn crack_front_follows_only_the_crack_joined_to_the_precrack() {

@@ -25,6 +25,38 @@ pub fn sym_mul_vec(e: &Sym3, n: &[f64; 3]) -> [f64; 3] {
     ]
 }
 
+/// The full 3x3 of a symmetric [xx, yy, zz, yz, xz, xy].
+#[inline(always)]
+pub fn sym_full(s: &Sym3) -> [[f64; 3]; 3] {
+    [[s[0], s[5], s[4]], [s[5], s[1], s[3]], [s[4], s[3], s[2]]]
+}
+
+/// a s for a 3x3 `a` and a symmetric `s`.
+#[inline(always)]
+pub fn times_sym(a: &[[f64; 3]; 3], s: &Sym3) -> [[f64; 3]; 3] {
+    let b = sym_full(s);
+    let mut g = [[0.0f64; 3]; 3];
+    for r in 0..3 {
+        for c in 0..3 {
+            g[r][c] = a[r][0] * b[0][c] + a[r][1] * b[1][c] + a[r][2] * b[2][c];
+        }
+    }
+    g
+}
+
+/// Symmetric part of a 3x3, as [xx, yy, zz, yz, xz, xy].
+#[inline(always)]
+pub fn sym_part(g: &[[f64; 3]; 3]) -> Sym3 {
+    [
+        g[0][0],
+        g[1][1],
+        g[2][2],
+        0.5 * (g[1][2] + g[2][1]),
+        0.5 * (g[0][2] + g[2][0]),
+        0.5 * (g[0][1] + g[1][0]),
+    ]
+}
+
 /// Inverse of a symmetric 3x3 [xx, yy, zz, yz, xz, xy] with its eigenvalues floored at `floor`;
 /// None when the matrix is zero (no bonds).
 fn sym_inverse_floored(m: &Sym3, floor: f64) -> Option<Sym3> {
@@ -122,15 +154,7 @@ pub fn strain_at(
     u: &[[f64; 3]],
     p: usize,
 ) -> Sym3 {
-    let g = gradient_at(lat, fit, inv, ok, u, p);
-    [
-        g[0][0],
-        g[1][1],
-        g[2][2],
-        0.5 * (g[1][2] + g[2][1]),
-        0.5 * (g[0][2] + g[2][0]),
-        0.5 * (g[0][1] + g[1][0]),
-    ]
+    sym_part(&gradient_at(lat, fit, inv, ok, u, p))
 }
 
 /// Fitted displacement gradient G = A B^-1 of particle p (zero where the fit is singular).
@@ -175,16 +199,5 @@ pub fn gradient_at(
         }
     }
     // G = A B^-1 with B^-1 symmetric.
-    let bi = [
-        [inv[0], inv[5], inv[4]],
-        [inv[5], inv[1], inv[3]],
-        [inv[4], inv[3], inv[2]],
-    ];
-    let mut g = [[0.0f64; 3]; 3];
-    for r in 0..3 {
-        for c in 0..3 {
-            g[r][c] = a[r][0] * bi[0][c] + a[r][1] * bi[1][c] + a[r][2] * bi[2][c];
-        }
-    }
-    g
+    times_sym(&a, inv)
 }

@@ -584,3 +584,24 @@ pub fn main(args: &[String]) -> Result<(), String> {
     eprintln!("dlsm sweep: wrote {} and {}", csv.display(), png.display());
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::order;
+
+    #[test]
+    fn order_recovers_a_known_power_and_refuses_non_monotone_series() {
+        // v(h) = 500 + 3 h^2 at h = 1, 2, 4 (any units): order 2; h^1.5 likewise.
+        for p in [1.0f64, 1.5, 2.0] {
+            let s: Vec<(f64, f64)> = [1.0f64, 2.0, 4.0]
+                .iter()
+                .map(|&h| (h, 500.0 + 3.0 * h.powf(p)))
+                .collect();
+            let got = order(&s).unwrap();
+            assert!((got - p).abs() < 1e-6, "{got} vs {p}");
+        }
+        // Differences that do not shrink with h (the measured one-layer dt series) give none.
+        assert!(order(&[(0.005, 497.5), (0.01, 491.7), (0.02, 486.8)]).is_none());
+        assert!(order(&[(1.0, 1.0), (2.0, 2.0)]).is_none());
+    }
+}

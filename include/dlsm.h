@@ -402,7 +402,8 @@ dlsm_status dlsm_last_error_message(char *buf, size_t capacity, size_t *needed);
 // `dlsm_lattice_new_law` to get the lattice's k_n. Fracture stays as it was switched (off
 // until `dlsm_lattice_set_fracture`); if it is on, the law records of the intact breakable bonds
 // restart at the current deformation (what they had dissipated is kept in the audit).
-// Note: a later `dlsm_lattice_set_material` changes k_n but not the law: set a new law after it.
+// A later `dlsm_lattice_set_material` changes k_n but not the law: until a new law is set,
+// steps with fracture on (and switching fracture on) return DLSM_STATUS_INVALID_STATE.
 dlsm_status dlsm_lattice_set_law(dlsm_lattice *lat, const dlsm_law *law);
 
 // Create a law from material properties (Eqs. 12-14) with this lattice's normal stiffness

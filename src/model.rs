@@ -196,7 +196,9 @@ impl Model {
     }
 
     /// Change the material (recomputes k_n, k_s, mass and the critical step). If the current
-    /// time step exceeds the new critical one it is lowered to 0.5 x critical.
+    /// time step exceeds the new critical one it is lowered to 0.5 x critical. A cohesive law
+    /// set before keeps its k_n: fracture steps return an InvalidState error until a law for
+    /// the new k_n is set.
     pub fn set_material(&mut self, mat: Material, conv: AlphaConvention) -> Result<()> {
         let micro = MicroParams::compute(&mat, &self.lat, conv)?;
         self.mat = mat;
@@ -209,7 +211,8 @@ impl Model {
         Ok(())
     }
 
-    /// Override the spring stiffnesses directly (N/m); the critical step follows.
+    /// Override the spring stiffnesses directly (N/m); the critical step follows. As with
+    /// `set_material`, a law for the old k_n is refused by fracture steps until replaced.
     pub fn set_stiffness(&mut self, kn: f64, ks: f64) -> Result<()> {
         check_positive("k_n", kn)?;
         check_finite("k_s", ks)?;
@@ -536,6 +539,9 @@ impl Model {
     /// particle moves more than `UNSTABLE_STEP_FRACTION` of the spacing in a step or any value
     /// turns non-finite (the offending step is not applied).
     pub fn step(&mut self, n: u64) -> Result<()> {
+        if self.fracture_on {
+            self.check_law_stiffness()?;
+        }
         for _ in 0..n {
             self.step_once()?;
         }
@@ -860,13 +866,7 @@ impl Model {
     /// Set the cohesive law followed by breakable bonds. Its k_n must equal the model's (build it
     /// with [`Model::law_from_material`]). Fracture stays as switched (off until `set_fracture`).
     pub fn set_law(&mut self, law: CohesiveLaw) -> Result<()> {
-        let kn_law = law.params().kn;
-        if (kn_law - self.micro.kn).abs() > 1e-9 * self.micro.kn {
-            return Err(Error::invalid(format!(
-                "the law's k_n = {kn_law:.6e} N/m differs from the lattice's k_n = {:.6e} N/m",
-                self.micro.kn
-            )));
-        }
+        law_stiffness_matches(&law, self.micro.kn).map_err(Error::invalid)?;
         if self.recs.is_empty() {
             self.recs = vec![BondRecord::default(); self.num_bonds()];
         }
@@ -876,6 +876,19 @@ impl Model {
             self.start_records();
         }
         Ok(())
+    }
+
+    /// The law's k_n must still be the lattice's: `set_material` and `set_stiffness` change
+    /// k_n but cannot rescale a law's thresholds, so a fracture step after them needs a new law.
+    fn check_law_stiffness(&self) -> Result<()> {
+        match &self.law {
+            Some(l) => law_stiffness_matches(l, self.micro.kn).map_err(|m| {
+                Error::state(format!(
+                    "{m} (the material or stiffness changed after the law was set): set a law for the new k_n"
+                ))
+            }),
+            None => Ok(()),
+        }
     }
 
     /// A law with the lattice's k_n and parameters from material by Eqs. 12-14 (l* = spacing).
@@ -948,6 +961,9 @@ impl Model {
             return Err(Error::state(
                 "set a cohesive law before switching fracture on",
             ));
+        }
+        if on {
+            self.check_law_stiffness()?;
         }
         self.kern.dirty = true;
         if on && !self.fracture_on {
@@ -1725,6 +1741,18 @@ fn gather(lat: &Lattice, bond_f: &[[f64; 3]], p: usize) -> [f64; 3] {
         f[2] += s * fb[2];
     }
     f
+}
+
+/// Err(message) when a law's k_n differs from the lattice's k_n (N/m).
+fn law_stiffness_matches(law: &CohesiveLaw, kn: f64) -> std::result::Result<(), String> {
+    let kn_law = law.params().kn;
+    if (kn_law - kn).abs() > 1e-9 * kn {
+        Err(format!(
+            "the law's k_n = {kn_law:.6e} N/m differs from the lattice's k_n = {kn:.6e} N/m"
+        ))
+    } else {
+        Ok(())
+    }
 }
 
 /// Deterministic parallel sum: fixed chunks summed in parallel, then in order.

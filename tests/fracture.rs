@@ -267,6 +267,29 @@ fn law_must_match_the_lattice_stiffness() {
     )
     .unwrap();
     assert_eq!(m.set_law(law).unwrap_err().kind, ErrorKind::InvalidArgument);
+    // A law that matched goes stale when the material changes k_n: fracture steps refuse it
+    // until a law for the new k_n is set.
+    let pmma = MaterialLawInputs::pmma();
+    let good = m
+        .law_from_material(LawKind::Ri, &pmma, RateParams::paper_rdf())
+        .unwrap();
+    m.set_law(good).unwrap();
+    m.set_fracture(true).unwrap();
+    m.step(1).unwrap();
+    let stiffer = Material {
+        youngs_modulus: 2.0 * Material::pmma().youngs_modulus,
+        ..Material::pmma()
+    };
+    m.set_material(stiffer, AlphaConvention::Model).unwrap();
+    let err = m.step(1).unwrap_err();
+    assert_eq!(err.kind, ErrorKind::InvalidState);
+    assert!(err.message.contains("k_n"), "{}", err.message);
+    assert_eq!(m.steps_taken(), 1, "the refused step must not advance");
+    let fresh = m
+        .law_from_material(LawKind::Ri, &pmma, RateParams::paper_rdf())
+        .unwrap();
+    m.set_law(fresh).unwrap();
+    m.step(1).unwrap();
     assert!(m.cut_rectangle(3, 0.0, [0.0; 3], [1.0; 3]).is_err());
     assert!(m.cut_rectangle(1, f64::NAN, [0.0; 3], [1.0; 3]).is_err());
     assert!(m

@@ -128,7 +128,8 @@ unsafe fn mask_out(mask: &[u8], buf: *mut u8, capacity: usize) -> Result<(), Ffi
 /// `dlsm_lattice_new_law` to get the lattice's k_n. Fracture stays as it was switched (off
 /// until `dlsm_lattice_set_fracture`); if it is on, the law records of the intact breakable bonds
 /// restart at the current deformation (what they had dissipated is kept in the audit).
-/// Note: a later `dlsm_lattice_set_material` changes k_n but not the law: set a new law after it.
+/// A later `dlsm_lattice_set_material` changes k_n but not the law: until a new law is set,
+/// steps with fracture on (and switching fracture on) return DLSM_STATUS_INVALID_STATE.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_set_law(
     lat: *mut dlsm_lattice,

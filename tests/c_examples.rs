@@ -691,3 +691,48 @@ fn check_pmma_plate(stdout: &str) -> Result<(), String> {
         Err(problems.join("\n"))
     }
 }
+
+/// The README's C sample is compiled (not run: it sets up the paper's plate) against the header,
+/// so the sample cannot drift from the API. Its `#include` lines go first and the rest becomes
+/// the body of main.
+#[test]
+fn readme_c_sample_compiles() {
+    let readme = std::fs::read_to_string(manifest_dir().join("README.md")).unwrap();
+    let start = readme.find("```c\n").expect("the README has a ```c sample");
+    let body = &readme[start + 5..];
+    let body = &body[..body.find("```").expect("the sample is closed")];
+    let (includes, code): (Vec<&str>, Vec<&str>) = body
+        .lines()
+        .partition(|l| l.trim_start().starts_with("#include"));
+    assert!(
+        includes.iter().any(|l| l.contains("dlsm.h")),
+        "the sample includes dlsm.h"
+    );
+    let src = format!(
+        "{}\n#include <stdint.h>\n#include <stddef.h>\nint main(void) {{\n{}\nreturn 0;\n}}\n",
+        includes.join("\n"),
+        code.join("\n")
+    );
+    let dir = out_dir();
+    let file = dir.join("readme_sample.c");
+    std::fs::write(&file, src).unwrap();
+    let tool = compiler(false);
+    let mut cmd = tool.to_command();
+    cmd.args([
+        "-std=c99",
+        "-Wall",
+        "-Wextra",
+        "-Werror",
+        "-fsyntax-only",
+        "-I",
+    ])
+    .arg(manifest_dir().join("include"))
+    .arg(&file);
+    let out = cmd.output().expect("run the C compiler");
+    assert!(
+        out.status.success(),
+        "the README's C sample does not compile ({}):\n{}",
+        file.display(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

@@ -239,8 +239,8 @@ done:
 
 static void law_cases(void) {
     const double kn = 2.204e5, E = 3.09e9, smax = 75e6, gf = 300.0, l = 1e-4, d2 = 0.536;
-    const dlsm_rate_params rdf = {40.0, 5.0, 4.0, 0.2};
-    const dlsm_rate_params zero_ref = {0.0, 5.0, 4.0, 0.2};
+    const dlsm_rate_params rdf = {40.0, 5.0, 4.0, 0.2, 0.0};
+    const dlsm_rate_params zero_ref = {0.0, 5.0, 4.0, 0.2, 0.0};
     dlsm_law *law = NULL;
 
     /* l* = 0.4 mm: delta1 = s / u* comes out above delta2, so Eqs. 12-14 have no solution. */

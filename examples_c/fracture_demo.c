@@ -77,7 +77,7 @@ static int pull_face(dlsm_lattice *lat, uint8_t upper, double vel) {
 int main(void) {
     const double d = 1e-4, ymid = 7.5e-4, vel = 1.0;
     const double notch_lo[3] = {-1.0, 0.0, -1.0}, notch_hi[3] = {6.5e-4, 0.0, 1.0};
-    const dlsm_rate_params rdf = {40.0, 5.0, 4.0, 0.2};
+    const dlsm_rate_params rdf = {40.0, 5.0, 4.0, 0.2, 0.0};
     dlsm_lattice *lat = NULL;
     dlsm_law *law = NULL;
     uint8_t *breakable = NULL, *broken_mask = NULL;

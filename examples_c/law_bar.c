@@ -118,7 +118,7 @@ static bar_result bar_run(const dlsm_law *law, double m, double kn, double V) {
 int main(void) {
     const double rates[5] = {0.1, 1.0, 10.0, 40.0, 100.0};
     const double kn = 2.204e5, m = 1.18e-9;
-    const dlsm_rate_params rdf = {40.0, 5.0, 4.0, 0.2};
+    const dlsm_rate_params rdf = {40.0, 5.0, 4.0, 0.2, 0.0};
     dlsm_law *law = NULL;
     double u_ult = 0.0, alpha = 0.0;
     int r;

@@ -70,7 +70,8 @@ fn compiler(cpp: bool) -> cc::Tool {
         .opt_level(2)
         .debug(false)
         .cargo_metadata(false)
-        .warnings(false)
+        // warnings(false) would add -w, which silences the -Wall -Werror the builds ask for.
+        .warnings(true)
         .cpp(cpp)
         .try_get_compiler()
         .unwrap_or_else(|e| panic!("no C{} compiler found: {e}", if cpp { "++" } else { "" }))

@@ -399,6 +399,55 @@ fn sweep_writes_rows_errors_and_chart() {
     assert_eq!(png[..8], PNG_SIGNATURE);
 }
 
+/// `--delta2 X` holds delta_2 fixed across spacings: kept where Eqs. 12-14 allow it, the run
+/// listed `infeasible` where they need more (no silent substitution); out-of-range refused.
+#[test]
+fn sweep_delta2_is_one_value_for_every_spacing() {
+    let dir = tmpdir("sweep_delta2");
+    let d = dir.to_str().unwrap();
+    let base = [
+        "sweep",
+        "--length-mm",
+        "8",
+        "--height-mm",
+        "4",
+        "--crack-mm",
+        "1.5",
+        "--delta",
+        "0.04",
+        "--spacing-mm",
+        "0.2,0.1",
+        "--layers",
+        "1",
+        "--dt",
+        "0.9crit",
+        "--out",
+        d,
+        "--quiet",
+    ];
+    let (code, stdout, stderr) = run(&[&base[..], &["--delta2", "0.7"]].concat());
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    let (_, rows) = csv(&dir.join("sweep.csv"));
+    assert_eq!(rows.len(), 2);
+    for r in &rows {
+        if r["spacing_mm"] == "0.2" {
+            // 0.7 is above the bound 0.607 at 0.2 mm: kept, not the rule's 0.80.
+            assert_eq!(r["status"], "ok", "{r:?}");
+            assert_eq!(num(r, "delta2"), 0.7, "{r:?}");
+        } else {
+            assert_eq!(num(r, "delta2"), 0.7, "{r:?}");
+        }
+    }
+    let (code, _, _) = run(&[&base[..], &["--delta2", "0.5"]].concat());
+    assert_eq!(code, 0);
+    let (_, rows) = csv(&dir.join("sweep.csv"));
+    let at02 = rows.iter().find(|r| r["spacing_mm"] == "0.2").unwrap();
+    assert_eq!(at02["status"], "infeasible", "{at02:?}");
+    let (code, _, stderr) = run(&[&base[..], &["--delta2", "1.5"]].concat());
+    assert_ne!(code, 0);
+    assert!(stderr.contains("--delta2"), "{stderr}");
+}
+
 /// `dlsm calibrate` on a small plate: it starts at the paper's parameters, keeps the best
 /// evaluation (never worse than the start) and writes one CSV row per evaluation.
 #[test]

@@ -25,6 +25,9 @@ options:
                               step (default 0.01,0.02,0.9crit)
   --law-variable normal|norm  the law's u (default norm, as dlsm pmma)
   --tolerance-pct P           accuracy asked of the cheapest configuration (default 3)
+  --delta2 X                  one delta_2 for every spacing instead of the rule below, so a
+                              series in d changes d alone (where Eqs. 12-14 need a larger
+                              delta_2 the run is listed `infeasible`)
   --max-particles-all N       skip runs with every bond breakable (Delta = 0.16 mm) above about
                               N particles (default 60000; status `skipped`): every particle
                               there takes the slow general path, ~25x the cost of a plain step
@@ -224,6 +227,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
             "dt",
             "law-variable",
             "tolerance-pct",
+            "delta2",
             "max-time-us",
             "out",
             "max-particles-all",
@@ -255,6 +259,17 @@ pub fn main(args: &[String]) -> Result<(), String> {
     let dts = parse_dt(o.str("dt", "0.01,0.02,0.9crit"))?;
     let law_variable = super::law_variable_option(&o)?;
     let tol = o.f64("tolerance-pct", 3.0)?;
+    // One delta_2 for every spacing (where Eqs. 12-14 allow it), so a series in d changes
+    // nothing but d.
+    let delta2: Option<f64> = if o.has("delta2") {
+        let x = o.f64("delta2", f64::NAN)?;
+        if !(x > 0.0 && x < 1.0) {
+            return Err(format!("--delta2: {x} is not in (0, 1)"));
+        }
+        Some(x)
+    } else {
+        None
+    };
     let max_time = o.f64("max-time-us", 250.0)? * 1e-6;
     if deltas.iter().chain(&spacings).any(|x| !(*x > 0.0)) || !(tol > 0.0 && max_time > 0.0) {
         return Err("loads, spacings, tolerance and max time must be positive".into());
@@ -316,6 +331,9 @@ pub fn main(args: &[String]) -> Result<(), String> {
                     cfg.threads = 1;
                     cfg.max_time = max_time;
                     cfg.law_variable = law_variable;
+                    if let Some(x) = delta2 {
+                        cfg.delta2 = x;
+                    }
                     super::plate_options(&o, &mut cfg)?;
                     cfg.dt = match *dt {
                         Dt::Us(us) => TimeStep::Fixed(us * 1e-6),
@@ -355,6 +373,15 @@ pub fn main(args: &[String]) -> Result<(), String> {
                         Err(e) => {
                             if !quiet {
                                 eprintln!("dlsm sweep: d = {d_mm} mm: {e}");
+                            }
+                            row.status = "infeasible".into();
+                        }
+                        Ok(d2) if delta2.is_some_and(|x| x != d2) => {
+                            if !quiet {
+                                eprintln!(
+                                    "dlsm sweep: d = {d_mm} mm: --delta2 {} does not solve Eqs. 12-14 here",
+                                    cfg.delta2
+                                );
                             }
                             row.status = "infeasible".into();
                         }

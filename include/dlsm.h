@@ -121,6 +121,10 @@ enum dlsm_fit_weight
   // The bond's damaged-secant ratio d = k_sec / k_n (1 intact, 0 broken): the bond fades out
   // of the fit as it softens (slows RD-F cracks by about 10 % in the PMMA scene).
   DLSM_FIT_WEIGHT_FADE = 1,
+  // 1 until the bond passes the static ultimate deformation u* (where only the rate boost of
+  // Eq. 15 still holds it), then 0: the opening of a rate-held bridging bond does not enter
+  // the strain fit (keeps RD-P stable with two or more layers in the PMMA scene).
+  DLSM_FIT_WEIGHT_ULTIMATE = 2,
 };
 #ifndef __cplusplus
 typedef int32_t dlsm_fit_weight;
@@ -435,7 +439,8 @@ dlsm_status dlsm_lattice_set_law_variable(dlsm_lattice *lat, int32_t variable);
 // Choose how a damaged bond's weight in the strain fit follows its damage (`weight`: a
 // `dlsm_fit_weight`). The default is `DLSM_FIT_WEIGHT_BINARY`: weight 1 until the bond breaks,
 // then 0 (the paper's DLSM); `DLSM_FIT_WEIGHT_FADE` makes the weight the damaged-secant ratio
-// k_sec / k_n, so a softening bond fades out of the fit.
+// k_sec / k_n, so a softening bond fades out of the fit; `DLSM_FIT_WEIGHT_ULTIMATE` keeps
+// weight 1 until the bond passes the static u*, then 0.
 // Takes effect from the next step.
 dlsm_status dlsm_lattice_set_fit_weight(dlsm_lattice *lat, int32_t weight);
 

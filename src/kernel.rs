@@ -13,7 +13,7 @@
 //! the same sums (to rounding); every particle's result depends only on its own inputs, so the
 //! step is bit-identical for any thread count.
 
-use crate::fracture::{law_response, secant_ratio, BondRecord, DamagedShear, LawVariable};
+use crate::fracture::{law_response, BondRecord, DamagedShear, LawVariable};
 use crate::lattice::{Lattice, SC18_FORWARD};
 use crate::law::CohesiveLaw;
 use crate::model::{FitEvent, FitWeight};
@@ -766,8 +766,8 @@ pub(crate) fn law_pass(
                         broke_now: true,
                         du,
                     });
-                } else if lp.fit_mode == FitWeight::Fade {
-                    let w = secant_ratio(kn, &rec.state).clamp(0.0, 1.0);
+                } else if lp.fit_mode != FitWeight::Binary {
+                    let w = lp.fit_mode.weight(kn, &rec.state);
                     if w < fit_w[b] {
                         evs.push(FitEvent {
                             bond: b as u32,

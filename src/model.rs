@@ -1514,6 +1514,35 @@ pub enum FitWeight {
     /// stops carrying its share of the strain early, which slows RD-F cracks by about 10 %
     /// (README).
     Fade,
+    /// 1 until the bond's history maximum passes the static ultimate deformation u* (its
+    /// damaged secant is then zero: the rate-independent law would have broken it), 0 from then
+    /// on, though the rate boost of Eq. 15 (RD-P, RD-F) still holds it together. Such a bond is a
+    /// crack bridged by a rate-held cohesive force: its opening is a displacement jump, not
+    /// strain. Kept in the fit (`Binary`), openings of many u* (RD-P bonds reach 100-200 um, over
+    /// a spacing, at 0.1 mm spacing) become the crack-face particles' fitted strain; with k_s < 0
+    /// the shear energy of their intact neighbours then falls as the square of the opening while
+    /// the bridging force stays bounded: an energy unbounded below, and a kinetic-energy runaway
+    /// (every RD-P run with two layers). With `Freeze` the weight leaves without creating energy.
+    /// Softening bonds below u* keep their full weight, as in `Binary`.
+    Ultimate,
+}
+
+impl FitWeight {
+    /// The fit weight this rule gives a bond with law state `s` (k_n for the secant ratio).
+    #[inline]
+    pub(crate) fn weight(self, kn: f64, s: &crate::law::BondState) -> f64 {
+        match self {
+            FitWeight::Binary => 1.0,
+            FitWeight::Fade => secant_ratio(kn, s).clamp(0.0, 1.0),
+            FitWeight::Ultimate => {
+                if secant_ratio(kn, s) > 0.0 {
+                    1.0
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
 }
 
 /// What happens to the fit when a bond's weight drops.
@@ -1596,8 +1625,8 @@ pub(crate) fn bond_pass(
                         broke_now: true,
                         du: du(),
                     })
-                } else if c.fit == FitWeight::Fade {
-                    let d = secant_ratio(kn, &rec.state).clamp(0.0, 1.0);
+                } else if c.fit != FitWeight::Binary {
+                    let d = c.fit.weight(kn, &rec.state);
                     if d < fit_w[b] {
                         Some(FitEvent {
                             bond: b as u32,

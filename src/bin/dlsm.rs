@@ -51,8 +51,11 @@ options:
                               (same, default), or once more by its damage when k_s < 0
   --breakable paper|plane|all bonds that may break: the paper's choice (crack plane up to 0.14 mm,
                               all at 0.16 mm), the crack plane, or all (default paper)
-  --fit-weight binary|fade    a damaged bond's weight in the strain fit: 1 until it breaks
-                              (binary, default: the paper's), or its damaged-secant ratio
+  --fit-weight binary|fade|ultimate
+                              a damaged bond's weight in the strain fit: 1 until it breaks
+                              (binary, default: the paper's), its damaged-secant ratio (fade),
+                              or 1 until it passes the static u*, where only the rate boost
+                              holds it (ultimate)
   --fit-update refit|freeze   what the fit does when a weight drops (default freeze)
   --window-mm A,B             tip window of the speed fit, mm from the left edge
                               (default 0.25 and 0.875 of the length: 8,28 on the paper's plate)
@@ -611,9 +614,10 @@ mod pmma {
         let fit_weight = match o.str("fit-weight", "binary") {
             "binary" => FitWeight::Binary,
             "fade" => FitWeight::Fade,
+            "ultimate" => FitWeight::Ultimate,
             other => {
                 return Err(format!(
-                    "--fit-weight must be binary or fade, got `{other}`"
+                    "--fit-weight must be binary, fade or ultimate, got `{other}`"
                 ))
             }
         };

@@ -46,6 +46,10 @@ pub enum dlsm_fit_weight {
     /// The bond's damaged-secant ratio d = k_sec / k_n (1 intact, 0 broken): the bond fades out
     /// of the fit as it softens (slows RD-F cracks by about 10 % in the PMMA scene).
     DLSM_FIT_WEIGHT_FADE = 1,
+    /// 1 until the bond passes the static ultimate deformation u* (where only the rate boost of
+    /// Eq. 15 still holds it), then 0: the opening of a rate-held bridging bond does not enter
+    /// the strain fit (keeps RD-P stable with two or more layers in the PMMA scene).
+    DLSM_FIT_WEIGHT_ULTIMATE = 2,
 }
 
 /// What the strain fit does with the weight a bond loses (`dlsm_lattice_set_fit_update`).
@@ -214,7 +218,8 @@ pub unsafe extern "C" fn dlsm_lattice_set_law_variable(
 /// Choose how a damaged bond's weight in the strain fit follows its damage (`weight`: a
 /// `dlsm_fit_weight`). The default is `DLSM_FIT_WEIGHT_BINARY`: weight 1 until the bond breaks,
 /// then 0 (the paper's DLSM); `DLSM_FIT_WEIGHT_FADE` makes the weight the damaged-secant ratio
-/// k_sec / k_n, so a softening bond fades out of the fit.
+/// k_sec / k_n, so a softening bond fades out of the fit; `DLSM_FIT_WEIGHT_ULTIMATE` keeps
+/// weight 1 until the bond passes the static u*, then 0.
 /// Takes effect from the next step.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_set_fit_weight(
@@ -226,9 +231,10 @@ pub unsafe extern "C" fn dlsm_lattice_set_fit_weight(
         let w = match weight {
             0 => FitWeight::Binary,
             1 => FitWeight::Fade,
+            2 => FitWeight::Ultimate,
             w => {
                 return Err(Error::invalid(format!(
-                    "weight = {w} is not a dlsm_fit_weight (0 BINARY, 1 FADE)"
+                    "weight = {w} is not a dlsm_fit_weight (0 BINARY, 1 FADE, 2 ULTIMATE)"
                 ))
                 .into())
             }

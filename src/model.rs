@@ -1523,7 +1523,12 @@ pub enum FitWeight {
     /// the shear energy of their intact neighbours then falls as the square of the opening while
     /// the bridging force stays bounded: an energy unbounded below, and a kinetic-energy runaway
     /// (every RD-P run with two layers). With `Freeze` the weight leaves without creating energy.
-    /// Softening bonds below u* keep their full weight, as in `Binary`.
+    /// Softening bonds below u* keep their full weight, as in `Binary`. Measured (PMMA plate,
+    /// two layers): every RD-P and RD-F run stable except RD-P at 0.16 mm with every bond
+    /// breakable (a torn-out fibre whose last bonds carry negative shear runs away sideways),
+    /// audits 0.3-0.9 % (RD-F 0.16 mm: 1.9 %); RD-F 2.6-6.8 % slower than `Binary` at
+    /// 0.06-0.14 mm; RI unchanged (its bonds break at u*). One layer, RD-F at 0.10 mm: 471 m/s
+    /// against 485 (`Fade`: 441). Not the default: README, PMMA section.
     Ultimate,
 }
 
@@ -1798,4 +1803,40 @@ pub(crate) fn chunked_sum<F: Fn(usize) -> f64 + Sync>(n: usize, f: F) -> f64 {
         })
         .collect();
     parts.iter().sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::FitWeight;
+    use crate::law::{BondState, CohesiveLaw, LawKind, MaterialLawInputs, RateParams};
+
+    /// `Ultimate` keeps a softening bond at full weight and drops it once it is past the static
+    /// u* but still held by the rate boost; `Binary` keeps both, `Fade` follows the secant.
+    #[test]
+    fn ultimate_fit_weight_drops_at_the_static_ultimate_deformation() {
+        let kn = 2.204e5;
+        let law = CohesiveLaw::from_material(
+            LawKind::RdP,
+            kn,
+            &MaterialLawInputs::pmma(),
+            RateParams::paper_rdp(),
+        )
+        .unwrap();
+        let u_ult = law.params().u_ult;
+        let rate = 500.0; // m/s: u*-hat well above u*
+        assert!(law.u_ult_hat(rate) > 1.5 * u_ult);
+        let soft = law.eval_with_rate(&BondState::default(), 0.9 * u_ult, rate);
+        assert!(soft.state.broken == 0 && soft.state.past_peak == 1);
+        assert_eq!(FitWeight::Ultimate.weight(kn, &soft.state), 1.0);
+        let fade = FitWeight::Fade.weight(kn, &soft.state);
+        assert!(fade > 0.0 && fade < 1.0, "{fade}");
+        let held = law.eval_with_rate(&soft.state, 1.2 * u_ult, rate);
+        assert!(
+            held.state.broken == 0 && held.force > 0.0,
+            "rate-held bridging bond"
+        );
+        assert_eq!(FitWeight::Ultimate.weight(kn, &held.state), 0.0);
+        assert_eq!(FitWeight::Fade.weight(kn, &held.state), 0.0);
+        assert_eq!(FitWeight::Binary.weight(kn, &held.state), 1.0);
+    }
 }

@@ -20,6 +20,9 @@ fn run(args: &[&str]) -> (i32, String, String) {
     )
 }
 
+/// The small plate of the quick sweep checks (mm): length, height, pre-crack.
+const SMALL_PLATE: [&str; 6] = ["--length-mm", "8", "--height-mm", "4", "--crack-mm", "1.5"];
+
 fn tmpdir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("dlsm_pmma_cli_{}_{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
@@ -344,14 +347,7 @@ fn pmma_help_and_bad_options() {
 fn sweep_writes_rows_errors_and_chart() {
     let dir = tmpdir("sweep");
     let d = dir.to_str().unwrap();
-    let (code, stdout, stderr) = run(&[
-        "sweep",
-        "--length-mm",
-        "8",
-        "--height-mm",
-        "4",
-        "--crack-mm",
-        "1.5",
+    let args = [
         "--delta",
         "0.04",
         "--spacing-mm",
@@ -363,7 +359,8 @@ fn sweep_writes_rows_errors_and_chart() {
         "--out",
         d,
         "--quiet",
-    ]);
+    ];
+    let (code, stdout, stderr) = run(&[&["sweep"][..], &SMALL_PLATE, &args].concat());
     assert_eq!(code, 0, "{stdout}\n{stderr}");
     let (header, rows) = csv(&dir.join("sweep.csv"));
     assert!(
@@ -405,14 +402,7 @@ fn sweep_writes_rows_errors_and_chart() {
 fn sweep_delta2_is_one_value_for_every_spacing() {
     let dir = tmpdir("sweep_delta2");
     let d = dir.to_str().unwrap();
-    let base = [
-        "sweep",
-        "--length-mm",
-        "8",
-        "--height-mm",
-        "4",
-        "--crack-mm",
-        "1.5",
+    let args = [
         "--delta",
         "0.04",
         "--spacing-mm",
@@ -425,6 +415,7 @@ fn sweep_delta2_is_one_value_for_every_spacing() {
         d,
         "--quiet",
     ];
+    let base = [&["sweep"][..], &SMALL_PLATE, &args].concat();
     let (code, stdout, stderr) = run(&[&base[..], &["--delta2", "0.7"]].concat());
     assert_eq!(code, 0, "{stdout}\n{stderr}");
     let (_, rows) = csv(&dir.join("sweep.csv"));

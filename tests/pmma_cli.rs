@@ -437,6 +437,12 @@ fn sweep_delta2_is_one_value_for_every_spacing() {
     let (code, _, stderr) = run(&[&base[..], &["--delta2", "1.5"]].concat());
     assert_ne!(code, 0);
     assert!(stderr.contains("--delta2"), "{stderr}");
+    // The sweep takes dlsm pmma's fit rules.
+    let (code, stdout, stderr) = run(&[&base[..], &["--fit-weight", "ultimate"]].concat());
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    let (code, _, stderr) = run(&[&base[..], &["--fit-weight", "bogus"]].concat());
+    assert_ne!(code, 0);
+    assert!(stderr.contains("--fit-weight"), "{stderr}");
 }
 
 /// `dlsm calibrate` on a small plate: it starts at the paper's parameters, keeps the best

@@ -330,6 +330,18 @@ fn law_variable_option(o: &Opts) -> std::result::Result<LawVariable, String> {
     }
 }
 
+/// `--fit-weight binary|fade|ultimate` (default binary).
+fn fit_weight_option(o: &Opts) -> std::result::Result<dlsm::FitWeight, String> {
+    match o.str("fit-weight", "binary") {
+        "binary" => Ok(dlsm::FitWeight::Binary),
+        "fade" => Ok(dlsm::FitWeight::Fade),
+        "ultimate" => Ok(dlsm::FitWeight::Ultimate),
+        other => Err(format!(
+            "--fit-weight must be binary, fade or ultimate, got `{other}`"
+        )),
+    }
+}
+
 /// `--length-mm`, `--height-mm`, `--crack-mm` (a smaller plate for quick checks) onto `cfg`,
 /// with the speed-fit window at 0.25 and 0.875 of the length (8 and 28 mm on the paper's plate).
 fn plate_options(o: &Opts, cfg: &mut scene::PmmaConfig) -> std::result::Result<(), String> {
@@ -358,7 +370,7 @@ mod pmma {
     use dlsm::report::{self, FieldGrid, Run};
     use dlsm::scene::{self, BreakableSet, Event, PmmaConfig, PmmaResult, TimeStep};
     use dlsm::vtk;
-    use dlsm::{DamagedShear, ErrorKind, FitUpdate, FitWeight, LawKind};
+    use dlsm::{DamagedShear, ErrorKind, FitUpdate, LawKind};
     use std::fs::{self, OpenOptions};
     use std::io::Write;
     use std::path::{Path, PathBuf};
@@ -611,16 +623,7 @@ mod pmma {
                 ))
             }
         };
-        let fit_weight = match o.str("fit-weight", "binary") {
-            "binary" => FitWeight::Binary,
-            "fade" => FitWeight::Fade,
-            "ultimate" => FitWeight::Ultimate,
-            other => {
-                return Err(format!(
-                    "--fit-weight must be binary, fade or ultimate, got `{other}`"
-                ))
-            }
-        };
+        let fit_weight = super::fit_weight_option(&o)?;
         let fit_update = match o.str("fit-update", "freeze") {
             "refit" => FitUpdate::Refit,
             "freeze" => FitUpdate::Freeze,

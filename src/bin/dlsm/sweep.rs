@@ -24,6 +24,9 @@ options:
   --dt LIST                   time steps: a number is in us, `Fcrit` a fraction of the critical
                               step (default 0.01,0.02,0.9crit)
   --law-variable normal|norm  the law's u (default norm, as dlsm pmma)
+  --fit-weight binary|fade|ultimate
+                              a damaged bond's weight in the strain fit (default binary, as
+                              dlsm pmma)
   --tolerance-pct P           accuracy asked of the cheapest configuration (default 3)
   --delta2 X                  one delta_2 for every spacing instead of the rule below, so a
                               series in d changes d alone (where Eqs. 12-14 need a larger
@@ -228,6 +231,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
             "law-variable",
             "tolerance-pct",
             "delta2",
+            "fit-weight",
             "max-time-us",
             "out",
             "max-particles-all",
@@ -258,6 +262,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
         .collect::<Result<_, _>>()?;
     let dts = parse_dt(o.str("dt", "0.01,0.02,0.9crit"))?;
     let law_variable = super::law_variable_option(&o)?;
+    let fit_weight = super::fit_weight_option(&o)?;
     let tol = o.f64("tolerance-pct", 3.0)?;
     // One delta_2 for every spacing (where Eqs. 12-14 allow it), so a series in d changes
     // nothing but d.
@@ -331,6 +336,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
                     cfg.threads = 1;
                     cfg.max_time = max_time;
                     cfg.law_variable = law_variable;
+                    cfg.fit_weight = fit_weight;
                     if let Some(x) = delta2 {
                         cfg.delta2 = x;
                     }

@@ -20,7 +20,7 @@ fn run(args: &[&str]) -> (i32, String, String) {
     )
 }
 
-/// The small plate of the quick sweep checks (mm): length, height, pre-crack.
+/// The small plate of the quick sweep and calibrate checks (mm): length, height, pre-crack.
 const SMALL_PLATE: [&str; 6] = ["--length-mm", "8", "--height-mm", "4", "--crack-mm", "1.5"];
 
 fn tmpdir(name: &str) -> PathBuf {
@@ -451,14 +451,7 @@ fn sweep_delta2_is_one_value_for_every_spacing() {
 fn calibrate_records_evaluations_and_keeps_the_best() {
     let dir = tmpdir("calibrate");
     let d = dir.to_str().unwrap();
-    let (code, stdout, stderr) = run(&[
-        "calibrate",
-        "--length-mm",
-        "8",
-        "--height-mm",
-        "4",
-        "--crack-mm",
-        "1.5",
+    let args = [
         "--delta",
         "0.04,0.05",
         "--evals",
@@ -466,7 +459,8 @@ fn calibrate_records_evaluations_and_keeps_the_best() {
         "--out",
         d,
         "--quiet",
-    ]);
+    ];
+    let (code, stdout, stderr) = run(&[&["calibrate"][..], &SMALL_PLATE, &args].concat());
     assert_eq!(code, 0, "{stdout}\n{stderr}");
     let (header, rows) = csv(&dir.join("calibrate.csv"));
     assert_eq!(
@@ -480,22 +474,16 @@ fn calibrate_records_evaluations_and_keeps_the_best() {
     assert_eq!(num(&rows[0], "eta"), 4.0);
     assert_eq!(num(&rows[0], "xi"), 0.2);
     let pdir = tmpdir("calibrate_pmma");
-    let (code, out, err) = run(&[
-        "pmma",
+    let args = [
         "--law",
         "rdf",
-        "--length-mm",
-        "8",
-        "--height-mm",
-        "4",
-        "--crack-mm",
-        "1.5",
         "--delta",
         "0.04",
         "--out",
         pdir.to_str().unwrap(),
         "--quiet",
-    ]);
+    ];
+    let (code, out, err) = run(&[&["pmma"][..], &SMALL_PLATE, &args].concat());
     assert_eq!(code, 0, "{out}\n{err}");
     let (_, prow) = csv(&pdir.join("pmma.csv"));
     assert!(

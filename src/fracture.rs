@@ -156,7 +156,8 @@ pub fn secant_ratio(kn: f64, s: &BondState) -> f64 {
 }
 
 /// Evaluate the law for one breakable bond and update its record. Returns the response and
-/// whether it broke now. Normal and shear forces are scaled by the same ratio f / (k_n u).
+/// whether it broke now. Normal and shear forces are scaled by the same ratio f / (k_n u); an
+/// undamaged bond (`CohesiveLaw::undamaged`) gives the elastic response exactly.
 #[inline]
 #[allow(clippy::too_many_arguments)]
 pub fn law_response(
@@ -174,6 +175,10 @@ pub fn law_response(
     rec.state = e.state;
     let resp = if e.state.broken != 0 {
         broken_response(kn, k)
+    } else if law.undamaged(&e.state) {
+        // Exactly the linear spring (the ratio below is 1 only to rounding), so the kernel can
+        // treat an undamaged law bond as a plain spring.
+        elastic_response(kn, ks, k)
     } else {
         let d = secant_ratio(kn, &e.state);
         let g = shear_damage(ds, ks, d);

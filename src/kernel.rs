@@ -7,7 +7,7 @@
 //! and 2, in a sparse pass over their list, so each record is updated exactly once.
 //!
 //! On box lattices a "plain" particle (every bond an intact elastic spring with full fit
-//! weight) finds its neighbours by stride and its bond directions are compile-time constants,
+//! weight; an undamaged law bond, never past phase I, is exactly such a spring) finds its neighbours by stride and its bond directions are compile-time constants,
 //! so the multiplications by the 0 and +-1 components of the 18 lattice directions vanish.
 //! Any other particle takes the generic path through the adjacency lists. Both paths compute
 //! the same sums (to rounding); every particle's result depends only on its own inputs, so the
@@ -78,6 +78,8 @@ pub(crate) struct Classify<'a> {
     pub fit_ok: &'a [bool],
     /// Breakable flags when the law is active, else None.
     pub law_breakable: Option<&'a [u8]>,
+    /// The active law and the bonds' records: an undamaged law bond is a plain spring.
+    pub law: Option<(&'a CohesiveLaw, &'a [BondRecord])>,
     /// Per-particle fit inverses.
     pub fit_inv: &'a [Sym3],
 }
@@ -105,7 +107,11 @@ impl Kernel {
             self.d = lat.spacing;
         }
         let plain_bond = |b: usize| {
-            c.broken[b] == 0 && c.fit_w[b] == 1.0 && c.law_breakable.is_none_or(|br| br[b] == 0)
+            c.broken[b] == 0
+                && c.fit_w[b] == 1.0
+                && c.law_breakable.is_none_or(|br| {
+                    br[b] == 0 || c.law.is_some_and(|(l, r)| l.undamaged(&r[b].state))
+                })
         };
         self.flags
             .par_iter_mut()
@@ -719,8 +725,17 @@ struct Ptr<T>(*mut T);
 unsafe impl<T> Send for Ptr<T> {}
 unsafe impl<T> Sync for Ptr<T> {}
 
+/// What the law pass reports, in bond order.
+pub(crate) struct LawPassOut {
+    /// Breaks and fit-weight drops.
+    pub events: Vec<FitEvent>,
+    /// Bonds that left the undamaged state in this step: their particles must take the generic
+    /// path from this step's stress pass on.
+    pub damaged_now: Vec<u32>,
+}
+
 /// Law pass: every intact law bond's normal force and shear scale into `out[b]`, its record
-/// advanced once. Returns the fit events (breaks and weight drops) in bond order.
+/// advanced once.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn law_pass(
     k: &Kernel,
@@ -734,15 +749,16 @@ pub(crate) fn law_pass(
     fit_w: &[f64],
     recs: &mut [BondRecord],
     out: &mut [[f64; 3]],
-) -> Vec<FitEvent> {
+) -> LawPassOut {
     let (rp, op) = (Ptr(recs.as_mut_ptr()), Ptr(out.as_mut_ptr()));
     let (nrec, nout) = (recs.len(), out.len());
-    let lists: Vec<Vec<FitEvent>> = k
+    let lists: Vec<(Vec<FitEvent>, Vec<u32>)> = k
         .law_bonds
         .par_chunks(CHUNK)
         .map(|chunk| {
             let (rp, op) = (rp, op);
             let mut evs = Vec::new();
+            let mut damaged = Vec::new();
             for &b in chunk {
                 let b = b as usize;
                 if broken[b] != 0 {
@@ -755,9 +771,13 @@ pub(crate) fn law_pass(
                 let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
                 let (n, l) = lat.geom(b);
                 let kin = kinematics(ShearModel::MultiBody, n, l, &u[i], &u[j], &eps[i], &eps[j]);
+                let was_undamaged = lp.law.undamaged(&rec.state);
                 let (r, now) =
                     law_response(lp.law, lp.var, lp.shear_damage, kn, ks, lp.dt, &kin, rec);
                 *o = [r.fnorm, r.shear_scale, 0.0];
+                if was_undamaged && !lp.law.undamaged(&rec.state) {
+                    damaged.push(b as u32);
+                }
                 let du = sub(&u[j], &u[i]);
                 if now {
                     evs.push(FitEvent {
@@ -778,10 +798,18 @@ pub(crate) fn law_pass(
                     }
                 }
             }
-            evs
+            (evs, damaged)
         })
         .collect();
-    lists.into_iter().flatten().collect()
+    let mut res = LawPassOut {
+        events: Vec::new(),
+        damaged_now: Vec::new(),
+    };
+    for (e, d) in lists {
+        res.events.extend(e);
+        res.damaged_now.extend(d);
+    }
+    res
 }
 
 /// Pass 2: M_p = T_p B_p^-1 into `k.m`.

@@ -413,6 +413,14 @@ impl CohesiveLaw {
         self.params.kind
     }
 
+    /// Whether a bond with history `s` is undamaged: intact and never past phase I
+    /// (`u_max <= delta1 u*`), so its secant is `k_n` and it acts as the linear spring (phase I
+    /// does not depend on the rate). A bond leaves this state for good.
+    #[inline]
+    pub fn undamaged(&self, s: &BondState) -> bool {
+        s.broken == 0 && (self.params.kind == LawKind::Elastic || s.u_max <= self.u1)
+    }
+
     /// Eq. 13's `alpha` from the stored `delta1`, `delta2` and `k_red / k_n`
     /// (meaningless for `Elastic`).
     pub fn alpha_eq13(&self) -> f64 {

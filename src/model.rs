@@ -568,6 +568,11 @@ impl Model {
                 fit_w: &self.fit_w,
                 fit_ok: &self.fit_ok,
                 law_breakable: law_on.then_some(&self.breakable[..]),
+                law: self
+                    .law
+                    .as_ref()
+                    .filter(|_| law_on)
+                    .map(|l| (l, &self.recs[..])),
                 fit_inv: &self.fit_inv,
             };
             self.kern.rebuild(&self.lat, &c);
@@ -641,9 +646,14 @@ impl Model {
                         fit_mode: *fit_mode,
                         dt,
                     };
-                    newly_broken = kernel::law_pass(
+                    let out = kernel::law_pass(
                         kern, lat, &lp, kn, ks, u, eps, broken, fit_w, recs, bond_f,
                     );
+                    for &b in &out.damaged_now {
+                        kern.mark_generic(lat.bond_i[b as usize] as usize);
+                        kern.mark_generic(lat.bond_j[b as usize] as usize);
+                    }
+                    newly_broken = out.events;
                 }
                 let bonds = kernel::Bonds {
                     broken,

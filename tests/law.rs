@@ -939,3 +939,81 @@ fn rate_filter_averages_the_backward_difference() {
     bad.window = -1.0;
     assert!(CohesiveLaw::from_material(LawKind::RdF, KN, &MaterialLawInputs::pmma(), bad).is_err());
 }
+
+/// An undamaged bond (never past delta_1 u*) is the linear spring exactly, whatever its rate and
+/// however it unloads, so the step kernel may treat it as a plain spring; the first pass beyond
+/// delta_1 u* ends that for good.
+#[test]
+fn undamaged_bond_is_exactly_the_linear_spring() {
+    use dlsm::fracture::{elastic_response, law_response, BondRecord, DamagedShear, LawVariable};
+    use dlsm::springs::BondKinematics;
+    let ks = -0.3 * KN;
+    let step = |law: &CohesiveLaw, rec: &mut BondRecord, un: f64, us: f64, dt: f64| {
+        let kin = BondKinematics {
+            un,
+            us: [us, 0.0, -us],
+        };
+        let (r, broke) = law_response(
+            law,
+            LawVariable::Norm,
+            DamagedShear::SameRatio,
+            KN,
+            ks,
+            dt,
+            &kin,
+            rec,
+        );
+        (r, broke, elastic_response(KN, ks, &kin))
+    };
+    for kind in [LawKind::Ri, LawKind::RdP, LawKind::RdF] {
+        let law = pmma(kind);
+        let u1 = law.params().delta1 * law.params().u_ult;
+        let mut rec = BondRecord::default();
+        // Loading and unloading below u1 at rates from quasi-static to ~100 m/s, tension and
+        // compression, normal and shear parts mixed (the law variable is their norm).
+        let mut x = 12345u64;
+        let mut off_by_rounding = 0;
+        for k in 0..2000 {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let frac = ((x >> 11) as f64 / (1u64 << 53) as f64) * 1.3 - 0.3;
+            let dt = [1e-6, 1e-8, 1e-10][k % 3];
+            let (un, us) = (0.8 * frac * u1, 0.4 * frac.abs() * u1);
+            let old = rec.state;
+            let (r, broke, e) = step(&law, &mut rec, un, us, dt);
+            assert!(!broke && law.undamaged(&rec.state), "{kind:?} at {frac} u1");
+            assert_eq!(
+                r.fnorm.to_bits(),
+                e.fnorm.to_bits(),
+                "{kind:?} at {frac} u1"
+            );
+            assert_eq!(r.shear_scale, 1.0, "{kind:?} at {frac} u1");
+            // Where the secant ratio f / (k_n u) of the general branch is not 1 in floating
+            // point (unloading below u_max), exactness is this branch's doing.
+            let u = (un * un + 2.0 * us * us).sqrt();
+            if un > 0.0 && u < old.u_max && (old.f_max / old.u_max * u) / (KN * u) != 1.0 {
+                off_by_rounding += 1;
+            }
+        }
+        assert!(
+            off_by_rounding > 10,
+            "{kind:?}: only {off_by_rounding} rounding cases"
+        );
+        // Just past u1 (in the norm): damaged from now on, also after unloading.
+        step(&law, &mut rec, 1.0001 * u1, 0.0, 1e-8);
+        assert!(
+            !law.undamaged(&rec.state),
+            "{kind:?}: still undamaged past u1"
+        );
+        step(&law, &mut rec, 0.5 * u1, 0.0, 1e-8);
+        assert!(
+            !law.undamaged(&rec.state),
+            "{kind:?}: healed after unloading"
+        );
+    }
+    // The elastic kind never leaves it.
+    let el = CohesiveLaw::elastic(KN).unwrap();
+    let s = el.eval(&BondState::default(), 1.0, 1e-8).state;
+    assert!(el.undamaged(&s));
+}

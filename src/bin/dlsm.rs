@@ -133,7 +133,7 @@ fn bench(args: &[String]) -> std::result::Result<(), String> {
     use std::io::Write;
     let o = Opts::parse_with_flags(
         args,
-        &["sizes", "threads", "steps", "rounds", "csv"],
+        &["sizes", "threads", "steps", "rounds", "csv", "breakable"],
         &["no-static"],
     )?;
     let sizes: Vec<[usize; 3]> = o
@@ -178,6 +178,7 @@ fn bench(args: &[String]) -> std::result::Result<(), String> {
         cfg.layers = n[2];
         // The strain of the paper's Delta = 0.10 mm load on its 16 mm plate, whatever the size.
         cfg.delta = 0.1e-3 * cfg.height / 16e-3;
+        cfg.breakable = breakable_option(&o)?;
         let (mut m, _) = scene::build(&cfg).map_err(|e| e.to_string())?;
         let t = std::time::Instant::now();
         m.set_fracture(false).map_err(|e| e.to_string())?;
@@ -342,6 +343,18 @@ fn fit_weight_option(o: &Opts) -> std::result::Result<dlsm::FitWeight, String> {
     }
 }
 
+/// `--breakable paper|plane|all` (default paper).
+fn breakable_option(o: &Opts) -> std::result::Result<scene::BreakableSet, String> {
+    match o.str("breakable", "paper") {
+        "paper" => Ok(scene::BreakableSet::Paper),
+        "plane" => Ok(scene::BreakableSet::Plane),
+        "all" => Ok(scene::BreakableSet::All),
+        other => Err(format!(
+            "--breakable must be paper, plane or all, got `{other}`"
+        )),
+    }
+}
+
 /// `--length-mm`, `--height-mm`, `--crack-mm` (a smaller plate for quick checks) onto `cfg`,
 /// with the speed-fit window at 0.25 and 0.875 of the length (8 and 28 mm on the paper's plate).
 fn plate_options(o: &Opts, cfg: &mut scene::PmmaConfig) -> std::result::Result<(), String> {
@@ -368,7 +381,7 @@ mod sweep;
 mod pmma {
     use super::{Opts, PMMA_USAGE};
     use dlsm::report::{self, FieldGrid, Run};
-    use dlsm::scene::{self, BreakableSet, Event, PmmaConfig, PmmaResult, TimeStep};
+    use dlsm::scene::{self, Event, PmmaConfig, PmmaResult, TimeStep};
     use dlsm::vtk;
     use dlsm::{DamagedShear, ErrorKind, FitUpdate, LawKind};
     use std::fs::{self, OpenOptions};
@@ -613,16 +626,7 @@ mod pmma {
                 ))
             }
         };
-        let breakable = match o.str("breakable", "paper") {
-            "paper" => BreakableSet::Paper,
-            "plane" => BreakableSet::Plane,
-            "all" => BreakableSet::All,
-            other => {
-                return Err(format!(
-                    "--breakable must be paper, plane or all, got `{other}`"
-                ))
-            }
-        };
+        let breakable = super::breakable_option(&o)?;
         let fit_weight = super::fit_weight_option(&o)?;
         let fit_update = match o.str("fit-update", "freeze") {
             "refit" => FitUpdate::Refit,

@@ -115,3 +115,27 @@ fn bench_writes_its_csv_contract() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn bench_times_every_bond_breakable_and_refuses_a_bad_set() {
+    let args = [
+        "bench",
+        "--sizes",
+        "40x20x2",
+        "--threads",
+        "1",
+        "--steps",
+        "2",
+        "--rounds",
+        "1",
+    ];
+    let (code, out, err) = run(&[&args[..], &["--breakable", "all"]].concat());
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("ms_per_step"), "{out}");
+    let (code, _, err) = run(&[&args[..], &["--breakable", "some"]].concat());
+    assert_ne!(code, 0);
+    assert!(
+        err.contains("--breakable must be paper, plane or all"),
+        "{err}"
+    );
+}

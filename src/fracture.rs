@@ -158,7 +158,7 @@ pub fn secant_ratio(kn: f64, s: &BondState) -> f64 {
 /// Evaluate the law for one breakable bond and update its record. Returns the response and
 /// whether it broke now. Normal and shear forces are scaled by the same ratio f / (k_n u); an
 /// undamaged bond (`CohesiveLaw::undamaged`) gives the elastic response exactly.
-#[inline]
+#[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn law_response(
     law: &CohesiveLaw,

@@ -7,8 +7,9 @@
 //! and 2, in a sparse pass over their list, so each record is updated exactly once.
 //!
 //! On box lattices a "plain" particle (every bond an intact elastic spring with full fit
-//! weight; an undamaged law bond, never past phase I, is exactly such a spring) finds its neighbours by stride and its bond directions are compile-time constants,
-//! so the multiplications by the 0 and +-1 components of the 18 lattice directions vanish.
+//! weight; an undamaged law bond, never past phase I, is exactly such a spring) finds its
+//! neighbours by stride and its bond directions are compile-time constants, so the
+//! multiplications by the 0 and +-1 components of the 18 lattice directions vanish.
 //! Any other particle takes the generic path through the adjacency lists. Both paths compute
 //! the same sums (to rounding); every particle's result depends only on its own inputs, so the
 //! step is bit-identical for any thread count.

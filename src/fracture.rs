@@ -89,9 +89,13 @@ pub struct BondRecord {
     pub state: BondState,
     /// Work done on the bond since fracture was switched on, plus the energy it then stored (J).
     pub work: f64,
-    /// Previous (u_n, u_s) and their forces, for the trapezoidal work increment.
+    /// Previous (u_n, u_s), for the trapezoidal work increment.
     pub x_old: [f64; 4],
-    pub f_old: [f64; 4],
+    /// Previous normal force (N) and shear stiffness k_s x shear scale (N/m): the previous
+    /// shear force is `fs_old * x_old[1..4]`, the same products as when it was applied (a
+    /// smaller record for the law pass, which is bound by its loads).
+    pub fn_old: f64,
+    pub fs_old: f64,
     /// True once the record was started (fracture switched on with this bond intact).
     pub started: bool,
 }
@@ -203,11 +207,19 @@ pub fn law_response(
     let fs = ks * resp.shear_scale;
     let x = [k.un, k.us[0], k.us[1], k.us[2]];
     let f = [resp.fnorm, fs * k.us[0], fs * k.us[1], fs * k.us[2]];
+    let xo = rec.x_old;
+    let fo = [
+        rec.fn_old,
+        rec.fs_old * xo[1],
+        rec.fs_old * xo[2],
+        rec.fs_old * xo[3],
+    ];
     for a in 0..4 {
-        rec.work += 0.5 * (rec.f_old[a] + f[a]) * (x[a] - rec.x_old[a]);
+        rec.work += 0.5 * (fo[a] + f[a]) * (x[a] - xo[a]);
     }
     rec.x_old = x;
-    rec.f_old = f;
+    rec.fn_old = resp.fnorm;
+    rec.fs_old = fs;
     (resp, e.broke_now)
 }
 
@@ -216,7 +228,8 @@ pub fn start_record(var: LawVariable, kn: f64, ks: f64, k: &BondKinematics, rec:
     let r = elastic_response(kn, ks, k);
     rec.state.u_prev = law_variable(var, k);
     rec.x_old = [k.un, k.us[0], k.us[1], k.us[2]];
-    rec.f_old = [r.fnorm, ks * k.us[0], ks * k.us[1], ks * k.us[2]];
+    rec.fn_old = r.fnorm;
+    rec.fs_old = ks;
     rec.work = r.stored;
     rec.started = true;
 }

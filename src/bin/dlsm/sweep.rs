@@ -33,7 +33,7 @@ options:
                               delta_2 the run is listed `infeasible`)
   --max-particles-all N       skip runs with every bond breakable (Delta = 0.16 mm) above about
                               N particles (default 60000; status `skipped`): the law pass over
-                              every bond makes their step 3.5-5x the cost of a plain one
+                              every bond makes their step 3-4x the cost of a plain one
   --max-time-us T             longest simulated time per run (default 250)
   --out DIR                   output folder (default out/sweep)
   --length-mm L --height-mm H --crack-mm C   a smaller plate, for quick checks only

@@ -517,3 +517,39 @@ fn calibrate_records_evaluations_and_keeps_the_best() {
         num(r0, "residual_pct")
     );
 }
+
+/// `dlsm calibrate --fit-weight` runs the plate with that fit rule: its first evaluation (the
+/// paper's parameters) is the run `dlsm pmma` makes with the same rule, and differs from the
+/// binary one.
+#[test]
+fn calibrate_takes_the_fit_weight() {
+    let speed = |cmd: &str, fit: &str| {
+        let dir = tmpdir(&format!("fitw_{cmd}_{fit}"));
+        let mut args = vec![cmd];
+        args.extend_from_slice(&SMALL_PLATE);
+        let d = dir.to_str().unwrap().to_string();
+        args.extend_from_slice(&["--delta", "0.05", "--layers", "2", "--fit-weight", fit]);
+        args.extend_from_slice(&["--out", &d, "--quiet"]);
+        if cmd == "calibrate" {
+            args.extend_from_slice(&["--evals", "1"]);
+        } else {
+            args.extend_from_slice(&["--law", "rdf"]);
+        }
+        let (code, out, err) = run(&args);
+        assert_eq!(code, 0, "{out}\n{err}");
+        let (file, col) = if cmd == "calibrate" {
+            ("calibrate.csv", "v_0.05_m_s")
+        } else {
+            ("pmma.csv", "v_sim_m_s")
+        };
+        let (_, rows) = csv(&dir.join(file));
+        num(&rows[0], col)
+    };
+    let (cu, pu) = (speed("calibrate", "ultimate"), speed("pmma", "ultimate"));
+    assert!((cu - pu).abs() < 0.01, "calibrate {cu} vs pmma {pu}");
+    let pb = speed("pmma", "binary");
+    assert!(
+        (pu - pb).abs() > 0.01,
+        "ultimate {pu} and binary {pb} should differ"
+    );
+}

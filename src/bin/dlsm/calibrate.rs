@@ -27,6 +27,8 @@ options:
   --layers N                  layers (default 1)
   --dt-frac F                 time step as a fraction of critical (default 0.9)
   --law-variable norm|normal  the law's u (default norm, as dlsm pmma)
+  --fit-weight binary|fade|ultimate   a damaged bond's weight in the strain fit (default binary,
+                              as dlsm pmma)
   --evals N                   evaluation budget (default 40)
   --start U,K,ETA,XI          starting point (default 40,5,4,0.2)
   --threads N                 threads per run (default 1)
@@ -212,6 +214,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
             "layers",
             "dt-frac",
             "law-variable",
+            "fit-weight",
             "evals",
             "start",
             "threads",
@@ -237,6 +240,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
     }
     base.dt = TimeStep::FractionOfCritical(frac);
     base.law_variable = super::law_variable_option(&o)?;
+    base.fit_weight = super::fit_weight_option(&o)?;
     base.threads = o.usize("threads", 1)?;
     base.max_time = o.f64("max-time-us", 250.0)? * 1e-6;
     super::plate_options(&o, &mut base)?;

@@ -263,11 +263,12 @@ fn de<E: std::fmt::Display>(e: E) -> String {
     format!("chart: {e}")
 }
 
-/// The axes of a chart: light grid, and with `text` the axis titles and tick labels (without
-/// it, a bare grid: the test images compare geometry only).
+/// The axes of a chart: a light grid (or none, over a field map), and with `text` the axis
+/// titles and tick labels (without it, bare axes: the test images compare geometry only).
 fn draw_axes<DB, X, Y>(
     chart: &mut ChartContext<'_, DB, Cartesian2d<X, Y>>,
     text: bool,
+    grid: bool,
     x_desc: &str,
     y_desc: &str,
 ) -> Result<(), String>
@@ -277,7 +278,11 @@ where
     Y: Ranged<ValueType = f64> + plotters::coord::ranged1d::ValueFormatter<f64>,
 {
     let mut mesh = chart.configure_mesh();
-    mesh.light_line_style(RGBColor(235, 235, 235));
+    if grid {
+        mesh.light_line_style(RGBColor(235, 235, 235));
+    } else {
+        mesh.disable_x_mesh().disable_y_mesh();
+    }
     if text {
         mesh.x_desc(x_desc)
             .y_desc(y_desc)
@@ -360,7 +365,13 @@ pub fn chart_v_vs_w(path: &Path, runs: &[Run]) -> DrawResult {
         b.caption("Crack speed against stored energy (Figs. 7, 8)", (FONT, 28));
     }
     let mut chart = b.build_cartesian_2d(0.0..x_hi, 0.0..y_hi).map_err(de)?;
-    draw_axes(&mut chart, text, "W, Eq. 17 (N/m)", "crack speed v (m/s)")?;
+    draw_axes(
+        &mut chart,
+        text,
+        true,
+        "W, Eq. 17 (N/m)",
+        "crack speed v (m/s)",
+    )?;
     let eq1: Vec<(f64, f64)> = (0..=200)
         .map(|k| 1000.0 + k as f64 * (10500.0 - 1000.0) / 200.0)
         .map(|w| (w, eq1_speed(w)))
@@ -452,7 +463,13 @@ pub fn chart_tip(path: &Path, law: LawKind, runs: &[&Run], plate_length: f64) ->
     let mut chart = b
         .build_cartesian_2d(0.0..nice_max(t_max * 1.02), 0.0..plate_length * 1e3)
         .map_err(de)?;
-    draw_axes(&mut chart, text, "time t (us)", "crack tip position x (mm)")?;
+    draw_axes(
+        &mut chart,
+        text,
+        true,
+        "time t (us)",
+        "crack tip position x (mm)",
+    )?;
     for (k, r) in runs.iter().enumerate() {
         let c = SERIES_COLORS[k % SERIES_COLORS.len()];
         // A staircase: the tip holds its position until the next bond breaks.
@@ -663,19 +680,7 @@ pub fn chart_field(
                 }),
         )
         .map_err(de)?;
-    let mut mesh = chart.configure_mesh();
-    mesh.disable_x_mesh().disable_y_mesh();
-    if text {
-        mesh.x_desc("x (mm)")
-            .y_desc("y (mm)")
-            .label_style((FONT, 18))
-            .axis_desc_style((FONT, 22))
-            .x_label_formatter(&|v| tick(*v))
-            .y_label_formatter(&|v| tick(*v));
-    } else {
-        mesh.x_labels(0).y_labels(0);
-    }
-    mesh.draw().map_err(de)?;
+    draw_axes(&mut chart, text, false, "x (mm)", "y (mm)")?;
     colour_bar(&right, (lo, hi), bar_label, text)?;
     root.present().map_err(de)
 }
@@ -730,6 +735,7 @@ pub fn chart_pareto(path: &Path, title: &str, pts: &[SweepPoint]) -> DrawResult 
     draw_axes(
         &mut chart,
         text,
+        true,
         "wall time per run, one thread (s)",
         "|crack-speed error| vs the finest run (%)",
     )?;

@@ -231,6 +231,24 @@ static void lattice_cases(void) {
         free(after);
     }
 
+    /* A loaded cut: the rectangle is required, the axis checked, and nothing is cut on failure. */
+    {
+        const double lo[3] = {-1.0, 0.0, -1.0}, hi[3] = {1.0, 0.0, 1.0};
+        size_t n_cut = 99, cut_total = 99;
+        double energy = -1.0;
+        expect(dlsm_lattice_cut_rectangle_loaded(lat, DLSM_AXIS_Y, 1.5 * d, NULL, hi, &n_cut,
+                                                 &energy),
+               DLSM_STATUS_NULL_ARGUMENT, "cut_loaded_null_lo");
+        expect(dlsm_lattice_cut_rectangle_loaded(lat, 3, 1.5 * d, lo, hi, &n_cut, &energy),
+               DLSM_STATUS_INVALID_ARGUMENT, "cut_loaded_bad_axis");
+        expect(dlsm_lattice_cut_rectangle_loaded(lat, DLSM_AXIS_Y, NAN, lo, hi, &n_cut, &energy),
+               DLSM_STATUS_INVALID_ARGUMENT, "cut_loaded_nan_plane");
+        check(n_cut == 99 && energy == -1.0, "cut_loaded_outputs_untouched_on_failure", "");
+        if (dlsm_lattice_num_cut(lat, &cut_total) == DLSM_STATUS_OK) {
+            check(cut_total == 0, "cut_loaded_nothing_cut_on_failure", "");
+        }
+    }
+
 done:
     dlsm_lattice_free(lat);
     free(u);

@@ -112,6 +112,10 @@ int main(void) {
         fprintf(stderr, "pmma_plate: breakable = 3 was not refused\n");
         goto fail;
     }
+    if (dlsm_pmma_config_set_precrack(cfg, 2) != DLSM_STATUS_INVALID_ARGUMENT) {
+        fprintf(stderr, "pmma_plate: precrack = 2 was not refused\n");
+        goto fail;
+    }
     res.struct_size = sizeof res - 1;
     res.steps = 12345;
     if (dlsm_pmma_run(cfg, &res) != DLSM_STATUS_INVALID_ARGUMENT || res.steps != 12345) {

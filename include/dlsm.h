@@ -495,6 +495,22 @@ dlsm_status dlsm_lattice_cut_rectangle(dlsm_lattice *lat,
                                        const double *hi,
                                        size_t *n_cut);
 
+// Cut a crack into a loaded lattice (the rectangle and its checks as in
+// `dlsm_lattice_cut_rectangle`), the way a strip test seeds its crack in a plate already
+// strained: each cut bond leaves the strain fit as a bond that breaks does (with the default
+// fit update, FREEZE, its relative displacement stays in the fit, so no particle's strain jumps
+// and no energy is created), and the energy it stored is removed with it and counted as
+// dissipated. Cut bonds count as in `dlsm_lattice_cut_rectangle`. `*n_cut` and `*energy` (may
+// be NULL) receive the number of bonds cut and the energy removed with them (J). Any time,
+// fracture on or off.
+dlsm_status dlsm_lattice_cut_rectangle_loaded(dlsm_lattice *lat,
+                                              int32_t axis,
+                                              double value,
+                                              const double *lo,
+                                              const double *hi,
+                                              size_t *n_cut,
+                                              double *energy);
+
 // The number of bonds broken by the law so far (`n` required); pre-crack cuts are not counted.
 // Equal to the length of the broken-bond log read by `dlsm_lattice_broken_bonds`.
 dlsm_status dlsm_lattice_num_broken(const dlsm_lattice *lat, size_t *n);
@@ -994,10 +1010,16 @@ dlsm_status dlsm_pmma_config_set_law_variable(dlsm_pmma_config *cfg, int32_t var
 // DLSM_PMMA_BREAKABLE_PAPER).
 dlsm_status dlsm_pmma_config_set_breakable(dlsm_pmma_config *cfg, int32_t breakable);
 
+// Choose when the pre-crack is cut (`precrack`: a `dlsm_pmma_precrack`; default
+// DLSM_PMMA_PRECRACK_STATIC).
+dlsm_status dlsm_pmma_config_set_precrack(dlsm_pmma_config *cfg, int32_t precrack);
+
 // Build the scene's lattice, ready for its static stage, for a host that runs the stages
 // itself: a box of round(length / d) x round(height / d) x layers particles at spacing d
 // (particle `ix + nx (iy + ny iz)` at (ix d, iy d, iz d) m), the configured material and
-// law variable, the crack (bonds crossing y = y_mid for x < crack_length cut), the breakable
+// law variable, the crack (bonds crossing y = y_mid for x < crack_length cut; with
+// DLSM_PMMA_PRECRACK_DYNAMIC not cut: the host cuts the same rectangle with
+// `dlsm_lattice_cut_rectangle_loaded` after the static stage, before fracture on), the breakable
 // bonds, -Delta / +Delta prescribed in y on the bottom / top rows (and z held at 0 on a single
 // layer), the cohesive law set, fracture off, the uncracked plate's uniform plane-stress strain
 // as the displacements (a starting guess for `dlsm_lattice_static_solve`), t = 0. The time
@@ -1005,7 +1027,8 @@ dlsm_status dlsm_pmma_config_set_breakable(dlsm_pmma_config *cfg, int32_t breaka
 // `dlsm_pmma_run` only.
 //
 // What `dlsm_pmma_run` then does, and a host can do with the lattice functions: static solve
-// with fracture off (tolerance 1e-8, at most 50000 iterations), set the time step, fracture on,
+// with fracture off (tolerance 1e-8, at most 50000 iterations), set the time step, the loaded
+// cut if the pre-crack is DYNAMIC, fracture on,
 // steps in blocks of 10, the tip after each block = the largest midpoint x of the bonds broken
 // within d/4 of y_mid (of any broken bond when every bond is breakable), starting at
 // crack_length.

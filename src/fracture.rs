@@ -29,6 +29,15 @@ pub enum DamagedShear {
     /// option kept that run bounded at dt = 0.4 dt_crit (not at 0.9, nor for RI): an experiment,
     /// not yet a cure.
     NegativeSquared,
+    /// When k_s < 0 a bond that has left phase I carries no shear spring. Past delta_1 u* its
+    /// normal tangent stiffness is zero (the plateau) or negative, and the negative shear spring
+    /// then gives the bond a negative shear stiffness: with more than one layer and every bond
+    /// breakable that localises at 45 degrees at the tip and ejects particles (README). This
+    /// keeps those runs stable, but it is not energy-honest: the (negative) shear energy the
+    /// bond held is removed without work, so the energy rises by 1/2 |k_s| |u_s|^2, which the
+    /// bond's dissipation pays (`Model::bond_energies` shows it; a bond that never breaks can
+    /// end with negative dissipation). An experiment, not the default.
+    NegativeOff,
 }
 
 /// Extra factor on a damaged bond's shear spring (see [`DamagedShear`]).
@@ -36,6 +45,7 @@ pub enum DamagedShear {
 pub fn shear_damage(ds: DamagedShear, ks: f64, d: f64) -> f64 {
     match ds {
         DamagedShear::NegativeSquared if ks < 0.0 => d,
+        DamagedShear::NegativeOff if ks < 0.0 => 0.0,
         _ => 1.0,
     }
 }
@@ -237,6 +247,7 @@ pub fn start_record(var: LawVariable, kn: f64, ks: f64, k: &BondKinematics, rec:
 /// Stored energy of a breakable bond for its record at kinematics k (no state change).
 #[inline]
 pub fn stored_energy(
+    law: &CohesiveLaw,
     var: LawVariable,
     ds: DamagedShear,
     kn: f64,
@@ -246,6 +257,10 @@ pub fn stored_energy(
 ) -> f64 {
     if s.broken != 0 {
         return broken_response(kn, k).stored;
+    }
+    if law.undamaged(s) {
+        // As `law_response`: exactly the linear spring.
+        return elastic_response(kn, ks, k).stored;
     }
     let d = secant_ratio(kn, s);
     let us2 = k.us[0] * k.us[0] + k.us[1] * k.us[1] + k.us[2] * k.us[2];

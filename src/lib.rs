@@ -36,7 +36,7 @@ pub mod strain;
 pub mod vtk;
 
 pub use boundary::Prescribed;
-pub use fracture::{Breakable, BrokenBond, DamagedShear, LawVariable};
+pub use fracture::{BondRecord, Breakable, BrokenBond, DamagedShear, LawVariable};
 pub use integrator::Damping;
 pub use lattice::Lattice;
 pub use law::{CohesiveLaw, LawKind, MaterialLawInputs, RateParams};

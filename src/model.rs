@@ -724,12 +724,7 @@ impl Model {
     /// Energies at the last integer time level (see `Energies`).
     pub fn energies(&mut self) -> Energies {
         let dt = self.dt;
-        let un: Vec<[f64; 3]> = self
-            .u
-            .par_iter()
-            .zip(self.v.par_iter())
-            .map(|(u, v)| [u[0] - dt * v[0], u[1] - dt * v[1], u[2] - dt * v[2]])
-            .collect();
+        let un = self.u_integer_level();
         let (elastic, dissipated) = self.bond_energies_of(&un);
         let m = self.micro.mass;
         let kinetic = chunked_sum(self.u.len(), |p| {
@@ -746,6 +741,17 @@ impl Model {
         }
     }
 
+    /// The displacements at the last integer time level, where the law records' work was
+    /// last advanced (the velocities are at the half level after it).
+    fn u_integer_level(&self) -> Vec<[f64; 3]> {
+        let dt = self.dt;
+        self.u
+            .par_iter()
+            .zip(self.v.par_iter())
+            .map(|(u, v)| [u[0] - dt * v[0], u[1] - dt * v[1], u[2] - dt * v[2]])
+            .collect()
+    }
+
     /// Elastic energy of the springs at the current displacements (J).
     pub fn elastic_energy(&mut self) -> f64 {
         let u = self.u.clone();
@@ -755,54 +761,34 @@ impl Model {
     /// (stored, dissipated) energy of all bonds at displacements `u` with the current records.
     fn bond_energies_of(&mut self, u: &[[f64; 3]]) -> (f64, f64) {
         self.strains_of(u);
-        let Model {
-            lat,
-            eps,
-            micro,
-            shear,
-            pool,
-            broken,
-            law,
-            law_var,
-            breakable,
-            recs,
-            ..
-        } = self;
-        let (kn, ks, shear, var) = (micro.kn, micro.ks, *shear, *law_var);
-        let ds = self.damaged_shear;
-        let with_law = law.is_some() && !recs.is_empty();
         let banked = self.dissipated_banked;
-        pool.install(|| {
-            let stored = chunked_sum(lat.num_bonds(), |b| {
-                let k = bond_kin(lat, shear, u, eps, b);
-                if with_law && breakable[b] != 0 && recs[b].started {
-                    stored_energy(var, ds, kn, ks, &k, &recs[b].state)
-                } else if broken[b] != 0 {
-                    broken_response(kn, &k).stored
-                } else {
-                    elastic_response(kn, ks, &k).stored
-                }
+        let e = BondEnergy::of(self, u);
+        self.pool.install(|| {
+            let [stored, dissipated] = chunked_sum2(e.lat.num_bonds(), |b| {
+                let (s, d) = e.at(b);
+                [s, d]
             });
-            let dissipated = if with_law {
-                // The records hold the work done up to the last bond pass (t_n); their stored
-                // energy is evaluated there too.
-                banked
-                    + chunked_sum(lat.num_bonds(), |b| {
-                        if breakable[b] == 0 || !recs[b].started {
-                            return 0.0;
-                        }
-                        // A broken bond's account closed when it broke (in tension, storing
-                        // nothing); its later contact energy is stored energy, not a refund.
-                        if recs[b].state.broken != 0 {
-                            return recs[b].work;
-                        }
-                        let k = bond_kin(lat, shear, u, eps, b);
-                        recs[b].work - stored_energy(var, ds, kn, ks, &k, &recs[b].state)
-                    })
-            } else {
-                banked
-            };
-            (stored, dissipated)
+            (stored, banked + dissipated)
+        })
+    }
+
+    /// Per-bond (stored, dissipated) energy (J) at the last integer time level (as
+    /// `energies`), in bond order: where a run stored and spent its energy. The dissipated part is the work done on the
+    /// bond by its law since fracture was switched on less what it stores now (0 for bonds
+    /// without a started law record); `energies().dissipated` is their sum plus what earlier
+    /// fracture stages and loaded cuts banked.
+    pub fn bond_energies(&mut self) -> Vec<[f64; 2]> {
+        let u = self.u_integer_level();
+        self.strains_of(&u);
+        let e = BondEnergy::of(self, &u);
+        self.pool.install(|| {
+            (0..e.lat.num_bonds())
+                .into_par_iter()
+                .map(|b| {
+                    let (s, d) = e.at(b);
+                    [s, d]
+                })
+                .collect()
         })
     }
 
@@ -1097,6 +1083,81 @@ impl Model {
         Ok(count)
     }
 
+    /// Cut every bond crossing the rectangle (as `cut_rectangle`) now, in a loaded lattice: the
+    /// way a strip test seeds its crack in a plate already strained, instead of preloading a
+    /// plate with the crack in it. Each cut bond leaves the strain fit as a bond that breaks
+    /// does (with `FitUpdate::Freeze` its relative displacement stays in the fit's data, so no
+    /// particle's strain jumps and no energy is created); the energy it stored is removed with
+    /// it and counted as dissipated by the cut. Returns (bonds cut, energy removed in J). Cut
+    /// bonds are not in the broken-bond log.
+    pub fn cut_rectangle_loaded(
+        &mut self,
+        axis: usize,
+        value: f64,
+        lo: [f64; 3],
+        hi: [f64; 3],
+    ) -> Result<(usize, f64)> {
+        if axis > 2 {
+            return Err(Error::invalid(format!(
+                "axis must be 0, 1 or 2, got {axis}"
+            )));
+        }
+        if !value.is_finite() || lo.iter().chain(hi.iter()).any(|x| !x.is_finite()) {
+            return Err(Error::invalid(
+                "pre-crack rectangle: coordinates must be finite",
+            ));
+        }
+        let u = self.u.clone();
+        self.strains_of(&u);
+        let (kn, ks, shear, var, ds) = (
+            self.micro.kn,
+            self.micro.ks,
+            self.shear,
+            self.law_var,
+            self.damaged_shear,
+        );
+        let mut events = Vec::new();
+        let (mut removed, mut banked) = (0.0, 0.0);
+        for b in 0..self.num_bonds() {
+            if self.broken[b] != 0 {
+                continue;
+            }
+            let (i, j) = (self.lat.bond_i[b] as usize, self.lat.bond_j[b] as usize);
+            if !crosses_rectangle(&self.lat.pos[i], &self.lat.pos[j], axis, value, &lo, &hi) {
+                continue;
+            }
+            let k = bond_kin(&self.lat, shear, &u, &self.eps, b);
+            let started = !self.recs.is_empty() && self.recs[b].started;
+            if let (Some(law), true) = (&self.law, started) {
+                // A started record's work already holds what the bond stores; once broken its
+                // whole account counts as dissipated.
+                removed += stored_energy(law, var, ds, kn, ks, &k, &self.recs[b].state);
+            } else {
+                let e = elastic_response(kn, ks, &k).stored;
+                removed += e;
+                banked += e;
+            }
+            events.push(FitEvent {
+                bond: b as u32,
+                weight: 0.0,
+                broke_now: false,
+                du: [u[j][0] - u[i][0], u[j][1] - u[i][1], u[j][2] - u[i][2]],
+            });
+        }
+        self.record_breaks(&events, self.time);
+        for ev in &events {
+            let b = ev.bond as usize;
+            self.broken[b] = 1;
+            if !self.recs.is_empty() {
+                self.recs[b].state.broken = 1;
+            }
+        }
+        self.dissipated_banked += banked;
+        self.cut += events.len();
+        self.kern.dirty = true;
+        Ok((events.len(), removed))
+    }
+
     fn record_breaks(&mut self, events: &[FitEvent], t: f64) {
         let mut touched = Vec::with_capacity(2 * events.len());
         for ev in events {
@@ -1168,6 +1229,14 @@ impl Model {
     /// since a caller last read `cursor = log.len()`.
     pub fn broken_log(&self) -> &[BrokenBond] {
         &self.log
+    }
+    /// Per-bond law records (empty until a law is set), in bond order.
+    pub fn bond_records(&self) -> &[BondRecord] {
+        &self.recs
+    }
+    /// Per-bond weight in the particles' strain fit (1 intact, 0 out of the fit's data).
+    pub fn fit_weights(&self) -> &[f64] {
+        &self.fit_w
     }
     /// Per-bond broken flags (law breaks and cuts).
     pub fn broken_mask(&self) -> &[u8] {
@@ -1467,6 +1536,66 @@ fn fit_strains(
 ) {
     if shear != ShearModel::TwoBody {
         strain::particle_strains(lat, fit, fit_inv, fit_ok, u, eps);
+    }
+}
+
+/// What the energy of one bond depends on (`Model::bond_energies_of`, `Model::bond_energies`).
+struct BondEnergy<'a> {
+    lat: &'a Lattice,
+    u: &'a [[f64; 3]],
+    eps: &'a [Sym3],
+    kn: f64,
+    ks: f64,
+    shear: ShearModel,
+    var: LawVariable,
+    ds: DamagedShear,
+    law: Option<&'a CohesiveLaw>,
+    broken: &'a [u8],
+    breakable: &'a [u8],
+    recs: &'a [BondRecord],
+}
+
+impl<'a> BondEnergy<'a> {
+    fn of(m: &'a Model, u: &'a [[f64; 3]]) -> Self {
+        BondEnergy {
+            lat: &m.lat,
+            u,
+            eps: &m.eps,
+            kn: m.micro.kn,
+            ks: m.micro.ks,
+            shear: m.shear,
+            var: m.law_var,
+            ds: m.damaged_shear,
+            law: m.law.as_ref().filter(|_| !m.recs.is_empty()),
+            broken: &m.broken,
+            breakable: &m.breakable,
+            recs: &m.recs,
+        }
+    }
+
+    /// (stored, dissipated) of bond b. The records hold the work done up to the last bond pass
+    /// (t_n); their stored energy is evaluated there too.
+    fn at(&self, b: usize) -> (f64, f64) {
+        let k = bond_kin(self.lat, self.shear, self.u, self.eps, b);
+        let law = match self.law {
+            Some(law) if self.breakable[b] != 0 && self.recs[b].started => law,
+            _ => {
+                let stored = if self.broken[b] != 0 {
+                    broken_response(self.kn, &k).stored
+                } else {
+                    elastic_response(self.kn, self.ks, &k).stored
+                };
+                return (stored, 0.0);
+            }
+        };
+        let r = &self.recs[b];
+        let stored = stored_energy(law, self.var, self.ds, self.kn, self.ks, &k, &r.state);
+        if r.state.broken != 0 {
+            // A broken bond's account closed when it broke (in tension, storing nothing); its
+            // later contact energy is stored energy, not a refund.
+            return (stored, r.work);
+        }
+        (stored, r.work - stored)
     }
 }
 
@@ -1813,6 +1942,27 @@ pub(crate) fn chunked_sum<F: Fn(usize) -> f64 + Sync>(n: usize, f: F) -> f64 {
         })
         .collect();
     parts.iter().sum()
+}
+
+/// `chunked_sum` of two quantities at once (the same chunks and order, so the same sums).
+fn chunked_sum2<F: Fn(usize) -> [f64; 2] + Sync>(n: usize, f: F) -> [f64; 2] {
+    let nchunks = n.div_ceil(CHUNK);
+    let parts: Vec<[f64; 2]> = (0..nchunks)
+        .into_par_iter()
+        .map(|c| {
+            let mut s = [0.0; 2];
+            for k in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                let v = f(k);
+                s[0] += v[0];
+                s[1] += v[1];
+            }
+            s
+        })
+        .collect();
+    [
+        parts.iter().map(|p| p[0]).sum(),
+        parts.iter().map(|p| p[1]).sum(),
+    ]
 }
 
 #[cfg(test)]

@@ -21,7 +21,7 @@ pub const PMMA_HEADER: &str =
 /// The header of `pmma_extra.csv`: names carry their units.
 pub const PMMA_EXTRA_HEADER: &str = "law,delta_mm,w_eq17_N_per_m,w_lattice_N_per_m,w_ratio,g_lattice_N_per_m,static_iterations,\
 static_wall_s,dt_s,final_tip_mm,split_length_mm,onset_x_mm,onset_t_us,speed_before_m_s,spacing_mm,layers,law_variable,\
-fit_weight,fit_update,breakable,v_front_m_s";
+fit_weight,fit_update,breakable,v_front_m_s,precrack,negative_dissipation_pct";
 
 /// The header of `tip_<law>_<delta>.csv`.
 pub const TIP_HEADER: &str = "t_us,tip_mm";
@@ -118,6 +118,7 @@ pub struct Run {
     pub fit_weight: String,
     pub fit_update: String,
     pub breakable: String,
+    pub precrack: String,
 }
 
 /// One line of `pmma.csv` (no newline).
@@ -173,6 +174,8 @@ pub fn extra_row(run: &Run) -> String {
         run.fit_update.clone(),
         run.breakable.clone(),
         fmt_num(r.v_front),
+        run.precrack.clone(),
+        fmt_num(r.negative_dissipation_pct),
     ];
     cols.join(",")
 }

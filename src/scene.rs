@@ -13,6 +13,7 @@ use crate::lattice::Lattice;
 use crate::law::{LawKind, MaterialLawInputs, RateParams};
 use crate::material::{AlphaConvention, Material};
 use crate::model::{FitUpdate, FitWeight, Model};
+use crate::springs::ShearModel;
 use std::time::Instant;
 
 /// Eq. 1 fit to the experiments: v = v_L (1 - G_0 / W), v_L = 675 m/s, G_0 = 1000 N/m (0 below G_0).
@@ -62,6 +63,20 @@ pub enum BreakableSet {
     All,
 }
 
+/// When the pre-crack is cut. The paper preloads the cracked plate statically (its words leave
+/// it open); a strip experiment strains the intact strip and then seeds the crack.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Precrack {
+    /// Cut before the static stage (default): the preload meets the crack, so the bonds at its
+    /// tip start the dynamic stage loaded as the linear lattice's singular field loads them,
+    /// many of them past the law's elastic limit.
+    Static,
+    /// The intact plate is preloaded and the crack is cut at t = 0, as bonds that break
+    /// (`Model::cut_rectangle_loaded`): the tip field then builds up dynamically, and no bond
+    /// starts beyond its envelope.
+    Dynamic,
+}
+
 /// The rate filter's time constant.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum RateWindow {
@@ -106,9 +121,13 @@ pub struct PmmaConfig {
     /// slower (README).
     pub law_variable: LawVariable,
     pub damaged_shear: DamagedShear,
+    /// The shear spring of the dynamic stage (the static stage always uses the symmetric
+    /// `MultiBody`, which has the same elastic constants).
+    pub shear: ShearModel,
     pub fit_weight: FitWeight,
     pub fit_update: FitUpdate,
     pub breakable: BreakableSet,
+    pub precrack: Precrack,
     pub dt: TimeStep,
     /// Tip window of the speed fit, as distances from the left edge (m).
     pub window: (f64, f64),
@@ -140,9 +159,11 @@ impl PmmaConfig {
             alpha: AlphaConvention::Model,
             law_variable: LawVariable::Norm,
             damaged_shear: DamagedShear::SameRatio,
+            shear: ShearModel::MultiBody,
             fit_weight: FitWeight::Binary,
             fit_update: FitUpdate::Freeze,
             breakable: BreakableSet::Paper,
+            precrack: Precrack::Static,
             dt: TimeStep::Fixed(1e-8),
             window: (8e-3, 28e-3),
             max_time: 250e-6,
@@ -209,6 +230,10 @@ pub struct PmmaResult {
     pub energy_error_pct: f64,
     /// Dissipated energy per unit of new crack area (N/m).
     pub g_lattice: f64,
+    /// Sum of the bonds' negative dissipations at the end, as a percentage of the stored
+    /// energy after the static stage (>= 0): energy the bond forces created, which the audit
+    /// cannot see (a law bond's dissipation is defined as its work less what it stores).
+    pub negative_dissipation_pct: f64,
     pub tip: Vec<TipSample>,
     pub final_tip: f64,
 }
@@ -225,6 +250,14 @@ pub enum Event<'a> {
         t: f64,
         model: &'a mut Model,
     },
+}
+
+/// The pre-crack: bonds crossing the centre plane from the left edge to crack_length.
+fn crack_rectangle(cfg: &PmmaConfig) -> ([f64; 3], [f64; 3]) {
+    (
+        [-1.0, 0.0, -1.0],
+        [cfg.crack_length - 0.25 * cfg.spacing, 0.0, 1.0],
+    )
 }
 
 /// Build the plate (static stage not run): the lattice, material, pre-crack, loads and law.
@@ -250,13 +283,10 @@ pub fn build(cfg: &PmmaConfig) -> Result<(Model, f64)> {
     m.set_fit_weight(cfg.fit_weight);
     m.set_fit_update(cfg.fit_update)?;
     let y_mid = 0.5 * (ny - 1) as f64 * d;
-    // The crack: bonds crossing the centre plane from the left edge to crack_length.
-    m.cut_rectangle(
-        1,
-        y_mid,
-        [-1.0, 0.0, -1.0],
-        [cfg.crack_length - 0.25 * d, 0.0, 1.0],
-    )?;
+    if cfg.precrack == Precrack::Static {
+        let (a, b) = crack_rectangle(cfg);
+        m.cut_rectangle(1, y_mid, a, b)?;
+    }
     if cfg.all_breakable() {
         m.set_breakable(Breakable::All)?;
     } else {
@@ -453,6 +483,7 @@ impl StaticCache {
                 cfg.crack_length,
                 cfg.material,
                 cfg.alpha,
+                cfg.precrack,
             )
         )
     }
@@ -601,6 +632,13 @@ pub fn run_cached(
         TimeStep::FractionOfCritical(f) => f * m.critical_dt(),
     };
     m.set_dt(dt)?;
+    m.set_shear_model(cfg.shear);
+    let cut_energy = if cfg.precrack == Precrack::Dynamic {
+        let (a, b) = crack_rectangle(cfg);
+        m.cut_rectangle_loaded(1, y_mid, a, b)?.1
+    } else {
+        0.0
+    };
     m.set_fracture(true)?;
     let e0 = m.energies();
     let base = e0.kinetic + e0.elastic + e0.dissipated - e0.external_work;
@@ -698,6 +736,7 @@ pub fn run_cached(
     let e = m.energies();
     let bal = e.external_work - (e.kinetic + e.elastic + e.dissipated - base);
     worst_audit = worst_audit.max(bal.abs());
+    let created: f64 = m.bond_energies().iter().map(|x| -x[1].min(0.0)).sum();
     let (a, b) = cfg.window;
     let v = fit_speed(&tips, a, b);
     let v_sim = match v {
@@ -748,7 +787,9 @@ pub fn run_cached(
         branching,
         status,
         energy_error_pct: 100.0 * worst_audit / stored_total,
-        g_lattice: e.dissipated / crack_area,
+        // The cut's energy is not the crack's.
+        g_lattice: (e.dissipated - cut_energy) / crack_area,
+        negative_dissipation_pct: 100.0 * created / stored_total,
         final_tip: tip,
         tip: tips,
     })

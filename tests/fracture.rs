@@ -440,3 +440,114 @@ fn kernel_linear_operator_matches_the_bond_forces() {
 fn unused() {
     let _ = rel(1.0, 1.0);
 }
+
+/// A 12 x 8 x 2 PMMA block pulled to `strain` in y by its top and bottom rows, statically.
+fn loaded_block(update: FitUpdate, strain: f64) -> (Model, f64) {
+    let (nx, ny) = (12usize, 8usize);
+    let lat = Lattice::new_box(nx, ny, 2, D).unwrap();
+    let mut m = Model::new(lat, Material::pmma(), AlphaConvention::Model).unwrap();
+    m.set_fit_update(update).unwrap();
+    let ymid = 0.5 * (ny - 1) as f64 * D;
+    let delta = strain * ymid;
+    for p in m.lattice().face(1, false) {
+        m.prescribe(p, 1, Prescribed::Value(-delta)).unwrap();
+    }
+    for p in m.lattice().face(1, true) {
+        m.prescribe(p, 1, Prescribed::Value(delta)).unwrap();
+    }
+    m.static_solve(1e-12, 20_000).unwrap();
+    (m, ymid)
+}
+
+#[test]
+fn a_loaded_cut_removes_its_bonds_energy_and_keeps_the_strains() {
+    let (mut m, ymid) = loaded_block(FitUpdate::Freeze, 0.01);
+    let e0 = m.energies();
+    let eps0 = m.strains().to_vec();
+    let (lo, hi) = ([-1.0, 0.0, -1.0], [4.5 * D, 0.0, 1.0]);
+    let (n, removed) = m.cut_rectangle_loaded(1, ymid, lo, hi).unwrap();
+    // The same bonds as a cut before loading.
+    let (mut fresh, _) = loaded_block(FitUpdate::Freeze, 0.0);
+    assert_eq!(n, fresh.cut_rectangle(1, ymid, lo, hi).unwrap());
+    assert_eq!(
+        (m.num_cut(), m.num_broken()),
+        (n, 0),
+        "cuts are not law breaks"
+    );
+    let e1 = m.energies();
+    // The removed energy is what those bonds stored (tension: positive), now counted as
+    // dissipated, so stored + dissipated does not move.
+    assert!(
+        removed > 1e-3 * e0.elastic,
+        "removed {removed} of {}",
+        e0.elastic
+    );
+    assert!(rel(e1.elastic, e0.elastic - removed) < 1e-12);
+    assert!(rel(e1.dissipated, e0.dissipated + removed) < 1e-12);
+    assert!(rel(e1.elastic + e1.dissipated, e0.elastic + e0.dissipated) < 1e-13);
+    // With the frozen fit no particle's strain jumps...
+    let eps1 = m.strains().to_vec();
+    let scale = eps0.iter().flatten().fold(0.0f64, |a, &x| a.max(x.abs()));
+    for (a, b) in eps0.iter().zip(&eps1) {
+        for c in 0..6 {
+            assert!((a[c] - b[c]).abs() <= 1e-12 * scale, "{a:?} -> {b:?}");
+        }
+    }
+    // ...and the cut bonds carry no tension afterwards.
+    let f = m.bond_forces();
+    for b in 0..m.num_bonds() {
+        if m.broken_mask()[b] != 0 {
+            assert_eq!(f[b], [0.0; 3]);
+        }
+    }
+    // With the refit the crack-face strains do jump: the frozen fit is what keeps them.
+    let (mut r, _) = loaded_block(FitUpdate::Refit, 0.01);
+    let before = r.strains().to_vec();
+    r.cut_rectangle_loaded(1, ymid, lo, hi).unwrap();
+    let jump = before
+        .iter()
+        .zip(r.strains())
+        .map(|(a, b)| (0..6).map(|c| (a[c] - b[c]).abs()).fold(0.0, f64::max))
+        .fold(0.0, f64::max);
+    assert!(jump > 1e-3 * scale, "refit jump {jump}");
+    assert!(m.cut_rectangle_loaded(3, ymid, lo, hi).is_err());
+    assert!(m.cut_rectangle_loaded(1, f64::NAN, lo, hi).is_err());
+}
+
+#[test]
+fn bond_energies_split_the_energies_bond_by_bond() {
+    // A crack running through the notched block: intact, damaged and broken bonds at once.
+    let mut n = notched(2, LawKind::RdF, 1.0, |_| {});
+    let mut damaged = 0;
+    for _ in 0..200 {
+        n.m.step(20).unwrap();
+        if n.m.num_broken() > 10 {
+            break;
+        }
+    }
+    assert!(n.m.num_broken() > 10, "the crack has to run");
+    let e = n.m.energies();
+    let be = n.m.bond_energies();
+    assert_eq!(be.len(), n.m.num_bonds());
+    let stored: f64 = be.iter().map(|x| x[0]).sum();
+    let dissipated: f64 = be.iter().map(|x| x[1]).sum();
+    assert!(rel(stored, e.elastic) < 1e-10, "{stored} vs {}", e.elastic);
+    assert!(
+        rel(dissipated, e.dissipated) < 1e-10,
+        "{dissipated} vs {}",
+        e.dissipated
+    );
+    assert!(e.dissipated > 0.0);
+    // A bond that never left phase I dissipates nothing: its work is its stored energy, at
+    // the same time level (the records' work is at t_n, while the displacements are at t_n+1).
+    let law = n.m.law().unwrap().clone();
+    let bond_scale = e.elastic / n.m.num_bonds() as f64;
+    for (b, r) in n.m.bond_records().iter().enumerate() {
+        if r.started && law.undamaged(&r.state) {
+            assert!(be[b][1].abs() < 1e-9 * bond_scale, "bond {b}: {:?}", be[b]);
+        } else if r.started {
+            damaged += 1;
+        }
+    }
+    assert!(damaged > 10);
+}

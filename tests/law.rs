@@ -1017,3 +1017,67 @@ fn undamaged_bond_is_exactly_the_linear_spring() {
     let s = el.eval(&BondState::default(), 1.0, 1e-8).state;
     assert!(el.undamaged(&s));
 }
+
+/// The stored energy of a law bond matches the force the law gives it: the linear spring while
+/// undamaged, for every damaged-shear rule; once damaged, `NegativeOff` drops the (negative)
+/// shear term that `SameRatio` keeps scaled by the secant ratio.
+#[test]
+fn stored_energy_follows_the_damaged_shear_rule() {
+    use dlsm::fracture::{
+        elastic_response, law_response, secant_ratio, stored_energy, BondRecord, DamagedShear,
+        LawVariable,
+    };
+    use dlsm::springs::BondKinematics;
+    let ks = -0.3 * KN;
+    let law = pmma(LawKind::Ri);
+    let u1 = law.params().delta1 * law.params().u_ult;
+    let kin = |un: f64, us: f64| BondKinematics {
+        un,
+        us: [us, 0.0, -us],
+    };
+    let rules = [
+        DamagedShear::SameRatio,
+        DamagedShear::NegativeSquared,
+        DamagedShear::NegativeOff,
+    ];
+    for ds in rules {
+        let mut rec = BondRecord::default();
+        // Load to 0.9 u1 and unload to 0.5 u1: undamaged, exactly the linear spring.
+        for f in [0.3, 0.6, 0.9, 0.5] {
+            let k = kin(f * u1, 0.2 * f * u1);
+            law_response(&law, LawVariable::Norm, ds, KN, ks, 1e-8, &k, &mut rec);
+            let s = stored_energy(&law, LawVariable::Norm, ds, KN, ks, &k, &rec.state);
+            assert_eq!(s, elastic_response(KN, ks, &k).stored, "{ds:?} at {f} u1");
+        }
+        // Past u1 (the plateau), then unloaded to 0.8 u1: damaged.
+        let k = kin(1.3 * u1, 0.2 * u1);
+        law_response(&law, LawVariable::Norm, ds, KN, ks, 1e-8, &k, &mut rec);
+        let k = kin(0.8 * u1, 0.2 * u1);
+        let (r, _) = law_response(&law, LawVariable::Norm, ds, KN, ks, 1e-8, &k, &mut rec);
+        let d = secant_ratio(KN, &rec.state);
+        assert!(d < 0.95, "damaged: d = {d}");
+        let s = stored_energy(&law, LawVariable::Norm, ds, KN, ks, &k, &rec.state);
+        let normal = 0.5 * d * KN * k.un * k.un;
+        let us2 = 2.0 * (0.2 * u1) * (0.2 * u1);
+        let shear = match ds {
+            DamagedShear::SameRatio => 0.5 * d * ks * us2,
+            DamagedShear::NegativeSquared => 0.5 * d * d * ks * us2,
+            DamagedShear::NegativeOff => 0.0,
+        };
+        assert!(
+            (s - normal - shear).abs() <= 1e-12 * normal,
+            "{ds:?}: stored {s}, want {normal} + {shear}"
+        );
+        // The force is the gradient of that energy at this state (RI: no rate boost).
+        let expect_scale = match ds {
+            DamagedShear::SameRatio => d,
+            DamagedShear::NegativeSquared => d * d,
+            DamagedShear::NegativeOff => 0.0,
+        };
+        assert!(
+            (r.shear_scale - expect_scale).abs() < 1e-12,
+            "{ds:?}: {}",
+            r.shear_scale
+        );
+    }
+}

@@ -306,6 +306,62 @@ fn pmma_crack_runs_and_ascii_vtk_series() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
+/// The pre-crack cut at t = 0 in the preloaded intact plate: the run goes, the extra CSV says
+/// so, and it differs from the plate preloaded with its crack (whose tip starts overloaded).
+#[test]
+fn pmma_dynamic_precrack_runs_and_is_recorded() {
+    let mut rows = Vec::new();
+    for pc in ["static", "dynamic"] {
+        let out = tmpdir(&format!("precrack_{pc}"));
+        let o = out.to_str().unwrap();
+        let args = [
+            "pmma",
+            "--law",
+            "rdf",
+            "--delta",
+            "0.03",
+            "--length-mm",
+            "8",
+            "--height-mm",
+            "4",
+            "--crack-mm",
+            "1",
+            "--window-mm",
+            "2,7",
+            "--max-time-us",
+            "40",
+            "--threads",
+            "1",
+            "--precrack",
+            pc,
+            "--out",
+            o,
+            "--quiet",
+        ];
+        let (code, stdout, stderr) = run(&args);
+        assert_eq!(code, 0, "stdout:\n{stdout}\nstderr:\n{stderr}");
+        let (_, r) = csv(&out.join("pmma.csv"));
+        let (eh, er) = csv(&out.join("pmma_extra.csv"));
+        assert!(eh.ends_with(",precrack,negative_dissipation_pct"), "{eh}");
+        assert_eq!(er[0]["precrack"], pc);
+        let created = num(&er[0], "negative_dissipation_pct");
+        assert!((0.0..1.0).contains(&created), "{pc}: created {created} %");
+        assert_eq!(r[0]["status"], "ok", "{pc}");
+        let tip = check_tip(&out.join("tip_rdf_0.03.csv"), 1.0);
+        assert!(
+            tip.last().unwrap().1 > 6.0,
+            "{pc}: the crack ran: {:?}",
+            tip.last()
+        );
+        // The preload is the same plate's (w_lattice from its far half, where no crack is).
+        rows.push((num(&r[0], "v_sim_m_s"), num(&er[0], "w_lattice_N_per_m")));
+        let _ = std::fs::remove_dir_all(&out);
+    }
+    let ((vs, ws), (vd, wd)) = (rows[0], rows[1]);
+    assert!(((ws - wd) / ws).abs() < 0.02, "far-field W: {ws} vs {wd}");
+    assert!(vs.is_finite() && vd.is_finite() && vs != vd, "{vs} vs {vd}");
+}
+
 #[test]
 fn pmma_help_and_bad_options() {
     let (code, stdout, _) = run(&["pmma", "--help"]);
@@ -335,6 +391,16 @@ fn pmma_help_and_bad_options() {
     let (code, _, err) = run(&["pmma", "--dt-us", "0.01", "--dt-frac", "0.5"]);
     assert_eq!(code, 2);
     assert!(err.contains("not both"), "{err}");
+    for (opt, val) in [
+        ("--precrack", "later"),
+        ("--poisson", "0.5"),
+        ("--shear", "threebody"),
+        ("--damaged-shear", "none"),
+    ] {
+        let (code, _, err) = run(&["pmma", opt, val]);
+        assert_eq!(code, 2, "{opt} {val}");
+        assert!(err.contains(opt), "{opt} {val}: {err}");
+    }
     // The top-level help names the subcommand; `params` is untouched.
     let (code, stdout, _) = run(&["--help"]);
     assert_eq!(code, 0);

@@ -47,10 +47,21 @@ options:
   --max-time-us T             longest simulated time per run (default 250)
   --law-variable norm|normal  the law's u: |normal + shear deformation| (norm, default; the
                               paper's u 'represents the norm of u'), or the normal elongation
-  --damaged-shear same|squared a softening bond's shear spring: scaled like its normal one
-                              (same, default), or once more by its damage when k_s < 0
+  --damaged-shear same|squared|off
+                              a softening bond's shear spring: scaled like its normal one
+                              (same, default), once more by its damage when k_s < 0 (squared),
+                              or none once the bond leaves phase I when k_s < 0 (off: stable
+                              with several layers, but it creates energy, see the README)
   --breakable paper|plane|all bonds that may break: the paper's choice (crack plane up to 0.14 mm,
                               all at 0.16 mm), the crack plane, or all (default paper)
+  --precrack static|dynamic   when the pre-crack is cut: before the static preload (static,
+                              default), or at t = 0 in the preloaded intact plate, as a strip
+                              experiment seeds its crack (dynamic)
+  --poisson NU                PMMA's Poisson ratio (default 0.35; 0.25 makes k_s = 0, a check of
+                              what the negative shear stiffness does)
+  --shear multibody|literal|twobody
+                              the shear spring of the dynamic stage: energy-consistent multi-body
+                              (default), the paper's Eq. 8 as printed, or the two-body spring
   --fit-weight binary|fade|ultimate
                               a damaged bond's weight in the strain fit: 1 until it breaks
                               (binary, default: the paper's), its damaged-secant ratio (fade),
@@ -355,6 +366,17 @@ fn breakable_option(o: &Opts) -> std::result::Result<scene::BreakableSet, String
     }
 }
 
+/// `--precrack static|dynamic` (default static).
+fn precrack_option(o: &Opts) -> std::result::Result<scene::Precrack, String> {
+    match o.str("precrack", "static") {
+        "static" => Ok(scene::Precrack::Static),
+        "dynamic" => Ok(scene::Precrack::Dynamic),
+        other => Err(format!(
+            "--precrack must be static or dynamic, got `{other}`"
+        )),
+    }
+}
+
 /// `--length-mm`, `--height-mm`, `--crack-mm` (a smaller plate for quick checks) onto `cfg`,
 /// with the speed-fit window at 0.25 and 0.875 of the length (8 and 28 mm on the paper's plate).
 fn plate_options(o: &Opts, cfg: &mut scene::PmmaConfig) -> std::result::Result<(), String> {
@@ -421,6 +443,9 @@ mod pmma {
         "law-variable",
         "damaged-shear",
         "breakable",
+        "precrack",
+        "poisson",
+        "shear",
         "fit-weight",
         "fit-update",
         "window-mm",
@@ -553,6 +578,7 @@ mod pmma {
             status: "error".into(),
             energy_error_pct: f64::NAN,
             g_lattice: f64::NAN,
+            negative_dissipation_pct: f64::NAN,
             tip: Vec::new(),
             final_tip: f64::NAN,
         }
@@ -620,13 +646,15 @@ mod pmma {
         let damaged_shear = match o.str("damaged-shear", "same") {
             "same" => DamagedShear::SameRatio,
             "squared" => DamagedShear::NegativeSquared,
+            "off" => DamagedShear::NegativeOff,
             other => {
                 return Err(format!(
-                    "--damaged-shear must be same or squared, got `{other}`"
+                    "--damaged-shear must be same, squared or off, got `{other}`"
                 ))
             }
         };
         let breakable = super::breakable_option(&o)?;
+        let precrack = super::precrack_option(&o)?;
         let fit_weight = super::fit_weight_option(&o)?;
         let fit_update = match o.str("fit-update", "freeze") {
             "refit" => FitUpdate::Refit,
@@ -692,11 +720,26 @@ mod pmma {
             ));
         }
         base.material = dlsm::Material::pmma();
+        base.material.poisson_ratio = o.f64("poisson", base.material.poisson_ratio)?;
+        if !(base.material.poisson_ratio > -1.0 && base.material.poisson_ratio < 0.5) {
+            return Err("--poisson must lie in (-1, 0.5)".into());
+        }
         base.law_variable = law_variable;
         base.damaged_shear = damaged_shear;
         base.fit_weight = fit_weight;
         base.fit_update = fit_update;
         base.breakable = breakable;
+        base.precrack = precrack;
+        base.shear = match o.str("shear", "multibody") {
+            "multibody" => dlsm::ShearModel::MultiBody,
+            "literal" => dlsm::ShearModel::MultiBodyLiteral,
+            "twobody" => dlsm::ShearModel::TwoBody,
+            other => {
+                return Err(format!(
+                    "--shear must be multibody, literal or twobody, got `{other}`"
+                ))
+            }
+        };
         base.dt = dt;
         base.max_time = max_time;
         base.threads = threads;
@@ -716,6 +759,7 @@ mod pmma {
             o.str("fit-weight", "binary").to_string(),
             o.str("fit-update", "freeze").to_string(),
             o.str("breakable", "paper").to_string(),
+            o.str("precrack", "static").to_string(),
         );
 
         println!("{TABLE_HEADER}");
@@ -810,6 +854,7 @@ mod pmma {
                     fit_weight: names.1.clone(),
                     fit_update: names.2.clone(),
                     breakable: names.3.clone(),
+                    precrack: names.4.clone(),
                 };
                 println!("{}", row_table(&run));
                 let _ = std::io::stdout().flush();

@@ -373,6 +373,36 @@ pub unsafe extern "C" fn dlsm_lattice_cut_rectangle(
     })
 }
 
+/// Cut a crack into a loaded lattice (the rectangle and its checks as in
+/// `dlsm_lattice_cut_rectangle`), the way a strip test seeds its crack in a plate already
+/// strained: each cut bond leaves the strain fit as a bond that breaks does (with the default
+/// fit update, FREEZE, its relative displacement stays in the fit, so no particle's strain jumps
+/// and no energy is created), and the energy it stored is removed with it and counted as
+/// dissipated. Cut bonds count as in `dlsm_lattice_cut_rectangle`. `*n_cut` and `*energy` (may
+/// be NULL) receive the number of bonds cut and the energy removed with them (J). Any time,
+/// fracture on or off.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_cut_rectangle_loaded(
+    lat: *mut dlsm_lattice,
+    axis: i32,
+    value: f64,
+    lo: *const f64,
+    hi: *const f64,
+    n_cut: *mut usize,
+    energy: *mut f64,
+) -> dlsm_status {
+    boundary("dlsm_lattice_cut_rectangle_loaded", || {
+        let m = model_mut(lat)?;
+        let axis = axis_of(axis)?;
+        let (lo, hi) = (vec3(lo, "lo")?, vec3(hi, "hi")?);
+        check_ordered(&lo, &hi, (0..3).filter(|&a| a != axis))?;
+        let (n, e) = m.cut_rectangle_loaded(axis, value, lo, hi)?;
+        put(n_cut, n);
+        put(energy, e);
+        Ok(())
+    })
+}
+
 // ---- what broke -----------------------------------------------------------------------------
 
 /// The number of bonds broken by the law so far (`n` required); pre-crack cuts are not counted.

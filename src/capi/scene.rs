@@ -17,7 +17,7 @@ use super::{boundary, deref, deref_mut, dlsm_status, FfiError};
 use crate::error::{check_finite, check_positive, Error};
 use crate::fracture::LawVariable;
 use crate::law::LawKind;
-use crate::scene::{self, BreakableSet, PmmaConfig, PmmaResult, TimeStep};
+use crate::scene::{self, BreakableSet, PmmaConfig, PmmaResult, Precrack, TimeStep};
 
 /// The fraction of the critical step that `dlsm_pmma_config_set_dt` with `dt <= 0` selects
 /// (the `dlsm pmma` command line's default).
@@ -52,6 +52,19 @@ pub enum dlsm_pmma_breakable {
     DLSM_PMMA_BREAKABLE_PLANE = 1,
     /// Every bond, at any load.
     DLSM_PMMA_BREAKABLE_ALL = 2,
+}
+
+/// When the PMMA plate's pre-crack is cut (`dlsm_pmma_config_set_precrack`). Functions take it
+/// as an `int32_t` and refuse other values.
+#[repr(i32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum dlsm_pmma_precrack {
+    /// Before the static preload (the default): the preload meets the crack, and the bonds at
+    /// its tip start the dynamic stage loaded by the linear lattice's singular field.
+    DLSM_PMMA_PRECRACK_STATIC = 0,
+    /// The intact plate is preloaded and the crack is cut at t = 0
+    /// (`dlsm_lattice_cut_rectangle_loaded`), as a strip experiment seeds its crack.
+    DLSM_PMMA_PRECRACK_DYNAMIC = 1,
 }
 
 /// How a PMMA run ended (`dlsm_pmma_result.status`). Physics, not an API error: a run with any
@@ -430,12 +443,37 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_breakable(
     })
 }
 
+/// Choose when the pre-crack is cut (`precrack`: a `dlsm_pmma_precrack`; default
+/// DLSM_PMMA_PRECRACK_STATIC).
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_pmma_config_set_precrack(
+    cfg: *mut dlsm_pmma_config,
+    precrack: i32,
+) -> dlsm_status {
+    boundary("dlsm_pmma_config_set_precrack", || {
+        let c = config_mut(cfg)?;
+        c.precrack = match precrack {
+            0 => Precrack::Static,
+            1 => Precrack::Dynamic,
+            p => {
+                return Err(Error::invalid(format!(
+                    "precrack = {p} is not a dlsm_pmma_precrack (0 STATIC, 1 DYNAMIC)"
+                ))
+                .into())
+            }
+        };
+        Ok(())
+    })
+}
+
 // ---- the scene ------------------------------------------------------------------------------
 
 /// Build the scene's lattice, ready for its static stage, for a host that runs the stages
 /// itself: a box of round(length / d) x round(height / d) x layers particles at spacing d
 /// (particle `ix + nx (iy + ny iz)` at (ix d, iy d, iz d) m), the configured material and
-/// law variable, the crack (bonds crossing y = y_mid for x < crack_length cut), the breakable
+/// law variable, the crack (bonds crossing y = y_mid for x < crack_length cut; with
+/// DLSM_PMMA_PRECRACK_DYNAMIC not cut: the host cuts the same rectangle with
+/// `dlsm_lattice_cut_rectangle_loaded` after the static stage, before fracture on), the breakable
 /// bonds, -Delta / +Delta prescribed in y on the bottom / top rows (and z held at 0 on a single
 /// layer), the cohesive law set, fracture off, the uncracked plate's uniform plane-stress strain
 /// as the displacements (a starting guess for `dlsm_lattice_static_solve`), t = 0. The time
@@ -443,7 +481,8 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_breakable(
 /// `dlsm_pmma_run` only.
 ///
 /// What `dlsm_pmma_run` then does, and a host can do with the lattice functions: static solve
-/// with fracture off (tolerance 1e-8, at most 50000 iterations), set the time step, fracture on,
+/// with fracture off (tolerance 1e-8, at most 50000 iterations), set the time step, the loaded
+/// cut if the pre-crack is DYNAMIC, fracture on,
 /// steps in blocks of 10, the tip after each block = the largest midpoint x of the bonds broken
 /// within d/4 of y_mid (of any broken bond when every bond is breakable), starting at
 /// crack_length.

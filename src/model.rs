@@ -1048,16 +1048,7 @@ impl Model {
         lo: [f64; 3],
         hi: [f64; 3],
     ) -> Result<usize> {
-        if axis > 2 {
-            return Err(Error::invalid(format!(
-                "axis must be 0, 1 or 2, got {axis}"
-            )));
-        }
-        if !value.is_finite() || lo.iter().chain(hi.iter()).any(|x| !x.is_finite()) {
-            return Err(Error::invalid(
-                "pre-crack rectangle: coordinates must be finite",
-            ));
-        }
+        check_rectangle(axis, value, &lo, &hi)?;
         let mut touched = Vec::new();
         let mut count = 0;
         for b in 0..self.num_bonds() {
@@ -1097,16 +1088,7 @@ impl Model {
         lo: [f64; 3],
         hi: [f64; 3],
     ) -> Result<(usize, f64)> {
-        if axis > 2 {
-            return Err(Error::invalid(format!(
-                "axis must be 0, 1 or 2, got {axis}"
-            )));
-        }
-        if !value.is_finite() || lo.iter().chain(hi.iter()).any(|x| !x.is_finite()) {
-            return Err(Error::invalid(
-                "pre-crack rectangle: coordinates must be finite",
-            ));
-        }
+        check_rectangle(axis, value, &lo, &hi)?;
         let u = self.u.clone();
         self.strains_of(&u);
         let (kn, ks, shear, var, ds) = (
@@ -1537,6 +1519,21 @@ fn fit_strains(
     if shear != ShearModel::TwoBody {
         strain::particle_strains(lat, fit, fit_inv, fit_ok, u, eps);
     }
+}
+
+/// The arguments of a pre-crack rectangle (`Model::cut_rectangle` and its loaded form).
+fn check_rectangle(axis: usize, value: f64, lo: &[f64; 3], hi: &[f64; 3]) -> Result<()> {
+    if axis > 2 {
+        return Err(Error::invalid(format!(
+            "axis must be 0, 1 or 2, got {axis}"
+        )));
+    }
+    if !value.is_finite() || lo.iter().chain(hi.iter()).any(|x| !x.is_finite()) {
+        return Err(Error::invalid(
+            "pre-crack rectangle: coordinates must be finite",
+        ));
+    }
+    Ok(())
 }
 
 /// What the energy of one bond depends on (`Model::bond_energies_of`, `Model::bond_energies`).

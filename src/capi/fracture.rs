@@ -344,6 +344,18 @@ pub unsafe extern "C" fn dlsm_lattice_set_breakable_box(
     })
 }
 
+/// The rectangle arguments of the two cut functions, checked.
+unsafe fn rectangle(
+    axis: i32,
+    lo: *const f64,
+    hi: *const f64,
+) -> std::result::Result<(usize, [f64; 3], [f64; 3]), FfiError> {
+    let axis = axis_of(axis)?;
+    let (lo, hi) = (vec3(lo, "lo")?, vec3(hi, "hi")?);
+    check_ordered(&lo, &hi, (0..3).filter(|&a| a != axis))?;
+    Ok((axis, lo, hi))
+}
+
 /// Cut a pre-crack: every intact bond that crosses the plane x[`axis`] = `value` (`axis`: a
 /// `dlsm_axis`; `value` in m, finite) at a point inside the rectangle spanned by `lo[3]` and
 /// `hi[3]` (m, required, finite) on the two other axes (bounds included; the components of
@@ -364,9 +376,7 @@ pub unsafe extern "C" fn dlsm_lattice_cut_rectangle(
 ) -> dlsm_status {
     boundary("dlsm_lattice_cut_rectangle", || {
         let m = model_mut(lat)?;
-        let axis = axis_of(axis)?;
-        let (lo, hi) = (vec3(lo, "lo")?, vec3(hi, "hi")?);
-        check_ordered(&lo, &hi, (0..3).filter(|&a| a != axis))?;
+        let (axis, lo, hi) = rectangle(axis, lo, hi)?;
         let n = m.cut_rectangle(axis, value, lo, hi)?;
         put(n_cut, n);
         Ok(())
@@ -393,9 +403,7 @@ pub unsafe extern "C" fn dlsm_lattice_cut_rectangle_loaded(
 ) -> dlsm_status {
     boundary("dlsm_lattice_cut_rectangle_loaded", || {
         let m = model_mut(lat)?;
-        let axis = axis_of(axis)?;
-        let (lo, hi) = (vec3(lo, "lo")?, vec3(hi, "hi")?);
-        check_ordered(&lo, &hi, (0..3).filter(|&a| a != axis))?;
+        let (axis, lo, hi) = rectangle(axis, lo, hi)?;
         let (n, e) = m.cut_rectangle_loaded(axis, value, lo, hi)?;
         put(n_cut, n);
         put(energy, e);

@@ -736,7 +736,7 @@ pub fn run_cached(
     let e = m.energies();
     let bal = e.external_work - (e.kinetic + e.elastic + e.dissipated - base);
     worst_audit = worst_audit.max(bal.abs());
-    let created: f64 = m.bond_energies().iter().map(|x| -x[1].min(0.0)).sum();
+    let created: f64 = m.bond_energies().iter().map(|x| (-x[1]).max(0.0)).sum();
     let (a, b) = cfg.window;
     let v = fit_speed(&tips, a, b);
     let v_sim = match v {

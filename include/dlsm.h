@@ -751,9 +751,12 @@ dlsm_status dlsm_lattice_static_solve(dlsm_lattice *lat,
 
 // Advance `n_steps` explicit central-difference steps of `dlsm_lattice_get_dt` each.
 // An instability (a particle moving more than 0.1 spacing in one step, or a non-finite value)
-// stops the run and returns DLSM_STATUS_NUMERICAL with the step and time in the message; the
-// offending step is not applied and the state stays finite (the steps before it are kept:
-// read `dlsm_lattice_steps`). Uses the lattice's thread pool.
+// stops the run and returns DLSM_STATUS_NUMERICAL with the step and time in the message. The
+// displacements, velocities, time and step count return to their values before the offending
+// step, so they stay finite (the steps before it are kept: read `dlsm_lattice_steps`); the law
+// records, the bonds that step broke and the work counters keep it, so bond states and the
+// energy audit read after an instability include the failed step. Stop the run there. Uses
+// the lattice's thread pool.
 dlsm_status dlsm_lattice_step(dlsm_lattice *lat, uint64_t n_steps);
 
 // The number of particles N (`n` required).

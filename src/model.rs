@@ -537,7 +537,9 @@ impl Model {
 
     /// Advance `n` steps. Returns Err(Numerical) and stops, with the state finite, as soon as a
     /// particle moves more than `UNSTABLE_STEP_FRACTION` of the spacing in a step or any value
-    /// turns non-finite (the offending step is not applied).
+    /// turns non-finite. The displacements, velocities, time and step count of the offending
+    /// step are not applied; its law records, breaks and work counters are (for inspection: a
+    /// run should stop there).
     pub fn step(&mut self, n: u64) -> Result<()> {
         if self.fracture_on {
             self.check_law_stiffness()?;

@@ -774,11 +774,12 @@ impl Model {
         })
     }
 
-    /// Per-bond (stored, dissipated) energy (J) at the last integer time level (as
-    /// `energies`), in bond order: where a run stored and spent its energy. The dissipated part is the work done on the
-    /// bond by its law since fracture was switched on less what it stores now (0 for bonds
-    /// without a started law record); `energies().dissipated` is their sum plus what earlier
-    /// fracture stages and loaded cuts banked.
+    /// Per-bond (stored, dissipated) energy (J) at the last integer time level (as `energies`),
+    /// in bond order: where a run stored and spent its energy. The dissipated part is the work
+    /// done on the bond by its law since fracture was switched on less what it stores now (0
+    /// for bonds without a started law record); `energies().dissipated` is their sum plus what
+    /// earlier fracture stages and loaded cuts banked. A negative value is energy the bond's
+    /// forces created.
     pub fn bond_energies(&mut self) -> Vec<[f64; 2]> {
         let u = self.u_integer_level();
         self.strains_of(&u);

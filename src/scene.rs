@@ -63,8 +63,8 @@ pub enum BreakableSet {
     All,
 }
 
-/// When the pre-crack is cut. The paper preloads the cracked plate statically (its words leave
-/// it open); a strip experiment strains the intact strip and then seeds the crack.
+/// When the pre-crack is cut. The paper does not say whether its static stage already sees the
+/// crack; a strip experiment strains the intact strip and then seeds the crack.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Precrack {
     /// Cut before the static stage (default): the preload meets the crack, so the bonds at its
@@ -72,8 +72,8 @@ pub enum Precrack {
     /// many of them past the law's elastic limit.
     Static,
     /// The intact plate is preloaded and the crack is cut at t = 0, as bonds that break
-    /// (`Model::cut_rectangle_loaded`): the tip field then builds up dynamically, and no bond
-    /// starts beyond its envelope.
+    /// (`Model::cut_rectangle_loaded`): the tip field then builds up dynamically instead of
+    /// starting at the static overload.
     Dynamic,
 }
 

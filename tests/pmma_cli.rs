@@ -306,6 +306,20 @@ fn pmma_crack_runs_and_ascii_vtk_series() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
+/// An 8 x 4 mm plate with a 1 mm crack, the speed window and a time limit (quick runs).
+const RUNNING_PLATE: [&str; 10] = [
+    "--length-mm",
+    "8",
+    "--height-mm",
+    "4",
+    "--crack-mm",
+    "1",
+    "--window-mm",
+    "2,7",
+    "--max-time-us",
+    "40",
+];
+
 /// The pre-crack cut at t = 0 in the preloaded intact plate: the run goes, the extra CSV says
 /// so, and it differs from the plate preloaded with its crack (whose tip starts overloaded).
 #[test]
@@ -314,30 +328,10 @@ fn pmma_dynamic_precrack_runs_and_is_recorded() {
     for pc in ["static", "dynamic"] {
         let out = tmpdir(&format!("precrack_{pc}"));
         let o = out.to_str().unwrap();
-        let args = [
-            "pmma",
-            "--law",
-            "rdf",
-            "--delta",
-            "0.03",
-            "--length-mm",
-            "8",
-            "--height-mm",
-            "4",
-            "--crack-mm",
-            "1",
-            "--window-mm",
-            "2,7",
-            "--max-time-us",
-            "40",
-            "--threads",
-            "1",
-            "--precrack",
-            pc,
-            "--out",
-            o,
-            "--quiet",
-        ];
+        // The running-crack plate of `pmma_crack_runs_and_ascii_vtk_series`.
+        let mut args = vec!["pmma", "--law", "rdf", "--delta", "0.03"];
+        args.extend(RUNNING_PLATE);
+        args.extend(["--threads", "1", "--precrack", pc, "--out", o, "--quiet"]);
         let (code, stdout, stderr) = run(&args);
         assert_eq!(code, 0, "stdout:\n{stdout}\nstderr:\n{stderr}");
         let (_, r) = csv(&out.join("pmma.csv"));

@@ -50,8 +50,9 @@ options:
   --damaged-shear same|squared|off
                               a softening bond's shear spring: scaled like its normal one
                               (same, default), once more by its damage when k_s < 0 (squared),
-                              or none once the bond leaves phase I when k_s < 0 (off: stable
-                              with several layers, but it creates energy, see the README)
+                              or none once the bond leaves phase I when k_s < 0 (off: keeps
+                              several layers stable; energy-honest with only the crack plane
+                              breakable, not with every bond: see the README)
   --breakable paper|plane|all bonds that may break: the paper's choice (crack plane up to 0.14 mm,
                               all at 0.16 mm), the crack plane, or all (default paper)
   --precrack static|dynamic   when the pre-crack is cut: before the static preload (static,

@@ -1083,7 +1083,9 @@ impl Model {
     /// does (with `FitUpdate::Freeze` its relative displacement stays in the fit's data, so no
     /// particle's strain jumps and no energy is created); the energy it stored is removed with
     /// it and counted as dissipated by the cut. Returns (bonds cut, energy removed in J). Cut
-    /// bonds are not in the broken-bond log.
+    /// bonds are not in the broken-bond log. The energies are taken at the current
+    /// displacements, while `energies` reads the last integer time level: cut at rest (as the
+    /// PMMA scene does, after its static stage) for an exact account.
     pub fn cut_rectangle_loaded(
         &mut self,
         axis: usize,
@@ -1094,13 +1096,7 @@ impl Model {
         check_rectangle(axis, value, &lo, &hi)?;
         let u = self.u.clone();
         self.strains_of(&u);
-        let (kn, ks, shear, var, ds) = (
-            self.micro.kn,
-            self.micro.ks,
-            self.shear,
-            self.law_var,
-            self.damaged_shear,
-        );
+        let e = BondEnergy::of(self, &u);
         let mut events = Vec::new();
         let (mut removed, mut banked) = (0.0, 0.0);
         for b in 0..self.num_bonds() {
@@ -1111,16 +1107,12 @@ impl Model {
             if !crosses_rectangle(&self.lat.pos[i], &self.lat.pos[j], axis, value, &lo, &hi) {
                 continue;
             }
-            let k = bond_kin(&self.lat, shear, &u, &self.eps, b);
-            let started = !self.recs.is_empty() && self.recs[b].started;
-            if let (Some(law), true) = (&self.law, started) {
-                // A started record's work already holds what the bond stores; once broken its
-                // whole account counts as dissipated.
-                removed += stored_energy(law, var, ds, kn, ks, &k, &self.recs[b].state);
-            } else {
-                let e = elastic_response(kn, ks, &k).stored;
-                removed += e;
-                banked += e;
+            let stored = e.at(b).0;
+            removed += stored;
+            // A law record's work already holds what the bond stores, and once broken its whole
+            // account counts as dissipated; any other bond's energy is banked here.
+            if e.law_of(b).is_none() {
+                banked += stored;
             }
             events.push(FitEvent {
                 bond: b as u32,
@@ -1575,11 +1567,17 @@ impl<'a> BondEnergy<'a> {
 
     /// (stored, dissipated) of bond b. The records hold the work done up to the last bond pass
     /// (t_n); their stored energy is evaluated there too.
+    /// The law bond b follows, if it is a law bond with a started record.
+    fn law_of(&self, b: usize) -> Option<&'a CohesiveLaw> {
+        self.law
+            .filter(|_| self.breakable[b] != 0 && self.recs[b].started)
+    }
+
     fn at(&self, b: usize) -> (f64, f64) {
         let k = bond_kin(self.lat, self.shear, self.u, self.eps, b);
-        let law = match self.law {
-            Some(law) if self.breakable[b] != 0 && self.recs[b].started => law,
-            _ => {
+        let law = match self.law_of(b) {
+            Some(law) => law,
+            None => {
                 let stored = if self.broken[b] != 0 {
                     broken_response(self.kn, &k).stored
                 } else {

@@ -23,6 +23,20 @@ fn run(args: &[&str]) -> (i32, String, String) {
 /// The small plate of the quick sweep and calibrate checks (mm): length, height, pre-crack.
 const SMALL_PLATE: [&str; 6] = ["--length-mm", "8", "--height-mm", "4", "--crack-mm", "1.5"];
 
+/// An 8 x 4 mm plate with a 1 mm crack, the speed window and a time limit (quick runs).
+const RUNNING_PLATE: [&str; 10] = [
+    "--length-mm",
+    "8",
+    "--height-mm",
+    "4",
+    "--crack-mm",
+    "1",
+    "--window-mm",
+    "2,7",
+    "--max-time-us",
+    "40",
+];
+
 fn tmpdir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("dlsm_pmma_cli_{}_{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
@@ -156,7 +170,7 @@ fn check_vtk(dir: &Path, prefix: &str, particles: usize, ascii: bool) -> usize {
 fn pmma_small_plate_writes_the_contract() {
     let out = tmpdir("contract");
     let o = out.to_str().unwrap();
-    let args = [
+    let mut args = vec![
         "pmma",
         "--law",
         "ri",
@@ -166,24 +180,9 @@ fn pmma_small_plate_writes_the_contract() {
         "0.1",
         "--layers",
         "1",
-        "--length-mm",
-        "8",
-        "--height-mm",
-        "4",
-        "--crack-mm",
-        "1",
-        "--window-mm",
-        "2,7",
-        "--max-time-us",
-        "40",
-        "--vtk-every",
-        "10",
-        "--threads",
-        "1",
-        "--out",
-        o,
-        "--quiet",
     ];
+    args.extend(RUNNING_PLATE);
+    args.extend(["--vtk-every", "10", "--threads", "1", "--out", o, "--quiet"]);
     let (code, stdout, stderr) = run(&args);
     assert_eq!(code, 0, "stdout:\n{stdout}\nstderr:\n{stderr}");
     assert!(
@@ -260,22 +259,9 @@ fn pmma_crack_runs_and_ascii_vtk_series() {
     // Delta = 0.03 mm on the 4 mm plate is below the failure strain: the crack has to run.
     let out = tmpdir("run");
     let o = out.to_str().unwrap();
-    let args = [
-        "pmma",
-        "--law",
-        "rdf",
-        "--delta",
-        "0.03",
-        "--length-mm",
-        "8",
-        "--height-mm",
-        "4",
-        "--crack-mm",
-        "1",
-        "--window-mm",
-        "2,7",
-        "--max-time-us",
-        "40",
+    let mut args = vec!["pmma", "--law", "rdf", "--delta", "0.03"];
+    args.extend(RUNNING_PLATE);
+    args.extend([
         "--vtk-every",
         "5",
         "--vtk-format",
@@ -284,7 +270,7 @@ fn pmma_crack_runs_and_ascii_vtk_series() {
         "2",
         "--out",
         o,
-    ];
+    ]);
     let (code, stdout, stderr) = run(&args);
     assert_eq!(code, 0, "stdout:\n{stdout}\nstderr:\n{stderr}");
     let (_, rows) = csv(&out.join("pmma.csv"));
@@ -306,20 +292,6 @@ fn pmma_crack_runs_and_ascii_vtk_series() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
-/// An 8 x 4 mm plate with a 1 mm crack, the speed window and a time limit (quick runs).
-const RUNNING_PLATE: [&str; 10] = [
-    "--length-mm",
-    "8",
-    "--height-mm",
-    "4",
-    "--crack-mm",
-    "1",
-    "--window-mm",
-    "2,7",
-    "--max-time-us",
-    "40",
-];
-
 /// The pre-crack cut at t = 0 in the preloaded intact plate: the run goes, the extra CSV says
 /// so, and it differs from the plate preloaded with its crack (whose tip starts overloaded).
 #[test]
@@ -328,7 +300,6 @@ fn pmma_dynamic_precrack_runs_and_is_recorded() {
     for pc in ["static", "dynamic"] {
         let out = tmpdir(&format!("precrack_{pc}"));
         let o = out.to_str().unwrap();
-        // The running-crack plate of `pmma_crack_runs_and_ascii_vtk_series`.
         let mut args = vec!["pmma", "--law", "rdf", "--delta", "0.03"];
         args.extend(RUNNING_PLATE);
         args.extend(["--threads", "1", "--precrack", pc, "--out", o, "--quiet"]);

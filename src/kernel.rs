@@ -13,6 +13,14 @@
 //! Any other particle takes the generic path through the adjacency lists. Both paths compute
 //! the same sums (to rounding); every particle's result depends only on its own inputs, so the
 //! step is bit-identical for any thread count.
+//!
+//! Four consecutive plain particles with the same flags (same neighbours, same fit class: the
+//! run of a lattice row) are computed together, one per lane (`lane::F4`), by the same
+//! generic code as a single particle, so each lane does exactly the scalar operations and the
+//! result is the same bit for bit. The lanes load from component-major copies of u, eps and M
+//! that the kernel keeps (`u_soa`, `e_soa`, `m`), so four particles' x components are one
+//! load; the chunk loops are also compiled for AVX2 and chosen at run time where the CPU has
+//! it. The strains of a kernel step live only in `e_soa` (the model's `eps` is not updated).
 
 use crate::fracture::{law_response, BondRecord, DamagedShear, LawVariable};
 use crate::lattice::{Lattice, SC18_FORWARD};
@@ -21,6 +29,9 @@ use crate::model::{FitEvent, FitWeight};
 use crate::springs::{kinematics, ShearModel};
 use crate::strain::{self, FitData, Sym3};
 use rayon::prelude::*;
+
+mod lane;
+use lane::{Lane, F4, LANES};
 
 /// Flag bit: the particle takes the generic path.
 const GENERIC: u32 = 1 << 31;
@@ -41,8 +52,15 @@ pub(crate) struct Kernel {
     stride: [isize; 18],
     /// Spacing d (m) of the box lattice.
     d: f64,
-    /// M_p = T_p B_p^-1, row-major.
-    pub m: Vec<[f64; 9]>,
+    /// M_p = T_p B_p^-1, row-major, component-major (one array per entry).
+    m: [Vec<f64>; 9],
+    /// Component-major copies of u and eps (the lane groups load four particles at once).
+    u_soa: [Vec<f64>; 3],
+    e_soa: [Vec<f64>; 6],
+    /// Lane groups on (off: every particle alone; the results are the same bit for bit).
+    lanes: bool,
+    /// The lane groups' chunk functions compiled for AVX2 (detected at run time).
+    avx2: bool,
     /// Fit inverses B^-1 shared by plain particles with the same neighbours (a box has at most
     /// 27 kinds), so the stride passes do not stream a per-particle inverse.
     classes: Vec<FitClass>,
@@ -90,6 +108,8 @@ impl Kernel {
     pub fn new() -> Self {
         Kernel {
             dirty: true,
+            lanes: true,
+            avx2: avx2(),
             ..Kernel::default()
         }
     }
@@ -97,7 +117,14 @@ impl Kernel {
     /// Rebuild the flags and the law list.
     pub fn rebuild(&mut self, lat: &Lattice, c: &Classify) {
         let n = lat.num_particles();
-        self.m.resize(n, [0.0; 9]);
+        for a in self
+            .m
+            .iter_mut()
+            .chain(self.u_soa.iter_mut())
+            .chain(self.e_soa.iter_mut())
+        {
+            a.resize(n, 0.0);
+        }
         self.flags.resize(n, 0);
         let dims = lat.dims;
         if let Some([nx, ny, _]) = dims {
@@ -185,6 +212,13 @@ impl Kernel {
         self.built_law_on = c.law_breakable.is_some();
     }
 
+    /// Lane groups on or off, and their AVX2 build where the CPU has it: the results are the
+    /// same bit for bit either way (the tests check it).
+    pub fn set_simd(&mut self, lanes: bool, wide: bool) {
+        self.lanes = lanes;
+        self.avx2 = wide && avx2();
+    }
+
     /// Send particle p down the generic path from now on.
     pub fn mark_generic(&mut self, p: usize) {
         if let Some(f) = self.flags.get_mut(p) {
@@ -193,7 +227,14 @@ impl Kernel {
     }
 
     pub fn bytes(&self) -> usize {
-        self.flags.capacity() * 4 + self.m.capacity() * 72 + self.law_bonds.capacity() * 4
+        let soa: usize = self
+            .m
+            .iter()
+            .chain(self.u_soa.iter())
+            .chain(self.e_soa.iter())
+            .map(|a| a.capacity() * 8)
+            .sum();
+        self.flags.capacity() * 4 + soa + self.law_bonds.capacity() * 4
     }
 }
 
@@ -212,33 +253,38 @@ const fn inv_len2(x: i32, y: i32, z: i32) -> f64 {
 }
 
 #[inline(always)]
-fn dot_c<const X: i32, const Y: i32, const Z: i32>(v: &[f64; 3]) -> f64 {
-    let mut s = -0.0f64;
+fn c<T: Lane>(x: i32) -> T {
+    T::splat(x as f64)
+}
+
+#[inline(always)]
+fn dot_c<T: Lane, const X: i32, const Y: i32, const Z: i32>(v: &[T; 3]) -> T {
+    let mut s = T::splat(-0.0);
     if X != 0 {
-        s += X as f64 * v[0];
+        s += c::<T>(X) * v[0];
     }
     if Y != 0 {
-        s += Y as f64 * v[1];
+        s += c::<T>(Y) * v[1];
     }
     if Z != 0 {
-        s += Z as f64 * v[2];
+        s += c::<T>(Z) * v[2];
     }
     s
 }
 
 /// Row-major 3x3 times c.
 #[inline(always)]
-fn mat_c<const X: i32, const Y: i32, const Z: i32>(m: &[f64; 9]) -> [f64; 3] {
-    let mut v = [-0.0f64; 3];
+fn mat_c<T: Lane, const X: i32, const Y: i32, const Z: i32>(m: &[T; 9]) -> [T; 3] {
+    let mut v = [T::splat(-0.0); 3];
     for r in 0..3 {
         if X != 0 {
-            v[r] += X as f64 * m[3 * r];
+            v[r] += c::<T>(X) * m[3 * r];
         }
         if Y != 0 {
-            v[r] += Y as f64 * m[3 * r + 1];
+            v[r] += c::<T>(Y) * m[3 * r + 1];
         }
         if Z != 0 {
-            v[r] += Z as f64 * m[3 * r + 2];
+            v[r] += c::<T>(Z) * m[3 * r + 2];
         }
     }
     v
@@ -246,16 +292,16 @@ fn mat_c<const X: i32, const Y: i32, const Z: i32>(m: &[f64; 9]) -> [f64; 3] {
 
 /// Strain pass term: a += (u_o - u_p) c^T (the factor d is applied once per particle).
 #[inline(always)]
-fn strain_dir<const X: i32, const Y: i32, const Z: i32>(a: &mut [[f64; 3]; 3], du: &[f64; 3]) {
+fn strain_dir<T: Lane, const X: i32, const Y: i32, const Z: i32>(a: &mut [[T; 3]; 3], du: &[T; 3]) {
     for r in 0..3 {
         if X != 0 {
-            a[r][0] += X as f64 * du[r];
+            a[r][0] += c::<T>(X) * du[r];
         }
         if Y != 0 {
-            a[r][1] += Y as f64 * du[r];
+            a[r][1] += c::<T>(Y) * du[r];
         }
         if Z != 0 {
-            a[r][2] += Z as f64 * du[r];
+            a[r][2] += c::<T>(Z) * du[r];
         }
     }
 }
@@ -267,7 +313,7 @@ fn strain_dir<const X: i32, const Y: i32, const Z: i32>(a: &mut [[f64; 3]; 3], d
 /// (third axis g, r = s_a s_b), S_aa = -S_bb = (eps_aa - eps_bb) / 2,
 /// S_ag = (eps_ga + r eps_gb) / 2, S_bg = r S_ag, and 0 elsewhere. S_c = S_-c.
 #[inline(always)]
-fn stress_dir<const X: i32, const Y: i32, const Z: i32>(t: &mut [f64; 6], es: &Sym3) {
+fn stress_dir<T: Lane, const X: i32, const Y: i32, const Z: i32>(t: &mut [T; 6], es: &[T; 6]) {
     // Sym3 index of the diagonal of axis a and of the off-diagonal of axes (a, b).
     const fn diag(a: usize) -> usize {
         a
@@ -276,7 +322,8 @@ fn stress_dir<const X: i32, const Y: i32, const Z: i32>(t: &mut [f64; 6], es: &S
         // [xx, yy, zz, yz, xz, xy]
         3 + (3 - a - b)
     }
-    let c = [X, Y, Z];
+    let half = T::splat(0.5);
+    let cc = [X, Y, Z];
     let nz = (X != 0) as usize + (Y != 0) as usize + (Z != 0) as usize;
     if nz == 1 {
         let a = if X != 0 {
@@ -288,7 +335,7 @@ fn stress_dir<const X: i32, const Y: i32, const Z: i32>(t: &mut [f64; 6], es: &S
         };
         for b in 0..3 {
             if b != a {
-                t[off(a, b)] += 0.5 * es[off(a, b)];
+                t[off(a, b)] += half * es[off(a, b)];
             }
         }
     } else {
@@ -304,11 +351,11 @@ fn stress_dir<const X: i32, const Y: i32, const Z: i32>(t: &mut [f64; 6], es: &S
             1 => (0, 2),
             _ => (0, 1),
         };
-        let r = (c[a] * c[b]) as f64;
-        let delta = 0.5 * (es[diag(a)] - es[diag(b)]);
+        let r = T::splat((cc[a] * cc[b]) as f64);
+        let delta = half * (es[diag(a)] - es[diag(b)]);
         t[diag(a)] += delta;
         t[diag(b)] -= delta;
-        let sag = 0.5 * (es[off(g, a)] + r * es[off(g, b)]);
+        let sag = half * (es[off(g, a)] + r * es[off(g, b)]);
         t[off(a, g)] += sag;
         t[off(b, g)] += r * sag;
     }
@@ -318,53 +365,50 @@ fn stress_dir<const X: i32, const Y: i32, const Z: i32>(t: &mut [f64; 6], es: &S
 /// gm += M_o c (times d later), and for a single neighbour the direction sum cs += c of the
 /// M_p term (a pair's c and -c cancel).
 #[inline(always)]
-fn force_dir<const X: i32, const Y: i32, const Z: i32>(
-    gn: &mut [f64; 3],
-    gm: &mut [f64; 3],
+fn force_dir<T: Lane, const X: i32, const Y: i32, const Z: i32>(
+    gn: &mut [T; 3],
+    gm: &mut [T; 3],
     cs: &mut [i32; 3],
-    du: &[f64; 3],
-    mo: &[f64; 9],
-    single: bool,
+    du: &[T; 3],
+    mo: &[T; 9],
 ) {
-    normal_dir::<X, Y, Z>(gn, du);
-    let v = mat_c::<X, Y, Z>(mo);
+    normal_dir::<T, X, Y, Z>(gn, du);
+    let v = mat_c::<T, X, Y, Z>(mo);
     for r in 0..3 {
         gm[r] += v[r];
     }
-    if single {
-        cs[0] += X;
-        cs[1] += Y;
-        cs[2] += Z;
-    }
+    cs[0] += X;
+    cs[1] += Y;
+    cs[2] += Z;
 }
 
 /// Normal part of a force pass term: gn += (du . c) c / |c|^2 (times k_n later).
 #[inline(always)]
-fn normal_dir<const X: i32, const Y: i32, const Z: i32>(gn: &mut [f64; 3], du: &[f64; 3]) {
-    let s = dot_c::<X, Y, Z>(du) * inv_len2(X, Y, Z);
+fn normal_dir<T: Lane, const X: i32, const Y: i32, const Z: i32>(gn: &mut [T; 3], du: &[T; 3]) {
+    let s = dot_c::<T, X, Y, Z>(du) * T::splat(inv_len2(X, Y, Z));
     if X != 0 {
-        gn[0] += X as f64 * s;
+        gn[0] += c::<T>(X) * s;
     }
     if Y != 0 {
-        gn[1] += Y as f64 * s;
+        gn[1] += c::<T>(Y) * s;
     }
     if Z != 0 {
-        gn[2] += Z as f64 * s;
+        gn[2] += c::<T>(Z) * s;
     }
 }
 
 /// Force pass term of an opposite pair p + c, p - c: du = (u_+ - u_p) + (u_- - u_p) in the
 /// normal part, M_+ c - M_- c in the multi-body part.
 #[inline(always)]
-fn force_pair<const X: i32, const Y: i32, const Z: i32>(
-    gn: &mut [f64; 3],
-    gm: &mut [f64; 3],
-    du: &[f64; 3],
-    ma: &[f64; 9],
-    mb: &[f64; 9],
+fn force_pair<T: Lane, const X: i32, const Y: i32, const Z: i32>(
+    gn: &mut [T; 3],
+    gm: &mut [T; 3],
+    du: &[T; 3],
+    ma: &[T; 9],
+    mb: &[T; 9],
 ) {
-    normal_dir::<X, Y, Z>(gn, du);
-    let (va, vb) = (mat_c::<X, Y, Z>(ma), mat_c::<X, Y, Z>(mb));
+    normal_dir::<T, X, Y, Z>(gn, du);
+    let (va, vb) = (mat_c::<T, X, Y, Z>(ma), mat_c::<T, X, Y, Z>(mb));
     for r in 0..3 {
         gm[r] += va[r] - vb[r];
     }
@@ -385,22 +429,55 @@ macro_rules! each_pair {
     };
 }
 
+/// The full 3x3 of a symmetric [xx, yy, zz, yz, xz, xy].
+#[inline(always)]
+fn sym_full<T: Lane>(s: &[T; 6]) -> [[T; 3]; 3] {
+    [[s[0], s[5], s[4]], [s[5], s[1], s[3]], [s[4], s[3], s[2]]]
+}
+
+/// a s for a 3x3 `a` and a symmetric `s` (as `strain::times_sym`, term for term).
+#[inline(always)]
+fn times_sym<T: Lane>(a: &[[T; 3]; 3], s: &Sym3) -> [[T; 3]; 3] {
+    let b = sym_full(&s.map(T::splat));
+    let mut g = [[T::splat(0.0); 3]; 3];
+    for r in 0..3 {
+        for c in 0..3 {
+            g[r][c] = a[r][0] * b[0][c] + a[r][1] * b[1][c] + a[r][2] * b[2][c];
+        }
+    }
+    g
+}
+
+/// Symmetric part of a 3x3 (as `strain::sym_part`).
+#[inline(always)]
+fn sym_part<T: Lane>(g: &[[T; 3]; 3]) -> [T; 6] {
+    let half = T::splat(0.5);
+    [
+        g[0][0],
+        g[1][1],
+        g[2][2],
+        half * (g[1][2] + g[2][1]),
+        half * (g[0][2] + g[2][0]),
+        half * (g[0][1] + g[1][0]),
+    ]
+}
+
 /// M = T B^-1 (row-major) for symmetric T and B^-1.
 #[inline(always)]
-fn m_of(t: &Sym3, bi: &Sym3) -> [f64; 9] {
-    let m = strain::times_sym(&strain::sym_full(t), bi);
+fn m_of<T: Lane>(t: &[T; 6], bi: &Sym3) -> [T; 9] {
+    let m = times_sym(&sym_full(t), bi);
     [
         m[0][0], m[0][1], m[0][2], m[1][0], m[1][1], m[1][2], m[2][0], m[2][1], m[2][2],
     ]
 }
 
 #[inline(always)]
-fn sub(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
+fn sub<T: Lane>(a: &[T; 3], b: &[T; 3]) -> [T; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
 #[inline(always)]
-fn add6(a: &Sym3, b: &Sym3) -> Sym3 {
+fn add6<T: Lane>(a: &[T; 6], b: &[T; 6]) -> [T; 6] {
     [
         a[0] + b[0],
         a[1] + b[1],
@@ -411,19 +488,96 @@ fn add6(a: &Sym3, b: &Sym3) -> Sym3 {
     ]
 }
 
+// ---- where the stride kernels read from ------------------------------------------------------
+
+/// A per-particle field the stride kernels read, as `T` (one particle or a lane group).
+trait Src<T, const N: usize> {
+    /// The field at particle q (lanes: q..q + LANES). SAFETY: in bounds.
+    unsafe fn get(&self, q: usize) -> [T; N];
+}
+
+/// Particle-major storage (the model's own arrays).
+#[derive(Clone, Copy)]
+struct Aos<'a, const N: usize>(&'a [[f64; N]]);
+
+impl<const N: usize> Src<f64, N> for Aos<'_, N> {
+    #[inline(always)]
+    unsafe fn get(&self, q: usize) -> [f64; N] {
+        debug_assert!(q < self.0.len());
+        *self.0.get_unchecked(q)
+    }
+}
+
+/// Component-major storage (the kernel's copies), one slice per component.
+#[derive(Clone, Copy)]
+pub(crate) struct Soa<'a, const N: usize>([&'a [f64]; N]);
+
+impl<const N: usize> Src<f64, N> for Soa<'_, N> {
+    #[inline(always)]
+    unsafe fn get(&self, q: usize) -> [f64; N] {
+        std::array::from_fn(|c| {
+            debug_assert!(q < self.0[c].len());
+            *self.0[c].get_unchecked(q)
+        })
+    }
+}
+
+impl<const N: usize> Src<F4, N> for Soa<'_, N> {
+    #[inline(always)]
+    unsafe fn get(&self, q: usize) -> [F4; N] {
+        std::array::from_fn(|c| F4::load(self.0[c], q))
+    }
+}
+
+impl<'a, const N: usize> Soa<'a, N> {
+    fn of(v: &'a [Vec<f64>; N]) -> Self {
+        Soa(std::array::from_fn(|c| &v[c][..]))
+    }
+    /// The field at particle q, checked.
+    #[inline(always)]
+    fn at(&self, q: usize) -> [f64; N] {
+        std::array::from_fn(|c| self.0[c][q])
+    }
+}
+
+/// Raw component-major output, written at disjoint particle indices by the parallel chunks.
+#[derive(Clone, Copy)]
+struct SoaOut<const N: usize>([*mut f64; N], usize);
+unsafe impl<const N: usize> Send for SoaOut<N> {}
+unsafe impl<const N: usize> Sync for SoaOut<N> {}
+
+impl<const N: usize> SoaOut<N> {
+    fn of(v: &mut [Vec<f64>; N]) -> Self {
+        let len = v[0].len();
+        assert!(v.iter().all(|x| x.len() == len));
+        SoaOut(std::array::from_fn(|c| v[c].as_mut_ptr()), len)
+    }
+    /// SAFETY: q < len, and no other thread writes particle q.
+    #[inline(always)]
+    unsafe fn put(&self, q: usize, x: &[f64; N]) {
+        debug_assert!(q < self.1);
+        for (p, x) in self.0.iter().zip(x) {
+            *p.add(q) = *x;
+        }
+    }
+    /// SAFETY: q + LANES <= len, and no other thread writes these particles.
+    #[inline(always)]
+    unsafe fn put4(&self, q: usize, x: &[F4; N]) {
+        debug_assert!(q + LANES <= self.1);
+        for (p, x) in self.0.iter().zip(x) {
+            for l in 0..LANES {
+                *p.add(q + l) = x.0[l];
+            }
+        }
+    }
+}
+
 // ---- plain particles (box lattice, stride neighbours) ---------------------------------------
 
-/// Unchecked element access for the stride loops. SAFETY: a plain particle's flags come from
-/// `Kernel::rebuild`, which sets direction bit k only when p + stride[k] lies inside the box,
-/// and every per-particle array has the lattice's particle count (debug builds check).
-macro_rules! at {
-    ($a:expr, $i:expr) => {{
-        debug_assert!($i < $a.len());
-        unsafe { $a.get_unchecked($i) }
-    }};
-}
 /// Pair k of particle p: whether p + c and p - c exist (c = dir(k)), and their indices (only
-/// meaningful where they exist).
+/// meaningful where they exist). SAFETY of the reads at these indices: a plain particle's
+/// flags come from `Kernel::rebuild`, which sets direction bit k only when p + stride[k] lies
+/// inside the box; lanes of a group share their flags, so each lane's neighbour exists too.
 #[inline(always)]
 fn pair<const CHECK: bool>(
     p: usize,
@@ -444,68 +598,69 @@ fn pair<const CHECK: bool>(
 // operator is even in c, the multi-body term odd), which halves the work in the bulk.
 
 #[inline(always)]
-fn plain_strain<const CHECK: bool>(
-    u: &[[f64; 3]],
+unsafe fn plain_strain<T: Lane, S: Src<T, 3>, const CHECK: bool>(
+    u: &S,
     p: usize,
     mask: u32,
     stride: &[isize; 18],
     d: f64,
     class: &FitClass,
-) -> Sym3 {
-    let up = at!(u, p);
-    let mut a = [[0.0f64; 3]; 3];
+) -> [T; 6] {
+    let up = u.get(p);
+    let mut a = [[T::splat(0.0); 3]; 3];
     macro_rules! term {
         ($k:expr, $x:expr, $y:expr, $z:expr) => {
             let (plus, minus, op, om) = pair::<CHECK>(p, mask, stride, $k);
             if plus && minus {
-                strain_dir::<{ $x }, { $y }, { $z }>(&mut a, &sub(at!(u, op), at!(u, om)));
+                strain_dir::<T, { $x }, { $y }, { $z }>(&mut a, &sub(&u.get(op), &u.get(om)));
             } else if plus {
-                strain_dir::<{ $x }, { $y }, { $z }>(&mut a, &sub(at!(u, op), up));
+                strain_dir::<T, { $x }, { $y }, { $z }>(&mut a, &sub(&u.get(op), &up));
             } else if minus {
-                strain_dir::<{ $x }, { $y }, { $z }>(&mut a, &sub(up, at!(u, om)));
+                strain_dir::<T, { $x }, { $y }, { $z }>(&mut a, &sub(&up, &u.get(om)));
             }
         };
     }
     each_pair!(term);
     if class.iso != 0.0 {
-        let s = d * class.iso;
+        let s = T::splat(d * class.iso);
+        let half = T::splat(0.5);
         return [
             s * a[0][0],
             s * a[1][1],
             s * a[2][2],
-            0.5 * s * (a[1][2] + a[2][1]),
-            0.5 * s * (a[0][2] + a[2][0]),
-            0.5 * s * (a[0][1] + a[1][0]),
+            half * s * (a[1][2] + a[2][1]),
+            half * s * (a[0][2] + a[2][0]),
+            half * s * (a[0][1] + a[1][0]),
         ];
     }
     for row in a.iter_mut() {
         for x in row.iter_mut() {
-            *x *= d;
+            *x = *x * T::splat(d);
         }
     }
-    strain::sym_part(&strain::times_sym(&a, &class.inv))
+    sym_part(&times_sym(&a, &class.inv))
 }
 
 #[inline(always)]
-fn plain_stress<const CHECK: bool>(
-    eps: &[Sym3],
+unsafe fn plain_stress<T: Lane, S: Src<T, 6>, const CHECK: bool>(
+    eps: &S,
     p: usize,
     mask: u32,
     stride: &[isize; 18],
-) -> Sym3 {
-    let ep = at!(eps, p);
-    let ep2 = add6(ep, ep);
-    let mut t = [0.0f64; 6];
+) -> [T; 6] {
+    let ep = eps.get(p);
+    let ep2 = add6(&ep, &ep);
+    let mut t = [T::splat(0.0); 6];
     macro_rules! term {
         ($k:expr, $x:expr, $y:expr, $z:expr) => {
             let (plus, minus, op, om) = pair::<CHECK>(p, mask, stride, $k);
             if plus && minus {
-                let es = add6(&ep2, &add6(at!(eps, op), at!(eps, om)));
-                stress_dir::<{ $x }, { $y }, { $z }>(&mut t, &es);
+                let es = add6(&ep2, &add6(&eps.get(op), &eps.get(om)));
+                stress_dir::<T, { $x }, { $y }, { $z }>(&mut t, &es);
             } else if plus {
-                stress_dir::<{ $x }, { $y }, { $z }>(&mut t, &add6(ep, at!(eps, op)));
+                stress_dir::<T, { $x }, { $y }, { $z }>(&mut t, &add6(&ep, &eps.get(op)));
             } else if minus {
-                stress_dir::<{ $x }, { $y }, { $z }>(&mut t, &add6(ep, at!(eps, om)));
+                stress_dir::<T, { $x }, { $y }, { $z }>(&mut t, &add6(&ep, &eps.get(om)));
             }
         };
     }
@@ -513,64 +668,95 @@ fn plain_stress<const CHECK: bool>(
     t
 }
 
+/// M_p of a plain particle from its T_p (without the factor k_s d^2 / 4, which is `scale`).
 #[inline(always)]
-fn plain_force<const CHECK: bool>(
-    u: &[[f64; 3]],
-    m: &[[f64; 9]],
+fn plain_m<T: Lane>(t: &[T; 6], scale: f64, class: &FitClass) -> [T; 9] {
+    if class.iso != 0.0 {
+        // M = T B^-1 = iso T.
+        let s = T::splat(scale * class.iso);
+        [
+            s * t[0],
+            s * t[5],
+            s * t[4],
+            s * t[5],
+            s * t[1],
+            s * t[3],
+            s * t[4],
+            s * t[3],
+            s * t[2],
+        ]
+    } else {
+        let t = t.map(|x| x * T::splat(scale));
+        m_of(&t, &class.inv)
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+unsafe fn plain_force<T: Lane, U: Src<T, 3>, M: Src<T, 9>, const CHECK: bool>(
+    u: &U,
+    m: &M,
     p: usize,
     mask: u32,
     stride: &[isize; 18],
     kn: f64,
     d: f64,
-) -> [f64; 3] {
-    let up = at!(u, p);
-    let mut gn = [0.0f64; 3];
-    let mut gm = [0.0f64; 3];
+) -> [T; 3] {
+    let up = u.get(p);
+    let mut gn = [T::splat(0.0); 3];
+    let mut gm = [T::splat(0.0); 3];
     let mut cs = [0i32; 3];
     macro_rules! term {
         ($k:expr, $x:expr, $y:expr, $z:expr) => {
             let (plus, minus, op, om) = pair::<CHECK>(p, mask, stride, $k);
             if plus && minus {
                 // (u_+ - u_p) + (u_- - u_p) . c and M_+ c + M_- (-c).
-                let (a, b) = (at!(u, op), at!(u, om));
+                let (a, b) = (u.get(op), u.get(om));
                 let du = [
                     (a[0] - up[0]) + (b[0] - up[0]),
                     (a[1] - up[1]) + (b[1] - up[1]),
                     (a[2] - up[2]) + (b[2] - up[2]),
                 ];
-                force_pair::<{ $x }, { $y }, { $z }>(&mut gn, &mut gm, &du, at!(m, op), at!(m, om));
+                force_pair::<T, { $x }, { $y }, { $z }>(
+                    &mut gn,
+                    &mut gm,
+                    &du,
+                    &m.get(op),
+                    &m.get(om),
+                );
             } else if plus {
-                force_dir::<{ $x }, { $y }, { $z }>(
+                force_dir::<T, { $x }, { $y }, { $z }>(
                     &mut gn,
                     &mut gm,
                     &mut cs,
-                    &sub(at!(u, op), up),
-                    at!(m, op),
-                    true,
+                    &sub(&u.get(op), &up),
+                    &m.get(op),
                 );
             } else if minus {
-                force_dir::<{ -$x }, { -$y }, { -$z }>(
+                force_dir::<T, { -$x }, { -$y }, { -$z }>(
                     &mut gn,
                     &mut gm,
                     &mut cs,
-                    &sub(at!(u, om), up),
-                    at!(m, om),
-                    true,
+                    &sub(&u.get(om), &up),
+                    &m.get(om),
                 );
             }
         };
     }
     each_pair!(term);
-    let mp = at!(m, p);
-    let mut f = [0.0; 3];
+    let mut f = [T::splat(0.0); 3];
+    let own_m = if CHECK { Some(m.get(p)) } else { None };
     for r in 0..3 {
         // sum over bonds of M_p c, zero for a particle with all 18 neighbours.
-        let own = if CHECK {
-            mp[3 * r] * cs[0] as f64 + mp[3 * r + 1] * cs[1] as f64 + mp[3 * r + 2] * cs[2] as f64
-        } else {
-            0.0
+        let own = match &own_m {
+            Some(mp) => {
+                mp[3 * r] * c::<T>(cs[0])
+                    + mp[3 * r + 1] * c::<T>(cs[1])
+                    + mp[3 * r + 2] * c::<T>(cs[2])
+            }
+            None => T::splat(0.0),
         };
-        f[r] = kn * gn[r] + d * (gm[r] + own);
+        f[r] = T::splat(kn) * gn[r] + T::splat(d) * (gm[r] + own);
     }
     f
 }
@@ -598,7 +784,8 @@ impl Bonds<'_> {
     }
 }
 
-fn generic_stress(lat: &Lattice, bonds: &Bonds, ks: f64, eps: &[Sym3], p: usize) -> Sym3 {
+fn generic_stress(lat: &Lattice, bonds: &Bonds, ks: f64, eps: &Soa<6>, p: usize) -> Sym3 {
+    let ep = eps.at(p);
     let mut t = [0.0f64; 6];
     for k in lat.adj(p) {
         let b = lat.adj_bond[k] as usize;
@@ -620,8 +807,8 @@ fn generic_stress(lat: &Lattice, bonds: &Bonds, ks: f64, eps: &[Sym3], p: usize)
             l,
             &[0.0; 3],
             &[0.0; 3],
-            &eps[p],
-            &eps[o],
+            &ep,
+            &eps.at(o),
         );
         let w = 0.5 * l * ks * sc;
         let q = &kin.us;
@@ -640,11 +827,17 @@ fn generic_force(
     bonds: &Bonds,
     kn: f64,
     u: &[[f64; 3]],
-    m: &[[f64; 9]],
+    m: &Soa<9>,
     p: usize,
 ) -> [f64; 3] {
     let mut f = [0.0f64; 3];
-    let mp = &m[p];
+    let n = u.len();
+    let at = |q: usize| {
+        assert!(q < n);
+        // SAFETY: every component of m has the particle count (`Kernel::rebuild`).
+        unsafe { Src::<f64, 9>::get(m, q) }
+    };
+    let mp = &at(p);
     for k in lat.adj(p) {
         let b = lat.adj_bond[k] as usize;
         let o = lat.adj_other[k] as usize;
@@ -664,7 +857,7 @@ fn generic_force(
             kn * un
         };
         let w = bonds.fit.weight[b];
-        let mo = &m[o];
+        let mo = &at(o);
         for r in 0..3 {
             let mut fr = fnorm * n[r];
             if w != 0.0 {
@@ -682,33 +875,162 @@ fn generic_force(
 
 // ---- the passes -----------------------------------------------------------------------------
 
-/// Pass 1: particle strains.
+/// Whether lane groups of four particles start at chunk offset i: four plain particles with
+/// the same flags (so the same neighbours and fit class), inside the chunk.
+#[inline(always)]
+fn group_at(flags: &[u32], p: usize, i: usize, len: usize) -> bool {
+    if i + LANES > len {
+        return false;
+    }
+    let f = flags[p];
+    f & GENERIC == 0 && flags[p + 1] == f && flags[p + 2] == f && flags[p + 3] == f
+}
+
+/// What the strain pass reads.
+struct StrainIn<'a> {
+    flags: &'a [u32],
+    stride: &'a [isize; 18],
+    d: f64,
+    classes: &'a [FitClass],
+    lanes: bool,
+    lat: &'a Lattice,
+    fit: FitData<'a>,
+    inv: &'a [Sym3],
+    ok: &'a [bool],
+    u: &'a [[f64; 3]],
+    u4: Soa<'a, 3>,
+    e_out: SoaOut<6>,
+}
+
+/// The strain pass over particles first..end.
+/// SAFETY: these particles are written by no other thread.
+#[inline(always)]
+unsafe fn strain_chunk(x: &StrainIn, first: usize, end: usize) {
+    let (stride, d) = (x.stride, x.d);
+    let len = end - first;
+    let mut i = 0;
+    while i < len {
+        let p = first + i;
+        let f = x.flags[p];
+        let mask = f & FULL;
+        if f & GENERIC != 0 {
+            let e = strain::strain_at(x.lat, x.fit, &x.inv[p], x.ok[p], x.u, p);
+            x.e_out.put(p, &e);
+            i += 1;
+            continue;
+        }
+        let class = &x.classes[(f >> CLASS_SHIFT) as usize];
+        if x.lanes && group_at(x.flags, p, i, len) {
+            let e: [F4; 6] = if mask == FULL {
+                plain_strain::<F4, _, false>(&x.u4, p, mask, stride, d, class)
+            } else {
+                plain_strain::<F4, _, true>(&x.u4, p, mask, stride, d, class)
+            };
+            x.e_out.put4(p, &e);
+            i += LANES;
+            continue;
+        }
+        let u = Aos(x.u);
+        let e: Sym3 = if mask == FULL {
+            plain_strain::<f64, _, false>(&u, p, mask, stride, d, class)
+        } else {
+            plain_strain::<f64, _, true>(&u, p, mask, stride, d, class)
+        };
+        x.e_out.put(p, &e);
+        i += 1;
+    }
+}
+
+/// The same, compiled for AVX2 (wider registers, the same operations).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn strain_chunk_avx2(x: &StrainIn, first: usize, end: usize) {
+    strain_chunk(x, first, end)
+}
+
+/// Whether this CPU has AVX2 for the lane groups.
+fn avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Run a chunk function compiled for AVX2 where the CPU has it.
+macro_rules! dispatch {
+    ($avx:expr, $plain:ident, $wide:ident, $($arg:expr),*) => {{
+        #[cfg(target_arch = "x86_64")]
+        {
+            if $avx {
+                $wide($($arg),*)
+            } else {
+                $plain($($arg),*)
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            let _ = $avx;
+            $plain($($arg),*)
+        }
+    }};
+}
+
+/// Pass 1: particle strains into the kernel (component-major; `Kernel::strain` reads one),
+/// after a component-major copy of `u` for the lane groups of this pass and of `force_chunk`.
 pub(crate) fn strains(
-    k: &Kernel,
+    k: &mut Kernel,
     lat: &Lattice,
     fit: FitData,
     inv: &[Sym3],
     ok: &[bool],
     u: &[[f64; 3]],
-    eps: &mut [Sym3],
 ) {
-    let (stride, d) = (&k.stride, k.d);
-    eps.par_chunks_mut(CHUNK).enumerate().for_each(|(c, ec)| {
-        for (i, e) in ec.iter_mut().enumerate() {
-            let p = c * CHUNK + i;
-            let f = k.flags[p];
-            let mask = f & FULL;
-            *e = if f & GENERIC == 0 {
-                let class = &k.classes[(f >> CLASS_SHIFT) as usize];
-                if mask == FULL {
-                    plain_strain::<false>(u, p, mask, stride, d, class)
-                } else {
-                    plain_strain::<true>(u, p, mask, stride, d, class)
-                }
-            } else {
-                strain::strain_at(lat, fit, &inv[p], ok[p], u, p)
-            };
+    let Kernel {
+        flags,
+        stride,
+        d,
+        classes,
+        u_soa,
+        e_soa,
+        lanes,
+        avx2,
+        ..
+    } = k;
+    let n = flags.len();
+    assert!(u.len() == n && inv.len() == n && ok.len() == n);
+    let u_out = SoaOut::of(u_soa);
+    assert!(u_out.1 == u.len());
+    u.par_chunks(CHUNK).enumerate().for_each(|(c, uc)| {
+        for (i, x) in uc.iter().enumerate() {
+            // SAFETY: in bounds (asserted), and chunk c alone writes its particles.
+            unsafe { u_out.put(c * CHUNK + i, x) };
         }
+    });
+    let e_out = SoaOut::of(e_soa);
+    assert!(e_out.1 == n);
+    let x = StrainIn {
+        flags,
+        stride,
+        d: *d,
+        classes,
+        lanes: *lanes,
+        lat,
+        fit,
+        inv,
+        ok,
+        u,
+        u4: Soa::of(u_soa),
+        e_out,
+    };
+    let avx = *avx2;
+    (0..n.div_ceil(CHUNK)).into_par_iter().for_each(|c| {
+        let (first, end) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
+        // SAFETY: chunk c alone writes its particles; the stride reads are in bounds (`pair`).
+        unsafe { dispatch!(avx, strain_chunk, strain_chunk_avx2, &x, first, end) }
     });
 }
 
@@ -745,7 +1067,6 @@ pub(crate) fn law_pass(
     kn: f64,
     ks: f64,
     u: &[[f64; 3]],
-    eps: &[Sym3],
     broken: &[u8],
     fit_w: &[f64],
     recs: &mut [BondRecord],
@@ -753,6 +1074,7 @@ pub(crate) fn law_pass(
 ) -> LawPassOut {
     let (rp, op) = (Ptr(recs.as_mut_ptr()), Ptr(out.as_mut_ptr()));
     let (nrec, nout) = (recs.len(), out.len());
+    let eps = Soa::of(&k.e_soa);
     let lists: Vec<(Vec<FitEvent>, Vec<u32>)> = k
         .law_bonds
         .par_chunks(CHUNK)
@@ -771,7 +1093,8 @@ pub(crate) fn law_pass(
                 let (rec, o) = unsafe { (&mut *rp.0.add(b), &mut *op.0.add(b)) };
                 let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
                 let (n, l) = lat.geom(b);
-                let kin = kinematics(ShearModel::MultiBody, n, l, &u[i], &u[j], &eps[i], &eps[j]);
+                let (ei, ej) = (eps.at(i), eps.at(j));
+                let kin = kinematics(ShearModel::MultiBody, n, l, &u[i], &u[j], &ei, &ej);
                 let was_undamaged = lp.law.undamaged(&rec.state);
                 let (r, now) =
                     law_response(lp.law, lp.var, lp.shear_damage, kn, ks, lp.dt, &kin, rec);
@@ -813,81 +1136,203 @@ pub(crate) fn law_pass(
     res
 }
 
-/// Pass 2: M_p = T_p B_p^-1 into `k.m`.
-pub(crate) fn stress(
-    k: &mut Kernel,
-    lat: &Lattice,
-    bonds: &Bonds,
+/// What the stress pass reads.
+struct StressIn<'a> {
+    flags: &'a [u32],
+    stride: &'a [isize; 18],
+    classes: &'a [FitClass],
+    lanes: bool,
+    scale: f64,
     ks: f64,
-    inv: &[Sym3],
-    eps: &[Sym3],
-) {
+    lat: &'a Lattice,
+    bonds: &'a Bonds<'a>,
+    inv: &'a [Sym3],
+    eps: Soa<'a, 6>,
+    m_out: SoaOut<9>,
+}
+
+/// The stress pass over particles first..end.
+/// SAFETY: these particles are written by no other thread.
+#[inline(always)]
+unsafe fn stress_chunk(x: &StressIn, first: usize, end: usize) {
+    let (stride, scale) = (x.stride, x.scale);
+    let len = end - first;
+    let mut i = 0;
+    while i < len {
+        let p = first + i;
+        let f = x.flags[p];
+        let mask = f & FULL;
+        if f & GENERIC != 0 {
+            let t = generic_stress(x.lat, x.bonds, x.ks, &x.eps, p);
+            x.m_out.put(p, &m_of(&t, &x.inv[p]));
+            i += 1;
+            continue;
+        }
+        let class = &x.classes[(f >> CLASS_SHIFT) as usize];
+        if x.lanes && group_at(x.flags, p, i, len) {
+            let t: [F4; 6] = if mask == FULL {
+                plain_stress::<F4, _, false>(&x.eps, p, mask, stride)
+            } else {
+                plain_stress::<F4, _, true>(&x.eps, p, mask, stride)
+            };
+            x.m_out.put4(p, &plain_m(&t, scale, class));
+            i += LANES;
+            continue;
+        }
+        let t: Sym3 = if mask == FULL {
+            plain_stress::<f64, _, false>(&x.eps, p, mask, stride)
+        } else {
+            plain_stress::<f64, _, true>(&x.eps, p, mask, stride)
+        };
+        x.m_out.put(p, &plain_m(&t, scale, class));
+        i += 1;
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn stress_chunk_avx2(x: &StressIn, first: usize, end: usize) {
+    stress_chunk(x, first, end)
+}
+
+/// Pass 2: M_p = T_p B_p^-1 into `k.m`, from the strains of the last `strains` pass.
+pub(crate) fn stress(k: &mut Kernel, lat: &Lattice, bonds: &Bonds, ks: f64, inv: &[Sym3]) {
     let Kernel {
         flags,
         stride,
         d,
         m,
         classes,
+        e_soa,
+        lanes,
+        avx2,
         ..
     } = k;
-    let scale = 0.25 * ks * *d * *d;
-    m.par_chunks_mut(CHUNK).enumerate().for_each(|(c, mc)| {
-        for (i, mp) in mc.iter_mut().enumerate() {
-            let p = c * CHUNK + i;
-            let f = flags[p];
-            let mask = f & FULL;
-            *mp = if f & GENERIC == 0 {
-                let class = &classes[(f >> CLASS_SHIFT) as usize];
-                let t = if mask == FULL {
-                    plain_stress::<false>(eps, p, mask, stride)
-                } else {
-                    plain_stress::<true>(eps, p, mask, stride)
-                };
-                if class.iso != 0.0 {
-                    // M = T B^-1 = iso T.
-                    let s = scale * class.iso;
-                    [
-                        s * t[0],
-                        s * t[5],
-                        s * t[4],
-                        s * t[5],
-                        s * t[1],
-                        s * t[3],
-                        s * t[4],
-                        s * t[3],
-                        s * t[2],
-                    ]
-                } else {
-                    let mut t = t;
-                    for x in t.iter_mut() {
-                        *x *= scale;
-                    }
-                    m_of(&t, &class.inv)
-                }
-            } else {
-                m_of(&generic_stress(lat, bonds, ks, eps, p), &inv[p])
-            };
-        }
+    let n = flags.len();
+    let m_out = SoaOut::of(m);
+    assert!(m_out.1 == n && inv.len() == n && e_soa.iter().all(|e| e.len() == n));
+    let x = StressIn {
+        flags,
+        stride,
+        classes,
+        lanes: *lanes,
+        scale: 0.25 * ks * *d * *d,
+        ks,
+        lat,
+        bonds,
+        inv,
+        eps: Soa::of(e_soa),
+        m_out,
+    };
+    let avx = *avx2;
+    (0..n.div_ceil(CHUNK)).into_par_iter().for_each(|c| {
+        let (first, end) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
+        // SAFETY: chunk c alone writes its particles; the stride reads are in bounds (`pair`).
+        unsafe { dispatch!(avx, stress_chunk, stress_chunk_avx2, &x, first, end) }
     });
 }
 
-/// Pass 3 for one particle: its internal force (N).
+/// What the force pass reads.
+struct ForceIn<'a> {
+    k: &'a Kernel,
+    lat: &'a Lattice,
+    bonds: &'a Bonds<'a>,
+    kn: f64,
+    u: &'a [[f64; 3]],
+}
+
+/// Pass 3 over particles first..first + len: their internal forces (N), component-major
+/// into `out` (lane-contiguous stores keep the compiler vectorising across lanes).
+/// SAFETY: u is what the last `strains` pass saw (its component-major copy is read).
 #[inline(always)]
-pub(crate) fn force_at(
+unsafe fn force_chunk_in(x: &ForceIn, first: usize, out: &mut ForceBuf, len: usize) {
+    let k = x.k;
+    let (stride, d, kn) = (&k.stride, k.d, x.kn);
+    let (u, u4, m) = (Aos(x.u), Soa::of(&k.u_soa), Soa::of(&k.m));
+    let put = |out: &mut ForceBuf, i: usize, f: [f64; 3]| {
+        out[i] = f;
+    };
+    let mut i = 0;
+    while i < len {
+        let p = first + i;
+        let f = k.flags[p];
+        let mask = f & FULL;
+        if f & GENERIC != 0 {
+            put(out, i, generic_force(x.lat, x.bonds, kn, x.u, &m, p));
+            i += 1;
+            continue;
+        }
+        if k.lanes && group_at(&k.flags, p, i, len) {
+            let g: [F4; 3] = if mask == FULL {
+                plain_force::<F4, _, _, false>(&u4, &m, p, mask, stride, kn, d)
+            } else {
+                plain_force::<F4, _, _, true>(&u4, &m, p, mask, stride, kn, d)
+            };
+            // Through memory, so that the compiler does not vectorise the computation along
+            // these particle-major stores instead of along the lanes.
+            let g = std::hint::black_box(g);
+            for l in 0..LANES {
+                out[i + l] = [g[0].0[l], g[1].0[l], g[2].0[l]];
+            }
+            i += LANES;
+            continue;
+        }
+        let g = if mask == FULL {
+            plain_force::<f64, _, _, false>(&u, &m, p, mask, stride, kn, d)
+        } else {
+            plain_force::<f64, _, _, true>(&u, &m, p, mask, stride, kn, d)
+        };
+        put(out, i, g);
+        i += 1;
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn force_chunk_avx2(x: &ForceIn, first: usize, out: &mut ForceBuf, len: usize) {
+    force_chunk_in(x, first, out, len)
+}
+
+/// One chunk's forces, component-major: out[a][i] is component a of particle first + i.
+pub(crate) type ForceBuf = [[f64; 3]; CHUNK];
+
+/// Pass 3: the internal forces (N) of particles first..first + len (len <= CHUNK) into
+/// `out`, for the `u` the last `strains` pass saw and the M of the last `stress` pass.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn force_chunk(
     k: &Kernel,
     lat: &Lattice,
     bonds: &Bonds,
     kn: f64,
     u: &[[f64; 3]],
-    p: usize,
-) -> [f64; 3] {
-    let f = k.flags[p];
-    let mask = f & FULL;
-    if f & GENERIC != 0 {
-        generic_force(lat, bonds, kn, u, &k.m, p)
-    } else if mask == FULL {
-        plain_force::<false>(u, &k.m, p, mask, &k.stride, kn, k.d)
-    } else {
-        plain_force::<true>(u, &k.m, p, mask, &k.stride, kn, k.d)
+    first: usize,
+    len: usize,
+    out: &mut ForceBuf,
+) {
+    let n = k.flags.len();
+    assert!(first + len <= n && len <= CHUNK && u.len() == n);
+    assert!(k.u_soa.iter().chain(k.m.iter()).all(|a| a.len() == n));
+    if let Some(p) = (first < n).then_some(first) {
+        // The component-major u the lane groups read is the strain pass's copy of this u.
+        assert!((0..3).all(|a| k.u_soa[a][p].to_bits() == u[p][a].to_bits()));
+    }
+    let x = ForceIn {
+        k,
+        lat,
+        bonds,
+        kn,
+        u,
+    };
+    // SAFETY: sizes asserted; the stride reads are in bounds (`pair`).
+    unsafe {
+        dispatch!(
+            k.avx2,
+            force_chunk_in,
+            force_chunk_avx2,
+            &x,
+            first,
+            out,
+            len
+        )
     }
 }

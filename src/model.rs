@@ -24,8 +24,9 @@ use crate::strain::{self, FitData, Sym3};
 use rayon::prelude::*;
 use std::sync::Arc;
 
-/// Particles per chunk of a reduction: fixed, so sums do not depend on the thread count.
-const CHUNK: usize = 4096;
+/// Particles per chunk of a reduction: fixed, so sums do not depend on the thread count; the
+/// kernel's, so that one chunk's forces fit the kernel's force buffer.
+const CHUNK: usize = kernel::CHUNK;
 
 /// A particle whose displacement grows by more than this fraction of the spacing in one step
 /// marks the run unstable (a stable explicit run moves particles far less per step).
@@ -70,6 +71,12 @@ pub struct Model {
     pub(crate) v: Vec<[f64; 3]>,
     pub(crate) v_prev: Vec<[f64; 3]>,
     f_ext: Vec<[f64; 3]>,
+    /// No external force was ever set to anything but +0.0 (the step then skips reading them).
+    f_ext_zero: bool,
+    /// The integrator's branch-free loop for chunks without prescribed DOFs (`set_fast_paths`).
+    fast_integration: bool,
+    /// Particle strains: scratch of the strain fits (`strains_of`). A kernel step keeps its
+    /// strains in the kernel and leaves this as it was; every reader refits first.
     pub(crate) eps: Vec<Sym3>,
     /// Per-bond weight in the strain fit (1 intact, 0 out).
     pub(crate) fit_w: Vec<f64>,
@@ -142,6 +149,8 @@ impl Model {
             v: vec![[0.0; 3]; n],
             v_prev: vec![[0.0; 3]; n],
             f_ext: vec![[0.0; 3]; n],
+            f_ext_zero: true,
+            fast_integration: true,
             eps: vec![[0.0; 6]; n],
             fit_w: vec![1.0; nb],
             fit_b: vec![1.0; nb],
@@ -336,6 +345,7 @@ impl Model {
             check_finite("external force", f[a])?;
         }
         self.f_ext[p] = f;
+        self.f_ext_zero &= f.iter().all(|x| x.to_bits() == 0);
         Ok(())
     }
 
@@ -445,7 +455,6 @@ impl Model {
                 fit_frozen,
                 fit_inv,
                 fit_ok,
-                eps,
                 bond_f,
                 micro,
                 pool,
@@ -466,13 +475,13 @@ impl Model {
                 contact: false,
             };
             pool.install(|| {
-                kernel::strains(kern, lat, fit, fit_inv, fit_ok, u, eps);
-                kernel::stress(kern, lat, &bonds, ks, fit_inv, eps);
+                kernel::strains(kern, lat, fit, fit_inv, fit_ok, u);
+                kernel::stress(kern, lat, &bonds, ks, fit_inv);
                 let kern = &*kern;
                 out.par_chunks_mut(CHUNK).enumerate().for_each(|(c, oc)| {
-                    for (i, f) in oc.iter_mut().enumerate() {
-                        *f = kernel::force_at(kern, lat, &bonds, kn, u, c * CHUNK + i);
-                    }
+                    let mut fb = [[0.0f64; 3]; CHUNK];
+                    kernel::force_chunk(kern, lat, &bonds, kn, u, c * CHUNK, oc.len(), &mut fb);
+                    oc.copy_from_slice(&fb[..oc.len()]);
                 });
             });
             return;
@@ -557,6 +566,16 @@ impl Model {
         self.reference_kernel = on;
     }
 
+    /// The step's fast paths on or off: the kernel's lane groups of four particles, their AVX2
+    /// build (where the CPU has it), and the integrator's branch-free loop for chunks without
+    /// prescribed DOFs or damping. Each computes exactly what the plain path does; the tests
+    /// check the results are the same bit for bit.
+    #[doc(hidden)]
+    pub fn set_fast_paths(&mut self, lanes: bool, avx2: bool, integration: bool) {
+        self.kern.set_simd(lanes, avx2);
+        self.fast_integration = integration;
+    }
+
     fn uses_kernel(&self) -> bool {
         self.shear == ShearModel::MultiBody && !self.reference_kernel
     }
@@ -601,6 +620,8 @@ impl Model {
             v,
             v_prev,
             f_ext,
+            f_ext_zero,
+            fast_integration,
             bc,
             dt,
             time,
@@ -631,6 +652,8 @@ impl Model {
             let integ = Integrate {
                 bc,
                 f_ext,
+                f_ext_zero: *f_ext_zero,
+                fast: *fast_integration,
                 mass,
                 dt,
                 t,
@@ -639,7 +662,7 @@ impl Model {
             };
             if use_kernel {
                 // The per-particle kernel (see `kernel`).
-                kernel::strains(kern, lat, fit, fit_inv, fit_ok, u, eps);
+                kernel::strains(kern, lat, fit, fit_inv, fit_ok, u);
                 if let Some(l) = active_law {
                     let lp = kernel::LawPass {
                         law: l,
@@ -648,9 +671,8 @@ impl Model {
                         fit_mode: *fit_mode,
                         dt,
                     };
-                    let out = kernel::law_pass(
-                        kern, lat, &lp, kn, ks, u, eps, broken, fit_w, recs, bond_f,
-                    );
+                    let out =
+                        kernel::law_pass(kern, lat, &lp, kn, ks, u, broken, fit_w, recs, bond_f);
                     for &b in &out.damaged_now {
                         kern.mark_generic(lat.bond_i[b as usize] as usize);
                         kern.mark_generic(lat.bond_j[b as usize] as usize);
@@ -664,10 +686,10 @@ impl Model {
                     law_out: bond_f,
                     contact: true,
                 };
-                kernel::stress(kern, lat, &bonds, ks, fit_inv, eps);
+                kernel::stress(kern, lat, &bonds, ks, fit_inv);
                 let kern = &*kern;
-                integ.run(u, &mut scratch.u_new, v, v_prev, |p, u| {
-                    kernel::force_at(kern, lat, &bonds, kn, u, p)
+                integ.run(u, &mut scratch.u_new, v, v_prev, |first, len, out| {
+                    kernel::force_chunk(kern, lat, &bonds, kn, u, first, len, out)
                 })
             } else {
                 let mode = PassMode::Dynamic {
@@ -686,8 +708,10 @@ impl Model {
                     lat, shear, kn, ks, u, eps, fit_w, fit_inv, broken, &mode, scratch, bond_f,
                 );
                 let bond_f = &*bond_f;
-                integ.run(u, &mut scratch.u_new, v, v_prev, |p, _| {
-                    gather(lat, bond_f, p)
+                integ.run(u, &mut scratch.u_new, v, v_prev, |first, len, out| {
+                    for i in 0..len {
+                        out[i] = gather(lat, bond_f, first + i);
+                    }
                 })
             }
         });
@@ -699,6 +723,8 @@ impl Model {
         }
         if !bad {
             std::mem::swap(&mut self.u, &mut self.scratch.u_new);
+            // v_prev holds the new velocities: swapped in, the old ones become v_prev.
+            std::mem::swap(&mut self.v, &mut self.v_prev);
         }
         // Bonds that broke at t_n leave the strain fit from the next step on.
         if !newly_broken.is_empty() {
@@ -707,9 +733,10 @@ impl Model {
         self.time += self.dt;
         self.steps += 1;
         if bad {
-            // Roll back to the last finite state so the caller never sees NaN: u was not
-            // replaced, v returns to its value at the start of the step.
-            self.v.copy_from_slice(&self.v_prev);
+            // Roll back to the last finite state so the caller never sees NaN: u and v were
+            // not replaced; v_prev, which received the new velocities, returns to the old ones
+            // (both hold the start-of-step v, as they always did after a failed step).
+            self.v_prev.copy_from_slice(&self.v);
             self.time -= self.dt;
             self.steps -= 1;
             return Err(Error::numerical(format!(
@@ -1418,6 +1445,10 @@ impl Model {
 struct Integrate<'a> {
     bc: &'a Boundary,
     f_ext: &'a [[f64; 3]],
+    /// Every entry of `f_ext` is +0.0.
+    f_ext_zero: bool,
+    /// Take the branch-free loop where a chunk allows it.
+    fast: bool,
     mass: f64,
     dt: f64,
     t: f64,
@@ -1427,22 +1458,27 @@ struct Integrate<'a> {
 
 impl Integrate<'_> {
     /// One step from displacements `u` into `u_new` (so every force reads the old
-    /// neighbours), v updated in place and its old value kept in `v_prev`; internal force of
-    /// particle p is `force(p, u)`. Returns per chunk (external work, damping work, unstable).
+    /// neighbours) and from velocities `v` into `v_new` (the caller swaps both in, so the old
+    /// v becomes v_prev without a copy);
+    /// `force(first, len, out)` writes the internal forces of particles first..first + len
+    /// (one chunk), component-major, into `out`. Returns per chunk (external work, damping
+    /// work, unstable).
     fn run<F>(
         &self,
         u: &[[f64; 3]],
         u_new: &mut [[f64; 3]],
-        v: &mut [[f64; 3]],
-        v_prev: &mut [[f64; 3]],
+        v: &[[f64; 3]],
+        v_new: &mut [[f64; 3]],
         force: F,
     ) -> Vec<(f64, f64, bool)>
     where
-        F: Fn(usize, &[[f64; 3]]) -> [f64; 3] + Sync,
+        F: Fn(usize, usize, &mut kernel::ForceBuf) + Sync,
     {
-        let (bc, f_ext, mass, dt, t, limit, damping) = (
+        let (bc, f_ext, f_ext_zero, fast, mass, dt, t, limit, damping) = (
             self.bc,
             self.f_ext,
+            self.f_ext_zero,
+            self.fast,
             self.mass,
             self.dt,
             self.t,
@@ -1452,16 +1488,74 @@ impl Integrate<'_> {
         let damped = damping.local > 0.0 || damping.mass_proportional > 0.0;
         u_new
             .par_chunks_mut(CHUNK)
-            .zip(v.par_chunks_mut(CHUNK))
-            .zip(v_prev.par_chunks_mut(CHUNK))
+            .zip(v.par_chunks(CHUNK))
+            .zip(v_new.par_chunks_mut(CHUNK))
             .enumerate()
-            .map(|(c, ((unc, vc), vpc))| {
+            .map(|(c, ((unc, vc), vnc))| {
                 let mut w_ext = 0.0;
                 let mut w_damp = 0.0;
                 let mut bad = false;
+                // The chunk's internal forces first (on the stack: no allocation in a step).
+                let mut fc = [[0.0f64; 3]; CHUNK];
+                force(c * CHUNK, unc.len(), &mut fc);
+                let first = 3 * c * CHUNK;
+                if fast
+                    && !damped
+                    && bc.kind[first..first + 3 * unc.len()]
+                        .iter()
+                        .all(|&k| k == 0)
+                {
+                    // Every DOF of the chunk free and undamped: the same arithmetic as below
+                    // without its per-DOF branches. u_new is finite and within the limit exactly
+                    // when |u_new - u| <= limit (a non-finite v makes u_new non-finite).
+                    let inv_mass = 1.0 / mass;
+                    if f_ext_zero {
+                        // Every f_ext is +0.0: f + 0.0 is what f + f_ext was, and the work of
+                        // f_ext is +0.0 unless a velocity turned non-finite (then summed as
+                        // below, NaN included, for the same counters).
+                        // Flat over the chunk's DOFs, so the loop vectorises.
+                        let n3 = 3 * unc.len();
+                        let u = &u[c * CHUNK..c * CHUNK + unc.len()].as_flattened()[..n3];
+                        let (fc, vc) = (&fc.as_flattened()[..n3], &vc.as_flattened()[..n3]);
+                        let (vnc, unc) = (
+                            &mut vnc.as_flattened_mut()[..n3],
+                            &mut unc.as_flattened_mut()[..n3],
+                        );
+                        let mut far = 0u32;
+                        for i in 0..n3 {
+                            let vn = vc[i] + dt * (fc[i] + 0.0) * inv_mass;
+                            let un = u[i] + dt * vn;
+                            far |= !((un - u[i]).abs() <= limit) as u32;
+                            vnc[i] = vn;
+                            unc[i] = un;
+                        }
+                        bad = far != 0;
+                        if bad {
+                            for i in 0..n3 {
+                                w_ext += 0.0 * dt * (0.5 * (vnc[i] + vc[i]));
+                            }
+                        }
+                        return (w_ext, w_damp, bad);
+                    }
+                    for k in 0..unc.len() {
+                        let p = c * CHUNK + k;
+                        let fi = fc[k];
+                        let (fe, up) = (&f_ext[p], &u[p]);
+                        for a in 0..3 {
+                            let v_old = vc[k][a];
+                            let vn = v_old + dt * (fi[a] + fe[a]) * inv_mass;
+                            w_ext += fe[a] * dt * (0.5 * (vn + v_old));
+                            let un = up[a] + dt * vn;
+                            bad |= !((un - up[a]).abs() <= limit);
+                            vnc[k][a] = vn;
+                            unc[k][a] = un;
+                        }
+                    }
+                    return (w_ext, w_damp, bad);
+                }
                 for k in 0..unc.len() {
                     let p = c * CHUNK + k;
-                    let fi = force(p, u);
+                    let fi = fc[k];
                     let fe = f_ext[p];
                     let up = &u[p];
                     for a in 0..3 {
@@ -1489,8 +1583,7 @@ impl Integrate<'_> {
                         {
                             bad = true;
                         }
-                        vpc[k][a] = v_old;
-                        vc[k][a] = v_new;
+                        vnc[k][a] = v_new;
                         unc[k][a] = u_new;
                     }
                 }

@@ -325,6 +325,75 @@ fn fracturing_run_is_bit_identical_for_1_2_3_threads() {
     assert_eq!(a, run(3));
 }
 
+/// The step's fast paths (lane groups of four particles, their AVX2 build, the integrator's
+/// branch-free loop) against the plain per-particle path, over a fracturing run: bit for bit.
+/// A free 40 x 40 x 3 block (two chunks without prescribed DOFs, a middle layer of particles
+/// with all 18 neighbours, faces and edges) is stretched 2.2 % in y and let go, so the notch
+/// on its centre plane runs.
+#[test]
+fn fast_paths_are_bit_identical_to_the_plain_step() {
+    let run = |lanes: bool, avx2: bool, integration: bool| {
+        let (nx, ny, nz) = (40usize, 40usize, 3usize);
+        let lat = Lattice::new_box(nx, ny, nz, D).unwrap();
+        let mut m = Model::new(lat, Material::pmma(), AlphaConvention::Model).unwrap();
+        m.set_fast_paths(lanes, avx2, integration);
+        let ymid = 0.5 * (ny - 1) as f64 * D;
+        m.cut_rectangle(1, ymid, [-1.0, 0.0, -1.0], [8.5 * D, 0.0, 1.0])
+            .unwrap();
+        m.set_breakable(Breakable::CrossingPlane {
+            axis: 1,
+            value: ymid,
+        })
+        .unwrap();
+        let law = m
+            .law_from_material(
+                LawKind::RdF,
+                &MaterialLawInputs::pmma(),
+                RateParams::paper_rdf(),
+            )
+            .unwrap();
+        m.set_law(law).unwrap();
+        let u: Vec<[f64; 3]> = m
+            .positions()
+            .iter()
+            .map(|x| [0.0, 0.022 * (x[1] - ymid), 0.0])
+            .collect();
+        m.set_displacements(&u).unwrap();
+        m.set_fracture(true).unwrap();
+        m.set_dt(0.9 * m.critical_dt()).unwrap();
+        m.step(400).unwrap();
+        let bits =
+            |v: &[[f64; 3]]| -> Vec<u64> { v.iter().flatten().map(|x| x.to_bits()).collect() };
+        let log: Vec<(u32, u32, u64)> = m
+            .broken_log()
+            .iter()
+            .map(|b| (b.i, b.j, b.time.to_bits()))
+            .collect();
+        let e = m.energies();
+        (
+            bits(m.displacements()),
+            bits(m.velocities()),
+            log,
+            e.dissipated.to_bits(),
+            e.elastic.to_bits(),
+        )
+    };
+    let plain = run(false, false, false);
+    assert!(plain.2.len() > 20, "only {} bonds broke", plain.2.len());
+    assert!(
+        plain == run(true, false, true),
+        "lane groups differ from the plain step"
+    );
+    assert!(
+        plain == run(true, true, true),
+        "the AVX2 build differs from the plain step"
+    );
+    assert!(
+        plain == run(false, false, true),
+        "the integrator's fast loop differs"
+    );
+}
+
 /// The per-particle kernel of the multi-body step against the per-bond reference passes,
 /// from the same states of a fracturing run (law bonds, breaks, fading fit weights, a
 /// pre-crack, free faces, the one-layer case): each step agrees to rounding. (Whole

@@ -1499,44 +1499,63 @@ impl Integrate<'_> {
                 let mut fc = [[0.0f64; 3]; CHUNK];
                 force(c * CHUNK, unc.len(), &mut fc);
                 let first = 3 * c * CHUNK;
-                if fast
-                    && !damped
-                    && bc.kind[first..first + 3 * unc.len()]
-                        .iter()
-                        .all(|&k| k == 0)
-                {
-                    // Every DOF of the chunk free and undamped: the same arithmetic as below
-                    // without its per-DOF branches. u_new is finite and within the limit exactly
-                    // when |u_new - u| <= limit (a non-finite v makes u_new non-finite).
-                    let inv_mass = 1.0 / mass;
-                    if f_ext_zero {
-                        // Every f_ext is +0.0: f + 0.0 is what f + f_ext was, and the work of
-                        // f_ext is +0.0 unless a velocity turned non-finite (then summed as
-                        // below, NaN included, for the same counters).
-                        // Flat over the chunk's DOFs, so the loop vectorises.
-                        let n3 = 3 * unc.len();
-                        let u = &u[c * CHUNK..c * CHUNK + unc.len()].as_flattened()[..n3];
-                        let (fc, vc) = (&fc.as_flattened()[..n3], &vc.as_flattened()[..n3]);
-                        let (vnc, unc) = (
-                            &mut vnc.as_flattened_mut()[..n3],
-                            &mut unc.as_flattened_mut()[..n3],
-                        );
-                        let mut far = 0u32;
+                let n3 = 3 * unc.len();
+                let kind = &bc.kind[first..first + n3];
+                let inv_mass = 1.0 / mass;
+                if fast && !damped && f_ext_zero {
+                    // Undamped, every f_ext +0.0: the arithmetic of the general loop below,
+                    // flat over the chunk's DOFs so that it vectorises. f + 0.0 is what f + f_ext
+                    // was. Every DOF first as free, then the prescribed ones overwritten; the
+                    // work of f_ext on free DOFs is +-0 (it cannot change the sum, which is
+                    // never -0) unless a velocity turned non-finite, and then the step is
+                    // unstable and the chunk's work is summed again term by term, as below.
+                    let u = &u[c * CHUNK..c * CHUNK + unc.len()].as_flattened()[..n3];
+                    let (fc, vc) = (&fc.as_flattened()[..n3], &vc.as_flattened()[..n3]);
+                    let (vnc, unc) = (
+                        &mut vnc.as_flattened_mut()[..n3],
+                        &mut unc.as_flattened_mut()[..n3],
+                    );
+                    for i in 0..n3 {
+                        let vn = vc[i] + dt * (fc[i] + 0.0) * inv_mass;
+                        vnc[i] = vn;
+                        unc[i] = u[i] + dt * vn;
+                    }
+                    let mut far = 0u32;
+                    if kind.iter().any(|&k| k != 0) {
                         for i in 0..n3 {
-                            let vn = vc[i] + dt * (fc[i] + 0.0) * inv_mass;
-                            let un = u[i] + dt * vn;
-                            far |= !((un - u[i]).abs() <= limit) as u32;
-                            vnc[i] = vn;
-                            unc[i] = un;
+                            if kind[i] != 0 {
+                                let un = bc.value_at(first + i, t + dt);
+                                let vn = (un - u[i]) / dt;
+                                let reaction = mass * (vn - vc[i]) / dt - fc[i];
+                                w_ext += reaction * 0.5 * dt * (vn + vc[i]);
+                                far |= !vn.is_finite() as u32;
+                                vnc[i] = vn;
+                                unc[i] = un;
+                            }
                         }
-                        bad = far != 0;
-                        if bad {
-                            for i in 0..n3 {
+                    }
+                    // Finite and within the limit exactly when |u_new - u| <= limit (a
+                    // non-finite v makes a free u_new non-finite).
+                    for i in 0..n3 {
+                        far |= !((unc[i] - u[i]).abs() <= limit) as u32;
+                    }
+                    bad = far != 0;
+                    if bad {
+                        w_ext = 0.0;
+                        for i in 0..n3 {
+                            if kind[i] != 0 {
+                                let reaction = mass * (vnc[i] - vc[i]) / dt - fc[i];
+                                w_ext += reaction * 0.5 * dt * (vnc[i] + vc[i]);
+                            } else {
                                 w_ext += 0.0 * dt * (0.5 * (vnc[i] + vc[i]));
                             }
                         }
-                        return (w_ext, w_damp, bad);
                     }
+                    return (w_ext, w_damp, bad);
+                }
+                if fast && !damped && kind.iter().all(|&k| k == 0) {
+                    // Every DOF of the chunk free and undamped: the arithmetic of the loop
+                    // below without its per-DOF branches.
                     for k in 0..unc.len() {
                         let p = c * CHUNK + k;
                         let fi = fc[k];

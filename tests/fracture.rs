@@ -327,9 +327,10 @@ fn fracturing_run_is_bit_identical_for_1_2_3_threads() {
 
 /// The step's fast paths (lane groups of four particles, their AVX2 build, the integrator's
 /// branch-free loop) against the plain per-particle path, over a fracturing run: bit for bit.
-/// A free 40 x 40 x 3 block (two chunks without prescribed DOFs, a middle layer of particles
-/// with all 18 neighbours, faces and edges) is stretched 2.2 % in y and let go, so the notch
-/// on its centre plane runs.
+/// A 40 x 40 x 3 block (two chunks, a middle layer of particles with all 18 neighbours,
+/// faces and edges) is stretched 2.2 % in y and let go, so the notch on its centre plane
+/// runs; its bottom layer is held in z and its left face pulled in x, so the first chunk has
+/// held and moving prescribed DOFs and the second none.
 #[test]
 fn fast_paths_are_bit_identical_to_the_plain_step() {
     let run = |lanes: bool, avx2: bool, integration: bool| {
@@ -359,6 +360,12 @@ fn fast_paths_are_bit_identical_to_the_plain_step() {
             .map(|x| [0.0, 0.022 * (x[1] - ymid), 0.0])
             .collect();
         m.set_displacements(&u).unwrap();
+        for p in 0..nx * ny {
+            m.prescribe(p, 2, Prescribed::Value(0.0)).unwrap();
+        }
+        for p in m.lattice().face(0, false) {
+            m.prescribe(p, 0, Prescribed::Velocity(-0.5)).unwrap();
+        }
         m.set_fracture(true).unwrap();
         m.set_dt(0.9 * m.critical_dt()).unwrap();
         m.step(400).unwrap();
@@ -374,24 +381,18 @@ fn fast_paths_are_bit_identical_to_the_plain_step() {
             bits(m.displacements()),
             bits(m.velocities()),
             log,
-            e.dissipated.to_bits(),
-            e.elastic.to_bits(),
+            [e.dissipated, e.elastic, e.kinetic, e.external_work].map(f64::to_bits),
         )
     };
     let plain = run(false, false, false);
     assert!(plain.2.len() > 20, "only {} bonds broke", plain.2.len());
+    let fast_integrator = run(false, false, true);
     assert!(
-        plain == run(true, false, true),
-        "lane groups differ from the plain step"
-    );
-    assert!(
-        plain == run(true, true, true),
-        "the AVX2 build differs from the plain step"
-    );
-    assert!(
-        plain == run(false, false, true),
+        plain == fast_integrator,
         "the integrator's fast loop differs"
     );
+    assert!(plain == run(true, false, true), "lane groups differ");
+    assert!(plain == run(true, true, true), "the AVX2 build differs");
 }
 
 /// The per-particle kernel of the multi-body step against the per-bond reference passes,

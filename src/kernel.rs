@@ -20,7 +20,10 @@
 //! result is the same bit for bit. The lanes load from component-major copies of u, eps and M
 //! that the kernel keeps (`u_soa`, `e_soa`, `m`), so four particles' x components are one
 //! load; the chunk loops are also compiled for AVX2 and chosen at run time where the CPU has
-//! it. The strains of a kernel step live only in `e_soa` (the model's `eps` is not updated).
+//! it. The strains of a kernel step live only in the kernel (the model's `eps` is not
+//! updated). Where many scattered readers need eps and M (the law pass over every bond, many
+//! generic particles), the kernel also keeps particle-major copies (`e_aos`, `m_aos`), one
+//! cache line per particle instead of one per component.
 
 use crate::fracture::{law_response, BondRecord, DamagedShear, LawVariable};
 use crate::lattice::{Lattice, SC18_FORWARD};
@@ -57,6 +60,14 @@ pub(crate) struct Kernel {
     /// Component-major copies of u and eps (the lane groups load four particles at once).
     u_soa: [Vec<f64>; 3],
     e_soa: [Vec<f64>; 6],
+    /// Particle-major copies of eps and M, kept when many scattered readers (the law pass over
+    /// every bond, many generic particles) would otherwise touch one cache line per component.
+    e_aos: Vec<Sym3>,
+    m_aos: Vec<[f64; 9]>,
+    /// Whether this step keeps them (decided by `strains`).
+    aos: bool,
+    /// Particles on the generic path.
+    generic: usize,
     /// Lane groups on (off: every particle alone; the results are the same bit for bit).
     lanes: bool,
     /// The lane groups' chunk functions compiled for AVX2 (detected at run time).
@@ -200,6 +211,7 @@ impl Kernel {
             }
             *f |= (idx as u32) << CLASS_SHIFT;
         }
+        self.generic = self.flags.iter().filter(|&&f| f & GENERIC != 0).count();
         self.law_bonds.clear();
         if let Some(br) = c.law_breakable {
             self.law_bonds.extend(
@@ -219,9 +231,19 @@ impl Kernel {
         self.avx2 = wide && avx2();
     }
 
+    /// The strains of the last strain pass, for scattered reads.
+    fn eps_field(&self) -> Field<'_, 6> {
+        if self.aos {
+            Field::Aos(&self.e_aos)
+        } else {
+            Field::Soa(Soa::of(&self.e_soa))
+        }
+    }
+
     /// Send particle p down the generic path from now on.
     pub fn mark_generic(&mut self, p: usize) {
         if let Some(f) = self.flags.get_mut(p) {
+            self.generic += (*f & GENERIC == 0) as usize;
             *f |= GENERIC;
         }
     }
@@ -233,7 +255,9 @@ impl Kernel {
             .chain(self.u_soa.iter())
             .chain(self.e_soa.iter())
             .map(|a| a.capacity() * 8)
-            .sum();
+            .sum::<usize>()
+            + self.e_aos.capacity() * 48
+            + self.m_aos.capacity() * 72;
         self.flags.capacity() * 4 + soa + self.law_bonds.capacity() * 4
     }
 }
@@ -540,6 +564,54 @@ impl<'a, const N: usize> Soa<'a, N> {
     }
 }
 
+/// A per-particle field as the scattered readers (law pass, generic paths) see it: the
+/// particle-major copy where the kernel keeps one, else the component-major one.
+#[derive(Clone, Copy)]
+enum Field<'a, const N: usize> {
+    Aos(&'a [[f64; N]]),
+    Soa(Soa<'a, N>),
+}
+
+impl<const N: usize> Field<'_, N> {
+    #[inline(always)]
+    fn at(&self, q: usize) -> [f64; N] {
+        match self {
+            Field::Aos(a) => a[q],
+            Field::Soa(s) => s.at(q),
+        }
+    }
+}
+
+/// Raw particle-major output, written at disjoint particle indices by the parallel chunks
+/// (written only by the chunk functions built for a step that keeps the copy).
+#[derive(Clone, Copy)]
+struct AosOut<const N: usize>(*mut [f64; N], usize);
+unsafe impl<const N: usize> Send for AosOut<N> {}
+unsafe impl<const N: usize> Sync for AosOut<N> {}
+
+impl<const N: usize> AosOut<N> {
+    fn of(v: &mut [[f64; N]]) -> Self {
+        AosOut(v.as_mut_ptr(), v.len())
+    }
+    /// SAFETY: q < len, and no other thread writes particle q.
+    #[inline(always)]
+    unsafe fn put(&self, q: usize, x: &[f64; N]) {
+        debug_assert!(q < self.1);
+        *self.0.add(q) = *x;
+    }
+    /// SAFETY: q + LANES <= len, and no other thread writes these particles.
+    #[inline(always)]
+    unsafe fn put4(&self, q: usize, x: &[F4; N]) {
+        debug_assert!(q + LANES <= self.1);
+        // Through memory, so that the compiler does not vectorise the computation along
+        // these particle-major stores instead of along the lanes.
+        let x = std::hint::black_box(*x);
+        for l in 0..LANES {
+            *self.0.add(q + l) = std::array::from_fn(|c| x[c].0[l]);
+        }
+    }
+}
+
 /// Raw component-major output, written at disjoint particle indices by the parallel chunks.
 #[derive(Clone, Copy)]
 struct SoaOut<const N: usize>([*mut f64; N], usize);
@@ -784,7 +856,7 @@ impl Bonds<'_> {
     }
 }
 
-fn generic_stress(lat: &Lattice, bonds: &Bonds, ks: f64, eps: &Soa<6>, p: usize) -> Sym3 {
+fn generic_stress(lat: &Lattice, bonds: &Bonds, ks: f64, eps: &Field<6>, p: usize) -> Sym3 {
     let ep = eps.at(p);
     let mut t = [0.0f64; 6];
     for k in lat.adj(p) {
@@ -827,16 +899,11 @@ fn generic_force(
     bonds: &Bonds,
     kn: f64,
     u: &[[f64; 3]],
-    m: &Soa<9>,
+    m: &Field<9>,
     p: usize,
 ) -> [f64; 3] {
     let mut f = [0.0f64; 3];
-    let n = u.len();
-    let at = |q: usize| {
-        assert!(q < n);
-        // SAFETY: every component of m has the particle count (`Kernel::rebuild`).
-        unsafe { Src::<f64, 9>::get(m, q) }
-    };
+    let at = |q: usize| m.at(q);
     let mp = &at(p);
     for k in lat.adj(p) {
         let b = lat.adj_bond[k] as usize;
@@ -900,12 +967,13 @@ struct StrainIn<'a> {
     u: &'a [[f64; 3]],
     u4: Soa<'a, 3>,
     e_out: SoaOut<6>,
+    e_aos: AosOut<6>,
 }
 
 /// The strain pass over particles first..end.
 /// SAFETY: these particles are written by no other thread.
 #[inline(always)]
-unsafe fn strain_chunk(x: &StrainIn, first: usize, end: usize) {
+unsafe fn strain_chunk<const AOS: bool>(x: &StrainIn, first: usize, end: usize) {
     let (stride, d) = (x.stride, x.d);
     let len = end - first;
     let mut i = 0;
@@ -916,6 +984,11 @@ unsafe fn strain_chunk(x: &StrainIn, first: usize, end: usize) {
         if f & GENERIC != 0 {
             let e = strain::strain_at(x.lat, x.fit, &x.inv[p], x.ok[p], x.u, p);
             x.e_out.put(p, &e);
+            if AOS {
+                if AOS {
+                    x.e_aos.put(p, &e);
+                }
+            }
             i += 1;
             continue;
         }
@@ -927,6 +1000,9 @@ unsafe fn strain_chunk(x: &StrainIn, first: usize, end: usize) {
                 plain_strain::<F4, _, true>(&x.u4, p, mask, stride, d, class)
             };
             x.e_out.put4(p, &e);
+            if AOS {
+                x.e_aos.put4(p, &e);
+            }
             i += LANES;
             continue;
         }
@@ -937,6 +1013,9 @@ unsafe fn strain_chunk(x: &StrainIn, first: usize, end: usize) {
             plain_strain::<f64, _, true>(&u, p, mask, stride, d, class)
         };
         x.e_out.put(p, &e);
+        if AOS {
+            x.e_aos.put(p, &e);
+        }
         i += 1;
     }
 }
@@ -944,8 +1023,8 @@ unsafe fn strain_chunk(x: &StrainIn, first: usize, end: usize) {
 /// The same, compiled for AVX2 (wider registers, the same operations).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn strain_chunk_avx2(x: &StrainIn, first: usize, end: usize) {
-    strain_chunk(x, first, end)
+unsafe fn strain_chunk_avx2<const AOS: bool>(x: &StrainIn, first: usize, end: usize) {
+    strain_chunk::<AOS>(x, first, end)
 }
 
 /// Whether this CPU has AVX2 for the lane groups.
@@ -962,7 +1041,7 @@ fn avx2() -> bool {
 
 /// Run a chunk function compiled for AVX2 where the CPU has it.
 macro_rules! dispatch {
-    ($avx:expr, $plain:ident, $wide:ident, $($arg:expr),*) => {{
+    ($avx:expr, $plain:path, $wide:path, $($arg:expr),*) => {{
         #[cfg(target_arch = "x86_64")]
         {
             if $avx {
@@ -996,12 +1075,24 @@ pub(crate) fn strains(
         classes,
         u_soa,
         e_soa,
+        e_aos,
+        m_aos,
+        aos,
+        generic,
+        law_bonds,
         lanes,
         avx2,
         ..
     } = k;
     let n = flags.len();
     assert!(u.len() == n && inv.len() == n && ok.len() == n);
+    // Particle-major copies for this step's scattered readers when there are many: the law
+    // pass over (nearly) every bond, or one particle in 16 on the generic path.
+    *aos = law_bonds.len() >= n || 16 * *generic >= n;
+    if *aos {
+        e_aos.resize(n, [0.0; 6]);
+        m_aos.resize(n, [0.0; 9]);
+    }
     let u_out = SoaOut::of(u_soa);
     assert!(u_out.1 == u.len());
     u.par_chunks(CHUNK).enumerate().for_each(|(c, uc)| {
@@ -1025,12 +1116,33 @@ pub(crate) fn strains(
         u,
         u4: Soa::of(u_soa),
         e_out,
+        e_aos: AosOut::of(e_aos),
     };
-    let avx = *avx2;
+    let (avx, aos) = (*avx2, *aos);
     (0..n.div_ceil(CHUNK)).into_par_iter().for_each(|c| {
         let (first, end) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
         // SAFETY: chunk c alone writes its particles; the stride reads are in bounds (`pair`).
-        unsafe { dispatch!(avx, strain_chunk, strain_chunk_avx2, &x, first, end) }
+        unsafe {
+            if aos {
+                dispatch!(
+                    avx,
+                    strain_chunk::<true>,
+                    strain_chunk_avx2::<true>,
+                    &x,
+                    first,
+                    end
+                )
+            } else {
+                dispatch!(
+                    avx,
+                    strain_chunk::<false>,
+                    strain_chunk_avx2::<false>,
+                    &x,
+                    first,
+                    end
+                )
+            }
+        }
     });
 }
 
@@ -1074,7 +1186,7 @@ pub(crate) fn law_pass(
 ) -> LawPassOut {
     let (rp, op) = (Ptr(recs.as_mut_ptr()), Ptr(out.as_mut_ptr()));
     let (nrec, nout) = (recs.len(), out.len());
-    let eps = Soa::of(&k.e_soa);
+    let eps = k.eps_field();
     let lists: Vec<(Vec<FitEvent>, Vec<u32>)> = k
         .law_bonds
         .par_chunks(CHUNK)
@@ -1148,13 +1260,15 @@ struct StressIn<'a> {
     bonds: &'a Bonds<'a>,
     inv: &'a [Sym3],
     eps: Soa<'a, 6>,
+    e_field: Field<'a, 6>,
     m_out: SoaOut<9>,
+    m_aos: AosOut<9>,
 }
 
 /// The stress pass over particles first..end.
 /// SAFETY: these particles are written by no other thread.
 #[inline(always)]
-unsafe fn stress_chunk(x: &StressIn, first: usize, end: usize) {
+unsafe fn stress_chunk<const AOS: bool>(x: &StressIn, first: usize, end: usize) {
     let (stride, scale) = (x.stride, x.scale);
     let len = end - first;
     let mut i = 0;
@@ -1163,8 +1277,12 @@ unsafe fn stress_chunk(x: &StressIn, first: usize, end: usize) {
         let f = x.flags[p];
         let mask = f & FULL;
         if f & GENERIC != 0 {
-            let t = generic_stress(x.lat, x.bonds, x.ks, &x.eps, p);
-            x.m_out.put(p, &m_of(&t, &x.inv[p]));
+            let t = generic_stress(x.lat, x.bonds, x.ks, &x.e_field, p);
+            let m = m_of(&t, &x.inv[p]);
+            x.m_out.put(p, &m);
+            if AOS {
+                x.m_aos.put(p, &m);
+            }
             i += 1;
             continue;
         }
@@ -1175,7 +1293,11 @@ unsafe fn stress_chunk(x: &StressIn, first: usize, end: usize) {
             } else {
                 plain_stress::<F4, _, true>(&x.eps, p, mask, stride)
             };
-            x.m_out.put4(p, &plain_m(&t, scale, class));
+            let m = plain_m(&t, scale, class);
+            x.m_out.put4(p, &m);
+            if AOS {
+                x.m_aos.put4(p, &m);
+            }
             i += LANES;
             continue;
         }
@@ -1184,15 +1306,19 @@ unsafe fn stress_chunk(x: &StressIn, first: usize, end: usize) {
         } else {
             plain_stress::<f64, _, true>(&x.eps, p, mask, stride)
         };
-        x.m_out.put(p, &plain_m(&t, scale, class));
+        let m = plain_m(&t, scale, class);
+        x.m_out.put(p, &m);
+        if AOS {
+            x.m_aos.put(p, &m);
+        }
         i += 1;
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn stress_chunk_avx2(x: &StressIn, first: usize, end: usize) {
-    stress_chunk(x, first, end)
+unsafe fn stress_chunk_avx2<const AOS: bool>(x: &StressIn, first: usize, end: usize) {
+    stress_chunk::<AOS>(x, first, end)
 }
 
 /// Pass 2: M_p = T_p B_p^-1 into `k.m`, from the strains of the last `strains` pass.
@@ -1204,12 +1330,17 @@ pub(crate) fn stress(k: &mut Kernel, lat: &Lattice, bonds: &Bonds, ks: f64, inv:
         m,
         classes,
         e_soa,
+        e_aos,
+        m_aos,
+        aos,
         lanes,
         avx2,
         ..
     } = k;
     let n = flags.len();
     let m_out = SoaOut::of(m);
+    let aos = *aos;
+    assert!(!aos || (e_aos.len() == n && m_aos.len() == n));
     assert!(m_out.1 == n && inv.len() == n && e_soa.iter().all(|e| e.len() == n));
     let x = StressIn {
         flags,
@@ -1222,13 +1353,39 @@ pub(crate) fn stress(k: &mut Kernel, lat: &Lattice, bonds: &Bonds, ks: f64, inv:
         bonds,
         inv,
         eps: Soa::of(e_soa),
+        e_field: if aos {
+            Field::Aos(e_aos)
+        } else {
+            Field::Soa(Soa::of(e_soa))
+        },
         m_out,
+        m_aos: AosOut::of(m_aos),
     };
     let avx = *avx2;
     (0..n.div_ceil(CHUNK)).into_par_iter().for_each(|c| {
         let (first, end) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
         // SAFETY: chunk c alone writes its particles; the stride reads are in bounds (`pair`).
-        unsafe { dispatch!(avx, stress_chunk, stress_chunk_avx2, &x, first, end) }
+        unsafe {
+            if aos {
+                dispatch!(
+                    avx,
+                    stress_chunk::<true>,
+                    stress_chunk_avx2::<true>,
+                    &x,
+                    first,
+                    end
+                )
+            } else {
+                dispatch!(
+                    avx,
+                    stress_chunk::<false>,
+                    stress_chunk_avx2::<false>,
+                    &x,
+                    first,
+                    end
+                )
+            }
+        }
     });
 }
 
@@ -1249,6 +1406,11 @@ unsafe fn force_chunk_in(x: &ForceIn, first: usize, out: &mut ForceBuf, len: usi
     let k = x.k;
     let (stride, d, kn) = (&k.stride, k.d, x.kn);
     let (u, u4, m) = (Aos(x.u), Soa::of(&k.u_soa), Soa::of(&k.m));
+    let m_field = if k.aos {
+        Field::Aos(&k.m_aos[..])
+    } else {
+        Field::Soa(m)
+    };
     let put = |out: &mut ForceBuf, i: usize, f: [f64; 3]| {
         out[i] = f;
     };
@@ -1258,7 +1420,7 @@ unsafe fn force_chunk_in(x: &ForceIn, first: usize, out: &mut ForceBuf, len: usi
         let f = k.flags[p];
         let mask = f & FULL;
         if f & GENERIC != 0 {
-            put(out, i, generic_force(x.lat, x.bonds, kn, x.u, &m, p));
+            put(out, i, generic_force(x.lat, x.bonds, kn, x.u, &m_field, p));
             i += 1;
             continue;
         }
@@ -1312,6 +1474,7 @@ pub(crate) fn force_chunk(
     let n = k.flags.len();
     assert!(first + len <= n && len <= CHUNK && u.len() == n);
     assert!(k.u_soa.iter().chain(k.m.iter()).all(|a| a.len() == n));
+    assert!(!k.aos || k.m_aos.len() == n);
     if let Some(p) = (first < n).then_some(first) {
         // The component-major u the lane groups read is the strain pass's copy of this u.
         assert!((0..3).all(|a| k.u_soa[a][p].to_bits() == u[p][a].to_bits()));

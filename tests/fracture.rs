@@ -330,10 +330,11 @@ fn fracturing_run_is_bit_identical_for_1_2_3_threads() {
 /// A 40 x 40 x 3 block (two chunks, a middle layer of particles with all 18 neighbours,
 /// faces and edges) is stretched 2.2 % in y and let go, so the notch on its centre plane
 /// runs; its bottom layer is held in z and its left face pulled in x, so the first chunk has
-/// held and moving prescribed DOFs and the second none.
+/// held and moving prescribed DOFs and the second none. Once with the crack plane breakable,
+/// once with every bond.
 #[test]
 fn fast_paths_are_bit_identical_to_the_plain_step() {
-    let run = |lanes: bool, avx2: bool, integration: bool| {
+    let run = |lanes: bool, avx2: bool, integration: bool, all: bool| {
         let (nx, ny, nz) = (40usize, 40usize, 3usize);
         let lat = Lattice::new_box(nx, ny, nz, D).unwrap();
         let mut m = Model::new(lat, Material::pmma(), AlphaConvention::Model).unwrap();
@@ -341,9 +342,14 @@ fn fast_paths_are_bit_identical_to_the_plain_step() {
         let ymid = 0.5 * (ny - 1) as f64 * D;
         m.cut_rectangle(1, ymid, [-1.0, 0.0, -1.0], [8.5 * D, 0.0, 1.0])
             .unwrap();
-        m.set_breakable(Breakable::CrossingPlane {
-            axis: 1,
-            value: ymid,
+        m.set_breakable(if all {
+            // The law pass over every bond: the kernel keeps particle-major copies then.
+            Breakable::All
+        } else {
+            Breakable::CrossingPlane {
+                axis: 1,
+                value: ymid,
+            }
         })
         .unwrap();
         let law = m
@@ -368,7 +374,9 @@ fn fast_paths_are_bit_identical_to_the_plain_step() {
         }
         m.set_fracture(true).unwrap();
         m.set_dt(0.9 * m.critical_dt()).unwrap();
-        m.step(400).unwrap();
+        // Every bond breakable may run away in the end; the rollback is deterministic too.
+        let stepped = m.step(if all { 150 } else { 400 }).is_ok();
+        assert!(stepped || all, "the crack-plane run went unstable");
         let bits =
             |v: &[[f64; 3]]| -> Vec<u64> { v.iter().flatten().map(|x| x.to_bits()).collect() };
         let log: Vec<(u32, u32, u64)> = m
@@ -384,15 +392,23 @@ fn fast_paths_are_bit_identical_to_the_plain_step() {
             [e.dissipated, e.elastic, e.kinetic, e.external_work].map(f64::to_bits),
         )
     };
-    let plain = run(false, false, false);
-    assert!(plain.2.len() > 20, "only {} bonds broke", plain.2.len());
-    let fast_integrator = run(false, false, true);
-    assert!(
-        plain == fast_integrator,
-        "the integrator's fast loop differs"
-    );
-    assert!(plain == run(true, false, true), "lane groups differ");
-    assert!(plain == run(true, true, true), "the AVX2 build differs");
+    for all in [false, true] {
+        let plain = run(false, false, false, all);
+        assert!(plain.2.len() > 20, "only {} bonds broke", plain.2.len());
+        let fast_integrator = run(false, false, true, all);
+        assert!(
+            plain == fast_integrator,
+            "the integrator's fast loop differs ({all})"
+        );
+        assert!(
+            plain == run(true, false, true, all),
+            "lane groups differ ({all})"
+        );
+        assert!(
+            plain == run(true, true, true, all),
+            "the AVX2 build differs ({all})"
+        );
+    }
 }
 
 /// The per-particle kernel of the multi-body step against the per-bond reference passes,

@@ -41,7 +41,7 @@ use field::{Aos, AosOut, Field, Soa, SoaOut};
 pub(crate) use generic::Bonds;
 use generic::{generic_force, generic_stress};
 use lane::{F4, LANES};
-use stride::{m_of, plain_force, plain_m, plain_strain, plain_stress, sub};
+use stride::{m_of, plain_m, sub};
 
 /// Flag bit: the particle takes the generic path.
 const GENERIC: u32 = 1 << 31;
@@ -282,6 +282,43 @@ fn group_at(flags: &[u32], p: usize, i: usize, len: usize) -> bool {
     f & GENERIC == 0 && flags[p + 1] == f && flags[p + 2] == f && flags[p + 3] == f
 }
 
+/// Walk particles first..end in order: generic ones, lane groups of four plain particles
+/// with the same flags, and single plain particles (lanes off, row ends, chunk ends), running
+/// the given block for each with the particle index (and, for plain ones, the neighbour mask
+/// and fit class) bound. A macro rather than a function taking closures, so that the blocks
+/// are compiled inside the caller, the AVX2 build included (closures were not inlined there).
+macro_rules! walk {
+    ($flags:expr, $classes:expr, $lanes:expr, $first:expr, $end:expr,
+     generic($p0:ident) => $generic:block,
+     group($p1:ident, $m1:ident, $c1:ident) => $group:block,
+     single($p2:ident, $m2:ident, $c2:ident) => $single:block $(,)?) => {{
+        let (flags, classes): (&[u32], &[FitClass]) = ($flags, $classes);
+        let (first, end): (usize, usize) = ($first, $end);
+        let len = end - first;
+        let mut i = 0;
+        while i < len {
+            let p = first + i;
+            let f = flags[p];
+            if f & GENERIC != 0 {
+                let $p0 = p;
+                $generic
+                i += 1;
+                continue;
+            }
+            let (mask, class) = (f & FULL, &classes[(f >> CLASS_SHIFT) as usize]);
+            if $lanes && group_at(flags, p, i, len) {
+                let ($p1, $m1, $c1) = (p, mask, class);
+                $group
+                i += LANES;
+            } else {
+                let ($p2, $m2, $c2) = (p, mask, class);
+                $single
+                i += 1;
+            }
+        }
+    }};
+}
+
 /// What the strain pass reads.
 struct StrainIn<'a> {
     flags: &'a [u32],
@@ -304,47 +341,29 @@ struct StrainIn<'a> {
 #[inline(always)]
 unsafe fn strain_chunk<const AOS: bool>(x: &StrainIn, first: usize, end: usize) {
     let (stride, d) = (x.stride, x.d);
-    let len = end - first;
-    let mut i = 0;
-    while i < len {
-        let p = first + i;
-        let f = x.flags[p];
-        let mask = f & FULL;
-        if f & GENERIC != 0 {
+    walk!(x.flags, x.classes, x.lanes, first, end,
+        generic(p) => {
             let e = strain::strain_at(x.lat, x.fit, &x.inv[p], x.ok[p], x.u, p);
             x.e_out.put(p, &e);
             if AOS {
                 x.e_aos.put(p, &e);
             }
-            i += 1;
-            continue;
-        }
-        let class = &x.classes[(f >> CLASS_SHIFT) as usize];
-        if x.lanes && group_at(x.flags, p, i, len) {
-            let e: [F4; 6] = if mask == FULL {
-                plain_strain::<F4, _, false>(&x.u4, p, mask, stride, d, class)
-            } else {
-                plain_strain::<F4, _, true>(&x.u4, p, mask, stride, d, class)
-            };
+        },
+        group(p, mask, class) => {
+            let e: [F4; 6] = stride::strain(&x.u4, p, mask, stride, d, class);
             x.e_out.put4(p, &e);
             if AOS {
                 x.e_aos.put4(p, &e);
             }
-            i += LANES;
-            continue;
-        }
-        let u = Aos(x.u);
-        let e: Sym3 = if mask == FULL {
-            plain_strain::<f64, _, false>(&u, p, mask, stride, d, class)
-        } else {
-            plain_strain::<f64, _, true>(&u, p, mask, stride, d, class)
-        };
-        x.e_out.put(p, &e);
-        if AOS {
-            x.e_aos.put(p, &e);
-        }
-        i += 1;
-    }
+        },
+        single(p, mask, class) => {
+            let e: Sym3 = stride::strain(&Aos(x.u), p, mask, stride, d, class);
+            x.e_out.put(p, &e);
+            if AOS {
+                x.e_aos.put(p, &e);
+            }
+        },
+    );
 }
 
 /// The same, compiled for AVX2 (wider registers, the same operations).
@@ -366,7 +385,8 @@ fn avx2() -> bool {
     }
 }
 
-/// Run a chunk function compiled for AVX2 where the CPU has it.
+/// Run a chunk function compiled for AVX2 where the CPU has it; with `aos`, its instance that
+/// also writes the particle-major copies.
 macro_rules! dispatch {
     ($avx:expr, $plain:path, $wide:path, $($arg:expr),*) => {{
         #[cfg(target_arch = "x86_64")]
@@ -383,10 +403,18 @@ macro_rules! dispatch {
             $plain($($arg),*)
         }
     }};
+    ($avx:expr, aos $aos:expr, $plain:ident, $wide:ident, $($arg:expr),*) => {{
+        if $aos {
+            dispatch!($avx, $plain::<true>, $wide::<true>, $($arg),*)
+        } else {
+            dispatch!($avx, $plain::<false>, $wide::<false>, $($arg),*)
+        }
+    }};
 }
 
-/// Pass 1: particle strains into the kernel (component-major; `Kernel::strain` reads one),
-/// after a component-major copy of `u` for the lane groups of this pass and of `force_chunk`.
+/// Pass 1: particle strains into the kernel (component-major, and particle-major where this
+/// step keeps that copy), after a component-major copy of `u` for the lane groups of this pass
+/// and of `force_chunk`.
 pub(crate) fn strains(
     k: &mut Kernel,
     lat: &Lattice,
@@ -449,27 +477,7 @@ pub(crate) fn strains(
     (0..n.div_ceil(CHUNK)).into_par_iter().for_each(|c| {
         let (first, end) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
         // SAFETY: chunk c alone writes its particles; the stride reads are in bounds (`pair`).
-        unsafe {
-            if aos {
-                dispatch!(
-                    avx,
-                    strain_chunk::<true>,
-                    strain_chunk_avx2::<true>,
-                    &x,
-                    first,
-                    end
-                )
-            } else {
-                dispatch!(
-                    avx,
-                    strain_chunk::<false>,
-                    strain_chunk_avx2::<false>,
-                    &x,
-                    first,
-                    end
-                )
-            }
-        }
+        unsafe { dispatch!(avx, aos aos, strain_chunk, strain_chunk_avx2, &x, first, end) }
     });
 }
 
@@ -597,49 +605,32 @@ struct StressIn<'a> {
 #[inline(always)]
 unsafe fn stress_chunk<const AOS: bool>(x: &StressIn, first: usize, end: usize) {
     let (stride, scale) = (x.stride, x.scale);
-    let len = end - first;
-    let mut i = 0;
-    while i < len {
-        let p = first + i;
-        let f = x.flags[p];
-        let mask = f & FULL;
-        if f & GENERIC != 0 {
+    walk!(x.flags, x.classes, x.lanes, first, end,
+        generic(p) => {
             let t = generic_stress(x.lat, x.bonds, x.ks, &x.e_field, p);
             let m = m_of(&t, &x.inv[p]);
             x.m_out.put(p, &m);
             if AOS {
                 x.m_aos.put(p, &m);
             }
-            i += 1;
-            continue;
-        }
-        let class = &x.classes[(f >> CLASS_SHIFT) as usize];
-        if x.lanes && group_at(x.flags, p, i, len) {
-            let t: [F4; 6] = if mask == FULL {
-                plain_stress::<F4, _, false>(&x.eps, p, mask, stride)
-            } else {
-                plain_stress::<F4, _, true>(&x.eps, p, mask, stride)
-            };
+        },
+        group(p, mask, class) => {
+            let t: [F4; 6] = stride::stress(&x.eps, p, mask, stride);
             let m = plain_m(&t, scale, class);
             x.m_out.put4(p, &m);
             if AOS {
                 x.m_aos.put4(p, &m);
             }
-            i += LANES;
-            continue;
-        }
-        let t: Sym3 = if mask == FULL {
-            plain_stress::<f64, _, false>(&x.eps, p, mask, stride)
-        } else {
-            plain_stress::<f64, _, true>(&x.eps, p, mask, stride)
-        };
-        let m = plain_m(&t, scale, class);
-        x.m_out.put(p, &m);
-        if AOS {
-            x.m_aos.put(p, &m);
-        }
-        i += 1;
-    }
+        },
+        single(p, mask, class) => {
+            let t: Sym3 = stride::stress(&x.eps, p, mask, stride);
+            let m = plain_m(&t, scale, class);
+            x.m_out.put(p, &m);
+            if AOS {
+                x.m_aos.put(p, &m);
+            }
+        },
+    );
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -692,27 +683,7 @@ pub(crate) fn stress(k: &mut Kernel, lat: &Lattice, bonds: &Bonds, ks: f64, inv:
     (0..n.div_ceil(CHUNK)).into_par_iter().for_each(|c| {
         let (first, end) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
         // SAFETY: chunk c alone writes its particles; the stride reads are in bounds (`pair`).
-        unsafe {
-            if aos {
-                dispatch!(
-                    avx,
-                    stress_chunk::<true>,
-                    stress_chunk_avx2::<true>,
-                    &x,
-                    first,
-                    end
-                )
-            } else {
-                dispatch!(
-                    avx,
-                    stress_chunk::<false>,
-                    stress_chunk_avx2::<false>,
-                    &x,
-                    first,
-                    end
-                )
-            }
-        }
+        unsafe { dispatch!(avx, aos aos, stress_chunk, stress_chunk_avx2, &x, first, end) }
     });
 }
 
@@ -738,42 +709,23 @@ unsafe fn force_chunk_in(x: &ForceIn, first: usize, out: &mut ForceBuf, len: usi
     } else {
         Field::Soa(m)
     };
-    let put = |out: &mut ForceBuf, i: usize, f: [f64; 3]| {
-        out[i] = f;
-    };
-    let mut i = 0;
-    while i < len {
-        let p = first + i;
-        let f = k.flags[p];
-        let mask = f & FULL;
-        if f & GENERIC != 0 {
-            put(out, i, generic_force(x.lat, x.bonds, kn, x.u, &m_field, p));
-            i += 1;
-            continue;
-        }
-        if k.lanes && group_at(&k.flags, p, i, len) {
-            let g: [F4; 3] = if mask == FULL {
-                plain_force::<F4, _, _, false>(&u4, &m, p, mask, stride, kn, d)
-            } else {
-                plain_force::<F4, _, _, true>(&u4, &m, p, mask, stride, kn, d)
-            };
+    walk!(&k.flags, &k.classes, k.lanes, first, first + len,
+        generic(p) => {
+            out[p - first] = generic_force(x.lat, x.bonds, kn, x.u, &m_field, p);
+        },
+        group(p, mask, _class) => {
+            let g: [F4; 3] = stride::force(&u4, &m, p, mask, stride, kn, d);
             // Through memory, so that the compiler does not vectorise the computation along
             // these particle-major stores instead of along the lanes.
             let g = std::hint::black_box(g);
             for l in 0..LANES {
-                out[i + l] = [g[0].0[l], g[1].0[l], g[2].0[l]];
+                out[p - first + l] = [g[0].0[l], g[1].0[l], g[2].0[l]];
             }
-            i += LANES;
-            continue;
-        }
-        let g = if mask == FULL {
-            plain_force::<f64, _, _, false>(&u, &m, p, mask, stride, kn, d)
-        } else {
-            plain_force::<f64, _, _, true>(&u, &m, p, mask, stride, kn, d)
-        };
-        put(out, i, g);
-        i += 1;
-    }
+        },
+        single(p, mask, _class) => {
+            out[p - first] = stride::force(&u, &m, p, mask, stride, kn, d);
+        },
+    );
 }
 
 #[cfg(target_arch = "x86_64")]

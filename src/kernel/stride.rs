@@ -4,7 +4,7 @@
 
 use super::field::Src;
 use super::lane::Lane;
-use super::FitClass;
+use super::{FitClass, FULL};
 use crate::strain::Sym3;
 
 // ---- compile-time direction algebra --------------------------------------------------------
@@ -22,12 +22,12 @@ const fn inv_len2(x: i32, y: i32, z: i32) -> f64 {
 }
 
 #[inline(always)]
-pub(super) fn c<T: Lane>(x: i32) -> T {
+fn c<T: Lane>(x: i32) -> T {
     T::splat(x as f64)
 }
 
 #[inline(always)]
-pub(super) fn dot_c<T: Lane, const X: i32, const Y: i32, const Z: i32>(v: &[T; 3]) -> T {
+fn dot_c<T: Lane, const X: i32, const Y: i32, const Z: i32>(v: &[T; 3]) -> T {
     let mut s = T::splat(-0.0);
     if X != 0 {
         s += c::<T>(X) * v[0];
@@ -43,7 +43,7 @@ pub(super) fn dot_c<T: Lane, const X: i32, const Y: i32, const Z: i32>(v: &[T; 3
 
 /// Row-major 3x3 times c.
 #[inline(always)]
-pub(super) fn mat_c<T: Lane, const X: i32, const Y: i32, const Z: i32>(m: &[T; 9]) -> [T; 3] {
+fn mat_c<T: Lane, const X: i32, const Y: i32, const Z: i32>(m: &[T; 9]) -> [T; 3] {
     let mut v = [T::splat(-0.0); 3];
     for r in 0..3 {
         if X != 0 {
@@ -61,10 +61,7 @@ pub(super) fn mat_c<T: Lane, const X: i32, const Y: i32, const Z: i32>(m: &[T; 9
 
 /// Strain pass term: a += (u_o - u_p) c^T (the factor d is applied once per particle).
 #[inline(always)]
-pub(super) fn strain_dir<T: Lane, const X: i32, const Y: i32, const Z: i32>(
-    a: &mut [[T; 3]; 3],
-    du: &[T; 3],
-) {
+fn strain_dir<T: Lane, const X: i32, const Y: i32, const Z: i32>(a: &mut [[T; 3]; 3], du: &[T; 3]) {
     for r in 0..3 {
         if X != 0 {
             a[r][0] += c::<T>(X) * du[r];
@@ -85,10 +82,7 @@ pub(super) fn strain_dir<T: Lane, const X: i32, const Y: i32, const Z: i32>(
 /// (third axis g, r = s_a s_b), S_aa = -S_bb = (eps_aa - eps_bb) / 2,
 /// S_ag = (eps_ga + r eps_gb) / 2, S_bg = r S_ag, and 0 elsewhere. S_c = S_-c.
 #[inline(always)]
-pub(super) fn stress_dir<T: Lane, const X: i32, const Y: i32, const Z: i32>(
-    t: &mut [T; 6],
-    es: &[T; 6],
-) {
+fn stress_dir<T: Lane, const X: i32, const Y: i32, const Z: i32>(t: &mut [T; 6], es: &[T; 6]) {
     // Sym3 index of the diagonal of axis a and of the off-diagonal of axes (a, b).
     const fn diag(a: usize) -> usize {
         a
@@ -140,7 +134,7 @@ pub(super) fn stress_dir<T: Lane, const X: i32, const Y: i32, const Z: i32>(
 /// gm += M_o c (times d later), and for a single neighbour the direction sum cs += c of the
 /// M_p term (a pair's c and -c cancel).
 #[inline(always)]
-pub(super) fn force_dir<T: Lane, const X: i32, const Y: i32, const Z: i32>(
+fn force_dir<T: Lane, const X: i32, const Y: i32, const Z: i32>(
     gn: &mut [T; 3],
     gm: &mut [T; 3],
     cs: &mut [i32; 3],
@@ -159,10 +153,7 @@ pub(super) fn force_dir<T: Lane, const X: i32, const Y: i32, const Z: i32>(
 
 /// Normal part of a force pass term: gn += (du . c) c / |c|^2 (times k_n later).
 #[inline(always)]
-pub(super) fn normal_dir<T: Lane, const X: i32, const Y: i32, const Z: i32>(
-    gn: &mut [T; 3],
-    du: &[T; 3],
-) {
+fn normal_dir<T: Lane, const X: i32, const Y: i32, const Z: i32>(gn: &mut [T; 3], du: &[T; 3]) {
     let s = dot_c::<T, X, Y, Z>(du) * T::splat(inv_len2(X, Y, Z));
     if X != 0 {
         gn[0] += c::<T>(X) * s;
@@ -178,7 +169,7 @@ pub(super) fn normal_dir<T: Lane, const X: i32, const Y: i32, const Z: i32>(
 /// Force pass term of an opposite pair p + c, p - c: du = (u_+ - u_p) + (u_- - u_p) in the
 /// normal part, M_+ c - M_- c in the multi-body part.
 #[inline(always)]
-pub(super) fn force_pair<T: Lane, const X: i32, const Y: i32, const Z: i32>(
+fn force_pair<T: Lane, const X: i32, const Y: i32, const Z: i32>(
     gn: &mut [T; 3],
     gm: &mut [T; 3],
     du: &[T; 3],
@@ -209,13 +200,13 @@ macro_rules! each_pair {
 
 /// The full 3x3 of a symmetric [xx, yy, zz, yz, xz, xy].
 #[inline(always)]
-pub(super) fn sym_full<T: Lane>(s: &[T; 6]) -> [[T; 3]; 3] {
+fn sym_full<T: Lane>(s: &[T; 6]) -> [[T; 3]; 3] {
     [[s[0], s[5], s[4]], [s[5], s[1], s[3]], [s[4], s[3], s[2]]]
 }
 
 /// a s for a 3x3 `a` and a symmetric `s` (as `strain::times_sym`, term for term).
 #[inline(always)]
-pub(super) fn times_sym<T: Lane>(a: &[[T; 3]; 3], s: &Sym3) -> [[T; 3]; 3] {
+fn times_sym<T: Lane>(a: &[[T; 3]; 3], s: &Sym3) -> [[T; 3]; 3] {
     let b = sym_full(&s.map(T::splat));
     let mut g = [[T::splat(0.0); 3]; 3];
     for r in 0..3 {
@@ -228,7 +219,7 @@ pub(super) fn times_sym<T: Lane>(a: &[[T; 3]; 3], s: &Sym3) -> [[T; 3]; 3] {
 
 /// Symmetric part of a 3x3 (as `strain::sym_part`).
 #[inline(always)]
-pub(super) fn sym_part<T: Lane>(g: &[[T; 3]; 3]) -> [T; 6] {
+fn sym_part<T: Lane>(g: &[[T; 3]; 3]) -> [T; 6] {
     let half = T::splat(0.5);
     [
         g[0][0],
@@ -255,7 +246,7 @@ pub(super) fn sub<T: Lane>(a: &[T; 3], b: &[T; 3]) -> [T; 3] {
 }
 
 #[inline(always)]
-pub(super) fn add6<T: Lane>(a: &[T; 6], b: &[T; 6]) -> [T; 6] {
+fn add6<T: Lane>(a: &[T; 6], b: &[T; 6]) -> [T; 6] {
     [
         a[0] + b[0],
         a[1] + b[1],
@@ -273,7 +264,7 @@ pub(super) fn add6<T: Lane>(a: &[T; 6], b: &[T; 6]) -> [T; 6] {
 /// flags come from `Kernel::rebuild`, which sets direction bit k only when p + stride[k] lies
 /// inside the box; lanes of a group share their flags, so each lane's neighbour exists too.
 #[inline(always)]
-pub(super) fn pair<const CHECK: bool>(
+fn pair<const CHECK: bool>(
     p: usize,
     mask: u32,
     stride: &[isize; 18],
@@ -292,7 +283,7 @@ pub(super) fn pair<const CHECK: bool>(
 // operator is even in c, the multi-body term odd), which halves the work in the bulk.
 
 #[inline(always)]
-pub(super) unsafe fn plain_strain<T: Lane, S: Src<T, 3>, const CHECK: bool>(
+unsafe fn plain_strain<T: Lane, S: Src<T, 3>, const CHECK: bool>(
     u: &S,
     p: usize,
     mask: u32,
@@ -336,7 +327,7 @@ pub(super) unsafe fn plain_strain<T: Lane, S: Src<T, 3>, const CHECK: bool>(
 }
 
 #[inline(always)]
-pub(super) unsafe fn plain_stress<T: Lane, S: Src<T, 6>, const CHECK: bool>(
+unsafe fn plain_stress<T: Lane, S: Src<T, 6>, const CHECK: bool>(
     eps: &S,
     p: usize,
     mask: u32,
@@ -387,7 +378,7 @@ pub(super) fn plain_m<T: Lane>(t: &[T; 6], scale: f64, class: &FitClass) -> [T; 
 
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub(super) unsafe fn plain_force<T: Lane, U: Src<T, 3>, M: Src<T, 9>, const CHECK: bool>(
+unsafe fn plain_force<T: Lane, U: Src<T, 3>, M: Src<T, 9>, const CHECK: bool>(
     u: &U,
     m: &M,
     p: usize,
@@ -453,4 +444,55 @@ pub(super) unsafe fn plain_force<T: Lane, U: Src<T, 3>, M: Src<T, 9>, const CHEC
         f[r] = T::splat(kn) * gn[r] + T::splat(d) * (gm[r] + own);
     }
     f
+}
+
+/// The strain of a plain particle (or lane group) with neighbour mask `mask`.
+#[inline(always)]
+pub(super) unsafe fn strain<T: Lane, S: Src<T, 3>>(
+    u: &S,
+    p: usize,
+    mask: u32,
+    stride: &[isize; 18],
+    d: f64,
+    class: &FitClass,
+) -> [T; 6] {
+    if mask == FULL {
+        plain_strain::<T, S, false>(u, p, mask, stride, d, class)
+    } else {
+        plain_strain::<T, S, true>(u, p, mask, stride, d, class)
+    }
+}
+
+/// T_p of a plain particle (or lane group) with neighbour mask `mask`.
+#[inline(always)]
+pub(super) unsafe fn stress<T: Lane, S: Src<T, 6>>(
+    eps: &S,
+    p: usize,
+    mask: u32,
+    stride: &[isize; 18],
+) -> [T; 6] {
+    if mask == FULL {
+        plain_stress::<T, S, false>(eps, p, mask, stride)
+    } else {
+        plain_stress::<T, S, true>(eps, p, mask, stride)
+    }
+}
+
+/// The internal force of a plain particle (or lane group) with neighbour mask `mask`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub(super) unsafe fn force<T: Lane, U: Src<T, 3>, M: Src<T, 9>>(
+    u: &U,
+    m: &M,
+    p: usize,
+    mask: u32,
+    stride: &[isize; 18],
+    kn: f64,
+    d: f64,
+) -> [T; 3] {
+    if mask == FULL {
+        plain_force::<T, U, M, false>(u, m, p, mask, stride, kn, d)
+    } else {
+        plain_force::<T, U, M, true>(u, m, p, mask, stride, kn, d)
+    }
 }

@@ -37,7 +37,7 @@ mod field;
 mod generic;
 mod lane;
 mod stride;
-use field::{Aos, AosOut, Field, Soa, SoaOut};
+use field::{Aos, AosOut, Field, Out, Soa, SoaOut};
 pub(crate) use generic::Bonds;
 use generic::{generic_force, generic_stress};
 use lane::{F4, LANES};
@@ -332,8 +332,7 @@ struct StrainIn<'a> {
     ok: &'a [bool],
     u: &'a [[f64; 3]],
     u4: Soa<'a, 3>,
-    e_out: SoaOut<6>,
-    e_aos: AosOut<6>,
+    e_out: Out<6>,
 }
 
 /// The strain pass over particles first..end.
@@ -344,24 +343,15 @@ unsafe fn strain_chunk<const AOS: bool>(x: &StrainIn, first: usize, end: usize) 
     walk!(x.flags, x.classes, x.lanes, first, end,
         generic(p) => {
             let e = strain::strain_at(x.lat, x.fit, &x.inv[p], x.ok[p], x.u, p);
-            x.e_out.put(p, &e);
-            if AOS {
-                x.e_aos.put(p, &e);
-            }
+            x.e_out.put::<AOS>(p, &e);
         },
         group(p, mask, class) => {
             let e: [F4; 6] = stride::strain(&x.u4, p, mask, stride, d, class);
-            x.e_out.put4(p, &e);
-            if AOS {
-                x.e_aos.put4(p, &e);
-            }
+            x.e_out.put4::<AOS>(p, &e);
         },
         single(p, mask, class) => {
             let e: Sym3 = stride::strain(&Aos(x.u), p, mask, stride, d, class);
-            x.e_out.put(p, &e);
-            if AOS {
-                x.e_aos.put(p, &e);
-            }
+            x.e_out.put::<AOS>(p, &e);
         },
     );
 }
@@ -470,8 +460,10 @@ pub(crate) fn strains(
         ok,
         u,
         u4: Soa::of(u_soa),
-        e_out,
-        e_aos: AosOut::of(e_aos),
+        e_out: Out {
+            soa: e_out,
+            aos: AosOut::of(e_aos),
+        },
     };
     let (avx, aos) = (*avx2, *aos);
     (0..n.div_ceil(CHUNK)).into_par_iter().for_each(|c| {
@@ -596,8 +588,7 @@ struct StressIn<'a> {
     inv: &'a [Sym3],
     eps: Soa<'a, 6>,
     e_field: Field<'a, 6>,
-    m_out: SoaOut<9>,
-    m_aos: AosOut<9>,
+    m_out: Out<9>,
 }
 
 /// The stress pass over particles first..end.
@@ -609,26 +600,17 @@ unsafe fn stress_chunk<const AOS: bool>(x: &StressIn, first: usize, end: usize) 
         generic(p) => {
             let t = generic_stress(x.lat, x.bonds, x.ks, &x.e_field, p);
             let m = m_of(&t, &x.inv[p]);
-            x.m_out.put(p, &m);
-            if AOS {
-                x.m_aos.put(p, &m);
-            }
+            x.m_out.put::<AOS>(p, &m);
         },
         group(p, mask, class) => {
             let t: [F4; 6] = stride::stress(&x.eps, p, mask, stride);
             let m = plain_m(&t, scale, class);
-            x.m_out.put4(p, &m);
-            if AOS {
-                x.m_aos.put4(p, &m);
-            }
+            x.m_out.put4::<AOS>(p, &m);
         },
         single(p, mask, class) => {
             let t: Sym3 = stride::stress(&x.eps, p, mask, stride);
             let m = plain_m(&t, scale, class);
-            x.m_out.put(p, &m);
-            if AOS {
-                x.m_aos.put(p, &m);
-            }
+            x.m_out.put::<AOS>(p, &m);
         },
     );
 }
@@ -676,8 +658,10 @@ pub(crate) fn stress(k: &mut Kernel, lat: &Lattice, bonds: &Bonds, ks: f64, inv:
         } else {
             Field::Soa(Soa::of(e_soa))
         },
-        m_out,
-        m_aos: AosOut::of(m_aos),
+        m_out: Out {
+            soa: m_out,
+            aos: AosOut::of(m_aos),
+        },
     };
     let avx = *avx2;
     (0..n.div_ceil(CHUNK)).into_par_iter().for_each(|c| {

@@ -73,7 +73,7 @@ pub struct Model {
     f_ext: Vec<[f64; 3]>,
     /// No external force was ever set to anything but +0.0 (the step then skips reading them).
     f_ext_zero: bool,
-    /// The integrator's branch-free loop for chunks without prescribed DOFs (`set_fast_paths`).
+    /// The integrator's flat loop when undamped and without external forces (`set_fast_paths`).
     fast_integration: bool,
     /// Particle strains: scratch of the strain fits (`strains_of`). A kernel step keeps its
     /// strains in the kernel and leaves this as it was; every reader refits first.
@@ -567,8 +567,9 @@ impl Model {
     }
 
     /// The step's fast paths on or off: the kernel's lane groups of four particles, their AVX2
-    /// build (where the CPU has it), and the integrator's branch-free loop for chunks without
-    /// prescribed DOFs or damping. Each computes exactly what the plain path does; the tests
+    /// build (where the CPU has it), and the integrator's flat loop over a chunk's DOFs (when
+    /// undamped and no external force was set). Each computes exactly what the plain path
+    /// does; the tests
     /// check the results are the same bit for bit.
     #[doc(hidden)]
     pub fn set_fast_paths(&mut self, lanes: bool, avx2: bool, integration: bool) {
@@ -1447,7 +1448,7 @@ struct Integrate<'a> {
     f_ext: &'a [[f64; 3]],
     /// Every entry of `f_ext` is +0.0.
     f_ext_zero: bool,
-    /// Take the branch-free loop where a chunk allows it.
+    /// Take the flat loop when undamped and without external forces.
     fast: bool,
     mass: f64,
     dt: f64,
@@ -1549,25 +1550,6 @@ impl Integrate<'_> {
                             } else {
                                 w_ext += 0.0 * dt * (0.5 * (vnc[i] + vc[i]));
                             }
-                        }
-                    }
-                    return (w_ext, w_damp, bad);
-                }
-                if fast && !damped && kind.iter().all(|&k| k == 0) {
-                    // Every DOF of the chunk free and undamped: the arithmetic of the loop
-                    // below without its per-DOF branches.
-                    for k in 0..unc.len() {
-                        let p = c * CHUNK + k;
-                        let fi = fc[k];
-                        let (fe, up) = (&f_ext[p], &u[p]);
-                        for a in 0..3 {
-                            let v_old = vc[k][a];
-                            let vn = v_old + dt * (fi[a] + fe[a]) * inv_mass;
-                            w_ext += fe[a] * dt * (0.5 * (vn + v_old));
-                            let un = up[a] + dt * vn;
-                            bad |= !((un - up[a]).abs() <= limit);
-                            vnc[k][a] = vn;
-                            unc[k][a] = un;
                         }
                     }
                     return (w_ext, w_damp, bad);

@@ -135,3 +135,30 @@ impl<const N: usize> SoaOut<N> {
         }
     }
 }
+
+/// Where a pass writes a per-particle result: the component-major copy always, and the
+/// particle-major one too in the chunk functions built for it (`AOS`).
+#[derive(Clone, Copy)]
+pub(super) struct Out<const N: usize> {
+    pub(super) soa: SoaOut<N>,
+    pub(super) aos: AosOut<N>,
+}
+
+impl<const N: usize> Out<N> {
+    /// SAFETY: as `SoaOut::put` (and `AosOut::put` with AOS).
+    #[inline(always)]
+    pub(super) unsafe fn put<const AOS: bool>(&self, q: usize, x: &[f64; N]) {
+        self.soa.put(q, x);
+        if AOS {
+            self.aos.put(q, x);
+        }
+    }
+    /// SAFETY: as `SoaOut::put4` (and `AosOut::put4` with AOS).
+    #[inline(always)]
+    pub(super) unsafe fn put4<const AOS: bool>(&self, q: usize, x: &[F4; N]) {
+        self.soa.put4(q, x);
+        if AOS {
+            self.aos.put4(q, x);
+        }
+    }
+}

@@ -285,7 +285,13 @@ fn pmma_crack_runs_and_ascii_vtk_series() {
     );
     let v = num(&rows[0], "v_sim_m_s");
     assert!(v.is_finite() && v > 0.0, "v_sim = {v}");
-    let files = check_vtk(&out.join("vtk"), "rdf_0.03_", 3200, true);
+    // The defaults (README: the sweep's pick): two layers, fit `ultimate`, shear `off`.
+    let (_, extra) = csv(&out.join("pmma_extra.csv"));
+    assert_eq!(extra[0]["layers"], "2");
+    assert_eq!(extra[0]["fit_weight"], "ultimate");
+    assert_eq!(extra[0]["damaged_shear"], "off");
+    assert_eq!(rows[0]["particles"], "6400");
+    let files = check_vtk(&out.join("vtk"), "rdf_0.03_", 6400, true);
     assert!(files >= 3, "{files} VTK files");
     assert!(out.join("vtk/rdf_0.03_5.vtk").exists());
     assert_png(&out.join("tip_rdf.png"));
@@ -307,7 +313,10 @@ fn pmma_dynamic_precrack_runs_and_is_recorded() {
         assert_eq!(code, 0, "stdout:\n{stdout}\nstderr:\n{stderr}");
         let (_, r) = csv(&out.join("pmma.csv"));
         let (eh, er) = csv(&out.join("pmma_extra.csv"));
-        assert!(eh.ends_with(",precrack,negative_dissipation_pct"), "{eh}");
+        assert!(
+            eh.ends_with(",precrack,negative_dissipation_pct,damaged_shear"),
+            "{eh}"
+        );
         assert_eq!(er[0]["precrack"], pc);
         let created = num(&er[0], "negative_dissipation_pct");
         assert!((0.0..1.0).contains(&created), "{pc}: created {created} %");
@@ -474,6 +483,27 @@ fn sweep_delta2_is_one_value_for_every_spacing() {
     let (code, _, stderr) = run(&[&base[..], &["--fit-weight", "bogus"]].concat());
     assert_ne!(code, 0);
     assert!(stderr.contains("--fit-weight"), "{stderr}");
+    // And its shear rule: the default (off) and the paper's (same) give different runs.
+    let speed = |extra: &[&str]| {
+        let (code, stdout, stderr) = run(&[&base[..], extra].concat());
+        assert_eq!(code, 0, "{stdout}\n{stderr}");
+        let (_, rows) = csv(&dir.join("sweep.csv"));
+        let r = rows
+            .iter()
+            .find(|r| r["spacing_mm"] == "0.1")
+            .unwrap()
+            .clone();
+        num(&r, "v_sim_m_s")
+    };
+    let (v_off, v_same) = (speed(&[]), speed(&["--damaged-shear", "same"]));
+    assert!(
+        v_off.is_finite() && v_same.is_finite() && v_off != v_same,
+        "{v_off} vs {v_same}"
+    );
+    assert_eq!(speed(&["--damaged-shear", "off"]), v_off);
+    let (code, _, stderr) = run(&[&base[..], &["--damaged-shear", "bogus"]].concat());
+    assert_ne!(code, 0);
+    assert!(stderr.contains("--damaged-shear"), "{stderr}");
 }
 
 /// `dlsm calibrate` on a small plate: it starts at the paper's parameters, keeps the best
@@ -531,10 +561,14 @@ fn calibrate_records_evaluations_and_keeps_the_best() {
         .lines()
         .find(|l| l.starts_with("best of 5 evaluations"))
         .expect("best line");
-    assert!(
-        line.contains(&format!("residual {best:.2} %")),
-        "{line} vs {best}"
-    );
+    // The line prints the residual to 2 decimals, the CSV to more: compare as numbers.
+    let printed: f64 = line
+        .split("residual ")
+        .nth(1)
+        .and_then(|t| t.split(' ').next())
+        .and_then(|t| t.parse().ok())
+        .expect("residual on the best line");
+    assert!((printed - best).abs() <= 0.0051, "{line} vs {best}");
     // The residual is the RMS of the two relative errors it lists.
     let r0 = &rows[0];
     let e = |v: f64, w: f64| v / (675.0 * (1.0 - 1000.0 / w)) - 1.0;

@@ -39,7 +39,8 @@ options:
   --law ri|rdp|rdf|all        cohesive law(s) (comma list allowed; default all)
   --delta MM[,MM...]          loads Delta in mm (default 0.06,0.08,0.10,0.12,0.14,0.16)
   --spacing-mm D              particle spacing (default 0.1)
-  --layers N                  particle layers through the thickness (default 1)
+  --layers N                  particle layers through the thickness (default 2: within 3 % of
+                              the paper's 10 for RD-F, see the README; the paper: 10)
   --out DIR                   output folder (default out)
   --threads N                 threads per run (default: all cores)
   --quiet                     no progress on stderr
@@ -49,10 +50,11 @@ options:
                               paper's u 'represents the norm of u'), or the normal elongation
   --damaged-shear same|squared|off
                               a softening bond's shear spring: scaled like its normal one
-                              (same, default), once more by its damage when k_s < 0 (squared),
-                              or none once the bond leaves phase I when k_s < 0 (off: keeps
-                              several layers stable; energy-honest with only the crack plane
-                              breakable, not with every bond: see the README)
+                              (same: the paper's), once more by its damage when k_s < 0
+                              (squared), or none once the bond leaves phase I when k_s < 0
+                              (off, default: keeps several layers stable; energy-honest with
+                              only the crack plane breakable, not with every bond, where same
+                              is not either: see the README)
   --breakable paper|plane|all bonds that may break: the paper's choice (crack plane up to 0.14 mm,
                               all at 0.16 mm), the crack plane, or all (default paper)
   --precrack static|dynamic   when the pre-crack is cut: before the static preload (static,
@@ -65,9 +67,9 @@ options:
                               (default), the paper's Eq. 8 as printed, or the two-body spring
   --fit-weight binary|fade|ultimate
                               a damaged bond's weight in the strain fit: 1 until it breaks
-                              (binary, default: the paper's), its damaged-secant ratio (fade),
-                              or 1 until it passes the static u*, where only the rate boost
-                              holds it (ultimate)
+                              (binary: the paper's), its damaged-secant ratio (fade), or 1
+                              until it passes the static u*, where only the rate boost holds
+                              it (ultimate, default)
   --fit-update refit|freeze   what the fit does when a weight drops (default freeze)
   --window-mm A,B             tip window of the speed fit, mm from the left edge
                               (default 0.25 and 0.875 of the length: 8,28 on the paper's plate)
@@ -345,12 +347,24 @@ fn law_variable_option(o: &Opts) -> std::result::Result<LawVariable, String> {
 
 /// `--fit-weight binary|fade|ultimate` (default binary).
 fn fit_weight_option(o: &Opts) -> std::result::Result<dlsm::FitWeight, String> {
-    match o.str("fit-weight", "binary") {
+    match o.str("fit-weight", pmma::DEFAULT_FIT_WEIGHT) {
         "binary" => Ok(dlsm::FitWeight::Binary),
         "fade" => Ok(dlsm::FitWeight::Fade),
         "ultimate" => Ok(dlsm::FitWeight::Ultimate),
         other => Err(format!(
             "--fit-weight must be binary, fade or ultimate, got `{other}`"
+        )),
+    }
+}
+
+/// `--damaged-shear same|squared|off` (default same).
+fn damaged_shear_option(o: &Opts) -> std::result::Result<DamagedShear, String> {
+    match o.str("damaged-shear", pmma::DEFAULT_DAMAGED_SHEAR) {
+        "same" => Ok(DamagedShear::SameRatio),
+        "squared" => Ok(DamagedShear::NegativeSquared),
+        "off" => Ok(DamagedShear::NegativeOff),
+        other => Err(format!(
+            "--damaged-shear must be same, squared or off, got `{other}`"
         )),
     }
 }
@@ -406,7 +420,7 @@ mod pmma {
     use dlsm::report::{self, FieldGrid, Run};
     use dlsm::scene::{self, Event, PmmaConfig, PmmaResult, TimeStep};
     use dlsm::vtk;
-    use dlsm::{DamagedShear, ErrorKind, FitUpdate, LawKind};
+    use dlsm::{ErrorKind, FitUpdate, LawKind};
     use std::fs::{self, OpenOptions};
     use std::io::Write;
     use std::path::{Path, PathBuf};
@@ -415,10 +429,20 @@ mod pmma {
     /// Particle spacing (mm). 0.2 mm is not possible with the paper's delta2 (Eqs. 12-14 have
     /// no solution); with the sweep's delta2 rule RD-F runs 60-80 % faster there.
     pub const DEFAULT_SPACING_MM: f64 = 0.1;
-    /// Particle layers through the thickness. Two layers would be the cheapest within 3 % of the
-    /// paper's 10 for RD-F at Delta = 0.10 mm (-2.9 %; one layer is -11 %), but with them every
-    /// RD-P run goes unstable (README): one layer, where every run of every law ends ok.
-    pub const DEFAULT_LAYERS: usize = 1;
+    /// Particle layers through the thickness: the cheapest within 3 % of the paper's 10 for
+    /// RD-F at Delta = 0.10 mm, with the fit and shear rules below (README, `dlsm sweep`). One
+    /// layer, with z held, is a different, stiffer lattice: it agrees with Eq. 1 only by a
+    /// cancellation.
+    pub const DEFAULT_LAYERS: usize = 2;
+    /// A damaged bond's weight in the strain fit: `ultimate` takes it out once it passes the
+    /// static u* (only the rate boost holds it then); with the paper's `binary` an opening of
+    /// several u* counts as strain and more than one layer runs away (README).
+    pub const DEFAULT_FIT_WEIGHT: &str = "ultimate";
+    /// A softening bond's negative shear spring: `off` drops it when the bond leaves phase I.
+    /// With the paper's `same` it turns the bond's shear stiffness negative and more than one
+    /// layer runs away at the highest loads (README). Energy-honest with only the crack plane
+    /// breakable; with every bond breakable it creates energy, as `same` does.
+    pub const DEFAULT_DAMAGED_SHEAR: &str = "off";
     /// Time step as a fraction of the lattice's critical step.
     pub const DEFAULT_DT_FRAC: f64 = 0.9;
     /// The paper's six loads (mm).
@@ -644,16 +668,7 @@ mod pmma {
             return Err("--max-time-us must be positive".into());
         }
         let law_variable = super::law_variable_option(&o)?;
-        let damaged_shear = match o.str("damaged-shear", "same") {
-            "same" => DamagedShear::SameRatio,
-            "squared" => DamagedShear::NegativeSquared,
-            "off" => DamagedShear::NegativeOff,
-            other => {
-                return Err(format!(
-                    "--damaged-shear must be same, squared or off, got `{other}`"
-                ))
-            }
-        };
+        let damaged_shear = super::damaged_shear_option(&o)?;
         let breakable = super::breakable_option(&o)?;
         let precrack = super::precrack_option(&o)?;
         let fit_weight = super::fit_weight_option(&o)?;
@@ -757,10 +772,11 @@ mod pmma {
         report::write_csv(&extra, report::PMMA_EXTRA_HEADER, std::iter::empty())?;
         let names = (
             o.str("law-variable", "norm").to_string(),
-            o.str("fit-weight", "binary").to_string(),
+            o.str("fit-weight", DEFAULT_FIT_WEIGHT).to_string(),
             o.str("fit-update", "freeze").to_string(),
             o.str("breakable", "paper").to_string(),
             o.str("precrack", "static").to_string(),
+            o.str("damaged-shear", DEFAULT_DAMAGED_SHEAR).to_string(),
         );
 
         println!("{TABLE_HEADER}");
@@ -856,6 +872,7 @@ mod pmma {
                     fit_update: names.2.clone(),
                     breakable: names.3.clone(),
                     precrack: names.4.clone(),
+                    damaged_shear: names.5.clone(),
                 };
                 println!("{}", row_table(&run));
                 let _ = std::io::stdout().flush();

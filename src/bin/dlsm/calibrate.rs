@@ -24,11 +24,12 @@ counts as -100 %. Prints every evaluation, then the best parameters, their resid
 options:
   --delta MM[,MM...]          loads (default 0.06,0.08,0.10,0.12,0.14,0.16)
   --spacing-mm D              spacing (default 0.1)
-  --layers N                  layers (default 1)
+  --layers N                  layers (default 2, as dlsm pmma)
   --dt-frac F                 time step as a fraction of critical (default 0.9)
   --law-variable norm|normal  the law's u (default norm, as dlsm pmma)
-  --fit-weight binary|fade|ultimate   a damaged bond's weight in the strain fit (default binary,
-                              as dlsm pmma)
+  --fit-weight binary|fade|ultimate   a damaged bond's weight in the strain fit (default
+                              ultimate, as dlsm pmma)
+  --damaged-shear same|squared|off    a softening bond's shear spring (default off, as dlsm pmma)
   --evals N                   evaluation budget (default 40)
   --start U,K,ETA,XI          starting point (default 40,5,4,0.2)
   --threads N                 threads per run (default 1)
@@ -215,6 +216,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
             "dt-frac",
             "law-variable",
             "fit-weight",
+            "damaged-shear",
             "evals",
             "start",
             "threads",
@@ -233,7 +235,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
     }
     let mut base = PmmaConfig::paper(LawKind::RdF, 1e-4);
     base.spacing = o.f64("spacing-mm", 0.1)? * 1e-3;
-    base.layers = o.usize("layers", 1)?;
+    base.layers = o.usize("layers", super::pmma::DEFAULT_LAYERS)?;
     let frac = o.f64("dt-frac", 0.9)?;
     if !(frac > 0.0 && frac <= 1.0) {
         return Err("--dt-frac must lie in (0, 1]".into());
@@ -241,6 +243,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
     base.dt = TimeStep::FractionOfCritical(frac);
     base.law_variable = super::law_variable_option(&o)?;
     base.fit_weight = super::fit_weight_option(&o)?;
+    base.damaged_shear = super::damaged_shear_option(&o)?;
     base.threads = o.usize("threads", 1)?;
     base.max_time = o.f64("max-time-us", 250.0)? * 1e-6;
     super::plate_options(&o, &mut base)?;

@@ -25,8 +25,10 @@ options:
                               step (default 0.01,0.02,0.9crit)
   --law-variable normal|norm  the law's u (default norm, as dlsm pmma)
   --fit-weight binary|fade|ultimate
-                              a damaged bond's weight in the strain fit (default binary, as
+                              a damaged bond's weight in the strain fit (default ultimate, as
                               dlsm pmma)
+  --damaged-shear same|squared|off
+                              a softening bond's shear spring (default off, as dlsm pmma)
   --tolerance-pct P           accuracy asked of the cheapest configuration (default 3)
   --delta2 X                  one delta_2 for every spacing instead of the rule below, so a
                               series in d changes d alone (where Eqs. 12-14 need a larger
@@ -232,6 +234,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
             "tolerance-pct",
             "delta2",
             "fit-weight",
+            "damaged-shear",
             "max-time-us",
             "out",
             "max-particles-all",
@@ -263,6 +266,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
     let dts = parse_dt(o.str("dt", "0.01,0.02,0.9crit"))?;
     let law_variable = super::law_variable_option(&o)?;
     let fit_weight = super::fit_weight_option(&o)?;
+    let damaged_shear = super::damaged_shear_option(&o)?;
     let tol = o.f64("tolerance-pct", 3.0)?;
     // One delta_2 for every spacing (where Eqs. 12-14 allow it), so a series in d changes
     // nothing but d.
@@ -337,6 +341,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
                     cfg.max_time = max_time;
                     cfg.law_variable = law_variable;
                     cfg.fit_weight = fit_weight;
+                    cfg.damaged_shear = damaged_shear;
                     if let Some(x) = delta2 {
                         cfg.delta2 = x;
                     }
@@ -540,6 +545,26 @@ pub fn main(args: &[String]) -> Result<(), String> {
             errs.iter().map(|e| format!("{e:+.2}")).collect::<Vec<_>>().join(", ")
         ),
         None => println!("no configuration is within {tol} % of the finest run at every load"),
+    }
+    // And load by load: at 0.16 mm the runs are chaotic (link-ups), so no configuration may
+    // meet the tolerance there while one does at the other loads.
+    if deltas.len() > 1 {
+        for &delta_mm in &deltas {
+            let cheapest = rows
+                .iter()
+                .filter(|r| r.delta == delta_mm && r.err_finest.abs() <= tol)
+                .min_by(|a, b| a.wall_s.total_cmp(&b.wall_s));
+            match cheapest {
+                Some(r) => println!(
+                    "cheapest within {tol} % of the finest run at {delta_mm} mm: d {} mm, {} layers, \
+                     dt {}: {:.1} s, error {:+.2} %",
+                    r.spacing, r.layers, r.dt_label, r.wall_s, r.err_finest
+                ),
+                None => println!(
+                    "no configuration is within {tol} % of the finest run at {delta_mm} mm"
+                ),
+            }
+        }
     }
 
     // Observed orders, at each load: in dt over the fixed steps of one (d, layers), in d over

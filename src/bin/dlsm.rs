@@ -345,7 +345,7 @@ fn law_variable_option(o: &Opts) -> std::result::Result<LawVariable, String> {
     }
 }
 
-/// `--fit-weight binary|fade|ultimate` (default binary).
+/// `--fit-weight binary|fade|ultimate` (default `pmma::DEFAULT_FIT_WEIGHT`).
 fn fit_weight_option(o: &Opts) -> std::result::Result<dlsm::FitWeight, String> {
     match o.str("fit-weight", pmma::DEFAULT_FIT_WEIGHT) {
         "binary" => Ok(dlsm::FitWeight::Binary),
@@ -357,7 +357,7 @@ fn fit_weight_option(o: &Opts) -> std::result::Result<dlsm::FitWeight, String> {
     }
 }
 
-/// `--damaged-shear same|squared|off` (default same).
+/// `--damaged-shear same|squared|off` (default `pmma::DEFAULT_DAMAGED_SHEAR`).
 fn damaged_shear_option(o: &Opts) -> std::result::Result<DamagedShear, String> {
     match o.str("damaged-shear", pmma::DEFAULT_DAMAGED_SHEAR) {
         "same" => Ok(DamagedShear::SameRatio),
@@ -427,7 +427,7 @@ mod pmma {
 
     // ---- defaults, from `dlsm sweep` (README, Performance) ----------------------------------
     /// Particle spacing (mm). 0.2 mm is not possible with the paper's delta2 (Eqs. 12-14 have
-    /// no solution); with the sweep's delta2 rule RD-F runs 60-80 % faster there.
+    /// no solution); with the sweep's delta2 rule RD-F runs 80-100 % faster there.
     pub const DEFAULT_SPACING_MM: f64 = 0.1;
     /// Particle layers through the thickness: the cheapest within 3 % of the paper's 10 for
     /// RD-F at Delta = 0.10 mm, with the fit and shear rules below (README, `dlsm sweep`). One

@@ -618,3 +618,41 @@ fn calibrate_takes_the_fit_weight() {
         "ultimate {pu} and binary {pb} should differ"
     );
 }
+
+/// A load whose finest configuration was skipped (every bond breakable above
+/// `--max-particles-all`) says so: its errors are against a coarser run.
+#[test]
+fn sweep_notes_a_skipped_finest_configuration() {
+    let dir = tmpdir("sweep_skipped");
+    let d = dir.to_str().unwrap();
+    // The paper's plate at 0.2 mm: 12,800 particles a layer, so two layers exceed 20,000.
+    let args = [
+        "sweep",
+        "--delta",
+        "0.16",
+        "--spacing-mm",
+        "0.2",
+        "--layers",
+        "1,2",
+        "--dt",
+        "0.9crit",
+        "--max-particles-all",
+        "20000",
+        "--out",
+        d,
+        "--quiet",
+    ];
+    let (code, stdout, stderr) = run(&args);
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    let (_, rows) = csv(&dir.join("sweep.csv"));
+    let status = |l: &str| rows.iter().find(|r| r["layers"] == l).unwrap()["status"].clone();
+    assert_eq!(status("1"), "ok");
+    assert_eq!(status("2"), "skipped");
+    assert!(
+        stdout.contains("finest run at 0.16 mm: d 0.2 mm, 1 layers")
+            && stdout.contains(
+                "note: at 0.16 mm the finest configuration, d 0.2 mm with 2 layers, has no result (status skipped)"
+            ),
+        "{stdout}"
+    );
+}

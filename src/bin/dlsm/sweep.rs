@@ -487,6 +487,22 @@ pub fn main(args: &[String]) -> Result<(), String> {
                 "finest run at {delta_mm} mm: d {} mm, {} layers, dt {}: v = {:.1} m/s",
                 fr.spacing, fr.layers, fr.dt_label, fr.v_sim
             );
+            // A finer configuration that was skipped or failed leaves a weaker reference.
+            let planned = rows
+                .iter()
+                .filter(|r| r.delta == delta_mm && r.status != "infeasible")
+                .min_by(|a, b| {
+                    a.spacing
+                        .total_cmp(&b.spacing)
+                        .then(b.layers.cmp(&a.layers))
+                });
+            if let Some(p) = planned.filter(|p| (p.spacing, p.layers) != (fr.spacing, fr.layers)) {
+                println!(
+                    "note: at {delta_mm} mm the finest configuration, d {} mm with {} layers, \
+                     has no result (status {}): errors there are against the run above",
+                    p.spacing, p.layers, p.status
+                );
+            }
         }
     }
     let csv = out.join("sweep.csv");

@@ -465,17 +465,17 @@ pub fn main(args: &[String]) -> Result<(), String> {
     }
 
     // Errors against the finest run of each load.
-    let dt_rank = |r: &Row| r.dt;
+    // Finer first: smaller spacing, then more layers.
+    let finer = |a: &Row, b: &Row| {
+        a.spacing
+            .total_cmp(&b.spacing)
+            .then(b.layers.cmp(&a.layers))
+    };
     for &delta_mm in &deltas {
         let finest = rows
             .iter()
             .filter(|r| r.delta == delta_mm && r.status == "ok" && r.v_sim.is_finite())
-            .min_by(|a, b| {
-                a.spacing
-                    .total_cmp(&b.spacing)
-                    .then(b.layers.cmp(&a.layers))
-                    .then(dt_rank(a).total_cmp(&dt_rank(b)))
-            })
+            .min_by(|a, b| finer(a, b).then(a.dt.total_cmp(&b.dt)))
             .cloned();
         if let Some(fr) = finest {
             for r in rows.iter_mut().filter(|r| r.delta == delta_mm) {
@@ -491,11 +491,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
             let planned = rows
                 .iter()
                 .filter(|r| r.delta == delta_mm && r.status != "infeasible")
-                .min_by(|a, b| {
-                    a.spacing
-                        .total_cmp(&b.spacing)
-                        .then(b.layers.cmp(&a.layers))
-                });
+                .min_by(|a, b| finer(a, b));
             if let Some(p) = planned.filter(|p| (p.spacing, p.layers) != (fr.spacing, fr.layers)) {
                 println!(
                     "note: at {delta_mm} mm the finest configuration, d {} mm with {} layers, \

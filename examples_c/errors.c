@@ -123,6 +123,10 @@ static void lattice_cases(void) {
            "set_material_bad_alpha_convention");
     expect(dlsm_lattice_set_shear_model(lat, -1), DLSM_STATUS_INVALID_ARGUMENT,
            "set_shear_model_bad_enum");
+    expect(dlsm_lattice_set_damaged_shear(lat, 3), DLSM_STATUS_INVALID_ARGUMENT,
+           "set_damaged_shear_bad_enum");
+    expect(dlsm_lattice_energy_created(lat, NULL), DLSM_STATUS_NULL_ARGUMENT,
+           "energy_created_null_out");
     if (!setup_ok(dlsm_lattice_critical_dt(lat, &dt_crit), "dlsm_lattice_critical_dt")) goto done;
     expect(dlsm_lattice_set_dt(lat, 2.0 * dt_crit), DLSM_STATUS_INVALID_ARGUMENT,
            "set_dt_above_critical");

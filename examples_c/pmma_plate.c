@@ -1,14 +1,16 @@
 /* pmma_plate.c: one load of the paper's PMMA strip test through the C API, twice: stage by
  * stage with the lattice functions (what a host that drives the run itself would do), then in
- * one call with dlsm_pmma_run. Both follow the same recipe, so their crack speeds agree.
+ * one call with dlsm_pmma_run. Both follow the same recipe, so their crack speeds agree (within
+ * a few per cent, below).
  *
  * The scene at a small resolution: RD-F, Delta = 0.03e-3 m on an 8e-3 x 4e-3 m plate, one
  * layer at d = 1e-4 m (80 x 40 particles), a 1e-3 m edge crack. The stored energy per unit
  * crack area is W = 2 E Delta^2 / h = 1390 N/m (Eq. 17), the paper's lowest load (its
  * Delta = 0.06e-3 m on a 16e-3 m plate); the paper's Delta on this half-height plate would
- * strain it past the failure strain. Time step 0.9 x critical, speed window 2e-3 .. 7e-3 m,
- * at most 100e-6 s simulated (the crack runs at about 74 m/s here and reaches the far edge
- * after about 87e-6 s).
+ * strain it past the failure strain. The strain-fit and damaged-shear rules of `dlsm pmma`
+ * (DLSM_FIT_WEIGHT_ULTIMATE, DLSM_DAMAGED_SHEAR_OFF). Time step 0.9 x critical, speed window
+ * 2e-3 .. 7e-3 m, at most 100e-6 s simulated (the crack runs at about 220 m/s here and
+ * reaches the far edge after about 32e-6 s).
  *
  * By hand: dlsm_pmma_build -> fracture off -> static solve (tol 1e-8, 50000 iterations) ->
  * dt = 0.9 x critical -> fracture on -> steps in blocks of 10; after each block the new broken
@@ -20,14 +22,20 @@
  *   particles = <n> bonds = <n> y_mid_m = <y> dt_s = <dt>
  *   static_iterations = <n> residual = <r> steps = <n> samples = <n> tip_mm = <final tip>
  *     v_c_m_s = <speed by hand>
+ *   stored_J = <strain energy after the static stage> created_J = <dlsm_lattice_energy_created>
+ *     created_pct = <100 created / stored>
  *   v_run_m_s = <speed of dlsm_pmma_run> status = <ok|unstable|runaway|timeout|short>
  *     run_steps = <n> final_tip_mm = <x> v_exp_m_s = <Eq. 1> w_eq17_N_m = <W>
  *     energy_error_pct = <x> arrested = <0|1>
  *   rel_diff = <|v_c - v_run| / v_run>
- * after "check refusals: ok" (an elastic law, a bad dlsm_pmma_breakable and a wrong struct_size
- * are refused, outputs untouched).
- * and "pmma_plate: OK" when both speeds are finite, positive and within 5 % of each other and
- * dlsm_pmma_run ended with status ok (the two runs take the same steps: the speeds are equal). */
+ * after "check refusals: ok" (an elastic law, a bad dlsm_pmma_breakable, dlsm_pmma_precrack,
+ * dlsm_fit_weight or dlsm_damaged_shear and a wrong struct_size are refused, outputs untouched).
+ * and "pmma_plate: OK" when both speeds are finite, positive and within 5 % of each other,
+ * dlsm_pmma_run ended with status ok, and the energy created (the negative shear springs that
+ * DLSM_DAMAGED_SHEAR_OFF drops) is >= 0 and below 10 % of the stored energy. The two speeds
+ * differ by a few per cent (2.8 % with these rules, 1.1 % with the paper's BINARY + SAME):
+ * their static stages agree only to the solver's tolerance (dlsm_pmma_run solves at a
+ * reference load and scales the field), and the crack's path amplifies such differences. */
 #include "dlsm.h"
 #include <math.h>
 #include <stdio.h>
@@ -99,6 +107,7 @@ int main(void) {
     uint64_t cursor = 0, steps = 0;
     double y_mid = 0.0, residual = 0.0, dt_crit = 0.0, dt = 0.0, x_max = -INFINITY;
     double x_end, tip = crack, t = 0.0, last_advance_t = 0.0, v_c, v_run, rel_diff;
+    double stored = 0.0, created = -1.0;
     int ok = 1;
 
     /* Refusals first: an elastic law never breaks; a bad enum; a result of another size. */
@@ -114,6 +123,11 @@ int main(void) {
     }
     if (dlsm_pmma_config_set_precrack(cfg, 2) != DLSM_STATUS_INVALID_ARGUMENT) {
         fprintf(stderr, "pmma_plate: precrack = 2 was not refused\n");
+        goto fail;
+    }
+    if (dlsm_pmma_config_set_fit_weight(cfg, 3) != DLSM_STATUS_INVALID_ARGUMENT ||
+        dlsm_pmma_config_set_damaged_shear(cfg, 3) != DLSM_STATUS_INVALID_ARGUMENT) {
+        fprintf(stderr, "pmma_plate: fit weight 3 or damaged shear 3 was not refused\n");
         goto fail;
     }
     res.struct_size = sizeof res - 1;
@@ -132,6 +146,9 @@ int main(void) {
     CHECK(dlsm_pmma_config_set_dt_fraction(cfg, dt_fraction));
     CHECK(dlsm_pmma_config_set_max_time(cfg, max_time));
     CHECK(dlsm_pmma_config_set_threads(cfg, 1));
+    CHECK(dlsm_pmma_config_set_precrack(cfg, DLSM_PMMA_PRECRACK_STATIC));
+    CHECK(dlsm_pmma_config_set_fit_weight(cfg, DLSM_FIT_WEIGHT_ULTIMATE));
+    CHECK(dlsm_pmma_config_set_damaged_shear(cfg, DLSM_DAMAGED_SHEAR_OFF));
 
     /* ---- stage by stage ---- */
     CHECK(dlsm_pmma_build(cfg, &lat, &y_mid));
@@ -150,6 +167,7 @@ int main(void) {
     /* Static preload with fracture off, then the dynamic stage. */
     CHECK(dlsm_lattice_set_fracture(lat, 0));
     CHECK(dlsm_lattice_static_solve(lat, 1e-8, 50000, &iterations, &residual));
+    CHECK(dlsm_lattice_energy_audit(lat, NULL, &stored, NULL, NULL, NULL));
     CHECK(dlsm_lattice_critical_dt(lat, &dt_crit));
     CHECK(dlsm_lattice_set_dt(lat, dt_fraction * dt_crit));
     CHECK(dlsm_lattice_get_dt(lat, &dt));
@@ -204,6 +222,9 @@ int main(void) {
     printf("static_iterations = %zu residual = %.3e steps = %llu samples = %zu tip_mm = %.4f "
            "v_c_m_s = %.4f\n",
            iterations, residual, (unsigned long long)steps, n_samples, 1e3 * tip, v_c);
+    CHECK(dlsm_lattice_energy_created(lat, &created));
+    printf("stored_J = %.6e created_J = %.6e created_pct = %.4f\n", stored, created,
+           100.0 * created / stored);
     dlsm_lattice_free(lat);
     lat = NULL;
 
@@ -224,6 +245,11 @@ int main(void) {
     } else if (!(rel_diff <= 0.05)) {
         fprintf(stderr, "pmma_plate: v_c = %g m/s and v_run = %g m/s differ by more than 5 %%\n",
                 v_c, v_run);
+        ok = 0;
+    }
+    /* The dropped negative shear springs of DLSM_DAMAGED_SHEAR_OFF release a little energy. */
+    if (!(stored > 0.0 && created >= 0.0 && created < 0.1 * stored)) {
+        fprintf(stderr, "pmma_plate: created %g J against %g J stored\n", created, stored);
         ok = 0;
     }
     if (res.status != DLSM_PMMA_STATUS_OK) {

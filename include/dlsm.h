@@ -84,6 +84,31 @@ enum dlsm_bc_kind
 typedef int32_t dlsm_bc_kind;
 #endif // __cplusplus
 
+// How a damaged bond's shear spring follows its damage when k_s < 0 (nu > 0.25)
+// (`dlsm_lattice_set_damaged_shear`, `dlsm_pmma_config_set_damaged_shear`). With k_s >= 0
+// every rule is `DLSM_DAMAGED_SHEAR_SAME`. Functions take it as an `int32_t` and refuse other
+// values.
+enum dlsm_damaged_shear
+#ifdef __cplusplus
+  : int32_t
+#endif // __cplusplus
+ {
+  // The library's default (the paper's): the shear force is scaled by the same ratio
+  // f / (k_n u) as the normal force. With k_s < 0 a softening bond then has a negative
+  // shear stiffness; with every bond breakable and more than one layer this runs away.
+  DLSM_DAMAGED_SHEAR_SAME = 0,
+  // Scaled once more by the damage ratio d = k_sec / k_n (shear ~ d^2): an experiment.
+  DLSM_DAMAGED_SHEAR_SQUARED = 1,
+  // The bond drops its shear spring when it leaves phase I (the default of `dlsm pmma`).
+  // Stable where `SAME` runs away, but the negative shear energy it held, 1/2 |k_s| |u_s|^2,
+  // is released without work (`dlsm_lattice_energy_created` counts it): a bond that then
+  // breaks pays it back from its fracture work, one that never breaks does not.
+  DLSM_DAMAGED_SHEAR_OFF = 2,
+};
+#ifndef __cplusplus
+typedef int32_t dlsm_damaged_shear;
+#endif // __cplusplus
+
 // What the strain fit does with the weight a bond loses (`dlsm_lattice_set_fit_update`).
 // Functions take it as an `int32_t` and refuse other values.
 enum dlsm_fit_update
@@ -184,6 +209,24 @@ enum dlsm_pmma_breakable
 };
 #ifndef __cplusplus
 typedef int32_t dlsm_pmma_breakable;
+#endif // __cplusplus
+
+// When the PMMA plate's pre-crack is cut (`dlsm_pmma_config_set_precrack`). Functions take it
+// as an `int32_t` and refuse other values.
+enum dlsm_pmma_precrack
+#ifdef __cplusplus
+  : int32_t
+#endif // __cplusplus
+ {
+  // Before the static preload (the default): the preload meets the crack, and the bonds at
+  // its tip start the dynamic stage loaded by the linear lattice's singular field.
+  DLSM_PMMA_PRECRACK_STATIC = 0,
+  // The intact plate is preloaded and the crack is cut at t = 0
+  // (`dlsm_lattice_cut_rectangle_loaded`), as a strip experiment seeds its crack.
+  DLSM_PMMA_PRECRACK_DYNAMIC = 1,
+};
+#ifndef __cplusplus
+typedef int32_t dlsm_pmma_precrack;
 #endif // __cplusplus
 
 // How a PMMA run ended (`dlsm_pmma_result.status`). Physics, not an API error: a run with any
@@ -444,6 +487,11 @@ dlsm_status dlsm_lattice_set_law_variable(dlsm_lattice *lat, int32_t variable);
 // Takes effect from the next step.
 dlsm_status dlsm_lattice_set_fit_weight(dlsm_lattice *lat, int32_t weight);
 
+// Choose how a damaged bond's shear spring follows its damage when k_s < 0 (`mode`: a
+// `dlsm_damaged_shear`; default `DLSM_DAMAGED_SHEAR_SAME`). Takes effect from the next step;
+// a bond already past phase I follows the new rule from then on.
+dlsm_status dlsm_lattice_set_damaged_shear(dlsm_lattice *lat, int32_t mode);
+
 // Choose what the strain fit does with the weight a bond loses (`update`: a
 // `dlsm_fit_update`). The default is `DLSM_FIT_UPDATE_FREEZE` (the lost part of the bond's
 // relative displacement stays in the fit, frozen: continuous strains, no energy created);
@@ -572,6 +620,18 @@ dlsm_status dlsm_lattice_energy_audit(dlsm_lattice *lat,
                                       double *dissipated,
                                       double *external_work,
                                       double *damping_work);
+
+// Energy the law bonds created since the lattice was built (J, >= 0) into `*created`
+// (required): for each bond and step, the negative part of its dissipation increment (work
+// done on it over the step less the change of what it stores), summed. The energy audit
+// cannot show it (a law bond's dissipation is defined as its work less what it stores). An
+// energy-honest law gives 0; the time integration adds a little with a rate-dependent law
+// (the step in which a bond on the rate-boosted envelope starts to unload). With k_s < 0 it
+// counts the negative shear energy a damaged bond's shear spring releases as it fades
+// (`DLSM_DAMAGED_SHEAR_SAME`) or is dropped (`DLSM_DAMAGED_SHEAR_OFF`), at the moment it is
+// released, even when the bond pays it back later from its fracture work. Unstable steps
+// that were rolled back still count.
+dlsm_status dlsm_lattice_energy_created(const dlsm_lattice *lat, double *created);
 
 // Create a simple-cubic box of `nx` x `ny` x `nz` particles (each >= 1) at spacing `spacing`
 // (m, finite, > 0), 18 neighbours per interior particle (3 axial bonds at d, 6 face diagonals
@@ -948,7 +1008,10 @@ dlsm_status dlsm_law_state_init(dlsm_bond_state *state);
 // The paper's defaults: spacing d = 1e-4 m, 10 particle layers, a 32e-3 x 16e-3 m plate with a
 // 4e-3 m edge crack on its centre plane, PMMA (E = 3.09e9 Pa, nu = 0.35, rho = 1180 kg/m^3),
 // sigma_max = 75e6 Pa, G_f = 300 N/m, delta2 = 0.536, the paper's Eq. 15 parameters, a rate
-// filter over d / c_S, the normal elongation as the law variable, the paper's breakable set,
+// filter over d / c_S, the norm of normal plus shear deformation as the law variable
+// (DLSM_LAW_VARIABLE_NORM), the paper's strain-fit and damaged-shear rules
+// (DLSM_FIT_WEIGHT_BINARY with DLSM_FIT_UPDATE_FREEZE, DLSM_DAMAGED_SHEAR_SAME), the static
+// pre-crack, the paper's breakable set,
 // a fixed time step of 1e-8 s, a speed window from 8e-3 to 28e-3 m, at most 250e-6 s simulated,
 // one thread. On success `*out` (required) receives a new configuration (free it with
 // `dlsm_pmma_config_free`); on failure `*out` is untouched.
@@ -1008,6 +1071,17 @@ dlsm_status dlsm_pmma_config_set_max_time(dlsm_pmma_config *cfg, double max_time
 // default DLSM_LAW_VARIABLE_NORM, the paper's "u represents the norm of u"), as
 // `dlsm_lattice_set_law_variable` does on a lattice.
 dlsm_status dlsm_pmma_config_set_law_variable(dlsm_pmma_config *cfg, int32_t variable);
+
+// Choose how a damaged bond's weight in the strain fit follows its damage (`weight`: a
+// `dlsm_fit_weight`; default DLSM_FIT_WEIGHT_BINARY, the paper's), as
+// `dlsm_lattice_set_fit_weight` does on a lattice. `dlsm pmma` runs with
+// DLSM_FIT_WEIGHT_ULTIMATE and DLSM_DAMAGED_SHEAR_OFF on two layers by default.
+dlsm_status dlsm_pmma_config_set_fit_weight(dlsm_pmma_config *cfg, int32_t weight);
+
+// Choose how a damaged bond's shear spring follows its damage (`mode`: a
+// `dlsm_damaged_shear`; default DLSM_DAMAGED_SHEAR_SAME, the paper's), as
+// `dlsm_lattice_set_damaged_shear` does on a lattice.
+dlsm_status dlsm_pmma_config_set_damaged_shear(dlsm_pmma_config *cfg, int32_t mode);
 
 // Choose which bonds may break (`breakable`: a `dlsm_pmma_breakable`; default
 // DLSM_PMMA_BREAKABLE_PAPER).

@@ -108,7 +108,14 @@ pub struct BondRecord {
     pub fs_old: f64,
     /// True once the record was started (fracture switched on with this bond intact).
     pub started: bool,
+    /// What the bond stored after its last evaluation (J), for the energy it creates in a step
+    /// (`law_response`); f32 fits in the record's padding.
+    pub stored_prev: f32,
 }
+
+// The law pass is bound by loading the records: `stored_prev` must stay in the padding.
+#[cfg(target_pointer_width = "64")]
+const _: () = assert!(std::mem::size_of::<BondRecord>() == 104);
 
 /// Forces and stored energy of one bond for its kinematics and law record.
 #[derive(Clone, Copy, Debug, Default)]
@@ -169,9 +176,12 @@ pub fn secant_ratio(kn: f64, s: &BondState) -> f64 {
     }
 }
 
-/// Evaluate the law for one breakable bond and update its record. Returns the response and
-/// whether it broke now. Normal and shear forces are scaled by the same ratio f / (k_n u); an
-/// undamaged bond (`CohesiveLaw::undamaged`) gives the elastic response exactly.
+/// Evaluate the law for one breakable bond and update its record. Returns the response,
+/// whether it broke now, and the energy the bond created in this step (J, >= 0): the negative
+/// part of its dissipation increment, work done on it over the step less the change of what
+/// it stores. Normal and shear forces are scaled by the same ratio
+/// f / (k_n u); an undamaged bond (`CohesiveLaw::undamaged`) gives the elastic response
+/// exactly.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn law_response(
@@ -183,9 +193,13 @@ pub fn law_response(
     dt: f64,
     k: &BondKinematics,
     rec: &mut BondRecord,
-) -> (BondResponse, bool) {
+) -> (BondResponse, bool, f64) {
     let u = law_variable(var, k);
     let e = law.eval(&rec.state, u, dt);
+    // Whether the step can create energy (below): not for a bond broken before it (its
+    // account closed; the contact spring is elastic), nor for one undamaged before and after.
+    let may_create =
+        rec.state.broken == 0 && !(law.undamaged(&rec.state) && law.undamaged(&e.state));
     rec.state = e.state;
     let resp = if e.state.broken != 0 {
         broken_response(kn, k)
@@ -224,13 +238,28 @@ pub fn law_response(
         rec.fs_old * xo[2],
         rec.fs_old * xo[3],
     ];
+    let work_before = rec.work;
     for a in 0..4 {
         rec.work += 0.5 * (fo[a] + f[a]) * (x[a] - xo[a]);
     }
+    // Energy created over the step: the negative part of the dissipation increment, work done
+    // less the change of stored energy (for the linear spring, the trapezoid increment is the
+    // change of its stored energy, so an undamaged bond is skipped). The previous stored energy is
+    // kept in f32 (the record's padding): its rounding, 6e-8 of a bond's energy, is far below
+    // what is measured. With k_s < 0 this is what a damaged bond's fading or dropped negative
+    // shear spring releases, when it releases it, even if the bond pays it back later from its
+    // fracture work (its net dissipation, `Model::bond_energies`, would hide that).
+    let created = if may_create {
+        let dissipated = (rec.work - work_before) - (resp.stored - rec.stored_prev as f64);
+        (-dissipated).max(0.0)
+    } else {
+        0.0
+    };
+    rec.stored_prev = resp.stored as f32;
     rec.x_old = x;
     rec.fn_old = resp.fnorm;
     rec.fs_old = fs;
-    (resp, e.broke_now)
+    (resp, e.broke_now, created)
 }
 
 /// Start a record at the current kinematics: no rate spike on the first step, work = stored.
@@ -241,6 +270,7 @@ pub fn start_record(var: LawVariable, kn: f64, ks: f64, k: &BondKinematics, rec:
     rec.fn_old = r.fnorm;
     rec.fs_old = ks;
     rec.work = r.stored;
+    rec.stored_prev = r.stored as f32;
     rec.started = true;
 }
 

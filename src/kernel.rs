@@ -494,6 +494,9 @@ pub(crate) struct LawPassOut {
     /// Bonds that left the undamaged state in this step: their particles must take the generic
     /// path from this step's stress pass on.
     pub damaged_now: Vec<u32>,
+    /// Energy the law bonds created in this step (J, see `fracture::law_response`), summed
+    /// chunk by chunk in bond order (the same bits for any thread count).
+    pub created: f64,
 }
 
 /// Law pass: every intact law bond's normal force and shear scale into `out[b]`, its record
@@ -514,13 +517,14 @@ pub(crate) fn law_pass(
     let (rp, op) = (Ptr(recs.as_mut_ptr()), Ptr(out.as_mut_ptr()));
     let (nrec, nout) = (recs.len(), out.len());
     let eps = k.eps_field();
-    let lists: Vec<(Vec<FitEvent>, Vec<u32>)> = k
+    let lists: Vec<(Vec<FitEvent>, Vec<u32>, f64)> = k
         .law_bonds
         .par_chunks(CHUNK)
         .map(|chunk| {
             let (rp, op) = (rp, op);
             let mut evs = Vec::new();
             let mut damaged = Vec::new();
+            let mut created = 0.0;
             for &b in chunk {
                 let b = b as usize;
                 if broken[b] != 0 {
@@ -535,8 +539,9 @@ pub(crate) fn law_pass(
                 let (ei, ej) = (eps.at(i), eps.at(j));
                 let kin = kinematics(ShearModel::MultiBody, n, l, &u[i], &u[j], &ei, &ej);
                 let was_undamaged = lp.law.undamaged(&rec.state);
-                let (r, now) =
+                let (r, now, c) =
                     law_response(lp.law, lp.var, lp.shear_damage, kn, ks, lp.dt, &kin, rec);
+                created += c;
                 *o = [r.fnorm, r.shear_scale, 0.0];
                 if was_undamaged && !lp.law.undamaged(&rec.state) {
                     damaged.push(b as u32);
@@ -561,16 +566,18 @@ pub(crate) fn law_pass(
                     }
                 }
             }
-            (evs, damaged)
+            (evs, damaged, created)
         })
         .collect();
     let mut res = LawPassOut {
         events: Vec::new(),
         damaged_now: Vec::new(),
+        created: 0.0,
     };
-    for (e, d) in lists {
+    for (e, d, c) in lists {
         res.events.extend(e);
         res.damaged_now.extend(d);
+        res.created += c;
     }
     res
 }

@@ -107,6 +107,8 @@ pub struct Model {
     cut: usize,
     /// Dissipation banked when records were restarted (J).
     dissipated_banked: f64,
+    /// Energy created by law bonds, step by step (J, see `energy_created`).
+    energy_created: f64,
     fit_mode: FitWeight,
     damaged_shear: DamagedShear,
     pub(crate) bc: Boundary,
@@ -171,6 +173,7 @@ impl Model {
             log: Vec::new(),
             cut: 0,
             dissipated_banked: 0.0,
+            energy_created: 0.0,
             fit_mode: FitWeight::Binary,
             damaged_shear: DamagedShear::SameRatio,
             bc: Boundary::new(n),
@@ -648,6 +651,7 @@ impl Model {
             frozen: fit_frozen,
         };
         let mut newly_broken = Vec::new();
+        let mut created = 0.0;
         scratch.u_new.resize(u.len(), [0.0; 3]);
         let partial: Vec<(f64, f64, bool)> = pool.install(|| {
             let integ = Integrate {
@@ -679,6 +683,7 @@ impl Model {
                         kern.mark_generic(lat.bond_j[b as usize] as usize);
                     }
                     newly_broken = out.events;
+                    created = out.created;
                 }
                 let bonds = kernel::Bonds {
                     broken,
@@ -705,7 +710,7 @@ impl Model {
                     }),
                 };
                 fit_strains(lat, shear, fit, fit_inv, fit_ok, u, eps);
-                newly_broken = bond_pass(
+                (newly_broken, created) = bond_pass(
                     lat, shear, kn, ks, u, eps, fit_w, fit_inv, broken, &mode, scratch, bond_f,
                 );
                 let bond_f = &*bond_f;
@@ -727,6 +732,7 @@ impl Model {
             // v_prev holds the new velocities: swapped in, the old ones become v_prev.
             std::mem::swap(&mut self.v, &mut self.v_prev);
         }
+        self.energy_created += created;
         // Bonds that broke at t_n leave the strain fit from the next step on.
         if !newly_broken.is_empty() {
             self.record_breaks(&newly_broken, t);
@@ -821,6 +827,17 @@ impl Model {
                 })
                 .collect()
         })
+    }
+
+    /// Energy the law bonds created since the model was built (J, >= 0): for each bond and step,
+    /// the negative part of its dissipation increment (work done on it over the step less the
+    /// change of what it stores), summed. An energy-honest law gives 0 to rounding. With
+    /// k_s < 0 it counts the energy a damaged bond's fading or dropped negative shear spring
+    /// releases at fixed deformation, when it is released; `bond_energies` shows only each
+    /// bond's net dissipation, in which a bond that later breaks pays that energy back from
+    /// its fracture work. Steps that were rolled back as unstable still count.
+    pub fn energy_created(&self) -> f64 {
+        self.energy_created
     }
 
     /// Stored energy of the bonds whose reference midpoint lies at x > `x` (J), at the current
@@ -1830,7 +1847,7 @@ pub(crate) fn bond_pass(
     mode: &PassMode,
     scratch: &mut Scratch,
     out: &mut [[f64; 3]],
-) -> Vec<FitEvent> {
+) -> (Vec<FitEvent>, f64) {
     let nb = lat.num_bonds();
     let n = lat.num_particles();
     let multibody = shear == ShearModel::MultiBody;
@@ -1838,18 +1855,19 @@ pub(crate) fn bond_pass(
         scratch.q.resize(nb, [0.0; 3]);
         scratch.m.resize(n, [0.0; 9]);
     }
-    let respond = |b: usize, k: &BondKinematics| -> (f64, f64, Option<FitEvent>) {
+    let respond = |b: usize, k: &BondKinematics| -> (f64, f64, Option<FitEvent>, f64) {
         if broken[b] != 0 {
             return match mode {
-                PassMode::Linear => (0.0, 0.0, None),
-                PassMode::Dynamic { .. } => (kn * k.un.min(0.0), 0.0, None),
+                PassMode::Linear => (0.0, 0.0, None, 0.0),
+                PassMode::Dynamic { .. } => (kn * k.un.min(0.0), 0.0, None, 0.0),
             };
         }
         if let PassMode::Dynamic { law: Some(c) } = mode {
             if c.breakable[b] != 0 {
                 // SAFETY: bond b's record is only touched by this iteration (see RecPtr).
                 let rec = unsafe { &mut *c.recs.0.add(b) };
-                let (r, now) = law_response(c.law, c.var, c.shear_damage, kn, ks, c.dt, k, rec);
+                let (r, now, created) =
+                    law_response(c.law, c.var, c.shear_damage, kn, ks, c.dt, k, rec);
                 let du = || {
                     let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
                     [u[j][0] - u[i][0], u[j][1] - u[i][1], u[j][2] - u[i][2]]
@@ -1876,23 +1894,25 @@ pub(crate) fn bond_pass(
                 } else {
                     None
                 };
-                return (r.fnorm, r.shear_scale, ev);
+                return (r.fnorm, r.shear_scale, ev, created);
             }
         }
-        (kn * k.un, 1.0, None)
+        (kn * k.un, 1.0, None, 0.0)
     };
     // Pass 2, in fixed chunks so the list of broken bonds comes out in bond order.
     let qs: &mut [[f64; 3]] = if multibody { &mut scratch.q } else { &mut [] };
-    let lists: Vec<Vec<FitEvent>> = if multibody {
+    let lists: Vec<(Vec<FitEvent>, f64)> = if multibody {
         out.par_chunks_mut(CHUNK)
             .zip(qs.par_chunks_mut(CHUNK))
             .enumerate()
             .map(|(c, (fc, qc))| {
                 let mut now = Vec::new();
+                let mut created = 0.0;
                 for k in 0..fc.len() {
                     let b = c * CHUNK + k;
                     let kin = bond_kin(lat, shear, u, eps, b);
-                    let (fnorm, sc, ev) = respond(b, &kin);
+                    let (fnorm, sc, ev, c) = respond(b, &kin);
+                    created += c;
                     if let Some(e) = ev {
                         now.push(e);
                     }
@@ -1901,7 +1921,7 @@ pub(crate) fn bond_pass(
                     let s = ks * sc;
                     qc[k] = [s * kin.us[0], s * kin.us[1], s * kin.us[2]];
                 }
-                now
+                (now, created)
             })
             .collect()
     } else {
@@ -1909,22 +1929,25 @@ pub(crate) fn bond_pass(
             .enumerate()
             .map(|(c, fc)| {
                 let mut now = Vec::new();
+                let mut created = 0.0;
                 for k in 0..fc.len() {
                     let b = c * CHUNK + k;
                     let kin = bond_kin(lat, shear, u, eps, b);
-                    let (fnorm, sc, ev) = respond(b, &kin);
+                    let (fnorm, sc, ev, c) = respond(b, &kin);
+                    created += c;
                     if let Some(e) = ev {
                         now.push(e);
                     }
                     fc[k] = bond_force(lat.geom(b).0, &kin, fnorm, ks, sc);
                 }
-                now
+                (now, created)
             })
             .collect()
     };
-    let broke: Vec<FitEvent> = lists.into_iter().flatten().collect();
+    let created: f64 = lists.iter().map(|l| l.1).sum();
+    let broke: Vec<FitEvent> = lists.into_iter().flat_map(|l| l.0).collect();
     if !multibody {
-        return broke;
+        return (broke, created);
     }
     // Pass 3: T_p = dU_s/deps_p = 1/2 sum_b sym(q_b dx_b^T) over p's bonds, M_p = T_p B_p^-1.
     let q = &scratch.q;
@@ -1976,7 +1999,7 @@ pub(crate) fn bond_pass(
             f[1] += sh[1];
             f[2] += sh[2];
         });
-    broke
+    (broke, created)
 }
 
 /// Shear part of bond b's force on its first particle: w (M_i + M_j) dx_b.

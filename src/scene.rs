@@ -234,6 +234,10 @@ pub struct PmmaResult {
     /// energy after the static stage (>= 0): energy the bond forces created, which the audit
     /// cannot see (a law bond's dissipation is defined as its work less what it stores).
     pub negative_dissipation_pct: f64,
+    /// Energy the law bonds created step by step over the run (`Model::energy_created`), as a
+    /// percentage of the stored energy after the static stage (>= 0, and >= the net figure
+    /// above): it also counts what bonds created and later paid back from their fracture work.
+    pub energy_created_pct: f64,
     pub tip: Vec<TipSample>,
     pub final_tip: f64,
 }
@@ -640,6 +644,7 @@ pub fn run_cached(
         0.0
     };
     m.set_fracture(true)?;
+    let created_base = m.energy_created();
     let e0 = m.energies();
     let base = e0.kinetic + e0.elastic + e0.dissipated - e0.external_work;
     let x_end = (m.lattice().bounds().1[0]) - 1.5 * d;
@@ -790,6 +795,7 @@ pub fn run_cached(
         // The cut's energy is not the crack's.
         g_lattice: (e.dissipated - cut_energy) / crack_area,
         negative_dissipation_pct: 100.0 * created / stored_total,
+        energy_created_pct: 100.0 * (m.energy_created() - created_base) / stored_total,
         final_tip: tip,
         tip: tips,
     })

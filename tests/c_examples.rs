@@ -416,6 +416,8 @@ fn check_errors(stdout: &str) -> Result<(), String> {
             "DLSM_STATUS_INVALID_ARGUMENT",
         ),
         ("set_shear_model_bad_enum", "DLSM_STATUS_INVALID_ARGUMENT"),
+        ("set_damaged_shear_bad_enum", "DLSM_STATUS_INVALID_ARGUMENT"),
+        ("energy_created_null_out", "DLSM_STATUS_NULL_ARGUMENT"),
         ("set_dt_above_critical", "DLSM_STATUS_INVALID_ARGUMENT"),
         ("set_dt_nan", "DLSM_STATUS_INVALID_ARGUMENT"),
         ("set_damping_local_1", "DLSM_STATUS_INVALID_ARGUMENT"),
@@ -661,11 +663,13 @@ fn check_fracture_demo(stdout: &str) -> Result<(), String> {
 
 /// pmma_plate: the crack speed measured stage by stage through the lattice functions agrees
 /// within 5 % with `dlsm_pmma_run` on the same configuration, that run ended with status ok,
-/// and the static stage took iterations.
+/// the static stage took iterations, and the energy created by the dropped negative shear
+/// springs (`DLSM_DAMAGED_SHEAR_OFF`) is positive and small against the stored energy.
 fn check_pmma_plate(stdout: &str) -> Result<(), String> {
     let iterations = value_of(stdout, "static_iterations")?;
     let v_c = value_of(stdout, "v_c_m_s")?;
     let v_run = value_of(stdout, "v_run_m_s")?;
+    let created = value_of(stdout, "created_pct")?;
     let status = stdout
         .lines()
         .find_map(|l| pairs(l).get("status").map(|s| s.to_string()))
@@ -682,8 +686,11 @@ fn check_pmma_plate(stdout: &str) -> Result<(), String> {
     if status != "ok" {
         problems.push(format!("dlsm_pmma_run status = {status}, expected ok"));
     }
+    if !(created > 0.0 && created < 10.0) {
+        problems.push(format!("created_pct = {created}, expected in (0, 10)"));
+    }
     eprintln!(
-        "pmma_plate: v = {v_c} m/s by hand, {v_run} m/s by dlsm_pmma_run ({:+.3} %), {iterations} static iterations",
+        "pmma_plate: v = {v_c} m/s by hand, {v_run} m/s by dlsm_pmma_run ({:+.3} %), {iterations} static iterations, created {created} % of the stored energy",
         100.0 * (v_c / v_run - 1.0)
     );
     if problems.is_empty() {

@@ -637,3 +637,104 @@ fn bond_energies_split_the_energies_bond_by_bond() {
     }
     assert!(damaged > 10);
 }
+
+/// `Model::energy_created` counts, step by step, the energy law bonds create. At the level of
+/// one bond: a bond that leaves phase I under `NegativeOff` (k_s < 0) releases its negative
+/// shear energy 1/2 |k_s| |u_s|^2 at once; an undamaged bond creates nothing; `SameRatio`
+/// just past phase I creates only a sliver of it.
+#[test]
+fn energy_created_counts_a_dropped_negative_shear_spring() {
+    use dlsm::fracture::{law_response, start_record};
+    use dlsm::springs::BondKinematics;
+    let (kn, ks): (f64, f64) = (2.2e5, -6.5e4);
+    let law = CohesiveLaw::from_material(
+        LawKind::RdF,
+        kn,
+        &MaterialLawInputs::pmma(),
+        RateParams::paper_rdf(),
+    )
+    .unwrap();
+    let u1 = law.params().delta1 * law.params().u_ult;
+    let dt = 1e-8;
+    // Shear of the law variable's size, normal stretch just below and then just past u1
+    // (the norm sqrt(u_n^2 + |u_s|^2) crosses delta_1 u* between the two steps).
+    let us = [0.0, 0.3 * u1, 0.0];
+    let un_of = |f: f64| ((f * u1).powi(2) - us[1] * us[1]).sqrt();
+    let (k0, k1) = (
+        BondKinematics {
+            un: un_of(0.999),
+            us,
+        },
+        BondKinematics {
+            un: un_of(1.001),
+            us,
+        },
+    );
+    let shear_energy = 0.5 * ks.abs() * us[1] * us[1];
+    for (ds, lo, hi) in [
+        (DamagedShear::NegativeOff, 0.95, 1.0),
+        (DamagedShear::SameRatio, 0.0, 0.01),
+    ] {
+        let mut rec = BondRecord::default();
+        start_record(LawVariable::Norm, kn, ks, &k0, &mut rec);
+        // Undamaged: the linear spring, nothing created.
+        let (_, _, c0) = law_response(&law, LawVariable::Norm, ds, kn, ks, dt, &k0, &mut rec);
+        assert_eq!(c0, 0.0, "{ds:?}");
+        assert!(law.undamaged(&rec.state));
+        let (_, broke, c1) = law_response(&law, LawVariable::Norm, ds, kn, ks, dt, &k1, &mut rec);
+        assert!(!broke && !law.undamaged(&rec.state), "{ds:?}: past phase I");
+        let ratio = c1 / shear_energy;
+        eprintln!("{ds:?}: created {c1:.3e} J = {ratio:.4} x 1/2 |k_s| |u_s|^2");
+        assert!(
+            (lo..=hi).contains(&ratio),
+            "{ds:?}: created {ratio} x the shear energy, expected in [{lo}, {hi}]"
+        );
+    }
+}
+
+/// Over a crack run in the notched block: `NegativeOff` creates energy as its bonds leave
+/// phase I (3.6 % of the external work here, RD-F), which the bonds pay back from their
+/// fracture work, so their net dissipations hide it (0 here). With k_s = 0 (nu = 0.25) RI
+/// creates nothing, and what RD-F still creates (0.2 %) is the time integration's: the
+/// trapezoid over a step in which a bond on the rate-boosted envelope of Eq. 16 starts to
+/// unload (its force drops to the static secant).
+#[test]
+fn energy_created_over_a_crack_run_exceeds_the_net_negative_dissipation() {
+    let mut created = Vec::new();
+    for (kind, nu) in [
+        (LawKind::RdF, 0.35),
+        (LawKind::RdF, 0.25),
+        (LawKind::Ri, 0.25),
+    ] {
+        let mut mat = Material::pmma();
+        mat.poisson_ratio = nu;
+        let mut n = notched(2, kind, 1.0, |m| {
+            *m = Model::new(m.lattice().clone(), mat, AlphaConvention::Model).unwrap();
+            m.set_damaged_shear(DamagedShear::NegativeOff);
+        });
+        assert_eq!(nu == 0.25, n.m.micro().ks.abs() < 1e-9 * n.m.micro().kn);
+        run_to_separation(&mut n);
+        let e = n.m.energies();
+        let net: f64 = n.m.bond_energies().iter().map(|x| (-x[1]).max(0.0)).sum();
+        let c = n.m.energy_created();
+        eprintln!(
+            "{kind:?}, nu {nu}: created {:.4} % of the external work step by step, net negative \
+             dissipation {:.4} %",
+            100.0 * c / e.external_work,
+            100.0 * net / e.external_work
+        );
+        assert!(c.is_finite() && c >= net * (1.0 - 1e-9), "{c} vs {net}");
+        created.push(c / e.external_work);
+    }
+    assert!(
+        created[0] > 1e-2,
+        "off with k_s < 0 creates energy: {}",
+        created[0]
+    );
+    assert!(
+        created[1] < 0.1 * created[0],
+        "RD-F, k_s = 0: {}",
+        created[1]
+    );
+    assert!(created[2] < 1e-9, "RI, k_s = 0: {}", created[2]);
+}

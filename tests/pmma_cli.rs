@@ -314,12 +314,19 @@ fn pmma_dynamic_precrack_runs_and_is_recorded() {
         let (_, r) = csv(&out.join("pmma.csv"));
         let (eh, er) = csv(&out.join("pmma_extra.csv"));
         assert!(
-            eh.ends_with(",precrack,negative_dissipation_pct,damaged_shear"),
+            eh.ends_with(",precrack,negative_dissipation_pct,damaged_shear,energy_created_pct"),
             "{eh}"
         );
         assert_eq!(er[0]["precrack"], pc);
         let created = num(&er[0], "negative_dissipation_pct");
         assert!((0.0..1.0).contains(&created), "{pc}: created {created} %");
+        // Step by step the dropped negative shear springs of the default rule show: more than
+        // the net figure (the bonds that broke paid it back), and still small.
+        let stepwise = num(&er[0], "energy_created_pct");
+        assert!(
+            stepwise >= created && stepwise > 0.0 && stepwise < 10.0,
+            "{pc}: created step by step {stepwise} %, net {created} %"
+        );
         assert_eq!(r[0]["status"], "ok", "{pc}");
         let tip = check_tip(&out.join("tip_rdf_0.03.csv"), 1.0);
         assert!(

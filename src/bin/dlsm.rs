@@ -604,6 +604,7 @@ mod pmma {
             energy_error_pct: f64::NAN,
             g_lattice: f64::NAN,
             negative_dissipation_pct: f64::NAN,
+            energy_created_pct: f64::NAN,
             tip: Vec::new(),
             final_tip: f64::NAN,
         }

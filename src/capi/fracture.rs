@@ -18,7 +18,7 @@ use super::law::{dlsm_law, dlsm_rate_params, kind_of, rate_of};
 use super::put;
 use super::{boundary, check_capacity, deref, deref_mut, dlsm_status, slice, slice_mut, FfiError};
 use crate::error::{check_finite, Error};
-use crate::fracture::{Breakable, LawVariable};
+use crate::fracture::{Breakable, DamagedShear, LawVariable};
 use crate::law::MaterialLawInputs;
 use crate::model::{FitUpdate, FitWeight};
 
@@ -50,6 +50,52 @@ pub enum dlsm_fit_weight {
     /// Eq. 15 still holds it), then 0: the opening of a rate-held bridging bond does not enter
     /// the strain fit (keeps RD-P stable with two or more layers in the PMMA scene).
     DLSM_FIT_WEIGHT_ULTIMATE = 2,
+}
+
+/// How a damaged bond's shear spring follows its damage when k_s < 0 (nu > 0.25)
+/// (`dlsm_lattice_set_damaged_shear`, `dlsm_pmma_config_set_damaged_shear`). With k_s >= 0
+/// every rule is `DLSM_DAMAGED_SHEAR_SAME`. Functions take it as an `int32_t` and refuse other
+/// values.
+#[repr(i32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum dlsm_damaged_shear {
+    /// The library's default (the paper's): the shear force is scaled by the same ratio
+    /// f / (k_n u) as the normal force. With k_s < 0 a softening bond then has a negative
+    /// shear stiffness; with every bond breakable and more than one layer this runs away.
+    DLSM_DAMAGED_SHEAR_SAME = 0,
+    /// Scaled once more by the damage ratio d = k_sec / k_n (shear ~ d^2): an experiment.
+    DLSM_DAMAGED_SHEAR_SQUARED = 1,
+    /// The bond drops its shear spring when it leaves phase I (the default of `dlsm pmma`).
+    /// Stable where `SAME` runs away, but the negative shear energy it held, 1/2 |k_s| |u_s|^2,
+    /// is released without work (`dlsm_lattice_energy_created` counts it): a bond that then
+    /// breaks pays it back from its fracture work, one that never breaks does not.
+    DLSM_DAMAGED_SHEAR_OFF = 2,
+}
+
+/// The Rust rule of a `dlsm_damaged_shear`.
+pub(crate) fn damaged_shear_of(mode: i32) -> Result<DamagedShear, FfiError> {
+    match mode {
+        0 => Ok(DamagedShear::SameRatio),
+        1 => Ok(DamagedShear::NegativeSquared),
+        2 => Ok(DamagedShear::NegativeOff),
+        m => Err(Error::invalid(format!(
+            "mode = {m} is not a dlsm_damaged_shear (0 SAME, 1 SQUARED, 2 OFF)"
+        ))
+        .into()),
+    }
+}
+
+/// The Rust rule of a `dlsm_fit_weight`.
+pub(crate) fn fit_weight_of(weight: i32) -> Result<FitWeight, FfiError> {
+    match weight {
+        0 => Ok(FitWeight::Binary),
+        1 => Ok(FitWeight::Fade),
+        2 => Ok(FitWeight::Ultimate),
+        w => Err(Error::invalid(format!(
+            "weight = {w} is not a dlsm_fit_weight (0 BINARY, 1 FADE, 2 ULTIMATE)"
+        ))
+        .into()),
+    }
 }
 
 /// What the strain fit does with the weight a bond loses (`dlsm_lattice_set_fit_update`).
@@ -228,18 +274,22 @@ pub unsafe extern "C" fn dlsm_lattice_set_fit_weight(
 ) -> dlsm_status {
     boundary("dlsm_lattice_set_fit_weight", || {
         let m = model_mut(lat)?;
-        let w = match weight {
-            0 => FitWeight::Binary,
-            1 => FitWeight::Fade,
-            2 => FitWeight::Ultimate,
-            w => {
-                return Err(Error::invalid(format!(
-                    "weight = {w} is not a dlsm_fit_weight (0 BINARY, 1 FADE, 2 ULTIMATE)"
-                ))
-                .into())
-            }
-        };
-        m.set_fit_weight(w);
+        m.set_fit_weight(fit_weight_of(weight)?);
+        Ok(())
+    })
+}
+
+/// Choose how a damaged bond's shear spring follows its damage when k_s < 0 (`mode`: a
+/// `dlsm_damaged_shear`; default `DLSM_DAMAGED_SHEAR_SAME`). Takes effect from the next step;
+/// a bond already past phase I follows the new rule from then on.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_set_damaged_shear(
+    lat: *mut dlsm_lattice,
+    mode: i32,
+) -> dlsm_status {
+    boundary("dlsm_lattice_set_damaged_shear", || {
+        let m = model_mut(lat)?;
+        m.set_damaged_shear(damaged_shear_of(mode)?);
         Ok(())
     })
 }
@@ -578,6 +628,28 @@ pub unsafe extern "C" fn dlsm_lattice_energy_audit(
         put(dissipated, e.dissipated);
         put(external_work, e.external_work);
         put(damping_work, e.damping);
+        Ok(())
+    })
+}
+
+/// Energy the law bonds created since the lattice was built (J, >= 0) into `*created`
+/// (required): for each bond and step, the negative part of its dissipation increment (work
+/// done on it over the step less the change of what it stores), summed. The energy audit
+/// cannot show it (a law bond's dissipation is defined as its work less what it stores). An
+/// energy-honest law gives 0; the time integration adds a little with a rate-dependent law
+/// (the step in which a bond on the rate-boosted envelope starts to unload). With k_s < 0 it
+/// counts the negative shear energy a damaged bond's shear spring releases as it fades
+/// (`DLSM_DAMAGED_SHEAR_SAME`) or is dropped (`DLSM_DAMAGED_SHEAR_OFF`), at the moment it is
+/// released, even when the bond pays it back later from its fracture work. Unstable steps
+/// that were rolled back still count.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_energy_created(
+    lat: *const dlsm_lattice,
+    created: *mut f64,
+) -> dlsm_status {
+    boundary("dlsm_lattice_energy_created", || {
+        let c = model(lat)?.energy_created();
+        *deref_mut(created, "created")? = c;
         Ok(())
     })
 }

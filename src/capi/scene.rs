@@ -12,6 +12,7 @@
 // The pointer contracts are stated in each function's C documentation (cbindgen copies it).
 #![allow(clippy::missing_safety_doc)]
 
+use super::fracture::{damaged_shear_of, fit_weight_of};
 use super::lattice::dlsm_lattice;
 use super::{boundary, deref, deref_mut, dlsm_status, FfiError};
 use crate::error::{check_finite, check_positive, Error};
@@ -205,7 +206,10 @@ fn result_of(r: &PmmaResult, struct_size: usize) -> dlsm_pmma_result {
 /// The paper's defaults: spacing d = 1e-4 m, 10 particle layers, a 32e-3 x 16e-3 m plate with a
 /// 4e-3 m edge crack on its centre plane, PMMA (E = 3.09e9 Pa, nu = 0.35, rho = 1180 kg/m^3),
 /// sigma_max = 75e6 Pa, G_f = 300 N/m, delta2 = 0.536, the paper's Eq. 15 parameters, a rate
-/// filter over d / c_S, the normal elongation as the law variable, the paper's breakable set,
+/// filter over d / c_S, the norm of normal plus shear deformation as the law variable
+/// (DLSM_LAW_VARIABLE_NORM), the paper's strain-fit and damaged-shear rules
+/// (DLSM_FIT_WEIGHT_BINARY with DLSM_FIT_UPDATE_FREEZE, DLSM_DAMAGED_SHEAR_SAME), the static
+/// pre-crack, the paper's breakable set,
 /// a fixed time step of 1e-8 s, a speed window from 8e-3 to 28e-3 m, at most 250e-6 s simulated,
 /// one thread. On success `*out` (required) receives a new configuration (free it with
 /// `dlsm_pmma_config_free`); on failure `*out` is untouched.
@@ -415,6 +419,37 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_law_variable(
                 .into())
             }
         };
+        Ok(())
+    })
+}
+
+/// Choose how a damaged bond's weight in the strain fit follows its damage (`weight`: a
+/// `dlsm_fit_weight`; default DLSM_FIT_WEIGHT_BINARY, the paper's), as
+/// `dlsm_lattice_set_fit_weight` does on a lattice. `dlsm pmma` runs with
+/// DLSM_FIT_WEIGHT_ULTIMATE and DLSM_DAMAGED_SHEAR_OFF on two layers by default.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_pmma_config_set_fit_weight(
+    cfg: *mut dlsm_pmma_config,
+    weight: i32,
+) -> dlsm_status {
+    boundary("dlsm_pmma_config_set_fit_weight", || {
+        let w = fit_weight_of(weight)?;
+        config_mut(cfg)?.fit_weight = w;
+        Ok(())
+    })
+}
+
+/// Choose how a damaged bond's shear spring follows its damage (`mode`: a
+/// `dlsm_damaged_shear`; default DLSM_DAMAGED_SHEAR_SAME, the paper's), as
+/// `dlsm_lattice_set_damaged_shear` does on a lattice.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_pmma_config_set_damaged_shear(
+    cfg: *mut dlsm_pmma_config,
+    mode: i32,
+) -> dlsm_status {
+    boundary("dlsm_pmma_config_set_damaged_shear", || {
+        let d = damaged_shear_of(mode)?;
+        config_mut(cfg)?.damaged_shear = d;
         Ok(())
     })
 }

@@ -207,7 +207,17 @@ fn sym_full<T: Lane>(s: &[T; 6]) -> [[T; 3]; 3] {
 /// a s for a 3x3 `a` and a symmetric `s` (as `strain::times_sym`, term for term).
 #[inline(always)]
 fn times_sym<T: Lane>(a: &[[T; 3]; 3], s: &Sym3) -> [[T; 3]; 3] {
-    let b = sym_full(&s.map(T::splat));
+    // Written out rather than `s.map(T::splat)`: whether `array::map` is inlined into the
+    // chunk loops depends on how the crate is split into codegen units (measured: a 22 %
+    // slower step at 51,200 particles when it was not).
+    let b = sym_full(&[
+        T::splat(s[0]),
+        T::splat(s[1]),
+        T::splat(s[2]),
+        T::splat(s[3]),
+        T::splat(s[4]),
+        T::splat(s[5]),
+    ]);
     let mut g = [[T::splat(0.0); 3]; 3];
     for r in 0..3 {
         for c in 0..3 {
@@ -371,7 +381,16 @@ pub(super) fn plain_m<T: Lane>(t: &[T; 6], scale: f64, class: &FitClass) -> [T; 
             s * t[2],
         ]
     } else {
-        let t = t.map(|x| x * T::splat(scale));
+        // Written out rather than with `array::map` (see `times_sym`).
+        let sc = T::splat(scale);
+        let t = [
+            t[0] * sc,
+            t[1] * sc,
+            t[2] * sc,
+            t[3] * sc,
+            t[4] * sc,
+            t[5] * sc,
+        ];
         m_of(&t, &class.inv)
     }
 }

@@ -27,9 +27,12 @@
  *   v_run_m_s = <speed of dlsm_pmma_run> status = <ok|unstable|runaway|timeout|short>
  *     run_steps = <n> final_tip_mm = <x> v_exp_m_s = <Eq. 1> w_eq17_N_m = <W>
  *     energy_error_pct = <x> arrested = <0|1>
+ *   negative_dissipation_pct = <x> energy_created_pct = <x> g_lattice_N_m = <x>
+ *     split_length_mm = <x>   (fields of the result's version 2)
  *   rel_diff = <|v_c - v_run| / v_run>
  * after "check refusals: ok" (an elastic law, a bad dlsm_pmma_breakable, dlsm_pmma_precrack,
- * dlsm_fit_weight or dlsm_damaged_shear and a wrong struct_size are refused, outputs untouched).
+ * dlsm_fit_weight or dlsm_damaged_shear and a wrong struct_size are refused, outputs untouched;
+ * a result of version 1's size is filled up to `status` only).
  * and "pmma_plate: OK" when both speeds are finite, positive and within 5 % of each other,
  * dlsm_pmma_run ended with status ok, and the energy created (the negative shear springs that
  * DLSM_DAMAGED_SHEAR_OFF drops) is >= 0 and below 10 % of the stored energy. The two speeds
@@ -38,6 +41,7 @@
  * reference load and scales the field), and the crack's path amplifies such differences. */
 #include "dlsm.h"
 #include <math.h>
+#include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
 
@@ -232,10 +236,33 @@ int main(void) {
     res.struct_size = sizeof res;
     CHECK(dlsm_pmma_run(cfg, &res));
     v_run = res.v_sim;
+    /* A caller compiled against version 1 of the result (up to `status`) gets only that part. */
+    {
+        dlsm_pmma_result v1;
+        v1.struct_size = offsetof(dlsm_pmma_result, negative_dissipation_pct);
+        v1.negative_dissipation_pct = -1.0;
+        v1.speed_before = -1.0;
+        CHECK(dlsm_pmma_run(cfg, &v1));
+        if (v1.v_sim != res.v_sim || v1.steps != res.steps ||
+            v1.negative_dissipation_pct != -1.0 || v1.speed_before != -1.0) {
+            fprintf(stderr, "pmma_plate: a version-1 result was not filled as version 1\n");
+            ok = 0;
+        }
+    }
     printf("v_run_m_s = %.4f status = %s run_steps = %llu final_tip_mm = %.4f v_exp_m_s = %.2f "
            "w_eq17_N_m = %.1f energy_error_pct = %.3f arrested = %d\n",
            v_run, pmma_status_name(res.status), (unsigned long long)res.steps,
            1e3 * res.final_tip, res.v_exp, res.w_eq17, res.energy_error_pct, (int)res.arrested);
+    printf("negative_dissipation_pct = %.4f energy_created_pct = %.4f g_lattice_N_m = %.1f "
+           "split_length_mm = %.2f\n",
+           res.negative_dissipation_pct, res.energy_created_pct, res.g_lattice,
+           1e3 * res.split_length);
+    if (!(res.negative_dissipation_pct >= 0.0 &&
+          res.energy_created_pct >= res.negative_dissipation_pct && res.g_lattice > 0.0 &&
+          res.split_length == 0.0)) {
+        fprintf(stderr, "pmma_plate: the version-2 fields are off\n");
+        ok = 0;
+    }
     rel_diff = fabs(v_c - v_run) / fabs(v_run);
     printf("rel_diff = %.3e\n", rel_diff);
 

@@ -376,7 +376,10 @@ typedef struct {
 //
 // Versioned by its size: set `struct_size` to `sizeof(dlsm_pmma_result)` before the call (the
 // library refuses a size it does not know, and a later version that grows the struct will keep
-// accepting this size and fill only these fields). Written only when the call succeeds.
+// accepting this size and fill only these fields). Version 1 ended at `status`: its size is
+// `offsetof(dlsm_pmma_result, negative_dissipation_pct)`, and a caller compiled against it
+// gets those fields only.
+// Written only when the call succeeds.
 typedef struct {
   // Set by the caller to `sizeof(dlsm_pmma_result)` (bytes); left as it is.
   size_t struct_size;
@@ -417,6 +420,25 @@ typedef struct {
   uint8_t branched;
   // How the run ended: a `dlsm_pmma_status`.
   int32_t status;
+  // The law bonds' negative dissipations at the end, summed, as a percentage of the stored
+  // energy after the static stage (%, >= 0): energy the bond forces created that the audit
+  // cannot see.
+  double negative_dissipation_pct;
+  // The same counted step by step (`dlsm_lattice_energy_created` over the dynamic stage), as
+  // a percentage of the stored energy (%, >= `negative_dissipation_pct`): it also counts
+  // what bonds created and later paid back from their fracture work.
+  double energy_created_pct;
+  // Energy dissipated per unit of new crack area (N/m): the lattice's own fracture energy.
+  double g_lattice;
+  // With every bond breakable: the longest x extent over which the broken bonds form two or
+  // more separate fronts (m; 0 when the crack stayed single, and with only the crack plane
+  // breakable).
+  double split_length;
+  // Where (m from the left edge) and when (s) two fronts first appear; 0 when they do not.
+  double onset_x;
+  double onset_t;
+  // Tip speed over the 3 us before the onset (m/s); 0 without an onset.
+  double speed_before;
 } dlsm_pmma_result;
 
 #ifdef __cplusplus
@@ -1120,8 +1142,10 @@ dlsm_status dlsm_pmma_build(const dlsm_pmma_config *cfg, dlsm_lattice **out, dou
 // less 1.5 d, the crack arrests, the run turns unstable or runs away, or the maximum time
 // passes; then fit the speed. Uses the configured thread count; blocks until done.
 //
-// `result` (required) must have `struct_size` = `sizeof(dlsm_pmma_result)` (otherwise
-// DLSM_STATUS_INVALID_ARGUMENT naming both sizes). On success it is filled and
+// `result` (required) must have `struct_size` = `sizeof(dlsm_pmma_result)` or version 1's
+// size, `offsetof(dlsm_pmma_result, negative_dissipation_pct)` (then only version 1's fields
+// are written); otherwise DLSM_STATUS_INVALID_ARGUMENT naming the sizes. On success it is
+// filled and
 // DLSM_STATUS_OK is returned whatever the physics did: read `result->status` (a
 // `dlsm_pmma_status`). A configuration the scene cannot build (a spacing too coarse for the
 // plate, a fixed time step above the critical one, ...) returns DLSM_STATUS_INVALID_ARGUMENT, a

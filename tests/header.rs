@@ -246,7 +246,14 @@ fn rust_layouts() -> Vec<Layout> {
             bonds,
             arrested,
             branched,
-            status
+            status,
+            negative_dissipation_pct,
+            energy_created_pct,
+            g_lattice,
+            split_length,
+            onset_x,
+            onset_t,
+            speed_before
         }),
     ]
 }

@@ -92,7 +92,10 @@ pub enum dlsm_pmma_status {
 ///
 /// Versioned by its size: set `struct_size` to `sizeof(dlsm_pmma_result)` before the call (the
 /// library refuses a size it does not know, and a later version that grows the struct will keep
-/// accepting this size and fill only these fields). Written only when the call succeeds.
+/// accepting this size and fill only these fields). Version 1 ended at `status`: its size is
+/// `offsetof(dlsm_pmma_result, negative_dissipation_pct)`, and a caller compiled against it
+/// gets those fields only.
+/// Written only when the call succeeds.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct dlsm_pmma_result {
@@ -135,7 +138,31 @@ pub struct dlsm_pmma_result {
     pub branched: u8,
     /// How the run ended: a `dlsm_pmma_status`.
     pub status: i32,
+    // ---- version 2 ----
+    /// The law bonds' negative dissipations at the end, summed, as a percentage of the stored
+    /// energy after the static stage (%, >= 0): energy the bond forces created that the audit
+    /// cannot see.
+    pub negative_dissipation_pct: f64,
+    /// The same counted step by step (`dlsm_lattice_energy_created` over the dynamic stage), as
+    /// a percentage of the stored energy (%, >= `negative_dissipation_pct`): it also counts
+    /// what bonds created and later paid back from their fracture work.
+    pub energy_created_pct: f64,
+    /// Energy dissipated per unit of new crack area (N/m): the lattice's own fracture energy.
+    pub g_lattice: f64,
+    /// With every bond breakable: the longest x extent over which the broken bonds form two or
+    /// more separate fronts (m; 0 when the crack stayed single, and with only the crack plane
+    /// breakable).
+    pub split_length: f64,
+    /// Where (m from the left edge) and when (s) two fronts first appear; 0 when they do not.
+    pub onset_x: f64,
+    pub onset_t: f64,
+    /// Tip speed over the 3 us before the onset (m/s); 0 without an onset.
+    pub speed_before: f64,
 }
+
+/// Size in bytes of version 1 of `dlsm_pmma_result` (the fields up to `status`), which
+/// `dlsm_pmma_run` still accepts.
+const PMMA_RESULT_V1_SIZE: usize = std::mem::offset_of!(dlsm_pmma_result, negative_dissipation_pct);
 
 // ---- helpers --------------------------------------------------------------------------------
 
@@ -192,6 +219,17 @@ fn result_of(r: &PmmaResult, struct_size: usize) -> dlsm_pmma_result {
         arrested: r.arrested as u8,
         branched: r.branched as u8,
         status: status_of_scene(&r.status) as i32,
+        negative_dissipation_pct: r.negative_dissipation_pct,
+        energy_created_pct: r.energy_created_pct,
+        g_lattice: r.g_lattice,
+        split_length: r.branching.split_length,
+        onset_x: r.branching.onset_x,
+        onset_t: r.branching.onset_t,
+        speed_before: if r.branching.speed_before.is_finite() {
+            r.branching.speed_before
+        } else {
+            0.0
+        },
     }
 }
 
@@ -548,8 +586,10 @@ pub unsafe extern "C" fn dlsm_pmma_build(
 /// less 1.5 d, the crack arrests, the run turns unstable or runs away, or the maximum time
 /// passes; then fit the speed. Uses the configured thread count; blocks until done.
 ///
-/// `result` (required) must have `struct_size` = `sizeof(dlsm_pmma_result)` (otherwise
-/// DLSM_STATUS_INVALID_ARGUMENT naming both sizes). On success it is filled and
+/// `result` (required) must have `struct_size` = `sizeof(dlsm_pmma_result)` or version 1's
+/// size, `offsetof(dlsm_pmma_result, negative_dissipation_pct)` (then only version 1's fields
+/// are written); otherwise DLSM_STATUS_INVALID_ARGUMENT naming the sizes. On success it is
+/// filled and
 /// DLSM_STATUS_OK is returned whatever the physics did: read `result->status` (a
 /// `dlsm_pmma_status`). A configuration the scene cannot build (a spacing too coarse for the
 /// plate, a fixed time step above the critical one, ...) returns DLSM_STATUS_INVALID_ARGUMENT, a
@@ -567,15 +607,23 @@ pub unsafe extern "C" fn dlsm_pmma_run(
         // Only the leading field is read before the size is known to be ours.
         let size = std::ptr::read(result as *const usize);
         let ours = std::mem::size_of::<dlsm_pmma_result>();
-        if size != ours {
+        if size != ours && size != PMMA_RESULT_V1_SIZE {
             return Err(Error::invalid(format!(
                 "result->struct_size = {size} bytes, but this library's dlsm_pmma_result has \
-                 {ours}: set it to sizeof(dlsm_pmma_result) (is the header from another version?)"
+                 {ours} (version 1: {PMMA_RESULT_V1_SIZE}): set it to \
+                 sizeof(dlsm_pmma_result) (is the header from another version?)"
             ))
             .into());
         }
         let r = scene::run(c, &mut |_| {})?;
-        result.write(result_of(&r, size));
+        let full = result_of(&r, size);
+        // SAFETY: the caller's struct holds `size` bytes (its own struct_size), and `full` is
+        // a dlsm_pmma_result of at least that size.
+        std::ptr::copy_nonoverlapping(
+            &full as *const dlsm_pmma_result as *const u8,
+            result as *mut u8,
+            size,
+        );
         Ok(())
     })
 }

@@ -95,7 +95,8 @@ enum dlsm_damaged_shear
  {
   // The library's default (the paper's): the shear force is scaled by the same ratio
   // f / (k_n u) as the normal force. With k_s < 0 a softening bond then has a negative
-  // shear stiffness; with every bond breakable and more than one layer this runs away.
+  // shear stiffness: in the PMMA plate with more than one layer the RD-P runs and those
+  // with every bond breakable go unstable (README).
   DLSM_DAMAGED_SHEAR_SAME = 0,
   // Scaled once more by the damage ratio d = k_sec / k_n (shear ~ d^2): an experiment.
   DLSM_DAMAGED_SHEAR_SQUARED = 1,
@@ -378,8 +379,7 @@ typedef struct {
 // library refuses a size it does not know, and a later version that grows the struct will keep
 // accepting this size and fill only these fields). Version 1 ended at `status`: its size is
 // `offsetof(dlsm_pmma_result, negative_dissipation_pct)`, and a caller compiled against it
-// gets those fields only.
-// Written only when the call succeeds.
+// gets those fields only. Written only when the call succeeds.
 typedef struct {
   // Set by the caller to `sizeof(dlsm_pmma_result)` (bytes); left as it is.
   size_t struct_size;
@@ -1145,8 +1145,7 @@ dlsm_status dlsm_pmma_build(const dlsm_pmma_config *cfg, dlsm_lattice **out, dou
 // `result` (required) must have `struct_size` = `sizeof(dlsm_pmma_result)` or version 1's
 // size, `offsetof(dlsm_pmma_result, negative_dissipation_pct)` (then only version 1's fields
 // are written); otherwise DLSM_STATUS_INVALID_ARGUMENT naming the sizes. On success it is
-// filled and
-// DLSM_STATUS_OK is returned whatever the physics did: read `result->status` (a
+// filled and DLSM_STATUS_OK is returned whatever the physics did: read `result->status` (a
 // `dlsm_pmma_status`). A configuration the scene cannot build (a spacing too coarse for the
 // plate, a fixed time step above the critical one, ...) returns DLSM_STATUS_INVALID_ARGUMENT, a
 // static stage that does not converge DLSM_STATUS_NUMERICAL; on failure `*result` is untouched.

@@ -179,9 +179,8 @@ pub fn secant_ratio(kn: f64, s: &BondState) -> f64 {
 /// Evaluate the law for one breakable bond and update its record. Returns the response,
 /// whether it broke now, and the energy the bond created in this step (J, >= 0): the negative
 /// part of its dissipation increment, work done on it over the step less the change of what
-/// it stores. Normal and shear forces are scaled by the same ratio
-/// f / (k_n u); an undamaged bond (`CohesiveLaw::undamaged`) gives the elastic response
-/// exactly.
+/// it stores. Normal and shear forces are scaled by the same ratio f / (k_n u); an undamaged
+/// bond (`CohesiveLaw::undamaged`) gives the elastic response exactly.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn law_response(
@@ -243,12 +242,13 @@ pub fn law_response(
         rec.work += 0.5 * (fo[a] + f[a]) * (x[a] - xo[a]);
     }
     // Energy created over the step: the negative part of the dissipation increment, work done
-    // less the change of stored energy (for the linear spring, the trapezoid increment is the
-    // change of its stored energy, so an undamaged bond is skipped). The previous stored energy is
-    // kept in f32 (the record's padding): its rounding, 6e-8 of a bond's energy, is far below
-    // what is measured. With k_s < 0 this is what a damaged bond's fading or dropped negative
-    // shear spring releases, when it releases it, even if the bond pays it back later from its
-    // fracture work (its net dissipation, `Model::bond_energies`, would hide that).
+    // less the change of stored energy (for the linear spring the trapezoid increment is the
+    // change of its stored energy, so an undamaged bond is skipped). The previous stored
+    // energy is kept in f32 (the record's padding): its rounding, 6e-8 of a bond's energy,
+    // moved the PMMA table's figures in their 9th digit. With k_s < 0 this is what a damaged
+    // bond's fading or dropped negative shear spring releases, when it releases it, even if
+    // the bond pays it back later from its fracture work (its net dissipation,
+    // `Model::bond_energies`, would hide that).
     let created = if may_create {
         let dissipated = (rec.work - work_before) - (resp.stored - rec.stored_prev as f64);
         (-dissipated).max(0.0)

@@ -656,8 +656,8 @@ fn energy_created_counts_a_dropped_negative_shear_spring() {
     .unwrap();
     let u1 = law.params().delta1 * law.params().u_ult;
     let dt = 1e-8;
-    // Shear of the law variable's size, normal stretch just below and then just past u1
-    // (the norm sqrt(u_n^2 + |u_s|^2) crosses delta_1 u* between the two steps).
+    // A shear of 0.3 delta_1 u* and a normal stretch set so that the law variable, the norm
+    // sqrt(u_n^2 + |u_s|^2), is just below and then just past delta_1 u*.
     let us = [0.0, 0.3 * u1, 0.0];
     let un_of = |f: f64| ((f * u1).powi(2) - us[1] * us[1]).sqrt();
     let (k0, k1) = (

@@ -61,7 +61,8 @@ pub enum dlsm_fit_weight {
 pub enum dlsm_damaged_shear {
     /// The library's default (the paper's): the shear force is scaled by the same ratio
     /// f / (k_n u) as the normal force. With k_s < 0 a softening bond then has a negative
-    /// shear stiffness; with every bond breakable and more than one layer this runs away.
+    /// shear stiffness: in the PMMA plate with more than one layer the RD-P runs and those
+    /// with every bond breakable go unstable (README).
     DLSM_DAMAGED_SHEAR_SAME = 0,
     /// Scaled once more by the damage ratio d = k_sec / k_n (shear ~ d^2): an experiment.
     DLSM_DAMAGED_SHEAR_SQUARED = 1,

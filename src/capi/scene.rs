@@ -94,8 +94,7 @@ pub enum dlsm_pmma_status {
 /// library refuses a size it does not know, and a later version that grows the struct will keep
 /// accepting this size and fill only these fields). Version 1 ended at `status`: its size is
 /// `offsetof(dlsm_pmma_result, negative_dissipation_pct)`, and a caller compiled against it
-/// gets those fields only.
-/// Written only when the call succeeds.
+/// gets those fields only. Written only when the call succeeds.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct dlsm_pmma_result {
@@ -589,8 +588,7 @@ pub unsafe extern "C" fn dlsm_pmma_build(
 /// `result` (required) must have `struct_size` = `sizeof(dlsm_pmma_result)` or version 1's
 /// size, `offsetof(dlsm_pmma_result, negative_dissipation_pct)` (then only version 1's fields
 /// are written); otherwise DLSM_STATUS_INVALID_ARGUMENT naming the sizes. On success it is
-/// filled and
-/// DLSM_STATUS_OK is returned whatever the physics did: read `result->status` (a
+/// filled and DLSM_STATUS_OK is returned whatever the physics did: read `result->status` (a
 /// `dlsm_pmma_status`). A configuration the scene cannot build (a spacing too coarse for the
 /// plate, a fixed time step above the critical one, ...) returns DLSM_STATUS_INVALID_ARGUMENT, a
 /// static stage that does not converge DLSM_STATUS_NUMERICAL; on failure `*result` is untouched.

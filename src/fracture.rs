@@ -34,9 +34,10 @@ pub enum DamagedShear {
     /// then gives the bond a negative shear stiffness: with more than one layer and every bond
     /// breakable that localises at 45 degrees at the tip and ejects particles (README). This
     /// keeps those runs stable, but it is not energy-honest: the (negative) shear energy the
-    /// bond held is removed without work, so the energy rises by 1/2 |k_s| |u_s|^2, which the
-    /// bond's dissipation pays (`Model::bond_energies` shows it; a bond that never breaks can
-    /// end with negative dissipation). An experiment, not the default.
+    /// bond held is removed without work, so the energy rises by 1/2 |k_s| |u_s|^2
+    /// (`Model::energy_created` counts it then). A bond that later breaks pays it back from its
+    /// fracture work; one that never breaks ends with negative dissipation
+    /// (`Model::bond_energies`). The default of `dlsm pmma`, not of the library.
     NegativeOff,
 }
 

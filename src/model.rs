@@ -831,7 +831,9 @@ impl Model {
 
     /// Energy the law bonds created since the model was built (J, >= 0): for each bond and step,
     /// the negative part of its dissipation increment (work done on it over the step less the
-    /// change of what it stores), summed. An energy-honest law gives 0 to rounding. With
+    /// change of what it stores), summed. An energy-honest law gives 0 up to its time
+    /// integration (RI with k_s = 0: exactly 0; RD-F adds a little where a bond on the
+    /// rate-boosted envelope starts to unload). With
     /// k_s < 0 it counts the energy a damaged bond's fading or dropped negative shear spring
     /// releases at fixed deformation, when it is released; `bond_energies` shows only each
     /// bond's net dissipation, in which a bond that later breaks pays that energy back from

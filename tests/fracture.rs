@@ -468,10 +468,20 @@ fn per_particle_kernel_matches_the_per_bond_reference() {
                 er.dissipated,
                 er.elastic
             );
+            // The energy the law bonds created, counted in each path's law pass.
+            let (ck, cr) = (k.energy_created(), n.m.energy_created());
+            assert!(
+                (ck - cr).abs() <= 1e-9 * er.elastic.abs().max(cr),
+                "nz = {nz}: created {ck:e} vs {cr:e}"
+            );
             if n.m.energies().dissipated > 0.0 {
                 checked_damaged += 1;
             }
         }
+        assert!(
+            n.m.energy_created() > 0.0,
+            "nz = {nz}: the damaged bonds' shear springs (k_s < 0) must show as created energy"
+        );
         assert!(
             n.m.num_broken() > 3,
             "nz = {nz}: too little fracture to test the law path"

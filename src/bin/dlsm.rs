@@ -52,9 +52,10 @@ options:
                               a softening bond's shear spring: scaled like its normal one
                               (same: the paper's), once more by its damage when k_s < 0
                               (squared), or none once the bond leaves phase I when k_s < 0
-                              (off, default: keeps several layers stable; energy-honest with
-                              only the crack plane breakable, not with every bond, where same
-                              is not either: see the README)
+                              (off, default: keeps several layers stable; with only the crack
+                              plane breakable the breaking bonds pay back the energy it
+                              releases, with every bond breakable they do not, nor with same:
+                              see the README)
   --breakable paper|plane|all bonds that may break: the paper's choice (crack plane up to 0.14 mm,
                               all at 0.16 mm), the crack plane, or all (default paper)
   --precrack static|dynamic   when the pre-crack is cut: before the static preload (static,
@@ -440,8 +441,9 @@ mod pmma {
     pub const DEFAULT_FIT_WEIGHT: &str = "ultimate";
     /// A softening bond's negative shear spring: `off` drops it when the bond leaves phase I.
     /// With the paper's `same` it turns the bond's shear stiffness negative and more than one
-    /// layer runs away at the highest loads (README). Energy-honest with only the crack plane
-    /// breakable; with every bond breakable it creates energy, as `same` does.
+    /// layer runs away at the highest loads (README). The energy dropping it releases (0.5-4 %
+    /// of the stored energy with only the crack plane breakable) is paid back by the breaking
+    /// bonds; with every bond breakable it is not, nor with `same`.
     pub const DEFAULT_DAMAGED_SHEAR: &str = "off";
     /// Time step as a fraction of the lattice's critical step.
     pub const DEFAULT_DT_FRAC: f64 = 0.9;

@@ -249,6 +249,36 @@ int main(void) {
             ok = 0;
         }
     }
+    /* Version 2 ends at `speed_before`: `c_rayleigh` stays as the caller left it. */
+    {
+        dlsm_pmma_result v2;
+        v2.struct_size = offsetof(dlsm_pmma_result, c_rayleigh);
+        v2.c_rayleigh = -1.0;
+        CHECK(dlsm_pmma_run(cfg, &v2));
+        if (v2.v_sim != res.v_sim || v2.energy_created_pct != res.energy_created_pct ||
+            v2.speed_before != res.speed_before || v2.c_rayleigh != -1.0) {
+            fprintf(stderr, "pmma_plate: a version-2 result was not filled as version 2\n");
+            ok = 0;
+        }
+    }
+    /* Version 3: the plate's own Rayleigh speed, as dlsm_plate_moduli and
+     * dlsm_plate_rayleigh_speed give it for this plate's springs. */
+    {
+        double kn = 0.0, ks = 0.0, moduli[4], c_r = 0.0;
+        dlsm_lattice *plate = NULL;
+        CHECK(dlsm_pmma_build(cfg, &plate, NULL));
+        CHECK(dlsm_lattice_micro_params(plate, &kn, &ks, NULL, NULL));
+        dlsm_lattice_free(plate);
+        CHECK(dlsm_plate_moduli(1, d, kn, ks, moduli, 4));
+        CHECK(dlsm_plate_rayleigh_speed(moduli, 4, 1180.0, &c_r));
+        printf("c_rayleigh_m_s = %.2f c_r_from_moduli_m_s = %.2f\n", res.c_rayleigh, c_r);
+        if (!(res.c_rayleigh == c_r && c_r > 1.2 * 906.0)) {
+            fprintf(stderr, "pmma_plate: c_rayleigh %g m/s, from the moduli %g m/s (one layer "
+                            "should be far above PMMA's 906 m/s)\n",
+                    res.c_rayleigh, c_r);
+            ok = 0;
+        }
+    }
     printf("v_run_m_s = %.4f status = %s run_steps = %llu final_tip_mm = %.4f v_exp_m_s = %.2f "
            "w_eq17_N_m = %.1f energy_error_pct = %.3f arrested = %d\n",
            v_run, pmma_status_name(res.status), (unsigned long long)res.steps,

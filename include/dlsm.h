@@ -230,6 +230,25 @@ enum dlsm_pmma_precrack
 typedef int32_t dlsm_pmma_precrack;
 #endif // __cplusplus
 
+// Where the PMMA plate's spring stiffnesses come from (`dlsm_pmma_config_set_springs`).
+// Functions take it as an `int32_t` and refuse other values.
+enum dlsm_pmma_springs
+#ifdef __cplusplus
+  : int32_t
+#endif // __cplusplus
+ {
+  // Eq. 2 with the model-wide alpha (the default, the paper's). A thin plate is then
+  // stiffer than PMMA and its Rayleigh speed higher (2 layers: 1,091 m/s; 10: 948 m/s;
+  // PMMA: 906 m/s).
+  DLSM_PMMA_SPRINGS_EQ2 = 0,
+  // Matched so that the modelled plate has PMMA's E and nu in plane stress
+  // (`dlsm_plate_matched_springs`).
+  DLSM_PMMA_SPRINGS_PLATE = 1,
+};
+#ifndef __cplusplus
+typedef int32_t dlsm_pmma_springs;
+#endif // __cplusplus
+
 // How a PMMA run ended (`dlsm_pmma_result.status`). Physics, not an API error: a run with any
 // of these returns DLSM_STATUS_OK.
 enum dlsm_pmma_status
@@ -378,8 +397,9 @@ typedef struct {
 // Versioned by its size: set `struct_size` to `sizeof(dlsm_pmma_result)` before the call (the
 // library refuses a size it does not know, and a later version that grows the struct will keep
 // accepting this size and fill only these fields). Version 1 ended at `status`: its size is
-// `offsetof(dlsm_pmma_result, negative_dissipation_pct)`, and a caller compiled against it
-// gets those fields only. Written only when the call succeeds.
+// `offsetof(dlsm_pmma_result, negative_dissipation_pct)`, version 2 at `speed_before`
+// (`offsetof(dlsm_pmma_result, c_rayleigh)`), and a caller compiled against either gets
+// those fields only. Written only when the call succeeds.
 typedef struct {
   // Set by the caller to `sizeof(dlsm_pmma_result)` (bytes); left as it is.
   size_t struct_size;
@@ -439,6 +459,10 @@ typedef struct {
   double onset_t;
   // Tip speed over the 3 us before the onset (m/s); 0 without an onset.
   double speed_before;
+  // Rayleigh speed along x of the modelled plate with its springs (m/s), from its in-plane
+  // moduli (`dlsm_plate_moduli`, `dlsm_plate_rayleigh_speed`): the speed limit of a crack on
+  // this lattice, above PMMA's 906 m/s in a thin plate with Eq. 2's springs.
+  double c_rayleigh;
 } dlsm_pmma_result;
 
 #ifdef __cplusplus
@@ -720,6 +744,13 @@ dlsm_status dlsm_lattice_micro_params(const dlsm_lattice *lat,
                                       double *ks,
                                       double *alpha,
                                       double *mass);
+
+// Override the spring stiffnesses Eq. 2 derived: `kn` (N/m, finite, > 0) and `ks` (N/m,
+// finite), for example springs from `dlsm_plate_matched_springs`. The critical time step
+// follows; a time step above the new critical one is lowered to 0.5 x critical. A law set for
+// the old k_n is refused by fracture steps until a law is set again. A later
+// `dlsm_lattice_set_material` derives them from Eq. 2 again.
+dlsm_status dlsm_lattice_set_stiffness(dlsm_lattice *lat, double kn, double ks);
 
 // Choose the shear spring (`shear_model`: a `dlsm_shear_model`). The default is
 // `DLSM_SHEAR_MULTIBODY`. The critical time step does not change.
@@ -1021,6 +1052,45 @@ dlsm_status dlsm_law_eval_batch(const dlsm_law *law,
 // Reset a bond record to a virgin bond at rest (all fields zero). `state` required.
 dlsm_status dlsm_law_state_init(dlsm_bond_state *state);
 
+// In-plane moduli of an infinite plate of the lattice, `layers` particle layers thick (>= 1) at
+// spacing `spacing` (m, > 0), with normal and shear spring stiffnesses `kn` (N/m, > 0) and
+// `ks` (N/m, finite; negative for nu > 0.25). Plane stress, per unit of the modelled
+// thickness layers x spacing; axes x and y of the lattice. Written to `moduli` (required,
+// `len` >= 4; DLSM_STATUS_BUFFER_TOO_SMALL otherwise) as C11, C22, C12, C66 (Pa).
+//
+// Measured on a 24 x 24 x layers block moved affinely in x and y with z relaxed by a static
+// solve (held at one layer, as the PMMA scene holds it), from the energy of its central
+// 8 x 8 cells. A thin plate with Eq. 2's springs is not the material: the paper's PMMA plate at
+// 2 layers has C66 = 1.82 G (README). DLSM_STATUS_NUMERICAL when the springs leave the plate
+// without a positive-definite stiffness.
+dlsm_status dlsm_plate_moduli(size_t layers,
+                              double spacing,
+                              double kn,
+                              double ks,
+                              double *moduli,
+                              size_t len);
+
+// Speed (m/s) of a Rayleigh wave along x on a free face normal to y of a medium with the
+// in-plane moduli `moduli` (C11, C22, C12, C66 in Pa, as `dlsm_plate_moduli` writes them;
+// `len` >= 4) and density `rho` (kg/m^3, > 0), into `*speed` (required): the speed that bounds
+// a crack running along x. PMMA in plane stress gives 906 m/s. DLSM_STATUS_NUMERICAL when the
+// moduli admit no surface wave below the shear-wave speed.
+dlsm_status dlsm_plate_rayleigh_speed(const double *moduli, size_t len, double rho, double *speed);
+
+// Spring stiffnesses that give a plate of `layers` layers (>= 1) at spacing `spacing` (m)
+// the material's Young's modulus `e` (Pa) and Poisson ratio `nu` in plane stress, loaded
+// along y: Eq. 2's two conditions taken on the plate, free faces included, instead of the
+// bulk. `*kn` and `*ks` (N/m, both required) receive them; set them with
+// `dlsm_lattice_set_stiffness`. PMMA at 2 layers and 0.1 mm: k_n = 149.3 N/mm, k_s = +2.0
+// N/mm (Eq. 2 with the model-wide alpha: 296.1 and -87.7). DLSM_STATUS_INVALID_ARGUMENT when
+// no ratio k_s / k_n in (-0.5, 1) gives nu.
+dlsm_status dlsm_plate_matched_springs(double e,
+                                       double nu,
+                                       size_t layers,
+                                       double spacing,
+                                       double *kn,
+                                       double *ks);
+
 // Create a configuration of the paper's PMMA strip test at one load.
 //
 // `law_kind`: a `dlsm_law_kind` of a breaking law (DLSM_LAW_RI, DLSM_LAW_RDP or DLSM_LAW_RDF;
@@ -1105,6 +1175,10 @@ dlsm_status dlsm_pmma_config_set_fit_weight(dlsm_pmma_config *cfg, int32_t weigh
 // `dlsm_lattice_set_damaged_shear` does on a lattice.
 dlsm_status dlsm_pmma_config_set_damaged_shear(dlsm_pmma_config *cfg, int32_t mode);
 
+// Choose where the plate's spring stiffnesses come from (`springs`: a `dlsm_pmma_springs`;
+// default DLSM_PMMA_SPRINGS_EQ2, the paper's).
+dlsm_status dlsm_pmma_config_set_springs(dlsm_pmma_config *cfg, int32_t springs);
+
 // Choose which bonds may break (`breakable`: a `dlsm_pmma_breakable`; default
 // DLSM_PMMA_BREAKABLE_PAPER).
 dlsm_status dlsm_pmma_config_set_breakable(dlsm_pmma_config *cfg, int32_t breakable);
@@ -1142,9 +1216,10 @@ dlsm_status dlsm_pmma_build(const dlsm_pmma_config *cfg, dlsm_lattice **out, dou
 // less 1.5 d, the crack arrests, the run turns unstable or runs away, or the maximum time
 // passes; then fit the speed. Uses the configured thread count; blocks until done.
 //
-// `result` (required) must have `struct_size` = `sizeof(dlsm_pmma_result)` or version 1's
-// size, `offsetof(dlsm_pmma_result, negative_dissipation_pct)` (then only version 1's fields
-// are written); otherwise DLSM_STATUS_INVALID_ARGUMENT naming the sizes. On success it is
+// `result` (required) must have `struct_size` = `sizeof(dlsm_pmma_result)`, version 1's
+// size `offsetof(dlsm_pmma_result, negative_dissipation_pct)` or version 2's
+// `offsetof(dlsm_pmma_result, c_rayleigh)` (then only that version's fields are written);
+// otherwise DLSM_STATUS_INVALID_ARGUMENT naming the sizes. On success it is
 // filled and DLSM_STATUS_OK is returned whatever the physics did: read `result->status` (a
 // `dlsm_pmma_status`). A configuration the scene cannot build (a spacing too coarse for the
 // plate, a fixed time step above the critical one, ...) returns DLSM_STATUS_INVALID_ARGUMENT, a

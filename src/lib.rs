@@ -25,6 +25,8 @@ pub mod material;
 /// cbindgen:ignore
 pub mod model;
 /// cbindgen:ignore
+pub mod plate;
+/// cbindgen:ignore
 pub mod report;
 /// cbindgen:ignore
 pub mod scene;

@@ -13,6 +13,7 @@ use crate::lattice::Lattice;
 use crate::law::{LawKind, MaterialLawInputs, RateParams};
 use crate::material::{AlphaConvention, Material};
 use crate::model::{FitUpdate, FitWeight, Model};
+use crate::plate::{self, PlateModuli};
 use crate::springs::ShearModel;
 use std::time::Instant;
 
@@ -97,6 +98,19 @@ pub enum TimeStep {
     FractionOfCritical(f64),
 }
 
+/// Where the springs k_n, k_s come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Springs {
+    /// Eq. 2 with `PmmaConfig::alpha` (the paper's).
+    Eq2,
+    /// The k_n, k_s that give the modelled plate (its layers, free faces included) PMMA's
+    /// E and nu in plane stress (`plate::matched_springs`). With Eq. 2 and the model-wide alpha
+    /// a thin plate is stiffer than E and its Rayleigh speed is the lattice's, not PMMA's
+    /// (two layers: E_y = 1.13 E, nu 0.55, c_R 1,091 m/s; ten: 1.03 E, 0.39, 948 m/s; PMMA
+    /// 906 m/s). Two layers then get k_s > 0 (2.0 N/mm): no negative shear spring.
+    Plate,
+}
+
 #[derive(Clone, Debug)]
 pub struct PmmaConfig {
     pub law: LawKind,
@@ -116,6 +130,8 @@ pub struct PmmaConfig {
     /// Time constant of the bonds' rate filter (see `RateParams::window`).
     pub rate_window: RateWindow,
     pub alpha: AlphaConvention,
+    /// Eq. 2 (default, the paper's) or springs matched to the plate.
+    pub springs: Springs,
     /// What the law reads as u. Default `Norm`: |normal + shear deformation|, the paper's "u
     /// represents the norm of u"; `Normal` (the normal elongation alone) runs RD-F 25-35 %
     /// slower (README).
@@ -157,6 +173,7 @@ impl PmmaConfig {
             rate_rdf: RateParams::paper_rdf(),
             rate_window: RateWindow::ShearCrossing,
             alpha: AlphaConvention::Model,
+            springs: Springs::Eq2,
             law_variable: LawVariable::Norm,
             damaged_shear: DamagedShear::SameRatio,
             shear: ShearModel::MultiBody,
@@ -238,6 +255,10 @@ pub struct PmmaResult {
     /// percentage of the stored energy after the static stage (>= 0, and >= the net figure
     /// above): it also counts what bonds created and later paid back from their fracture work.
     pub energy_created_pct: f64,
+    /// Rayleigh speed along x of the modelled plate with its springs (m/s), from its in-plane
+    /// moduli (`plate::PlateModuli`): the speed limit a crack on this lattice sees, which is not
+    /// PMMA's 906 m/s in a thin plate.
+    pub c_rayleigh: f64,
     pub tip: Vec<TipSample>,
     pub final_tip: f64,
 }
@@ -281,6 +302,10 @@ pub fn build(cfg: &PmmaConfig) -> Result<(Model, f64)> {
     }
     let lat = Lattice::new_box(nx, ny, cfg.layers, d)?;
     let mut m = Model::new(lat, cfg.material, cfg.alpha)?;
+    if cfg.springs == Springs::Plate {
+        let (kn, ks) = plate::matched_springs(&cfg.material, cfg.layers, d)?;
+        m.set_stiffness(kn, ks)?;
+    }
     m.set_threads(cfg.threads)?;
     m.set_law_variable(cfg.law_variable);
     m.set_damaged_shear(cfg.damaged_shear);
@@ -487,6 +512,7 @@ impl StaticCache {
                 cfg.crack_length,
                 cfg.material,
                 cfg.alpha,
+                cfg.springs,
                 cfg.precrack,
             )
         )
@@ -796,6 +822,11 @@ pub fn run_cached(
         g_lattice: (e.dissipated - cut_energy) / crack_area,
         negative_dissipation_pct: 100.0 * created / stored_total,
         energy_created_pct: 100.0 * (m.energy_created() - created_base) / stored_total,
+        // A diagnostic: NaN rather than losing the run if the measurement fails.
+        c_rayleigh: PlateModuli::measure(cfg.layers, d, m.micro().kn, m.micro().ks)
+            .ok()
+            .and_then(|c| c.rayleigh_speed(cfg.material.density))
+            .unwrap_or(f64::NAN),
         final_tip: tip,
         tip: tips,
     })

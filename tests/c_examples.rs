@@ -33,6 +33,7 @@ const CHECKS: &[(&str, Check)] = &[
     ("law_batch", check_law_batch),
     ("fracture_demo", check_fracture_demo),
     ("pmma_plate", check_pmma_plate),
+    ("plate_springs", check_plate_springs),
 ];
 
 // ---- build and run ------------------------------------------------------------------------
@@ -692,6 +693,60 @@ fn check_pmma_plate(stdout: &str) -> Result<(), String> {
     eprintln!(
         "pmma_plate: v = {v_c} m/s by hand, {v_run} m/s by dlsm_pmma_run ({:+.3} %), {iterations} static iterations, created {created} % of the stored energy",
         100.0 * (v_c / v_run - 1.0)
+    );
+    if problems.is_empty() {
+        Ok(())
+    } else {
+        Err(problems.join("\n"))
+    }
+}
+
+/// The plate's moduli and Rayleigh speeds through the C API: PMMA 906 m/s; the two-layer plate
+/// with Eq. 2's springs E_y = 1.132 E, nu 0.555, C66 1.82 G, c_R 1,091 m/s (a surface pulse on
+/// the lattice runs 1,097-1,102 m/s: examples/plate_rayleigh.rs); matched springs E and nu
+/// exactly, k_s > 0, c_R 988 m/s.
+fn check_plate_springs(stdout: &str) -> Result<(), String> {
+    let line = |name: &str| {
+        stdout
+            .lines()
+            .find(|l| l.starts_with(&format!("{name}:")))
+            .map(pairs)
+            .ok_or(format!("no `{name}:` line"))
+    };
+    let c_pmma = value_of(stdout, "c_r_pmma_m_s")?;
+    let mut problems = Vec::new();
+    if !((c_pmma - 906.0).abs() < 2.0) {
+        problems.push(format!("c_r_pmma_m_s = {c_pmma}, expected 906 +- 2"));
+    }
+    let eq2 = line("eq2")?;
+    let matched = line("matched")?;
+    let get = |m: &HashMap<&str, &str>, k: &str| num(m, k, k);
+    for (m, name, ey, nu, c66g, cr) in [
+        (&eq2, "eq2", 1.132, 0.555, 1.82, 1091.0),
+        (&matched, "matched", 1.0, 0.35, 1.32, 988.0),
+    ] {
+        let (a, b, c, d) = (
+            get(m, "ey_over_e")?,
+            get(m, "nu")?,
+            get(m, "c66_over_g")?,
+            get(m, "c_r_m_s")?,
+        );
+        if !((a - ey).abs() < 0.005 && (b - nu).abs() < 0.005 && (c - c66g).abs() < 0.02) {
+            problems.push(format!(
+                "{name}: E_y/E {a} nu {b} C66/G {c}, expected {ey} {nu} {c66g}"
+            ));
+        }
+        if !((d - cr).abs() < 5.0) {
+            problems.push(format!("{name}: c_R {d} m/s, expected {cr} +- 5"));
+        }
+    }
+    if !(get(&matched, "ks_N_m")? > 0.0) {
+        problems.push("matched springs at two layers should have k_s > 0".into());
+    }
+    eprintln!(
+        "plate_springs: c_R {} m/s with Eq. 2, {} matched, PMMA {c_pmma}",
+        get(&eq2, "c_r_m_s")?,
+        get(&matched, "c_r_m_s")?
     );
     if problems.is_empty() {
         Ok(())

@@ -371,3 +371,55 @@ fn static_equals_damped_dynamic() {
         num / den
     );
 }
+
+#[test]
+fn plate_moduli_of_a_one_layer_pair_spring_lattice_are_the_analytic_ones() {
+    // One layer, z held, k_s = 0: per particle one x, one y and two diagonal springs, so the
+    // energy density gives C11 = C22 = 2 k_n / d and C12 = C66 = k_n / d exactly.
+    let (d, kn) = (1e-4, 2.0e5);
+    let c = plate::PlateModuli::measure(1, d, kn, 0.0).unwrap();
+    for (got, want) in [(c.c11, 2.0), (c.c22, 2.0), (c.c12, 1.0), (c.c66, 1.0)] {
+        assert!((got / (kn / d) - want).abs() < 1e-9, "{c:?}");
+    }
+}
+
+#[test]
+fn two_layer_pmma_plate_is_stiffer_than_pmma_and_matched_springs_fix_e_and_nu() {
+    // With Eq. 2 and the model-wide alpha of the 320 x 160 x 2 PMMA plate (the default of
+    // `dlsm pmma`): E_y = 1.132 E, which is what its static stage stores against Eq. 17
+    // (w_ratio 1.134 over the far half of the strip), nu_yx 0.555, and a Rayleigh speed of
+    // 1,091 m/s (a surface-wave pulse on the lattice itself runs 1,097-1,102 m/s:
+    // examples/plate_rayleigh.rs). PMMA in plane stress: 906 m/s.
+    let mat = Material::pmma();
+    let d = 1e-4;
+    let plate = Lattice::new_box(320, 160, 2, d).unwrap();
+    let mp = MicroParams::compute(&mat, &plate, AlphaConvention::Model).unwrap();
+    let c = plate::PlateModuli::measure(2, d, mp.kn, mp.ks).unwrap();
+    let ey = c.youngs_y() / mat.youngs_modulus;
+    assert!((ey - 1.132).abs() < 0.005, "E_y / E = {ey}");
+    assert!(
+        (c.poisson_yx() - 0.555).abs() < 0.005,
+        "nu = {}",
+        c.poisson_yx()
+    );
+    let cr = c.rayleigh_speed(mat.density).unwrap();
+    assert!((cr - 1091.0).abs() < 5.0, "c_R = {cr}");
+    let iso = plate::PlateModuli::isotropic(mat.youngs_modulus, mat.poisson_ratio);
+    assert!((iso.rayleigh_speed(mat.density).unwrap() - 906.0).abs() < 2.0);
+    // Matched: E and nu exact; k_s turns positive at two layers; C66 stays above G.
+    let (kn, ks) = plate::matched_springs(&mat, 2, d).unwrap();
+    let m = plate::PlateModuli::measure(2, d, kn, ks).unwrap();
+    assert!(
+        (m.youngs_y() / mat.youngs_modulus - 1.0).abs() < 1e-6,
+        "{m:?}"
+    );
+    assert!((m.poisson_yx() - 0.35).abs() < 1e-6, "{m:?}");
+    assert!(ks > 0.0 && ks < 0.05 * kn, "k_n {kn} k_s {ks}");
+    let g = mat.youngs_modulus / 2.7;
+    assert!(
+        m.c66 > 1.2 * g && m.c66 < 1.45 * g,
+        "C66 / G = {}",
+        m.c66 / g
+    );
+    assert!(plate::matched_springs(&mat, 0, d).is_err());
+}

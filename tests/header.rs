@@ -253,7 +253,8 @@ fn rust_layouts() -> Vec<Layout> {
             split_length,
             onset_x,
             onset_t,
-            speed_before
+            speed_before,
+            c_rayleigh
         }),
     ]
 }

@@ -298,6 +298,57 @@ fn pmma_crack_runs_and_ascii_vtk_series() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
+/// `--springs plate`: the two-layer plate then stores Eq. 17's W (the default's Eq. 2 springs
+/// store 1.13 x), its Rayleigh speed (`c_rayleigh_m_s`) falls from 1,091 to 988 m/s, and with
+/// k_s > 0 the crack-plane run creates under a tenth of the energy the default creates.
+#[test]
+fn pmma_plate_springs_store_eq17_and_lower_the_rayleigh_speed() {
+    let mut got = Vec::new();
+    for springs in ["eq2", "plate"] {
+        let out = tmpdir(&format!("springs_{springs}"));
+        let o = out.to_str().unwrap();
+        let mut args = vec!["pmma", "--law", "rdf", "--delta", "0.03", "--layers", "2"];
+        args.extend(RUNNING_PLATE);
+        args.extend([
+            "--threads",
+            "1",
+            "--springs",
+            springs,
+            "--out",
+            o,
+            "--quiet",
+        ]);
+        let (code, stdout, stderr) = run(&args);
+        assert_eq!(code, 0, "stdout:\n{stdout}\nstderr:\n{stderr}");
+        let (_, r) = csv(&out.join("pmma.csv"));
+        let (_, er) = csv(&out.join("pmma_extra.csv"));
+        assert_eq!(er[0]["springs"], springs);
+        assert_eq!(r[0]["status"], "ok", "{springs}");
+        got.push((
+            num(&er[0], "w_ratio"),
+            num(&er[0], "c_rayleigh_m_s"),
+            num(&er[0], "energy_created_pct"),
+        ));
+        let _ = std::fs::remove_dir_all(&out);
+    }
+    let ((w_eq2, c_eq2, _), (w_plate, c_plate, created)) = (got[0], got[1]);
+    // The 8 x 4 mm plate's model-wide alpha differs a little from the 32 x 16 mm plate's.
+    assert!(
+        w_eq2 > 1.08 && c_eq2 > 1060.0,
+        "eq2: w_ratio {w_eq2}, c_R {c_eq2}"
+    );
+    assert!((w_plate - 1.0).abs() < 0.02, "plate: w_ratio {w_plate}");
+    assert!((c_plate - 988.3).abs() < 1.0, "plate: c_R {c_plate}");
+    assert!(
+        (0.0..0.1).contains(&created) && created < 0.1 * got[0].2,
+        "plate: created {created} %, eq2 {} %",
+        got[0].2
+    );
+    let (code, _, err) = run(&["pmma", "--springs", "bulk"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("--springs"), "{err}");
+}
+
 /// The pre-crack cut at t = 0 in the preloaded intact plate: the run goes, the extra CSV says
 /// so, and it differs from the plate preloaded with its crack (whose tip starts overloaded).
 #[test]
@@ -314,7 +365,9 @@ fn pmma_dynamic_precrack_runs_and_is_recorded() {
         let (_, r) = csv(&out.join("pmma.csv"));
         let (eh, er) = csv(&out.join("pmma_extra.csv"));
         assert!(
-            eh.ends_with(",precrack,negative_dissipation_pct,damaged_shear,energy_created_pct"),
+            eh.ends_with(
+                ",precrack,negative_dissipation_pct,damaged_shear,energy_created_pct,springs,c_rayleigh_m_s"
+            ),
             "{eh}"
         );
         assert_eq!(er[0]["precrack"], pc);
@@ -360,6 +413,7 @@ fn pmma_help_and_bad_options() {
         "--crack-mm",
         "--window-mm",
         "--vtk-every",
+        "--springs",
     ] {
         assert!(stdout.contains(opt), "--help lists {opt}");
     }

@@ -56,6 +56,11 @@ options:
                               plane breakable the breaking bonds pay back the energy it
                               releases, with every bond breakable they do not, nor with same:
                               see the README)
+  --springs eq2|plate         k_n and k_s from Eq. 2 with the model-wide alpha (eq2, default,
+                              the paper's), or matched so that the modelled plate has PMMA's
+                              E and nu in plane stress (plate; two layers: k_s > 0). A thin
+                              plate with Eq. 2 is stiffer than PMMA, and its Rayleigh speed
+                              (c_rayleigh_m_s in pmma_extra.csv) is above 906 m/s: README
   --breakable paper|plane|all bonds that may break: the paper's choice (crack plane up to 0.14 mm,
                               all at 0.16 mm), the crack plane, or all (default paper)
   --precrack static|dynamic   when the pre-crack is cut: before the static preload (static,
@@ -370,6 +375,15 @@ fn damaged_shear_option(o: &Opts) -> std::result::Result<DamagedShear, String> {
     }
 }
 
+/// `--springs eq2|plate` (default eq2).
+fn springs_option(o: &Opts) -> std::result::Result<scene::Springs, String> {
+    match o.str("springs", "eq2") {
+        "eq2" => Ok(scene::Springs::Eq2),
+        "plate" => Ok(scene::Springs::Plate),
+        other => Err(format!("--springs must be eq2 or plate, got `{other}`")),
+    }
+}
+
 /// `--breakable paper|plane|all` (default paper).
 fn breakable_option(o: &Opts) -> std::result::Result<scene::BreakableSet, String> {
     match o.str("breakable", "paper") {
@@ -469,6 +483,7 @@ mod pmma {
         "max-time-us",
         "law-variable",
         "damaged-shear",
+        "springs",
         "breakable",
         "precrack",
         "poisson",
@@ -607,6 +622,7 @@ mod pmma {
             g_lattice: f64::NAN,
             negative_dissipation_pct: f64::NAN,
             energy_created_pct: f64::NAN,
+            c_rayleigh: f64::NAN,
             tip: Vec::new(),
             final_tip: f64::NAN,
         }
@@ -745,6 +761,7 @@ mod pmma {
         }
         base.law_variable = law_variable;
         base.damaged_shear = damaged_shear;
+        base.springs = super::springs_option(&o)?;
         base.fit_weight = fit_weight;
         base.fit_update = fit_update;
         base.breakable = breakable;
@@ -780,6 +797,7 @@ mod pmma {
             o.str("breakable", "paper").to_string(),
             o.str("precrack", "static").to_string(),
             o.str("damaged-shear", DEFAULT_DAMAGED_SHEAR).to_string(),
+            o.str("springs", "eq2").to_string(),
         );
 
         println!("{TABLE_HEADER}");
@@ -876,6 +894,7 @@ mod pmma {
                     breakable: names.3.clone(),
                     precrack: names.4.clone(),
                     damaged_shear: names.5.clone(),
+                    springs: names.6.clone(),
                 };
                 println!("{}", row_table(&run));
                 let _ = std::io::stdout().flush();

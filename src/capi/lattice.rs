@@ -338,6 +338,23 @@ pub unsafe extern "C" fn dlsm_lattice_micro_params(
     })
 }
 
+/// Override the spring stiffnesses Eq. 2 derived: `kn` (N/m, finite, > 0) and `ks` (N/m,
+/// finite), for example springs from `dlsm_plate_matched_springs`. The critical time step
+/// follows; a time step above the new critical one is lowered to 0.5 x critical. A law set for
+/// the old k_n is refused by fracture steps until a law is set again. A later
+/// `dlsm_lattice_set_material` derives them from Eq. 2 again.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_set_stiffness(
+    lat: *mut dlsm_lattice,
+    kn: f64,
+    ks: f64,
+) -> dlsm_status {
+    boundary("dlsm_lattice_set_stiffness", || {
+        model_mut(lat)?.set_stiffness(kn, ks)?;
+        Ok(())
+    })
+}
+
 /// Choose the shear spring (`shear_model`: a `dlsm_shear_model`). The default is
 /// `DLSM_SHEAR_MULTIBODY`. The critical time step does not change.
 #[no_mangle]

@@ -10,6 +10,7 @@ pub mod common;
 pub mod fracture;
 pub mod lattice;
 pub mod law;
+pub mod plate;
 pub mod scene;
 
 /// Status returned by every dlsm function except `_free` and the version queries.

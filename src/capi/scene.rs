@@ -18,7 +18,7 @@ use super::{boundary, deref, deref_mut, dlsm_status, FfiError};
 use crate::error::{check_finite, check_positive, Error};
 use crate::fracture::LawVariable;
 use crate::law::LawKind;
-use crate::scene::{self, BreakableSet, PmmaConfig, PmmaResult, Precrack, TimeStep};
+use crate::scene::{self, BreakableSet, PmmaConfig, PmmaResult, Precrack, Springs, TimeStep};
 
 /// The fraction of the critical step that `dlsm_pmma_config_set_dt` with `dt <= 0` selects
 /// (the `dlsm pmma` command line's default).
@@ -68,6 +68,20 @@ pub enum dlsm_pmma_precrack {
     DLSM_PMMA_PRECRACK_DYNAMIC = 1,
 }
 
+/// Where the PMMA plate's spring stiffnesses come from (`dlsm_pmma_config_set_springs`).
+/// Functions take it as an `int32_t` and refuse other values.
+#[repr(i32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum dlsm_pmma_springs {
+    /// Eq. 2 with the model-wide alpha (the default, the paper's). A thin plate is then
+    /// stiffer than PMMA and its Rayleigh speed higher (2 layers: 1,091 m/s; 10: 948 m/s;
+    /// PMMA: 906 m/s).
+    DLSM_PMMA_SPRINGS_EQ2 = 0,
+    /// Matched so that the modelled plate has PMMA's E and nu in plane stress
+    /// (`dlsm_plate_matched_springs`).
+    DLSM_PMMA_SPRINGS_PLATE = 1,
+}
+
 /// How a PMMA run ended (`dlsm_pmma_result.status`). Physics, not an API error: a run with any
 /// of these returns DLSM_STATUS_OK.
 #[repr(i32)]
@@ -93,8 +107,9 @@ pub enum dlsm_pmma_status {
 /// Versioned by its size: set `struct_size` to `sizeof(dlsm_pmma_result)` before the call (the
 /// library refuses a size it does not know, and a later version that grows the struct will keep
 /// accepting this size and fill only these fields). Version 1 ended at `status`: its size is
-/// `offsetof(dlsm_pmma_result, negative_dissipation_pct)`, and a caller compiled against it
-/// gets those fields only. Written only when the call succeeds.
+/// `offsetof(dlsm_pmma_result, negative_dissipation_pct)`, version 2 at `speed_before`
+/// (`offsetof(dlsm_pmma_result, c_rayleigh)`), and a caller compiled against either gets
+/// those fields only. Written only when the call succeeds.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct dlsm_pmma_result {
@@ -157,11 +172,18 @@ pub struct dlsm_pmma_result {
     pub onset_t: f64,
     /// Tip speed over the 3 us before the onset (m/s); 0 without an onset.
     pub speed_before: f64,
+    // ---- version 3 ----
+    /// Rayleigh speed along x of the modelled plate with its springs (m/s), from its in-plane
+    /// moduli (`dlsm_plate_moduli`, `dlsm_plate_rayleigh_speed`): the speed limit of a crack on
+    /// this lattice, above PMMA's 906 m/s in a thin plate with Eq. 2's springs.
+    pub c_rayleigh: f64,
 }
 
 /// Size in bytes of version 1 of `dlsm_pmma_result` (the fields up to `status`), which
 /// `dlsm_pmma_run` still accepts.
 const PMMA_RESULT_V1_SIZE: usize = std::mem::offset_of!(dlsm_pmma_result, negative_dissipation_pct);
+/// Size in bytes of version 2 (the fields up to `speed_before`).
+const PMMA_RESULT_V2_SIZE: usize = std::mem::offset_of!(dlsm_pmma_result, c_rayleigh);
 
 // ---- helpers --------------------------------------------------------------------------------
 
@@ -229,6 +251,7 @@ fn result_of(r: &PmmaResult, struct_size: usize) -> dlsm_pmma_result {
         } else {
             0.0
         },
+        c_rayleigh: r.c_rayleigh,
     }
 }
 
@@ -491,6 +514,29 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_damaged_shear(
     })
 }
 
+/// Choose where the plate's spring stiffnesses come from (`springs`: a `dlsm_pmma_springs`;
+/// default DLSM_PMMA_SPRINGS_EQ2, the paper's).
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_pmma_config_set_springs(
+    cfg: *mut dlsm_pmma_config,
+    springs: i32,
+) -> dlsm_status {
+    boundary("dlsm_pmma_config_set_springs", || {
+        let c = config_mut(cfg)?;
+        c.springs = match springs {
+            0 => Springs::Eq2,
+            1 => Springs::Plate,
+            v => {
+                return Err(Error::invalid(format!(
+                    "springs = {v} is not a dlsm_pmma_springs (0 EQ2, 1 PLATE)"
+                ))
+                .into())
+            }
+        };
+        Ok(())
+    })
+}
+
 /// Choose which bonds may break (`breakable`: a `dlsm_pmma_breakable`; default
 /// DLSM_PMMA_BREAKABLE_PAPER).
 #[no_mangle]
@@ -585,9 +631,10 @@ pub unsafe extern "C" fn dlsm_pmma_build(
 /// less 1.5 d, the crack arrests, the run turns unstable or runs away, or the maximum time
 /// passes; then fit the speed. Uses the configured thread count; blocks until done.
 ///
-/// `result` (required) must have `struct_size` = `sizeof(dlsm_pmma_result)` or version 1's
-/// size, `offsetof(dlsm_pmma_result, negative_dissipation_pct)` (then only version 1's fields
-/// are written); otherwise DLSM_STATUS_INVALID_ARGUMENT naming the sizes. On success it is
+/// `result` (required) must have `struct_size` = `sizeof(dlsm_pmma_result)`, version 1's
+/// size `offsetof(dlsm_pmma_result, negative_dissipation_pct)` or version 2's
+/// `offsetof(dlsm_pmma_result, c_rayleigh)` (then only that version's fields are written);
+/// otherwise DLSM_STATUS_INVALID_ARGUMENT naming the sizes. On success it is
 /// filled and DLSM_STATUS_OK is returned whatever the physics did: read `result->status` (a
 /// `dlsm_pmma_status`). A configuration the scene cannot build (a spacing too coarse for the
 /// plate, a fixed time step above the critical one, ...) returns DLSM_STATUS_INVALID_ARGUMENT, a
@@ -605,10 +652,10 @@ pub unsafe extern "C" fn dlsm_pmma_run(
         // Only the leading field is read before the size is known to be ours.
         let size = std::ptr::read(result as *const usize);
         let ours = std::mem::size_of::<dlsm_pmma_result>();
-        if size != ours && size != PMMA_RESULT_V1_SIZE {
+        if size != ours && size != PMMA_RESULT_V1_SIZE && size != PMMA_RESULT_V2_SIZE {
             return Err(Error::invalid(format!(
                 "result->struct_size = {size} bytes, but this library's dlsm_pmma_result has \
-                 {ours} (version 1: {PMMA_RESULT_V1_SIZE}): set it to \
+                 {ours} (version 1: {PMMA_RESULT_V1_SIZE}, 2: {PMMA_RESULT_V2_SIZE}): set it to \
                  sizeof(dlsm_pmma_result) (is the header from another version?)"
             ))
             .into());

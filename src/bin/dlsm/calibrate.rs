@@ -30,6 +30,7 @@ options:
   --fit-weight binary|fade|ultimate   a damaged bond's weight in the strain fit (default
                               ultimate, as dlsm pmma)
   --damaged-shear same|squared|off    a softening bond's shear spring (default off, as dlsm pmma)
+  --springs eq2|plate         k_n, k_s from Eq. 2 (default) or matched to the plate (dlsm pmma)
   --evals N                   evaluation budget (default 40)
   --start U,K,ETA,XI          starting point (default 40,5,4,0.2)
   --threads N                 threads per run (default 1)
@@ -217,6 +218,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
             "law-variable",
             "fit-weight",
             "damaged-shear",
+            "springs",
             "evals",
             "start",
             "threads",
@@ -244,6 +246,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
     base.law_variable = super::law_variable_option(&o)?;
     base.fit_weight = super::fit_weight_option(&o)?;
     base.damaged_shear = super::damaged_shear_option(&o)?;
+    base.springs = super::springs_option(&o)?;
     base.threads = o.usize("threads", 1)?;
     base.max_time = o.f64("max-time-us", 250.0)? * 1e-6;
     super::plate_options(&o, &mut base)?;

@@ -29,6 +29,7 @@ options:
                               dlsm pmma)
   --damaged-shear same|squared|off
                               a softening bond's shear spring (default off, as dlsm pmma)
+  --springs eq2|plate         k_n, k_s from Eq. 2 (default) or matched to the plate (dlsm pmma)
   --tolerance-pct P           accuracy asked of the cheapest configuration (default 3)
   --delta2 X                  one delta_2 for every spacing instead of the rule below, so a
                               series in d changes d alone (where Eqs. 12-14 need a larger
@@ -235,6 +236,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
             "delta2",
             "fit-weight",
             "damaged-shear",
+            "springs",
             "max-time-us",
             "out",
             "max-particles-all",
@@ -267,6 +269,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
     let law_variable = super::law_variable_option(&o)?;
     let fit_weight = super::fit_weight_option(&o)?;
     let damaged_shear = super::damaged_shear_option(&o)?;
+    let springs = super::springs_option(&o)?;
     let tol = o.f64("tolerance-pct", 3.0)?;
     // One delta_2 for every spacing (where Eqs. 12-14 allow it), so a series in d changes
     // nothing but d.
@@ -342,6 +345,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
                     cfg.law_variable = law_variable;
                     cfg.fit_weight = fit_weight;
                     cfg.damaged_shear = damaged_shear;
+                    cfg.springs = springs;
                     if let Some(x) = delta2 {
                         cfg.delta2 = x;
                     }

@@ -1,0 +1,115 @@
+//! C ABI of `plate`: the in-plane elasticity of a thin lattice plate, its Rayleigh speed, and
+//! springs matched to a material.
+// The safety contract of every function here is the header's: valid pointers to the buffers and
+// lengths given.
+#![allow(clippy::missing_safety_doc)]
+
+use super::{boundary, check_capacity, deref_mut, dlsm_status, slice, slice_mut, FfiError};
+use crate::error::Error;
+use crate::material::Material;
+use crate::plate::{matched_springs, PlateModuli};
+
+fn moduli_of(m: &[f64]) -> Result<PlateModuli, FfiError> {
+    check_capacity("moduli", m.len(), 4)?;
+    if m[..4].iter().any(|x| !x.is_finite()) {
+        return Err(Error::invalid("moduli must be finite").into());
+    }
+    Ok(PlateModuli {
+        c11: m[0],
+        c22: m[1],
+        c12: m[2],
+        c66: m[3],
+    })
+}
+
+/// In-plane moduli of an infinite plate of the lattice, `layers` particle layers thick (>= 1) at
+/// spacing `spacing` (m, > 0), with normal and shear spring stiffnesses `kn` (N/m, > 0) and
+/// `ks` (N/m, finite; negative for nu > 0.25). Plane stress, per unit of the modelled
+/// thickness layers x spacing; axes x and y of the lattice. Written to `moduli` (required,
+/// `len` >= 4; DLSM_STATUS_BUFFER_TOO_SMALL otherwise) as C11, C22, C12, C66 (Pa).
+///
+/// Measured on a 24 x 24 x layers block moved affinely in x and y with z relaxed by a static
+/// solve (held at one layer, as the PMMA scene holds it), from the energy of its central
+/// 8 x 8 cells. A thin plate with Eq. 2's springs is not the material: the paper's PMMA plate at
+/// 2 layers has C66 = 1.82 G (README). DLSM_STATUS_NUMERICAL when the springs leave the plate
+/// without a positive-definite stiffness.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_plate_moduli(
+    layers: usize,
+    spacing: f64,
+    kn: f64,
+    ks: f64,
+    moduli: *mut f64,
+    len: usize,
+) -> dlsm_status {
+    boundary("dlsm_plate_moduli", || {
+        if moduli.is_null() {
+            return Err(FfiError::Null("moduli"));
+        }
+        check_capacity("moduli", len, 4)?;
+        let out = slice_mut(moduli, len, "moduli")?;
+        let c = PlateModuli::measure(layers, spacing, kn, ks)?;
+        out[..4].copy_from_slice(&[c.c11, c.c22, c.c12, c.c66]);
+        Ok(())
+    })
+}
+
+/// Speed (m/s) of a Rayleigh wave along x on a free face normal to y of a medium with the
+/// in-plane moduli `moduli` (C11, C22, C12, C66 in Pa, as `dlsm_plate_moduli` writes them;
+/// `len` >= 4) and density `rho` (kg/m^3, > 0), into `*speed` (required): the speed that bounds
+/// a crack running along x. PMMA in plane stress gives 906 m/s. DLSM_STATUS_NUMERICAL when the
+/// moduli admit no surface wave below the shear-wave speed.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_plate_rayleigh_speed(
+    moduli: *const f64,
+    len: usize,
+    rho: f64,
+    speed: *mut f64,
+) -> dlsm_status {
+    boundary("dlsm_plate_rayleigh_speed", || {
+        if moduli.is_null() {
+            return Err(FfiError::Null("moduli"));
+        }
+        let out = deref_mut(speed, "speed")?;
+        let c = moduli_of(slice(moduli, len, "moduli")?)?;
+        if !(rho > 0.0 && rho.is_finite()) {
+            return Err(Error::invalid(format!("rho must be finite and > 0, got {rho}")).into());
+        }
+        *out = c.rayleigh_speed(rho).ok_or_else(|| {
+            Error::numerical("these moduli have no Rayleigh wave below the shear-wave speed")
+        })?;
+        Ok(())
+    })
+}
+
+/// Spring stiffnesses that give a plate of `layers` layers (>= 1) at spacing `spacing` (m)
+/// the material's Young's modulus `e` (Pa) and Poisson ratio `nu` in plane stress, loaded
+/// along y: Eq. 2's two conditions taken on the plate, free faces included, instead of the
+/// bulk. `*kn` and `*ks` (N/m, both required) receive them; set them with
+/// `dlsm_lattice_set_stiffness`. PMMA at 2 layers and 0.1 mm: k_n = 149.3 N/mm, k_s = +2.0
+/// N/mm (Eq. 2 with the model-wide alpha: 296.1 and -87.7). DLSM_STATUS_INVALID_ARGUMENT when
+/// no ratio k_s / k_n in (-0.5, 1) gives nu.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_plate_matched_springs(
+    e: f64,
+    nu: f64,
+    layers: usize,
+    spacing: f64,
+    kn: *mut f64,
+    ks: *mut f64,
+) -> dlsm_status {
+    boundary("dlsm_plate_matched_springs", || {
+        let kn = deref_mut(kn, "kn")?;
+        let ks = deref_mut(ks, "ks")?;
+        let mat = Material {
+            youngs_modulus: e,
+            poisson_ratio: nu,
+            // Only the stiffness is matched; the mass does not enter.
+            density: 1.0,
+        };
+        let (a, b) = matched_springs(&mat, layers, spacing)?;
+        *kn = a;
+        *ks = b;
+        Ok(())
+    })
+}

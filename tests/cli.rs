@@ -62,6 +62,31 @@ fn params_prints_the_paper_plate() {
     );
 }
 
+/// The paper's ten-layer plate and the default's two-layer one are not PMMA in plane stress
+/// (906.9 m/s): their own Rayleigh speeds are 948 and 1,091 m/s; matched springs give the
+/// two-layer plate E and nu (README, the plate section).
+#[test]
+fn params_prints_the_plate_moduli_and_rayleigh_speed() {
+    let (code, out, err) = run(&["params"]);
+    assert_eq!(code, 0, "{err}");
+    let v = values(&out);
+    near(&v, "c_rayleigh_plane_stress_m_s", 906.9, 2e-3);
+    near(&v, "plate_c_rayleigh_m_s", 947.9, 2e-3);
+    near(&v, "plate_youngs_y_Pa", 1.033 * 3.09e9, 2e-3);
+    let (code, out, err) = run(&["params", "--nz", "2"]);
+    assert_eq!(code, 0, "{err}");
+    let v = values(&out);
+    near(&v, "plate_c_rayleigh_m_s", 1091.2, 2e-3);
+    near(&v, "plate_poisson", 0.555, 2e-3);
+    let (code, out, err) = run(&["params", "--nz", "2", "--springs", "plate"]);
+    assert_eq!(code, 0, "{err}");
+    let v = values(&out);
+    near(&v, "plate_youngs_y_Pa", 3.09e9, 1e-6);
+    near(&v, "plate_poisson", 0.35, 1e-5);
+    near(&v, "plate_c_rayleigh_m_s", 988.3, 2e-3);
+    assert!(v["ks_N_per_m"] > 0.0, "two matched layers have k_s > 0");
+}
+
 #[test]
 fn params_refuses_bad_input_with_a_message() {
     let (code, _, err) = run(&["params", "--spacing-mm", "0.4"]);

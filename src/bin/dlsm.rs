@@ -13,6 +13,8 @@ commands:
            --spacing-mm D             particle spacing in mm (default 0.1)
            --E PA --nu X --rho KG_M3  material (default PMMA: 3.09e9, 0.35, 1180)
            --alpha model|bulk         alpha of Eq. 3 over the model (paper) or the bulk 15/d
+           --springs eq2|plate        Eq. 2 (default) or springs matched to an nz-layer plate
+           (also the plate's in-plane moduli and Rayleigh speed, plate_* lines)
            --sigma-max PA --gf N_PER_M --delta2 X   law inputs (default 75e6, 300, 0.536)
   bench    ms per step of the full step (normal + multi-body shear + RD-F law, fracture on) on
            the PMMA plate at given sizes and thread counts, interleaved; static preload time
@@ -291,6 +293,7 @@ fn params(args: &[String]) -> std::result::Result<(), String> {
             "sigma-max",
             "gf",
             "delta2",
+            "springs",
         ],
     )?;
     let (nx, ny, nz) = (o.usize("nx", 320)?, o.usize("ny", 160)?, o.usize("nz", 10)?);
@@ -306,7 +309,12 @@ fn params(args: &[String]) -> std::result::Result<(), String> {
         other => return Err(format!("--alpha must be model or bulk, got `{other}`")),
     };
     let lat = Lattice::new_box(nx, ny, nz, d).map_err(|e| e.to_string())?;
-    let micro = MicroParams::compute(&mat, &lat, conv).map_err(|e| e.to_string())?;
+    let mut micro = MicroParams::compute(&mat, &lat, conv).map_err(|e| e.to_string())?;
+    if springs_option(&o)? == scene::Springs::Plate {
+        let (kn, ks) = dlsm::plate::matched_springs(&mat, nz, d).map_err(|e| e.to_string())?;
+        micro.kn = kn;
+        micro.ks = ks;
+    }
     let dt_crit = integrator::critical_dt(&lat, micro.kn, micro.ks, micro.mass);
     println!("particles = {}", lat.num_particles());
     println!("bonds = {}", lat.num_bonds());
@@ -318,6 +326,25 @@ fn params(args: &[String]) -> std::result::Result<(), String> {
     println!("dt_crit_s = {:.6e}", dt_crit);
     println!("c_p_m_s = {:.2}", mat.p_wave_speed());
     println!("c_s_m_s = {:.2}", mat.s_wave_speed());
+    // The modelled plate (nz layers, infinite in x and y) against the material in plane stress.
+    let iso = dlsm::plate::PlateModuli::isotropic(mat.youngs_modulus, mat.poisson_ratio);
+    println!(
+        "c_rayleigh_plane_stress_m_s = {:.2}",
+        iso.rayleigh_speed(mat.density).unwrap_or(f64::NAN)
+    );
+    let pm =
+        dlsm::plate::PlateModuli::measure(nz, d, micro.kn, micro.ks).map_err(|e| e.to_string())?;
+    println!("plate_c11_Pa = {:.6e}", pm.c11);
+    println!("plate_c22_Pa = {:.6e}", pm.c22);
+    println!("plate_c12_Pa = {:.6e}", pm.c12);
+    println!("plate_c66_Pa = {:.6e}", pm.c66);
+    println!("plate_youngs_y_Pa = {:.6e}", pm.youngs_y());
+    println!("plate_poisson = {:.6}", pm.poisson_yx());
+    println!("plate_c_s_m_s = {:.2}", pm.s_wave_speed(mat.density));
+    println!(
+        "plate_c_rayleigh_m_s = {:.2}",
+        pm.rayleigh_speed(mat.density).unwrap_or(f64::NAN)
+    );
     let inputs = MaterialLawInputs {
         e: mat.youngs_modulus,
         sigma_max: o.f64("sigma-max", 75e6)?,

@@ -1061,8 +1061,8 @@ dlsm_status dlsm_law_state_init(dlsm_bond_state *state);
 // Measured on a 24 x 24 x layers block moved affinely in x and y with z relaxed by a static
 // solve (held at one layer, as the PMMA scene holds it), from the energy of its central
 // 8 x 8 cells. A thin plate with Eq. 2's springs is not the material: the paper's PMMA plate at
-// 2 layers has C66 = 1.82 G (README). DLSM_STATUS_NUMERICAL when the springs leave the plate
-// without a positive-definite stiffness.
+// 2 layers has C66 = 1.82 G (README). DLSM_STATUS_NUMERICAL when, with more than one layer,
+// the springs leave the plate without a positive-definite stiffness.
 dlsm_status dlsm_plate_moduli(size_t layers,
                               double spacing,
                               double kn,

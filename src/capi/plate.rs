@@ -31,8 +31,8 @@ fn moduli_of(m: &[f64]) -> Result<PlateModuli, FfiError> {
 /// Measured on a 24 x 24 x layers block moved affinely in x and y with z relaxed by a static
 /// solve (held at one layer, as the PMMA scene holds it), from the energy of its central
 /// 8 x 8 cells. A thin plate with Eq. 2's springs is not the material: the paper's PMMA plate at
-/// 2 layers has C66 = 1.82 G (README). DLSM_STATUS_NUMERICAL when the springs leave the plate
-/// without a positive-definite stiffness.
+/// 2 layers has C66 = 1.82 G (README). DLSM_STATUS_NUMERICAL when, with more than one layer,
+/// the springs leave the plate without a positive-definite stiffness.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_plate_moduli(
     layers: usize,

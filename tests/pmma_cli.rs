@@ -344,6 +344,28 @@ fn pmma_plate_springs_store_eq17_and_lower_the_rayleigh_speed() {
         "plate: created {created} %, eq2 {} %",
         got[0].2
     );
+    // --rate-rdf reaches the law: a lower u-dot_ref^u boosts the bonds more and slows the crack.
+    let speed = |extra: &[&str]| {
+        let out = tmpdir(&format!("rate_{}", extra.len()));
+        let o = out.to_str().unwrap();
+        let mut args = vec!["pmma", "--law", "rdf", "--delta", "0.03", "--layers", "2"];
+        args.extend(RUNNING_PLATE);
+        args.extend(["--threads", "1", "--out", o, "--quiet"]);
+        args.extend(extra);
+        let (code, stdout, stderr) = run(&args);
+        assert_eq!(code, 0, "stdout:\n{stdout}\nstderr:\n{stderr}");
+        let (_, r) = csv(&out.join("pmma.csv"));
+        let _ = std::fs::remove_dir_all(&out);
+        num(&r[0], "v_sim_m_s")
+    };
+    let (paper, slow) = (speed(&[]), speed(&["--rate-rdf", "20,5,4,0.2"]));
+    assert!(
+        slow < 0.97 * paper,
+        "--rate-rdf 20,5,4,0.2: {slow} m/s, the paper's: {paper}"
+    );
+    let (code, _, err) = run(&["pmma", "--rate-rdf", "40,5,4"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("--rate-rdf"), "{err}");
     let (code, _, err) = run(&["pmma", "--springs", "bulk"]);
     assert_eq!(code, 2);
     assert!(err.contains("--springs"), "{err}");
@@ -414,6 +436,7 @@ fn pmma_help_and_bad_options() {
         "--window-mm",
         "--vtk-every",
         "--springs",
+        "--rate-rdf",
     ] {
         assert!(stdout.contains(opt), "--help lists {opt}");
     }

@@ -63,6 +63,8 @@ options:
                               E and nu in plane stress (plate; two layers: k_s > 0). A thin
                               plate with Eq. 2 is stiffer than PMMA, and its Rayleigh speed
                               (c_rayleigh_m_s in pmma_extra.csv) is above 906 m/s: README
+  --rate-rdf U,K,ETA,XI        RD-F's Eq. 15 parameters u-dot_ref^u (m/s), u-dot_ref^k (m/s),
+                              eta, xi (default the paper's 40,5,4,0.2; `dlsm calibrate` fits them)
   --breakable paper|plane|all bonds that may break: the paper's choice (crack plane up to 0.14 mm,
                               all at 0.16 mm), the crack plane, or all (default paper)
   --precrack static|dynamic   when the pre-crack is cut: before the static preload (static,
@@ -511,6 +513,7 @@ mod pmma {
         "law-variable",
         "damaged-shear",
         "springs",
+        "rate-rdf",
         "breakable",
         "precrack",
         "poisson",
@@ -789,6 +792,16 @@ mod pmma {
         base.law_variable = law_variable;
         base.damaged_shear = damaged_shear;
         base.springs = super::springs_option(&o)?;
+        if o.has("rate-rdf") {
+            let r = parse_list("rate-rdf", o.str("rate-rdf", ""))?;
+            if r.len() != 4 || r.iter().any(|x| !(*x > 0.0 && x.is_finite())) {
+                return Err("--rate-rdf needs four positive numbers U,K,ETA,XI".into());
+            }
+            base.rate_rdf.udot_ref_u = r[0];
+            base.rate_rdf.udot_ref_k = r[1];
+            base.rate_rdf.eta = r[2];
+            base.rate_rdf.xi = r[3];
+        }
         base.fit_weight = fit_weight;
         base.fit_update = fit_update;
         base.breakable = breakable;

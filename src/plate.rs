@@ -236,6 +236,47 @@ pub fn matched_springs(mat: &Material, layers: usize, spacing: f64) -> Result<(f
 mod tests {
     use super::*;
 
+    /// The determinant solver against the closed-form secular equation of an orthotropic
+    /// half-space (wave along x1, free face normal to x2; Chadwick 1976):
+    /// c22 c66 (c11 - X) X^2 = (c66 - X)(c11 c22 - c12^2 - c22 X)^2, X = rho v^2. Its sign must
+    /// change across the returned speed, for moduli with C11 != C22 and C66 != (C11 - C12) / 2,
+    /// so swapped axes or a wrong polarisation fail.
+    #[test]
+    fn rayleigh_speed_solves_the_orthotropic_secular_equation() {
+        let rho = 1180.0;
+        let secular = |c: &PlateModuli, v: f64| {
+            let x = rho * v * v;
+            c.c22 * c.c66 * (c.c11 - x) * x * x
+                - (c.c66 - x) * (c.c11 * c.c22 - c.c12 * c.c12 - c.c22 * x).powi(2)
+        };
+        for c in [
+            PlateModuli::isotropic(3.09e9, 0.35),
+            PlateModuli {
+                c11: 5.054e9,
+                c22: 5.054e9,
+                c12: 2.805e9,
+                c66: 2.084e9,
+            },
+            PlateModuli {
+                c11: 4.0e9,
+                c22: 6.0e9,
+                c12: 1.5e9,
+                c66: 1.2e9,
+            },
+            PlateModuli {
+                c11: 6.0e9,
+                c22: 4.0e9,
+                c12: 2.5e9,
+                c66: 0.9e9,
+            },
+        ] {
+            let v = c.rayleigh_speed(rho).unwrap();
+            assert!(v < c.s_wave_speed(rho), "{c:?}: {v}");
+            let (a, b) = (secular(&c, v * (1.0 - 1e-4)), secular(&c, v * (1.0 + 1e-4)));
+            assert!(a * b < 0.0, "{c:?}: v = {v}, secular {a} / {b}");
+        }
+    }
+
     #[test]
     fn continuum_rayleigh_speed() {
         // PMMA in plane stress: 906 m/s (NOTES.md point 6).

@@ -31,7 +31,8 @@
  *     split_length_mm = <x>   (fields of the result's version 2)
  *   rel_diff = <|v_c - v_run| / v_run>
  * after "check refusals: ok" (an elastic law, a bad dlsm_pmma_breakable, dlsm_pmma_precrack,
- * dlsm_fit_weight or dlsm_damaged_shear and a wrong struct_size are refused, outputs untouched;
+ * dlsm_fit_weight, dlsm_damaged_shear or dlsm_pmma_rate_window (or a rate window of 0 or NaN
+ * seconds) and a wrong struct_size are refused, outputs untouched;
  * a result of version 1's size is filled up to `status` only).
  * and "pmma_plate: OK" when both speeds are finite, positive and within 5 % of each other,
  * dlsm_pmma_run ended with status ok, and the energy created (the negative shear springs that
@@ -134,6 +135,14 @@ int main(void) {
         fprintf(stderr, "pmma_plate: fit weight 3 or damaged shear 3 was not refused\n");
         goto fail;
     }
+    if (dlsm_pmma_config_set_rate_window(cfg, 3, 1e-7) != DLSM_STATUS_INVALID_ARGUMENT ||
+        dlsm_pmma_config_set_rate_window(cfg, DLSM_PMMA_RATE_WINDOW_SECONDS, 0.0) !=
+            DLSM_STATUS_INVALID_ARGUMENT ||
+        dlsm_pmma_config_set_rate_window(cfg, DLSM_PMMA_RATE_WINDOW_SECONDS, NAN) !=
+            DLSM_STATUS_INVALID_ARGUMENT) {
+        fprintf(stderr, "pmma_plate: rate window kind 3, 0 s or NaN s was not refused\n");
+        goto fail;
+    }
     res.struct_size = sizeof res - 1;
     res.steps = 12345;
     if (dlsm_pmma_run(cfg, &res) != DLSM_STATUS_INVALID_ARGUMENT || res.steps != 12345) {
@@ -153,6 +162,7 @@ int main(void) {
     CHECK(dlsm_pmma_config_set_precrack(cfg, DLSM_PMMA_PRECRACK_STATIC));
     CHECK(dlsm_pmma_config_set_fit_weight(cfg, DLSM_FIT_WEIGHT_ULTIMATE));
     CHECK(dlsm_pmma_config_set_damaged_shear(cfg, DLSM_DAMAGED_SHEAR_OFF));
+    CHECK(dlsm_pmma_config_set_rate_window(cfg, DLSM_PMMA_RATE_WINDOW_SHEAR_CROSSING, 0.0));
 
     /* ---- stage by stage ---- */
     CHECK(dlsm_pmma_build(cfg, &lat, &y_mid));

@@ -230,6 +230,25 @@ enum dlsm_pmma_precrack
 typedef int32_t dlsm_pmma_precrack;
 #endif // __cplusplus
 
+// Time constant of the bonds' deformation-rate filter (`dlsm_pmma_config_set_rate_window`):
+// the rate of Eq. 15 relaxes towards the step's backward difference with this time constant.
+// Functions take it as an `int32_t` and refuse other values.
+enum dlsm_pmma_rate_window
+#ifdef __cplusplus
+  : int32_t
+#endif // __cplusplus
+ {
+  // d / c_S, the time a shear wave takes to cross one spacing (the default).
+  DLSM_PMMA_RATE_WINDOW_SHEAR_CROSSING = 0,
+  // None: the backward difference of one step, as the paper (speeds then depend on dt).
+  DLSM_PMMA_RATE_WINDOW_INSTANTANEOUS = 1,
+  // The time constant given in seconds.
+  DLSM_PMMA_RATE_WINDOW_SECONDS = 2,
+};
+#ifndef __cplusplus
+typedef int32_t dlsm_pmma_rate_window;
+#endif // __cplusplus
+
 // Where the PMMA plate's spring stiffnesses come from (`dlsm_pmma_config_set_springs`).
 // Functions take it as an `int32_t` and refuse other values.
 enum dlsm_pmma_springs
@@ -1178,6 +1197,11 @@ dlsm_status dlsm_pmma_config_set_damaged_shear(dlsm_pmma_config *cfg, int32_t mo
 // Choose where the plate's spring stiffnesses come from (`springs`: a `dlsm_pmma_springs`;
 // default DLSM_PMMA_SPRINGS_EQ2, the paper's).
 dlsm_status dlsm_pmma_config_set_springs(dlsm_pmma_config *cfg, int32_t springs);
+
+// Choose the bonds' rate filter (`kind`: a `dlsm_pmma_rate_window`; default
+// DLSM_PMMA_RATE_WINDOW_SHEAR_CROSSING). `seconds` (s, finite and > 0) is read only with
+// DLSM_PMMA_RATE_WINDOW_SECONDS.
+dlsm_status dlsm_pmma_config_set_rate_window(dlsm_pmma_config *cfg, int32_t kind, double seconds);
 
 // Choose which bonds may break (`breakable`: a `dlsm_pmma_breakable`; default
 // DLSM_PMMA_BREAKABLE_PAPER).

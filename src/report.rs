@@ -21,7 +21,7 @@ pub const PMMA_HEADER: &str =
 /// The header of `pmma_extra.csv`: names carry their units.
 pub const PMMA_EXTRA_HEADER: &str = "law,delta_mm,w_eq17_N_per_m,w_lattice_N_per_m,w_ratio,g_lattice_N_per_m,static_iterations,\
 static_wall_s,dt_s,final_tip_mm,split_length_mm,onset_x_mm,onset_t_us,speed_before_m_s,spacing_mm,layers,law_variable,\
-fit_weight,fit_update,breakable,v_front_m_s,precrack,negative_dissipation_pct,damaged_shear,energy_created_pct,springs,c_rayleigh_m_s";
+fit_weight,fit_update,breakable,v_front_m_s,precrack,negative_dissipation_pct,damaged_shear,energy_created_pct,springs,c_rayleigh_m_s,rate_window_s";
 
 /// The header of `tip_<law>_<delta>.csv`.
 pub const TIP_HEADER: &str = "t_us,tip_mm";
@@ -122,6 +122,8 @@ pub struct Run {
     pub damaged_shear: String,
     /// `eq2` or `plate` (`scene::Springs`).
     pub springs: String,
+    /// Time constant of the bonds' rate filter (s; 0: the instantaneous backward difference).
+    pub rate_window_s: f64,
 }
 
 /// One line of `pmma.csv` (no newline).
@@ -183,6 +185,7 @@ pub fn extra_row(run: &Run) -> String {
         fmt_num(r.energy_created_pct),
         run.springs.clone(),
         fmt_num(r.c_rayleigh),
+        fmt_num(run.rate_window_s),
     ];
     cols.join(",")
 }

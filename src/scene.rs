@@ -190,6 +190,16 @@ impl PmmaConfig {
     }
 
     /// Whether every bond may break in this run.
+    /// The time constant (s) of the bonds' rate filter that `rate_window` gives on this
+    /// lattice (0: the instantaneous backward difference).
+    pub fn rate_window_seconds(&self) -> f64 {
+        match self.rate_window {
+            RateWindow::Instantaneous => 0.0,
+            RateWindow::ShearCrossing => self.spacing / self.material.s_wave_speed(),
+            RateWindow::Seconds(s) => s,
+        }
+    }
+
     pub fn all_breakable(&self) -> bool {
         match self.breakable {
             BreakableSet::Paper => self.delta > 0.15e-3,
@@ -357,11 +367,7 @@ pub fn build(cfg: &PmmaConfig) -> Result<(Model, f64)> {
     } else {
         cfg.rate_rdf
     };
-    rate.window = match cfg.rate_window {
-        RateWindow::Instantaneous => 0.0,
-        RateWindow::ShearCrossing => d / cfg.material.s_wave_speed(),
-        RateWindow::Seconds(s) => s,
-    };
+    rate.window = cfg.rate_window_seconds();
     let inputs = MaterialLawInputs {
         e: cfg.material.youngs_modulus,
         sigma_max: cfg.sigma_max,
@@ -613,10 +619,63 @@ pub fn run(cfg: &PmmaConfig, observer: &mut dyn FnMut(Event)) -> Result<PmmaResu
 }
 
 /// `run`, starting the static solve from a cached solution of the same plate when there is one
-/// (and caching this run's).
+/// (and caching this run's). The reference solve, when this run makes it, counts in its
+/// `static_iterations`, `static_wall_s` and `wall_s`.
 pub fn run_cached(
     cfg: &PmmaConfig,
     cache: &mut StaticCache,
+    observer: &mut dyn FnMut(Event),
+) -> Result<PmmaResult> {
+    let (iterations, seconds) = cache.prepare(cfg)?;
+    let mut r = run_prepared(cfg, cache, observer)?;
+    r.static_iterations += iterations;
+    r.static_wall_s += seconds;
+    r.wall_s += seconds;
+    Ok(r)
+}
+
+impl StaticCache {
+    /// Whether the static solution of `cfg`'s plate is cached.
+    pub fn contains(&self, cfg: &PmmaConfig) -> bool {
+        let key = StaticCache::key(cfg);
+        self.entries.iter().any(|e| e.0 == key)
+    }
+
+    /// Solve the static stage of `cfg`'s plate at the reference load unless it is cached.
+    /// Returns that solve's (iterations, wall seconds), (0, 0) when it was cached. Runs that
+    /// share a prepared cache (`run_prepared`, from several threads) give the numbers each
+    /// gives alone.
+    pub fn prepare(&mut self, cfg: &PmmaConfig) -> Result<(usize, f64)> {
+        let key = StaticCache::key(cfg);
+        if self.entries.iter().any(|e| e.0 == key) {
+            return Ok((0, 0.0));
+        }
+        let ts = Instant::now();
+        let (u, iterations) = reference_solution(cfg)?;
+        self.entries.push((key, StaticCache::DELTA_REF, u));
+        Ok((iterations, ts.elapsed().as_secs_f64()))
+    }
+}
+
+/// The static solution of `cfg`'s plate at `StaticCache::DELTA_REF`, and its CG iterations.
+fn reference_solution(cfg: &PmmaConfig) -> Result<(Vec<[f64; 3]>, usize)> {
+    // Solved once at the reference load; every load then starts from the same scaled field,
+    // so a run gives the same numbers alone or in a batch (runs with every bond breakable are
+    // chaotic enough that solver-tolerance differences would show in their speeds).
+    let mut rc = cfg.clone();
+    rc.delta = StaticCache::DELTA_REF;
+    let (mut r, _) = build(&rc)?;
+    r.set_fracture(false)?;
+    let iterations = r.static_solve(1e-8, 50_000)?.iterations;
+    Ok((r.displacements().to_vec(), iterations))
+}
+
+/// `run` from a cache that `StaticCache::prepare` filled for this plate (read only, so several
+/// runs can share it). Without an entry for the plate, the run solves the reference load
+/// itself (counted in its `static_iterations`) and caches nothing.
+pub fn run_prepared(
+    cfg: &PmmaConfig,
+    cache: &StaticCache,
     observer: &mut dyn FnMut(Event),
 ) -> Result<PmmaResult> {
     let t_start = Instant::now();
@@ -628,24 +687,16 @@ pub fn run_cached(
     let ts = Instant::now();
     let key = StaticCache::key(cfg);
     let mut ref_iterations = 0;
-    if !cache.entries.iter().any(|e| e.0 == key) {
-        // Solve once at the reference load; every load then starts from the same scaled field,
-        // so a run gives the same numbers alone or in a batch (runs with every bond breakable are
-        // chaotic enough that solver-tolerance differences would show in their speeds).
-        let mut rc = cfg.clone();
-        rc.delta = StaticCache::DELTA_REF;
-        let (mut r, _) = build(&rc)?;
-        r.set_fracture(false)?;
-        ref_iterations = r.static_solve(1e-8, 50_000)?.iterations;
-        cache
-            .entries
-            .push((key.clone(), rc.delta, r.displacements().to_vec()));
-    }
-    let (_, d0, u0) = cache
-        .entries
-        .iter()
-        .find(|e| e.0 == key)
-        .expect("cached above");
+    let local;
+    let (d0, u0) = match cache.entries.iter().find(|e| e.0 == key) {
+        Some((_, d0, u0)) => (*d0, u0),
+        None => {
+            let (u, it) = reference_solution(cfg)?;
+            ref_iterations = it;
+            local = u;
+            (StaticCache::DELTA_REF, &local)
+        }
+    };
     let s = cfg.delta / d0;
     let guess: Vec<[f64; 3]> = u0.iter().map(|u| [s * u[0], s * u[1], s * u[2]]).collect();
     m.set_displacements(&guess)?;
@@ -834,7 +885,29 @@ pub fn run_cached(
 
 #[cfg(test)]
 mod tests {
-    use super::{fit_speed, front_speed, CrackFront, TipSample};
+    use super::{build, fit_speed, front_speed, CrackFront, PmmaConfig, RateWindow, TipSample};
+    use crate::law::LawKind;
+
+    #[test]
+    fn the_rate_window_reaches_the_law() {
+        let mut cfg = PmmaConfig::paper(LawKind::RdF, 1e-4);
+        (cfg.length, cfg.height, cfg.crack_length, cfg.layers) = (2e-3, 1e-3, 0.5e-3, 1);
+        let window = |cfg: &PmmaConfig| {
+            let (m, _) = build(cfg).unwrap();
+            m.law().unwrap().params().rate.window
+        };
+        // The default: d / c_S = 0.1 mm / 985 m/s.
+        let c_s = cfg.material.s_wave_speed();
+        assert!((c_s - 985.0).abs() < 1.0, "{c_s}");
+        assert_eq!(window(&cfg), 1e-4 / c_s);
+        assert_eq!(cfg.rate_window_seconds(), 1e-4 / c_s);
+        cfg.rate_window = RateWindow::Instantaneous;
+        assert_eq!(window(&cfg), 0.0);
+        cfg.rate_window = RateWindow::Seconds(3e-7);
+        assert_eq!(window(&cfg), 3e-7);
+        cfg.law = LawKind::RdP;
+        assert_eq!(window(&cfg), 3e-7);
+    }
 
     #[test]
     fn front_speed_leaves_out_link_ups_and_equals_the_fit_without_them() {

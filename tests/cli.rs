@@ -60,6 +60,9 @@ fn params_prints_the_paper_plate() {
         v["kn_N_per_m"] * 75e6 / 3.09e9 * 1e-4,
         2e-6,
     );
+    // The rate filter's default time constant: a spacing over the shear-wave speed.
+    near(&v, "rate_window_s", 1e-4 / v["c_s_m_s"], 1e-5);
+    near(&v, "rate_window_s", 1.0154e-7, 1e-4);
 }
 
 /// The paper's ten-layer plate and the default's two-layer one are not PMMA in plane stress

@@ -254,6 +254,137 @@ fn pmma_small_plate_writes_the_contract() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
+/// `--rate-window`: the filter's time constant is recorded (d / c_S by default, 0 for the
+/// paper's instantaneous rate, a given time) and reaches the law (the speeds differ).
+#[test]
+fn pmma_rate_window_is_recorded_and_used() {
+    let mut got = Vec::new();
+    for w in ["shear", "instant", "1"] {
+        let out = tmpdir(&format!("rate_window_{w}"));
+        let o = out.to_str().unwrap();
+        let mut args = vec![
+            "pmma",
+            "--law",
+            "rdf",
+            "--delta",
+            "0.03",
+            "--rate-window",
+            w,
+        ];
+        args.extend(RUNNING_PLATE);
+        args.extend(["--threads", "1", "--out", o, "--quiet"]);
+        let (code, stdout, stderr) = run(&args);
+        assert_eq!(code, 0, "stdout:\n{stdout}\nstderr:\n{stderr}");
+        let (_, r) = csv(&out.join("pmma.csv"));
+        let (eh, er) = csv(&out.join("pmma_extra.csv"));
+        assert!(eh.ends_with(",c_rayleigh_m_s,rate_window_s"), "{eh}");
+        got.push((num(&er[0], "rate_window_s"), num(&r[0], "v_sim_m_s")));
+        let _ = std::fs::remove_dir_all(&out);
+    }
+    // d / c_S: 0.1 mm over PMMA's shear-wave speed, 985 m/s.
+    let c_s = (3.09e9 / (2.0 * 1.35) / 1180.0f64).sqrt();
+    assert!((got[0].0 - 1e-4 / c_s).abs() < 1e-6 * got[0].0, "{got:?}");
+    assert_eq!(got[1].0, 0.0);
+    assert!((got[2].0 - 1e-6).abs() < 1e-15, "{got:?}");
+    for (w, v) in &got {
+        assert!(v.is_finite() && *v > 0.0, "window {w} s: v = {v}");
+    }
+    // A 1 us filter smooths the rate peaks of a running crack's bonds away (a weaker rate
+    // boost): the crack runs faster than with d / c_S, ten times shorter.
+    assert!(got[2].1 > got[0].1 && got[0].1 != got[1].1, "{got:?}");
+}
+
+/// Runs at once (`--jobs`) change neither a number nor the order of the rows: the CSV files
+/// keep law-by-law, load-by-load order although the all-breakable runs start first, and the
+/// static reference solve counts in the table's first run either way.
+#[test]
+fn pmma_jobs_give_the_same_rows_in_table_order() {
+    let mut got = Vec::new();
+    for jobs in ["1", "3"] {
+        let out = tmpdir(&format!("jobs{jobs}"));
+        let o = out.to_str().unwrap();
+        let mut args = vec![
+            "pmma",
+            "--law",
+            "ri,rdf",
+            "--delta",
+            "0.03,0.16",
+            "--layers",
+            "1",
+        ];
+        args.extend(RUNNING_PLATE);
+        args.extend(["--jobs", jobs, "--threads", "1"]);
+        args.extend(["--out", o]);
+        let (code, stdout, stderr) = run(&args);
+        assert_eq!(code, 0, "stdout:\n{stdout}\nstderr:\n{stderr}");
+        let table: Vec<String> = stdout
+            .lines()
+            .skip(1)
+            .map(|l| l.split_whitespace().take(2).collect::<Vec<_>>().join(" "))
+            .collect();
+        assert_eq!(
+            table,
+            ["ri 0.03", "ri 0.16", "rdf 0.03", "rdf 0.16"],
+            "jobs {jobs}:\n{stdout}"
+        );
+        if jobs == "3" {
+            // The all-breakable runs started first.
+            let first = stderr
+                .lines()
+                .find(|l| l.contains("then dynamics"))
+                .unwrap_or("");
+            assert!(
+                first.contains("0.16]"),
+                "jobs 3 starts an all-breakable run: {stderr}"
+            );
+        }
+        let (_, rows) = csv(&out.join("pmma.csv"));
+        let (_, extra) = csv(&out.join("pmma_extra.csv"));
+        assert_eq!(rows.len(), 4);
+        let order: Vec<String> = rows
+            .iter()
+            .map(|r| format!("{} {}", r["law"], r["delta_mm"]))
+            .collect();
+        assert_eq!(order, ["ri 0.03", "ri 0.16", "rdf 0.03", "rdf 0.16"]);
+        // Everything but the timings.
+        let strip = |rs: &[HashMap<String, String>], drop: &[&str]| -> Vec<Vec<(String, String)>> {
+            rs.iter()
+                .map(|r| {
+                    let mut v: Vec<(String, String)> = r
+                        .iter()
+                        .filter(|(k, _)| !drop.contains(&k.as_str()))
+                        .map(|(k, v)| (k.clone(), v.clone()))
+                        .collect();
+                    v.sort();
+                    v
+                })
+                .collect()
+        };
+        let iters: Vec<f64> = extra.iter().map(|r| num(r, "static_iterations")).collect();
+        got.push((
+            strip(&rows, &["wall_s"]),
+            strip(&extra, &["static_wall_s"]),
+            iters,
+        ));
+        let _ = std::fs::remove_dir_all(&out);
+    }
+    assert!(
+        got[0].0 == got[1].0,
+        "pmma.csv differs between --jobs 1 and 3"
+    );
+    assert!(
+        got[0].1 == got[1].1,
+        "pmma_extra.csv differs between --jobs 1 and 3"
+    );
+    // The reference solve (hundreds of CG iterations) is in the first row only; the other
+    // runs start from its scaled solution.
+    let it = &got[1].2;
+    assert!(
+        it[0] > 3.0 * it[1..].iter().cloned().fold(0.0, f64::max),
+        "{it:?}"
+    );
+}
+
 #[test]
 fn pmma_crack_runs_and_ascii_vtk_series() {
     // Delta = 0.03 mm on the 4 mm plate is below the failure strain: the crack has to run.
@@ -388,7 +519,7 @@ fn pmma_dynamic_precrack_runs_and_is_recorded() {
         let (eh, er) = csv(&out.join("pmma_extra.csv"));
         assert!(
             eh.ends_with(
-                ",precrack,negative_dissipation_pct,damaged_shear,energy_created_pct,springs,c_rayleigh_m_s"
+                ",precrack,negative_dissipation_pct,damaged_shear,energy_created_pct,springs,c_rayleigh_m_s,rate_window_s"
             ),
             "{eh}"
         );
@@ -429,6 +560,7 @@ fn pmma_help_and_bad_options() {
         "--layers",
         "--out",
         "--threads",
+        "--jobs",
         "--quiet",
         "--length-mm",
         "--height-mm",
@@ -437,6 +569,7 @@ fn pmma_help_and_bad_options() {
         "--vtk-every",
         "--springs",
         "--rate-rdf",
+        "--rate-window",
     ] {
         assert!(stdout.contains(opt), "--help lists {opt}");
     }
@@ -454,6 +587,9 @@ fn pmma_help_and_bad_options() {
         ("--poisson", "0.5"),
         ("--shear", "threebody"),
         ("--damaged-shear", "none"),
+        ("--jobs", "0"),
+        ("--rate-window", "-1"),
+        ("--threads", "0"),
     ] {
         let (code, _, err) = run(&["pmma", opt, val]);
         assert_eq!(code, 2, "{opt} {val}");

@@ -34,8 +34,10 @@ const PMMA_USAGE: &str = "usage: dlsm pmma [options]
 
 The PMMA strip fracture tests of Kazerani, Zhao & Zhao: a 32 x 16 mm plate with a 4 mm edge
 crack, pre-strained by Delta on its top and bottom rows, then released to crack. One run per
-(law, load), run one after the other; each row of the table is printed as soon as it is done.
-Progress goes to stderr, the table to stdout.
+(law, load), one after the other, or --jobs at once (the numbers are the same bit for bit for
+any --jobs and --threads); the table and the CSV files keep law-by-law, load-by-load order,
+each row printed as soon as it and the rows above it are done. Progress goes to stderr, the
+table to stdout.
 
 options:
   --law ri|rdp|rdf|all        cohesive law(s) (comma list allowed; default all)
@@ -44,7 +46,9 @@ options:
   --layers N                  particle layers through the thickness (default 2: within 3 % of
                               the paper's 10 for RD-F, see the README; the paper: 10)
   --out DIR                   output folder (default out)
-  --threads N                 threads per run (default: all cores)
+  --jobs N                    runs at once (default 1; runs with every bond breakable, the
+                              longest, then start first)
+  --threads N                 threads per run (default: all cores, or the cores / jobs)
   --quiet                     no progress on stderr
   --dt-us X | --dt-frac F     time step in us, or as a fraction of the critical step (default 0.9)
   --max-time-us T             longest simulated time per run (default 250)
@@ -65,6 +69,11 @@ options:
                               (c_rayleigh_m_s in pmma_extra.csv) is above 906 m/s: README
   --rate-rdf U,K,ETA,XI        RD-F's Eq. 15 parameters u-dot_ref^u (m/s), u-dot_ref^k (m/s),
                               eta, xi (default the paper's 40,5,4,0.2; `dlsm calibrate` fits them)
+  --rate-window shear|instant|US
+                              time constant of the bonds' deformation-rate filter (Eq. 15's
+                              rate): d / c_S, the time a shear wave takes to cross a spacing
+                              (shear, default), none (instant: the backward difference of one
+                              step, as the paper; speeds then depend on dt), or US microseconds
   --breakable paper|plane|all bonds that may break: the paper's choice (crack plane up to 0.14 mm,
                               all at 0.16 mm), the crack plane, or all (default paper)
   --precrack static|dynamic   when the pre-crack is cut: before the static preload (static,
@@ -365,6 +374,8 @@ fn params(args: &[String]) -> std::result::Result<(), String> {
     println!("alpha_eq13 = {:.6}", law.alpha_eq13());
     println!("gf_N_per_m = {:.6}", law.gf_eq12(inputs.e, inputs.l_star));
     println!("peak_force_N = {:.6e}", law.peak_force(0.0));
+    // The default time constant of the bonds' rate filter in `dlsm pmma` (--rate-window shear).
+    println!("rate_window_s = {:.6e}", d / mat.s_wave_speed());
     Ok(())
 }
 
@@ -410,6 +421,20 @@ fn springs_option(o: &Opts) -> std::result::Result<scene::Springs, String> {
         "eq2" => Ok(scene::Springs::Eq2),
         "plate" => Ok(scene::Springs::Plate),
         other => Err(format!("--springs must be eq2 or plate, got `{other}`")),
+    }
+}
+
+/// `--rate-window shear|instant|US` (default shear: d / c_S).
+fn rate_window_option(o: &Opts) -> std::result::Result<scene::RateWindow, String> {
+    match o.str("rate-window", "shear") {
+        "shear" => Ok(scene::RateWindow::ShearCrossing),
+        "instant" => Ok(scene::RateWindow::Instantaneous),
+        v => match v.parse::<f64>() {
+            Ok(x) if x > 0.0 && x.is_finite() => Ok(scene::RateWindow::Seconds(x * 1e-6)),
+            _ => Err(format!(
+                "--rate-window must be shear, instant or a time in us > 0, got `{v}`"
+            )),
+        },
     }
 }
 
@@ -468,6 +493,8 @@ mod pmma {
     use std::fs::{self, OpenOptions};
     use std::io::Write;
     use std::path::{Path, PathBuf};
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+    use std::sync::mpsc;
 
     // ---- defaults, from `dlsm sweep` (README, Performance) ----------------------------------
     /// Particle spacing (mm). 0.2 mm is not possible with the paper's delta2 (Eqs. 12-14 have
@@ -506,6 +533,7 @@ mod pmma {
         "spacing-mm",
         "layers",
         "out",
+        "jobs",
         "threads",
         "dt-us",
         "dt-frac",
@@ -514,6 +542,7 @@ mod pmma {
         "damaged-shear",
         "springs",
         "rate-rdf",
+        "rate-window",
         "breakable",
         "precrack",
         "poisson",
@@ -666,6 +695,106 @@ mod pmma {
         writeln!(f, "{line}").map_err(|e| format!("cannot write {}: {e}", path.display()))
     }
 
+    /// One (law, load) run of `dlsm pmma`.
+    struct Job {
+        tag: String,
+        file_stem: String,
+        law: LawKind,
+        delta: f64,
+        cfg: PmmaConfig,
+        /// The Fig. 9 run: keep its eps_yy maps.
+        want_map: bool,
+        reqs: Vec<Request>,
+    }
+
+    /// What every run shares.
+    struct JobCtx<'a> {
+        quiet: bool,
+        spacing: f64,
+        layers: usize,
+        threads: usize,
+        vtk_dir: &'a Path,
+        vtk_format: vtk::Format,
+        cache: &'a scene::StaticCache,
+    }
+
+    /// What one run hands back to the thread that writes the outputs.
+    struct Outcome {
+        result: dlsm::Result<PmmaResult>,
+        maps: Vec<(f64, FieldGrid)>,
+        snap_err: Option<String>,
+    }
+
+    /// One run, its VTK snapshots written as they come (its own files).
+    fn run_job(job: &Job, ctx: &JobCtx) -> Outcome {
+        let tag = &job.tag;
+        let mut cfg = job.cfg.clone();
+        cfg.threads = ctx.threads;
+        if !ctx.quiet {
+            eprintln!(
+                "[{tag}] static preload, then dynamics (spacing {} mm, {} layer(s), {} thread(s))",
+                ctx.spacing * 1e3,
+                ctx.layers,
+                ctx.threads
+            );
+        }
+        let mut next = 0usize;
+        let mut maps: Vec<(f64, FieldGrid)> = Vec::new();
+        let mut snap_err: Option<String> = None;
+        let mut observer = |ev: Event| match ev {
+            Event::Progress {
+                t,
+                steps,
+                tip,
+                steps_per_s,
+            } => {
+                if !ctx.quiet {
+                    eprintln!(
+                        "[{tag}] t = {:8.2} us  tip = {:6.2} mm  {:8.0} steps/s  ({steps} steps)",
+                        t * 1e6,
+                        tip * 1e3,
+                        steps_per_s
+                    );
+                }
+            }
+            Event::Snapshot { t, model } => {
+                // The scene hands one snapshot per requested time, in ascending order.
+                let Some(q) = job.reqs.get(next) else { return };
+                next += 1;
+                if q.vtk && snap_err.is_none() {
+                    let path = ctx.vtk_dir.join(format!(
+                        "{}_{}.vtk",
+                        job.file_stem,
+                        report::fmt_decimal(q.t * 1e6, 0)
+                    ));
+                    let strain = model.strains().to_vec();
+                    let damage = model.damage();
+                    let p = vtk::Particles {
+                        time: t,
+                        positions: model.positions(),
+                        displacement: model.displacements(),
+                        velocity: model.velocities(),
+                        strain: &strain,
+                        damage: &damage,
+                    };
+                    let title = format!("dlsm pmma {tag} t = {:.3} us", t * 1e6);
+                    if let Err(e) = vtk::write_particles(&path, &title, &p, ctx.vtk_format) {
+                        snap_err = Some(e.to_string());
+                    }
+                }
+                if q.eps_map {
+                    maps.push((q.t, mid_layer_eps_yy(model, t)));
+                }
+            }
+        };
+        let result = scene::run_prepared(&cfg, ctx.cache, &mut observer);
+        Outcome {
+            result,
+            maps,
+            snap_err,
+        }
+    }
+
     fn mid_layer_eps_yy(m: &mut dlsm::Model, t: f64) -> FieldGrid {
         let d = m.lattice().spacing;
         let nz = m.lattice().dims.map(|x| x[2]).unwrap_or(1);
@@ -692,12 +821,26 @@ mod pmma {
         let spacing = o.f64("spacing-mm", DEFAULT_SPACING_MM)? * 1e-3;
         let layers = o.usize("layers", DEFAULT_LAYERS)?;
         let out = PathBuf::from(o.str("out", DEFAULT_OUT));
-        let threads = match o.has("threads") {
-            true => o.usize("threads", 1)?,
-            false => std::thread::available_parallelism()
-                .map(|n| n.get())
-                .unwrap_or(1),
+        // Runs at once and threads per run. Default: one run at a time on every core. On the
+        // 2-core host of the README, two runs at once on one thread each took as long as one
+        // at a time on two threads (12 min 15 s against 12 min 14 s for the 18 runs); with
+        // many cores and small lattices, runs at once scale where one run's threads do not.
+        let cores = std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1);
+        let n_runs = laws.len() * deltas.len();
+        let (jobs, threads) = match (o.has("jobs"), o.has("threads")) {
+            (false, _) => (1, o.usize("threads", cores)?),
+            (true, false) => {
+                let j = o.usize("jobs", 1)?;
+                (j, (cores / j.max(1)).max(1))
+            }
+            (true, true) => (o.usize("jobs", 1)?, o.usize("threads", 1)?),
         };
+        if jobs == 0 || threads == 0 {
+            return Err("--jobs and --threads need at least 1".into());
+        }
+        let jobs = jobs.min(n_runs);
         let dt = match (o.has("dt-us"), o.has("dt-frac")) {
             (true, true) => return Err("give --dt-us or --dt-frac, not both".into()),
             (true, false) => TimeStep::Fixed(o.f64("dt-us", 0.0)? * 1e-6),
@@ -792,6 +935,7 @@ mod pmma {
         base.law_variable = law_variable;
         base.damaged_shear = damaged_shear;
         base.springs = super::springs_option(&o)?;
+        base.rate_window = super::rate_window_option(&o)?;
         if o.has("rate-rdf") {
             let r = parse_list("rate-rdf", o.str("rate-rdf", ""))?;
             if r.len() != 4 || r.iter().any(|x| !(*x > 0.0 && x.is_finite())) {
@@ -840,12 +984,8 @@ mod pmma {
             o.str("springs", "eq2").to_string(),
         );
 
-        println!("{TABLE_HEADER}");
-        let _ = std::io::stdout().flush();
-        let mut runs: Vec<Run> = Vec::new();
-        let mut failures = 0usize;
-        // The static stage is linear in Delta: later loads start from the first one's solution.
-        let mut static_cache = scene::StaticCache::default();
+        // The runs in the table's order (law by law, load by load).
+        let mut list: Vec<Job> = Vec::new();
         for &law in &laws {
             for &delta in &deltas {
                 let mut cfg = base.clone();
@@ -854,108 +994,156 @@ mod pmma {
                 let want_map = law == LawKind::RdF && (delta * 1e3 - EPS_MAP_DELTA_MM).abs() < 1e-9;
                 let reqs = requests(vtk_every, max_time, want_map);
                 cfg.snapshot_times = reqs.iter().map(|q| q.t).collect();
-                let tag = format!("{} {}", report::law_name(law), report::fmt_delta_mm(delta));
-                if !quiet {
-                    eprintln!("[{tag}] static preload, then dynamics (spacing {} mm, {} layer(s), {} thread(s))", spacing * 1e3, layers, threads);
-                }
-                let mut next = 0usize;
-                let mut maps: Vec<(f64, FieldGrid)> = Vec::new();
-                let mut snap_err: Option<String> = None;
-                let file_stem =
-                    format!("{}_{}", report::law_name(law), report::fmt_delta_mm(delta));
-                let mut observer = |ev: Event| match ev {
-                    Event::Progress {
-                        t,
-                        steps,
-                        tip,
-                        steps_per_s,
-                    } => {
-                        if !quiet {
-                            eprintln!(
-                                "[{tag}] t = {:8.2} us  tip = {:6.2} mm  {:8.0} steps/s  ({steps} steps)",
-                                t * 1e6,
-                                tip * 1e3,
-                                steps_per_s
-                            );
-                        }
-                    }
-                    Event::Snapshot { t, model } => {
-                        // The scene hands one snapshot per requested time, in ascending order.
-                        let Some(q) = reqs.get(next) else { return };
-                        next += 1;
-                        if q.vtk && snap_err.is_none() {
-                            let path = vtk_dir.join(format!(
-                                "{file_stem}_{}.vtk",
-                                report::fmt_decimal(q.t * 1e6, 0)
-                            ));
-                            let strain = model.strains().to_vec();
-                            let damage = model.damage();
-                            let p = vtk::Particles {
-                                time: t,
-                                positions: model.positions(),
-                                displacement: model.displacements(),
-                                velocity: model.velocities(),
-                                strain: &strain,
-                                damage: &damage,
-                            };
-                            let title = format!("dlsm pmma {tag} t = {:.3} us", t * 1e6);
-                            if let Err(e) = vtk::write_particles(&path, &title, &p, vtk_format) {
-                                snap_err = Some(e.to_string());
-                            }
-                        }
-                        if q.eps_map {
-                            maps.push((q.t, mid_layer_eps_yy(model, t)));
-                        }
-                    }
-                };
-                let result = match scene::run_cached(&cfg, &mut static_cache, &mut observer) {
-                    Ok(r) => r,
-                    Err(e) if e.kind == ErrorKind::InvalidArgument => {
-                        return Err(format!("{tag}: {e}"))
-                    }
-                    Err(e) => {
-                        eprintln!("dlsm: [{tag}] failed: {e}");
-                        failures += 1;
-                        failed(&cfg)
-                    }
-                };
-                if let Some(e) = snap_err {
-                    return Err(e);
-                }
-                let run = Run {
+                list.push(Job {
+                    tag: format!("{} {}", report::law_name(law), report::fmt_delta_mm(delta)),
+                    file_stem: format!("{}_{}", report::law_name(law), report::fmt_delta_mm(delta)),
                     law,
                     delta,
-                    result,
-                    spacing,
-                    layers,
-                    law_variable: names.0.clone(),
-                    fit_weight: names.1.clone(),
-                    fit_update: names.2.clone(),
-                    breakable: names.3.clone(),
-                    precrack: names.4.clone(),
-                    damaged_shear: names.5.clone(),
-                    springs: names.6.clone(),
-                };
-                println!("{}", row_table(&run));
-                let _ = std::io::stdout().flush();
-                append(&csv, &report::pmma_row(&run))?;
-                append(&extra, &report::extra_row(&run))?;
-                report::write_tip_csv(&out.join(format!("tip_{file_stem}.csv")), &run.result.tip)?;
-                if want_map {
-                    write_maps(&out, &maps, &tag)?;
-                }
-                runs.push(run);
-                // Charts after every run, so partial results can be looked at.
-                report::chart_v_vs_w(&out.join("v_vs_W.png"), &runs)?;
-                let of_law: Vec<&Run> = runs.iter().filter(|r| r.law == law).collect();
-                report::chart_tip(
-                    &out.join(format!("tip_{}.png", report::law_name(law))),
-                    law,
-                    &of_law,
-                    cfg.length,
-                )?;
+                    cfg,
+                    want_map,
+                    reqs,
+                });
             }
         }
+        // The static stage is linear in Delta: solved once per plate at a reference load, then
+        // scaled to every load. The solve counts in the first run of the table that needs it,
+        // as when the runs went one after the other.
+        let mut cache = scene::StaticCache::default();
+        let mut prepared = vec![(0usize, 0.0f64); list.len()];
+        for (k, job) in list.iter().enumerate() {
+            if !quiet && !cache.contains(&job.cfg) {
+                eprintln!(
+                    "[{}] static preload of the plate at the reference load",
+                    job.tag
+                );
+            }
+            match cache.prepare(&job.cfg) {
+                Ok(x) => prepared[k] = x,
+                Err(e) if e.kind == ErrorKind::InvalidArgument => {
+                    return Err(format!("{}: {e}", job.tag))
+                }
+                // The run then solves the reference load itself, and reports what went wrong.
+                Err(_) => {}
+            }
+        }
+        // Runs with every bond breakable take several times as long as the others: start them
+        // first, so that the last runs to finish are short ones.
+        let mut order: Vec<usize> = (0..list.len()).collect();
+        order.sort_by_key(|&k| !list[k].cfg.all_breakable());
+        let ctx = JobCtx {
+            quiet,
+            spacing,
+            layers,
+            threads,
+            vtk_dir: &vtk_dir,
+            vtk_format,
+            cache: &cache,
+        };
+
+        println!("{TABLE_HEADER}");
+        let _ = std::io::stdout().flush();
+        let next = AtomicUsize::new(0);
+        let stop = AtomicBool::new(false);
+        let mut failures = 0usize;
+        let outcome: R<()> = std::thread::scope(|sc| {
+            let (tx, rx) = mpsc::channel::<(usize, Outcome)>();
+            for _ in 0..jobs {
+                let tx = tx.clone();
+                let (next, stop, order, list, ctx) = (&next, &stop, &order, &list, &ctx);
+                sc.spawn(move || loop {
+                    if stop.load(Ordering::Relaxed) {
+                        break;
+                    }
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(&k) = order.get(i) else { break };
+                    if tx.send((k, run_job(&list[k], ctx))).is_err() {
+                        break;
+                    }
+                });
+            }
+            drop(tx);
+            let mut done: Vec<Option<Run>> = vec![None; list.len()];
+            let mut printed = 0usize;
+            let mut first_err: Option<String> = None;
+            for (k, got) in rx {
+                if first_err.is_some() {
+                    continue;
+                }
+                let job = &list[k];
+                let res = (|| -> R<()> {
+                    if let Some(e) = got.snap_err {
+                        return Err(e);
+                    }
+                    let mut result = match got.result {
+                        Ok(r) => r,
+                        Err(e) if e.kind == ErrorKind::InvalidArgument => {
+                            return Err(format!("{}: {e}", job.tag))
+                        }
+                        Err(e) => {
+                            eprintln!("dlsm: [{}] failed: {e}", job.tag);
+                            failures += 1;
+                            failed(&job.cfg)
+                        }
+                    };
+                    let (iterations, seconds) = prepared[k];
+                    result.static_iterations += iterations;
+                    result.static_wall_s += seconds;
+                    result.wall_s += seconds;
+                    let run = Run {
+                        law: job.law,
+                        delta: job.delta,
+                        result,
+                        spacing,
+                        layers,
+                        law_variable: names.0.clone(),
+                        fit_weight: names.1.clone(),
+                        fit_update: names.2.clone(),
+                        breakable: names.3.clone(),
+                        precrack: names.4.clone(),
+                        damaged_shear: names.5.clone(),
+                        springs: names.6.clone(),
+                        rate_window_s: job.cfg.rate_window_seconds(),
+                    };
+                    report::write_tip_csv(
+                        &out.join(format!("tip_{}.csv", job.file_stem)),
+                        &run.result.tip,
+                    )?;
+                    if job.want_map {
+                        write_maps(&out, &got.maps, &job.tag)?;
+                    }
+                    done[k] = Some(run);
+                    // Rows in the table's order, each as soon as the rows above it are done.
+                    while let Some(Some(r)) = done.get(printed) {
+                        println!("{}", row_table(r));
+                        let _ = std::io::stdout().flush();
+                        append(&csv, &report::pmma_row(r))?;
+                        append(&extra, &report::extra_row(r))?;
+                        printed += 1;
+                    }
+                    // Charts after every run, so partial results can be looked at.
+                    let runs: Vec<Run> = done.iter().flatten().cloned().collect();
+                    report::chart_v_vs_w(&out.join("v_vs_W.png"), &runs)?;
+                    let of_law: Vec<&Run> = runs.iter().filter(|r| r.law == job.law).collect();
+                    report::chart_tip(
+                        &out.join(format!("tip_{}.png", report::law_name(job.law))),
+                        job.law,
+                        &of_law,
+                        job.cfg.length,
+                    )?;
+                    Ok(())
+                })();
+                if let Err(e) = res {
+                    // The runs in progress finish; no new one starts.
+                    stop.store(true, Ordering::Relaxed);
+                    first_err = Some(e);
+                }
+            }
+            match first_err {
+                Some(e) => Err(e),
+                None => Ok(()),
+            }
+        });
+        outcome?;
         if !quiet {
             eprintln!("dlsm pmma: wrote {}", out.display());
         }

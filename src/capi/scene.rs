@@ -18,7 +18,9 @@ use super::{boundary, deref, deref_mut, dlsm_status, FfiError};
 use crate::error::{check_finite, check_positive, Error};
 use crate::fracture::LawVariable;
 use crate::law::LawKind;
-use crate::scene::{self, BreakableSet, PmmaConfig, PmmaResult, Precrack, Springs, TimeStep};
+use crate::scene::{
+    self, BreakableSet, PmmaConfig, PmmaResult, Precrack, RateWindow, Springs, TimeStep,
+};
 
 /// The fraction of the critical step that `dlsm_pmma_config_set_dt` with `dt <= 0` selects
 /// (the `dlsm pmma` command line's default).
@@ -80,6 +82,20 @@ pub enum dlsm_pmma_springs {
     /// Matched so that the modelled plate has PMMA's E and nu in plane stress
     /// (`dlsm_plate_matched_springs`).
     DLSM_PMMA_SPRINGS_PLATE = 1,
+}
+
+/// Time constant of the bonds' deformation-rate filter (`dlsm_pmma_config_set_rate_window`):
+/// the rate of Eq. 15 relaxes towards the step's backward difference with this time constant.
+/// Functions take it as an `int32_t` and refuse other values.
+#[repr(i32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum dlsm_pmma_rate_window {
+    /// d / c_S, the time a shear wave takes to cross one spacing (the default).
+    DLSM_PMMA_RATE_WINDOW_SHEAR_CROSSING = 0,
+    /// None: the backward difference of one step, as the paper (speeds then depend on dt).
+    DLSM_PMMA_RATE_WINDOW_INSTANTANEOUS = 1,
+    /// The time constant given in seconds.
+    DLSM_PMMA_RATE_WINDOW_SECONDS = 2,
 }
 
 /// How a PMMA run ended (`dlsm_pmma_result.status`). Physics, not an API error: a run with any
@@ -533,6 +549,38 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_springs(
                 .into())
             }
         };
+        Ok(())
+    })
+}
+
+/// Choose the bonds' rate filter (`kind`: a `dlsm_pmma_rate_window`; default
+/// DLSM_PMMA_RATE_WINDOW_SHEAR_CROSSING). `seconds` (s, finite and > 0) is read only with
+/// DLSM_PMMA_RATE_WINDOW_SECONDS.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_pmma_config_set_rate_window(
+    cfg: *mut dlsm_pmma_config,
+    kind: i32,
+    seconds: f64,
+) -> dlsm_status {
+    boundary("dlsm_pmma_config_set_rate_window", || {
+        let w = match kind {
+            0 => RateWindow::ShearCrossing,
+            1 => RateWindow::Instantaneous,
+            2 if seconds > 0.0 && seconds.is_finite() => RateWindow::Seconds(seconds),
+            2 => {
+                return Err(Error::invalid(format!(
+                    "the rate window needs seconds > 0 and finite, got {seconds}"
+                ))
+                .into())
+            }
+            v => {
+                return Err(Error::invalid(format!(
+                    "kind = {v} is not a dlsm_pmma_rate_window (0 SHEAR_CROSSING, 1 INSTANTANEOUS, 2 SECONDS)"
+                ))
+                .into())
+            }
+        };
+        config_mut(cfg)?.rate_window = w;
         Ok(())
     })
 }

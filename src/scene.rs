@@ -189,7 +189,6 @@ impl PmmaConfig {
         }
     }
 
-    /// Whether every bond may break in this run.
     /// The time constant (s) of the bonds' rate filter that `rate_window` gives on this
     /// lattice (0: the instantaneous backward difference).
     pub fn rate_window_seconds(&self) -> f64 {
@@ -200,6 +199,7 @@ impl PmmaConfig {
         }
     }
 
+    /// Whether every bond may break in this run.
     pub fn all_breakable(&self) -> bool {
         match self.breakable {
             BreakableSet::Paper => self.delta > 0.15e-3,

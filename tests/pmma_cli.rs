@@ -327,17 +327,16 @@ fn pmma_jobs_give_the_same_rows_in_table_order() {
             ["ri 0.03", "ri 0.16", "rdf 0.03", "rdf 0.16"],
             "jobs {jobs}:\n{stdout}"
         );
-        if jobs == "3" {
-            // The all-breakable runs started first.
-            let first = stderr
-                .lines()
-                .find(|l| l.contains("then dynamics"))
-                .unwrap_or("");
-            assert!(
-                first.contains("0.16]"),
-                "jobs 3 starts an all-breakable run: {stderr}"
-            );
-        }
+        // Several at once, the all-breakable runs start first; one at a time, the table's order.
+        let first = stderr
+            .lines()
+            .find(|l| l.contains("then dynamics"))
+            .unwrap_or("");
+        let want = if jobs == "3" { "0.16]" } else { "[ri 0.03]" };
+        assert!(
+            first.contains(want),
+            "jobs {jobs} starts with {want}: {stderr}"
+        );
         let (_, rows) = csv(&out.join("pmma.csv"));
         let (_, extra) = csv(&out.join("pmma_extra.csv"));
         assert_eq!(rows.len(), 4);

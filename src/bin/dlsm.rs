@@ -1026,10 +1026,13 @@ mod pmma {
                 Err(_) => {}
             }
         }
-        // Runs with every bond breakable take several times as long as the others: start them
-        // first, so that the last runs to finish are short ones.
+        // With several runs at once, those with every bond breakable (several times as long as
+        // the others) start first, so that the last runs to finish are short ones; one at a
+        // time, the table's order (its rows appear as they are done).
         let mut order: Vec<usize> = (0..list.len()).collect();
-        order.sort_by_key(|&k| !list[k].cfg.all_breakable());
+        if jobs > 1 {
+            order.sort_by_key(|&k| !list[k].cfg.all_breakable());
+        }
         let ctx = JobCtx {
             quiet,
             spacing,

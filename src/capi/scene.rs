@@ -282,7 +282,7 @@ fn result_of(r: &PmmaResult, struct_size: usize) -> dlsm_pmma_result {
 /// The paper's defaults: spacing d = 1e-4 m, 10 particle layers, a 32e-3 x 16e-3 m plate with a
 /// 4e-3 m edge crack on its centre plane, PMMA (E = 3.09e9 Pa, nu = 0.35, rho = 1180 kg/m^3),
 /// sigma_max = 75e6 Pa, G_f = 300 N/m, delta2 = 0.536, the paper's Eq. 15 parameters, a rate
-/// filter over d / c_S, the norm of normal plus shear deformation as the law variable
+/// filter over d / c_S (`dlsm_pmma_config_set_rate_window`), the norm of normal plus shear deformation as the law variable
 /// (DLSM_LAW_VARIABLE_NORM), the paper's strain-fit and damaged-shear rules
 /// (DLSM_FIT_WEIGHT_BINARY with DLSM_FIT_UPDATE_FREEZE, DLSM_DAMAGED_SHEAR_SAME), the static
 /// pre-crack, the paper's breakable set,

@@ -807,12 +807,13 @@ fn calibrate_records_evaluations_and_keeps_the_best() {
 /// binary one.
 #[test]
 fn calibrate_takes_the_fit_weight() {
-    let speed = |cmd: &str, fit: &str| {
-        let dir = tmpdir(&format!("fitw_{cmd}_{fit}"));
+    let speed = |cmd: &str, fit: &str, window: &str| {
+        let dir = tmpdir(&format!("fitw_{cmd}_{fit}_{window}"));
         let mut args = vec![cmd];
         args.extend_from_slice(&SMALL_PLATE);
         let d = dir.to_str().unwrap().to_string();
         args.extend_from_slice(&["--delta", "0.05", "--layers", "2", "--fit-weight", fit]);
+        args.extend_from_slice(&["--rate-window", window]);
         args.extend_from_slice(&["--out", &d, "--quiet"]);
         if cmd == "calibrate" {
             args.extend_from_slice(&["--evals", "1"]);
@@ -829,13 +830,32 @@ fn calibrate_takes_the_fit_weight() {
         let (_, rows) = csv(&dir.join(file));
         num(&rows[0], col)
     };
-    let (cu, pu) = (speed("calibrate", "ultimate"), speed("pmma", "ultimate"));
+    let (cu, pu) = (
+        speed("calibrate", "ultimate", "shear"),
+        speed("pmma", "ultimate", "shear"),
+    );
     assert!((cu - pu).abs() < 0.01, "calibrate {cu} vs pmma {pu}");
-    let pb = speed("pmma", "binary");
+    let pb = speed("pmma", "binary", "shear");
     assert!(
         (pu - pb).abs() > 0.01,
         "ultimate {pu} and binary {pb} should differ"
     );
+    // The rate filter reaches calibrate's runs too.
+    let (cw, pw) = (
+        speed("calibrate", "ultimate", "1"),
+        speed("pmma", "ultimate", "1"),
+    );
+    assert!(
+        (cw - pw).abs() < 0.01,
+        "--rate-window 1: calibrate {cw} vs pmma {pw}"
+    );
+    assert!(
+        (cw - cu).abs() > 0.01,
+        "a 1 us filter should change the speed: {cw} vs {cu}"
+    );
+    let (code, _, err) = run(&["sweep", "--rate-window", "never"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("--rate-window"), "{err}");
 }
 
 /// A load whose finest configuration was skipped (every bond breakable above

@@ -31,6 +31,8 @@ options:
                               ultimate, as dlsm pmma)
   --damaged-shear same|squared|off    a softening bond's shear spring (default off, as dlsm pmma)
   --springs eq2|plate         k_n, k_s from Eq. 2 (default) or matched to the plate (dlsm pmma)
+  --rate-window shear|instant|US
+                              the bonds' rate filter (default shear: d / c_S; dlsm pmma)
   --evals N                   evaluation budget (default 40)
   --start U,K,ETA,XI          starting point (default 40,5,4,0.2)
   --threads N                 threads per run (default 1)
@@ -219,6 +221,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
             "fit-weight",
             "damaged-shear",
             "springs",
+            "rate-window",
             "evals",
             "start",
             "threads",
@@ -247,6 +250,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
     base.fit_weight = super::fit_weight_option(&o)?;
     base.damaged_shear = super::damaged_shear_option(&o)?;
     base.springs = super::springs_option(&o)?;
+    base.rate_window = super::rate_window_option(&o)?;
     base.threads = o.usize("threads", 1)?;
     base.max_time = o.f64("max-time-us", 250.0)? * 1e-6;
     super::plate_options(&o, &mut base)?;

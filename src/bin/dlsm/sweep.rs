@@ -30,6 +30,8 @@ options:
   --damaged-shear same|squared|off
                               a softening bond's shear spring (default off, as dlsm pmma)
   --springs eq2|plate         k_n, k_s from Eq. 2 (default) or matched to the plate (dlsm pmma)
+  --rate-window shear|instant|US
+                              the bonds' rate filter (default shear: d / c_S; dlsm pmma)
   --tolerance-pct P           accuracy asked of the cheapest configuration (default 3)
   --delta2 X                  one delta_2 for every spacing instead of the rule below, so a
                               series in d changes d alone (where Eqs. 12-14 need a larger
@@ -237,6 +239,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
             "fit-weight",
             "damaged-shear",
             "springs",
+            "rate-window",
             "max-time-us",
             "out",
             "max-particles-all",
@@ -270,6 +273,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
     let fit_weight = super::fit_weight_option(&o)?;
     let damaged_shear = super::damaged_shear_option(&o)?;
     let springs = super::springs_option(&o)?;
+    let rate_window = super::rate_window_option(&o)?;
     let tol = o.f64("tolerance-pct", 3.0)?;
     // One delta_2 for every spacing (where Eqs. 12-14 allow it), so a series in d changes
     // nothing but d.
@@ -346,6 +350,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
                     cfg.fit_weight = fit_weight;
                     cfg.damaged_shear = damaged_shear;
                     cfg.springs = springs;
+                    cfg.rate_window = rate_window;
                     if let Some(x) = delta2 {
                         cfg.delta2 = x;
                     }

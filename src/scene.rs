@@ -523,6 +523,35 @@ impl StaticCache {
             )
         )
     }
+
+    /// The cached solution of `cfg`'s plate: (its load, its displacements).
+    fn entry(&self, cfg: &PmmaConfig) -> Option<(f64, &[[f64; 3]])> {
+        let key = StaticCache::key(cfg);
+        self.entries
+            .iter()
+            .find(|e| e.0 == key)
+            .map(|e| (e.1, &e.2[..]))
+    }
+
+    /// Whether the static solution of `cfg`'s plate is cached.
+    pub fn contains(&self, cfg: &PmmaConfig) -> bool {
+        self.entry(cfg).is_some()
+    }
+
+    /// Solve the static stage of `cfg`'s plate at the reference load unless it is cached.
+    /// Returns that solve's (iterations, wall seconds), (0, 0) when it was cached. Runs that
+    /// share a prepared cache (`run_prepared`, from several threads) give the numbers each
+    /// gives alone.
+    pub fn prepare(&mut self, cfg: &PmmaConfig) -> Result<(usize, f64)> {
+        if self.contains(cfg) {
+            return Ok((0, 0.0));
+        }
+        let ts = Instant::now();
+        let (u, iterations) = reference_solution(cfg)?;
+        self.entries
+            .push((StaticCache::key(cfg), StaticCache::DELTA_REF, u));
+        Ok((iterations, ts.elapsed().as_secs_f64()))
+    }
 }
 
 /// The crack grown from the pre-crack: broken-bond midpoints (projected on the x-y plane, in
@@ -634,29 +663,6 @@ pub fn run_cached(
     Ok(r)
 }
 
-impl StaticCache {
-    /// Whether the static solution of `cfg`'s plate is cached.
-    pub fn contains(&self, cfg: &PmmaConfig) -> bool {
-        let key = StaticCache::key(cfg);
-        self.entries.iter().any(|e| e.0 == key)
-    }
-
-    /// Solve the static stage of `cfg`'s plate at the reference load unless it is cached.
-    /// Returns that solve's (iterations, wall seconds), (0, 0) when it was cached. Runs that
-    /// share a prepared cache (`run_prepared`, from several threads) give the numbers each
-    /// gives alone.
-    pub fn prepare(&mut self, cfg: &PmmaConfig) -> Result<(usize, f64)> {
-        let key = StaticCache::key(cfg);
-        if self.entries.iter().any(|e| e.0 == key) {
-            return Ok((0, 0.0));
-        }
-        let ts = Instant::now();
-        let (u, iterations) = reference_solution(cfg)?;
-        self.entries.push((key, StaticCache::DELTA_REF, u));
-        Ok((iterations, ts.elapsed().as_secs_f64()))
-    }
-}
-
 /// The static solution of `cfg`'s plate at `StaticCache::DELTA_REF`, and its CG iterations.
 fn reference_solution(cfg: &PmmaConfig) -> Result<(Vec<[f64; 3]>, usize)> {
     // Solved once at the reference load; every load then starts from the same scaled field,
@@ -685,16 +691,15 @@ pub fn run_prepared(
     // Static stage.
     m.set_fracture(false)?;
     let ts = Instant::now();
-    let key = StaticCache::key(cfg);
     let mut ref_iterations = 0;
     let local;
-    let (d0, u0) = match cache.entries.iter().find(|e| e.0 == key) {
-        Some((_, d0, u0)) => (*d0, u0),
+    let (d0, u0) = match cache.entry(cfg) {
+        Some(e) => e,
         None => {
             let (u, it) = reference_solution(cfg)?;
             ref_iterations = it;
             local = u;
-            (StaticCache::DELTA_REF, &local)
+            (StaticCache::DELTA_REF, &local[..])
         }
     };
     let s = cfg.delta / d0;

@@ -1,6 +1,9 @@
 //! How close to the law's limits the static stage leaves the bonds near the pre-crack tip of the
 //! PMMA plate (every bond breakable, RD-F): the largest law variable against the static u*, on
-//! the crack plane and off it, and how many bonds are past delta_1 u* and u*.
+//! the crack plane and off it, and how many bonds are past delta_1 u* and u*. Then the whole
+//! plate: how many bonds the linear preload leaves past delta_1 u* (they leave phase I at the
+//! first dynamic step when every bond is breakable), the share of particles that have one, how
+//! far from the tip they reach, and the far field's largest u / u* (x > 24 mm).
 //!
 //! usage: cargo run --release --example tip_static_field -- LAYERS DELTA_MM
 use dlsm::scene::{self, BreakableSet, PmmaConfig};
@@ -69,6 +72,54 @@ fn main() {
             mx[c] = v / us;
             where_max[c] = [(mid[0] - tip) / 1e-4, (mid[1] - ymid) / 1e-4, n[0] * n[1]];
         }
+    }
+    // The whole plate, for both law variables (the norm, the default, and u_n alone).
+    let u2 = law.params().delta2 * us;
+    let mut past = [[0usize; 3]; 2];
+    let mut far = [0.0f64; 2];
+    let mut reach = [0.0f64; 2];
+    let mut has = vec![[false; 2]; lat.num_particles()];
+    for b in 0..lat.num_bonds() {
+        if broken[b] != 0 {
+            continue;
+        }
+        let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
+        let (n, l) = lat.geom(b);
+        let k = kinematics(ShearModel::MultiBody, n, l, &u[i], &u[j], &eps[i], &eps[j]);
+        let norm = if k.un > 0.0 {
+            (k.un * k.un + k.us.iter().map(|a| a * a).sum::<f64>()).sqrt()
+        } else {
+            k.un
+        };
+        let mid = [0.5 * (x[i][0] + x[j][0]), 0.5 * (x[i][1] + x[j][1])];
+        for (v_i, v) in [norm, k.un].into_iter().enumerate() {
+            for (t, lim) in [u1, u2, us].into_iter().enumerate() {
+                past[v_i][t] += (v > lim) as usize;
+            }
+            if v > u1 {
+                has[i][v_i] = true;
+                has[j][v_i] = true;
+                let r = ((mid[0] - tip).powi(2) + (mid[1] - ymid).powi(2)).sqrt();
+                reach[v_i] = reach[v_i].max(r);
+            }
+            if mid[0] > 24e-3 {
+                far[v_i] = far[v_i].max(v / us);
+            }
+        }
+    }
+    for (v_i, name) in ["norm", "normal"].into_iter().enumerate() {
+        let share = has.iter().filter(|h| h[v_i]).count() as f64 / has.len() as f64;
+        println!(
+            "layers {layers} delta {:.2} mm, whole plate, u = {name}: bonds >u1 {} >u2 {} >u* {} of {}; particles with one {:.1} %; farthest from the tip {:.2} mm; far field max u/u* {:.3}",
+            delta * 1e3,
+            past[v_i][0],
+            past[v_i][1],
+            past[v_i][2],
+            lat.num_bonds(),
+            100.0 * share,
+            reach[v_i] * 1e3,
+            far[v_i]
+        );
     }
     println!("layers {layers} delta {:.2} mm: plane: >u1 {} >u* {} max u/u* {:.3} at {:?}; off-plane: >u1 {} >u* {} max u/u* {:.3} at {:?}",
         delta*1e3, st[0][0], st[0][1], mx[0], where_max[0], st[1][0], st[1][1], mx[1], where_max[1]);

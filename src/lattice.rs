@@ -21,6 +21,29 @@ pub const SC18_FORWARD: [[i64; 3]; 9] = [
     [0, -1, 1],
 ];
 
+/// Which components of each forward direction's normal are nonzero (bit 0 x, 1 y, 2 z).
+const SC18_PATTERN: [u8; 9] = [1, 2, 4, 3, 3, 5, 5, 6, 6];
+
+/// Runs `$f::<X, Y, Z>(args)`, X, Y, Z telling whether bond `$b`'s normal has an x, y, z
+/// component, so that the terms of its zero components vanish at compile time (box lattices:
+/// an axial bond has one nonzero component, a face diagonal two). A zero product dropped from
+/// a sum leaves the sum exactly as it was, x + (+-0) = x, but for the sign of an exact zero:
+/// the results are the same numbers.
+macro_rules! by_normal_pattern {
+    ($lat:expr, $b:expr, $f:ident($($a:expr),* $(,)?)) => {
+        match $lat.normal_pattern($b) {
+            1 => $f::<true, false, false>($($a),*),
+            2 => $f::<false, true, false>($($a),*),
+            4 => $f::<false, false, true>($($a),*),
+            3 => $f::<true, true, false>($($a),*),
+            5 => $f::<true, false, true>($($a),*),
+            6 => $f::<false, true, true>($($a),*),
+            _ => $f::<true, true, true>($($a),*),
+        }
+    };
+}
+pub(crate) use by_normal_pattern;
+
 /// Immutable lattice geometry.
 #[derive(Clone, Debug)]
 pub struct Lattice {
@@ -300,6 +323,17 @@ impl Lattice {
                 (&e.0, e.1)
             }
             None => (&self.bond_n[b], self.bond_len[b]),
+        }
+    }
+
+    /// Bits of the nonzero components of bond b's normal (bit 0 x, 1 y, 2 z; 7 off box
+    /// lattices), for `by_normal_pattern`.
+    #[inline(always)]
+    pub(crate) fn normal_pattern(&self, b: usize) -> u8 {
+        if self.dir_table.is_some() {
+            SC18_PATTERN[self.bond_dir[b] as usize]
+        } else {
+            7
         }
     }
 

@@ -554,6 +554,7 @@ impl CohesiveLaw {
     ///
     /// `state.u_prev` is always set to `u`; on branch 6 `u_max = u` and `f_max` = the static
     /// envelope at `u`; `past_peak` is set once `u_max > delta2 u*`.
+    #[inline(always)]
     pub fn eval_with_rate(&self, old: &BondState, u: f64, rate: f64) -> Eval {
         let rate = clip_rate(rate);
         let kn = self.params.kn;

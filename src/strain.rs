@@ -3,7 +3,7 @@
 //!
 //! Strain is stored as [xx, yy, zz, yz, xz, xy]. A particle without fitted bonds has zero strain.
 
-use crate::lattice::Lattice;
+use crate::lattice::{by_normal_pattern, Lattice};
 use rayon::prelude::*;
 
 /// Floor on the eigenvalues of a particle's fit matrix sum(w dx dx^T), relative to d^2 (the bulk
@@ -176,28 +176,50 @@ pub fn gradient_at(
     let up = u[p];
     for k in lat.adj(p) {
         let b = lat.adj_bond[k] as usize;
-        let w = fit.weight[b];
-        let (n, l) = lat.geom(b);
-        if w != 0.0 {
-            let o = lat.adj_other[k] as usize;
-            let s = lat.sign(p, k) * l * w;
-            let dx = [s * n[0], s * n[1], s * n[2]];
-            let du = [u[o][0] - up[0], u[o][1] - up[1], u[o][2] - up[2]];
-            for r in 0..3 {
-                for c in 0..3 {
+        by_normal_pattern!(lat, b, gradient_term(&mut a, lat, fit, u, &up, p, k, b));
+    }
+    // G = A B^-1 with B^-1 symmetric.
+    times_sym(&a, inv)
+}
+
+/// One bond's term of `gradient_at`, with the columns of n's zero components (X, Y, Z
+/// false), whose terms are +-0, left out.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn gradient_term<const X: bool, const Y: bool, const Z: bool>(
+    a: &mut [[f64; 3]; 3],
+    lat: &Lattice,
+    fit: FitData,
+    u: &[[f64; 3]],
+    up: &[f64; 3],
+    p: usize,
+    k: usize,
+    b: usize,
+) {
+    let nz = [X, Y, Z];
+    let w = fit.weight[b];
+    let (n, l) = lat.geom(b);
+    if w != 0.0 {
+        let o = lat.adj_other[k] as usize;
+        let s = lat.sign(p, k) * l * w;
+        let dx = [s * n[0], s * n[1], s * n[2]];
+        let du = [u[o][0] - up[0], u[o][1] - up[1], u[o][2] - up[2]];
+        for r in 0..3 {
+            for c in 0..3 {
+                if nz[c] {
                     a[r][c] += du[r] * dx[c];
                 }
             }
         }
-        if w != 1.0 && !fit.frozen.is_empty() {
-            let fz = &fit.frozen[b];
-            for r in 0..3 {
-                for c in 0..3 {
+    }
+    if w != 1.0 && !fit.frozen.is_empty() {
+        let fz = &fit.frozen[b];
+        for r in 0..3 {
+            for c in 0..3 {
+                if nz[c] {
                     a[r][c] += fz[r] * l * n[c];
                 }
             }
         }
     }
-    // G = A B^-1 with B^-1 symmetric.
-    times_sym(&a, inv)
 }

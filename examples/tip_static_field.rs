@@ -6,9 +6,10 @@
 //! far from the tip they reach, and the far field's largest u / u* (x > 24 mm).
 //!
 //! usage: cargo run --release --example tip_static_field -- LAYERS DELTA_MM
+use dlsm::fracture::law_variable;
 use dlsm::scene::{self, BreakableSet, PmmaConfig};
 use dlsm::springs::{kinematics, ShearModel};
-use dlsm::LawKind;
+use dlsm::{LawKind, LawVariable};
 fn main() {
     let arg = |k: usize| {
         std::env::args()
@@ -57,11 +58,7 @@ fn main() {
         let c = 1 - plane; // 0 = plane, 1 = off
         let (n, l) = lat.geom(b);
         let k = kinematics(ShearModel::MultiBody, n, l, &u[i], &u[j], &eps[i], &eps[j]);
-        let v = if k.un > 0.0 {
-            (k.un * k.un + k.us.iter().map(|a| a * a).sum::<f64>()).sqrt()
-        } else {
-            k.un
-        };
+        let v = law_variable(LawVariable::Norm, &k);
         if v > u1 {
             st[c][0] += 1;
         }
@@ -86,11 +83,7 @@ fn main() {
         let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
         let (n, l) = lat.geom(b);
         let k = kinematics(ShearModel::MultiBody, n, l, &u[i], &u[j], &eps[i], &eps[j]);
-        let norm = if k.un > 0.0 {
-            (k.un * k.un + k.us.iter().map(|a| a * a).sum::<f64>()).sqrt()
-        } else {
-            k.un
-        };
+        let norm = law_variable(LawVariable::Norm, &k);
         let mid = [0.5 * (x[i][0] + x[j][0]), 0.5 * (x[i][1] + x[j][1])];
         for (v_i, v) in [norm, k.un].into_iter().enumerate() {
             for (t, lim) in [u1, u2, us].into_iter().enumerate() {

@@ -38,6 +38,19 @@ pub fn dot(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
+/// The strain of a bond: the mean of its two particles' strains.
+#[inline(always)]
+pub(crate) fn bond_strain(ei: &Sym3, ej: &Sym3) -> Sym3 {
+    [
+        0.5 * (ei[0] + ej[0]),
+        0.5 * (ei[1] + ej[1]),
+        0.5 * (ei[2] + ej[2]),
+        0.5 * (ei[3] + ej[3]),
+        0.5 * (ei[4] + ej[4]),
+        0.5 * (ei[5] + ej[5]),
+    ]
+}
+
 /// Kinematics of one bond from the particle displacements (and strains for multi-body shear).
 #[inline(always)]
 pub fn kinematics(
@@ -53,14 +66,7 @@ pub fn kinematics(
     let un = dot(&du, n);
     let us = match model {
         ShearModel::MultiBody | ShearModel::MultiBodyLiteral => {
-            let eb = [
-                0.5 * (ei[0] + ej[0]),
-                0.5 * (ei[1] + ej[1]),
-                0.5 * (ei[2] + ej[2]),
-                0.5 * (ei[3] + ej[3]),
-                0.5 * (ei[4] + ej[4]),
-                0.5 * (ei[5] + ej[5]),
-            ];
+            let eb = bond_strain(ei, ej);
             let t = sym_mul_vec(&eb, n);
             let tn = dot(&t, n);
             [

@@ -4,6 +4,7 @@
 use super::field::Field;
 use super::stride::sub;
 use crate::lattice::{by_normal_pattern, Lattice};
+use crate::springs::bond_strain;
 use crate::strain::{FitData, Sym3};
 
 // ---- generic particles (adjacency lists) ---------------------------------------------------
@@ -80,14 +81,7 @@ fn stress_term<const X: bool, const Y: bool, const Z: bool>(
         }
         s
     };
-    let eb = [
-        0.5 * (ep[0] + eo[0]),
-        0.5 * (ep[1] + eo[1]),
-        0.5 * (ep[2] + eo[2]),
-        0.5 * (ep[3] + eo[3]),
-        0.5 * (ep[4] + eo[4]),
-        0.5 * (ep[5] + eo[5]),
-    ];
+    let eb = bond_strain(ep, eo);
     // eb n (strain::sym_mul_vec), its normal part, and u_s = l (eb n - (n . eb n) n).
     let tv = [
         dot([eb[0], eb[5], eb[4]]),

@@ -69,7 +69,9 @@ pub struct Lattice {
     /// +1 when p is the bond's i (force on p is +f_b), -1 when p is its j.
     pub adj_sign: Vec<f64>,
     /// Box lattices: each bond's direction code into `dir_table` (the hot loops then read one
-    /// byte per bond instead of a normal and a length).
+    /// byte per bond instead of a normal and a length). Entry k of the table is the normal and
+    /// length of `SC18_FORWARD[k]`; the adjacency path relies on its zero components (see
+    /// `by_normal_pattern`), so the two must not be edited apart.
     pub bond_dir: Vec<u8>,
     pub dir_table: Option<Vec<([f64; 3], f64)>>,
 }

@@ -125,6 +125,14 @@ static void lattice_cases(void) {
            "set_shear_model_bad_enum");
     expect(dlsm_lattice_set_damaged_shear(lat, 3), DLSM_STATUS_INVALID_ARGUMENT,
            "set_damaged_shear_bad_enum");
+    expect(dlsm_lattice_set_fit_update(lat, 3), DLSM_STATUS_INVALID_ARGUMENT,
+           "set_fit_update_bad_enum");
+    /* Every rule is accepted while no bond has left the fit. */
+    if (!setup_ok(dlsm_lattice_set_fit_update(lat, DLSM_FIT_UPDATE_FREEZE),
+                  "dlsm_lattice_set_fit_update(FREEZE)") ||
+        !setup_ok(dlsm_lattice_set_fit_update(lat, DLSM_FIT_UPDATE_FREEZE_MIDSTEP),
+                  "dlsm_lattice_set_fit_update(FREEZE_MIDSTEP)"))
+        goto done;
     expect(dlsm_lattice_energy_created(lat, NULL), DLSM_STATUS_NULL_ARGUMENT,
            "energy_created_null_out");
     if (!setup_ok(dlsm_lattice_critical_dt(lat, &dt_crit), "dlsm_lattice_critical_dt")) goto done;

@@ -123,12 +123,18 @@ enum dlsm_fit_update
   // it, with no work paid: energy is created (22-48 % of the external work in a notched-block
   // test; `dlsm_lattice_energy_audit` shows it). For comparison with the paper.
   DLSM_FIT_UPDATE_REFIT = 0,
-  // The default. The bond's current relative displacement leaves the fit, but the part of it
-  // that the lost weight carried is kept, frozen at its value when the weight dropped, and the
-  // fit matrix keeps the bond. The strain is continuous when a bond leaves, the forces stay
-  // the exact gradient of the energy, no energy is created, and the fit never becomes
-  // ill-conditioned. The cost: a frozen residual in the strain of crack-face particles.
+  // The bond's current relative displacement leaves the fit, but the part of it that the
+  // lost weight carried is kept, frozen at its value at the start of the step in which the
+  // weight dropped, and the fit matrix keeps the bond. The strain is continuous when a bond
+  // leaves, the forces stay the exact gradient of the energy, and the fit never becomes
+  // ill-conditioned. The cost: a frozen residual in the strain of crack-face particles. Each
+  // drop still costs an energy error of order dt (the bond's motion over that step): 1.8 % of
+  // the stored energy in the two-layer PMMA plate, RI at Delta = 0.06 mm.
   DLSM_FIT_UPDATE_FREEZE = 1,
+  // The default. As DLSM_FIT_UPDATE_FREEZE, but frozen at the mean of the relative
+  // displacements at the start and the end of that step: the error's first-order parts
+  // cancel, what is left is of order dt^2 (0.05 % in the same run).
+  DLSM_FIT_UPDATE_FREEZE_MIDSTEP = 2,
 };
 #ifndef __cplusplus
 typedef int32_t dlsm_fit_update;
@@ -142,7 +148,7 @@ enum dlsm_fit_weight
 #endif // __cplusplus
  {
   // The default. 1 while intact, 0 once broken (the paper's DLSM; with the default
-  // DLSM_FIT_UPDATE_FREEZE no energy is created when a bond leaves).
+  // DLSM_FIT_UPDATE_FREEZE_MIDSTEP no energy is created when a bond leaves).
   DLSM_FIT_WEIGHT_BINARY = 0,
   // The bond's damaged-secant ratio d = k_sec / k_n (1 intact, 0 broken): the bond fades out
   // of the fit as it softens (slows RD-F cracks by about 10 % in the PMMA scene).
@@ -558,12 +564,13 @@ dlsm_status dlsm_lattice_set_fit_weight(dlsm_lattice *lat, int32_t weight);
 dlsm_status dlsm_lattice_set_damaged_shear(dlsm_lattice *lat, int32_t mode);
 
 // Choose what the strain fit does with the weight a bond loses (`update`: a
-// `dlsm_fit_update`). The default is `DLSM_FIT_UPDATE_FREEZE` (the lost part of the bond's
-// relative displacement stays in the fit, frozen: continuous strains, no energy created);
-// `DLSM_FIT_UPDATE_REFIT` removes it and refits (the literal formulation, which creates energy
-// when k_s < 0). Set it before any bond loses weight: changing the rule once bonds have left
-// the fit or broken returns DLSM_STATUS_INVALID_STATE (setting the rule in force is always
-// accepted).
+// `dlsm_fit_update`). The default is `DLSM_FIT_UPDATE_FREEZE_MIDSTEP` (the lost part of the
+// bond's relative displacement stays in the fit, frozen: continuous strains, no energy created
+// but for an error of order dt^2; `DLSM_FIT_UPDATE_FREEZE` freezes it half a step earlier,
+// with an error of order dt); `DLSM_FIT_UPDATE_REFIT` removes it and refits (the literal
+// formulation, which creates energy when k_s < 0). Set it before any bond loses weight:
+// changing the rule once bonds have left the fit or broken returns DLSM_STATUS_INVALID_STATE
+// (setting the rule in force is always accepted).
 dlsm_status dlsm_lattice_set_fit_update(dlsm_lattice *lat, int32_t update);
 
 // Switch fracture on (`on` = 1) or off (`on` = 0; other values are refused).
@@ -1121,7 +1128,7 @@ dlsm_status dlsm_plate_matched_springs(double e,
 // sigma_max = 75e6 Pa, G_f = 300 N/m, delta2 = 0.536, the paper's Eq. 15 parameters, a rate
 // filter over d / c_S (`dlsm_pmma_config_set_rate_window`), the norm of normal plus shear
 // deformation as the law variable (DLSM_LAW_VARIABLE_NORM), the paper's strain-fit and
-// damaged-shear rules (DLSM_FIT_WEIGHT_BINARY with DLSM_FIT_UPDATE_FREEZE,
+// damaged-shear rules (DLSM_FIT_WEIGHT_BINARY, with DLSM_FIT_UPDATE_FREEZE_MIDSTEP,
 // DLSM_DAMAGED_SHEAR_SAME), the static pre-crack, the paper's breakable set, a fixed time step
 // of 1e-8 s, a speed window from 8e-3 to 28e-3 m, at most 250e-6 s simulated, one thread. On
 // success `*out` (required) receives a new configuration (free it with

@@ -82,7 +82,7 @@ pub struct Model {
     pub(crate) fit_w: Vec<f64>,
     /// Per-bond weight in the fit matrix B (0 for pre-crack cuts; follows fit_w under Refit).
     fit_b: Vec<f64>,
-    /// Per-bond frozen relative displacement in the fit (Freeze), oriented i -> j (m).
+    /// Per-bond frozen relative displacement in the fit (Freeze, FreezeMidstep), oriented i -> j (m).
     fit_frozen: Vec<[f64; 3]>,
     fit_update: FitUpdate,
     fit_inv: Vec<Sym3>,
@@ -157,7 +157,7 @@ impl Model {
             fit_w: vec![1.0; nb],
             fit_b: vec![1.0; nb],
             fit_frozen: Vec::new(),
-            fit_update: FitUpdate::Freeze,
+            fit_update: FitUpdate::FreezeMidstep,
             fit_inv: vec![[0.0; 6]; n],
             fit_ok: vec![false; n],
             bond_f: vec![[0.0; 3]; nb],
@@ -735,6 +735,18 @@ impl Model {
         self.energy_created += created;
         // Bonds that broke at t_n leave the strain fit from the next step on.
         if !newly_broken.is_empty() {
+            if self.fit_update == FitUpdate::FreezeMidstep && !bad {
+                // The weight dropped in the step from t_n to t_n+1: freeze the mean of the
+                // relative displacements at the two levels (u is now at t_n+1), see
+                // `FitUpdate::FreezeMidstep`.
+                for ev in newly_broken.iter_mut() {
+                    let b = ev.bond as usize;
+                    let (i, j) = (self.lat.bond_i[b] as usize, self.lat.bond_j[b] as usize);
+                    for a in 0..3 {
+                        ev.du[a] = 0.5 * (ev.du[a] + (self.u[j][a] - self.u[i][a]));
+                    }
+                }
+            }
             self.record_breaks(&newly_broken, t);
         }
         self.time += self.dt;
@@ -1197,7 +1209,7 @@ impl Model {
                 FitUpdate::Refit => {
                     self.fit_b[b] = ev.weight;
                 }
-                FitUpdate::Freeze => {
+                FitUpdate::Freeze | FitUpdate::FreezeMidstep => {
                     if self.fit_frozen.is_empty() {
                         self.fit_frozen = vec![[0.0; 3]; self.lat.num_bonds()];
                     }
@@ -1808,12 +1820,24 @@ pub enum FitUpdate {
     /// fixed displacements, and with k_s < 0 the shear energy of their other bonds with it, with
     /// no work paid: energy is created (22-48 % of the external work in the notched-block test).
     Refit,
-    /// Default. The bond's current relative displacement leaves the fit (A), but the part of it
-    /// that the lost weight carried is kept, frozen at its value when the weight dropped, and the
-    /// fit matrix B keeps the bond. The strain is then continuous when a bond leaves, the forces
-    /// stay the exact gradient of the energy, and no energy is created; the fit never becomes
-    /// ill-conditioned. The cost: a frozen residual in the strain of crack-face particles.
+    /// The bond's current relative displacement leaves the fit (A), but the part of it that the
+    /// lost weight carried is kept, frozen at its value when the weight dropped (at t_n, the
+    /// level whose strains found the drop), and the fit matrix B keeps the bond. The strain is
+    /// then continuous when a bond leaves, the forces stay the exact gradient of the energy,
+    /// and no energy is created in the continuous limit; the fit never becomes ill-conditioned.
+    /// The cost: a frozen residual in the strain of crack-face particles. In the time-discrete
+    /// run each drop still costs an energy error of order dt: the step from t_n to t_n+1 used
+    /// the live map from displacements to strain at t_n and the frozen one from t_n+1 on, and
+    /// the two differ at t_n+1 by the bond's motion over the step (1.8 % of the stored energy
+    /// in the PMMA plate, RI at 0.06 mm; 0.8 % at half the step).
     Freeze,
+    /// Default. As `Freeze`, but frozen at the mean of the relative displacements at t_n and
+    /// t_n+1, the two levels around the step in which the weight dropped. The live and frozen
+    /// maps then differ by half the bond's motion over the step, with opposite signs at the two
+    /// levels, and the first-order parts of the energy error cancel: what is left is of order
+    /// dt^2 (0.05 % in the same run, 0.01 % at half the step). Bonds cut at rest
+    /// (`cut_rectangle_loaded`) freeze their current relative displacement.
+    FreezeMidstep,
 }
 
 /// A change of one bond's fit weight found by the bond pass.

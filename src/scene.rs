@@ -178,7 +178,7 @@ impl PmmaConfig {
             damaged_shear: DamagedShear::SameRatio,
             shear: ShearModel::MultiBody,
             fit_weight: FitWeight::Binary,
-            fit_update: FitUpdate::Freeze,
+            fit_update: FitUpdate::FreezeMidstep,
             breakable: BreakableSet::Paper,
             precrack: Precrack::Static,
             dt: TimeStep::Fixed(1e-8),

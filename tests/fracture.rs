@@ -164,6 +164,49 @@ fn naive_fit_removal_creates_energy_and_the_audit_shows_it() {
     );
 }
 
+/// With k_s < 0 each bond that leaves the fit costs the time-discrete run an energy error: the
+/// step in which its weight drops used the live strain map at its start and the frozen one at
+/// its end. Frozen at the step's start (`Freeze`) that error is of first order in dt; frozen at
+/// the mean of the step's two ends (`FreezeMidstep`, the default) the first-order parts cancel.
+/// With k_s = 0 (nu = 0.25) no shear energy depends on the fit and the audit closes to
+/// rounding. The PMMA scene on a small plate (8 x 4 mm, 2 layers, RI, fixed loaded rows, as in
+/// the paper: no external work in the dynamic stage).
+#[test]
+fn freezing_at_midstep_makes_the_fit_drop_error_second_order() {
+    use dlsm::scene::{run, PmmaConfig, TimeStep};
+    let audit = |update: FitUpdate, frac: f64, nu: f64| {
+        let mut c = PmmaConfig::paper(LawKind::Ri, 0.03e-3);
+        (c.layers, c.length, c.height, c.crack_length) = (2, 8e-3, 4e-3, 1.5e-3);
+        c.window = (3e-3, 7e-3);
+        c.fit_weight = FitWeight::Ultimate;
+        c.damaged_shear = DamagedShear::NegativeOff;
+        c.material.poisson_ratio = nu;
+        c.fit_update = update;
+        c.dt = TimeStep::FractionOfCritical(frac);
+        let r = run(&c, &mut |_| {}).unwrap();
+        assert_eq!(r.status, "ok");
+        assert!(r.v_sim > 500.0, "the crack must run: {} m/s", r.v_sim);
+        r.energy_error_pct
+    };
+    let lat = Lattice::new_box(4, 4, 2, D).unwrap();
+    let fresh = Model::new(lat, Material::pmma(), AlphaConvention::Model).unwrap();
+    assert_eq!(fresh.fit_update(), FitUpdate::FreezeMidstep, "the default");
+    let f1 = audit(FitUpdate::Freeze, 0.8, 0.35);
+    let f2 = audit(FitUpdate::Freeze, 0.4, 0.35);
+    let m1 = audit(FitUpdate::FreezeMidstep, 0.8, 0.35);
+    let m2 = audit(FitUpdate::FreezeMidstep, 0.4, 0.35);
+    let k0 = audit(FitUpdate::Freeze, 0.8, 0.25);
+    eprintln!(
+        "RI, small plate, audit % of the stored energy: freeze {f1:.4} / {f2:.4}, \
+         freeze-mid {m1:.4} / {m2:.4} (0.8 / 0.4 dt_crit); k_s = 0: {k0:.2e}"
+    );
+    assert!(k0 < 1e-9, "k_s = 0 should close to rounding: {k0:e} %");
+    // First order: halving dt halves the error (2 +- 0.6); second order: quarters it (> 3).
+    assert!((1.4..2.6).contains(&(f1 / f2)), "freeze: {f1:e} / {f2:e}");
+    assert!(m1 / m2 > 3.0, "freeze-mid: {m1:e} / {m2:e}");
+    assert!(m1 < 0.2 * f1, "freeze-mid {m1:e} against freeze {f1:e}");
+}
+
 #[test]
 fn precrack_cuts_exactly_the_crossing_bonds() {
     let lat = Lattice::new_box(12, 8, 3, D).unwrap();

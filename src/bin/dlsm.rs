@@ -89,7 +89,12 @@ options:
                               (binary: the paper's), its damaged-secant ratio (fade), or 1
                               until it passes the static u*, where only the rate boost holds
                               it (ultimate, default)
-  --fit-update refit|freeze   what the fit does when a weight drops (default freeze)
+  --fit-update refit|freeze|freeze-mid
+                              what the fit does when a weight drops: refit without the bond
+                              (the literal rule, creates energy), keep the bond's lost part
+                              frozen at the start of that step (freeze: an energy error of
+                              order dt), or at the mean of the step's two ends (freeze-mid,
+                              default: of order dt^2)
   --window-mm A,B             tip window of the speed fit, mm from the left edge
                               (default 0.25 and 0.875 of the length: 8,28 on the paper's plate)
   --vtk-every US              write DIR/vtk/<law>_<delta>_<t_us>.vtk every US of simulated time
@@ -509,6 +514,8 @@ mod pmma {
     /// static u* (only the rate boost holds it then); with the paper's `binary` an opening of
     /// several u* counts as strain and more than one layer runs away (README).
     pub const DEFAULT_FIT_WEIGHT: &str = "ultimate";
+    /// `--fit-update`'s default, the library's own (`FitUpdate::FreezeMidstep`).
+    pub const DEFAULT_FIT_UPDATE: &str = "freeze-mid";
     /// A softening bond's negative shear spring: `off` drops it when the bond leaves phase I.
     /// With the paper's `same` it turns the bond's shear stiffness negative and more than one
     /// layer runs away at the highest loads (README). The energy dropping it releases (0.5-4 %
@@ -864,12 +871,13 @@ mod pmma {
         let breakable = super::breakable_option(&o)?;
         let precrack = super::precrack_option(&o)?;
         let fit_weight = super::fit_weight_option(&o)?;
-        let fit_update = match o.str("fit-update", "freeze") {
+        let fit_update = match o.str("fit-update", DEFAULT_FIT_UPDATE) {
             "refit" => FitUpdate::Refit,
             "freeze" => FitUpdate::Freeze,
+            "freeze-mid" => FitUpdate::FreezeMidstep,
             other => {
                 return Err(format!(
-                    "--fit-update must be refit or freeze, got `{other}`"
+                    "--fit-update must be refit, freeze or freeze-mid, got `{other}`"
                 ))
             }
         };
@@ -977,7 +985,7 @@ mod pmma {
         let names = (
             o.str("law-variable", "norm").to_string(),
             o.str("fit-weight", DEFAULT_FIT_WEIGHT).to_string(),
-            o.str("fit-update", "freeze").to_string(),
+            o.str("fit-update", DEFAULT_FIT_UPDATE).to_string(),
             o.str("breakable", "paper").to_string(),
             o.str("precrack", "static").to_string(),
             o.str("damaged-shear", DEFAULT_DAMAGED_SHEAR).to_string(),

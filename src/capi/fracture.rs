@@ -41,7 +41,7 @@ pub enum dlsm_law_variable {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum dlsm_fit_weight {
     /// The default. 1 while intact, 0 once broken (the paper's DLSM; with the default
-    /// DLSM_FIT_UPDATE_FREEZE no energy is created when a bond leaves).
+    /// DLSM_FIT_UPDATE_FREEZE_MIDSTEP no energy is created when a bond leaves).
     DLSM_FIT_WEIGHT_BINARY = 0,
     /// The bond's damaged-secant ratio d = k_sec / k_n (1 intact, 0 broken): the bond fades out
     /// of the fit as it softens (slows RD-F cracks by about 10 % in the PMMA scene).
@@ -110,12 +110,18 @@ pub enum dlsm_fit_update {
     /// it, with no work paid: energy is created (22-48 % of the external work in a notched-block
     /// test; `dlsm_lattice_energy_audit` shows it). For comparison with the paper.
     DLSM_FIT_UPDATE_REFIT = 0,
-    /// The default. The bond's current relative displacement leaves the fit, but the part of it
-    /// that the lost weight carried is kept, frozen at its value when the weight dropped, and the
-    /// fit matrix keeps the bond. The strain is continuous when a bond leaves, the forces stay
-    /// the exact gradient of the energy, no energy is created, and the fit never becomes
-    /// ill-conditioned. The cost: a frozen residual in the strain of crack-face particles.
+    /// The bond's current relative displacement leaves the fit, but the part of it that the
+    /// lost weight carried is kept, frozen at its value at the start of the step in which the
+    /// weight dropped, and the fit matrix keeps the bond. The strain is continuous when a bond
+    /// leaves, the forces stay the exact gradient of the energy, and the fit never becomes
+    /// ill-conditioned. The cost: a frozen residual in the strain of crack-face particles. Each
+    /// drop still costs an energy error of order dt (the bond's motion over that step): 1.8 % of
+    /// the stored energy in the two-layer PMMA plate, RI at Delta = 0.06 mm.
     DLSM_FIT_UPDATE_FREEZE = 1,
+    /// The default. As DLSM_FIT_UPDATE_FREEZE, but frozen at the mean of the relative
+    /// displacements at the start and the end of that step: the error's first-order parts
+    /// cancel, what is left is of order dt^2 (0.05 % in the same run).
+    DLSM_FIT_UPDATE_FREEZE_MIDSTEP = 2,
 }
 
 /// One bond broken by the cohesive law (`dlsm_lattice_broken_bonds`).
@@ -296,12 +302,13 @@ pub unsafe extern "C" fn dlsm_lattice_set_damaged_shear(
 }
 
 /// Choose what the strain fit does with the weight a bond loses (`update`: a
-/// `dlsm_fit_update`). The default is `DLSM_FIT_UPDATE_FREEZE` (the lost part of the bond's
-/// relative displacement stays in the fit, frozen: continuous strains, no energy created);
-/// `DLSM_FIT_UPDATE_REFIT` removes it and refits (the literal formulation, which creates energy
-/// when k_s < 0). Set it before any bond loses weight: changing the rule once bonds have left
-/// the fit or broken returns DLSM_STATUS_INVALID_STATE (setting the rule in force is always
-/// accepted).
+/// `dlsm_fit_update`). The default is `DLSM_FIT_UPDATE_FREEZE_MIDSTEP` (the lost part of the
+/// bond's relative displacement stays in the fit, frozen: continuous strains, no energy created
+/// but for an error of order dt^2; `DLSM_FIT_UPDATE_FREEZE` freezes it half a step earlier,
+/// with an error of order dt); `DLSM_FIT_UPDATE_REFIT` removes it and refits (the literal
+/// formulation, which creates energy when k_s < 0). Set it before any bond loses weight:
+/// changing the rule once bonds have left the fit or broken returns DLSM_STATUS_INVALID_STATE
+/// (setting the rule in force is always accepted).
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_set_fit_update(
     lat: *mut dlsm_lattice,
@@ -312,9 +319,10 @@ pub unsafe extern "C" fn dlsm_lattice_set_fit_update(
         let u = match update {
             0 => FitUpdate::Refit,
             1 => FitUpdate::Freeze,
+            2 => FitUpdate::FreezeMidstep,
             u => {
                 return Err(Error::invalid(format!(
-                    "update = {u} is not a dlsm_fit_update (0 REFIT, 1 FREEZE)"
+                    "update = {u} is not a dlsm_fit_update (0 REFIT, 1 FREEZE, 2 FREEZE_MIDSTEP)"
                 ))
                 .into())
             }

@@ -1128,11 +1128,11 @@ dlsm_status dlsm_plate_matched_springs(double e,
 // sigma_max = 75e6 Pa, G_f = 300 N/m, delta2 = 0.536, the paper's Eq. 15 parameters, a rate
 // filter over d / c_S (`dlsm_pmma_config_set_rate_window`), the norm of normal plus shear
 // deformation as the law variable (DLSM_LAW_VARIABLE_NORM), the paper's strain-fit and
-// damaged-shear rules (DLSM_FIT_WEIGHT_BINARY, with DLSM_FIT_UPDATE_FREEZE_MIDSTEP,
-// DLSM_DAMAGED_SHEAR_SAME), the static pre-crack, the paper's breakable set, a fixed time step
-// of 1e-8 s, a speed window from 8e-3 to 28e-3 m, at most 250e-6 s simulated, one thread. On
-// success `*out` (required) receives a new configuration (free it with
-// `dlsm_pmma_config_free`); on failure `*out` is untouched.
+// damaged-shear rules (DLSM_FIT_WEIGHT_BINARY, DLSM_DAMAGED_SHEAR_SAME; a dropped fit weight
+// frozen by DLSM_FIT_UPDATE_FREEZE_MIDSTEP), the static pre-crack, the paper's breakable
+// set, a fixed time step of 1e-8 s, a speed window from 8e-3 to 28e-3 m, at most 250e-6 s
+// simulated, one thread. On success `*out` (required) receives a new configuration (free it
+// with `dlsm_pmma_config_free`); on failure `*out` is untouched.
 dlsm_status dlsm_pmma_config_new(int32_t law_kind, double delta, dlsm_pmma_config **out);
 
 // Release a configuration. NULL is accepted and ignored. Never changes the thread's last error

@@ -3,6 +3,10 @@
 //!   1. strain: eps_p = sym(A_p B_p^-1), A_p = sum w (u_o - u_p) dx^T;
 //!   2. shear stress: T_p = 1/2 sum_b l sym(q_b n^T), q_b = k_s s_b u_s,b, then M_p = T_p B_p^-1;
 //!   3. force: f_p = sum_b [f_n,b e_b + w_b l (M_p + M_o) e_b] (e_b from p to o), then integrate.
+//! A plain particle's normal part, sum_b k_n (du . e_b) e_b, is summed in pass 1, which loads
+//! the same neighbours' u anyway (`gn`), so pass 3, the step's largest, reads 9 arrays of its
+//! neighbours instead of 12 (the same sums in the same order: 8 % faster at 512,000
+//! particles, no faster at 51,200; README, Performance).
 //! Law bonds (breakable and intact, fracture on) are evaluated once per step between passes 1
 //! and 2, in a sparse pass over their list, so each record is updated exactly once.
 //!
@@ -67,6 +71,10 @@ pub(crate) struct Kernel {
     /// Component-major copies of u and eps (the lane groups load four particles at once).
     u_soa: [Vec<f64>; 3],
     e_soa: [Vec<f64>; 6],
+    /// Plain particles: the sum over their bonds of (du . c) c / |c|^2 (the normal force over
+    /// k_n), component-major, from the strain pass, which loads the same neighbours' u; the
+    /// force pass then reads only M of the neighbours.
+    gn: [Vec<f64>; 3],
     /// Particle-major copies of eps and M, kept when many scattered readers (the law pass over
     /// every bond, many generic particles) would otherwise touch one cache line per component.
     e_aos: Vec<Sym3>,
@@ -140,6 +148,7 @@ impl Kernel {
             .iter_mut()
             .chain(self.u_soa.iter_mut())
             .chain(self.e_soa.iter_mut())
+            .chain(self.gn.iter_mut())
         {
             a.resize(n, 0.0);
         }
@@ -238,6 +247,11 @@ impl Kernel {
         self.avx2 = wide && avx2();
     }
 
+    /// Whether the AVX2 builds run (set and available).
+    pub fn avx2(&self) -> bool {
+        self.avx2
+    }
+
     /// The strains of the last strain pass, for scattered reads.
     fn eps_field(&self) -> Field<'_, 6> {
         if self.aos {
@@ -261,6 +275,7 @@ impl Kernel {
             .iter()
             .chain(self.u_soa.iter())
             .chain(self.e_soa.iter())
+            .chain(self.gn.iter())
             .map(|a| a.capacity() * 8)
             .sum::<usize>()
             + self.e_aos.capacity() * 48
@@ -333,6 +348,7 @@ struct StrainIn<'a> {
     u: &'a [[f64; 3]],
     u4: Soa<'a, 3>,
     e_out: Out<6>,
+    gn_out: SoaOut<3>,
 }
 
 /// The strain pass over particles first..end.
@@ -346,12 +362,14 @@ unsafe fn strain_chunk<const AOS: bool>(x: &StrainIn, first: usize, end: usize) 
             x.e_out.put::<AOS>(p, &e);
         },
         group(p, mask, class) => {
-            let e: [F4; 6] = stride::strain(&x.u4, p, mask, stride, d, class);
+            let (e, g): ([F4; 6], [F4; 3]) = stride::strain(&x.u4, p, mask, stride, d, class);
             x.e_out.put4::<AOS>(p, &e);
+            x.gn_out.put4(p, &g);
         },
         single(p, mask, class) => {
-            let e: Sym3 = stride::strain(&Aos(x.u), p, mask, stride, d, class);
+            let (e, g): (Sym3, [f64; 3]) = stride::strain(&Aos(x.u), p, mask, stride, d, class);
             x.e_out.put::<AOS>(p, &e);
+            x.gn_out.put(p, &g);
         },
     );
 }
@@ -420,6 +438,7 @@ pub(crate) fn strains(
         classes,
         u_soa,
         e_soa,
+        gn,
         e_aos,
         m_aos,
         aos,
@@ -447,7 +466,8 @@ pub(crate) fn strains(
         }
     });
     let e_out = SoaOut::of(e_soa);
-    assert!(e_out.1 == n);
+    let gn_out = SoaOut::of(gn);
+    assert!(e_out.1 == n && gn_out.1 == n);
     let x = StrainIn {
         flags,
         stride,
@@ -464,6 +484,7 @@ pub(crate) fn strains(
             soa: e_out,
             aos: AosOut::of(e_aos),
         },
+        gn_out,
     };
     let (avx, aos) = (*avx2, *aos);
     (0..n.div_ceil(CHUNK)).into_par_iter().for_each(|c| {
@@ -689,12 +710,12 @@ struct ForceIn<'a> {
 
 /// Pass 3 over particles first..first + len: their internal forces (N), component-major
 /// into `out` (lane-contiguous stores keep the compiler vectorising across lanes).
-/// SAFETY: u is what the last `strains` pass saw (its component-major copy is read).
+/// SAFETY: u is what the last `strains` pass saw (its normal sums `gn` are read).
 #[inline(always)]
 unsafe fn force_chunk_in(x: &ForceIn, first: usize, out: &mut ForceBuf, len: usize) {
     let k = x.k;
     let (stride, d, kn) = (&k.stride, k.d, x.kn);
-    let (u, u4, m) = (Aos(x.u), Soa::of(&k.u_soa), Soa::of(&k.m));
+    let (g, m) = (Soa::of(&k.gn), Soa::of(&k.m));
     let m_field = if k.aos {
         Field::Aos(&k.m_aos[..])
     } else {
@@ -705,7 +726,7 @@ unsafe fn force_chunk_in(x: &ForceIn, first: usize, out: &mut ForceBuf, len: usi
             out[p - first] = generic_force(x.lat, x.bonds, kn, x.u, &m_field, p);
         },
         group(p, mask, _class) => {
-            let g: [F4; 3] = stride::force(&u4, &m, p, mask, stride, kn, d);
+            let g: [F4; 3] = stride::force(&g, &m, p, mask, stride, kn, d);
             // Through memory, so that the compiler does not vectorise the computation along
             // these particle-major stores instead of along the lanes.
             let g = std::hint::black_box(g);
@@ -714,7 +735,7 @@ unsafe fn force_chunk_in(x: &ForceIn, first: usize, out: &mut ForceBuf, len: usi
             }
         },
         single(p, mask, _class) => {
-            out[p - first] = stride::force(&u, &m, p, mask, stride, kn, d);
+            out[p - first] = stride::force(&g, &m, p, mask, stride, kn, d);
         },
     );
 }
@@ -743,10 +764,15 @@ pub(crate) fn force_chunk(
 ) {
     let n = k.flags.len();
     assert!(first + len <= n && len <= CHUNK && u.len() == n);
-    assert!(k.u_soa.iter().chain(k.m.iter()).all(|a| a.len() == n));
+    assert!(k
+        .u_soa
+        .iter()
+        .chain(k.m.iter())
+        .chain(k.gn.iter())
+        .all(|a| a.len() == n));
     assert!(!k.aos || k.m_aos.len() == n);
     if let Some(p) = (first < n).then_some(first) {
-        // The component-major u the lane groups read is the strain pass's copy of this u.
+        // The normal sums read here are the strain pass's, of this u.
         assert!((0..3).all(|a| k.u_soa[a][p].to_bits() == u[p][a].to_bits()));
     }
     let x = ForceIn {

@@ -659,6 +659,7 @@ impl Model {
                 f_ext,
                 f_ext_zero: *f_ext_zero,
                 fast: *fast_integration,
+                avx2: kern.avx2(),
                 mass,
                 dt,
                 t,
@@ -1481,6 +1482,8 @@ struct Integrate<'a> {
     f_ext_zero: bool,
     /// Take the flat loop when undamped and without external forces.
     fast: bool,
+    /// Its AVX2 build (where the CPU has it; the same arithmetic).
+    avx2: bool,
     mass: f64,
     dt: f64,
     t: f64,
@@ -1532,57 +1535,27 @@ impl Integrate<'_> {
                 force(c * CHUNK, unc.len(), &mut fc);
                 let first = 3 * c * CHUNK;
                 let n3 = 3 * unc.len();
-                let kind = &bc.kind[first..first + n3];
                 let inv_mass = 1.0 / mass;
                 if fast && !damped && f_ext_zero {
                     // Undamped, every f_ext +0.0: the arithmetic of the general loop below,
-                    // flat over the chunk's DOFs so that it vectorises. f + 0.0 is what f + f_ext
-                    // was. Every DOF first as free, then the prescribed ones overwritten; the
-                    // work of f_ext on free DOFs is +-0 (it cannot change the sum, which is
-                    // never -0) unless a velocity turned non-finite, and then the step is
-                    // unstable and the chunk's work is summed again term by term, as below.
-                    let u = &u[c * CHUNK..c * CHUNK + unc.len()].as_flattened()[..n3];
-                    let (fc, vc) = (&fc.as_flattened()[..n3], &vc.as_flattened()[..n3]);
+                    // flat over the chunk's DOFs so that it vectorises (`FlatChunk`).
+                    let x = FlatChunk {
+                        bc,
+                        first,
+                        u: &u[c * CHUNK..c * CHUNK + unc.len()].as_flattened()[..n3],
+                        fc: &fc.as_flattened()[..n3],
+                        vc: &vc.as_flattened()[..n3],
+                        t,
+                        dt,
+                        mass,
+                        inv_mass,
+                        limit,
+                    };
                     let (vnc, unc) = (
                         &mut vnc.as_flattened_mut()[..n3],
                         &mut unc.as_flattened_mut()[..n3],
                     );
-                    for i in 0..n3 {
-                        let vn = vc[i] + dt * (fc[i] + 0.0) * inv_mass;
-                        vnc[i] = vn;
-                        unc[i] = u[i] + dt * vn;
-                    }
-                    let mut far = 0u32;
-                    if kind.iter().any(|&k| k != 0) {
-                        for i in 0..n3 {
-                            if kind[i] != 0 {
-                                let un = bc.value_at(first + i, t + dt);
-                                let vn = (un - u[i]) / dt;
-                                let reaction = mass * (vn - vc[i]) / dt - fc[i];
-                                w_ext += reaction * 0.5 * dt * (vn + vc[i]);
-                                far |= !vn.is_finite() as u32;
-                                vnc[i] = vn;
-                                unc[i] = un;
-                            }
-                        }
-                    }
-                    // Finite and within the limit exactly when |u_new - u| <= limit (a
-                    // non-finite v makes a free u_new non-finite).
-                    for i in 0..n3 {
-                        far |= !((unc[i] - u[i]).abs() <= limit) as u32;
-                    }
-                    bad = far != 0;
-                    if bad {
-                        w_ext = 0.0;
-                        for i in 0..n3 {
-                            if kind[i] != 0 {
-                                let reaction = mass * (vnc[i] - vc[i]) / dt - fc[i];
-                                w_ext += reaction * 0.5 * dt * (vnc[i] + vc[i]);
-                            } else {
-                                w_ext += 0.0 * dt * (0.5 * (vnc[i] + vc[i]));
-                            }
-                        }
-                    }
+                    (w_ext, bad) = x.run(self.avx2, vnc, unc);
                     return (w_ext, w_damp, bad);
                 }
                 for k in 0..unc.len() {
@@ -1622,6 +1595,92 @@ impl Integrate<'_> {
                 (w_ext, w_damp, bad)
             })
             .collect()
+    }
+}
+
+/// One chunk of the integrator's flat loop (undamped, every f_ext +0.0): the arithmetic of
+/// `Integrate::run`'s general loop over the chunk's DOFs `first..first + u.len()`.
+struct FlatChunk<'a> {
+    bc: &'a Boundary,
+    first: usize,
+    u: &'a [f64],
+    fc: &'a [f64],
+    vc: &'a [f64],
+    t: f64,
+    dt: f64,
+    mass: f64,
+    inv_mass: f64,
+    limit: f64,
+}
+
+impl FlatChunk<'_> {
+    /// New velocities and displacements into `vnc`, `unc`; returns (external work, unstable).
+    fn run(&self, avx2: bool, vnc: &mut [f64], unc: &mut [f64]) -> (f64, bool) {
+        #[cfg(target_arch = "x86_64")]
+        if avx2 {
+            // SAFETY: `avx2` is set only where the CPU has AVX2 (`Kernel::avx2`).
+            return unsafe { self.run_avx2(vnc, unc) };
+        }
+        let _ = avx2;
+        self.run_in(vnc, unc)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn run_avx2(&self, vnc: &mut [f64], unc: &mut [f64]) -> (f64, bool) {
+        self.run_in(vnc, unc)
+    }
+
+    /// f + 0.0 is what f + f_ext was. Every DOF first as free, then the prescribed ones
+    /// overwritten; the work of f_ext on free DOFs is +-0 (it cannot change the sum, which is
+    /// never -0) unless a velocity turned non-finite, and then the step is unstable and the
+    /// chunk's work is summed again term by term, as the general loop does.
+    #[inline(always)]
+    fn run_in(&self, vnc: &mut [f64], unc: &mut [f64]) -> (f64, bool) {
+        let (bc, first, u, fc, vc) = (self.bc, self.first, self.u, self.fc, self.vc);
+        let (t, dt, mass, inv_mass, limit) =
+            (self.t, self.dt, self.mass, self.inv_mass, self.limit);
+        let n3 = u.len();
+        assert!(fc.len() == n3 && vc.len() == n3 && vnc.len() == n3 && unc.len() == n3);
+        let kind = &bc.kind[first..first + n3];
+        let mut w_ext = 0.0;
+        for i in 0..n3 {
+            let vn = vc[i] + dt * (fc[i] + 0.0) * inv_mass;
+            vnc[i] = vn;
+            unc[i] = u[i] + dt * vn;
+        }
+        let mut far = 0u32;
+        if kind.iter().any(|&k| k != 0) {
+            for i in 0..n3 {
+                if kind[i] != 0 {
+                    let un = bc.value_at(first + i, t + dt);
+                    let vn = (un - u[i]) / dt;
+                    let reaction = mass * (vn - vc[i]) / dt - fc[i];
+                    w_ext += reaction * 0.5 * dt * (vn + vc[i]);
+                    far |= !vn.is_finite() as u32;
+                    vnc[i] = vn;
+                    unc[i] = un;
+                }
+            }
+        }
+        // Finite and within the limit exactly when |u_new - u| <= limit (a non-finite v makes
+        // a free u_new non-finite).
+        for i in 0..n3 {
+            far |= !((unc[i] - u[i]).abs() <= limit) as u32;
+        }
+        let bad = far != 0;
+        if bad {
+            w_ext = 0.0;
+            for i in 0..n3 {
+                if kind[i] != 0 {
+                    let reaction = mass * (vnc[i] - vc[i]) / dt - fc[i];
+                    w_ext += reaction * 0.5 * dt * (vnc[i] + vc[i]);
+                } else {
+                    w_ext += 0.0 * dt * (0.5 * (vnc[i] + vc[i]));
+                }
+            }
+        }
+        (w_ext, bad)
     }
 }
 

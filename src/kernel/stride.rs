@@ -130,18 +130,14 @@ fn stress_dir<T: Lane, const X: i32, const Y: i32, const Z: i32>(t: &mut [T; 6],
     }
 }
 
-/// Force pass term: normal part gn += (du . c) c / |c|^2 (times k_n later), multi-body part
-/// gm += M_o c (times d later), and for a single neighbour the direction sum cs += c of the
-/// M_p term (a pair's c and -c cancel).
+/// Force pass term of a single neighbour: the multi-body part gm += M_o c (times d later),
+/// and the direction sum cs += c of the M_p term (a pair's c and -c cancel).
 #[inline(always)]
 fn force_dir<T: Lane, const X: i32, const Y: i32, const Z: i32>(
-    gn: &mut [T; 3],
     gm: &mut [T; 3],
     cs: &mut [i32; 3],
-    du: &[T; 3],
     mo: &[T; 9],
 ) {
-    normal_dir::<T, X, Y, Z>(gn, du);
     let v = mat_c::<T, X, Y, Z>(mo);
     for r in 0..3 {
         gm[r] += v[r];
@@ -151,7 +147,8 @@ fn force_dir<T: Lane, const X: i32, const Y: i32, const Z: i32>(
     cs[2] += Z;
 }
 
-/// Normal part of a force pass term: gn += (du . c) c / |c|^2 (times k_n later).
+/// Normal force term gn += (du . c) c / |c|^2 (times k_n in the force pass), summed in the
+/// strain pass from the same neighbours.
 #[inline(always)]
 fn normal_dir<T: Lane, const X: i32, const Y: i32, const Z: i32>(gn: &mut [T; 3], du: &[T; 3]) {
     let s = dot_c::<T, X, Y, Z>(du) * T::splat(inv_len2(X, Y, Z));
@@ -166,17 +163,13 @@ fn normal_dir<T: Lane, const X: i32, const Y: i32, const Z: i32>(gn: &mut [T; 3]
     }
 }
 
-/// Force pass term of an opposite pair p + c, p - c: du = (u_+ - u_p) + (u_- - u_p) in the
-/// normal part, M_+ c - M_- c in the multi-body part.
+/// Force pass term of an opposite pair p + c, p - c: M_+ c - M_- c.
 #[inline(always)]
 fn force_pair<T: Lane, const X: i32, const Y: i32, const Z: i32>(
-    gn: &mut [T; 3],
     gm: &mut [T; 3],
-    du: &[T; 3],
     ma: &[T; 9],
     mb: &[T; 9],
 ) {
-    normal_dir::<T, X, Y, Z>(gn, du);
     let (va, vb) = (mat_c::<T, X, Y, Z>(ma), mat_c::<T, X, Y, Z>(mb));
     for r in 0..3 {
         gm[r] += va[r] - vb[r];
@@ -300,18 +293,31 @@ unsafe fn plain_strain<T: Lane, S: Src<T, 3>, const CHECK: bool>(
     stride: &[isize; 18],
     d: f64,
     class: &FitClass,
-) -> [T; 6] {
+) -> ([T; 6], [T; 3]) {
     let up = u.get(p);
     let mut a = [[T::splat(0.0); 3]; 3];
+    let mut gn = [T::splat(0.0); 3];
     macro_rules! term {
         ($k:expr, $x:expr, $y:expr, $z:expr) => {
             let (plus, minus, op, om) = pair::<CHECK>(p, mask, stride, $k);
             if plus && minus {
-                strain_dir::<T, { $x }, { $y }, { $z }>(&mut a, &sub(&u.get(op), &u.get(om)));
+                let (ua, ub) = (u.get(op), u.get(om));
+                strain_dir::<T, { $x }, { $y }, { $z }>(&mut a, &sub(&ua, &ub));
+                // The normal force: (u_+ - u_p) + (u_- - u_p), projected on c.
+                let du = [
+                    (ua[0] - up[0]) + (ub[0] - up[0]),
+                    (ua[1] - up[1]) + (ub[1] - up[1]),
+                    (ua[2] - up[2]) + (ub[2] - up[2]),
+                ];
+                normal_dir::<T, { $x }, { $y }, { $z }>(&mut gn, &du);
             } else if plus {
-                strain_dir::<T, { $x }, { $y }, { $z }>(&mut a, &sub(&u.get(op), &up));
+                let du = sub(&u.get(op), &up);
+                strain_dir::<T, { $x }, { $y }, { $z }>(&mut a, &du);
+                normal_dir::<T, { $x }, { $y }, { $z }>(&mut gn, &du);
             } else if minus {
-                strain_dir::<T, { $x }, { $y }, { $z }>(&mut a, &sub(&up, &u.get(om)));
+                let uo = u.get(om);
+                strain_dir::<T, { $x }, { $y }, { $z }>(&mut a, &sub(&up, &uo));
+                normal_dir::<T, { -$x }, { -$y }, { -$z }>(&mut gn, &sub(&uo, &up));
             }
         };
     }
@@ -319,7 +325,7 @@ unsafe fn plain_strain<T: Lane, S: Src<T, 3>, const CHECK: bool>(
     if class.iso != 0.0 {
         let s = T::splat(d * class.iso);
         let half = T::splat(0.5);
-        return [
+        let e = [
             s * a[0][0],
             s * a[1][1],
             s * a[2][2],
@@ -327,13 +333,14 @@ unsafe fn plain_strain<T: Lane, S: Src<T, 3>, const CHECK: bool>(
             half * s * (a[0][2] + a[2][0]),
             half * s * (a[0][1] + a[1][0]),
         ];
+        return (e, gn);
     }
     for row in a.iter_mut() {
         for x in row.iter_mut() {
             *x = *x * T::splat(d);
         }
     }
-    sym_part(&times_sym(&a, &class.inv))
+    (sym_part(&times_sym(&a, &class.inv)), gn)
 }
 
 #[inline(always)]
@@ -397,8 +404,8 @@ pub(super) fn plain_m<T: Lane>(t: &[T; 6], scale: f64, class: &FitClass) -> [T; 
 
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-unsafe fn plain_force<T: Lane, U: Src<T, 3>, M: Src<T, 9>, const CHECK: bool>(
-    u: &U,
+unsafe fn plain_force<T: Lane, G: Src<T, 3>, M: Src<T, 9>, const CHECK: bool>(
+    g: &G,
     m: &M,
     p: usize,
     mask: u32,
@@ -406,44 +413,20 @@ unsafe fn plain_force<T: Lane, U: Src<T, 3>, M: Src<T, 9>, const CHECK: bool>(
     kn: f64,
     d: f64,
 ) -> [T; 3] {
-    let up = u.get(p);
-    let mut gn = [T::splat(0.0); 3];
+    // The normal part, summed by the strain pass.
+    let gn = g.get(p);
     let mut gm = [T::splat(0.0); 3];
     let mut cs = [0i32; 3];
     macro_rules! term {
         ($k:expr, $x:expr, $y:expr, $z:expr) => {
             let (plus, minus, op, om) = pair::<CHECK>(p, mask, stride, $k);
             if plus && minus {
-                // (u_+ - u_p) + (u_- - u_p) . c and M_+ c + M_- (-c).
-                let (a, b) = (u.get(op), u.get(om));
-                let du = [
-                    (a[0] - up[0]) + (b[0] - up[0]),
-                    (a[1] - up[1]) + (b[1] - up[1]),
-                    (a[2] - up[2]) + (b[2] - up[2]),
-                ];
-                force_pair::<T, { $x }, { $y }, { $z }>(
-                    &mut gn,
-                    &mut gm,
-                    &du,
-                    &m.get(op),
-                    &m.get(om),
-                );
+                // M_+ c + M_- (-c).
+                force_pair::<T, { $x }, { $y }, { $z }>(&mut gm, &m.get(op), &m.get(om));
             } else if plus {
-                force_dir::<T, { $x }, { $y }, { $z }>(
-                    &mut gn,
-                    &mut gm,
-                    &mut cs,
-                    &sub(&u.get(op), &up),
-                    &m.get(op),
-                );
+                force_dir::<T, { $x }, { $y }, { $z }>(&mut gm, &mut cs, &m.get(op));
             } else if minus {
-                force_dir::<T, { -$x }, { -$y }, { -$z }>(
-                    &mut gn,
-                    &mut gm,
-                    &mut cs,
-                    &sub(&u.get(om), &up),
-                    &m.get(om),
-                );
+                force_dir::<T, { -$x }, { -$y }, { -$z }>(&mut gm, &mut cs, &m.get(om));
             }
         };
     }
@@ -465,7 +448,9 @@ unsafe fn plain_force<T: Lane, U: Src<T, 3>, M: Src<T, 9>, const CHECK: bool>(
     f
 }
 
-/// The strain of a plain particle (or lane group) with neighbour mask `mask`.
+/// The strain of a plain particle (or lane group) with neighbour mask `mask`, and the sum
+/// over its bonds of (du . c) c / |c|^2 (the normal force over k_n, formed as the force pass
+/// used to: the same du, the same order).
 #[inline(always)]
 pub(super) unsafe fn strain<T: Lane, S: Src<T, 3>>(
     u: &S,
@@ -474,7 +459,7 @@ pub(super) unsafe fn strain<T: Lane, S: Src<T, 3>>(
     stride: &[isize; 18],
     d: f64,
     class: &FitClass,
-) -> [T; 6] {
+) -> ([T; 6], [T; 3]) {
     if mask == FULL {
         plain_strain::<T, S, false>(u, p, mask, stride, d, class)
     } else {
@@ -497,11 +482,12 @@ pub(super) unsafe fn stress<T: Lane, S: Src<T, 6>>(
     }
 }
 
-/// The internal force of a plain particle (or lane group) with neighbour mask `mask`.
+/// The internal force of a plain particle (or lane group) with neighbour mask `mask`, from
+/// the normal sum `g` of the strain pass and the neighbours' M.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub(super) unsafe fn force<T: Lane, U: Src<T, 3>, M: Src<T, 9>>(
-    u: &U,
+pub(super) unsafe fn force<T: Lane, G: Src<T, 3>, M: Src<T, 9>>(
+    g: &G,
     m: &M,
     p: usize,
     mask: u32,
@@ -510,8 +496,8 @@ pub(super) unsafe fn force<T: Lane, U: Src<T, 3>, M: Src<T, 9>>(
     d: f64,
 ) -> [T; 3] {
     if mask == FULL {
-        plain_force::<T, U, M, false>(u, m, p, mask, stride, kn, d)
+        plain_force::<T, G, M, false>(g, m, p, mask, stride, kn, d)
     } else {
-        plain_force::<T, U, M, true>(u, m, p, mask, stride, kn, d)
+        plain_force::<T, G, M, true>(g, m, p, mask, stride, kn, d)
     }
 }

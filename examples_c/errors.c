@@ -133,6 +133,13 @@ static void lattice_cases(void) {
         !setup_ok(dlsm_lattice_set_fit_update(lat, DLSM_FIT_UPDATE_FREEZE_MIDSTEP),
                   "dlsm_lattice_set_fit_update(FREEZE_MIDSTEP)"))
         goto done;
+    expect(dlsm_lattice_set_law_variable(lat, 3), DLSM_STATUS_INVALID_ARGUMENT,
+           "set_law_variable_bad_enum");
+    if (!setup_ok(dlsm_lattice_set_law_variable(lat, DLSM_LAW_VARIABLE_TENSILE_NORM),
+                  "dlsm_lattice_set_law_variable(TENSILE_NORM)") ||
+        !setup_ok(dlsm_lattice_set_law_variable(lat, DLSM_LAW_VARIABLE_NORM),
+                  "dlsm_lattice_set_law_variable(NORM)"))
+        goto done;
     expect(dlsm_lattice_energy_created(lat, NULL), DLSM_STATUS_NULL_ARGUMENT,
            "energy_created_null_out");
     if (!setup_ok(dlsm_lattice_critical_dt(lat, &dt_crit), "dlsm_lattice_critical_dt")) goto done;

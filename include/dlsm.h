@@ -194,6 +194,10 @@ enum dlsm_law_variable
   // the bond is in tension (u_n > 0); in compression the normal elongation (contact, no
   // cohesive damage). The paper writes "u represents the norm of u".
   DLSM_LAW_VARIABLE_NORM = 1,
+  // The norm of the tensile normal and the shear deformation, sqrt(max(u_n, 0)^2 + |u_s|^2)
+  // (m), in tension and compression alike: a bond sheared while pressed is damaged by its
+  // shear (the normal contact stays elastic).
+  DLSM_LAW_VARIABLE_TENSILE_NORM = 2,
 };
 #ifndef __cplusplus
 typedef int32_t dlsm_law_variable;

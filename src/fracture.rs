@@ -14,6 +14,14 @@ pub enum LawVariable {
     /// bond is in tension (u_n > 0); in compression the normal elongation (contact, no cohesive
     /// damage). The paper writes "u represents the norm of u".
     Norm,
+    /// The norm of the tensile normal and the shear deformation, sqrt(max(u_n, 0)^2 + |u_s|^2),
+    /// in tension and compression alike: a bond sheared while pressed is damaged by its shear
+    /// (its normal contact stays elastic). Under `Norm` such a bond never leaves phase I
+    /// however far it is sheared: with every bond breakable at ten layers (RD-F, 0.10 mm) a
+    /// torn-out surface fibre, held by bonds pressed a micrometre and sheared a millimetre
+    /// (the small-displacement kinematics see no stretch), was pushed off by their negative
+    /// shear springs until the run went unstable (README).
+    TensileNorm,
 }
 
 /// How a softening bond's shear spring follows its damage.
@@ -162,6 +170,10 @@ pub fn law_variable(var: LawVariable, k: &BondKinematics) -> f64 {
                 k.un
             }
         }
+        LawVariable::TensileNorm => {
+            let un = k.un.max(0.0);
+            (un * un + k.us[0] * k.us[0] + k.us[1] * k.us[1] + k.us[2] * k.us[2]).sqrt()
+        }
     }
 }
 
@@ -213,9 +225,14 @@ pub fn law_response(
         let us2 = k.us[0] * k.us[0] + k.us[1] * k.us[1] + k.us[2] * k.us[2];
         if u > 0.0 {
             let s = e.force / (kn * u);
-            let kn_st = if k.un > 0.0 { d * kn } else { kn };
+            // Pressed (only `TensileNorm` reaches here so): the contact stays elastic.
+            let (kn_st, fnorm) = if k.un > 0.0 {
+                (d * kn, s * kn * k.un)
+            } else {
+                (kn, kn * k.un)
+            };
             BondResponse {
-                fnorm: s * kn * k.un,
+                fnorm,
                 shear_scale: s * g,
                 stored: 0.5 * kn_st * k.un * k.un + 0.5 * g * d * ks * us2,
             }

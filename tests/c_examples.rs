@@ -419,6 +419,7 @@ fn check_errors(stdout: &str) -> Result<(), String> {
         ("set_shear_model_bad_enum", "DLSM_STATUS_INVALID_ARGUMENT"),
         ("set_damaged_shear_bad_enum", "DLSM_STATUS_INVALID_ARGUMENT"),
         ("set_fit_update_bad_enum", "DLSM_STATUS_INVALID_ARGUMENT"),
+        ("set_law_variable_bad_enum", "DLSM_STATUS_INVALID_ARGUMENT"),
         ("energy_created_null_out", "DLSM_STATUS_NULL_ARGUMENT"),
         ("set_dt_above_critical", "DLSM_STATUS_INVALID_ARGUMENT"),
         ("set_dt_nan", "DLSM_STATUS_INVALID_ARGUMENT"),

@@ -1081,3 +1081,82 @@ fn stored_energy_follows_the_damaged_shear_rule() {
         );
     }
 }
+
+/// `TensileNorm` damages a bond that is pressed and sheared, where `Norm` (the default) reads
+/// only the normal elongation in compression and leaves such a bond in phase I however far it
+/// is sheared. The pressed bond's contact stays elastic (k_n u_n), its shear spring follows the
+/// damage, the stored energy is what `stored_energy` reports, and a shear of a few u* breaks it.
+#[test]
+fn tensile_norm_damages_a_pressed_sheared_bond() {
+    use dlsm::fracture::{
+        law_response, law_variable, start_record, stored_energy, BondRecord, DamagedShear,
+        LawVariable,
+    };
+    use dlsm::springs::BondKinematics;
+    let ks = -0.3 * KN;
+    let law = pmma(LawKind::Ri);
+    let (u1, ult) = (law.params().delta1 * law.params().u_ult, law.params().u_ult);
+    let kin = |un: f64, s: f64| BondKinematics {
+        un,
+        us: [0.0, 0.6 * s, 0.8 * s],
+    };
+    // The law variables of a pressed, sheared bond.
+    let k = kin(-0.1 * u1, 2.0 * u1);
+    assert_eq!(law_variable(LawVariable::Norm, &k), -0.1 * u1);
+    assert!((law_variable(LawVariable::TensileNorm, &k) / (2.0 * u1) - 1.0).abs() < 1e-15);
+    // In tension the two agree.
+    let kt = kin(0.5 * u1, 0.5 * u1);
+    assert_eq!(
+        law_variable(LawVariable::Norm, &kt),
+        law_variable(LawVariable::TensileNorm, &kt)
+    );
+    // Shear the pressed bond slowly from 0 to 0.9 u* (quasi-static, 1 us steps).
+    let run = |var: LawVariable, ds: DamagedShear, to: f64| {
+        let mut rec = BondRecord::default();
+        start_record(var, KN, ks, &kin(-0.1 * u1, 0.0), &mut rec);
+        let mut last = None;
+        for i in 1..=200 {
+            let k = kin(-0.1 * u1, to * i as f64 / 200.0);
+            let (r, broke, _) = law_response(&law, var, ds, KN, ks, 1e-6, &k, &mut rec);
+            last = Some((r, broke, k));
+            if broke {
+                break;
+            }
+        }
+        let (r, broke, k) = last.unwrap();
+        (r, broke, k, rec)
+    };
+    let (r, broke, _, rec) = run(LawVariable::Norm, DamagedShear::SameRatio, 0.9 * ult);
+    assert!(
+        !broke && law.undamaged(&rec.state),
+        "Norm: the pressed bond stays in phase I"
+    );
+    assert_eq!(r.shear_scale, 1.0);
+    for ds in [DamagedShear::SameRatio, DamagedShear::NegativeOff] {
+        let (r, broke, k, rec) = run(LawVariable::TensileNorm, ds, 0.9 * ult);
+        assert!(
+            !broke && !law.undamaged(&rec.state),
+            "{ds:?}: damaged, not broken"
+        );
+        assert_eq!(r.fnorm, KN * k.un, "{ds:?}: the contact stays elastic");
+        let expect = if ds == DamagedShear::NegativeOff {
+            0.0
+        } else {
+            0.5
+        };
+        assert!(
+            r.shear_scale >= 0.0 && r.shear_scale <= expect,
+            "{ds:?}: shear scale {}",
+            r.shear_scale
+        );
+        let s = stored_energy(&law, LawVariable::TensileNorm, ds, KN, ks, &k, &rec.state);
+        assert!(
+            (s - r.stored).abs() <= 1e-12 * r.stored.abs(),
+            "{ds:?}: {s} against {}",
+            r.stored
+        );
+        // Sheared past u*, it breaks.
+        let (_, broke, _, _) = run(LawVariable::TensileNorm, ds, 1.5 * ult);
+        assert!(broke, "{ds:?}: sheared 1.5 u*, the bond breaks");
+    }
+}

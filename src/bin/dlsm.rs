@@ -52,8 +52,13 @@ options:
   --quiet                     no progress on stderr
   --dt-us X | --dt-frac F     time step in us, or as a fraction of the critical step (default 0.9)
   --max-time-us T             longest simulated time per run (default 250)
-  --law-variable norm|normal  the law's u: |normal + shear deformation| (norm, default; the
-                              paper's u 'represents the norm of u'), or the normal elongation
+  --law-variable norm|normal|tensile-norm
+                              the law's u ('u represents the norm of u', the paper says):
+                              |tensile normal + shear deformation| in tension and compression
+                              alike (tensile-norm, default: a pressed bond is damaged by its
+                              shear), the same in tension but the normal elongation in
+                              compression (norm, the library's default), or the normal
+                              elongation (normal)
   --damaged-shear same|squared|off
                               a softening bond's shear spring: scaled like its normal one
                               (same: the paper's), once more by its damage when k_s < 0
@@ -385,13 +390,14 @@ fn params(args: &[String]) -> std::result::Result<(), String> {
 }
 
 /// `dlsm pmma`: the paper's PMMA strip tests (Sect. 4-6).
-/// `--law-variable norm|normal` (default norm).
+/// `--law-variable norm|normal|tensile-norm` (default `pmma::DEFAULT_LAW_VARIABLE`).
 fn law_variable_option(o: &Opts) -> std::result::Result<LawVariable, String> {
-    match o.str("law-variable", "norm") {
+    match o.str("law-variable", pmma::DEFAULT_LAW_VARIABLE) {
         "norm" => Ok(LawVariable::Norm),
         "normal" => Ok(LawVariable::Normal),
+        "tensile-norm" => Ok(LawVariable::TensileNorm),
         other => Err(format!(
-            "--law-variable must be norm or normal, got `{other}`"
+            "--law-variable must be norm, normal or tensile-norm, got `{other}`"
         )),
     }
 }
@@ -514,6 +520,12 @@ mod pmma {
     /// static u* (only the rate boost holds it then); with the paper's `binary` an opening of
     /// several u* counts as strain and more than one layer runs away (README).
     pub const DEFAULT_FIT_WEIGHT: &str = "ultimate";
+    /// The law's u: `tensile-norm` counts a bond's shear in compression too. With `norm` (the
+    /// library's default) a bond pressed a micrometre and sheared a millimetre stays in
+    /// phase I, and with every bond breakable at ten layers (RD-F, 0.10 mm) such bonds pushed
+    /// a torn-out surface fibre off with their negative shear springs until the run went
+    /// unstable; crack-plane speeds move by at most 1 % between the two (README).
+    pub const DEFAULT_LAW_VARIABLE: &str = "tensile-norm";
     /// `--fit-update`'s default, the library's own (`FitUpdate::FreezeMidstep`).
     pub const DEFAULT_FIT_UPDATE: &str = "freeze-mid";
     /// A softening bond's negative shear spring: `off` drops it when the bond leaves phase I.
@@ -983,7 +995,7 @@ mod pmma {
         report::write_csv(&csv, report::PMMA_HEADER, std::iter::empty())?;
         report::write_csv(&extra, report::PMMA_EXTRA_HEADER, std::iter::empty())?;
         let names = (
-            o.str("law-variable", "norm").to_string(),
+            o.str("law-variable", DEFAULT_LAW_VARIABLE).to_string(),
             o.str("fit-weight", DEFAULT_FIT_WEIGHT).to_string(),
             o.str("fit-update", DEFAULT_FIT_UPDATE).to_string(),
             o.str("breakable", "paper").to_string(),

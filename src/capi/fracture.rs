@@ -33,6 +33,10 @@ pub enum dlsm_law_variable {
     /// the bond is in tension (u_n > 0); in compression the normal elongation (contact, no
     /// cohesive damage). The paper writes "u represents the norm of u".
     DLSM_LAW_VARIABLE_NORM = 1,
+    /// The norm of the tensile normal and the shear deformation, sqrt(max(u_n, 0)^2 + |u_s|^2)
+    /// (m), in tension and compression alike: a bond sheared while pressed is damaged by its
+    /// shear (the normal contact stays elastic).
+    DLSM_LAW_VARIABLE_TENSILE_NORM = 2,
 }
 
 /// How a damaged bond's weight in the particles' least-squares strain fit follows its damage
@@ -256,9 +260,10 @@ pub unsafe extern "C" fn dlsm_lattice_set_law_variable(
         let v = match variable {
             0 => LawVariable::Normal,
             1 => LawVariable::Norm,
+            2 => LawVariable::TensileNorm,
             v => {
                 return Err(Error::invalid(format!(
-                    "variable = {v} is not a dlsm_law_variable (0 NORMAL, 1 NORM)"
+                    "variable = {v} is not a dlsm_law_variable (0 NORMAL, 1 NORM, 2 TENSILE_NORM)"
                 ))
                 .into())
             }

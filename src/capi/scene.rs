@@ -488,9 +488,10 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_law_variable(
         c.law_variable = match variable {
             0 => LawVariable::Normal,
             1 => LawVariable::Norm,
+            2 => LawVariable::TensileNorm,
             v => {
                 return Err(Error::invalid(format!(
-                    "variable = {v} is not a dlsm_law_variable (0 NORMAL, 1 NORM)"
+                    "variable = {v} is not a dlsm_law_variable (0 NORMAL, 1 NORM, 2 TENSILE_NORM)"
                 ))
                 .into())
             }

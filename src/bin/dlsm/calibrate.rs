@@ -26,7 +26,8 @@ options:
   --spacing-mm D              spacing (default 0.1)
   --layers N                  layers (default 2, as dlsm pmma)
   --dt-frac F                 time step as a fraction of critical (default 0.9)
-  --law-variable norm|normal  the law's u (default norm, as dlsm pmma)
+  --law-variable norm|normal|tensile-norm
+                              the law's u (default tensile-norm, as dlsm pmma)
   --fit-weight binary|fade|ultimate   a damaged bond's weight in the strain fit (default
                               ultimate, as dlsm pmma)
   --damaged-shear same|squared|off    a softening bond's shear spring (default off, as dlsm pmma)

@@ -23,7 +23,8 @@ options:
   --layers N[,N...]           layer counts (default 1,2,4,10)
   --dt LIST                   time steps: a number is in us, `Fcrit` a fraction of the critical
                               step (default 0.01,0.02,0.9crit)
-  --law-variable normal|norm  the law's u (default norm, as dlsm pmma)
+  --law-variable norm|normal|tensile-norm
+                              the law's u (default tensile-norm, as dlsm pmma)
   --fit-weight binary|fade|ultimate
                               a damaged bond's weight in the strain fit (default ultimate, as
                               dlsm pmma)

@@ -1621,6 +1621,7 @@ impl FlatChunk<'_> {
             // SAFETY: `avx2` is set only where the CPU has AVX2 (`Kernel::avx2`).
             return unsafe { self.run_avx2(vnc, unc) };
         }
+        #[cfg(not(target_arch = "x86_64"))]
         let _ = avx2;
         self.run_in(vnc, unc)
     }

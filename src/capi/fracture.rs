@@ -90,6 +90,19 @@ pub(crate) fn damaged_shear_of(mode: i32) -> Result<DamagedShear, FfiError> {
     }
 }
 
+/// The Rust variable of a `dlsm_law_variable`.
+pub(crate) fn law_variable_of(variable: i32) -> Result<LawVariable, FfiError> {
+    match variable {
+        0 => Ok(LawVariable::Normal),
+        1 => Ok(LawVariable::Norm),
+        2 => Ok(LawVariable::TensileNorm),
+        v => Err(Error::invalid(format!(
+            "variable = {v} is not a dlsm_law_variable (0 NORMAL, 1 NORM, 2 TENSILE_NORM)"
+        ))
+        .into()),
+    }
+}
+
 /// The Rust rule of a `dlsm_fit_weight`.
 pub(crate) fn fit_weight_of(weight: i32) -> Result<FitWeight, FfiError> {
     match weight {
@@ -257,18 +270,7 @@ pub unsafe extern "C" fn dlsm_lattice_set_law_variable(
 ) -> dlsm_status {
     boundary("dlsm_lattice_set_law_variable", || {
         let m = model_mut(lat)?;
-        let v = match variable {
-            0 => LawVariable::Normal,
-            1 => LawVariable::Norm,
-            2 => LawVariable::TensileNorm,
-            v => {
-                return Err(Error::invalid(format!(
-                    "variable = {v} is not a dlsm_law_variable (0 NORMAL, 1 NORM, 2 TENSILE_NORM)"
-                ))
-                .into())
-            }
-        };
-        m.set_law_variable(v);
+        m.set_law_variable(law_variable_of(variable)?);
         Ok(())
     })
 }

@@ -12,11 +12,10 @@
 // The pointer contracts are stated in each function's C documentation (cbindgen copies it).
 #![allow(clippy::missing_safety_doc)]
 
-use super::fracture::{damaged_shear_of, fit_weight_of};
+use super::fracture::{damaged_shear_of, fit_weight_of, law_variable_of};
 use super::lattice::dlsm_lattice;
 use super::{boundary, deref, deref_mut, dlsm_status, FfiError};
 use crate::error::{check_finite, check_positive, Error};
-use crate::fracture::LawVariable;
 use crate::law::LawKind;
 use crate::scene::{
     self, BreakableSet, PmmaConfig, PmmaResult, Precrack, RateWindow, Springs, TimeStep,
@@ -485,17 +484,7 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_law_variable(
 ) -> dlsm_status {
     boundary("dlsm_pmma_config_set_law_variable", || {
         let c = config_mut(cfg)?;
-        c.law_variable = match variable {
-            0 => LawVariable::Normal,
-            1 => LawVariable::Norm,
-            2 => LawVariable::TensileNorm,
-            v => {
-                return Err(Error::invalid(format!(
-                    "variable = {v} is not a dlsm_law_variable (0 NORMAL, 1 NORM, 2 TENSILE_NORM)"
-                ))
-                .into())
-            }
-        };
+        c.law_variable = law_variable_of(variable)?;
         Ok(())
     })
 }

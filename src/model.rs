@@ -8,7 +8,7 @@
 //! No pass writes to another element's slot, so results are bit-identical for any number of
 //! threads, and no atomics are needed.
 
-use crate::boundary::{Boundary, Prescribed};
+use crate::boundary::{Boundary, Prescribed, HELD_AT_ZERO};
 use crate::error::{check_finite, check_positive, Error, Result};
 use crate::fracture::{
     broken_response, crosses_rectangle, elastic_response, law_response, secant_ratio, start_record,
@@ -1653,7 +1653,14 @@ impl FlatChunk<'_> {
         let mut far = 0u32;
         if kind.iter().any(|&k| k != 0) {
             for i in 0..n3 {
-                if kind[i] != 0 {
+                if kind[i] == HELD_AT_ZERO && u[i] == 0.0 && vc[i] == 0.0 && fc[i].is_finite() {
+                    // Held at +0.0 and at rest: the general branch gives v = (+0 - u) / dt =
+                    // +0 and u = +0, and adds the reaction's work -f x +0 = +-0, which leaves
+                    // w_ext as it is (a sum begun at +0.0 is never -0.0). The same without
+                    // reading the DOF's u0, vel, t0 or dividing.
+                    vnc[i] = 0.0;
+                    unc[i] = 0.0;
+                } else if kind[i] != 0 {
                     let un = bc.value_at(first + i, t + dt);
                     let vn = (un - u[i]) / dt;
                     let reaction = mass * (vn - vc[i]) / dt - fc[i];

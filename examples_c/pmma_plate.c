@@ -273,6 +273,31 @@ int main(void) {
             ok = 0;
         }
     }
+    /* Version 3 ends at `c_rayleigh`: the path speeds stay as the caller left them. */
+    {
+        dlsm_pmma_result v3;
+        v3.struct_size = offsetof(dlsm_pmma_result, v_path);
+        v3.v_path = -1.0;
+        v3.final_path = -1.0;
+        CHECK(dlsm_pmma_run(cfg, &v3));
+        if (v3.v_sim != res.v_sim || v3.c_rayleigh != res.c_rayleigh || v3.v_path != -1.0 ||
+            v3.final_path != -1.0) {
+            fprintf(stderr, "pmma_plate: a version-3 result was not filled as version 3\n");
+            ok = 0;
+        }
+    }
+    /* Version 4: the crack measured along its path; on the crack plane that is the advance
+     * in x, so v_path is v_sim (its window may differ by a sample at an edge, by rounding)
+     * and final_path is final_tip less the crack length. */
+    printf("v_path_m_s = %.4f v_path_front_m_s = %.4f final_path_mm = %.4f\n", res.v_path,
+           res.v_path_front, 1e3 * res.final_path);
+    if (!(fabs(res.v_path - res.v_sim) <= 5e-3 * res.v_sim &&
+          fabs(res.final_path - (res.final_tip - crack)) <= 1e-9)) {
+        fprintf(stderr, "pmma_plate: v_path %g m/s against v_sim %g, final_path %g m against "
+                        "final_tip - crack %g\n",
+                res.v_path, res.v_sim, res.final_path, res.final_tip - crack);
+        ok = 0;
+    }
     /* Version 3: the plate's own Rayleigh speed, as dlsm_plate_moduli and
      * dlsm_plate_rayleigh_speed give it for this plate's springs. */
     {

@@ -427,7 +427,8 @@ typedef struct {
 // library refuses a size it does not know, and a later version that grows the struct will keep
 // accepting this size and fill only these fields). Version 1 ended at `status`: its size is
 // `offsetof(dlsm_pmma_result, negative_dissipation_pct)`, version 2 at `speed_before`
-// (`offsetof(dlsm_pmma_result, c_rayleigh)`), and a caller compiled against either gets
+// (`offsetof(dlsm_pmma_result, c_rayleigh)`), version 3 at `c_rayleigh`
+// (`offsetof(dlsm_pmma_result, v_path)`), and a caller compiled against any of them gets
 // those fields only. Written only when the call succeeds.
 typedef struct {
   // Set by the caller to `sizeof(dlsm_pmma_result)` (bytes); left as it is.
@@ -492,6 +493,17 @@ typedef struct {
   // moduli (`dlsm_plate_moduli`, `dlsm_plate_rayleigh_speed`): the speed limit of a crack on
   // this lattice, above PMMA's 906 m/s in a thin plate with Eq. 2's springs.
   double c_rayleigh;
+  // Steady speed of the crack along its own path (m/s): the least-squares slope of its
+  // length beyond the pre-crack tip (the shortest path through the broken bonds joined to
+  // the pre-crack, projected on the x-y plane) against time, over the speed window moved to
+  // start at the pre-crack tip. Equal to `v_sim` for a single crack on the centre plane; a
+  // branch that runs at an angle is measured along itself. 0 and NaN as `v_sim`.
+  double v_path;
+  // `v_path` without the link-ups (single advances over 5 spacings), as `v_front` is
+  // `v_sim` without them. NaN as `v_front`.
+  double v_path_front;
+  // The crack's length along its path beyond the pre-crack tip at the end (m).
+  double final_path;
 } dlsm_pmma_result;
 
 #ifdef __cplusplus
@@ -1252,8 +1264,9 @@ dlsm_status dlsm_pmma_build(const dlsm_pmma_config *cfg, dlsm_lattice **out, dou
 // passes; then fit the speed. Uses the configured thread count; blocks until done.
 //
 // `result` (required) must have `struct_size` = `sizeof(dlsm_pmma_result)`, version 1's
-// size `offsetof(dlsm_pmma_result, negative_dissipation_pct)` or version 2's
-// `offsetof(dlsm_pmma_result, c_rayleigh)` (then only that version's fields are written);
+// size `offsetof(dlsm_pmma_result, negative_dissipation_pct)`, version 2's
+// `offsetof(dlsm_pmma_result, c_rayleigh)` or version 3's `offsetof(dlsm_pmma_result,
+// v_path)` (then only that version's fields are written);
 // otherwise DLSM_STATUS_INVALID_ARGUMENT naming the sizes. On success it is
 // filled and DLSM_STATUS_OK is returned whatever the physics did: read `result->status` (a
 // `dlsm_pmma_status`). A configuration the scene cannot build (a spacing too coarse for the

@@ -21,7 +21,7 @@ pub const PMMA_HEADER: &str =
 /// The header of `pmma_extra.csv`: names carry their units.
 pub const PMMA_EXTRA_HEADER: &str = "law,delta_mm,w_eq17_N_per_m,w_lattice_N_per_m,w_ratio,g_lattice_N_per_m,static_iterations,\
 static_wall_s,dt_s,final_tip_mm,split_length_mm,onset_x_mm,onset_t_us,speed_before_m_s,spacing_mm,layers,law_variable,\
-fit_weight,fit_update,breakable,v_front_m_s,precrack,negative_dissipation_pct,damaged_shear,energy_created_pct,springs,c_rayleigh_m_s,rate_window_s";
+fit_weight,fit_update,breakable,v_front_m_s,precrack,negative_dissipation_pct,damaged_shear,energy_created_pct,springs,c_rayleigh_m_s,rate_window_s,v_path_m_s,v_path_front_m_s,final_path_mm";
 
 /// The header of `tip_<law>_<delta>.csv`.
 pub const TIP_HEADER: &str = "t_us,tip_mm";
@@ -186,6 +186,9 @@ pub fn extra_row(run: &Run) -> String {
         run.springs.clone(),
         fmt_num(r.c_rayleigh),
         fmt_num(run.rate_window_s),
+        fmt_num(r.v_path),
+        fmt_num(r.v_path_front),
+        fmt_num(r.final_path * 1e3),
     ];
     cols.join(",")
 }

@@ -247,6 +247,15 @@ pub struct PmmaResult {
     /// The front's own speed in the window (m/s), link-ups with cracks that broke ahead of it
     /// left out (`front_speed`); equals `v_sim` closely for a single steady crack.
     pub v_front: f64,
+    /// Steady speed (m/s) of the crack along its own path (`CrackFront`): the least-squares
+    /// slope of its length beyond the pre-crack tip over the window moved to that tip
+    /// (8-28 mm from the left edge is 4-24 mm of path). For a single crack on the centre
+    /// plane it is `v_sim`; a branch that runs at an angle is measured along itself.
+    pub v_path: f64,
+    /// `v_path` without the link-ups, as `v_front` is `v_sim` without them.
+    pub v_path_front: f64,
+    /// The crack's length (m) along its path beyond the pre-crack tip at the end.
+    pub final_path: f64,
     pub arrested: bool,
     pub branched: bool,
     pub branching: Branching,
@@ -558,6 +567,11 @@ impl StaticCache {
 /// cells of d/2) joined when within 1.5 d of each other, flood-filled from the pre-crack. Its tip
 /// is the largest x it reaches; bonds that break away from it (ahead of the tip, at a loaded
 /// corner) do not move the tip until the crack joins them.
+///
+/// It also keeps each joined cell's distance from the pre-crack along the crack (the shortest
+/// path through joined cells, set when the cell joins), so a branch that runs at an angle is
+/// measured along its own path: `path` is the largest such distance. For a straight crack on
+/// the centre plane it is tip - crack length.
 struct CrackFront {
     x0: f64,
     y0: f64,
@@ -566,7 +580,11 @@ struct CrackFront {
     ny: usize,
     /// 0 empty, 1 broken but not joined, 2 joined to the crack.
     cell: Vec<u8>,
+    /// Distance (m) along the crack from the pre-crack of each joined cell (0 on the
+    /// pre-crack, infinite where not joined).
+    dist: Vec<f64>,
     tip: f64,
+    path: f64,
 }
 
 impl CrackFront {
@@ -584,16 +602,26 @@ impl CrackFront {
             nx,
             ny,
             cell: vec![0; nx * ny],
+            dist: vec![f64::INFINITY; nx * ny],
             tip: crack,
+            path: 0.0,
         };
         // The pre-crack: the crack plane from the left edge to its tip.
         let iy = f.iy(y_mid);
         for ix in 0..nx {
             if lo[0] + ix as f64 * h <= crack {
                 f.cell[iy * nx + ix] = 2;
+                f.dist[iy * nx + ix] = 0.0;
             }
         }
         f
+    }
+
+    /// Distance (m) between cells a and b.
+    fn span(&self, a: usize, b: usize) -> f64 {
+        let dx = (a % self.nx) as f64 - (b % self.nx) as f64;
+        let dy = (a / self.nx) as f64 - (b / self.nx) as f64;
+        self.h * (dx * dx + dy * dy).sqrt()
     }
 
     fn ix(&self, x: f64) -> usize {
@@ -615,6 +643,7 @@ impl CrackFront {
         if joined {
             // Join this cell and everything broken it reaches.
             let mut queue = vec![k];
+            let mut cluster = vec![k];
             self.cell[k] = 2;
             while let Some(c) = queue.pop() {
                 let (cx, cy) = (c % self.nx, c / self.nx);
@@ -623,10 +652,39 @@ impl CrackFront {
                 for j in next {
                     self.cell[j] = 2;
                     queue.push(j);
+                    cluster.push(j);
                 }
             }
+            self.measure_paths(&cluster);
         }
         self.tip
+    }
+
+    /// Distances along the crack of the cells just joined, from the crack they joined: the
+    /// shortest paths through joined cells (relaxed until they no longer change; the cells
+    /// joined before keep theirs).
+    fn measure_paths(&mut self, cluster: &[usize]) {
+        loop {
+            let mut changed = false;
+            for &c in cluster {
+                let (cx, cy) = (c % self.nx, c / self.nx);
+                let best = self
+                    .around(cx, cy)
+                    .filter(|&j| self.cell[j] == 2 && j != c)
+                    .map(|j| self.dist[j] + self.span(c, j))
+                    .fold(f64::INFINITY, f64::min);
+                if best < self.dist[c] {
+                    self.dist[c] = best;
+                    changed = true;
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
+        for &c in cluster {
+            self.path = self.path.max(self.dist[c]);
+        }
     }
 
     fn around(&self, ix: usize, iy: usize) -> impl Iterator<Item = usize> + '_ {
@@ -735,6 +793,8 @@ pub fn run_prepared(
     let (lo, hi) = m.lattice().bounds();
     let mut front = CrackFront::new(lo, hi, d, y_mid, cfg.crack_length);
     let mut tips = vec![TipSample { t: 0.0, tip }];
+    // The crack's length along its own path beyond the pre-crack (`CrackFront`).
+    let mut paths = vec![TipSample { t: 0.0, tip: 0.0 }];
     let mut cursor = 0;
     let mut status = "ok".to_string();
     let mut arrested = false;
@@ -774,6 +834,9 @@ pub fn run_prepared(
             tip = new_tip;
             last_advance_t = t;
             tips.push(TipSample { t, tip });
+        }
+        if front.path > paths[paths.len() - 1].tip {
+            paths.push(TipSample { t, tip: front.path });
         }
         if blocks % audit_every == 0 {
             let e = m.energies();
@@ -841,6 +904,14 @@ pub fn run_prepared(
     let crack_area = (tip - cfg.crack_length).max(d) * thickness;
     // Link-ups: advances over 5 spacings in one block of steps.
     let v_front = front_speed(&tips, a, b, 5.0 * d).unwrap_or(f64::NAN);
+    // The same window, as lengths along the path from the pre-crack tip.
+    let (pa, pb) = (a - cfg.crack_length, b - cfg.crack_length);
+    let v_path = match fit_speed(&paths, pa, pb) {
+        Some(v) => v,
+        None if arrested => 0.0,
+        None => f64::NAN,
+    };
+    let v_path_front = front_speed(&paths, pa, pb, 5.0 * d).unwrap_or(f64::NAN);
     let branching = if all {
         analyse_branching(&m, y_mid, &tips)
     } else {
@@ -869,6 +940,17 @@ pub fn run_prepared(
         } else {
             v_front
         },
+        v_path: if status == "unstable" || status == "runaway" {
+            f64::NAN
+        } else {
+            v_path
+        },
+        v_path_front: if status == "unstable" || status == "runaway" {
+            f64::NAN
+        } else {
+            v_path_front
+        },
+        final_path: front.path,
         arrested,
         branched: branching.split_length >= 1e-3,
         branching,
@@ -964,5 +1046,38 @@ mod tests {
             t = f.add(4.55e-3 + k as f64 * 0.1e-3, y + k as f64 * 0.1e-3);
         }
         assert!((t - 5.55e-3).abs() < 1e-9);
+    }
+
+    #[test]
+    fn crack_front_measures_a_branch_along_its_own_path() {
+        let d = 1e-4;
+        let (lo, hi) = ([0.0; 3], [31.9e-3, 15.9e-3, 0.0]);
+        let y = 8e-3;
+        let mut f = CrackFront::new(lo, hi, d, y, 4e-3);
+        // Straight on the centre plane: the path is the advance in x.
+        for k in 1..=20 {
+            f.add(4e-3 + k as f64 * d, y);
+        }
+        assert!((f.tip - 6e-3).abs() < 1e-9 && (f.path - 2e-3).abs() < 1e-9);
+        // A branch at 45 degrees from x = 5 mm: 1.41 mm along it is 1 mm in x.
+        let n = 10;
+        for k in 1..=n {
+            let s = k as f64 * d;
+            f.add(5e-3 + s, y + s);
+        }
+        let along = 1e-3 + n as f64 * d * 2f64.sqrt();
+        assert!((f.path - along).abs() < 1e-9, "{} against {along}", f.path);
+        assert!((f.tip - 6e-3).abs() < 1e-9);
+        // A piece that broke ahead of the crack counts once the crack reaches it, from the
+        // end where it joins.
+        for k in 0..10 {
+            f.add(7e-3 + k as f64 * d, y);
+        }
+        assert!((f.path - along).abs() < 1e-9);
+        for k in 1..=9 {
+            f.add(6e-3 + k as f64 * d, y);
+        }
+        assert!((f.path - 3.9e-3).abs() < 1e-9, "{}", f.path);
+        assert!((f.tip - 7.9e-3).abs() < 1e-9);
     }
 }

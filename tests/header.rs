@@ -254,7 +254,10 @@ fn rust_layouts() -> Vec<Layout> {
             onset_x,
             onset_t,
             speed_before,
-            c_rayleigh
+            c_rayleigh,
+            v_path,
+            v_path_front,
+            final_path
         }),
     ]
 }

@@ -277,8 +277,15 @@ fn pmma_rate_window_is_recorded_and_used() {
         assert_eq!(code, 0, "stdout:\n{stdout}\nstderr:\n{stderr}");
         let (_, r) = csv(&out.join("pmma.csv"));
         let (eh, er) = csv(&out.join("pmma_extra.csv"));
-        assert!(eh.ends_with(",c_rayleigh_m_s,rate_window_s"), "{eh}");
-        got.push((num(&er[0], "rate_window_s"), num(&r[0], "v_sim_m_s")));
+        assert!(
+            eh.ends_with(",c_rayleigh_m_s,rate_window_s,v_path_m_s,v_path_front_m_s,final_path_mm"),
+            "{eh}"
+        );
+        // On the crack plane the crack's path is its advance in x (the two windows may
+        // differ by a sample at their edges, by rounding).
+        let (v, vp) = (num(&r[0], "v_sim_m_s"), num(&er[0], "v_path_m_s"));
+        assert!((vp - v).abs() <= 5e-3 * v, "v_path {vp} against v_sim {v}");
+        got.push((num(&er[0], "rate_window_s"), v));
         let _ = std::fs::remove_dir_all(&out);
     }
     // d / c_S: 0.1 mm over PMMA's shear-wave speed, 985 m/s.
@@ -517,8 +524,8 @@ fn pmma_dynamic_precrack_runs_and_is_recorded() {
         let (_, r) = csv(&out.join("pmma.csv"));
         let (eh, er) = csv(&out.join("pmma_extra.csv"));
         assert!(
-            eh.ends_with(
-                ",precrack,negative_dissipation_pct,damaged_shear,energy_created_pct,springs,c_rayleigh_m_s,rate_window_s"
+            eh.contains(
+                ",precrack,negative_dissipation_pct,damaged_shear,energy_created_pct,springs,c_rayleigh_m_s,rate_window_s,"
             ),
             "{eh}"
         );

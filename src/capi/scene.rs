@@ -123,7 +123,8 @@ pub enum dlsm_pmma_status {
 /// library refuses a size it does not know, and a later version that grows the struct will keep
 /// accepting this size and fill only these fields). Version 1 ended at `status`: its size is
 /// `offsetof(dlsm_pmma_result, negative_dissipation_pct)`, version 2 at `speed_before`
-/// (`offsetof(dlsm_pmma_result, c_rayleigh)`), and a caller compiled against either gets
+/// (`offsetof(dlsm_pmma_result, c_rayleigh)`), version 3 at `c_rayleigh`
+/// (`offsetof(dlsm_pmma_result, v_path)`), and a caller compiled against any of them gets
 /// those fields only. Written only when the call succeeds.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -192,6 +193,18 @@ pub struct dlsm_pmma_result {
     /// moduli (`dlsm_plate_moduli`, `dlsm_plate_rayleigh_speed`): the speed limit of a crack on
     /// this lattice, above PMMA's 906 m/s in a thin plate with Eq. 2's springs.
     pub c_rayleigh: f64,
+    // ---- version 4 ----
+    /// Steady speed of the crack along its own path (m/s): the least-squares slope of its
+    /// length beyond the pre-crack tip (the shortest path through the broken bonds joined to
+    /// the pre-crack, projected on the x-y plane) against time, over the speed window moved to
+    /// start at the pre-crack tip. Equal to `v_sim` for a single crack on the centre plane; a
+    /// branch that runs at an angle is measured along itself. 0 and NaN as `v_sim`.
+    pub v_path: f64,
+    /// `v_path` without the link-ups (single advances over 5 spacings), as `v_front` is
+    /// `v_sim` without them. NaN as `v_front`.
+    pub v_path_front: f64,
+    /// The crack's length along its path beyond the pre-crack tip at the end (m).
+    pub final_path: f64,
 }
 
 /// Size in bytes of version 1 of `dlsm_pmma_result` (the fields up to `status`), which
@@ -199,6 +212,8 @@ pub struct dlsm_pmma_result {
 const PMMA_RESULT_V1_SIZE: usize = std::mem::offset_of!(dlsm_pmma_result, negative_dissipation_pct);
 /// Size in bytes of version 2 (the fields up to `speed_before`).
 const PMMA_RESULT_V2_SIZE: usize = std::mem::offset_of!(dlsm_pmma_result, c_rayleigh);
+/// Size in bytes of version 3 (the fields up to `c_rayleigh`).
+const PMMA_RESULT_V3_SIZE: usize = std::mem::offset_of!(dlsm_pmma_result, v_path);
 
 // ---- helpers --------------------------------------------------------------------------------
 
@@ -267,6 +282,9 @@ fn result_of(r: &PmmaResult, struct_size: usize) -> dlsm_pmma_result {
             0.0
         },
         c_rayleigh: r.c_rayleigh,
+        v_path: r.v_path,
+        v_path_front: r.v_path_front,
+        final_path: r.final_path,
     }
 }
 
@@ -670,8 +688,9 @@ pub unsafe extern "C" fn dlsm_pmma_build(
 /// passes; then fit the speed. Uses the configured thread count; blocks until done.
 ///
 /// `result` (required) must have `struct_size` = `sizeof(dlsm_pmma_result)`, version 1's
-/// size `offsetof(dlsm_pmma_result, negative_dissipation_pct)` or version 2's
-/// `offsetof(dlsm_pmma_result, c_rayleigh)` (then only that version's fields are written);
+/// size `offsetof(dlsm_pmma_result, negative_dissipation_pct)`, version 2's
+/// `offsetof(dlsm_pmma_result, c_rayleigh)` or version 3's `offsetof(dlsm_pmma_result,
+/// v_path)` (then only that version's fields are written);
 /// otherwise DLSM_STATUS_INVALID_ARGUMENT naming the sizes. On success it is
 /// filled and DLSM_STATUS_OK is returned whatever the physics did: read `result->status` (a
 /// `dlsm_pmma_status`). A configuration the scene cannot build (a spacing too coarse for the
@@ -690,11 +709,19 @@ pub unsafe extern "C" fn dlsm_pmma_run(
         // Only the leading field is read before the size is known to be ours.
         let size = std::ptr::read(result as *const usize);
         let ours = std::mem::size_of::<dlsm_pmma_result>();
-        if size != ours && size != PMMA_RESULT_V1_SIZE && size != PMMA_RESULT_V2_SIZE {
+        if ![
+            ours,
+            PMMA_RESULT_V1_SIZE,
+            PMMA_RESULT_V2_SIZE,
+            PMMA_RESULT_V3_SIZE,
+        ]
+        .contains(&size)
+        {
             return Err(Error::invalid(format!(
                 "result->struct_size = {size} bytes, but this library's dlsm_pmma_result has \
-                 {ours} (version 1: {PMMA_RESULT_V1_SIZE}, 2: {PMMA_RESULT_V2_SIZE}): set it to \
-                 sizeof(dlsm_pmma_result) (is the header from another version?)"
+                 {ours} (version 1: {PMMA_RESULT_V1_SIZE}, 2: {PMMA_RESULT_V2_SIZE}, 3: \
+                 {PMMA_RESULT_V3_SIZE}): set it to sizeof(dlsm_pmma_result) (is the header from \
+                 another version?)"
             ))
             .into());
         }

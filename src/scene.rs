@@ -897,10 +897,6 @@ pub fn run_prepared(
     if v.is_none() && !arrested && status == "ok" {
         status = "short".into();
     }
-    if status == "unstable" || status == "runaway" {
-        // Never averaged into a speed.
-        let _ = v_sim;
-    }
     let crack_area = (tip - cfg.crack_length).max(d) * thickness;
     // Link-ups: advances over 5 spacings in one block of steps.
     let v_front = front_speed(&tips, a, b, 5.0 * d).unwrap_or(f64::NAN);
@@ -918,6 +914,9 @@ pub fn run_prepared(
         Branching::default()
     };
     let w_exp = w_eq17;
+    // An unstable or runaway run is never averaged into a speed.
+    let failed = status == "unstable" || status == "runaway";
+    let speed = |v: f64| if failed { f64::NAN } else { v };
     Ok(PmmaResult {
         particles: m.num_particles(),
         bonds: m.num_bonds(),
@@ -930,26 +929,10 @@ pub fn run_prepared(
         w_eq17,
         w_lattice,
         v_exp: eq1_speed(w_exp),
-        v_sim: if status == "unstable" || status == "runaway" {
-            f64::NAN
-        } else {
-            v_sim
-        },
-        v_front: if status == "unstable" || status == "runaway" {
-            f64::NAN
-        } else {
-            v_front
-        },
-        v_path: if status == "unstable" || status == "runaway" {
-            f64::NAN
-        } else {
-            v_path
-        },
-        v_path_front: if status == "unstable" || status == "runaway" {
-            f64::NAN
-        } else {
-            v_path_front
-        },
+        v_sim: speed(v_sim),
+        v_front: speed(v_front),
+        v_path: speed(v_path),
+        v_path_front: speed(v_path_front),
         final_path: front.path,
         arrested,
         branched: branching.split_length >= 1e-3,

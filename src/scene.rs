@@ -642,16 +642,18 @@ impl CrackFront {
         let joined = self.around(ix, iy).any(|j| self.cell[j] == 2);
         if joined {
             // Join this cell and everything broken it reaches.
-            let mut queue = vec![k];
+            // The cells joined now, in the order reached (the list is its own work queue).
             let mut cluster = vec![k];
             self.cell[k] = 2;
-            while let Some(c) = queue.pop() {
+            let mut next_cell = 0;
+            while next_cell < cluster.len() {
+                let c = cluster[next_cell];
+                next_cell += 1;
                 let (cx, cy) = (c % self.nx, c / self.nx);
                 self.tip = self.tip.max(self.x0 + cx as f64 * self.h);
                 let next: Vec<usize> = self.around(cx, cy).filter(|&j| self.cell[j] == 1).collect();
                 for j in next {
                     self.cell[j] = 2;
-                    queue.push(j);
                     cluster.push(j);
                 }
             }

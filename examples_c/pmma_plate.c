@@ -286,6 +286,27 @@ int main(void) {
             ok = 0;
         }
     }
+    /* Version 4 ends at `final_path`: the branches stay as the caller left them. */
+    {
+        dlsm_pmma_result v4;
+        v4.struct_size = offsetof(dlsm_pmma_result, branch_above);
+        v4.branch_above = -1.0;
+        v4.branch_below_speed = -1.0;
+        CHECK(dlsm_pmma_run(cfg, &v4));
+        if (v4.v_sim != res.v_sim || v4.final_path != res.final_path || v4.branch_above != -1.0 ||
+            v4.branch_below_speed != -1.0) {
+            fprintf(stderr, "pmma_plate: a version-4 result was not filled as version 4\n");
+            ok = 0;
+        }
+    }
+    /* Version 5: with only the crack plane breakable there is no branch. */
+    if (!(res.branch_above == 0.0 && res.branch_below == 0.0 && isnan(res.branch_above_speed) &&
+          isnan(res.branch_below_speed))) {
+        fprintf(stderr, "pmma_plate: branches %g m (%g m/s) and %g m (%g m/s) on the crack plane\n",
+                res.branch_above, res.branch_above_speed, res.branch_below,
+                res.branch_below_speed);
+        ok = 0;
+    }
     /* Version 4: the crack measured along its path; on the crack plane that is the advance
      * in x, so v_path is v_sim (its window may differ by a sample at an edge, by rounding)
      * and final_path is final_tip less the crack length. */

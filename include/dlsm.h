@@ -428,7 +428,8 @@ typedef struct {
 // accepting this size and fill only these fields). Version 1 ended at `status`: its size is
 // `offsetof(dlsm_pmma_result, negative_dissipation_pct)`, version 2 at `speed_before`
 // (`offsetof(dlsm_pmma_result, c_rayleigh)`), version 3 at `c_rayleigh`
-// (`offsetof(dlsm_pmma_result, v_path)`), and a caller compiled against any of them gets
+// (`offsetof(dlsm_pmma_result, v_path)`), version 4 at `final_path`
+// (`offsetof(dlsm_pmma_result, branch_above)`), and a caller compiled against any of them gets
 // those fields only. Written only when the call succeeds.
 typedef struct {
   // Set by the caller to `sizeof(dlsm_pmma_result)` (bytes); left as it is.
@@ -504,6 +505,19 @@ typedef struct {
   double v_path_front;
   // The crack's length along its path beyond the pre-crack tip at the end (m).
   double final_path;
+  // With every bond breakable: the length (m) of the longest branch above the crack plane
+  // at the end, along its path from where it left the band of +-2 d around the plane (a
+  // joined broken bond more than 2 d from the plane is on a branch); 0 without one, and with
+  // only the crack plane breakable.
+  double branch_above;
+  // That branch's speed along its own path (m/s): the least-squares slope of the branch
+  // length of its path's broken bonds (traced back from its tip to the band) against the
+  // times they joined the crack. NaN without a branch, with fewer than 3 such bonds, and as
+  // `v_sim`.
+  double branch_above_speed;
+  // The same below the crack plane (m, m/s).
+  double branch_below;
+  double branch_below_speed;
 } dlsm_pmma_result;
 
 #ifdef __cplusplus
@@ -1265,8 +1279,9 @@ dlsm_status dlsm_pmma_build(const dlsm_pmma_config *cfg, dlsm_lattice **out, dou
 //
 // `result` (required) must have `struct_size` = `sizeof(dlsm_pmma_result)`, version 1's
 // size `offsetof(dlsm_pmma_result, negative_dissipation_pct)`, version 2's
-// `offsetof(dlsm_pmma_result, c_rayleigh)` or version 3's `offsetof(dlsm_pmma_result,
-// v_path)` (then only that version's fields are written);
+// `offsetof(dlsm_pmma_result, c_rayleigh)`, version 3's `offsetof(dlsm_pmma_result,
+// v_path)` or version 4's `offsetof(dlsm_pmma_result, branch_above)` (then only that
+// version's fields are written);
 // otherwise DLSM_STATUS_INVALID_ARGUMENT naming the sizes. On success it is
 // filled and DLSM_STATUS_OK is returned whatever the physics did: read `result->status` (a
 // `dlsm_pmma_status`). A configuration the scene cannot build (a spacing too coarse for the

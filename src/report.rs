@@ -6,7 +6,7 @@
 //! file is found the charts are still drawn, without any text, and a warning goes to stderr.
 
 use crate::law::LawKind;
-use crate::scene::{eq1_speed, PmmaResult, TipSample};
+use crate::scene::{eq1_speed, BranchSample, BranchTip, PmmaResult, TipSample};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::fs::File;
@@ -21,10 +21,17 @@ pub const PMMA_HEADER: &str =
 /// The header of `pmma_extra.csv`: names carry their units.
 pub const PMMA_EXTRA_HEADER: &str = "law,delta_mm,w_eq17_N_per_m,w_lattice_N_per_m,w_ratio,g_lattice_N_per_m,static_iterations,\
 static_wall_s,dt_s,final_tip_mm,split_length_mm,onset_x_mm,onset_t_us,speed_before_m_s,spacing_mm,layers,law_variable,\
-fit_weight,fit_update,breakable,v_front_m_s,precrack,negative_dissipation_pct,damaged_shear,energy_created_pct,springs,c_rayleigh_m_s,rate_window_s,v_path_m_s,v_path_front_m_s,final_path_mm";
+fit_weight,fit_update,breakable,v_front_m_s,precrack,negative_dissipation_pct,damaged_shear,energy_created_pct,springs,c_rayleigh_m_s,rate_window_s,v_path_m_s,v_path_front_m_s,final_path_mm,\
+branch_above_mm,branch_above_v_m_s,branch_below_mm,branch_below_v_m_s";
 
 /// The header of `tip_<law>_<delta>.csv`.
 pub const TIP_HEADER: &str = "t_us,tip_mm";
+
+/// The header of `branches_<law>_<delta>.csv` (runs with every bond breakable): the crack's
+/// tip and the tips of the longest branch above and below the crack plane, each with its
+/// length along its path (empty fields before that branch exists).
+pub const BRANCHES_HEADER: &str =
+    "t_us,tip_mm,above_x_mm,above_y_mm,above_length_mm,below_x_mm,below_y_mm,below_length_mm";
 
 /// Rayleigh speed of PMMA (plane stress) the paper quotes (m/s).
 pub const RAYLEIGH_SPEED: f64 = 906.0;
@@ -189,6 +196,10 @@ pub fn extra_row(run: &Run) -> String {
         fmt_num(r.v_path),
         fmt_num(r.v_path_front),
         fmt_num(r.final_path * 1e3),
+        fmt_num(r.branches[0].length * 1e3),
+        fmt_num(r.branches[0].speed),
+        fmt_num(r.branches[1].length * 1e3),
+        fmt_num(r.branches[1].speed),
     ];
     cols.join(",")
 }
@@ -222,6 +233,33 @@ pub fn write_tip_csv(path: &Path, tip: &[TipSample]) -> Result<(), String> {
         TIP_HEADER,
         tip.iter()
             .map(|s| format!("{},{}", fmt_num(s.t * 1e6), fmt_num(s.tip * 1e3))),
+    )
+}
+
+/// `branches_<law>_<delta>.csv`: the branch tips' history (t in us, lengths and positions in
+/// mm, y from the bottom edge).
+pub fn write_branches_csv(path: &Path, samples: &[BranchSample]) -> Result<(), String> {
+    let tip = |b: Option<BranchTip>| match b {
+        Some(b) => format!(
+            "{},{},{}",
+            fmt_num(b.x * 1e3),
+            fmt_num(b.y * 1e3),
+            fmt_num(b.length * 1e3)
+        ),
+        None => ",,".into(),
+    };
+    write_csv(
+        path,
+        BRANCHES_HEADER,
+        samples.iter().map(|s| {
+            format!(
+                "{},{},{},{}",
+                fmt_num(s.t * 1e6),
+                fmt_num(s.tip * 1e3),
+                tip(s.above),
+                tip(s.below)
+            )
+        }),
     )
 }
 

@@ -216,6 +216,31 @@ pub struct TipSample {
     pub tip: f64,
 }
 
+/// The tips of the longest branches above and below the crack plane at time t
+/// (`PmmaResult::branch_tips`; `CrackFront`), with the crack's tip (largest x).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BranchSample {
+    pub t: f64,
+    pub tip: f64,
+    pub above: Option<BranchTip>,
+    pub below: Option<BranchTip>,
+}
+
+/// The longest branch on one side of the crack plane at the end of a run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BranchRun {
+    /// Length (m) along its path from where it left the band of +-2 d around the plane; 0
+    /// without a branch.
+    pub length: f64,
+    /// Its tip at the end (m); NaN without a branch.
+    pub x: f64,
+    pub y: f64,
+    /// Its speed (m/s) along its own path: the least-squares slope of the branch length of
+    /// its path's cells against the times they joined the crack (`CrackFront::branch_run`);
+    /// NaN with fewer than 3 cells, and in an unstable or runaway run.
+    pub speed: f64,
+}
+
 /// Branching found in a run with every bond breakable.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Branching {
@@ -259,6 +284,12 @@ pub struct PmmaResult {
     pub arrested: bool,
     pub branched: bool,
     pub branching: Branching,
+    /// With every bond breakable: the tips of the longest branch above and below the crack
+    /// plane (`CrackFront`), sampled whenever one of them or the crack's tip moved; empty with
+    /// only the crack plane breakable.
+    pub branch_tips: Vec<BranchSample>,
+    /// The longest branch above the crack plane, and below it, at the end.
+    pub branches: [BranchRun; 2],
     /// `ok`, `unstable`, `runaway`, `timeout` or `short` (the tip never crossed the window).
     pub status: String,
     /// Largest |external work - (kinetic + stored + dissipated - their start)| over the run as a
@@ -572,6 +603,12 @@ impl StaticCache {
 /// path through joined cells, set when the cell joins), so a branch that runs at an angle is
 /// measured along its own path: `path` is the largest such distance. For a straight crack on
 /// the centre plane it is tip - crack length.
+///
+/// Branches: a joined cell more than 2 d from the crack plane (the threshold of
+/// `analyse_branching`) is on a branch, above or below the plane. Its branch length is its
+/// distance along its shortest path since that path left the band of +-2 d around the plane
+/// (or left the pre-crack), and each side keeps the cell with the longest branch: the tip of
+/// the longest branch above the plane and of the longest below it.
 struct CrackFront {
     x0: f64,
     y0: f64,
@@ -585,11 +622,37 @@ struct CrackFront {
     dist: Vec<f64>,
     tip: f64,
     path: f64,
+    /// Row of the crack plane's cells.
+    iy_mid: usize,
+    /// Each joined cell's predecessor on its shortest path (`NONE` on the pre-crack).
+    prev: Vec<u32>,
+    /// Each joined cell's branch length (m): its distance along its path since the path left
+    /// the band around the crack plane (0 inside the band).
+    off: Vec<f64>,
+    /// The cell with the longest branch above the plane, and below it.
+    branch: [Option<usize>; 2],
+    /// When each cell joined (s), and the time stamped on the cells joined from now on.
+    joined_t: Vec<f64>,
+    now: f64,
+}
+
+/// The tip of a branch (`CrackFront::branch_tip`): where it is and how far it has run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BranchTip {
+    /// Position (m) of the tip on the x-y plane.
+    pub x: f64,
+    pub y: f64,
+    /// Length (m) of the branch along its path, from where it left the band of +-2 d around
+    /// the crack plane.
+    pub length: f64,
 }
 
 impl CrackFront {
     /// Cells within this many cells (1.5 d) are joined.
     const REACH: i64 = 3;
+    /// Cells off the crack plane (2 d) within which a cell is not on a branch.
+    const BAND: usize = 4;
+    const NONE: u32 = u32::MAX;
 
     fn new(lo: [f64; 3], hi: [f64; 3], d: f64, y_mid: f64, crack: f64) -> Self {
         let h = 0.5 * d;
@@ -605,9 +668,16 @@ impl CrackFront {
             dist: vec![f64::INFINITY; nx * ny],
             tip: crack,
             path: 0.0,
+            iy_mid: 0,
+            prev: vec![Self::NONE; nx * ny],
+            off: vec![0.0; nx * ny],
+            branch: [None; 2],
+            joined_t: vec![0.0; nx * ny],
+            now: 0.0,
         };
         // The pre-crack: the crack plane from the left edge to its tip.
         let iy = f.iy(y_mid);
+        f.iy_mid = iy;
         for ix in 0..nx {
             if lo[0] + ix as f64 * h <= crack {
                 f.cell[iy * nx + ix] = 2;
@@ -670,13 +740,18 @@ impl CrackFront {
             let mut changed = false;
             for &c in cluster {
                 let (cx, cy) = (c % self.nx, c / self.nx);
-                let best = self
-                    .around(cx, cy)
-                    .filter(|&j| self.cell[j] == 2 && j != c)
-                    .map(|j| self.dist[j] + self.span(c, j))
-                    .fold(f64::INFINITY, f64::min);
-                if best < self.dist[c] {
-                    self.dist[c] = best;
+                // The first of equal distances wins (`around` visits in a fixed order).
+                let mut best = (f64::INFINITY, Self::NONE);
+                for j in self.around(cx, cy) {
+                    if self.cell[j] == 2 && j != c {
+                        let dj = self.dist[j] + self.span(c, j);
+                        if dj < best.0 {
+                            best = (dj, j as u32);
+                        }
+                    }
+                }
+                if best.0 < self.dist[c] {
+                    (self.dist[c], self.prev[c]) = best;
                     changed = true;
                 }
             }
@@ -686,7 +761,80 @@ impl CrackFront {
         }
         for &c in cluster {
             self.path = self.path.max(self.dist[c]);
+            self.joined_t[c] = self.now;
         }
+        // Branch lengths, along each path from the band outwards: a cell's predecessor is
+        // nearer the pre-crack, so ordering by distance visits it first.
+        let mut order = cluster.to_vec();
+        order.sort_by(|&a, &b| self.dist[a].total_cmp(&self.dist[b]).then(a.cmp(&b)));
+        for c in order {
+            let Some(side) = self.side(c) else {
+                self.off[c] = 0.0;
+                continue;
+            };
+            let p = self.prev[c];
+            self.off[c] = if p == Self::NONE {
+                0.0
+            } else {
+                self.off[p as usize] + self.span(c, p as usize)
+            };
+            if self.branch[side].is_none_or(|b| self.off[c] > self.off[b]) {
+                self.branch[side] = Some(c);
+            }
+        }
+    }
+
+    /// Which side of the crack plane cell c is on, beyond the band: 0 above, 1 below.
+    fn side(&self, c: usize) -> Option<usize> {
+        let cy = c / self.nx;
+        if cy > self.iy_mid + Self::BAND {
+            Some(0)
+        } else if cy + Self::BAND < self.iy_mid {
+            Some(1)
+        } else {
+            None
+        }
+    }
+
+    /// The longest branch above (side 0) or below (side 1) the crack plane: its length, its
+    /// tip, and its speed along its own path, the least-squares slope of the branch length of
+    /// its path's cells against the times they joined (its cells beyond the band, traced back
+    /// from the tip; NaN with fewer than 3 of them).
+    fn branch_run(&self, side: usize) -> BranchRun {
+        let Some(tip) = self.branch[side] else {
+            return BranchRun {
+                length: 0.0,
+                x: f64::NAN,
+                y: f64::NAN,
+                speed: f64::NAN,
+            };
+        };
+        let mut along = Vec::new();
+        let mut c = tip;
+        while self.side(c) == Some(side) {
+            along.push(TipSample {
+                t: self.joined_t[c],
+                tip: self.off[c],
+            });
+            c = self.prev[c] as usize;
+        }
+        along.reverse();
+        let b = self.branch_tip(side).expect("a branch has a tip");
+        BranchRun {
+            length: b.length,
+            x: b.x,
+            y: b.y,
+            speed: fit_speed(&along, 0.0, f64::INFINITY).unwrap_or(f64::NAN),
+        }
+    }
+
+    /// The tip of the longest branch above (side 0) or below (side 1) the crack plane.
+    fn branch_tip(&self, side: usize) -> Option<BranchTip> {
+        self.branch[side].map(|c| BranchTip {
+            x: self.x0 + (c % self.nx) as f64 * self.h,
+            y: self.y0 + (c / self.nx) as f64 * self.h,
+            length: self.off[c],
+        })
     }
 
     fn around(&self, ix: usize, iy: usize) -> impl Iterator<Item = usize> + '_ {
@@ -797,6 +945,7 @@ pub fn run_prepared(
     let mut tips = vec![TipSample { t: 0.0, tip }];
     // The crack's length along its own path beyond the pre-crack (`CrackFront`).
     let mut paths = vec![TipSample { t: 0.0, tip: 0.0 }];
+    let mut branch_tips: Vec<BranchSample> = Vec::new();
     let mut cursor = 0;
     let mut status = "ok".to_string();
     let mut arrested = false;
@@ -825,6 +974,7 @@ pub fn run_prepared(
         let t = m.time();
         let log = m.broken_log();
         let mut new_tip = tip;
+        front.now = t;
         for b in &log[cursor..] {
             let on_plane = (b.midpoint[1] - y_mid).abs() < 0.25 * d;
             if on_plane || all {
@@ -839,6 +989,20 @@ pub fn run_prepared(
         }
         if front.path > paths[paths.len() - 1].tip {
             paths.push(TipSample { t, tip: front.path });
+        }
+        if all {
+            let (above, below) = (front.branch_tip(0), front.branch_tip(1));
+            let last = branch_tips.last();
+            if last
+                .is_none_or(|l: &BranchSample| l.tip != tip || l.above != above || l.below != below)
+            {
+                branch_tips.push(BranchSample {
+                    t,
+                    tip,
+                    above,
+                    below,
+                });
+            }
         }
         if blocks % audit_every == 0 {
             let e = m.energies();
@@ -919,6 +1083,10 @@ pub fn run_prepared(
     // An unstable or runaway run is never averaged into a speed.
     let failed = status == "unstable" || status == "runaway";
     let speed = |v: f64| if failed { f64::NAN } else { v };
+    let branches = [front.branch_run(0), front.branch_run(1)].map(|b| BranchRun {
+        speed: speed(b.speed),
+        ..b
+    });
     Ok(PmmaResult {
         particles: m.num_particles(),
         bonds: m.num_bonds(),
@@ -939,6 +1107,8 @@ pub fn run_prepared(
         arrested,
         branched: branching.split_length >= 1e-3,
         branching,
+        branch_tips,
+        branches,
         status,
         energy_error_pct: 100.0 * worst_audit / stored_total,
         // The cut's energy is not the crack's.
@@ -1064,5 +1234,79 @@ mod tests {
         }
         assert!((f.path - 3.9e-3).abs() < 1e-9, "{}", f.path);
         assert!((f.tip - 7.9e-3).abs() < 1e-9);
+    }
+
+    #[test]
+    fn crack_front_keeps_the_tip_of_the_longest_branch_on_each_side() {
+        let d = 1e-4;
+        let (lo, hi) = ([0.0; 3], [31.9e-3, 15.9e-3, 0.0]);
+        let y = 8e-3;
+        let mut f = CrackFront::new(lo, hi, d, y, 4e-3);
+        // A straight crack on the plane, and steps off it up to 2 d: no branch.
+        for k in 1..=20 {
+            let x = 4e-3 + k as f64 * d;
+            f.add(x, y);
+            if k % 2 == 1 {
+                f.add(x, y - 1.5 * d);
+                f.add(x, y + 1.5 * d);
+                f.add(x, y + 2.0 * d);
+            }
+        }
+        assert!((f.tip - 6e-3).abs() < 1e-9);
+        assert_eq!((f.branch_tip(0), f.branch_tip(1)), (None, None));
+        // A branch at 45 degrees up from x = 5 mm: its cells k = 3.. are more than 2 d above
+        // the plane, so it is measured from k = 2, one diagonal step of d sqrt 2 a cell.
+        let n = 10;
+        for k in 1..=n {
+            let s = k as f64 * d;
+            f.add(5e-3 + s, y + s);
+        }
+        let up = f.branch_tip(0).unwrap();
+        let along = (n - 2) as f64 * d * 2f64.sqrt();
+        assert!(
+            (up.length - along).abs() < 1e-9,
+            "{} against {along}",
+            up.length
+        );
+        assert!(
+            (up.x - 6e-3).abs() < 1e-9 && (up.y - (y + 1e-3)).abs() < 1e-9,
+            "{up:?}"
+        );
+        assert_eq!(f.branch_tip(1), None);
+        // A shorter branch up from farther along the crack, farther along the path, is not
+        // the longest; one down from x = 5.5 mm is the tip below.
+        for k in 1..=4 {
+            let s = k as f64 * d;
+            f.add(5.8e-3 + s, y + s);
+            f.add(5.5e-3 + s, y - s);
+        }
+        assert_eq!(f.branch_tip(0), Some(up));
+        let down = f.branch_tip(1).unwrap();
+        assert!(
+            (down.length - 2.0 * d * 2f64.sqrt()).abs() < 1e-9,
+            "{down:?}"
+        );
+        assert!((down.x - 5.9e-3).abs() < 1e-9 && (down.y - (y - 0.4e-3)).abs() < 1e-9);
+        // The branch's speed along its own path: the first branch grew a cell (d sqrt 2) per
+        // microsecond, the ones added later at time 0 do not count in it.
+        let b = f.branch_run(0);
+        assert_eq!((b.length, b.x, b.y), (up.length, up.x, up.y));
+        assert!(b.speed.is_nan(), "all cells joined at t = 0: {b:?}");
+        let mut g = CrackFront::new(lo, hi, d, y, 4e-3);
+        for k in 1..=n {
+            let s = k as f64 * d;
+            g.now = k as f64 * 1e-6;
+            g.add(4e-3 + s, y + s);
+            g.now = 0.0;
+            g.add(4e-3 + s, y - s);
+        }
+        let (up, down) = (g.branch_run(0), g.branch_run(1));
+        assert!(
+            (up.speed - d * 2f64.sqrt() / 1e-6).abs() < 1e-9 * up.speed,
+            "{up:?}"
+        );
+        assert!(down.speed.is_nan() && (down.length - up.length).abs() < 1e-12);
+        let none = CrackFront::new(lo, hi, d, y, 4e-3).branch_run(1);
+        assert!(none.length == 0.0 && none.speed.is_nan() && none.x.is_nan());
     }
 }

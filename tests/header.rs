@@ -257,7 +257,11 @@ fn rust_layouts() -> Vec<Layout> {
             c_rayleigh,
             v_path,
             v_path_front,
-            final_path
+            final_path,
+            branch_above,
+            branch_above_speed,
+            branch_below,
+            branch_below_speed
         }),
     ]
 }

@@ -278,7 +278,10 @@ fn pmma_rate_window_is_recorded_and_used() {
         let (_, r) = csv(&out.join("pmma.csv"));
         let (eh, er) = csv(&out.join("pmma_extra.csv"));
         assert!(
-            eh.ends_with(",c_rayleigh_m_s,rate_window_s,v_path_m_s,v_path_front_m_s,final_path_mm"),
+            eh.ends_with(
+                ",c_rayleigh_m_s,rate_window_s,v_path_m_s,v_path_front_m_s,final_path_mm,\
+                 branch_above_mm,branch_above_v_m_s,branch_below_mm,branch_below_v_m_s"
+            ),
             "{eh}"
         );
         // On the crack plane the crack's path is its advance in x (the two windows may
@@ -366,6 +369,33 @@ fn pmma_jobs_give_the_same_rows_in_table_order() {
                 })
                 .collect()
         };
+        // The branch tips: a file for each all-breakable run only, whose last row is the
+        // extra CSV's longest branches.
+        for r in &extra {
+            let stem = format!("{}_{}", r["law"], r["delta_mm"]);
+            let path = out.join(format!("branches_{stem}.csv"));
+            if r["delta_mm"] == "0.03" {
+                assert!(!path.exists(), "{}", path.display());
+                assert_eq!(num(r, "branch_above_mm"), 0.0);
+                continue;
+            }
+            let (bh, br) = csv(&path);
+            assert_eq!(
+                bh,
+                "t_us,tip_mm,above_x_mm,above_y_mm,above_length_mm,below_x_mm,below_y_mm,below_length_mm"
+            );
+            let last = br.last().unwrap_or_else(|| panic!("{stem}: no samples"));
+            for side in ["above", "below"] {
+                let want = num(r, &format!("branch_{side}_mm"));
+                let got = last[&format!("{side}_length_mm")]
+                    .parse::<f64>()
+                    .unwrap_or(0.0);
+                assert!(
+                    (got - want).abs() <= 1e-9 * want.max(1.0),
+                    "{stem} {side}: {got} {want}"
+                );
+            }
+        }
         let iters: Vec<f64> = extra.iter().map(|r| num(r, "static_iterations")).collect();
         got.push((
             strip(&rows, &["wall_s"]),

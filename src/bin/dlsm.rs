@@ -26,8 +26,9 @@ commands:
   calibrate  fit the RD-F rate parameters of Eq. 15 to the six speeds of Eq. 1 (Nelder-Mead,
            each evaluation a set of PMMA runs; `dlsm calibrate --help`)
   pmma     the paper's PMMA strip tests: crack speed against stored energy for each law and load;
-           prints a table, writes DIR/pmma.csv, DIR/pmma_extra.csv, DIR/tip_<law>_<delta>.csv and
-           PNG charts (`dlsm pmma --help` for the options)
+           prints a table, writes DIR/pmma.csv, DIR/pmma_extra.csv, DIR/tip_<law>_<delta>.csv,
+           DIR/branches_<law>_<delta>.csv (every bond breakable) and PNG charts (`dlsm pmma
+           --help` for the options)
 ";
 
 const PMMA_USAGE: &str = "usage: dlsm pmma [options]
@@ -107,8 +108,10 @@ options:
 for quick checks only (the paper's plate is 32 x 16 mm with a 4 mm crack):
   --length-mm L --height-mm H --crack-mm C
 
-outputs in DIR: pmma.csv, pmma_extra.csv, tip_<law>_<delta>.csv, v_vs_W.png, tip_<law>.png, and
-for an RD-F run at Delta = 0.16 mm eps_yy_5us.png and eps_yy_25us.png (Fig. 9).
+outputs in DIR: pmma.csv, pmma_extra.csv, tip_<law>_<delta>.csv, v_vs_W.png, tip_<law>.png,
+for a run with every bond breakable branches_<law>_<delta>.csv (the tips of the longest branch
+above and below the crack plane, with their lengths along their paths), and for an RD-F run at
+Delta = 0.16 mm eps_yy_5us.png and eps_yy_25us.png (Fig. 9).
 ";
 
 /// `--key value` options (and `--flag`s without a value) after the subcommand.
@@ -698,6 +701,13 @@ mod pmma {
             arrested: false,
             branched: false,
             branching: Default::default(),
+            branch_tips: Vec::new(),
+            branches: [scene::BranchRun {
+                length: f64::NAN,
+                x: f64::NAN,
+                y: f64::NAN,
+                speed: f64::NAN,
+            }; 2],
             status: "error".into(),
             energy_error_pct: f64::NAN,
             g_lattice: f64::NAN,
@@ -1134,6 +1144,12 @@ mod pmma {
                         &out.join(format!("tip_{}.csv", job.file_stem)),
                         &run.result.tip,
                     )?;
+                    if job.cfg.all_breakable() {
+                        report::write_branches_csv(
+                            &out.join(format!("branches_{}.csv", job.file_stem)),
+                            &run.result.branch_tips,
+                        )?;
+                    }
                     if job.want_map {
                         write_maps(&out, &got.maps, &job.tag)?;
                     }

@@ -124,7 +124,8 @@ pub enum dlsm_pmma_status {
 /// accepting this size and fill only these fields). Version 1 ended at `status`: its size is
 /// `offsetof(dlsm_pmma_result, negative_dissipation_pct)`, version 2 at `speed_before`
 /// (`offsetof(dlsm_pmma_result, c_rayleigh)`), version 3 at `c_rayleigh`
-/// (`offsetof(dlsm_pmma_result, v_path)`), and a caller compiled against any of them gets
+/// (`offsetof(dlsm_pmma_result, v_path)`), version 4 at `final_path`
+/// (`offsetof(dlsm_pmma_result, branch_above)`), and a caller compiled against any of them gets
 /// those fields only. Written only when the call succeeds.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -205,6 +206,20 @@ pub struct dlsm_pmma_result {
     pub v_path_front: f64,
     /// The crack's length along its path beyond the pre-crack tip at the end (m).
     pub final_path: f64,
+    // ---- version 5 ----
+    /// With every bond breakable: the length (m) of the longest branch above the crack plane
+    /// at the end, along its path from where it left the band of +-2 d around the plane (a
+    /// joined broken bond more than 2 d from the plane is on a branch); 0 without one, and with
+    /// only the crack plane breakable.
+    pub branch_above: f64,
+    /// That branch's speed along its own path (m/s): the least-squares slope of the branch
+    /// length of its path's broken bonds (traced back from its tip to the band) against the
+    /// times they joined the crack. NaN without a branch, with fewer than 3 such bonds, and as
+    /// `v_sim`.
+    pub branch_above_speed: f64,
+    /// The same below the crack plane (m, m/s).
+    pub branch_below: f64,
+    pub branch_below_speed: f64,
 }
 
 /// Size in bytes of version 1 of `dlsm_pmma_result` (the fields up to `status`), which
@@ -214,6 +229,8 @@ const PMMA_RESULT_V1_SIZE: usize = std::mem::offset_of!(dlsm_pmma_result, negati
 const PMMA_RESULT_V2_SIZE: usize = std::mem::offset_of!(dlsm_pmma_result, c_rayleigh);
 /// Size in bytes of version 3 (the fields up to `c_rayleigh`).
 const PMMA_RESULT_V3_SIZE: usize = std::mem::offset_of!(dlsm_pmma_result, v_path);
+/// Size in bytes of version 4 (the fields up to `final_path`).
+const PMMA_RESULT_V4_SIZE: usize = std::mem::offset_of!(dlsm_pmma_result, branch_above);
 
 // ---- helpers --------------------------------------------------------------------------------
 
@@ -285,6 +302,10 @@ fn result_of(r: &PmmaResult, struct_size: usize) -> dlsm_pmma_result {
         v_path: r.v_path,
         v_path_front: r.v_path_front,
         final_path: r.final_path,
+        branch_above: r.branches[0].length,
+        branch_above_speed: r.branches[0].speed,
+        branch_below: r.branches[1].length,
+        branch_below_speed: r.branches[1].speed,
     }
 }
 
@@ -689,8 +710,9 @@ pub unsafe extern "C" fn dlsm_pmma_build(
 ///
 /// `result` (required) must have `struct_size` = `sizeof(dlsm_pmma_result)`, version 1's
 /// size `offsetof(dlsm_pmma_result, negative_dissipation_pct)`, version 2's
-/// `offsetof(dlsm_pmma_result, c_rayleigh)` or version 3's `offsetof(dlsm_pmma_result,
-/// v_path)` (then only that version's fields are written);
+/// `offsetof(dlsm_pmma_result, c_rayleigh)`, version 3's `offsetof(dlsm_pmma_result,
+/// v_path)` or version 4's `offsetof(dlsm_pmma_result, branch_above)` (then only that
+/// version's fields are written);
 /// otherwise DLSM_STATUS_INVALID_ARGUMENT naming the sizes. On success it is
 /// filled and DLSM_STATUS_OK is returned whatever the physics did: read `result->status` (a
 /// `dlsm_pmma_status`). A configuration the scene cannot build (a spacing too coarse for the
@@ -714,13 +736,14 @@ pub unsafe extern "C" fn dlsm_pmma_run(
             PMMA_RESULT_V1_SIZE,
             PMMA_RESULT_V2_SIZE,
             PMMA_RESULT_V3_SIZE,
+            PMMA_RESULT_V4_SIZE,
         ]
         .contains(&size)
         {
             return Err(Error::invalid(format!(
                 "result->struct_size = {size} bytes, but this library's dlsm_pmma_result has \
                  {ours} (version 1: {PMMA_RESULT_V1_SIZE}, 2: {PMMA_RESULT_V2_SIZE}, 3: \
-                 {PMMA_RESULT_V3_SIZE}): set it to sizeof(dlsm_pmma_result) (is the header from \
+                 {PMMA_RESULT_V3_SIZE}, 4: {PMMA_RESULT_V4_SIZE}): set it to sizeof(dlsm_pmma_result) (is the header from \
                  another version?)"
             ))
             .into());

@@ -510,9 +510,10 @@ typedef struct {
   // joined broken bond more than 2 d from the plane is on a branch); 0 without one, and with
   // only the crack plane breakable.
   double branch_above;
-  // That branch's speed along its own path (m/s): the least-squares slope of the branch
-  // length of its path's broken bonds (traced back from its tip to the band) against the
-  // times they joined the crack. NaN without a branch, with fewer than 3 such bonds, and as
+  // That branch's speed along its own path (m/s): its advance without the link-ups (single
+  // advances over 5 spacings, as in `v_front`) over the time from its first to its last
+  // join, from its path's broken bonds traced back from its tip to the band and the times
+  // they joined the crack. NaN without a branch, with fewer than 3 join times, and as
   // `v_sim`.
   double branch_above_speed;
   // The same below the crack plane (m, m/s).

@@ -235,9 +235,9 @@ pub struct BranchRun {
     /// Its tip at the end (m); NaN without a branch.
     pub x: f64,
     pub y: f64,
-    /// Its speed (m/s) along its own path: the least-squares slope of the branch length of
-    /// its path's cells against the times they joined the crack (`CrackFront::branch_run`);
-    /// NaN with fewer than 3 cells, and in an unstable or runaway run.
+    /// Its speed (m/s) along its own path: its advance without the link-ups over the time from
+    /// its first to its last join (`CrackFront::branch_run`); NaN with fewer than 3 join
+    /// times, and in an unstable or runaway run.
     pub speed: f64,
 }
 
@@ -421,7 +421,6 @@ pub fn build(cfg: &PmmaConfig) -> Result<(Model, f64)> {
     Ok((m, y_mid))
 }
 
-/// Least-squares slope of tip against time over samples with tip in [a, b].
 /// Speed (m/s) of the front itself between tips a and b: the tip's advance without the
 /// link-ups (single advances longer than `jump`, where the crack joins a crack that broke ahead
 /// of it) over the time it took. None with fewer than 3 samples in the window.
@@ -439,6 +438,7 @@ pub fn front_speed(tip: &[TipSample], a: f64, b: f64, jump: f64) -> Option<f64> 
     (span > 0.0).then(|| advance / span)
 }
 
+/// Least-squares slope of tip against time over samples with tip in [a, b].
 pub fn fit_speed(tip: &[TipSample], a: f64, b: f64) -> Option<f64> {
     let s: Vec<&TipSample> = tip.iter().filter(|s| s.tip >= a && s.tip <= b).collect();
     if s.len() < 3 {
@@ -797,9 +797,11 @@ impl CrackFront {
     }
 
     /// The longest branch above (side 0) or below (side 1) the crack plane: its length, its
-    /// tip, and its speed along its own path, the least-squares slope of the branch length of
-    /// its path's cells against the times they joined (its cells beyond the band, traced back
-    /// from the tip; NaN with fewer than 3 of them).
+    /// tip, and its speed along its own path. The speed is `front_speed` of the branch's own
+    /// history: its cells beyond the band, traced back from the tip, give its length at each
+    /// time a cell of it joined; its advance without the link-ups (single advances over 5 d,
+    /// where it joins damage that broke ahead of it) over the time from its first to its last
+    /// join. NaN with fewer than 3 join times.
     fn branch_run(&self, side: usize) -> BranchRun {
         let Some(tip) = self.branch[side] else {
             return BranchRun {
@@ -809,13 +811,18 @@ impl CrackFront {
                 speed: f64::NAN,
             };
         };
-        let mut along = Vec::new();
+        // Outwards along the path a cell joined no earlier than its predecessor; one sample a
+        // join time, the branch's length then.
+        let mut along: Vec<TipSample> = Vec::new();
         let mut c = tip;
         while self.side(c) == Some(side) {
-            along.push(TipSample {
-                t: self.joined_t[c],
-                tip: self.off[c],
-            });
+            match along.last_mut() {
+                Some(s) if s.t == self.joined_t[c] => {}
+                _ => along.push(TipSample {
+                    t: self.joined_t[c],
+                    tip: self.off[c],
+                }),
+            }
             c = self.prev[c] as usize;
         }
         along.reverse();
@@ -824,7 +831,7 @@ impl CrackFront {
             length: b.length,
             x: b.x,
             y: b.y,
-            speed: fit_speed(&along, 0.0, f64::INFINITY).unwrap_or(f64::NAN),
+            speed: front_speed(&along, 0.0, f64::INFINITY, 10.0 * self.h).unwrap_or(f64::NAN),
         }
     }
 
@@ -1301,11 +1308,23 @@ mod tests {
             g.add(4e-3 + s, y - s);
         }
         let (up, down) = (g.branch_run(0), g.branch_run(1));
+        let step = d * 2f64.sqrt();
+        assert!((up.speed - step / 1e-6).abs() < 1e-9 * up.speed, "{up:?}");
+        assert!(down.speed.is_nan() && (down.length - up.length).abs() < 1e-12);
+        // A piece that broke ahead joins at 20 us in one go: its 1.4 mm is a link-up, left out
+        // of the advance (as `v_front` leaves link-ups out), while the time still counts.
+        for k in 12..=20 {
+            let s = k as f64 * d;
+            g.add(4e-3 + s, y + s);
+        }
+        g.now = 20e-6;
+        g.add(4e-3 + 11.0 * d, y + 11.0 * d);
+        let up = g.branch_run(0);
+        assert!((up.length - 18.0 * step).abs() < 1e-12, "{up:?}");
         assert!(
-            (up.speed - d * 2f64.sqrt() / 1e-6).abs() < 1e-9 * up.speed,
+            (up.speed - 7.0 * step / 17e-6).abs() < 1e-9 * up.speed,
             "{up:?}"
         );
-        assert!(down.speed.is_nan() && (down.length - up.length).abs() < 1e-12);
         let none = CrackFront::new(lo, hi, d, y, 4e-3).branch_run(1);
         assert!(none.length == 0.0 && none.speed.is_nan() && none.x.is_nan());
     }

@@ -505,10 +505,11 @@ typedef struct {
   double v_path_front;
   // The crack's length along its path beyond the pre-crack tip at the end (m).
   double final_path;
-  // With every bond breakable: the length (m) of the longest branch above the crack plane
-  // at the end, along its path from where it left the band of +-2 d around the plane (a
-  // joined broken bond more than 2 d from the plane is on a branch); 0 without one, and with
-  // only the crack plane breakable.
+  // With every bond breakable: the length (m) of the longest branch on the main crack's
+  // left (above, for a crack running in +x) at the end, along its path beyond its junction
+  // with the main crack. The main crack is the path through the broken bonds to the one
+  // farthest along the crack (`final_path`); any other broken bond joined to the crack is on
+  // a branch. 0 without one, and with only the crack plane breakable.
   double branch_above;
   // That branch's speed along its own path (m/s): its advance without the link-ups (single
   // advances over 5 spacings, as in `v_front`) over the time from its first to its last
@@ -516,9 +517,12 @@ typedef struct {
   // they joined the crack. NaN without a branch, with fewer than 3 join times, and as
   // `v_sim`.
   double branch_above_speed;
-  // The same below the crack plane (m, m/s).
+  // The same on the main crack's right (below) (m, m/s).
   double branch_below;
   double branch_below_speed;
+  // x of each one's junction with the main crack (m); NaN without a branch.
+  double branch_above_from_x;
+  double branch_below_from_x;
 } dlsm_pmma_result;
 
 #ifdef __cplusplus

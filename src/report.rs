@@ -22,16 +22,19 @@ pub const PMMA_HEADER: &str =
 pub const PMMA_EXTRA_HEADER: &str = "law,delta_mm,w_eq17_N_per_m,w_lattice_N_per_m,w_ratio,g_lattice_N_per_m,static_iterations,\
 static_wall_s,dt_s,final_tip_mm,split_length_mm,onset_x_mm,onset_t_us,speed_before_m_s,spacing_mm,layers,law_variable,\
 fit_weight,fit_update,breakable,v_front_m_s,precrack,negative_dissipation_pct,damaged_shear,energy_created_pct,springs,c_rayleigh_m_s,rate_window_s,v_path_m_s,v_path_front_m_s,final_path_mm,\
-branch_above_mm,branch_above_v_m_s,branch_below_mm,branch_below_v_m_s";
+branch_above_mm,branch_above_v_m_s,branch_below_mm,branch_below_v_m_s,branch_above_from_x_mm,\
+branch_above_main_mm,branch_below_from_x_mm,branch_below_main_mm";
 
 /// The header of `tip_<law>_<delta>.csv`.
 pub const TIP_HEADER: &str = "t_us,tip_mm";
 
 /// The header of `branches_<law>_<delta>.csv` (runs with every bond breakable): the crack's
-/// tip and the tips of the longest branch above and below the crack plane, each with its
-/// length along its path (empty fields before that branch exists).
+/// tip and the tips of the longest branch on the main crack's left (above) and right (below),
+/// each with its length along its path beyond its junction and the junction's x (empty fields
+/// while that side has no branch).
 pub const BRANCHES_HEADER: &str =
-    "t_us,tip_mm,above_x_mm,above_y_mm,above_length_mm,below_x_mm,below_y_mm,below_length_mm";
+    "t_us,tip_mm,above_x_mm,above_y_mm,above_length_mm,above_from_x_mm,\
+below_x_mm,below_y_mm,below_length_mm,below_from_x_mm";
 
 /// Rayleigh speed of PMMA (plane stress) the paper quotes (m/s).
 pub const RAYLEIGH_SPEED: f64 = 906.0;
@@ -200,6 +203,10 @@ pub fn extra_row(run: &Run) -> String {
         fmt_num(r.branches[0].speed),
         fmt_num(r.branches[1].length * 1e3),
         fmt_num(r.branches[1].speed),
+        fmt_num(r.branches[0].from_x * 1e3),
+        fmt_num(r.branches[0].main_beyond * 1e3),
+        fmt_num(r.branches[1].from_x * 1e3),
+        fmt_num(r.branches[1].main_beyond * 1e3),
     ];
     cols.join(",")
 }
@@ -237,16 +244,17 @@ pub fn write_tip_csv(path: &Path, tip: &[TipSample]) -> Result<(), String> {
 }
 
 /// `branches_<law>_<delta>.csv`: the branch tips' history (t in us, lengths and positions in
-/// mm, y from the bottom edge).
+/// mm, y from the bottom edge), a row whenever cells joined the crack.
 pub fn write_branches_csv(path: &Path, samples: &[BranchSample]) -> Result<(), String> {
     let tip = |b: Option<BranchTip>| match b {
         Some(b) => format!(
-            "{},{},{}",
+            "{},{},{},{}",
             fmt_num(b.x * 1e3),
             fmt_num(b.y * 1e3),
-            fmt_num(b.length * 1e3)
+            fmt_num(b.length * 1e3),
+            fmt_num(b.from_x * 1e3)
         ),
-        None => ",,".into(),
+        None => ",,,".into(),
     };
     write_csv(
         path,

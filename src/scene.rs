@@ -216,8 +216,9 @@ pub struct TipSample {
     pub tip: f64,
 }
 
-/// The tips of the longest branches above and below the crack plane at time t
-/// (`PmmaResult::branch_tips`; `CrackFront`), with the crack's tip (largest x).
+/// The tips of the longest branches on the main crack's left (above, for a crack running in
+/// +x) and right (below) at time t (`PmmaResult::branch_tips`; `CrackFront`), with the crack's
+/// tip (largest x).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BranchSample {
     pub t: f64,
@@ -226,17 +227,20 @@ pub struct BranchSample {
     pub below: Option<BranchTip>,
 }
 
-/// The longest branch on one side of the crack plane at the end of a run.
+/// The longest branch on one side of the main crack at the end of a run (`CrackFront`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BranchRun {
-    /// Length (m) along its path from where it left the band of +-2 d around the plane; 0
-    /// without a branch.
+    /// Length (m) along its path beyond its junction with the main crack; 0 without a branch.
     pub length: f64,
     /// Its tip at the end (m); NaN without a branch.
     pub x: f64,
     pub y: f64,
+    /// x (m) of its junction; NaN without a branch.
+    pub from_x: f64,
+    /// The main crack's length (m) along its path beyond the junction; NaN without a branch.
+    pub main_beyond: f64,
     /// Its speed (m/s) along its own path: its advance without the link-ups over the time from
-    /// its first to its last join (`CrackFront::branch_run`); NaN with fewer than 3 join
+    /// its first to its last join (`CrackFront::branch_runs`); NaN with fewer than 3 join
     /// times, and in an unstable or runaway run.
     pub speed: f64,
 }
@@ -604,11 +608,16 @@ impl StaticCache {
 /// measured along its own path: `path` is the largest such distance. For a straight crack on
 /// the centre plane it is tip - crack length.
 ///
-/// Branches: a joined cell more than 2 d from the crack plane (the threshold of
-/// `analyse_branching`) is on a branch, above or below the plane. Its branch length is its
-/// distance along its shortest path since that path left the band of +-2 d around the plane
-/// (or left the pre-crack), and each side keeps the cell with the longest branch: the tip of
-/// the longest branch above the plane and of the longest below it.
+/// Branches: the shortest paths form a tree rooted at the pre-crack. The main crack is the
+/// path to the cell farthest along the crack (`path`); every other joined cell is on a branch
+/// that leaves the main crack (or the pre-crack) at the cell where its path meets it, the
+/// junction, and its length is its distance along its path beyond the junction. A branch is
+/// on the main crack's left (above, for a crack running in +x) or right (below), by the side
+/// its first cell takes from the main crack's direction at the junction (towards the main
+/// crack's cell 4 cells on; +x on the pre-crack behind the main crack's start). `branches`
+/// keeps the longest on each side. A band of damage beside the crack
+/// joins it every few cells, so its cells are short branches, and a single crack that leaves
+/// the crack plane is the main crack, not a branch.
 struct CrackFront {
     x0: f64,
     y0: f64,
@@ -622,37 +631,47 @@ struct CrackFront {
     dist: Vec<f64>,
     tip: f64,
     path: f64,
-    /// Row of the crack plane's cells.
-    iy_mid: usize,
     /// Each joined cell's predecessor on its shortest path (`NONE` on the pre-crack).
     prev: Vec<u32>,
-    /// Each joined cell's branch length (m): its distance along its path since the path left
-    /// the band around the crack plane (0 inside the band).
-    off: Vec<f64>,
-    /// The cell with the longest branch above the plane, and below it.
-    branch: [Option<usize>; 2],
+    /// The joined cells beyond the pre-crack, each after its predecessor.
+    joined: Vec<u32>,
     /// When each cell joined (s), and the time stamped on the cells joined from now on.
     joined_t: Vec<f64>,
     now: f64,
+    /// Scratch of `branches`: the main crack's cells (marked with the call's stamp), each
+    /// cell's junction and side.
+    stamp: u32,
+    main: Vec<u32>,
+    /// The main crack's next cell (valid where `main` holds the stamp).
+    ahead: Vec<u32>,
+    junction: Vec<u32>,
+    side: Vec<u8>,
 }
 
-/// The tip of a branch (`CrackFront::branch_tip`): where it is and how far it has run.
+/// The tip of a branch (`CrackFront::branches`): where it is and how far it has run.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BranchTip {
     /// Position (m) of the tip on the x-y plane.
     pub x: f64,
     pub y: f64,
-    /// Length (m) of the branch along its path, from where it left the band of +-2 d around
-    /// the crack plane.
+    /// Length (m) of the branch along its path beyond its junction with the main crack.
     pub length: f64,
+    /// The junction (m): where the branch leaves the main crack or the pre-crack.
+    pub from_x: f64,
+    pub from_y: f64,
+    /// The main crack's length (m) along its path beyond the junction.
+    pub main_beyond: f64,
 }
+
+/// The longest branch on each side of the main crack, as cells: (tip, junction).
+type BranchCells = [Option<(usize, usize)>; 2];
 
 impl CrackFront {
     /// Cells within this many cells (1.5 d) are joined.
     const REACH: i64 = 3;
-    /// Cells off the crack plane (2 d) within which a cell is not on a branch.
-    const BAND: usize = 4;
     const NONE: u32 = u32::MAX;
+    /// Cells of the main crack ahead of a junction that give its direction there.
+    const DIRECTION_CELLS: usize = 4;
 
     fn new(lo: [f64; 3], hi: [f64; 3], d: f64, y_mid: f64, crack: f64) -> Self {
         let h = 0.5 * d;
@@ -668,16 +687,18 @@ impl CrackFront {
             dist: vec![f64::INFINITY; nx * ny],
             tip: crack,
             path: 0.0,
-            iy_mid: 0,
             prev: vec![Self::NONE; nx * ny],
-            off: vec![0.0; nx * ny],
-            branch: [None; 2],
+            joined: Vec::new(),
             joined_t: vec![0.0; nx * ny],
             now: 0.0,
+            stamp: 0,
+            main: vec![0; nx * ny],
+            ahead: vec![Self::NONE; nx * ny],
+            junction: vec![Self::NONE; nx * ny],
+            side: vec![0; nx * ny],
         };
         // The pre-crack: the crack plane from the left edge to its tip.
         let iy = f.iy(y_mid);
-        f.iy_mid = iy;
         for ix in 0..nx {
             if lo[0] + ix as f64 * h <= crack {
                 f.cell[iy * nx + ix] = 2;
@@ -763,84 +784,163 @@ impl CrackFront {
             self.path = self.path.max(self.dist[c]);
             self.joined_t[c] = self.now;
         }
-        // Branch lengths, along each path from the band outwards: a cell's predecessor is
-        // nearer the pre-crack, so ordering by distance visits it first.
+        // Each after its predecessor: one nearer the pre-crack joined before, or now.
         let mut order = cluster.to_vec();
         order.sort_by(|&a, &b| self.dist[a].total_cmp(&self.dist[b]).then(a.cmp(&b)));
-        for c in order {
-            let Some(side) = self.side(c) else {
-                self.off[c] = 0.0;
-                continue;
-            };
-            let p = self.prev[c];
-            self.off[c] = if p == Self::NONE {
-                0.0
-            } else {
-                self.off[p as usize] + self.span(c, p as usize)
-            };
-            if self.branch[side].is_none_or(|b| self.off[c] > self.off[b]) {
-                self.branch[side] = Some(c);
+        self.joined.extend(order.iter().map(|&c| c as u32));
+    }
+
+    /// Position (m) of cell c.
+    fn at(&self, c: usize) -> (f64, f64) {
+        (
+            self.x0 + (c % self.nx) as f64 * self.h,
+            self.y0 + (c / self.nx) as f64 * self.h,
+        )
+    }
+
+    /// The longest branch on the main crack's left (0, above) and right (1, below): its tip
+    /// cell and junction (see the type's doc). O(joined cells).
+    fn branch_cells(&mut self) -> BranchCells {
+        // The main crack: the path to the cell farthest along the crack (the first of equals).
+        let mut far: Option<usize> = None;
+        for &c in &self.joined {
+            let c = c as usize;
+            if far.is_none_or(|f| self.dist[c] > self.dist[f]) {
+                far = Some(c);
             }
         }
-    }
-
-    /// Which side of the crack plane cell c is on, beyond the band: 0 above, 1 below.
-    fn side(&self, c: usize) -> Option<usize> {
-        let cy = c / self.nx;
-        if cy > self.iy_mid + Self::BAND {
-            Some(0)
-        } else if cy + Self::BAND < self.iy_mid {
-            Some(1)
-        } else {
-            None
-        }
-    }
-
-    /// The longest branch above (side 0) or below (side 1) the crack plane: its length, its
-    /// tip, and its speed along its own path. The speed is `front_speed` of the branch's own
-    /// history: its cells beyond the band, traced back from the tip, give its length at each
-    /// time a cell of it joined; its advance without the link-ups (single advances over 5 d,
-    /// where it joins damage that broke ahead of it) over the time from its first to its last
-    /// join. NaN with fewer than 3 join times.
-    fn branch_run(&self, side: usize) -> BranchRun {
-        let Some(tip) = self.branch[side] else {
-            return BranchRun {
-                length: 0.0,
-                x: f64::NAN,
-                y: f64::NAN,
-                speed: f64::NAN,
-            };
+        let Some(far) = far else {
+            return [None; 2];
         };
-        // Outwards along the path a cell joined no earlier than its predecessor; one sample a
-        // join time, the branch's length then.
-        let mut along: Vec<TipSample> = Vec::new();
-        let mut c = tip;
-        while self.side(c) == Some(side) {
-            match along.last_mut() {
-                Some(s) if s.t == self.joined_t[c] => {}
-                _ => along.push(TipSample {
-                    t: self.joined_t[c],
-                    tip: self.off[c],
-                }),
-            }
-            c = self.prev[c] as usize;
+        self.stamp = self.stamp.wrapping_add(1);
+        if self.stamp == 0 {
+            self.main.fill(0);
+            self.stamp = 1;
         }
-        along.reverse();
-        let b = self.branch_tip(side).expect("a branch has a tip");
-        BranchRun {
-            length: b.length,
-            x: b.x,
-            y: b.y,
-            speed: front_speed(&along, 0.0, f64::INFINITY, 10.0 * self.h).unwrap_or(f64::NAN),
+        // Marked from the tip back to the pre-crack cell it starts from (included).
+        let mut c = far;
+        self.ahead[c] = Self::NONE;
+        loop {
+            self.main[c] = self.stamp;
+            let p = self.prev[c];
+            if p == Self::NONE {
+                break;
+            }
+            self.ahead[p as usize] = c as u32;
+            c = p as usize;
+        }
+        let mut best: BranchCells = [None; 2];
+        for k in 0..self.joined.len() {
+            let c = self.joined[k] as usize;
+            if self.main[c] == self.stamp {
+                continue;
+            }
+            let p = self.prev[c] as usize;
+            // The junction is the predecessor where it is on the main crack or the pre-crack.
+            if self.main[p] == self.stamp || self.prev[p] == Self::NONE {
+                self.junction[c] = p as u32;
+                self.side[c] = self.side_from(p, c);
+            } else {
+                self.junction[c] = self.junction[p];
+                self.side[c] = self.side[p];
+            }
+            let j = self.junction[c] as usize;
+            let s = self.side[c] as usize;
+            let len = self.dist[c] - self.dist[j];
+            if best[s].is_none_or(|(b, bj)| len > self.dist[b] - self.dist[bj]) {
+                best[s] = Some((c, j));
+            }
+        }
+        best
+    }
+
+    /// The side (0 left, 1 right) cell c takes from the main crack at its junction j: the sign
+    /// of the cross product of the main crack's direction there (towards its cell
+    /// `DIRECTION_CELLS` on, or +x on the pre-crack behind its start) with c - j.
+    fn side_from(&self, j: usize, c: usize) -> u8 {
+        let mut b = j;
+        if self.main[j] == self.stamp {
+            for _ in 0..Self::DIRECTION_CELLS {
+                if self.ahead[b] == Self::NONE {
+                    break;
+                }
+                b = self.ahead[b] as usize;
+            }
+        }
+        let cell = |k: usize| ((k % self.nx) as f64, (k / self.nx) as f64);
+        let ((bx, by), (jx, jy), (cx, cy)) = (cell(b), cell(j), cell(c));
+        let (dx, dy) = if b == j {
+            (1.0, 0.0)
+        } else {
+            (bx - jx, by - jy)
+        };
+        if dx * (cy - jy) - dy * (cx - jx) > 0.0 {
+            0
+        } else {
+            1
         }
     }
 
-    /// The tip of the longest branch above (side 0) or below (side 1) the crack plane.
-    fn branch_tip(&self, side: usize) -> Option<BranchTip> {
-        self.branch[side].map(|c| BranchTip {
-            x: self.x0 + (c % self.nx) as f64 * self.h,
-            y: self.y0 + (c / self.nx) as f64 * self.h,
-            length: self.off[c],
+    /// The longest branch on each side of the main crack now, and its tip.
+    fn branches(&mut self) -> [Option<BranchTip>; 2] {
+        let far = self.path;
+        self.branch_cells().map(|b| {
+            b.map(|(c, j)| {
+                let ((x, y), (from_x, from_y)) = (self.at(c), self.at(j));
+                BranchTip {
+                    x,
+                    y,
+                    length: self.dist[c] - self.dist[j],
+                    from_x,
+                    from_y,
+                    main_beyond: far - self.dist[j],
+                }
+            })
+        })
+    }
+
+    /// The longest branch on each side at the end: `branches`, and each one's speed along its
+    /// own path, `front_speed` of its history: its cells beyond the junction, traced back from
+    /// its tip, give its length at each time a cell of it joined; its advance without the
+    /// link-ups (single advances over 5 d, where it joins damage that broke ahead of it) over
+    /// the time from its first to its last join. NaN with fewer than 3 join times.
+    fn branch_runs(&mut self) -> [BranchRun; 2] {
+        let cells = self.branch_cells();
+        let tips = self.branches();
+        std::array::from_fn(|s| {
+            let (Some((tip, j)), Some(b)) = (cells[s], tips[s]) else {
+                return BranchRun {
+                    length: 0.0,
+                    x: f64::NAN,
+                    y: f64::NAN,
+                    from_x: f64::NAN,
+                    main_beyond: f64::NAN,
+                    speed: f64::NAN,
+                };
+            };
+            // Outwards along the path a cell joined no earlier than its predecessor; one
+            // sample a join time, the branch's length then.
+            let mut along: Vec<TipSample> = Vec::new();
+            let mut c = tip;
+            while c != j {
+                match along.last_mut() {
+                    Some(s) if s.t == self.joined_t[c] => {}
+                    _ => along.push(TipSample {
+                        t: self.joined_t[c],
+                        tip: self.dist[c] - self.dist[j],
+                    }),
+                }
+                c = self.prev[c] as usize;
+            }
+            along.reverse();
+            BranchRun {
+                length: b.length,
+                x: b.x,
+                y: b.y,
+                from_x: b.from_x,
+                main_beyond: b.main_beyond,
+                speed: front_speed(&along, 0.0, f64::INFINITY, 10.0 * self.h).unwrap_or(f64::NAN),
+            }
         })
     }
 
@@ -953,6 +1053,7 @@ pub fn run_prepared(
     // The crack's length along its own path beyond the pre-crack (`CrackFront`).
     let mut paths = vec![TipSample { t: 0.0, tip: 0.0 }];
     let mut branch_tips: Vec<BranchSample> = Vec::new();
+    let mut joined_seen = 0;
     let mut cursor = 0;
     let mut status = "ok".to_string();
     let mut arrested = false;
@@ -997,19 +1098,16 @@ pub fn run_prepared(
         if front.path > paths[paths.len() - 1].tip {
             paths.push(TipSample { t, tip: front.path });
         }
-        if all {
-            let (above, below) = (front.branch_tip(0), front.branch_tip(1));
-            let last = branch_tips.last();
-            if last
-                .is_none_or(|l: &BranchSample| l.tip != tip || l.above != above || l.below != below)
-            {
-                branch_tips.push(BranchSample {
-                    t,
-                    tip,
-                    above,
-                    below,
-                });
-            }
+        // The branches change only when cells join (the sweep over the crack is O(its cells)).
+        if all && (branch_tips.is_empty() || front.joined.len() != joined_seen) {
+            joined_seen = front.joined.len();
+            let [above, below] = front.branches();
+            branch_tips.push(BranchSample {
+                t,
+                tip,
+                above,
+                below,
+            });
         }
         if blocks % audit_every == 0 {
             let e = m.energies();
@@ -1090,7 +1188,11 @@ pub fn run_prepared(
     // An unstable or runaway run is never averaged into a speed.
     let failed = status == "unstable" || status == "runaway";
     let speed = |v: f64| if failed { f64::NAN } else { v };
-    let branches = [front.branch_run(0), front.branch_run(1)].map(|b| BranchRun {
+    // With only the crack plane breakable the crack is a line: no branches.
+    if !all {
+        front.joined.clear();
+    }
+    let branches = front.branch_runs().map(|b| BranchRun {
         speed: speed(b.speed),
         ..b
     });
@@ -1244,88 +1346,112 @@ mod tests {
     }
 
     #[test]
-    fn crack_front_keeps_the_tip_of_the_longest_branch_on_each_side() {
+    fn crack_front_keeps_the_longest_branch_on_each_side_of_the_main_crack() {
         let d = 1e-4;
         let (lo, hi) = ([0.0; 3], [31.9e-3, 15.9e-3, 0.0]);
         let y = 8e-3;
+        let step = d * 2f64.sqrt();
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-9;
         let mut f = CrackFront::new(lo, hi, d, y, 4e-3);
-        // A straight crack on the plane, and steps off it up to 2 d: no branch.
+        assert_eq!(f.branches(), [None, None]);
+        // A straight crack on the plane with damage beside it, up to 2 d off: short branches
+        // (not near its end, where a cell 2 d off would be farther along the crack than its
+        // tip and the main crack would end there).
         for k in 1..=20 {
             let x = 4e-3 + k as f64 * d;
             f.add(x, y);
-            if k % 2 == 1 {
+            if k % 2 == 1 && k < 15 {
                 f.add(x, y - 1.5 * d);
                 f.add(x, y + 1.5 * d);
                 f.add(x, y + 2.0 * d);
             }
         }
-        assert!((f.tip - 6e-3).abs() < 1e-9);
-        assert_eq!((f.branch_tip(0), f.branch_tip(1)), (None, None));
-        // A branch at 45 degrees up from x = 5 mm: its cells k = 3.. are more than 2 d above
-        // the plane, so it is measured from k = 2, one diagonal step of d sqrt 2 a cell.
-        let n = 10;
-        for k in 1..=n {
+        // The longest: 2 d up from the crack cell before it, along the shortest path
+        // (h sqrt 13 + h, h = d / 2), and 1.5 d down (h sqrt 13).
+        let [side_up, side_down] = f.branches().map(Option::unwrap);
+        let hop = 0.5 * d * 13f64.sqrt();
+        assert!(close(side_up.length, hop + 0.5 * d), "{side_up:?}");
+        assert!(close(side_down.length, hop), "{side_down:?}");
+        // The crack turns 45 degrees up at x = 6 mm: still the main crack, not a branch.
+        for k in 1..=10 {
             let s = k as f64 * d;
-            f.add(5e-3 + s, y + s);
+            f.add(6e-3 + s, y + s);
         }
-        let up = f.branch_tip(0).unwrap();
-        let along = (n - 2) as f64 * d * 2f64.sqrt();
-        assert!(
-            (up.length - along).abs() < 1e-9,
-            "{} against {along}",
-            up.length
+        assert!(close(f.path, 2e-3 + 10.0 * step));
+        let [a, b] = f.branches().map(Option::unwrap);
+        assert_eq!((a.x, a.y, a.length), (side_up.x, side_up.y, side_up.length));
+        assert_eq!(
+            (b.x, b.y, b.length),
+            (side_down.x, side_down.y, side_down.length)
         );
-        assert!(
-            (up.x - 6e-3).abs() < 1e-9 && (up.y - (y + 1e-3)).abs() < 1e-9,
-            "{up:?}"
-        );
-        assert_eq!(f.branch_tip(1), None);
-        // A shorter branch up from farther along the crack, farther along the path, is not
-        // the longest; one down from x = 5.5 mm is the tip below.
-        for k in 1..=4 {
+        // A branch down from x = 5 mm: 10 diagonal cells, on the main crack's right.
+        for k in 1..=10 {
             let s = k as f64 * d;
-            f.add(5.8e-3 + s, y + s);
-            f.add(5.5e-3 + s, y - s);
+            f.add(5e-3 + s, y - s);
         }
-        assert_eq!(f.branch_tip(0), Some(up));
-        let down = f.branch_tip(1).unwrap();
+        let down = f.branches()[1].unwrap();
+        assert!(close(down.length, 10.0 * step), "{down:?}");
         assert!(
-            (down.length - 2.0 * d * 2f64.sqrt()).abs() < 1e-9,
+            close(down.from_x, 5e-3) && close(down.from_y, y),
             "{down:?}"
         );
-        assert!((down.x - 5.9e-3).abs() < 1e-9 && (down.y - (y - 0.4e-3)).abs() < 1e-9);
-        // The branch's speed along its own path: the first branch grew a cell (d sqrt 2) per
-        // microsecond, the ones added later at time 0 do not count in it.
-        let b = f.branch_run(0);
-        assert_eq!((b.length, b.x, b.y), (up.length, up.x, up.y));
-        assert!(b.speed.is_nan(), "all cells joined at t = 0: {b:?}");
-        let mut g = CrackFront::new(lo, hi, d, y, 4e-3);
-        for k in 1..=n {
+        assert!(close(down.x, 6e-3) && close(down.y, y - 1e-3), "{down:?}");
+        assert!(close(down.main_beyond, f.path - 1e-3), "{down:?}");
+        // A shorter one up from x = 5.5 mm is the longest on the left.
+        for k in 1..=4 {
             let s = k as f64 * d;
-            g.now = k as f64 * 1e-6;
-            g.add(4e-3 + s, y + s);
-            g.now = 0.0;
-            g.add(4e-3 + s, y - s);
+            f.add(5.5e-3 + s, y + s);
         }
-        let (up, down) = (g.branch_run(0), g.branch_run(1));
-        let step = d * 2f64.sqrt();
-        assert!((up.speed - step / 1e-6).abs() < 1e-9 * up.speed, "{up:?}");
-        assert!(down.speed.is_nan() && (down.length - up.length).abs() < 1e-12);
-        // A piece that broke ahead joins at 20 us in one go: its 1.4 mm is a link-up, left out
-        // of the advance (as `v_front` leaves link-ups out), while the time still counts.
-        for k in 12..=20 {
-            let s = k as f64 * d;
-            g.add(4e-3 + s, y + s);
-        }
-        g.now = 20e-6;
-        g.add(4e-3 + 11.0 * d, y + 11.0 * d);
-        let up = g.branch_run(0);
-        assert!((up.length - 18.0 * step).abs() < 1e-12, "{up:?}");
+        let up = f.branches()[0].unwrap();
         assert!(
-            (up.speed - 7.0 * step / 17e-6).abs() < 1e-9 * up.speed,
+            close(up.length, 4.0 * step) && close(up.from_x, 5.5e-3),
             "{up:?}"
         );
-        let none = CrackFront::new(lo, hi, d, y, 4e-3).branch_run(1);
-        assert!(none.length == 0.0 && none.speed.is_nan() && none.x.is_nan());
+        // The branch down grows past the main crack's length: it becomes the main crack, and
+        // the old one beyond x = 5 mm (straight on, then up) is now the branch on its left.
+        for k in 11..=30 {
+            let s = k as f64 * d;
+            f.add(5e-3 + s, y - s);
+        }
+        assert!(close(f.path, 1e-3 + 30.0 * step));
+        let [up, down] = f.branches().map(Option::unwrap);
+        assert!(
+            close(up.length, 1e-3 + 10.0 * step) && close(up.from_x, 5e-3),
+            "{up:?}"
+        );
+        assert!(close(up.x, 7e-3) && close(up.y, y + 1e-3), "{up:?}");
+        assert!(close(down.length, hop), "{down:?}");
+        // Speeds along a branch's own path: one diagonal cell a microsecond, then a piece that
+        // broke ahead joins at 20 us in one go: a link-up, left out of the advance (as
+        // `v_front` leaves link-ups out), while its time still counts.
+        let mut g = CrackFront::new(lo, hi, d, y, 4e-3);
+        for k in 1..=40 {
+            g.add(4e-3 + k as f64 * d, y);
+        }
+        for k in 1..=10 {
+            let s = k as f64 * d;
+            g.now = k as f64 * 1e-6;
+            g.add(5e-3 + s, y + s);
+        }
+        let [up, down] = g.branch_runs();
+        assert!(
+            close(up.length, 10.0 * step) && close(up.from_x, 5e-3),
+            "{up:?}"
+        );
+        assert!((up.speed - step / 1e-6).abs() < 1e-9 * up.speed, "{up:?}");
+        assert!(close(up.main_beyond, 3e-3));
+        assert!(down.length == 0.0 && down.speed.is_nan() && down.x.is_nan());
+        for k in 12..=20 {
+            let s = k as f64 * d;
+            g.add(5e-3 + s, y + s);
+        }
+        g.now = 20e-6;
+        g.add(5e-3 + 11.0 * d, y + 11.0 * d);
+        let up = g.branch_runs()[0];
+        assert!(close(up.length, 20.0 * step), "{up:?}");
+        assert!(
+            (up.speed - 9.0 * step / 19e-6).abs() < 1e-9 * up.speed,
+            "{up:?}"
+        );
     }
 }

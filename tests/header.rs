@@ -261,7 +261,9 @@ fn rust_layouts() -> Vec<Layout> {
             branch_above,
             branch_above_speed,
             branch_below,
-            branch_below_speed
+            branch_below_speed,
+            branch_above_from_x,
+            branch_below_from_x
         }),
     ]
 }

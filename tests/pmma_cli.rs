@@ -280,7 +280,9 @@ fn pmma_rate_window_is_recorded_and_used() {
         assert!(
             eh.ends_with(
                 ",c_rayleigh_m_s,rate_window_s,v_path_m_s,v_path_front_m_s,final_path_mm,\
-                 branch_above_mm,branch_above_v_m_s,branch_below_mm,branch_below_v_m_s"
+                 branch_above_mm,branch_above_v_m_s,branch_below_mm,branch_below_v_m_s,\
+                 branch_above_from_x_mm,branch_above_main_mm,branch_below_from_x_mm,\
+                 branch_below_main_mm"
             ),
             "{eh}"
         );
@@ -382,7 +384,8 @@ fn pmma_jobs_give_the_same_rows_in_table_order() {
             let (bh, br) = csv(&path);
             assert_eq!(
                 bh,
-                "t_us,tip_mm,above_x_mm,above_y_mm,above_length_mm,below_x_mm,below_y_mm,below_length_mm"
+                "t_us,tip_mm,above_x_mm,above_y_mm,above_length_mm,above_from_x_mm,below_x_mm,\
+                 below_y_mm,below_length_mm,below_from_x_mm"
             );
             let last = br.last().unwrap_or_else(|| panic!("{stem}: no samples"));
             for side in ["above", "below"] {

@@ -110,7 +110,7 @@ for quick checks only (the paper's plate is 32 x 16 mm with a 4 mm crack):
 
 outputs in DIR: pmma.csv, pmma_extra.csv, tip_<law>_<delta>.csv, v_vs_W.png, tip_<law>.png,
 for a run with every bond breakable branches_<law>_<delta>.csv (the tips of the longest branch
-above and below the crack plane, with their lengths along their paths), and for an RD-F run at
+on each side of the main crack, with their lengths along their paths), and for an RD-F run at
 Delta = 0.16 mm eps_yy_5us.png and eps_yy_25us.png (Fig. 9).
 ";
 
@@ -706,6 +706,8 @@ mod pmma {
                 length: f64::NAN,
                 x: f64::NAN,
                 y: f64::NAN,
+                from_x: f64::NAN,
+                main_beyond: f64::NAN,
                 speed: f64::NAN,
             }; 2],
             status: "error".into(),

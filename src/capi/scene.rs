@@ -207,10 +207,11 @@ pub struct dlsm_pmma_result {
     /// The crack's length along its path beyond the pre-crack tip at the end (m).
     pub final_path: f64,
     // ---- version 5 ----
-    /// With every bond breakable: the length (m) of the longest branch above the crack plane
-    /// at the end, along its path from where it left the band of +-2 d around the plane (a
-    /// joined broken bond more than 2 d from the plane is on a branch); 0 without one, and with
-    /// only the crack plane breakable.
+    /// With every bond breakable: the length (m) of the longest branch on the main crack's
+    /// left (above, for a crack running in +x) at the end, along its path beyond its junction
+    /// with the main crack. The main crack is the path through the broken bonds to the one
+    /// farthest along the crack (`final_path`); any other broken bond joined to the crack is on
+    /// a branch. 0 without one, and with only the crack plane breakable.
     pub branch_above: f64,
     /// That branch's speed along its own path (m/s): its advance without the link-ups (single
     /// advances over 5 spacings, as in `v_front`) over the time from its first to its last
@@ -218,9 +219,12 @@ pub struct dlsm_pmma_result {
     /// they joined the crack. NaN without a branch, with fewer than 3 join times, and as
     /// `v_sim`.
     pub branch_above_speed: f64,
-    /// The same below the crack plane (m, m/s).
+    /// The same on the main crack's right (below) (m, m/s).
     pub branch_below: f64,
     pub branch_below_speed: f64,
+    /// x of each one's junction with the main crack (m); NaN without a branch.
+    pub branch_above_from_x: f64,
+    pub branch_below_from_x: f64,
 }
 
 /// Size in bytes of version 1 of `dlsm_pmma_result` (the fields up to `status`), which
@@ -307,6 +311,8 @@ fn result_of(r: &PmmaResult, struct_size: usize) -> dlsm_pmma_result {
         branch_above_speed: r.branches[0].speed,
         branch_below: r.branches[1].length,
         branch_below_speed: r.branches[1].speed,
+        branch_above_from_x: r.branches[0].from_x,
+        branch_below_from_x: r.branches[1].from_x,
     }
 }
 

@@ -611,13 +611,15 @@ impl StaticCache {
 /// Branches: the shortest paths form a tree rooted at the pre-crack. The main crack is the
 /// path to the cell farthest along the crack (`path`); every other joined cell is on a branch
 /// that leaves the main crack (or the pre-crack) at the cell where its path meets it, the
-/// junction, and its length is its distance along its path beyond the junction. A branch is
+/// junction, and its length is its distance along its path beyond the junction. Joined cells
+/// within 1.5 d of the main crack's cells are on the main crack (its width: bonds beside its
+/// line break too), so a branch's junction is the last cell of its path on that width. A branch is
 /// on the main crack's left (above, for a crack running in +x) or right (below), by the side
 /// its first cell takes from the main crack's direction at the junction (towards the main
 /// crack's cell 4 cells on; +x on the pre-crack behind the main crack's start). `branches`
-/// keeps the longest on each side. A band of damage beside the crack
-/// joins it every few cells, so its cells are short branches, and a single crack that leaves
-/// the crack plane is the main crack, not a branch.
+/// keeps the longest on each side. Damage beside the crack is on its width or makes short
+/// branches, and a single crack that leaves the crack plane is the main crack, not a branch.
+/// The side is taken at the main cell the junction lies beside.
 struct CrackFront {
     x0: f64,
     y0: f64,
@@ -644,6 +646,9 @@ struct CrackFront {
     main: Vec<u32>,
     /// The main crack's next cell (valid where `main` holds the stamp).
     ahead: Vec<u32>,
+    /// Cells on the main crack's width (marked with the stamp), and the main cell each is on.
+    near: Vec<u32>,
+    anchor: Vec<u32>,
     junction: Vec<u32>,
     side: Vec<u8>,
 }
@@ -694,6 +699,8 @@ impl CrackFront {
             stamp: 0,
             main: vec![0; nx * ny],
             ahead: vec![Self::NONE; nx * ny],
+            near: vec![0; nx * ny],
+            anchor: vec![Self::NONE; nx * ny],
             junction: vec![Self::NONE; nx * ny],
             side: vec![0; nx * ny],
         };
@@ -815,13 +822,16 @@ impl CrackFront {
         self.stamp = self.stamp.wrapping_add(1);
         if self.stamp == 0 {
             self.main.fill(0);
+            self.near.fill(0);
             self.stamp = 1;
         }
         // Marked from the tip back to the pre-crack cell it starts from (included).
         let mut c = far;
         self.ahead[c] = Self::NONE;
+        let mut main_cells = Vec::new();
         loop {
             self.main[c] = self.stamp;
+            main_cells.push(c);
             let p = self.prev[c];
             if p == Self::NONE {
                 break;
@@ -829,15 +839,33 @@ impl CrackFront {
             self.ahead[p as usize] = c as u32;
             c = p as usize;
         }
+        // The main crack's width: joined cells within reach (1.5 d) of it are on it (a crack
+        // through a lattice breaks bonds whose midpoints lie beside its line), each anchored
+        // to the first main cell that reaches it.
+        for &m in &main_cells {
+            let (mx, my) = (m % self.nx, m / self.nx);
+            for j in self.around(mx, my).collect::<Vec<_>>() {
+                if self.cell[j] == 2 && self.near[j] != self.stamp {
+                    self.near[j] = self.stamp;
+                    self.anchor[j] = m as u32;
+                }
+            }
+        }
+        for &m in &main_cells {
+            self.anchor[m] = m as u32;
+        }
         let mut best: BranchCells = [None; 2];
         for k in 0..self.joined.len() {
             let c = self.joined[k] as usize;
-            if self.main[c] == self.stamp {
+            if self.near[c] == self.stamp {
                 continue;
             }
             let p = self.prev[c] as usize;
             // The junction is the predecessor where it is on the main crack or the pre-crack.
-            if self.main[p] == self.stamp || self.prev[p] == Self::NONE {
+            if self.near[p] == self.stamp {
+                self.junction[c] = p as u32;
+                self.side[c] = self.side_from(self.anchor[p] as usize, c);
+            } else if self.prev[p] == Self::NONE {
                 self.junction[c] = p as u32;
                 self.side[c] = self.side_from(p, c);
             } else {
@@ -1354,9 +1382,9 @@ mod tests {
         let close = |a: f64, b: f64| (a - b).abs() < 1e-9;
         let mut f = CrackFront::new(lo, hi, d, y, 4e-3);
         assert_eq!(f.branches(), [None, None]);
-        // A straight crack on the plane with damage beside it, up to 2 d off: short branches
-        // (not near its end, where a cell 2 d off would be farther along the crack than its
-        // tip and the main crack would end there).
+        // A straight crack on the plane with damage beside it (not near its end, where a cell
+        // off the line would be farther along than the tip and the main crack would end
+        // there): 1.5 d off is on the crack's width, 2 d off a branch of d / 2 from it.
         for k in 1..=20 {
             let x = 4e-3 + k as f64 * d;
             f.add(x, y);
@@ -1366,37 +1394,35 @@ mod tests {
                 f.add(x, y + 2.0 * d);
             }
         }
-        // The longest: 2 d up from the crack cell before it, along the shortest path
-        // (h sqrt 13 + h, h = d / 2), and 1.5 d down (h sqrt 13).
-        let [side_up, side_down] = f.branches().map(Option::unwrap);
-        let hop = 0.5 * d * 13f64.sqrt();
-        assert!(close(side_up.length, hop + 0.5 * d), "{side_up:?}");
-        assert!(close(side_down.length, hop), "{side_down:?}");
+        let [side_up, side_down] = f.branches();
+        let side_up = side_up.unwrap();
+        assert!(close(side_up.length, 0.5 * d), "{side_up:?}");
+        assert!(close(side_up.y - side_up.from_y, 0.5 * d), "{side_up:?}");
+        assert_eq!(side_down, None);
         // The crack turns 45 degrees up at x = 6 mm: still the main crack, not a branch.
         for k in 1..=10 {
             let s = k as f64 * d;
             f.add(6e-3 + s, y + s);
         }
         assert!(close(f.path, 2e-3 + 10.0 * step));
-        let [a, b] = f.branches().map(Option::unwrap);
+        let [a, b] = f.branches();
+        let a = a.unwrap();
         assert_eq!((a.x, a.y, a.length), (side_up.x, side_up.y, side_up.length));
-        assert_eq!(
-            (b.x, b.y, b.length),
-            (side_down.x, side_down.y, side_down.length)
-        );
-        // A branch down from x = 5 mm: 10 diagonal cells, on the main crack's right.
+        assert_eq!(b, None);
+        // A branch down from x = 5 mm, 10 diagonal cells on the main crack's right: the
+        // first is on the crack's width, so it runs 9 cells from there.
         for k in 1..=10 {
             let s = k as f64 * d;
             f.add(5e-3 + s, y - s);
         }
         let down = f.branches()[1].unwrap();
-        assert!(close(down.length, 10.0 * step), "{down:?}");
+        assert!(close(down.length, 9.0 * step), "{down:?}");
         assert!(
-            close(down.from_x, 5e-3) && close(down.from_y, y),
+            close(down.from_x, 5.1e-3) && close(down.from_y, y - d),
             "{down:?}"
         );
         assert!(close(down.x, 6e-3) && close(down.y, y - 1e-3), "{down:?}");
-        assert!(close(down.main_beyond, f.path - 1e-3), "{down:?}");
+        assert!(close(down.main_beyond, f.path - 1e-3 - step), "{down:?}");
         // A shorter one up from x = 5.5 mm is the longest on the left.
         for k in 1..=4 {
             let s = k as f64 * d;
@@ -1404,23 +1430,21 @@ mod tests {
         }
         let up = f.branches()[0].unwrap();
         assert!(
-            close(up.length, 4.0 * step) && close(up.from_x, 5.5e-3),
+            close(up.length, 3.0 * step) && close(up.from_x, 5.6e-3),
             "{up:?}"
         );
         // The branch down grows past the main crack's length: it becomes the main crack, and
-        // the old one beyond x = 5 mm (straight on, then up) is now the branch on its left.
+        // the old one beyond x = 5.2 mm (straight on, then up) is now the branch on its left.
         for k in 11..=30 {
             let s = k as f64 * d;
             f.add(5e-3 + s, y - s);
         }
         assert!(close(f.path, 1e-3 + 30.0 * step));
-        let [up, down] = f.branches().map(Option::unwrap);
-        assert!(
-            close(up.length, 1e-3 + 10.0 * step) && close(up.from_x, 5e-3),
-            "{up:?}"
-        );
-        assert!(close(up.x, 7e-3) && close(up.y, y + 1e-3), "{up:?}");
-        assert!(close(down.length, hop), "{down:?}");
+        let [up, down] = f.branches();
+        let up = up.unwrap();
+        assert!(close(up.length, 0.8e-3 + 10.0 * step), "{up:?}");
+        assert!(close(up.from_x, 5.2e-3) && close(up.x, 7e-3) && close(up.y, y + 1e-3));
+        assert!(down.is_none_or(|b| b.length < 2.0 * d), "{down:?}");
         // Speeds along a branch's own path: one diagonal cell a microsecond, then a piece that
         // broke ahead joins at 20 us in one go: a link-up, left out of the advance (as
         // `v_front` leaves link-ups out), while its time still counts.
@@ -1435,11 +1459,11 @@ mod tests {
         }
         let [up, down] = g.branch_runs();
         assert!(
-            close(up.length, 10.0 * step) && close(up.from_x, 5e-3),
+            close(up.length, 9.0 * step) && close(up.from_x, 5.1e-3),
             "{up:?}"
         );
         assert!((up.speed - step / 1e-6).abs() < 1e-9 * up.speed, "{up:?}");
-        assert!(close(up.main_beyond, 3e-3));
+        assert!(close(up.main_beyond, 3e-3 - step));
         assert!(down.length == 0.0 && down.speed.is_nan() && down.x.is_nan());
         for k in 12..=20 {
             let s = k as f64 * d;
@@ -1448,9 +1472,9 @@ mod tests {
         g.now = 20e-6;
         g.add(5e-3 + 11.0 * d, y + 11.0 * d);
         let up = g.branch_runs()[0];
-        assert!(close(up.length, 20.0 * step), "{up:?}");
+        assert!(close(up.length, 19.0 * step), "{up:?}");
         assert!(
-            (up.speed - 9.0 * step / 19e-6).abs() < 1e-9 * up.speed,
+            (up.speed - 8.0 * step / 18e-6).abs() < 1e-9 * up.speed,
             "{up:?}"
         );
     }

@@ -288,11 +288,11 @@ pub struct PmmaResult {
     pub arrested: bool,
     pub branched: bool,
     pub branching: Branching,
-    /// With every bond breakable: the tips of the longest branch above and below the crack
-    /// plane (`CrackFront`), sampled whenever one of them or the crack's tip moved; empty with
-    /// only the crack plane breakable.
+    /// With every bond breakable: the tips of the longest branch on each side of the main
+    /// crack (`CrackFront`), sampled whenever bonds joined the crack; empty with only the
+    /// crack plane breakable.
     pub branch_tips: Vec<BranchSample>,
-    /// The longest branch above the crack plane, and below it, at the end.
+    /// The longest branch on the main crack's left (above) and right (below) at the end.
     pub branches: [BranchRun; 2],
     /// `ok`, `unstable`, `runaway`, `timeout` or `short` (the tip never crossed the window).
     pub status: String,

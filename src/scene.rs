@@ -245,6 +245,18 @@ pub struct BranchRun {
     pub speed: f64,
 }
 
+impl BranchRun {
+    /// No branch on that side.
+    pub const NONE: BranchRun = BranchRun {
+        length: 0.0,
+        x: f64::NAN,
+        y: f64::NAN,
+        from_x: f64::NAN,
+        main_beyond: f64::NAN,
+        speed: f64::NAN,
+    };
+}
+
 /// Branching found in a run with every bond breakable.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Branching {
@@ -909,22 +921,23 @@ impl CrackFront {
         }
     }
 
+    /// The branch from junction j to tip c.
+    fn tip_of(&self, c: usize, j: usize) -> BranchTip {
+        let ((x, y), (from_x, from_y)) = (self.at(c), self.at(j));
+        BranchTip {
+            x,
+            y,
+            length: self.dist[c] - self.dist[j],
+            from_x,
+            from_y,
+            main_beyond: self.path - self.dist[j],
+        }
+    }
+
     /// The longest branch on each side of the main crack now, and its tip.
     fn branches(&mut self) -> [Option<BranchTip>; 2] {
-        let far = self.path;
-        self.branch_cells().map(|b| {
-            b.map(|(c, j)| {
-                let ((x, y), (from_x, from_y)) = (self.at(c), self.at(j));
-                BranchTip {
-                    x,
-                    y,
-                    length: self.dist[c] - self.dist[j],
-                    from_x,
-                    from_y,
-                    main_beyond: far - self.dist[j],
-                }
-            })
-        })
+        self.branch_cells()
+            .map(|b| b.map(|(c, j)| self.tip_of(c, j)))
     }
 
     /// The longest branch on each side at the end: `branches`, and each one's speed along its
@@ -933,19 +946,11 @@ impl CrackFront {
     /// link-ups (single advances over 5 d, where it joins damage that broke ahead of it) over
     /// the time from its first to its last join. NaN with fewer than 3 join times.
     fn branch_runs(&mut self) -> [BranchRun; 2] {
-        let cells = self.branch_cells();
-        let tips = self.branches();
-        std::array::from_fn(|s| {
-            let (Some((tip, j)), Some(b)) = (cells[s], tips[s]) else {
-                return BranchRun {
-                    length: 0.0,
-                    x: f64::NAN,
-                    y: f64::NAN,
-                    from_x: f64::NAN,
-                    main_beyond: f64::NAN,
-                    speed: f64::NAN,
-                };
+        self.branch_cells().map(|cells| {
+            let Some((tip, j)) = cells else {
+                return BranchRun::NONE;
             };
+            let b = self.tip_of(tip, j);
             // Outwards along the path a cell joined no earlier than its predecessor; one
             // sample a join time, the branch's length then.
             let mut along: Vec<TipSample> = Vec::new();
@@ -1217,13 +1222,14 @@ pub fn run_prepared(
     let failed = status == "unstable" || status == "runaway";
     let speed = |v: f64| if failed { f64::NAN } else { v };
     // With only the crack plane breakable the crack is a line: no branches.
-    if !all {
-        front.joined.clear();
-    }
-    let branches = front.branch_runs().map(|b| BranchRun {
-        speed: speed(b.speed),
-        ..b
-    });
+    let branches = if all {
+        front.branch_runs().map(|b| BranchRun {
+            speed: speed(b.speed),
+            ..b
+        })
+    } else {
+        [BranchRun::NONE; 2]
+    };
     Ok(PmmaResult {
         particles: m.num_particles(),
         bonds: m.num_bonds(),

@@ -704,11 +704,7 @@ mod pmma {
             branch_tips: Vec::new(),
             branches: [scene::BranchRun {
                 length: f64::NAN,
-                x: f64::NAN,
-                y: f64::NAN,
-                from_x: f64::NAN,
-                main_beyond: f64::NAN,
-                speed: f64::NAN,
+                ..scene::BranchRun::NONE
             }; 2],
             status: "error".into(),
             energy_error_pct: f64::NAN,

@@ -41,7 +41,7 @@ mod field;
 mod generic;
 mod lane;
 mod stride;
-use field::{Aos, AosOut, Field, Out, Soa, SoaOut};
+use field::{Aos, AosOut, Comps, Field, Out, Soa, SoaOut};
 pub(crate) use generic::Bonds;
 use generic::{generic_force, generic_stress};
 use lane::{F4, LANES};
@@ -67,14 +67,14 @@ pub(crate) struct Kernel {
     /// Spacing d (m) of the box lattice.
     d: f64,
     /// M_p = T_p B_p^-1, row-major, component-major (one array per entry).
-    m: [Vec<f64>; 9],
+    m: Comps<9>,
     /// Component-major copies of u and eps (the lane groups load four particles at once).
-    u_soa: [Vec<f64>; 3],
-    e_soa: [Vec<f64>; 6],
+    u_soa: Comps<3>,
+    e_soa: Comps<6>,
     /// Plain particles: the sum over their bonds of (du . c) c / |c|^2 (the normal force over
     /// k_n), component-major, from the strain pass, which loads the same neighbours' u; the
     /// force pass then reads only M of the neighbours.
-    gn: [Vec<f64>; 3],
+    gn: Comps<3>,
     /// Particle-major copies of eps and M, kept when many scattered readers (the law pass over
     /// every bond, many generic particles) would otherwise touch one cache line per component.
     e_aos: Vec<Sym3>,
@@ -136,6 +136,11 @@ impl Kernel {
             dirty: true,
             lanes: true,
             avx2: avx2(),
+            // Each field's components at their own cache lines in 4 KiB (`Comps`).
+            u_soa: Comps::new(0),
+            e_soa: Comps::new(8),
+            gn: Comps::new(24),
+            m: Comps::new(32),
             ..Kernel::default()
         }
     }
@@ -143,15 +148,10 @@ impl Kernel {
     /// Rebuild the flags and the law list.
     pub fn rebuild(&mut self, lat: &Lattice, c: &Classify) {
         let n = lat.num_particles();
-        for a in self
-            .m
-            .iter_mut()
-            .chain(self.u_soa.iter_mut())
-            .chain(self.e_soa.iter_mut())
-            .chain(self.gn.iter_mut())
-        {
-            a.resize(n, 0.0);
-        }
+        self.m.resize(n);
+        self.u_soa.resize(n);
+        self.e_soa.resize(n);
+        self.gn.resize(n);
         self.flags.resize(n, 0);
         let dims = lat.dims;
         if let Some([nx, ny, _]) = dims {
@@ -270,14 +270,10 @@ impl Kernel {
     }
 
     pub fn bytes(&self) -> usize {
-        let soa: usize = self
-            .m
-            .iter()
-            .chain(self.u_soa.iter())
-            .chain(self.e_soa.iter())
-            .chain(self.gn.iter())
-            .map(|a| a.capacity() * 8)
-            .sum::<usize>()
+        let soa = self.m.bytes()
+            + self.u_soa.bytes()
+            + self.e_soa.bytes()
+            + self.gn.bytes()
             + self.e_aos.capacity() * 48
             + self.m_aos.capacity() * 72;
         self.flags.capacity() * 4 + soa + self.law_bonds.capacity() * 4
@@ -669,7 +665,7 @@ pub(crate) fn stress(k: &mut Kernel, lat: &Lattice, bonds: &Bonds, ks: f64, inv:
     let m_out = SoaOut::of(m);
     let aos = *aos;
     assert!(!aos || (e_aos.len() == n && m_aos.len() == n));
-    assert!(m_out.1 == n && inv.len() == n && e_soa.iter().all(|e| e.len() == n));
+    assert!(m_out.1 == n && inv.len() == n && e_soa.len() == n);
     let x = StressIn {
         flags,
         stride,
@@ -764,16 +760,11 @@ pub(crate) fn force_chunk(
 ) {
     let n = k.flags.len();
     assert!(first + len <= n && len <= CHUNK && u.len() == n);
-    assert!(k
-        .u_soa
-        .iter()
-        .chain(k.m.iter())
-        .chain(k.gn.iter())
-        .all(|a| a.len() == n));
+    assert!(k.u_soa.len() == n && k.m.len() == n && k.gn.len() == n);
     assert!(!k.aos || k.m_aos.len() == n);
     if let Some(p) = (first < n).then_some(first) {
         // The normal sums read here are the strain pass's, of this u.
-        assert!((0..3).all(|a| k.u_soa[a][p].to_bits() == u[p][a].to_bits()));
+        assert!((0..3).all(|a| k.u_soa.comp(a)[p].to_bits() == u[p][a].to_bits()));
     }
     let x = ForceIn {
         k,

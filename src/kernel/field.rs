@@ -4,6 +4,97 @@
 
 use super::lane::{F4, LANES};
 
+// ---- component-major storage ------------------------------------------------------------------
+
+/// Bytes in which the L1 cache repeats its sets (64 sets of 64-byte lines).
+const SET_SPAN: usize = 4096;
+/// Spare entries per component, to place its start anywhere in a `SET_SPAN`.
+const SLACK: usize = SET_SPAN / 8;
+
+/// N per-particle components, component-major, in one buffer, the start of component c
+/// placed `line0 + 2 c` cache lines into a 4 KiB span. The stride kernels read each
+/// component at up to nine rows of neighbours at once; when every array starts at the same
+/// offset in 4 KiB, and the layer stride of the lattice is a multiple of 4 KiB (320 x 160
+/// particles a layer: 100 pages), those rows of every component fall in the same L1 sets,
+/// more lines than the cache has ways: 320 x 160 x 10 ran 35.7 ms a step, 321 x 160 x 10
+/// (513,600 particles) 29.7 ms. Skewed starts spread them over the sets. Only addresses
+/// move: the values, and so every result, are the same.
+pub(super) struct Comps<const N: usize> {
+    buf: Vec<f64>,
+    start: [usize; N],
+    n: usize,
+    /// The first component's cache line in the 4 KiB span (distinct per field).
+    line0: usize,
+}
+
+impl<const N: usize> Comps<N> {
+    pub(super) const fn new(line0: usize) -> Self {
+        Comps {
+            buf: Vec::new(),
+            start: [0; N],
+            n: 0,
+            line0,
+        }
+    }
+
+    /// n entries per component (zero where new).
+    pub(super) fn resize(&mut self, n: usize) {
+        if n == self.n && !self.buf.is_empty() {
+            return;
+        }
+        let old: Vec<Vec<f64>> = (0..N).map(|c| self.comp(c).to_vec()).collect();
+        self.buf = vec![0.0; N * (n + SLACK)];
+        let addr = self.buf.as_ptr() as usize;
+        for c in 0..N {
+            let region = c * (n + SLACK);
+            let want = ((self.line0 + 2 * c) * 64) % SET_SPAN;
+            let at = (addr + 8 * region) % SET_SPAN;
+            // Vec<f64> is 8-byte aligned, so the gap is whole entries, fewer than SLACK.
+            self.start[c] = region + ((want + SET_SPAN - at) % SET_SPAN) / 8;
+            let keep = old[c].len().min(n);
+            self.buf[self.start[c]..self.start[c] + keep].copy_from_slice(&old[c][..keep]);
+        }
+        self.n = n;
+    }
+
+    /// Entries per component.
+    pub(super) fn len(&self) -> usize {
+        self.n
+    }
+
+    /// Component c.
+    pub(super) fn comp(&self, c: usize) -> &[f64] {
+        if self.buf.is_empty() {
+            return &[];
+        }
+        &self.buf[self.start[c]..self.start[c] + self.n]
+    }
+
+    /// Bytes held.
+    pub(super) fn bytes(&self) -> usize {
+        self.buf.capacity() * 8
+    }
+}
+
+impl<const N: usize> Default for Comps<N> {
+    fn default() -> Self {
+        Comps::new(0)
+    }
+}
+
+impl<const N: usize> Clone for Comps<N> {
+    /// A copy with its own skewed starts (a moved buffer would lose them).
+    fn clone(&self) -> Self {
+        let mut c = Comps::new(self.line0);
+        c.resize(self.n);
+        for k in 0..N {
+            let s = c.start[k];
+            c.buf[s..s + c.n].copy_from_slice(self.comp(k));
+        }
+        c
+    }
+}
+
 // ---- where the stride kernels read from ------------------------------------------------------
 
 /// A per-particle field the stride kernels read, as `T` (one particle or a lane group).
@@ -46,8 +137,8 @@ impl<const N: usize> Src<F4, N> for Soa<'_, N> {
 }
 
 impl<'a, const N: usize> Soa<'a, N> {
-    pub(super) fn of(v: &'a [Vec<f64>; N]) -> Self {
-        Soa(std::array::from_fn(|c| &v[c][..]))
+    pub(super) fn of(v: &'a Comps<N>) -> Self {
+        Soa(std::array::from_fn(|c| v.comp(c)))
     }
     /// The field at particle q, checked.
     #[inline(always)]
@@ -111,10 +202,11 @@ unsafe impl<const N: usize> Send for SoaOut<N> {}
 unsafe impl<const N: usize> Sync for SoaOut<N> {}
 
 impl<const N: usize> SoaOut<N> {
-    pub(super) fn of(v: &mut [Vec<f64>; N]) -> Self {
-        let len = v[0].len();
-        assert!(v.iter().all(|x| x.len() == len));
-        SoaOut(std::array::from_fn(|c| v[c].as_mut_ptr()), len)
+    pub(super) fn of(v: &mut Comps<N>) -> Self {
+        let (n, start) = (v.n, v.start);
+        let base = v.buf.as_mut_ptr();
+        // SAFETY: each component's n entries lie inside the buffer (`Comps::resize`).
+        SoaOut(std::array::from_fn(|c| unsafe { base.add(start[c]) }), n)
     }
     /// SAFETY: q < len, and no other thread writes particle q.
     #[inline(always)]
@@ -160,5 +252,35 @@ impl<const N: usize> Out<N> {
         if AOS {
             self.aos.put4(q, x);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn comps_start_each_component_on_its_own_cache_line_and_keep_values() {
+        let mut f: Comps<9> = Comps::new(32);
+        f.resize(51_200);
+        let lines: Vec<usize> = (0..9)
+            .map(|c| (f.comp(c).as_ptr() as usize % SET_SPAN) / 64)
+            .collect();
+        assert_eq!(lines, [32, 34, 36, 38, 40, 42, 44, 46, 48]);
+        assert!((0..9).all(|c| f.comp(c).as_ptr() as usize % 64 == 0));
+        let out = SoaOut::of(&mut f);
+        for c in 0..9 {
+            // SAFETY: in bounds, one thread.
+            unsafe { *out.0[c].add(51_199) = c as f64 + 0.5 };
+        }
+        let g = f.clone();
+        f.resize(60_000);
+        for c in 0..9 {
+            assert_eq!(g.comp(c)[51_199], c as f64 + 0.5);
+            assert_eq!(f.comp(c)[51_199], c as f64 + 0.5);
+            assert_eq!(f.comp(c)[59_999], 0.0);
+            assert_eq!((g.comp(c).as_ptr() as usize % SET_SPAN) / 64, 32 + 2 * c);
+        }
+        assert_eq!((f.len(), g.len()), (60_000, 51_200));
     }
 }

@@ -45,14 +45,14 @@ impl<const N: usize> Comps<N> {
         let old: Vec<Vec<f64>> = (0..N).map(|c| self.comp(c).to_vec()).collect();
         self.buf = vec![0.0; N * (n + SLACK)];
         let addr = self.buf.as_ptr() as usize;
-        for c in 0..N {
+        for (c, old) in old.iter().enumerate() {
             let region = c * (n + SLACK);
             let want = ((self.line0 + 2 * c) * 64) % SET_SPAN;
             let at = (addr + 8 * region) % SET_SPAN;
             // Vec<f64> is 8-byte aligned, so the gap is whole entries, fewer than SLACK.
             self.start[c] = region + ((want + SET_SPAN - at) % SET_SPAN) / 8;
-            let keep = old[c].len().min(n);
-            self.buf[self.start[c]..self.start[c] + keep].copy_from_slice(&old[c][..keep]);
+            let keep = old.len().min(n);
+            self.buf[self.start[c]..self.start[c] + keep].copy_from_slice(&old[..keep]);
         }
         self.n = n;
     }
@@ -87,9 +87,9 @@ impl<const N: usize> Clone for Comps<N> {
     fn clone(&self) -> Self {
         let mut c = Comps::new(self.line0);
         c.resize(self.n);
-        for k in 0..N {
-            let s = c.start[k];
-            c.buf[s..s + c.n].copy_from_slice(self.comp(k));
+        for (k, &s) in self.start.iter().enumerate() {
+            let at = c.start[k];
+            c.buf[at..at + c.n].copy_from_slice(&self.buf[s..s + self.n]);
         }
         c
     }
@@ -267,7 +267,7 @@ mod tests {
             .map(|c| (f.comp(c).as_ptr() as usize % SET_SPAN) / 64)
             .collect();
         assert_eq!(lines, [32, 34, 36, 38, 40, 42, 44, 46, 48]);
-        assert!((0..9).all(|c| f.comp(c).as_ptr() as usize % 64 == 0));
+        assert!((0..9).all(|c| (f.comp(c).as_ptr() as usize).is_multiple_of(64)));
         let out = SoaOut::of(&mut f);
         for c in 0..9 {
             // SAFETY: in bounds, one thread.

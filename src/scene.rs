@@ -627,11 +627,11 @@ impl StaticCache {
 /// within 1.5 d of the main crack's cells are on the main crack (its width: bonds beside its
 /// line break too), so a branch's junction is the last cell of its path on that width. A branch is
 /// on the main crack's left (above, for a crack running in +x) or right (below), by the side
-/// its first cell takes from the main crack's direction at the junction (towards the main
-/// crack's cell 4 cells on; +x on the pre-crack behind the main crack's start). `branches`
-/// keeps the longest on each side. Damage beside the crack is on its width or makes short
-/// branches, and a single crack that leaves the crack plane is the main crack, not a branch.
-/// The side is taken at the main cell the junction lies beside.
+/// its first cell takes from the main crack's direction at the junction (at the main cell the
+/// junction lies beside, towards the main crack's cell 4 cells on; +x on the pre-crack behind
+/// the main crack's start). `branches` keeps the longest on each side. Damage beside the crack
+/// is on its width or makes short branches, and a single crack that leaves the crack plane is
+/// the main crack, not a branch.
 struct CrackFront {
     x0: f64,
     y0: f64,

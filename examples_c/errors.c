@@ -142,6 +142,10 @@ static void lattice_cases(void) {
         goto done;
     expect(dlsm_lattice_energy_created(lat, NULL), DLSM_STATUS_NULL_ARGUMENT,
            "energy_created_null_out");
+    expect(dlsm_lattice_set_energy_payback(lat, 2), DLSM_STATUS_INVALID_ARGUMENT,
+           "set_energy_payback_not_a_flag");
+    expect(dlsm_lattice_energy_payback(NULL, NULL, NULL, NULL), DLSM_STATUS_NULL_ARGUMENT,
+           "energy_payback_null_lattice");
     if (!setup_ok(dlsm_lattice_critical_dt(lat, &dt_crit), "dlsm_lattice_critical_dt")) goto done;
     expect(dlsm_lattice_set_dt(lat, 2.0 * dt_crit), DLSM_STATUS_INVALID_ARGUMENT,
            "set_dt_above_critical");

@@ -137,6 +137,10 @@ int main(void) {
         fprintf(stderr, "pmma_plate: fit weight 3 or damaged shear 3 was not refused\n");
         goto fail;
     }
+    if (dlsm_pmma_config_set_energy_payback(cfg, 2) != DLSM_STATUS_INVALID_ARGUMENT) {
+        fprintf(stderr, "pmma_plate: energy payback 2 was not refused\n");
+        goto fail;
+    }
     if (dlsm_pmma_config_set_rate_window(cfg, 3, 1e-7) != DLSM_STATUS_INVALID_ARGUMENT ||
         dlsm_pmma_config_set_rate_window(cfg, DLSM_PMMA_RATE_WINDOW_SECONDS, 0.0) !=
             DLSM_STATUS_INVALID_ARGUMENT ||
@@ -164,6 +168,7 @@ int main(void) {
     CHECK(dlsm_pmma_config_set_precrack(cfg, DLSM_PMMA_PRECRACK_STATIC));
     CHECK(dlsm_pmma_config_set_fit_weight(cfg, DLSM_FIT_WEIGHT_ULTIMATE));
     CHECK(dlsm_pmma_config_set_damaged_shear(cfg, DLSM_DAMAGED_SHEAR_OFF));
+    CHECK(dlsm_pmma_config_set_energy_payback(cfg, 0));
     CHECK(dlsm_pmma_config_set_rate_window(cfg, DLSM_PMMA_RATE_WINDOW_SHEAR_CROSSING, 0.0));
 
     /* ---- stage by stage ---- */
@@ -296,6 +301,19 @@ int main(void) {
         if (v4.v_sim != res.v_sim || v4.final_path != res.final_path || v4.branch_above != -1.0 ||
             v4.branch_below_speed != -1.0) {
             fprintf(stderr, "pmma_plate: a version-4 result was not filled as version 4\n");
+            ok = 0;
+        }
+    }
+    /* Version 5 ends at `branch_below_from_x` (NaN here, without a branch): the payback
+       fields stay as the caller left them. */
+    {
+        dlsm_pmma_result v5;
+        v5.struct_size = offsetof(dlsm_pmma_result, energy_paid_pct);
+        v5.energy_paid_pct = -1.0;
+        CHECK(dlsm_pmma_run(cfg, &v5));
+        if (v5.v_sim != res.v_sim || v5.branch_below != res.branch_below ||
+            v5.energy_paid_pct != -1.0 || res.energy_paid_pct != 0.0) {
+            fprintf(stderr, "pmma_plate: a version-5 result was not filled as version 5\n");
             ok = 0;
         }
     }

@@ -429,8 +429,9 @@ typedef struct {
 // `offsetof(dlsm_pmma_result, negative_dissipation_pct)`, version 2 at `speed_before`
 // (`offsetof(dlsm_pmma_result, c_rayleigh)`), version 3 at `c_rayleigh`
 // (`offsetof(dlsm_pmma_result, v_path)`), version 4 at `final_path`
-// (`offsetof(dlsm_pmma_result, branch_above)`), and a caller compiled against any of them gets
-// those fields only. Written only when the call succeeds.
+// (`offsetof(dlsm_pmma_result, branch_above)`), version 5 at `branch_below_from_x`
+// (`offsetof(dlsm_pmma_result, energy_paid_pct)`), and a caller compiled against any of them
+// gets those fields only. Written only when the call succeeds.
 typedef struct {
   // Set by the caller to `sizeof(dlsm_pmma_result)` (bytes); left as it is.
   size_t struct_size;
@@ -523,6 +524,14 @@ typedef struct {
   // x of each one's junction with the main crack (m); NaN without a branch.
   double branch_above_from_x;
   double branch_below_from_x;
+  // Energy the payback damping removed over the run
+  // (`dlsm_pmma_config_set_energy_payback`), as a percentage of the stored energy after the
+  // static stage (%; 0 with payback off): the net energy the run created is
+  // `negative_dissipation_pct` less this.
+  double energy_paid_pct;
+  // What the particles still owed at the end, credits left out (`dlsm_lattice_energy_payback`'s
+  // positive part), as a percentage of the stored energy (%; 0 with payback off).
+  double energy_unpaid_pct;
 } dlsm_pmma_result;
 
 #ifdef __cplusplus
@@ -597,6 +606,18 @@ dlsm_status dlsm_lattice_set_fit_weight(dlsm_lattice *lat, int32_t weight);
 // `dlsm_damaged_shear`; default `DLSM_DAMAGED_SHEAR_SAME`). Takes effect from the next step;
 // a bond already past phase I follows the new rule from then on.
 dlsm_status dlsm_lattice_set_damaged_shear(dlsm_lattice *lat, int32_t mode);
+
+// Pay back the energy the law bonds create (`on`: 1) or not (0, the default). With k_s < 0 a
+// damaged bond's fading or dropped negative shear spring releases energy no work paid for
+// (`dlsm_lattice_energy_created`). With payback on, the change of each bond's net creation
+// (the negative part of its net dissipation) in a step becomes a debt, or a credit when the
+// bond pays it back from its fracture work, of its two particles, half each; a particle in
+// debt feels the damping force -c m (v - v_nbr) (v_nbr: its lattice neighbours' mean velocity,
+// so rigid motion is not damped), with c (1/s) set each step to remove the debt within it, at
+// most c dt = 1/2. What it removes is counted in the audit's `damping_work` and in
+// `dlsm_lattice_energy_payback`. A numerical remedy, not the paper's: the force jump that
+// created the energy is unchanged. Takes effect from the next step.
+dlsm_status dlsm_lattice_set_energy_payback(dlsm_lattice *lat, int32_t on);
 
 // Choose what the strain fit does with the weight a bond loses (`update`: a
 // `dlsm_fit_update`). The default is `DLSM_FIT_UPDATE_FREEZE_MIDSTEP` (the lost part of the
@@ -739,6 +760,16 @@ dlsm_status dlsm_lattice_energy_audit(dlsm_lattice *lat,
 // released, even when the bond pays it back later from its fracture work. Unstable steps
 // that were rolled back still count.
 dlsm_status dlsm_lattice_energy_created(const dlsm_lattice *lat, double *created);
+
+// What the energy payback (`dlsm_lattice_set_energy_payback`) has removed so far into
+// `*paid` (J, >= 0; part of the audit's `damping_work`), what the particles still owe, net,
+// into `*owed` (J; negative where bonds paid back more than was still owed), and the same
+// without those credits into `*unpaid` (J, >= 0). Each output may be NULL (not wanted). All
+// are 0 while payback was never on.
+dlsm_status dlsm_lattice_energy_payback(const dlsm_lattice *lat,
+                                        double *paid,
+                                        double *owed,
+                                        double *unpaid);
 
 // Create a simple-cubic box of `nx` x `ny` x `nz` particles (each >= 1) at spacing `spacing`
 // (m, finite, > 0), 18 neighbours per interior particle (3 axial bonds at d, 6 face diagonals
@@ -1235,6 +1266,11 @@ dlsm_status dlsm_pmma_config_set_fit_weight(dlsm_pmma_config *cfg, int32_t weigh
 // `dlsm_damaged_shear`; default DLSM_DAMAGED_SHEAR_SAME, the paper's), as
 // `dlsm_lattice_set_damaged_shear` does on a lattice.
 dlsm_status dlsm_pmma_config_set_damaged_shear(dlsm_pmma_config *cfg, int32_t mode);
+
+// Pay back the energy the law bonds create (`on`: 1) or not (0, the default), as
+// `dlsm_lattice_set_energy_payback` does on a lattice; `energy_paid_pct` of the result says
+// how much was paid.
+dlsm_status dlsm_pmma_config_set_energy_payback(dlsm_pmma_config *cfg, int32_t on);
 
 // Choose where the plate's spring stiffnesses come from (`springs`: a `dlsm_pmma_springs`;
 // default DLSM_PMMA_SPRINGS_EQ2, the paper's).

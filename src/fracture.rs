@@ -190,9 +190,11 @@ pub fn secant_ratio(kn: f64, s: &BondState) -> f64 {
 }
 
 /// Evaluate the law for one breakable bond and update its record. Returns the response,
-/// whether it broke now, and the energy the bond created in this step (J, >= 0): the negative
+/// whether it broke now, the energy the bond created in this step (J, >= 0): the negative
 /// part of its dissipation increment, work done on it over the step less the change of what
-/// it stores. Normal and shear forces are scaled by the same ratio f / (k_n u); an undamaged
+/// it stores, and the change over the step of its net creation max(0, -net dissipation) (J,
+/// either sign: what `Model::set_energy_payback` owes or is owed; a bond that pays its
+/// creation back from its fracture work cancels its own debt). Normal and shear forces are scaled by the same ratio f / (k_n u); an undamaged
 /// bond (`CohesiveLaw::undamaged`) gives the elastic response exactly.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
@@ -205,7 +207,7 @@ pub fn law_response(
     dt: f64,
     k: &BondKinematics,
     rec: &mut BondRecord,
-) -> (BondResponse, bool, f64) {
+) -> (BondResponse, bool, f64, f64) {
     let u = law_variable(var, k);
     let e = law.eval(&rec.state, u, dt);
     // Whether the step can create energy (below): not for a bond broken before it (its
@@ -267,17 +269,22 @@ pub fn law_response(
     // bond's fading or dropped negative shear spring releases, when it releases it, even if
     // the bond pays it back later from its fracture work (its net dissipation,
     // `Model::bond_energies`, would hide that).
-    let created = if may_create {
+    let (created, owed) = if may_create {
         let dissipated = (rec.work - work_before) - (resp.stored - rec.stored_prev as f64);
-        (-dissipated).max(0.0)
+        let net_before = work_before - rec.stored_prev as f64;
+        let net_after = rec.work - resp.stored;
+        (
+            (-dissipated).max(0.0),
+            (-net_after).max(0.0) - (-net_before).max(0.0),
+        )
     } else {
-        0.0
+        (0.0, 0.0)
     };
     rec.stored_prev = resp.stored as f32;
     rec.x_old = x;
     rec.fn_old = resp.fnorm;
     rec.fs_old = fs;
-    (resp, e.broke_now, created)
+    (resp, e.broke_now, created, owed)
 }
 
 /// Start a record at the current kinematics: no rate spike on the first step, work = stored.

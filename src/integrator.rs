@@ -62,3 +62,55 @@ pub fn free_velocity(v: f64, f: f64, inv_mass: f64, dt: f64, damping: &Damping) 
         v + dt * f * inv_mass
     }
 }
+
+/// The energy payback's damping (`Model::set_energy_payback`): where a step reads the
+/// particles' debts (J) and writes what each paid (J).
+pub(crate) struct Payback<'a> {
+    pub lat: &'a Lattice,
+    pub debt: &'a [f64],
+    pub paid: PaidPtr,
+}
+
+#[derive(Clone, Copy)]
+pub(crate) struct PaidPtr(pub *mut f64);
+// SAFETY: each chunk of the integrator writes only its own particles' entries.
+unsafe impl Send for PaidPtr {}
+unsafe impl Sync for PaidPtr {}
+
+impl Payback<'_> {
+    /// Payback damping force on particle p (N) from the velocities v at t_{n-1/2}: -c m
+    /// (v_p - v_nbr), with c such that its power on v_p removes p's debt in this step, at
+    /// most c dt = 1/2; zero without debt or where p moves with its neighbours.
+    #[inline]
+    pub(crate) fn force(&self, p: usize, v: &[[f64; 3]], mass: f64, dt: f64) -> [f64; 3] {
+        let d = self.debt[p];
+        if d <= 0.0 {
+            return [0.0; 3];
+        }
+        let r = self.lat.adj(p);
+        if r.is_empty() {
+            return [0.0; 3];
+        }
+        let mut vm = [0.0; 3];
+        for k in r.clone() {
+            let o = &v[self.lat.adj_other[k] as usize];
+            for a in 0..3 {
+                vm[a] += o[a];
+            }
+        }
+        let inv = 1.0 / r.len() as f64;
+        let vp = &v[p];
+        let rel = [
+            vp[0] - vm[0] * inv,
+            vp[1] - vm[1] * inv,
+            vp[2] - vm[2] * inv,
+        ];
+        let pw = rel[0] * vp[0] + rel[1] * vp[1] + rel[2] * vp[2];
+        // (NaN included: no damping then.)
+        if pw.is_nan() || pw <= 0.0 {
+            return [0.0; 3];
+        }
+        let c = (d / (mass * pw * dt)).min(0.5 / dt);
+        [-c * mass * rel[0], -c * mass * rel[1], -c * mass * rel[2]]
+    }
+}

@@ -514,6 +514,9 @@ pub(crate) struct LawPassOut {
     /// Energy the law bonds created in this step (J, see `fracture::law_response`), summed
     /// chunk by chunk in bond order (the same bits for any thread count).
     pub created: f64,
+    /// The bonds whose net creation changed in this step and by how much (J; see
+    /// `fracture::law_response`), in bond order.
+    pub owed_by: Vec<(u32, f64)>,
 }
 
 /// Law pass: every intact law bond's normal force and shear scale into `out[b]`, its record
@@ -534,7 +537,9 @@ pub(crate) fn law_pass(
     let (rp, op) = (Ptr(recs.as_mut_ptr()), Ptr(out.as_mut_ptr()));
     let (nrec, nout) = (recs.len(), out.len());
     let eps = k.eps_field();
-    let lists: Vec<(Vec<FitEvent>, Vec<u32>, f64)> = k
+    // Per chunk: events, newly damaged bonds, energy created, (bond, owed).
+    type ChunkOut = (Vec<FitEvent>, Vec<u32>, f64, Vec<(u32, f64)>);
+    let lists: Vec<ChunkOut> = k
         .law_bonds
         .par_chunks(CHUNK)
         .map(|chunk| {
@@ -542,6 +547,7 @@ pub(crate) fn law_pass(
             let mut evs = Vec::new();
             let mut damaged = Vec::new();
             let mut created = 0.0;
+            let mut owed_by = Vec::new();
             for &b in chunk {
                 let b = b as usize;
                 if broken[b] != 0 {
@@ -556,9 +562,12 @@ pub(crate) fn law_pass(
                 let (ei, ej) = (eps.at(i), eps.at(j));
                 let kin = kinematics(ShearModel::MultiBody, n, l, &u[i], &u[j], &ei, &ej);
                 let was_undamaged = lp.law.undamaged(&rec.state);
-                let (r, now, c) =
+                let (r, now, c, owed) =
                     law_response(lp.law, lp.var, lp.shear_damage, kn, ks, lp.dt, &kin, rec);
                 created += c;
+                if owed != 0.0 {
+                    owed_by.push((b as u32, owed));
+                }
                 *o = [r.fnorm, r.shear_scale, 0.0];
                 if was_undamaged && !lp.law.undamaged(&rec.state) {
                     damaged.push(b as u32);
@@ -583,18 +592,20 @@ pub(crate) fn law_pass(
                     }
                 }
             }
-            (evs, damaged, created)
+            (evs, damaged, created, owed_by)
         })
         .collect();
     let mut res = LawPassOut {
         events: Vec::new(),
         damaged_now: Vec::new(),
         created: 0.0,
+        owed_by: Vec::new(),
     };
-    for (e, d, c) in lists {
+    for (e, d, c, cb) in lists {
         res.events.extend(e);
         res.damaged_now.extend(d);
         res.created += c;
+        res.owed_by.extend(cb);
     }
     res
 }

@@ -14,7 +14,7 @@ use crate::fracture::{
     broken_response, crosses_rectangle, elastic_response, law_response, secant_ratio, start_record,
     stored_energy, BondRecord, Breakable, BrokenBond, DamagedShear, LawVariable,
 };
-use crate::integrator::{critical_dt, free_velocity, Damping};
+use crate::integrator::{critical_dt, free_velocity, Damping, PaidPtr, Payback};
 use crate::kernel::{self, Classify, Kernel};
 use crate::lattice::Lattice;
 use crate::law::CohesiveLaw;
@@ -111,6 +111,13 @@ pub struct Model {
     energy_created: f64,
     fit_mode: FitWeight,
     damaged_shear: DamagedShear,
+    /// Pay back the energy law bonds create by damping the particles that carry it
+    /// (`set_energy_payback`).
+    payback: bool,
+    /// Per-particle energy still to pay back (J; empty unless `payback`).
+    debt: Vec<f64>,
+    /// Energy paid back so far (J, part of `work_damp`).
+    energy_paid: f64,
     pub(crate) bc: Boundary,
     dt: f64,
     dt_crit: f64,
@@ -176,6 +183,9 @@ impl Model {
             energy_created: 0.0,
             fit_mode: FitWeight::Binary,
             damaged_shear: DamagedShear::SameRatio,
+            payback: false,
+            debt: Vec::new(),
+            energy_paid: 0.0,
             bc: Boundary::new(n),
             dt: 0.5 * dt_crit,
             dt_crit,
@@ -640,6 +650,8 @@ impl Model {
             recs,
             fit_mode,
             damaged_shear,
+            payback,
+            debt,
             ..
         } = self;
         let (kn, ks, shear, mass, dt, t) = (micro.kn, micro.ks, *shear, micro.mass, *dt, *time);
@@ -653,8 +665,13 @@ impl Model {
         let mut newly_broken = Vec::new();
         let mut created = 0.0;
         scratch.u_new.resize(u.len(), [0.0; 3]);
-        let partial: Vec<(f64, f64, bool)> = pool.install(|| {
-            let integ = Integrate {
+        let payback = *payback && active_law.is_some();
+        if payback {
+            scratch.paid.resize(u.len(), 0.0);
+        }
+        let paid_ptr = PaidPtr(scratch.paid.as_mut_ptr());
+        let partial: Vec<(f64, f64, f64, bool)> = pool.install(|| {
+            let mut integ = Integrate {
                 bc,
                 f_ext,
                 f_ext_zero: *f_ext_zero,
@@ -665,6 +682,17 @@ impl Model {
                 t,
                 limit,
                 damping,
+                payback: None,
+            };
+            // The change of each bond's net creation is a debt (or a credit) of its two
+            // particles, half each (bond order: the same bits for any thread count).
+            let mut owe = |owed_by: &[(u32, f64)]| {
+                if payback {
+                    for &(b, c) in owed_by {
+                        debt[lat.bond_i[b as usize] as usize] += 0.5 * c;
+                        debt[lat.bond_j[b as usize] as usize] += 0.5 * c;
+                    }
+                }
             };
             if use_kernel {
                 // The per-particle kernel (see `kernel`).
@@ -685,6 +713,7 @@ impl Model {
                     }
                     newly_broken = out.events;
                     created = out.created;
+                    owe(&out.owed_by);
                 }
                 let bonds = kernel::Bonds {
                     broken,
@@ -695,6 +724,13 @@ impl Model {
                 };
                 kernel::stress(kern, lat, &bonds, ks, fit_inv);
                 let kern = &*kern;
+                if payback {
+                    integ.payback = Some(Payback {
+                        lat,
+                        debt,
+                        paid: paid_ptr,
+                    });
+                }
                 integ.run(u, &mut scratch.u_new, v, v_prev, |first, len, out| {
                     kernel::force_chunk(kern, lat, &bonds, kn, u, first, len, out)
                 })
@@ -711,10 +747,19 @@ impl Model {
                     }),
                 };
                 fit_strains(lat, shear, fit, fit_inv, fit_ok, u, eps);
-                (newly_broken, created) = bond_pass(
+                let owed_by;
+                (newly_broken, created, owed_by) = bond_pass(
                     lat, shear, kn, ks, u, eps, fit_w, fit_inv, broken, &mode, scratch, bond_f,
                 );
+                owe(&owed_by);
                 let bond_f = &*bond_f;
+                if payback {
+                    integ.payback = Some(Payback {
+                        lat,
+                        debt,
+                        paid: paid_ptr,
+                    });
+                }
                 integ.run(u, &mut scratch.u_new, v, v_prev, |first, len, out| {
                     for i in 0..len {
                         out[i] = gather(lat, bond_f, first + i);
@@ -723,10 +768,23 @@ impl Model {
             }
         });
         let mut bad = false;
-        for (we, wd, b) in partial {
+        let mut paid = 0.0;
+        for (we, wd, wp, b) in partial {
             self.work_ext += we;
             self.work_damp += wd;
+            paid += wp;
             bad |= b;
+        }
+        if payback && !bad {
+            // (A rolled-back step pays nothing: its velocities are not kept.)
+            self.work_damp += paid;
+            self.energy_paid += paid;
+            let paid = &self.scratch.paid;
+            self.debt
+                .par_iter_mut()
+                .zip(paid.par_iter())
+                .with_min_len(4096)
+                .for_each(|(d, p)| *d -= *p);
         }
         if !bad {
             std::mem::swap(&mut self.u, &mut self.scratch.u_new);
@@ -1003,6 +1061,44 @@ impl Model {
     }
     pub fn damaged_shear(&self) -> DamagedShear {
         self.damaged_shear
+    }
+
+    /// Pay back, as kinetic energy removed, the energy the law bonds create (`energy_created`).
+    /// With k_s < 0 a damaged bond's fading or dropped negative shear spring releases energy no
+    /// work paid for (`DamagedShear`). With payback on, the change over a step of each bond's
+    /// net creation (the negative part of its net dissipation, `fracture::law_response`)
+    /// becomes a debt of its two particles, half each, or a credit when the bond pays it back
+    /// from its fracture work. A particle in debt feels the damping force -c m (v - v_nbr)
+    /// (v_nbr: the mean velocity of its lattice neighbours, so rigid motion is not damped),
+    /// with c set each step to remove the debt in that step, at most c dt = 1/2. What it
+    /// removes is counted in `Energies::damping` and `energy_paid_back`, and taken off the
+    /// debt; a particle that does not move relative to its neighbours keeps its debt
+    /// (`energy_unpaid`). Energy a bond creates and later pays back itself is paid twice, the
+    /// second time as extra dissipation. Off by default. A numerical remedy, not the paper's:
+    /// the force jump that created the energy is unchanged (README, "Paying back the energy
+    /// the bonds create").
+    pub fn set_energy_payback(&mut self, on: bool) {
+        self.payback = on;
+        if on && self.debt.len() != self.lat.num_particles() {
+            self.debt = vec![0.0; self.lat.num_particles()];
+        }
+    }
+    pub fn energy_payback(&self) -> bool {
+        self.payback
+    }
+    /// Energy paid back so far (J, see `set_energy_payback`).
+    pub fn energy_paid_back(&self) -> f64 {
+        self.energy_paid
+    }
+    /// Energy still owed by the particles, net (J, see `set_energy_payback`): negative where
+    /// bonds paid back more than was still owed (a credit).
+    pub fn energy_debt(&self) -> f64 {
+        self.debt.iter().sum()
+    }
+    /// The particles' debts without their credits (J, >= 0): what the payback has not yet
+    /// taken back.
+    pub fn energy_unpaid(&self) -> f64 {
+        self.debt.iter().map(|d| d.max(0.0)).sum()
     }
 
     pub fn set_law_variable(&mut self, v: LawVariable) {
@@ -1489,6 +1585,8 @@ struct Integrate<'a> {
     t: f64,
     limit: f64,
     damping: Damping,
+    /// The energy payback's debts (`Model::set_energy_payback`).
+    payback: Option<Payback<'a>>,
 }
 
 impl Integrate<'_> {
@@ -1505,10 +1603,11 @@ impl Integrate<'_> {
         v: &[[f64; 3]],
         v_new: &mut [[f64; 3]],
         force: F,
-    ) -> Vec<(f64, f64, bool)>
+    ) -> Vec<(f64, f64, f64, bool)>
     where
         F: Fn(usize, usize, &mut kernel::ForceBuf) + Sync,
     {
+        let pb = self.payback.as_ref();
         let (bc, f_ext, f_ext_zero, fast, mass, dt, t, limit, damping) = (
             self.bc,
             self.f_ext,
@@ -1529,6 +1628,7 @@ impl Integrate<'_> {
             .map(|(c, ((unc, vc), vnc))| {
                 let mut w_ext = 0.0;
                 let mut w_damp = 0.0;
+                let mut w_pay = 0.0;
                 let mut bad = false;
                 // The chunk's internal forces first (on the stack: no allocation in a step).
                 let mut fc = [[0.0f64; 3]; CHUNK];
@@ -1536,7 +1636,12 @@ impl Integrate<'_> {
                 let first = 3 * c * CHUNK;
                 let n3 = 3 * unc.len();
                 let inv_mass = 1.0 / mass;
-                if fast && !damped && f_ext_zero {
+                let owing = pb.is_some_and(|pb| {
+                    pb.debt[c * CHUNK..c * CHUNK + unc.len()]
+                        .iter()
+                        .any(|&d| d > 0.0)
+                });
+                if fast && !damped && f_ext_zero && !owing {
                     // Undamped, every f_ext +0.0: the arithmetic of the general loop below,
                     // flat over the chunk's DOFs so that it vectorises (`FlatChunk`).
                     let x = FlatChunk {
@@ -1556,13 +1661,25 @@ impl Integrate<'_> {
                         &mut unc.as_flattened_mut()[..n3],
                     );
                     (w_ext, bad) = x.run(self.avx2, vnc, unc);
-                    return (w_ext, w_damp, bad);
+                    if let Some(pb) = pb {
+                        // (unc is the flattened chunk here: n3 / 3 particles.)
+                        for p in c * CHUNK..c * CHUNK + n3 / 3 {
+                            // SAFETY: p lies in this chunk, which no other iteration writes.
+                            unsafe { *pb.paid.0.add(p) = 0.0 };
+                        }
+                    }
+                    return (w_ext, w_damp, w_pay, bad);
                 }
                 for k in 0..unc.len() {
                     let p = c * CHUNK + k;
                     let fi = fc[k];
                     let fe = f_ext[p];
                     let up = &u[p];
+                    let fp = match pb {
+                        Some(pb) if owing => pb.force(p, v, mass, dt),
+                        _ => [0.0; 3],
+                    };
+                    let mut paid = 0.0;
                     for a in 0..3 {
                         let dof = 3 * p + a;
                         let v_old = vc[k][a];
@@ -1575,12 +1692,14 @@ impl Integrate<'_> {
                             (un, vn)
                         } else {
                             let ftot = fi[a] + fe[a];
-                            let vn = free_velocity(v_old, ftot, 1.0 / mass, dt, damping);
+                            let vn = free_velocity(v_old, ftot + fp[a], 1.0 / mass, dt, damping);
                             let vmid = 0.5 * (vn + v_old);
                             w_ext += fe[a] * dt * vmid;
                             if damped {
-                                w_damp += (ftot - mass * (vn - v_old) / dt) * dt * vmid;
+                                w_damp += (ftot + fp[a] - mass * (vn - v_old) / dt) * dt * vmid;
                             }
+                            // The payback force's work removed (J).
+                            paid -= fp[a] * dt * vmid;
                             (up[a] + dt * vn, vn)
                         };
                         if !(u_new.is_finite() && v_new.is_finite())
@@ -1591,8 +1710,13 @@ impl Integrate<'_> {
                         vnc[k][a] = v_new;
                         unc[k][a] = u_new;
                     }
+                    if let Some(pb) = pb {
+                        // SAFETY: p lies in this chunk, which no other iteration writes.
+                        unsafe { *pb.paid.0.add(p) = paid };
+                        w_pay += paid;
+                    }
                 }
-                (w_ext, w_damp, bad)
+                (w_ext, w_damp, w_pay, bad)
             })
             .collect()
     }
@@ -1811,6 +1935,8 @@ pub(crate) struct Scratch {
     pub m: Vec<[f64; 9]>,
     /// The displacements a step writes (then swapped with the model's).
     pub u_new: Vec<[f64; 3]>,
+    /// Energy each particle paid back in the step (J; `Model::set_energy_payback`).
+    pub paid: Vec<f64>,
 }
 
 /// How pass 2 treats bonds.
@@ -1940,7 +2066,7 @@ pub(crate) fn bond_pass(
     mode: &PassMode,
     scratch: &mut Scratch,
     out: &mut [[f64; 3]],
-) -> (Vec<FitEvent>, f64) {
+) -> (Vec<FitEvent>, f64, Vec<(u32, f64)>) {
     let nb = lat.num_bonds();
     let n = lat.num_particles();
     let multibody = shear == ShearModel::MultiBody;
@@ -1948,18 +2074,18 @@ pub(crate) fn bond_pass(
         scratch.q.resize(nb, [0.0; 3]);
         scratch.m.resize(n, [0.0; 9]);
     }
-    let respond = |b: usize, k: &BondKinematics| -> (f64, f64, Option<FitEvent>, f64) {
+    let respond = |b: usize, k: &BondKinematics| -> (f64, f64, Option<FitEvent>, f64, f64) {
         if broken[b] != 0 {
             return match mode {
-                PassMode::Linear => (0.0, 0.0, None, 0.0),
-                PassMode::Dynamic { .. } => (kn * k.un.min(0.0), 0.0, None, 0.0),
+                PassMode::Linear => (0.0, 0.0, None, 0.0, 0.0),
+                PassMode::Dynamic { .. } => (kn * k.un.min(0.0), 0.0, None, 0.0, 0.0),
             };
         }
         if let PassMode::Dynamic { law: Some(c) } = mode {
             if c.breakable[b] != 0 {
                 // SAFETY: bond b's record is only touched by this iteration (see RecPtr).
                 let rec = unsafe { &mut *c.recs.0.add(b) };
-                let (r, now, created) =
+                let (r, now, created, owed) =
                     law_response(c.law, c.var, c.shear_damage, kn, ks, c.dt, k, rec);
                 let du = || {
                     let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
@@ -1987,25 +2113,31 @@ pub(crate) fn bond_pass(
                 } else {
                     None
                 };
-                return (r.fnorm, r.shear_scale, ev, created);
+                return (r.fnorm, r.shear_scale, ev, created, owed);
             }
         }
-        (kn * k.un, 1.0, None, 0.0)
+        (kn * k.un, 1.0, None, 0.0, 0.0)
     };
     // Pass 2, in fixed chunks so the list of broken bonds comes out in bond order.
     let qs: &mut [[f64; 3]] = if multibody { &mut scratch.q } else { &mut [] };
-    let lists: Vec<(Vec<FitEvent>, f64)> = if multibody {
+    // Per chunk: events, energy created, (bond, owed).
+    type ChunkOut = (Vec<FitEvent>, f64, Vec<(u32, f64)>);
+    let lists: Vec<ChunkOut> = if multibody {
         out.par_chunks_mut(CHUNK)
             .zip(qs.par_chunks_mut(CHUNK))
             .enumerate()
             .map(|(c, (fc, qc))| {
                 let mut now = Vec::new();
                 let mut created = 0.0;
+                let mut owed_by = Vec::new();
                 for k in 0..fc.len() {
                     let b = c * CHUNK + k;
                     let kin = bond_kin(lat, shear, u, eps, b);
-                    let (fnorm, sc, ev, c) = respond(b, &kin);
+                    let (fnorm, sc, ev, c, owed) = respond(b, &kin);
                     created += c;
+                    if owed != 0.0 {
+                        owed_by.push((b as u32, owed));
+                    }
                     if let Some(e) = ev {
                         now.push(e);
                     }
@@ -2014,7 +2146,7 @@ pub(crate) fn bond_pass(
                     let s = ks * sc;
                     qc[k] = [s * kin.us[0], s * kin.us[1], s * kin.us[2]];
                 }
-                (now, created)
+                (now, created, owed_by)
             })
             .collect()
     } else {
@@ -2023,24 +2155,33 @@ pub(crate) fn bond_pass(
             .map(|(c, fc)| {
                 let mut now = Vec::new();
                 let mut created = 0.0;
+                let mut owed_by = Vec::new();
                 for k in 0..fc.len() {
                     let b = c * CHUNK + k;
                     let kin = bond_kin(lat, shear, u, eps, b);
-                    let (fnorm, sc, ev, c) = respond(b, &kin);
+                    let (fnorm, sc, ev, c, owed) = respond(b, &kin);
                     created += c;
+                    if owed != 0.0 {
+                        owed_by.push((b as u32, owed));
+                    }
                     if let Some(e) = ev {
                         now.push(e);
                     }
                     fc[k] = bond_force(lat.geom(b).0, &kin, fnorm, ks, sc);
                 }
-                (now, created)
+                (now, created, owed_by)
             })
             .collect()
     };
     let created: f64 = lists.iter().map(|l| l.1).sum();
-    let broke: Vec<FitEvent> = lists.into_iter().flat_map(|l| l.0).collect();
+    let mut broke = Vec::new();
+    let mut owed_by = Vec::new();
+    for (e, _, cb) in lists {
+        broke.extend(e);
+        owed_by.extend(cb);
+    }
     if !multibody {
-        return (broke, created);
+        return (broke, created, owed_by);
     }
     // Pass 3: T_p = dU_s/deps_p = 1/2 sum_b sym(q_b dx_b^T) over p's bonds, M_p = T_p B_p^-1.
     let q = &scratch.q;
@@ -2092,7 +2233,7 @@ pub(crate) fn bond_pass(
             f[1] += sh[1];
             f[2] += sh[2];
         });
-    (broke, created)
+    (broke, created, owed_by)
 }
 
 /// Shear part of bond b's force on its first particle: w (M_i + M_j) dx_b.

@@ -137,6 +137,9 @@ pub struct PmmaConfig {
     /// slower (README).
     pub law_variable: LawVariable,
     pub damaged_shear: DamagedShear,
+    /// Pay back the energy the law bonds create by damping the particles that carry it
+    /// (`Model::set_energy_payback`; default off).
+    pub energy_payback: bool,
     /// The shear spring of the dynamic stage (the static stage always uses the symmetric
     /// `MultiBody`, which has the same elastic constants).
     pub shear: ShearModel,
@@ -176,6 +179,7 @@ impl PmmaConfig {
             springs: Springs::Eq2,
             law_variable: LawVariable::Norm,
             damaged_shear: DamagedShear::SameRatio,
+            energy_payback: false,
             shear: ShearModel::MultiBody,
             fit_weight: FitWeight::Binary,
             fit_update: FitUpdate::FreezeMidstep,
@@ -321,6 +325,13 @@ pub struct PmmaResult {
     /// percentage of the stored energy after the static stage (>= 0, and >= the net figure
     /// above): it also counts what bonds created and later paid back from their fracture work.
     pub energy_created_pct: f64,
+    /// Energy the payback damping removed over the run (`Model::energy_paid_back`), as a
+    /// percentage of the stored energy after the static stage (0 with payback off): the net
+    /// energy the run created is `negative_dissipation_pct` less this.
+    pub energy_paid_pct: f64,
+    /// What the particles still owed at the end without their credits
+    /// (`Model::energy_unpaid`), as a percentage of the stored energy (0 with payback off).
+    pub energy_unpaid_pct: f64,
     /// Rayleigh speed along x of the modelled plate with its springs (m/s), from its in-plane
     /// moduli (`plate::PlateModuli`): the speed limit a crack on this lattice sees, which is not
     /// PMMA's 906 m/s in a thin plate.
@@ -375,6 +386,7 @@ pub fn build(cfg: &PmmaConfig) -> Result<(Model, f64)> {
     m.set_threads(cfg.threads)?;
     m.set_law_variable(cfg.law_variable);
     m.set_damaged_shear(cfg.damaged_shear);
+    m.set_energy_payback(cfg.energy_payback);
     m.set_fit_weight(cfg.fit_weight);
     m.set_fit_update(cfg.fit_update)?;
     let y_mid = 0.5 * (ny - 1) as f64 * d;
@@ -1075,8 +1087,10 @@ pub fn run_prepared(
     };
     m.set_fracture(true)?;
     let created_base = m.energy_created();
+    let paid_base = m.energy_paid_back();
     let e0 = m.energies();
-    let base = e0.kinetic + e0.elastic + e0.dissipated - e0.external_work;
+    // The payback damping's work (`Model::set_energy_payback`) is energy dissipated too.
+    let base = e0.kinetic + e0.elastic + e0.dissipated + e0.damping - e0.external_work;
     let x_end = (m.lattice().bounds().1[0]) - 1.5 * d;
     let all = cfg.all_breakable();
     let mut tip = cfg.crack_length;
@@ -1144,7 +1158,7 @@ pub fn run_prepared(
         }
         if blocks % audit_every == 0 {
             let e = m.energies();
-            let bal = e.external_work - (e.kinetic + e.elastic + e.dissipated - base);
+            let bal = e.external_work - (e.kinetic + e.elastic + e.dissipated + e.damping - base);
             worst_audit = worst_audit.max(bal.abs());
             if !(e.kinetic.is_finite()) || e.kinetic > 2.0 * stored_total {
                 status = "runaway".into();
@@ -1188,7 +1202,7 @@ pub fn run_prepared(
         }
     }
     let e = m.energies();
-    let bal = e.external_work - (e.kinetic + e.elastic + e.dissipated - base);
+    let bal = e.external_work - (e.kinetic + e.elastic + e.dissipated + e.damping - base);
     worst_audit = worst_audit.max(bal.abs());
     let created: f64 = m.bond_energies().iter().map(|x| (-x[1]).max(0.0)).sum();
     let (a, b) = cfg.window;
@@ -1258,6 +1272,8 @@ pub fn run_prepared(
         g_lattice: (e.dissipated - cut_energy) / crack_area,
         negative_dissipation_pct: 100.0 * created / stored_total,
         energy_created_pct: 100.0 * (m.energy_created() - created_base) / stored_total,
+        energy_paid_pct: 100.0 * (m.energy_paid_back() - paid_base) / stored_total,
+        energy_unpaid_pct: 100.0 * m.energy_unpaid() / stored_total,
         // A diagnostic: NaN rather than losing the run if the measurement fails.
         c_rayleigh: PlateModuli::measure(cfg.layers, d, m.micro().kn, m.micro().ks)
             .ok()

@@ -421,6 +421,11 @@ fn check_errors(stdout: &str) -> Result<(), String> {
         ("set_fit_update_bad_enum", "DLSM_STATUS_INVALID_ARGUMENT"),
         ("set_law_variable_bad_enum", "DLSM_STATUS_INVALID_ARGUMENT"),
         ("energy_created_null_out", "DLSM_STATUS_NULL_ARGUMENT"),
+        (
+            "set_energy_payback_not_a_flag",
+            "DLSM_STATUS_INVALID_ARGUMENT",
+        ),
+        ("energy_payback_null_lattice", "DLSM_STATUS_NULL_ARGUMENT"),
         ("set_dt_above_critical", "DLSM_STATUS_INVALID_ARGUMENT"),
         ("set_dt_nan", "DLSM_STATUS_INVALID_ARGUMENT"),
         ("set_damping_local_1", "DLSM_STATUS_INVALID_ARGUMENT"),

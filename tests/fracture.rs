@@ -731,11 +731,17 @@ fn energy_created_counts_a_dropped_negative_shear_spring() {
         let mut rec = BondRecord::default();
         start_record(LawVariable::Norm, kn, ks, &k0, &mut rec);
         // Undamaged: the linear spring, nothing created.
-        let (_, _, c0) = law_response(&law, LawVariable::Norm, ds, kn, ks, dt, &k0, &mut rec);
-        assert_eq!(c0, 0.0, "{ds:?}");
+        let (_, _, c0, o0) = law_response(&law, LawVariable::Norm, ds, kn, ks, dt, &k0, &mut rec);
+        assert_eq!((c0, o0), (0.0, 0.0), "{ds:?}");
         assert!(law.undamaged(&rec.state));
-        let (_, broke, c1) = law_response(&law, LawVariable::Norm, ds, kn, ks, dt, &k1, &mut rec);
+        let (_, broke, c1, o1) =
+            law_response(&law, LawVariable::Norm, ds, kn, ks, dt, &k1, &mut rec);
         assert!(!broke && !law.undamaged(&rec.state), "{ds:?}: past phase I");
+        // Its first creation is all of its net creation (what the payback owes).
+        assert!(
+            (o1 - c1).abs() <= 1e-6 * shear_energy,
+            "{ds:?}: owed {o1} vs {c1}"
+        );
         let ratio = c1 / shear_energy;
         eprintln!("{ds:?}: created {c1:.3e} J = {ratio:.4} x 1/2 |k_s| |u_s|^2");
         assert!(
@@ -790,4 +796,82 @@ fn energy_created_over_a_crack_run_exceeds_the_net_negative_dissipation() {
         created[1]
     );
     assert!(created[2] < 1e-9, "RI, k_s = 0: {}", created[2]);
+}
+
+/// The energy payback (`Model::set_energy_payback`): in the notched block with every bond
+/// breakable and `NegativeOff`, the bonds create energy no work paid for (net negative
+/// dissipation); with the payback on, the damping takes most of it back out of the particles
+/// that carry it, the audit (damping counted) still closes, and the run stays bit-identical
+/// for any thread count. Off, nothing is paid.
+#[test]
+fn energy_payback_takes_back_what_the_bonds_create() {
+    let run = |payback: bool, threads: usize| {
+        let mut n = notched(2, LawKind::RdF, 2.0, |m| {
+            m.set_threads(threads).unwrap();
+            m.set_damaged_shear(DamagedShear::NegativeOff);
+            m.set_energy_payback(payback);
+        });
+        n.m.set_breakable(Breakable::All).unwrap();
+        let e0 = n.m.energies();
+        let base = e0.kinetic + e0.elastic + e0.dissipated + e0.damping;
+        let mut worst = 0.0f64;
+        for _ in 0..40 {
+            n.m.step(50).unwrap();
+            let e = n.m.energies();
+            let bal = e.external_work - (e.kinetic + e.elastic + e.dissipated + e.damping - base);
+            worst = worst.max(bal.abs() / e.external_work.max(1e-300));
+        }
+        let e = n.m.energies();
+        let net: f64 = n.m.bond_energies().iter().map(|x| (-x[1]).max(0.0)).sum();
+        let u: Vec<u64> =
+            n.m.displacements()
+                .iter()
+                .flatten()
+                .map(|x| x.to_bits())
+                .collect();
+        (
+            net / e.external_work,
+            n.m.energy_paid_back() / e.external_work,
+            n.m.energy_debt() / e.external_work,
+            worst,
+            n.m.num_broken(),
+            u,
+        )
+    };
+    let off = run(false, 1);
+    let on = run(true, 1);
+    eprintln!(
+        "off: net created {:.3} %, paid {:.3} %, audit {:.4} %, {} broken; on: net created \
+         {:.3} %, paid {:.3} %, owed {:.3} %, audit {:.4} %, {} broken",
+        100.0 * off.0,
+        100.0 * off.1,
+        100.0 * off.3,
+        off.4,
+        100.0 * on.0,
+        100.0 * on.1,
+        100.0 * on.2,
+        100.0 * on.3,
+        on.4
+    );
+    assert!(off.4 > 0 && on.4 > 0, "no fracture");
+    assert_eq!(off.1, 0.0, "off pays nothing");
+    assert!(off.0 > 0.01, "the block must create energy: {}", off.0);
+    // What is still owed plus what was paid is the bonds' net creation (credits included).
+    assert!(
+        (on.1 + on.2 - on.0).abs() < 0.05 * on.0,
+        "paid {} + owed {} vs created {}",
+        on.1,
+        on.2,
+        on.0
+    );
+    assert!(on.1 > 0.5 * on.0, "paid {} of {}", on.1, on.0);
+    // Net of the payback the lattice creates (or over-dissipates) far less than without it.
+    assert!(
+        (on.0 - on.1).abs() < 0.25 * off.0,
+        "net {} with payback against {} without",
+        on.0 - on.1,
+        off.0
+    );
+    assert!(off.3 < 0.02 && on.3 < 0.02, "audits {} / {}", off.3, on.3);
+    assert_eq!(on, run(true, 2), "payback: not bit-identical for 2 threads");
 }

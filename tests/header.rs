@@ -263,7 +263,9 @@ fn rust_layouts() -> Vec<Layout> {
             branch_below,
             branch_below_speed,
             branch_above_from_x,
-            branch_below_from_x
+            branch_below_from_x,
+            energy_paid_pct,
+            energy_unpaid_pct
         }),
     ]
 }

@@ -953,7 +953,7 @@ fn undamaged_bond_is_exactly_the_linear_spring() {
             un,
             us: [us, 0.0, -us],
         };
-        let (r, broke, _) = law_response(
+        let (r, broke, _, _) = law_response(
             law,
             LawVariable::Norm,
             DamagedShear::SameRatio,
@@ -1053,7 +1053,7 @@ fn stored_energy_follows_the_damaged_shear_rule() {
         let k = kin(1.3 * u1, 0.2 * u1);
         law_response(&law, LawVariable::Norm, ds, KN, ks, 1e-8, &k, &mut rec);
         let k = kin(0.8 * u1, 0.2 * u1);
-        let (r, _, _) = law_response(&law, LawVariable::Norm, ds, KN, ks, 1e-8, &k, &mut rec);
+        let (r, _, _, _) = law_response(&law, LawVariable::Norm, ds, KN, ks, 1e-8, &k, &mut rec);
         let d = secant_ratio(KN, &rec.state);
         assert!(d < 0.95, "damaged: d = {d}");
         let s = stored_energy(&law, LawVariable::Norm, ds, KN, ks, &k, &rec.state);
@@ -1117,7 +1117,7 @@ fn tensile_norm_damages_a_pressed_sheared_bond() {
         let mut last = None;
         for i in 1..=200 {
             let k = kin(-0.1 * u1, to * i as f64 / 200.0);
-            let (r, broke, _) = law_response(&law, var, ds, KN, ks, 1e-6, &k, &mut rec);
+            let (r, broke, _, _) = law_response(&law, var, ds, KN, ks, 1e-6, &k, &mut rec);
             last = Some((r, broke, k));
             if broke {
                 break;

@@ -282,7 +282,7 @@ fn pmma_rate_window_is_recorded_and_used() {
                 ",c_rayleigh_m_s,rate_window_s,v_path_m_s,v_path_front_m_s,final_path_mm,\
                  branch_above_mm,branch_above_v_m_s,branch_below_mm,branch_below_v_m_s,\
                  branch_above_from_x_mm,branch_above_main_mm,branch_below_from_x_mm,\
-                 branch_below_main_mm"
+                 branch_below_main_mm,energy_payback,energy_paid_pct,energy_unpaid_pct"
             ),
             "{eh}"
         );
@@ -933,5 +933,56 @@ fn sweep_notes_a_skipped_finest_configuration() {
                 "note: at 0.16 mm the finest configuration, d 0.2 mm with 2 layers, has no result (status skipped)"
             ),
         "{stdout}"
+    );
+}
+
+/// `--energy-payback`: off by default (nothing paid), on pays back what the bonds create
+/// (with `dlsm pmma`'s dropped negative shear springs the crack-plane bonds create some, step
+/// by step), and anything else is refused.
+#[test]
+fn pmma_energy_payback_is_recorded_and_pays() {
+    let mut paid = Vec::new();
+    for p in ["off", "on"] {
+        let out = tmpdir(&format!("payback_{p}"));
+        let o = out.to_str().unwrap();
+        let mut args = vec![
+            "pmma",
+            "--law",
+            "rdf",
+            "--delta",
+            "0.03",
+            "--energy-payback",
+            p,
+        ];
+        args.extend(RUNNING_PLATE);
+        args.extend(["--threads", "1", "--out", o, "--quiet"]);
+        let (code, stdout, stderr) = run(&args);
+        assert_eq!(code, 0, "stdout:\n{stdout}\nstderr:\n{stderr}");
+        let (_, r) = csv(&out.join("pmma.csv"));
+        let (_, er) = csv(&out.join("pmma_extra.csv"));
+        assert_eq!(er[0]["energy_payback"], p);
+        assert_eq!(r[0]["status"], "ok");
+        let created = num(&er[0], "energy_created_pct");
+        let (pd, unpaid) = (
+            num(&er[0], "energy_paid_pct"),
+            num(&er[0], "energy_unpaid_pct"),
+        );
+        assert!(
+            created > 0.0,
+            "{p}: the bonds created nothing ({created} %)"
+        );
+        assert!(
+            pd >= 0.0 && pd <= created && unpaid >= 0.0,
+            "{p}: paid {pd} unpaid {unpaid}"
+        );
+        paid.push(pd);
+    }
+    assert_eq!(paid[0], 0.0, "off paid {}", paid[0]);
+    assert!(paid[1] > 0.0, "on paid nothing");
+    let (code, _, stderr) = run(&["pmma", "--energy-payback", "yes"]);
+    assert_ne!(code, 0);
+    assert!(
+        stderr.contains("--energy-payback must be off or on"),
+        "{stderr}"
     );
 }

@@ -68,6 +68,10 @@ options:
                               plane breakable the breaking bonds pay back the energy it
                               releases, with every bond breakable they do not, nor with same:
                               see the README)
+  --energy-payback off|on     take the energy the law bonds create back out as kinetic energy,
+                              by damping the particles of each creating bond relative to their
+                              neighbours (on; a numerical remedy, not the paper's), or not (off,
+                              default); energy_paid_pct in pmma_extra.csv says how much
   --springs eq2|plate         k_n and k_s from Eq. 2 with the model-wide alpha (eq2, default,
                               the paper's), or matched so that the modelled plate has PMMA's
                               E and nu in plane stress (plate; two layers: k_s > 0). A thin
@@ -562,6 +566,7 @@ mod pmma {
         "max-time-us",
         "law-variable",
         "damaged-shear",
+        "energy-payback",
         "springs",
         "rate-rdf",
         "rate-window",
@@ -711,6 +716,8 @@ mod pmma {
             g_lattice: f64::NAN,
             negative_dissipation_pct: f64::NAN,
             energy_created_pct: f64::NAN,
+            energy_paid_pct: f64::NAN,
+            energy_unpaid_pct: f64::NAN,
             c_rayleigh: f64::NAN,
             tip: Vec::new(),
             final_tip: f64::NAN,
@@ -965,6 +972,11 @@ mod pmma {
         }
         base.law_variable = law_variable;
         base.damaged_shear = damaged_shear;
+        base.energy_payback = match o.str("energy-payback", "off") {
+            "off" => false,
+            "on" => true,
+            other => return Err(format!("--energy-payback must be off or on, got `{other}`")),
+        };
         base.springs = super::springs_option(&o)?;
         base.rate_window = super::rate_window_option(&o)?;
         if o.has("rate-rdf") {
@@ -1135,6 +1147,7 @@ mod pmma {
                         breakable: names.3.clone(),
                         precrack: names.4.clone(),
                         damaged_shear: names.5.clone(),
+                        energy_payback: if job.cfg.energy_payback { "on" } else { "off" }.into(),
                         springs: names.6.clone(),
                         rate_window_s: job.cfg.rate_window_seconds(),
                     };

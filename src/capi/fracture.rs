@@ -90,6 +90,15 @@ pub(crate) fn damaged_shear_of(mode: i32) -> Result<DamagedShear, FfiError> {
     }
 }
 
+/// An on/off flag given as an `int32_t`: 0 or 1, nothing else.
+pub(crate) fn flag_of(name: &str, on: i32) -> Result<bool, FfiError> {
+    match on {
+        0 => Ok(false),
+        1 => Ok(true),
+        v => Err(Error::invalid(format!("{name} = {v} must be 0 (off) or 1 (on)")).into()),
+    }
+}
+
 /// The Rust variable of a `dlsm_law_variable`.
 pub(crate) fn law_variable_of(variable: i32) -> Result<LawVariable, FfiError> {
     match variable {
@@ -304,6 +313,28 @@ pub unsafe extern "C" fn dlsm_lattice_set_damaged_shear(
     boundary("dlsm_lattice_set_damaged_shear", || {
         let m = model_mut(lat)?;
         m.set_damaged_shear(damaged_shear_of(mode)?);
+        Ok(())
+    })
+}
+
+/// Pay back the energy the law bonds create (`on`: 1) or not (0, the default). With k_s < 0 a
+/// damaged bond's fading or dropped negative shear spring releases energy no work paid for
+/// (`dlsm_lattice_energy_created`). With payback on, the change of each bond's net creation
+/// (the negative part of its net dissipation) in a step becomes a debt, or a credit when the
+/// bond pays it back from its fracture work, of its two particles, half each; a particle in
+/// debt feels the damping force -c m (v - v_nbr) (v_nbr: its lattice neighbours' mean velocity,
+/// so rigid motion is not damped), with c (1/s) set each step to remove the debt within it, at
+/// most c dt = 1/2. What it removes is counted in the audit's `damping_work` and in
+/// `dlsm_lattice_energy_payback`. A numerical remedy, not the paper's: the force jump that
+/// created the energy is unchanged. Takes effect from the next step.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_set_energy_payback(
+    lat: *mut dlsm_lattice,
+    on: i32,
+) -> dlsm_status {
+    boundary("dlsm_lattice_set_energy_payback", || {
+        let on = flag_of("on", on)?;
+        model_mut(lat)?.set_energy_payback(on);
         Ok(())
     })
 }
@@ -666,6 +697,27 @@ pub unsafe extern "C" fn dlsm_lattice_energy_created(
     boundary("dlsm_lattice_energy_created", || {
         let c = model(lat)?.energy_created();
         *deref_mut(created, "created")? = c;
+        Ok(())
+    })
+}
+
+/// What the energy payback (`dlsm_lattice_set_energy_payback`) has removed so far into
+/// `*paid` (J, >= 0; part of the audit's `damping_work`), what the particles still owe, net,
+/// into `*owed` (J; negative where bonds paid back more than was still owed), and the same
+/// without those credits into `*unpaid` (J, >= 0). Each output may be NULL (not wanted). All
+/// are 0 while payback was never on.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_energy_payback(
+    lat: *const dlsm_lattice,
+    paid: *mut f64,
+    owed: *mut f64,
+    unpaid: *mut f64,
+) -> dlsm_status {
+    boundary("dlsm_lattice_energy_payback", || {
+        let m = model(lat)?;
+        put(paid, m.energy_paid_back());
+        put(owed, m.energy_debt());
+        put(unpaid, m.energy_unpaid());
         Ok(())
     })
 }

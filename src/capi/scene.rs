@@ -12,7 +12,7 @@
 // The pointer contracts are stated in each function's C documentation (cbindgen copies it).
 #![allow(clippy::missing_safety_doc)]
 
-use super::fracture::{damaged_shear_of, fit_weight_of, law_variable_of};
+use super::fracture::{damaged_shear_of, fit_weight_of, flag_of, law_variable_of};
 use super::lattice::dlsm_lattice;
 use super::{boundary, deref, deref_mut, dlsm_status, FfiError};
 use crate::error::{check_finite, check_positive, Error};
@@ -125,8 +125,9 @@ pub enum dlsm_pmma_status {
 /// `offsetof(dlsm_pmma_result, negative_dissipation_pct)`, version 2 at `speed_before`
 /// (`offsetof(dlsm_pmma_result, c_rayleigh)`), version 3 at `c_rayleigh`
 /// (`offsetof(dlsm_pmma_result, v_path)`), version 4 at `final_path`
-/// (`offsetof(dlsm_pmma_result, branch_above)`), and a caller compiled against any of them gets
-/// those fields only. Written only when the call succeeds.
+/// (`offsetof(dlsm_pmma_result, branch_above)`), version 5 at `branch_below_from_x`
+/// (`offsetof(dlsm_pmma_result, energy_paid_pct)`), and a caller compiled against any of them
+/// gets those fields only. Written only when the call succeeds.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct dlsm_pmma_result {
@@ -225,6 +226,15 @@ pub struct dlsm_pmma_result {
     /// x of each one's junction with the main crack (m); NaN without a branch.
     pub branch_above_from_x: f64,
     pub branch_below_from_x: f64,
+    // ---- version 6 ----
+    /// Energy the payback damping removed over the run
+    /// (`dlsm_pmma_config_set_energy_payback`), as a percentage of the stored energy after the
+    /// static stage (%; 0 with payback off): the net energy the run created is
+    /// `negative_dissipation_pct` less this.
+    pub energy_paid_pct: f64,
+    /// What the particles still owed at the end, credits left out (`dlsm_lattice_energy_payback`'s
+    /// positive part), as a percentage of the stored energy (%; 0 with payback off).
+    pub energy_unpaid_pct: f64,
 }
 
 /// Size in bytes of version 1 of `dlsm_pmma_result` (the fields up to `status`), which
@@ -236,6 +246,8 @@ const PMMA_RESULT_V2_SIZE: usize = std::mem::offset_of!(dlsm_pmma_result, c_rayl
 const PMMA_RESULT_V3_SIZE: usize = std::mem::offset_of!(dlsm_pmma_result, v_path);
 /// Size in bytes of version 4 (the fields up to `final_path`).
 const PMMA_RESULT_V4_SIZE: usize = std::mem::offset_of!(dlsm_pmma_result, branch_above);
+/// Size in bytes of version 5 (the fields up to `branch_below_from_x`).
+const PMMA_RESULT_V5_SIZE: usize = std::mem::offset_of!(dlsm_pmma_result, energy_paid_pct);
 
 // ---- helpers --------------------------------------------------------------------------------
 
@@ -313,6 +325,8 @@ fn result_of(r: &PmmaResult, struct_size: usize) -> dlsm_pmma_result {
         branch_below_speed: r.branches[1].speed,
         branch_above_from_x: r.branches[0].from_x,
         branch_below_from_x: r.branches[1].from_x,
+        energy_paid_pct: r.energy_paid_pct,
+        energy_unpaid_pct: r.energy_unpaid_pct,
     }
 }
 
@@ -566,6 +580,21 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_damaged_shear(
     })
 }
 
+/// Pay back the energy the law bonds create (`on`: 1) or not (0, the default), as
+/// `dlsm_lattice_set_energy_payback` does on a lattice; `energy_paid_pct` of the result says
+/// how much was paid.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_pmma_config_set_energy_payback(
+    cfg: *mut dlsm_pmma_config,
+    on: i32,
+) -> dlsm_status {
+    boundary("dlsm_pmma_config_set_energy_payback", || {
+        let on = flag_of("on", on)?;
+        config_mut(cfg)?.energy_payback = on;
+        Ok(())
+    })
+}
+
 /// Choose where the plate's spring stiffnesses come from (`springs`: a `dlsm_pmma_springs`;
 /// default DLSM_PMMA_SPRINGS_EQ2, the paper's).
 #[no_mangle]
@@ -744,13 +773,14 @@ pub unsafe extern "C" fn dlsm_pmma_run(
             PMMA_RESULT_V2_SIZE,
             PMMA_RESULT_V3_SIZE,
             PMMA_RESULT_V4_SIZE,
+            PMMA_RESULT_V5_SIZE,
         ]
         .contains(&size)
         {
             return Err(Error::invalid(format!(
                 "result->struct_size = {size} bytes, but this library's dlsm_pmma_result has \
                  {ours} (version 1: {PMMA_RESULT_V1_SIZE}, 2: {PMMA_RESULT_V2_SIZE}, 3: \
-                 {PMMA_RESULT_V3_SIZE}, 4: {PMMA_RESULT_V4_SIZE}): set it to sizeof(dlsm_pmma_result) (is the header from \
+                 {PMMA_RESULT_V3_SIZE}, 4: {PMMA_RESULT_V4_SIZE}, 5: {PMMA_RESULT_V5_SIZE}): set it to sizeof(dlsm_pmma_result) (is the header from \
                  another version?)"
             ))
             .into());

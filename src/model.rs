@@ -1093,12 +1093,13 @@ impl Model {
     /// Energy still owed by the particles, net (J, see `set_energy_payback`): negative where
     /// bonds paid back more than was still owed (a credit).
     pub fn energy_debt(&self) -> f64 {
-        self.debt.iter().sum()
+        // fold from +0.0: an empty sum of f64 is -0.0.
+        self.debt.iter().fold(0.0, |a, d| a + d)
     }
     /// The particles' debts without their credits (J, >= 0): what the payback has not yet
     /// taken back.
     pub fn energy_unpaid(&self) -> f64 {
-        self.debt.iter().map(|d| d.max(0.0)).sum()
+        self.debt.iter().fold(0.0, |a, d| a + d.max(0.0))
     }
 
     pub fn set_law_variable(&mut self, v: LawVariable) {

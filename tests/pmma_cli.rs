@@ -961,6 +961,10 @@ fn pmma_energy_payback_is_recorded_and_pays() {
         let (_, r) = csv(&out.join("pmma.csv"));
         let (_, er) = csv(&out.join("pmma_extra.csv"));
         assert_eq!(er[0]["energy_payback"], p);
+        if p == "off" {
+            // Written as 0, not -0 (an empty f64 sum is -0.0).
+            assert_eq!(er[0]["energy_unpaid_pct"], "0");
+        }
         assert_eq!(r[0]["status"], "ok");
         let created = num(&er[0], "energy_created_pct");
         let (pd, unpaid) = (

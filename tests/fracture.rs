@@ -343,18 +343,22 @@ fn law_must_match_the_lattice_stiffness() {
         .is_err());
 }
 
+/// The displacements' bits, for bit-identity checks.
+fn u_bits(m: &Model) -> Vec<u64> {
+    m.displacements()
+        .iter()
+        .flatten()
+        .map(|x| x.to_bits())
+        .collect()
+}
+
 #[test]
 fn fracturing_run_is_bit_identical_for_1_2_3_threads() {
     let run = |threads: usize| {
         let mut n = notched(3, LawKind::RdF, 2.0, |m| m.set_threads(threads).unwrap());
         n.m.step(2500).unwrap();
         assert!(n.m.num_broken() > 0, "no fracture happened in the window");
-        let u: Vec<u64> =
-            n.m.displacements()
-                .iter()
-                .flatten()
-                .map(|x| x.to_bits())
-                .collect();
+        let u = u_bits(&n.m);
         let log: Vec<(u32, u32, u64)> =
             n.m.broken_log()
                 .iter()
@@ -823,12 +827,7 @@ fn energy_payback_takes_back_what_the_bonds_create() {
         }
         let e = n.m.energies();
         let net: f64 = n.m.bond_energies().iter().map(|x| (-x[1]).max(0.0)).sum();
-        let u: Vec<u64> =
-            n.m.displacements()
-                .iter()
-                .flatten()
-                .map(|x| x.to_bits())
-                .collect();
+        let u = u_bits(&n.m);
         (
             net / e.external_work,
             n.m.energy_paid_back() / e.external_work,

@@ -254,29 +254,38 @@ fn pmma_small_plate_writes_the_contract() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
+/// `dlsm pmma --law rdf --delta 0.03 <extra>` on the running plate, one thread, quiet, into
+/// a fresh folder `name`: (its folder, pmma.csv's rows, pmma_extra.csv's header and rows).
+#[allow(clippy::type_complexity)]
+fn run_rdf_003(
+    name: &str,
+    extra: &[&str],
+) -> (
+    PathBuf,
+    Vec<HashMap<String, String>>,
+    String,
+    Vec<HashMap<String, String>>,
+) {
+    let out = tmpdir(name);
+    let o = out.to_str().unwrap();
+    let mut args = vec!["pmma", "--law", "rdf", "--delta", "0.03"];
+    args.extend(extra);
+    args.extend(RUNNING_PLATE);
+    args.extend(["--threads", "1", "--out", o, "--quiet"]);
+    let (code, stdout, stderr) = run(&args);
+    assert_eq!(code, 0, "stdout:\n{stdout}\nstderr:\n{stderr}");
+    let (_, r) = csv(&out.join("pmma.csv"));
+    let (eh, er) = csv(&out.join("pmma_extra.csv"));
+    (out, r, eh, er)
+}
+
 /// `--rate-window`: the filter's time constant is recorded (d / c_S by default, 0 for the
 /// paper's instantaneous rate, a given time) and reaches the law (the speeds differ).
 #[test]
 fn pmma_rate_window_is_recorded_and_used() {
     let mut got = Vec::new();
     for w in ["shear", "instant", "1"] {
-        let out = tmpdir(&format!("rate_window_{w}"));
-        let o = out.to_str().unwrap();
-        let mut args = vec![
-            "pmma",
-            "--law",
-            "rdf",
-            "--delta",
-            "0.03",
-            "--rate-window",
-            w,
-        ];
-        args.extend(RUNNING_PLATE);
-        args.extend(["--threads", "1", "--out", o, "--quiet"]);
-        let (code, stdout, stderr) = run(&args);
-        assert_eq!(code, 0, "stdout:\n{stdout}\nstderr:\n{stderr}");
-        let (_, r) = csv(&out.join("pmma.csv"));
-        let (eh, er) = csv(&out.join("pmma_extra.csv"));
+        let (out, r, eh, er) = run_rdf_003(&format!("rate_window_{w}"), &["--rate-window", w]);
         assert!(
             eh.ends_with(
                 ",c_rayleigh_m_s,rate_window_s,v_path_m_s,v_path_front_m_s,final_path_mm,\
@@ -943,23 +952,7 @@ fn sweep_notes_a_skipped_finest_configuration() {
 fn pmma_energy_payback_is_recorded_and_pays() {
     let mut paid = Vec::new();
     for p in ["off", "on"] {
-        let out = tmpdir(&format!("payback_{p}"));
-        let o = out.to_str().unwrap();
-        let mut args = vec![
-            "pmma",
-            "--law",
-            "rdf",
-            "--delta",
-            "0.03",
-            "--energy-payback",
-            p,
-        ];
-        args.extend(RUNNING_PLATE);
-        args.extend(["--threads", "1", "--out", o, "--quiet"]);
-        let (code, stdout, stderr) = run(&args);
-        assert_eq!(code, 0, "stdout:\n{stdout}\nstderr:\n{stderr}");
-        let (_, r) = csv(&out.join("pmma.csv"));
-        let (_, er) = csv(&out.join("pmma_extra.csv"));
+        let (out, r, _, er) = run_rdf_003(&format!("payback_{p}"), &["--energy-payback", p]);
         assert_eq!(er[0]["energy_payback"], p);
         if p == "off" {
             // Written as 0, not -0 (an empty f64 sum is -0.0).
@@ -980,6 +973,7 @@ fn pmma_energy_payback_is_recorded_and_pays() {
             "{p}: paid {pd} unpaid {unpaid}"
         );
         paid.push(pd);
+        let _ = std::fs::remove_dir_all(&out);
     }
     assert_eq!(paid[0], 0.0, "off paid {}", paid[0]);
     assert!(paid[1] > 0.0, "on paid nothing");

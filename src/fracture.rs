@@ -194,8 +194,9 @@ pub fn secant_ratio(kn: f64, s: &BondState) -> f64 {
 /// part of its dissipation increment, work done on it over the step less the change of what
 /// it stores, and the change over the step of its net creation max(0, -net dissipation) (J,
 /// either sign: what `Model::set_energy_payback` owes or is owed; a bond that pays its
-/// creation back from its fracture work cancels its own debt). Normal and shear forces are scaled by the same ratio f / (k_n u); an undamaged
-/// bond (`CohesiveLaw::undamaged`) gives the elastic response exactly.
+/// creation back from its fracture work cancels its own debt). Normal and shear forces are
+/// scaled by the same ratio f / (k_n u); an undamaged bond (`CohesiveLaw::undamaged`) gives
+/// the elastic response exactly.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn law_response(

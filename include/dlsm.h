@@ -529,8 +529,9 @@ typedef struct {
   // static stage (%; 0 with payback off): the net energy the run created is
   // `negative_dissipation_pct` less this.
   double energy_paid_pct;
-  // What the particles still owed at the end, credits left out (`dlsm_lattice_energy_payback`'s
-  // positive part), as a percentage of the stored energy (%; 0 with payback off).
+  // What the particles still owed at the end, credits left out (the `unpaid` of
+  // `dlsm_lattice_energy_payback`), as a percentage of the stored energy (%; 0 with payback
+  // off).
   double energy_unpaid_pct;
 } dlsm_pmma_result;
 
@@ -615,10 +616,9 @@ dlsm_status dlsm_lattice_set_damaged_shear(dlsm_lattice *lat, int32_t mode);
 // debt feels the damping force -c m (v - v_nbr) (v_nbr: its lattice neighbours' mean velocity,
 // so rigid motion is not damped), with c (1/s) set each step to remove the debt within it, at
 // most c dt = 1/2 (prescribed DOFs feel none). What it removes is counted in the audit's
-// `damping_work` and in `dlsm_lattice_energy_payback`. A numerical remedy, not the paper's: the force jump that
-// created the energy is unchanged. Takes effect from the next step.
-dlsm_status dlsm_lattice_set_energy_payback(dlsm_lattice *lat,
-                                            int32_t on);
+// `damping_work` and in `dlsm_lattice_energy_payback`. A numerical remedy, not the paper's:
+// the force jump that created the energy is unchanged. Takes effect from the next step.
+dlsm_status dlsm_lattice_set_energy_payback(dlsm_lattice *lat, int32_t on);
 
 // Choose what the strain fit does with the weight a bond loses (`update`: a
 // `dlsm_fit_update`). The default is `DLSM_FIT_UPDATE_FREEZE_MIDSTEP` (the lost part of the

@@ -114,3 +114,57 @@ impl Payback<'_> {
         [-c * mass * rel[0], -c * mass * rel[1], -c * mass * rel[2]]
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::{PaidPtr, Payback};
+    use crate::lattice::Lattice;
+
+    /// The payback force's power on the particle's own velocity removes exactly its debt in
+    /// one step (below the cap), it acts against the velocity relative to the neighbours'
+    /// mean (none for rigid motion, none without debt), and the cap c dt = 1/2 holds.
+    #[test]
+    fn payback_force_removes_the_debt_against_the_neighbours_motion() {
+        let lat = Lattice::new_box(3, 3, 3, 1e-4).unwrap();
+        let n = lat.num_particles();
+        let p = 13; // the centre particle: all 18 neighbours
+        assert_eq!(lat.adj(p).len(), 18);
+        let (mass, dt) = (1.18e-9, 1e-8);
+        let mut v = vec![[2.0, -1.0, 0.5]; n];
+        let mut debt = vec![0.0; n];
+        let mut paid = vec![0.0; n];
+        let force = |v: &[[f64; 3]], debt: &[f64], paid: &mut [f64]| {
+            let pb = Payback {
+                lat: &lat,
+                debt,
+                paid: PaidPtr(paid.as_mut_ptr()),
+            };
+            pb.force(p, v, mass, dt)
+        };
+        // Rigid motion, or no debt: no force.
+        debt[p] = 1e-12;
+        assert_eq!(force(&v, &debt, &mut paid), [0.0; 3]);
+        v[p] = [3.0, -1.0, 0.5];
+        debt[p] = 0.0;
+        assert_eq!(force(&v, &debt, &mut paid), [0.0; 3]);
+        // A small debt: -f . v_p dt is the debt, f opposes v_p - v_nbr (here +x).
+        let rel = 1.0; // v_p - v_nbr in x, m/s
+        let cap = 0.5 / dt * mass * rel * v[p][0] * dt; // the most one step can pay
+        debt[p] = 0.01 * cap;
+        let f = force(&v, &debt, &mut paid);
+        let power = f[0] * v[p][0] + f[1] * v[p][1] + f[2] * v[p][2];
+        assert!(
+            (-power * dt - debt[p]).abs() < 1e-12 * debt[p],
+            "{power} {}",
+            debt[p]
+        );
+        assert!(f[0] < 0.0 && f[1] == 0.0 && f[2] == 0.0, "{f:?}");
+        // A large debt: capped at c dt = 1/2, the force -1/2 m (v_p - v_nbr) / dt.
+        debt[p] = 100.0 * cap;
+        let f = force(&v, &debt, &mut paid);
+        assert!(
+            (f[0] + 0.5 * mass * rel / dt).abs() < 1e-12 * (0.5 * mass / dt),
+            "{f:?}"
+        );
+    }
+}

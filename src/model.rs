@@ -50,6 +50,14 @@ pub struct Energies {
     pub dissipated: f64,
 }
 
+impl Energies {
+    /// Where the external work went: kinetic + elastic + dissipated + damping (J). The audit
+    /// compares its change with the change of `external_work`.
+    pub fn held(&self) -> f64 {
+        self.kinetic + self.elastic + self.dissipated + self.damping
+    }
+}
+
 /// Result of a static solve.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SolveInfo {

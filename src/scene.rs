@@ -1090,7 +1090,7 @@ pub fn run_prepared(
     let paid_base = m.energy_paid_back();
     let e0 = m.energies();
     // The payback damping's work (`Model::set_energy_payback`) is energy dissipated too.
-    let base = e0.kinetic + e0.elastic + e0.dissipated + e0.damping - e0.external_work;
+    let base = e0.held() - e0.external_work;
     let x_end = (m.lattice().bounds().1[0]) - 1.5 * d;
     let all = cfg.all_breakable();
     let mut tip = cfg.crack_length;
@@ -1158,7 +1158,7 @@ pub fn run_prepared(
         }
         if blocks % audit_every == 0 {
             let e = m.energies();
-            let bal = e.external_work - (e.kinetic + e.elastic + e.dissipated + e.damping - base);
+            let bal = e.external_work - (e.held() - base);
             worst_audit = worst_audit.max(bal.abs());
             if !(e.kinetic.is_finite()) || e.kinetic > 2.0 * stored_total {
                 status = "runaway".into();
@@ -1202,7 +1202,7 @@ pub fn run_prepared(
         }
     }
     let e = m.energies();
-    let bal = e.external_work - (e.kinetic + e.elastic + e.dissipated + e.damping - base);
+    let bal = e.external_work - (e.held() - base);
     worst_audit = worst_audit.max(bal.abs());
     let created: f64 = m.bond_energies().iter().map(|x| (-x[1]).max(0.0)).sum();
     let (a, b) = cfg.window;

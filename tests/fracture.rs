@@ -817,12 +817,12 @@ fn energy_payback_takes_back_what_the_bonds_create() {
         });
         n.m.set_breakable(Breakable::All).unwrap();
         let e0 = n.m.energies();
-        let base = e0.kinetic + e0.elastic + e0.dissipated + e0.damping;
+        let base = e0.held();
         let mut worst = 0.0f64;
         for _ in 0..40 {
             n.m.step(50).unwrap();
             let e = n.m.energies();
-            let bal = e.external_work - (e.kinetic + e.elastic + e.dissipated + e.damping - base);
+            let bal = e.external_work - (e.held() - base);
             worst = worst.max(bal.abs() / e.external_work.max(1e-300));
         }
         let e = n.m.energies();

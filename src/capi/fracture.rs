@@ -325,8 +325,8 @@ pub unsafe extern "C" fn dlsm_lattice_set_damaged_shear(
 /// debt feels the damping force -c m (v - v_nbr) (v_nbr: its lattice neighbours' mean velocity,
 /// so rigid motion is not damped), with c (1/s) set each step to remove the debt within it, at
 /// most c dt = 1/2 (prescribed DOFs feel none). What it removes is counted in the audit's
-/// `damping_work` and in `dlsm_lattice_energy_payback`. A numerical remedy, not the paper's: the force jump that
-/// created the energy is unchanged. Takes effect from the next step.
+/// `damping_work` and in `dlsm_lattice_energy_payback`. A numerical remedy, not the paper's:
+/// the force jump that created the energy is unchanged. Takes effect from the next step.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_set_energy_payback(
     lat: *mut dlsm_lattice,

@@ -232,8 +232,9 @@ pub struct dlsm_pmma_result {
     /// static stage (%; 0 with payback off): the net energy the run created is
     /// `negative_dissipation_pct` less this.
     pub energy_paid_pct: f64,
-    /// What the particles still owed at the end, credits left out (`dlsm_lattice_energy_payback`'s
-    /// positive part), as a percentage of the stored energy (%; 0 with payback off).
+    /// What the particles still owed at the end, credits left out (the `unpaid` of
+    /// `dlsm_lattice_energy_payback`), as a percentage of the stored energy (%; 0 with payback
+    /// off).
     pub energy_unpaid_pct: f64,
 }
 

@@ -853,16 +853,16 @@ fn calibrate_records_evaluations_and_keeps_the_best() {
 
 /// `dlsm calibrate --fit-weight` runs the plate with that fit rule: its first evaluation (the
 /// paper's parameters) is the run `dlsm pmma` makes with the same rule, and differs from the
-/// binary one.
+/// binary one. The rate filter and the energy payback reach calibrate's runs the same way.
 #[test]
 fn calibrate_takes_the_fit_weight() {
-    let speed = |cmd: &str, fit: &str, window: &str| {
-        let dir = tmpdir(&format!("fitw_{cmd}_{fit}_{window}"));
+    let speed_with = |cmd: &str, fit: &str, window: &str, payback: &str| {
+        let dir = tmpdir(&format!("fitw_{cmd}_{fit}_{window}_{payback}"));
         let mut args = vec![cmd];
         args.extend_from_slice(&SMALL_PLATE);
         let d = dir.to_str().unwrap().to_string();
         args.extend_from_slice(&["--delta", "0.05", "--layers", "2", "--fit-weight", fit]);
-        args.extend_from_slice(&["--rate-window", window]);
+        args.extend_from_slice(&["--rate-window", window, "--energy-payback", payback]);
         args.extend_from_slice(&["--out", &d, "--quiet"]);
         if cmd == "calibrate" {
             args.extend_from_slice(&["--evals", "1"]);
@@ -879,6 +879,7 @@ fn calibrate_takes_the_fit_weight() {
         let (_, rows) = csv(&dir.join(file));
         num(&rows[0], col)
     };
+    let speed = |cmd: &str, fit: &str, window: &str| speed_with(cmd, fit, window, "off");
     let (cu, pu) = (
         speed("calibrate", "ultimate", "shear"),
         speed("pmma", "ultimate", "shear"),
@@ -905,6 +906,52 @@ fn calibrate_takes_the_fit_weight() {
     let (code, _, err) = run(&["sweep", "--rate-window", "never"]);
     assert_eq!(code, 2);
     assert!(err.contains("--rate-window"), "{err}");
+    // So does the energy payback: calibrate's run is pmma's, and differs from the one without.
+    let (cp, pp) = (
+        speed_with("calibrate", "ultimate", "shear", "on"),
+        speed_with("pmma", "ultimate", "shear", "on"),
+    );
+    assert!(
+        (cp - pp).abs() < 0.01,
+        "--energy-payback on: calibrate {cp} vs pmma {pp}"
+    );
+    assert!(
+        (pp - pu).abs() > 0.01,
+        "the payback should change the speed: {pp} vs {pu}"
+    );
+    let dir = tmpdir("sweep_payback");
+    let d = dir.to_str().unwrap();
+    let args = [
+        "--delta",
+        "0.05",
+        "--spacing-mm",
+        "0.1",
+        "--layers",
+        "2",
+        "--dt",
+        "0.9crit",
+        "--energy-payback",
+        "on",
+        "--out",
+        d,
+        "--quiet",
+    ];
+    let (code, out, err) = run(&[&["sweep"][..], &SMALL_PLATE, &args].concat());
+    assert_eq!(code, 0, "{out}\n{err}");
+    let (_, rows) = csv(&dir.join("sweep.csv"));
+    let sp = num(&rows[0], "v_fit_m_s");
+    assert!(
+        (sp - pp).abs() < 0.01,
+        "--energy-payback on: sweep {sp} vs pmma {pp}"
+    );
+    for cmd in ["sweep", "calibrate"] {
+        let (code, _, err) = run(&[cmd, "--energy-payback", "yes"]);
+        assert_eq!(code, 2, "{cmd}");
+        assert!(
+            err.contains("--energy-payback must be off or on"),
+            "{cmd}: {err}"
+        );
+    }
 }
 
 /// A load whose finest configuration was skipped (every bond breakable above

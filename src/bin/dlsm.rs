@@ -433,6 +433,15 @@ fn damaged_shear_option(o: &Opts) -> std::result::Result<DamagedShear, String> {
     }
 }
 
+/// `--energy-payback off|on` (default off).
+fn energy_payback_option(o: &Opts) -> std::result::Result<bool, String> {
+    match o.str("energy-payback", "off") {
+        "off" => Ok(false),
+        "on" => Ok(true),
+        other => Err(format!("--energy-payback must be off or on, got `{other}`")),
+    }
+}
+
 /// `--springs eq2|plate` (default eq2).
 fn springs_option(o: &Opts) -> std::result::Result<scene::Springs, String> {
     match o.str("springs", "eq2") {
@@ -972,11 +981,7 @@ mod pmma {
         }
         base.law_variable = law_variable;
         base.damaged_shear = damaged_shear;
-        base.energy_payback = match o.str("energy-payback", "off") {
-            "off" => false,
-            "on" => true,
-            other => return Err(format!("--energy-payback must be off or on, got `{other}`")),
-        };
+        base.energy_payback = super::energy_payback_option(&o)?;
         base.springs = super::springs_option(&o)?;
         base.rate_window = super::rate_window_option(&o)?;
         if o.has("rate-rdf") {

@@ -31,6 +31,8 @@ options:
   --fit-weight binary|fade|ultimate   a damaged bond's weight in the strain fit (default
                               ultimate, as dlsm pmma)
   --damaged-shear same|squared|off    a softening bond's shear spring (default off, as dlsm pmma)
+  --energy-payback off|on     take the energy the law bonds create back out (default off;
+                              dlsm pmma)
   --springs eq2|plate         k_n, k_s from Eq. 2 (default) or matched to the plate (dlsm pmma)
   --rate-window shear|instant|US
                               the bonds' rate filter (default shear: d / c_S; dlsm pmma)
@@ -221,6 +223,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
             "law-variable",
             "fit-weight",
             "damaged-shear",
+            "energy-payback",
             "springs",
             "rate-window",
             "evals",
@@ -250,6 +253,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
     base.law_variable = super::law_variable_option(&o)?;
     base.fit_weight = super::fit_weight_option(&o)?;
     base.damaged_shear = super::damaged_shear_option(&o)?;
+    base.energy_payback = super::energy_payback_option(&o)?;
     base.springs = super::springs_option(&o)?;
     base.rate_window = super::rate_window_option(&o)?;
     base.threads = o.usize("threads", 1)?;

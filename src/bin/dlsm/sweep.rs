@@ -30,6 +30,8 @@ options:
                               dlsm pmma)
   --damaged-shear same|squared|off
                               a softening bond's shear spring (default off, as dlsm pmma)
+  --energy-payback off|on     take the energy the law bonds create back out (default off;
+                              dlsm pmma)
   --springs eq2|plate         k_n, k_s from Eq. 2 (default) or matched to the plate (dlsm pmma)
   --rate-window shear|instant|US
                               the bonds' rate filter (default shear: d / c_S; dlsm pmma)
@@ -239,6 +241,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
             "delta2",
             "fit-weight",
             "damaged-shear",
+            "energy-payback",
             "springs",
             "rate-window",
             "max-time-us",
@@ -273,6 +276,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
     let law_variable = super::law_variable_option(&o)?;
     let fit_weight = super::fit_weight_option(&o)?;
     let damaged_shear = super::damaged_shear_option(&o)?;
+    let energy_payback = super::energy_payback_option(&o)?;
     let springs = super::springs_option(&o)?;
     let rate_window = super::rate_window_option(&o)?;
     let tol = o.f64("tolerance-pct", 3.0)?;
@@ -350,6 +354,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
                     cfg.law_variable = law_variable;
                     cfg.fit_weight = fit_weight;
                     cfg.damaged_shear = damaged_shear;
+                    cfg.energy_payback = energy_payback;
                     cfg.springs = springs;
                     cfg.rate_window = rate_window;
                     if let Some(x) = delta2 {

@@ -441,8 +441,8 @@ typedef struct {
   double v_sim;
   // The front's own speed in the window (m/s): the tip's advance without link-ups (single
   // advances over 5 spacings, where the crack joins one that broke ahead of it) over the
-  // time it took; close to `v_sim` for one steady crack. NaN as `v_sim`, or with too few
-  // samples.
+  // time it took; close to `v_sim` for one steady crack. NaN as `v_sim`, with too few
+  // samples, or when every advance in the window is a link-up.
   double v_front;
   // The experiments' speed at this load (m/s), Eq. 1 at W = `w_eq17`:
   // 675 (1 - 1000 / W), 0 below W = 1000 N/m.
@@ -515,8 +515,8 @@ typedef struct {
   // That branch's speed along its own path (m/s): its advance without the link-ups (single
   // advances over 5 spacings, as in `v_front`) over the time from its first to its last
   // join, from its path's broken bonds traced back from its tip to the band and the times
-  // they joined the crack. NaN without a branch, with fewer than 3 join times, and as
-  // `v_sim`.
+  // they joined the crack. NaN without a branch, with fewer than 3 join times, when it
+  // grew only by link-ups, and as `v_sim`.
   double branch_above_speed;
   // The same on the main crack's right (below) (m, m/s).
   double branch_below;

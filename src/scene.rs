@@ -245,7 +245,7 @@ pub struct BranchRun {
     pub main_beyond: f64,
     /// Its speed (m/s) along its own path: its advance without the link-ups over the time from
     /// its first to its last join (`CrackFront::branch_runs`); NaN with fewer than 3 join
-    /// times, and in an unstable or runaway run.
+    /// times, when it grew only by link-ups, and in an unstable or runaway run.
     pub speed: f64,
 }
 
@@ -290,7 +290,8 @@ pub struct PmmaResult {
     /// Steady tip speed (m/s); NaN when the tip did not cross the fit window.
     pub v_sim: f64,
     /// The front's own speed in the window (m/s), link-ups with cracks that broke ahead of it
-    /// left out (`front_speed`); equals `v_sim` closely for a single steady crack.
+    /// left out (`front_speed`); equals `v_sim` closely for a single steady crack. NaN when
+    /// every advance in the window is a link-up.
     pub v_front: f64,
     /// Steady speed (m/s) of the crack along its own path (`CrackFront`): the least-squares
     /// slope of its length beyond the pre-crack tip over the window moved to that tip
@@ -451,19 +452,23 @@ pub fn build(cfg: &PmmaConfig) -> Result<(Model, f64)> {
 
 /// Speed (m/s) of the front itself between tips a and b: the tip's advance without the
 /// link-ups (single advances longer than `jump`, where the crack joins a crack that broke ahead
-/// of it) over the time it took. None with fewer than 3 samples in the window.
+/// of it) over the time it took. None with fewer than 3 samples in the window, or when every
+/// advance in it is a link-up: the front then has no advance of its own to time (0 would read
+/// as an arrest).
 pub fn front_speed(tip: &[TipSample], a: f64, b: f64, jump: f64) -> Option<f64> {
     let s: Vec<&TipSample> = tip.iter().filter(|s| s.tip >= a && s.tip <= b).collect();
     if s.len() < 3 {
         return None;
     }
-    let advance: f64 = s
+    let own: Vec<f64> = s
         .windows(2)
         .map(|w| w[1].tip - w[0].tip)
         .filter(|&dx| dx <= jump)
-        .sum();
+        .collect();
+    // Summed from +0: an empty f64 sum is -0.0, printed `-0`.
+    let advance = own.iter().fold(0.0, |a, dx| a + dx);
     let span = s[s.len() - 1].t - s[0].t;
-    (span > 0.0).then(|| advance / span)
+    (span > 0.0 && !own.is_empty()).then(|| advance / span)
 }
 
 /// Least-squares slope of tip against time over samples with tip in [a, b].
@@ -956,7 +961,8 @@ impl CrackFront {
     /// own path, `front_speed` of its history: its cells beyond the junction, traced back from
     /// its tip, give its length at each time a cell of it joined; its advance without the
     /// link-ups (single advances over 5 d, where it joins damage that broke ahead of it) over
-    /// the time from its first to its last join. NaN with fewer than 3 join times.
+    /// the time from its first to its last join. NaN with fewer than 3 join times, or when
+    /// every advance was a link-up.
     fn branch_runs(&mut self) -> [BranchRun; 2] {
         self.branch_cells().map(|cells| {
             let Some((tip, j)) = cells else {
@@ -1338,6 +1344,13 @@ mod tests {
         );
         // Samples outside the window do not count; fewer than 3 inside give none.
         assert!(front_speed(&tip[..2], 8e-3, 28e-3, 0.5e-3).is_none());
+        // A front that only links up has no speed of its own (not 0, and not -0); one that
+        // stands still has speed +0.
+        let jumps = [s(0.0, 8.0), s(1.0, 12.0), s(2.0, 16.0)];
+        assert!(front_speed(&jumps, 8e-3, 28e-3, 2e-3).is_none());
+        let still = [s(0.0, 8.0), s(1.0, 8.0), s(2.0, 8.0)];
+        let v = front_speed(&still, 8e-3, 28e-3, 2e-3).unwrap();
+        assert!(v == 0.0 && v.is_sign_positive(), "{v}");
     }
 
     #[test]

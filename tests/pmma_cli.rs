@@ -890,53 +890,31 @@ fn calibrate_takes_the_fit_weight() {
         (pu - pb).abs() > 0.01,
         "ultimate {pu} and binary {pb} should differ"
     );
-    // The rate filter reaches calibrate's runs too.
-    let (cw, pw) = (
-        speed("calibrate", "ultimate", "1"),
-        speed("pmma", "ultimate", "1"),
-    );
-    assert!(
-        (cw - pw).abs() < 0.01,
-        "--rate-window 1: calibrate {cw} vs pmma {pw}"
-    );
-    assert!(
-        (cw - cu).abs() > 0.01,
-        "a 1 us filter should change the speed: {cw} vs {cu}"
-    );
+    // An option reaches calibrate's runs when its run is pmma's and differs from the default.
+    let agree_and_change = |what: &str, c: f64, p: f64| {
+        assert!((c - p).abs() < 0.01, "{what}: calibrate {c} vs pmma {p}");
+        assert!(
+            (p - pu).abs() > 0.01,
+            "{what} should change the speed: {p} vs {pu}"
+        );
+    };
+    // The rate filter,
+    let pw = speed("pmma", "ultimate", "1");
+    agree_and_change("--rate-window 1", speed("calibrate", "ultimate", "1"), pw);
     let (code, _, err) = run(&["sweep", "--rate-window", "never"]);
     assert_eq!(code, 2);
     assert!(err.contains("--rate-window"), "{err}");
-    // So does the energy payback: calibrate's run is pmma's, and differs from the one without.
-    let (cp, pp) = (
-        speed_with("calibrate", "ultimate", "shear", "on"),
-        speed_with("pmma", "ultimate", "shear", "on"),
-    );
-    assert!(
-        (cp - pp).abs() < 0.01,
-        "--energy-payback on: calibrate {cp} vs pmma {pp}"
-    );
-    assert!(
-        (pp - pu).abs() > 0.01,
-        "the payback should change the speed: {pp} vs {pu}"
-    );
+    // and the energy payback, in calibrate and in sweep.
+    let pp = speed_with("pmma", "ultimate", "shear", "on");
+    let cp = speed_with("calibrate", "ultimate", "shear", "on");
+    agree_and_change("--energy-payback on", cp, pp);
     let dir = tmpdir("sweep_payback");
     let d = dir.to_str().unwrap();
-    let args = [
-        "--delta",
-        "0.05",
-        "--spacing-mm",
-        "0.1",
-        "--layers",
-        "2",
-        "--dt",
-        "0.9crit",
-        "--energy-payback",
-        "on",
-        "--out",
-        d,
-        "--quiet",
-    ];
-    let (code, out, err) = run(&[&["sweep"][..], &SMALL_PLATE, &args].concat());
+    let mut args: Vec<&str> = vec!["sweep"];
+    args.extend(SMALL_PLATE);
+    args.extend("--delta 0.05 --spacing-mm 0.1 --layers 2 --dt 0.9crit --quiet".split(' '));
+    args.extend(["--energy-payback", "on", "--out", d]);
+    let (code, out, err) = run(&args);
     assert_eq!(code, 0, "{out}\n{err}");
     let (_, rows) = csv(&dir.join("sweep.csv"));
     let sp = num(&rows[0], "v_fit_m_s");

@@ -23,7 +23,8 @@ pub const PMMA_EXTRA_HEADER: &str = "law,delta_mm,w_eq17_N_per_m,w_lattice_N_per
 static_wall_s,dt_s,final_tip_mm,split_length_mm,onset_x_mm,onset_t_us,speed_before_m_s,spacing_mm,layers,law_variable,\
 fit_weight,fit_update,breakable,v_front_m_s,precrack,negative_dissipation_pct,damaged_shear,energy_created_pct,springs,c_rayleigh_m_s,rate_window_s,v_path_m_s,v_path_front_m_s,final_path_mm,\
 branch_above_mm,branch_above_v_m_s,branch_below_mm,branch_below_v_m_s,branch_above_from_x_mm,\
-branch_above_main_mm,branch_below_from_x_mm,branch_below_main_mm,energy_payback,energy_paid_pct,energy_unpaid_pct";
+branch_above_main_mm,branch_below_from_x_mm,branch_below_main_mm,energy_payback,energy_paid_pct,energy_unpaid_pct,\
+poisson_ratio";
 
 /// The header of `tip_<law>_<delta>.csv`.
 pub const TIP_HEADER: &str = "t_us,tip_mm";
@@ -136,6 +137,8 @@ pub struct Run {
     pub springs: String,
     /// Time constant of the bonds' rate filter (s; 0: the instantaneous backward difference).
     pub rate_window_s: f64,
+    /// The material's Poisson ratio (`--poisson`; 0.25 makes k_s = 0).
+    pub poisson_ratio: f64,
 }
 
 /// One line of `pmma.csv` (no newline).
@@ -212,6 +215,7 @@ pub fn extra_row(run: &Run) -> String {
         run.energy_payback.clone(),
         fmt_num(r.energy_paid_pct),
         fmt_num(r.energy_unpaid_pct),
+        fmt_num(run.poisson_ratio),
     ];
     cols.join(",")
 }

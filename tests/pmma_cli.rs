@@ -291,7 +291,8 @@ fn pmma_rate_window_is_recorded_and_used() {
                 ",c_rayleigh_m_s,rate_window_s,v_path_m_s,v_path_front_m_s,final_path_mm,\
                  branch_above_mm,branch_above_v_m_s,branch_below_mm,branch_below_v_m_s,\
                  branch_above_from_x_mm,branch_above_main_mm,branch_below_from_x_mm,\
-                 branch_below_main_mm,energy_payback,energy_paid_pct,energy_unpaid_pct"
+                 branch_below_main_mm,energy_payback,energy_paid_pct,energy_unpaid_pct,\
+                 poisson_ratio"
             ),
             "{eh}"
         );
@@ -313,6 +314,22 @@ fn pmma_rate_window_is_recorded_and_used() {
     // A 1 us filter smooths the rate peaks of a running crack's bonds away (a weaker rate
     // boost): the crack runs faster than with d / c_S, ten times shorter.
     assert!(got[2].1 > got[0].1 && got[0].1 != got[1].1, "{got:?}");
+}
+
+/// `--poisson` is recorded in `pmma_extra.csv` (0.35 by default), and the default rate
+/// window d / c_S follows it through the shear-wave speed.
+#[test]
+fn pmma_records_the_poisson_ratio() {
+    for (nu, arg) in [(0.35, None), (0.25, Some("0.25"))] {
+        let extra: Vec<&str> = arg.map(|a| vec!["--poisson", a]).unwrap_or_default();
+        let (out, r, _, er) = run_rdf_003(&format!("poisson_{nu}"), &extra);
+        assert_eq!(r[0]["status"], "ok");
+        assert_eq!(num(&er[0], "poisson_ratio"), nu);
+        let c_s = (3.09e9 / (2.0 * (1.0 + nu)) / 1180.0f64).sqrt();
+        let w = num(&er[0], "rate_window_s");
+        assert!((w - 1e-4 / c_s).abs() < 1e-6 * w, "nu {nu}: window {w}");
+        let _ = std::fs::remove_dir_all(&out);
+    }
 }
 
 /// Runs at once (`--jobs`) change neither a number nor the order of the rows: the CSV files

@@ -90,7 +90,8 @@ options:
                               default), or at t = 0 in the preloaded intact plate, as a strip
                               experiment seeds its crack (dynamic)
   --poisson NU                PMMA's Poisson ratio (default 0.35; 0.25 makes k_s = 0, a check of
-                              what the negative shear stiffness does)
+                              what the negative shear stiffness does; poisson_ratio in
+                              pmma_extra.csv)
   --shear multibody|literal|twobody
                               the shear spring of the dynamic stage: energy-consistent multi-body
                               (default), the paper's Eq. 8 as printed, or the two-body spring
@@ -1155,6 +1156,7 @@ mod pmma {
                         energy_payback: if job.cfg.energy_payback { "on" } else { "off" }.into(),
                         springs: names.6.clone(),
                         rate_window_s: job.cfg.rate_window_seconds(),
+                        poisson_ratio: job.cfg.material.poisson_ratio,
                     };
                     report::write_tip_csv(
                         &out.join(format!("tip_{}.csv", job.file_stem)),

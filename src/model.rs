@@ -1081,10 +1081,10 @@ impl Model {
     /// with c set each step to remove the debt in that step, at most c dt = 1/2. What it
     /// removes is counted in `Energies::damping` and `energy_paid_back`, and taken off the
     /// debt; a particle that does not move relative to its neighbours, or whose DOFs are all
-    /// prescribed, keeps its debt (`energy_unpaid`). Energy a bond creates and later pays back itself is paid twice, the
-    /// second time as extra dissipation. Off by default. A numerical remedy, not the paper's:
-    /// the force jump that created the energy is unchanged (README, "Paying back the energy
-    /// the bonds create").
+    /// prescribed, keeps its debt (`energy_unpaid`). Energy a bond creates and later pays
+    /// back itself is paid twice, the second time as extra dissipation. Off by default. A
+    /// numerical remedy, not the paper's: the force jump that created the energy is unchanged
+    /// (README, "Paying back the energy the bonds create").
     pub fn set_energy_payback(&mut self, on: bool) {
         self.payback = on;
         if on && self.debt.len() != self.lat.num_particles() {

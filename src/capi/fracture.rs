@@ -15,8 +15,8 @@
 use super::lattice::dlsm_lattice;
 use super::lattice::{axis_of, model, model_mut};
 use super::law::{dlsm_law, dlsm_rate_params, kind_of, rate_of};
-use super::put;
 use super::{boundary, check_capacity, deref, deref_mut, dlsm_status, slice, slice_mut, FfiError};
+use super::{flag_of, put};
 use crate::error::{check_finite, Error};
 use crate::fracture::{Breakable, DamagedShear, LawVariable};
 use crate::law::MaterialLawInputs;
@@ -87,15 +87,6 @@ pub(crate) fn damaged_shear_of(mode: i32) -> Result<DamagedShear, FfiError> {
             "mode = {m} is not a dlsm_damaged_shear (0 SAME, 1 SQUARED, 2 OFF)"
         ))
         .into()),
-    }
-}
-
-/// An on/off flag given as an `int32_t`: 0 or 1, nothing else.
-pub(crate) fn flag_of(name: &str, on: i32) -> Result<bool, FfiError> {
-    match on {
-        0 => Ok(false),
-        1 => Ok(true),
-        v => Err(Error::invalid(format!("{name} = {v} must be 0 (off) or 1 (on)")).into()),
     }
 }
 
@@ -380,12 +371,7 @@ pub unsafe extern "C" fn dlsm_lattice_set_fit_update(
 pub unsafe extern "C" fn dlsm_lattice_set_fracture(lat: *mut dlsm_lattice, on: u8) -> dlsm_status {
     boundary("dlsm_lattice_set_fracture", || {
         let m = model_mut(lat)?;
-        let on = match on {
-            0 => false,
-            1 => true,
-            v => return Err(Error::invalid(format!("on = {v} must be 0 or 1")).into()),
-        };
-        m.set_fracture(on)?;
+        m.set_fracture(flag_of("on", on)?)?;
         Ok(())
     })
 }

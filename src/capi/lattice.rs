@@ -11,7 +11,8 @@
 #![allow(clippy::missing_safety_doc)]
 
 use super::{
-    boundary, check_capacity, deref, deref_mut, dlsm_status, put, slice, slice_mut, FfiError,
+    boundary, check_capacity, deref, deref_mut, dlsm_status, flag_of, put, slice, slice_mut,
+    FfiError,
 };
 use crate::boundary::Prescribed;
 use crate::error::{check_finite, Error};
@@ -138,14 +139,6 @@ fn shear_of(s: i32) -> Result<ShearModel, FfiError> {
             "shear_model = {s} is not a dlsm_shear_model (0 MULTIBODY, 1 MULTIBODY_LITERAL, 2 TWOBODY)"
         ))
         .into()),
-    }
-}
-
-fn flag_of(v: u8, name: &str) -> Result<bool, FfiError> {
-    match v {
-        0 => Ok(false),
-        1 => Ok(true),
-        v => Err(Error::invalid(format!("{name} = {v} must be 0 or 1")).into()),
     }
 }
 
@@ -537,7 +530,7 @@ pub unsafe extern "C" fn dlsm_lattice_select_face(
     boundary("dlsm_lattice_select_face", || {
         let m = model(lat)?;
         let axis = axis_of(axis)?;
-        let upper = flag_of(upper, "upper")?;
+        let upper = flag_of("upper", upper)?;
         let count = deref_mut(count, "count")?;
         let sel = m.lattice().face(axis, upper);
         selection_out(&sel, particles, capacity, count)

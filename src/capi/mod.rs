@@ -157,6 +157,15 @@ pub(crate) unsafe fn put<T>(p: *mut T, v: T) {
     }
 }
 
+/// A caller's on/off or yes/no flag (any integer type): 0 or 1, nothing else.
+pub(crate) fn flag_of(name: &str, v: impl Into<i64>) -> Result<bool, FfiError> {
+    match v.into() {
+        0 => Ok(false),
+        1 => Ok(true),
+        v => Err(Error::invalid(format!("{name} = {v} must be 0 or 1")).into()),
+    }
+}
+
 /// Check a caller capacity against what is needed; write the need to `needed` when given.
 pub(crate) fn check_capacity(name: &str, capacity: usize, need: usize) -> Result<(), FfiError> {
     if capacity < need {

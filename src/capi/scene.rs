@@ -12,9 +12,9 @@
 // The pointer contracts are stated in each function's C documentation (cbindgen copies it).
 #![allow(clippy::missing_safety_doc)]
 
-use super::fracture::{damaged_shear_of, fit_weight_of, flag_of, law_variable_of};
+use super::fracture::{damaged_shear_of, fit_weight_of, law_variable_of};
 use super::lattice::dlsm_lattice;
-use super::{boundary, deref, deref_mut, dlsm_status, FfiError};
+use super::{boundary, deref, deref_mut, dlsm_status, flag_of, FfiError};
 use crate::error::{check_finite, check_positive, Error};
 use crate::law::LawKind;
 use crate::scene::{

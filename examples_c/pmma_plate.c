@@ -47,6 +47,7 @@
 #include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 
 #define BLOCK 10
 #define FETCH_CAPACITY 64
@@ -115,6 +116,8 @@ int main(void) {
     double y_mid = 0.0, residual = 0.0, dt_crit = 0.0, dt = 0.0, x_max = -INFINITY;
     double x_end, tip = crack, t = 0.0, last_advance_t = 0.0, v_c, v_run, rel_diff;
     double stored = 0.0, created = -1.0;
+    char msg[1024];
+    size_t need = 0;
     int ok = 1;
 
     /* Refusals first: an elastic law never breaks; a bad enum; a result of another size. */
@@ -155,6 +158,21 @@ int main(void) {
         fprintf(stderr, "pmma_plate: a wrong struct_size was not refused, or *result changed\n");
         goto fail;
     }
+    /* A perturbation is checked when set (finite, >= 0) and against the spacing when run. */
+    if (dlsm_pmma_config_set_perturbation(cfg, 1, -1e-13) != DLSM_STATUS_INVALID_ARGUMENT ||
+        dlsm_pmma_config_set_perturbation(cfg, 1, NAN) != DLSM_STATUS_INVALID_ARGUMENT) {
+        fprintf(stderr, "pmma_plate: a negative or NaN perturbation was not refused\n");
+        goto fail;
+    }
+    CHECK(dlsm_pmma_config_set_perturbation(cfg, 1, 0.02 * d));
+    res.struct_size = sizeof res;
+    if (dlsm_pmma_run(cfg, &res) != DLSM_STATUS_INVALID_ARGUMENT ||
+        dlsm_last_error_message(msg, sizeof msg, &need) != DLSM_STATUS_OK ||
+        strstr(msg, "perturbation amplitude") == NULL) {
+        fprintf(stderr, "pmma_plate: a perturbation of 2 %% of the spacing was not refused\n");
+        goto fail;
+    }
+    CHECK(dlsm_pmma_config_set_perturbation(cfg, 1, 0.0));
     printf("check refusals: ok\n");
 
     /* The configuration: shared by both runs. */

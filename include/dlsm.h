@@ -1243,6 +1243,19 @@ dlsm_status dlsm_pmma_config_set_dt(dlsm_pmma_config *cfg, double dt);
 // `dlsm_pmma_config_set_dt` wins.
 dlsm_status dlsm_pmma_config_set_dt_fraction(dlsm_pmma_config *cfg, double f);
 
+// Perturb the preloaded plate before its dynamic stage, to measure how far a run's result
+// depends on its initial state (a crack that splits, as at Delta = 0.16 mm with every bond
+// breakable, is chaotic: each seed is one draw of an ensemble). Every displacement component
+// of each particle off the loaded rows moves by `amplitude` (m) times a number in [-1, 1)
+// drawn from `seed` (any value), the same at any thread count. `amplitude` must be finite
+// and not negative; 0 removes the perturbation (the default). `dlsm_pmma_build` and
+// `dlsm_pmma_run` refuse an amplitude above 1 % of the spacing with
+// DLSM_STATUS_INVALID_ARGUMENT; 1e-9 of the spacing is plenty. `dlsm_pmma_build` returns the
+// unperturbed plate: `dlsm_pmma_run` applies the perturbation after the static stage.
+dlsm_status dlsm_pmma_config_set_perturbation(dlsm_pmma_config *cfg,
+                                              uint64_t seed,
+                                              double amplitude);
+
 // Set the size of the thread pool of the scene's lattice: `threads` >= 1, or 0 for one per
 // core (default 1). Results are bit-identical for any thread count. `dlsm_pmma_build` and
 // `dlsm_pmma_run` refuse an unreasonable count (above 1024).
@@ -1304,7 +1317,8 @@ dlsm_status dlsm_pmma_config_set_precrack(dlsm_pmma_config *cfg, int32_t precrac
 //
 // What `dlsm_pmma_run` then does, and a host can do with the lattice functions: static solve
 // with fracture off (tolerance 1e-8, at most 50000 iterations), set the time step, the loaded
-// cut if the pre-crack is DYNAMIC, fracture on,
+// cut if the pre-crack is DYNAMIC, the perturbation if one is set
+// (`dlsm_pmma_config_set_perturbation`), fracture on,
 // steps in blocks of 10, the tip after each block = the largest midpoint x of the bonds broken
 // within d/4 of y_mid (of any broken bond when every bond is breakable), starting at
 // crack_length.

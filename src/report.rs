@@ -6,7 +6,7 @@
 //! file is found the charts are still drawn, without any text, and a warning goes to stderr.
 
 use crate::law::LawKind;
-use crate::scene::{eq1_speed, BranchSample, BranchTip, PmmaResult, TipSample};
+use crate::scene::{eq1_speed, BranchSample, BranchTip, Perturbation, PmmaResult, TipSample};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::fs::File;
@@ -24,7 +24,7 @@ static_wall_s,dt_s,final_tip_mm,split_length_mm,onset_x_mm,onset_t_us,speed_befo
 fit_weight,fit_update,breakable,v_front_m_s,precrack,negative_dissipation_pct,damaged_shear,energy_created_pct,springs,c_rayleigh_m_s,rate_window_s,v_path_m_s,v_path_front_m_s,final_path_mm,\
 branch_above_mm,branch_above_v_m_s,branch_below_mm,branch_below_v_m_s,branch_above_from_x_mm,\
 branch_above_main_mm,branch_below_from_x_mm,branch_below_main_mm,energy_payback,energy_paid_pct,energy_unpaid_pct,\
-poisson_ratio";
+poisson_ratio,perturbation_seed,perturbation_m";
 
 /// The header of `tip_<law>_<delta>.csv`.
 pub const TIP_HEADER: &str = "t_us,tip_mm";
@@ -139,6 +139,9 @@ pub struct Run {
     pub rate_window_s: f64,
     /// The material's Poisson ratio (`--poisson`; 0.25 makes k_s = 0).
     pub poisson_ratio: f64,
+    /// The seeded perturbation of the preloaded plate (`--seed`), if any: written as its seed
+    /// and amplitude (m), `0,0` without one.
+    pub perturbation: Option<Perturbation>,
 }
 
 /// One line of `pmma.csv` (no newline).
@@ -216,8 +219,119 @@ pub fn extra_row(run: &Run) -> String {
         fmt_num(r.energy_paid_pct),
         fmt_num(r.energy_unpaid_pct),
         fmt_num(run.poisson_ratio),
+        run.perturbation.map_or(0, |p| p.seed).to_string(),
+        fmt_num(run.perturbation.map_or(0.0, |p| p.amplitude)),
     ];
     cols.join(",")
+}
+
+/// The header of `pmma_ensemble.csv` (`dlsm pmma --seed` with several seeds): one row per
+/// (law, load) over its seeds.
+pub const ENSEMBLE_HEADER: &str = "law,delta_mm,runs,ok_runs,v_exp_m_s,v_mean_m_s,v_sd_m_s,\
+v_se_m_s,error_pct,error_se_pct,v_front_mean_m_s,v_front_sd_m_s,v_front_runs,v_path_mean_m_s,\
+v_path_sd_m_s,v_path_runs";
+
+/// Mean, sample standard deviation and count of the finite values (NaN for the mean without
+/// any, for the deviation below two).
+fn mean_sd(x: impl Iterator<Item = f64>) -> (f64, f64, usize) {
+    let v: Vec<f64> = x.filter(|x| x.is_finite()).collect();
+    let n = v.len();
+    if n == 0 {
+        return (f64::NAN, f64::NAN, 0);
+    }
+    let mean = v.iter().sum::<f64>() / n as f64;
+    let sd = if n > 1 {
+        (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
+    } else {
+        f64::NAN
+    };
+    (mean, sd, n)
+}
+
+/// One (law, load) of an ensemble: its runs' speeds summarised.
+#[derive(Clone, Debug)]
+pub struct EnsembleRow {
+    pub law: LawKind,
+    pub delta: f64,
+    /// Runs of this (law, load), and those among them that ended `ok`: only these count.
+    pub runs: usize,
+    pub ok_runs: usize,
+    pub v_exp: f64,
+    /// Mean, sample standard deviation and standard error of the mean of `v_sim` (m/s).
+    pub v_mean: f64,
+    pub v_sd: f64,
+    pub v_se: f64,
+    /// The mean against Eq. 1 (%), and its standard error (percentage points).
+    pub error_pct: f64,
+    pub error_se_pct: f64,
+    /// Mean and deviation of `v_front` and `v_path` over the runs where they are finite, and
+    /// how many those are.
+    pub front: (f64, f64, usize),
+    pub path: (f64, f64, usize),
+}
+
+/// The ensembles of `runs`, one per (law, load) in the order they first appear.
+pub fn ensembles(runs: &[Run]) -> Vec<EnsembleRow> {
+    let mut keys: Vec<(LawKind, u64)> = Vec::new();
+    for r in runs {
+        let k = (r.law, r.delta.to_bits());
+        if !keys.contains(&k) {
+            keys.push(k);
+        }
+    }
+    keys.into_iter()
+        .map(|(law, bits)| {
+            let all: Vec<&Run> = runs
+                .iter()
+                .filter(|r| r.law == law && r.delta.to_bits() == bits)
+                .collect();
+            let ok: Vec<&PmmaResult> = all
+                .iter()
+                .map(|r| &r.result)
+                .filter(|r| r.status == "ok")
+                .collect();
+            let v_exp = all[0].result.v_exp;
+            let (v_mean, v_sd, n) = mean_sd(ok.iter().map(|r| r.v_sim));
+            let v_se = v_sd / (n as f64).sqrt();
+            EnsembleRow {
+                law,
+                delta: all[0].delta,
+                runs: all.len(),
+                ok_runs: ok.len(),
+                v_exp,
+                v_mean,
+                v_sd,
+                v_se,
+                error_pct: error_pct(v_mean, v_exp),
+                error_se_pct: 100.0 * v_se / v_exp,
+                front: mean_sd(ok.iter().map(|r| r.v_front)),
+                path: mean_sd(ok.iter().map(|r| r.v_path)),
+            }
+        })
+        .collect()
+}
+
+/// One line of `pmma_ensemble.csv` (no newline).
+pub fn ensemble_row(e: &EnsembleRow) -> String {
+    [
+        law_name(e.law).to_string(),
+        fmt_delta_mm(e.delta),
+        e.runs.to_string(),
+        e.ok_runs.to_string(),
+        fmt_num(e.v_exp),
+        fmt_num(e.v_mean),
+        fmt_num(e.v_sd),
+        fmt_num(e.v_se),
+        fmt_num(e.error_pct),
+        fmt_num(e.error_se_pct),
+        fmt_num(e.front.0),
+        fmt_num(e.front.1),
+        e.front.2.to_string(),
+        fmt_num(e.path.0),
+        fmt_num(e.path.1),
+        e.path.2.to_string(),
+    ]
+    .join(",")
 }
 
 fn io_err(path: &Path, e: std::io::Error) -> String {

@@ -292,7 +292,7 @@ fn pmma_rate_window_is_recorded_and_used() {
                  branch_above_mm,branch_above_v_m_s,branch_below_mm,branch_below_v_m_s,\
                  branch_above_from_x_mm,branch_above_main_mm,branch_below_from_x_mm,\
                  branch_below_main_mm,energy_payback,energy_paid_pct,energy_unpaid_pct,\
-                 poisson_ratio"
+                 poisson_ratio,perturbation_seed,perturbation_m"
             ),
             "{eh}"
         );
@@ -329,6 +329,126 @@ fn pmma_records_the_poisson_ratio() {
         let w = num(&er[0], "rate_window_s");
         assert!((w - 1e-4 / c_s).abs() < 1e-6 * w, "nu {nu}: window {w}");
         let _ = std::fs::remove_dir_all(&out);
+    }
+}
+
+/// `--seed`: the perturbation is recorded (seed and amplitude in m), reaches the run (the
+/// energy audit's continuous figures move) and stays a perturbation (on the crack plane, where
+/// the crack is not chaotic, the speed moves by under 2 %); a seed gives the same run at any
+/// thread count, and another seed another run.
+#[test]
+fn pmma_seed_perturbs_the_plate_reproducibly() {
+    let mut got = Vec::new();
+    for (name, extra) in [
+        ("none", &[][..]),
+        ("seed1", &["--seed", "1"][..]),
+        ("seed2", &["--seed", "2", "--perturb", "1e-6"][..]),
+    ] {
+        let (out, r, _, er) = run_rdf_003(&format!("seed_{name}"), extra);
+        assert_eq!(r[0]["status"], "ok", "{name}");
+        got.push((r[0].clone(), er[0].clone()));
+        let _ = std::fs::remove_dir_all(&out);
+    }
+    // The seed-1 run again, on two threads.
+    let out = tmpdir("seed_seed1_threads2");
+    let o = out.to_str().unwrap();
+    let mut args = vec!["pmma", "--law", "rdf", "--delta", "0.03", "--seed", "1"];
+    args.extend(RUNNING_PLATE);
+    args.extend(["--threads", "2", "--out", o, "--quiet"]);
+    let (code, stdout, stderr) = run(&args);
+    assert_eq!(code, 0, "stdout:\n{stdout}\nstderr:\n{stderr}");
+    let (_, r2) = csv(&out.join("pmma.csv"));
+    let (_, e2) = csv(&out.join("pmma_extra.csv"));
+    let _ = std::fs::remove_dir_all(&out);
+
+    let seed =
+        |e: &HashMap<String, String>| (num(e, "perturbation_seed"), num(e, "perturbation_m"));
+    assert_eq!(seed(&got[0].1), (0.0, 0.0));
+    assert_eq!(seed(&got[1].1), (1.0, 1e-9 * 1e-4));
+    assert_eq!(seed(&got[2].1), (2.0, 1e-6 * 1e-4));
+    // Same seed, other thread count: the same run, to the last bit.
+    for key in ["v_sim_m_s", "energy_error_pct", "steps"] {
+        assert_eq!(got[1].0[key], r2[0][key], "{key}");
+    }
+    for key in [
+        "negative_dissipation_pct",
+        "energy_created_pct",
+        "final_tip_mm",
+    ] {
+        assert_eq!(got[1].1[key], e2[0][key], "{key}");
+    }
+    // The perturbation reaches the dynamics: the audit's figure differs from the unperturbed
+    // run's and between the seeds.
+    let audit = |k: usize| num(&got[k].0, "energy_error_pct");
+    assert!(
+        audit(0) != audit(1) && audit(1) != audit(2),
+        "{} {} {}",
+        audit(0),
+        audit(1),
+        audit(2)
+    );
+    // Several seeds: one run per seed, files ending in _s<seed>, the same runs as one seed at a
+    // time, and pmma_ensemble.csv with their mean, sample deviation and standard error.
+    let out = tmpdir("seed_ensemble");
+    let o = out.to_str().unwrap();
+    let mut args = vec![
+        "pmma", "--law", "rdf", "--delta", "0.03", "--seed", "2,1,3-4",
+    ];
+    args.extend(RUNNING_PLATE);
+    args.extend(["--threads", "1", "--out", o, "--quiet"]);
+    let (code, stdout, stderr) = run(&args);
+    assert_eq!(code, 0, "stdout:\n{stdout}\nstderr:\n{stderr}");
+    assert!(stdout.contains("v_mean_m/s"), "{stdout}");
+    let (_, rows) = csv(&out.join("pmma.csv"));
+    let (_, extra) = csv(&out.join("pmma_extra.csv"));
+    let seeds: Vec<f64> = extra.iter().map(|e| num(e, "perturbation_seed")).collect();
+    assert_eq!(seeds, [2.0, 1.0, 3.0, 4.0]);
+    for s in [1, 2, 3, 4] {
+        assert!(
+            out.join(format!("tip_rdf_0.03_s{s}.csv")).exists(),
+            "seed {s}"
+        );
+    }
+    assert!(!out.join("tip_rdf_0.03.csv").exists());
+    assert_ne!(
+        rows[0]["v_sim_m_s"], got[2].0["v_sim_m_s"],
+        "seed 2 at 1e-9 and at 1e-6 of the spacing are two runs"
+    );
+    assert_ne!(rows[0]["v_sim_m_s"], rows[1]["v_sim_m_s"]);
+    assert_eq!(
+        rows[1]["v_sim_m_s"], got[1].0["v_sim_m_s"],
+        "seed 1 alone and in a list"
+    );
+    let (eh, ens) = csv(&out.join("pmma_ensemble.csv"));
+    assert!(
+        eh.starts_with(
+            "law,delta_mm,runs,ok_runs,v_exp_m_s,v_mean_m_s,v_sd_m_s,v_se_m_s,error_pct"
+        ),
+        "{eh}"
+    );
+    assert_eq!(ens.len(), 1);
+    let v: Vec<f64> = rows.iter().map(|r| num(r, "v_sim_m_s")).collect();
+    let mean = v.iter().sum::<f64>() / 4.0;
+    let sd = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / 3.0).sqrt();
+    assert_eq!((num(&ens[0], "runs"), num(&ens[0], "ok_runs")), (4.0, 4.0));
+    assert!((num(&ens[0], "v_mean_m_s") - mean).abs() < 1e-9 * mean);
+    assert!((num(&ens[0], "v_sd_m_s") - sd).abs() < 1e-9 * mean, "{sd}");
+    assert!((num(&ens[0], "v_se_m_s") - sd / 2.0).abs() < 1e-9 * mean);
+    let v_exp = num(&rows[0], "v_exp_m_s");
+    assert!((num(&ens[0], "error_pct") - 100.0 * (mean / v_exp - 1.0)).abs() < 1e-9);
+    let _ = std::fs::remove_dir_all(&out);
+
+    // It does not change the physics of a crack that is not chaotic: on this small plate the
+    // speed of a crack-plane run is a draw with a spread of about 0.5 % (seeds 1-3 at 1e-9 and
+    // 2 at 1e-6: 273.0-275.6 m/s against 276.8 unperturbed), from the block-by-block tip
+    // samples of a 5 mm window.
+    let v0 = num(&got[0].0, "v_sim_m_s");
+    for (k, (r, _)) in got.iter().enumerate().skip(1) {
+        let v = num(r, "v_sim_m_s");
+        assert!(
+            (v / v0 - 1.0).abs() < 0.02,
+            "seed run {k}: {v} against {v0} m/s"
+        );
     }
 }
 
@@ -635,6 +755,8 @@ fn pmma_help_and_bad_options() {
         "--springs",
         "--rate-rdf",
         "--rate-window",
+        "--seed",
+        "--perturb",
     ] {
         assert!(stdout.contains(opt), "--help lists {opt}");
     }
@@ -655,10 +777,27 @@ fn pmma_help_and_bad_options() {
         ("--jobs", "0"),
         ("--rate-window", "-1"),
         ("--threads", "0"),
+        ("--seed", "0"),
+        ("--seed", "x"),
     ] {
         let (code, _, err) = run(&["pmma", opt, val]);
         assert_eq!(code, 2, "{opt} {val}");
         assert!(err.contains(opt), "{opt} {val}: {err}");
+    }
+    // --perturb needs --seed, and stays a perturbation (at most 1 % of the spacing).
+    for args in [
+        &["pmma", "--perturb", "1e-9"][..],
+        &["pmma", "--seed", "1", "--perturb", "0.02"][..],
+        &["pmma", "--seed", "1", "--perturb", "-1e-9"][..],
+    ] {
+        let (code, _, err) = run(args);
+        assert_eq!(code, 2, "{args:?}");
+        assert!(err.contains("--perturb"), "{args:?}: {err}");
+    }
+    for list in ["3-1", "1,2,1", "1-5000", "1,", "2-x"] {
+        let (code, _, err) = run(&["pmma", "--seed", list]);
+        assert_eq!(code, 2, "--seed {list}");
+        assert!(err.contains("--seed"), "--seed {list}: {err}");
     }
     // The top-level help names the subcommand; `params` is untouched.
     let (code, stdout, _) = run(&["--help"]);

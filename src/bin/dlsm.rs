@@ -92,6 +92,15 @@ options:
   --poisson NU                PMMA's Poisson ratio (default 0.35; 0.25 makes k_s = 0, a check of
                               what the negative shear stiffness does; poisson_ratio in
                               pmma_extra.csv)
+  --seed N[,N|A-B...]         perturb the preloaded plate by a draw seeded with N (>= 1): every
+                              displacement off the loaded rows moves by up to --perturb (default
+                              none). Runs with every bond breakable are chaotic: with several
+                              seeds each load runs once per seed (files end in _s<seed>), and
+                              pmma_ensemble.csv and a second table give each load's mean speed,
+                              its spread and its standard error (perturbation_seed and
+                              perturbation_m in pmma_extra.csv)
+  --perturb F                 the largest displacement --seed adds, as a fraction of the spacing
+                              (default 1e-9, at most 0.01)
   --shear multibody|literal|twobody
                               the shear spring of the dynamic stage: energy-consistent multi-body
                               (default), the paper's Eq. 8 as printed, or the two-body spring
@@ -116,7 +125,8 @@ for quick checks only (the paper's plate is 32 x 16 mm with a 4 mm crack):
 outputs in DIR: pmma.csv, pmma_extra.csv, tip_<law>_<delta>.csv, v_vs_W.png, tip_<law>.png,
 for a run with every bond breakable branches_<law>_<delta>.csv (the tips of the longest branch
 on each side of the main crack, with their lengths along their paths), and for an RD-F run at
-Delta = 0.16 mm eps_yy_5us.png and eps_yy_25us.png (Fig. 9).
+Delta = 0.16 mm eps_yy_5us.png and eps_yy_25us.png (Fig. 9); with several seeds
+pmma_ensemble.csv.
 ";
 
 /// `--key value` options (and `--flag`s without a value) after the subcommand.
@@ -562,6 +572,11 @@ mod pmma {
     pub const EPS_MAP_TIMES_US: [f64; 2] = [5.0, 25.0];
     /// The load of Fig. 9 (mm).
     pub const EPS_MAP_DELTA_MM: f64 = 0.16;
+    /// `--perturb`'s default, as a fraction of the spacing: far below any physical scale, and
+    /// enough to send a chaotic run down another path.
+    pub const DEFAULT_PERTURB: f64 = 1e-9;
+    /// The most seeds one `--seed` may list (a typing error such as 1-100000 is refused).
+    pub const MAX_SEEDS: usize = 1000;
 
     const KNOWN: &[&str] = &[
         "law",
@@ -583,6 +598,8 @@ mod pmma {
         "breakable",
         "precrack",
         "poisson",
+        "seed",
+        "perturb",
         "shear",
         "fit-weight",
         "fit-update",
@@ -605,6 +622,59 @@ mod pmma {
                     .map_err(|_| format!("--{key}: `{s}` is not a number"))
             })
             .collect()
+    }
+
+    /// `--seed LIST` (whole numbers >= 1, and ranges A-B, comma separated) and `--perturb F`
+    /// (a fraction of the spacing, default 1e-9): one perturbation per seed, in the order
+    /// given, or none without `--seed`.
+    fn perturbation_option(o: &Opts, spacing: f64) -> R<Vec<Option<scene::Perturbation>>> {
+        if !o.has("seed") {
+            if o.has("perturb") {
+                return Err("--perturb needs --seed".into());
+            }
+            return Ok(vec![None]);
+        }
+        let list = o.str("seed", "");
+        let bad = || format!("--seed needs whole numbers >= 1 or ranges A-B, got `{list}`");
+        let one = |w: &str| match w.trim().parse::<u64>() {
+            Ok(n) if n >= 1 => Ok(n),
+            _ => Err(bad()),
+        };
+        let mut seeds: Vec<u64> = Vec::new();
+        for w in list.split(',') {
+            match w.split_once('-') {
+                Some((a, b)) => {
+                    let (a, b) = (one(a)?, one(b)?);
+                    if a > b || b - a >= MAX_SEEDS as u64 {
+                        return Err(bad());
+                    }
+                    seeds.extend(a..=b);
+                }
+                None => seeds.push(one(w)?),
+            }
+        }
+        let mut seen = std::collections::HashSet::new();
+        if let Some(n) = seeds.iter().find(|n| !seen.insert(**n)) {
+            return Err(format!("--seed lists {n} twice"));
+        }
+        if seeds.len() > MAX_SEEDS {
+            return Err(format!("--seed lists more than {MAX_SEEDS} seeds"));
+        }
+        let f = o.f64("perturb", DEFAULT_PERTURB)?;
+        if !(f.is_finite() && f > 0.0 && f <= 0.01) {
+            return Err(format!(
+                "--perturb must be a fraction of the spacing in (0, 0.01], got {f}"
+            ));
+        }
+        Ok(seeds
+            .into_iter()
+            .map(|seed| {
+                Some(scene::Perturbation {
+                    seed,
+                    amplitude: f * spacing,
+                })
+            })
+            .collect())
     }
 
     pub(super) fn parse_laws(v: &str) -> R<Vec<LawKind>> {
@@ -688,6 +758,37 @@ mod pmma {
             r.status,
             report::fmt_fixed(r.energy_error_pct, 2),
             report::fmt_fixed(r.wall_s, 1),
+        )
+    }
+
+    const ENSEMBLE_TABLE_HEADER: &str =
+        "law   delta_mm  runs  ok  v_exp_m/s v_mean_m/s  v_sd_m/s  v_se_m/s  error_%  error_se_%";
+
+    /// One line of the ensemble table (`--seed` with several seeds).
+    fn ensemble_table_row(e: &report::EnsembleRow) -> String {
+        let f = |x: f64, n: usize| {
+            if x.is_finite() {
+                format!("{x:.n$}")
+            } else {
+                "nan".into()
+            }
+        };
+        format!(
+            "{:<5} {:>8} {:>5} {:>3} {:>10} {:>10} {:>9} {:>9} {:>8} {:>11}",
+            report::law_name(e.law),
+            report::fmt_delta_mm(e.delta),
+            e.runs,
+            e.ok_runs,
+            f(e.v_exp, 1),
+            f(e.v_mean, 1),
+            f(e.v_sd, 1),
+            f(e.v_se, 1),
+            if e.error_pct.is_finite() {
+                format!("{:+.1}", e.error_pct)
+            } else {
+                "nan".into()
+            },
+            f(e.error_se_pct, 1),
         )
     }
 
@@ -980,6 +1081,8 @@ mod pmma {
         if !(base.material.poisson_ratio > -1.0 && base.material.poisson_ratio < 0.5) {
             return Err("--poisson must lie in (-1, 0.5)".into());
         }
+        let perturbations = perturbation_option(&o, base.spacing)?;
+        let several = perturbations.len() > 1;
         base.law_variable = law_variable;
         base.damaged_shear = damaged_shear;
         base.energy_payback = super::energy_payback_option(&o)?;
@@ -1035,23 +1138,38 @@ mod pmma {
 
         // The runs in the table's order (law by law, load by load).
         let mut list: Vec<Job> = Vec::new();
+        // With several seeds, each load runs once per seed (seed by seed), and the files of
+        // each run end in _s<seed>; the eps_yy maps are the first seed's.
         for &law in &laws {
             for &delta in &deltas {
-                let mut cfg = base.clone();
-                cfg.law = law;
-                cfg.delta = delta;
-                let want_map = law == LawKind::RdF && (delta * 1e3 - EPS_MAP_DELTA_MM).abs() < 1e-9;
-                let reqs = requests(vtk_every, max_time, want_map);
-                cfg.snapshot_times = reqs.iter().map(|q| q.t).collect();
-                list.push(Job {
-                    tag: format!("{} {}", report::law_name(law), report::fmt_delta_mm(delta)),
-                    file_stem: format!("{}_{}", report::law_name(law), report::fmt_delta_mm(delta)),
-                    law,
-                    delta,
-                    cfg,
-                    want_map,
-                    reqs,
-                });
+                for (n, &perturbation) in perturbations.iter().enumerate() {
+                    let mut cfg = base.clone();
+                    cfg.law = law;
+                    cfg.delta = delta;
+                    cfg.perturbation = perturbation;
+                    let want_map = n == 0
+                        && law == LawKind::RdF
+                        && (delta * 1e3 - EPS_MAP_DELTA_MM).abs() < 1e-9;
+                    let reqs = requests(vtk_every, max_time, want_map);
+                    cfg.snapshot_times = reqs.iter().map(|q| q.t).collect();
+                    let mut tag =
+                        format!("{} {}", report::law_name(law), report::fmt_delta_mm(delta));
+                    let mut file_stem =
+                        format!("{}_{}", report::law_name(law), report::fmt_delta_mm(delta));
+                    if let (true, Some(p)) = (several, perturbation) {
+                        tag += &format!(" seed {}", p.seed);
+                        file_stem += &format!("_s{}", p.seed);
+                    }
+                    list.push(Job {
+                        tag,
+                        file_stem,
+                        law,
+                        delta,
+                        cfg,
+                        want_map,
+                        reqs,
+                    });
+                }
             }
         }
         // The static stage is linear in Delta: solved once per plate at a reference load, then
@@ -1157,6 +1275,7 @@ mod pmma {
                         springs: names.6.clone(),
                         rate_window_s: job.cfg.rate_window_seconds(),
                         poisson_ratio: job.cfg.material.poisson_ratio,
+                        perturbation: job.cfg.perturbation,
                     };
                     report::write_tip_csv(
                         &out.join(format!("tip_{}.csv", job.file_stem)),
@@ -1196,6 +1315,20 @@ mod pmma {
                     // The runs in progress finish; no new one starts.
                     stop.store(true, Ordering::Relaxed);
                     first_err = Some(e);
+                }
+            }
+            if let (true, None) = (several, &first_err) {
+                let runs: Vec<Run> = done.iter().flatten().cloned().collect();
+                let ens = report::ensembles(&runs);
+                report::write_csv(
+                    &out.join("pmma_ensemble.csv"),
+                    report::ENSEMBLE_HEADER,
+                    ens.iter().map(report::ensemble_row),
+                )?;
+                println!();
+                println!("{ENSEMBLE_TABLE_HEADER}");
+                for e in &ens {
+                    println!("{}", ensemble_table_row(e));
                 }
             }
             match first_err {

@@ -506,6 +506,32 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_dt_fraction(
     })
 }
 
+/// Perturb the preloaded plate before its dynamic stage, to measure how far a run's result
+/// depends on its initial state (a crack that splits, as at Delta = 0.16 mm with every bond
+/// breakable, is chaotic: each seed is one draw of an ensemble). Every displacement component
+/// of each particle off the loaded rows moves by `amplitude` (m) times a number in [-1, 1)
+/// drawn from `seed` (any value), the same at any thread count. `amplitude` must be finite
+/// and not negative; 0 removes the perturbation (the default). `dlsm_pmma_build` and
+/// `dlsm_pmma_run` refuse an amplitude above 1 % of the spacing with
+/// DLSM_STATUS_INVALID_ARGUMENT; 1e-9 of the spacing is plenty. `dlsm_pmma_build` returns the
+/// unperturbed plate: `dlsm_pmma_run` applies the perturbation after the static stage.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_pmma_config_set_perturbation(
+    cfg: *mut dlsm_pmma_config,
+    seed: u64,
+    amplitude: f64,
+) -> dlsm_status {
+    boundary("dlsm_pmma_config_set_perturbation", || {
+        let c = config_mut(cfg)?;
+        check_finite("amplitude", amplitude)?;
+        if amplitude < 0.0 {
+            return Err(Error::invalid(format!("amplitude = {amplitude} m must be >= 0")).into());
+        }
+        c.perturbation = (amplitude > 0.0).then_some(scene::Perturbation { seed, amplitude });
+        Ok(())
+    })
+}
+
 /// Set the size of the thread pool of the scene's lattice: `threads` >= 1, or 0 for one per
 /// core (default 1). Results are bit-identical for any thread count. `dlsm_pmma_build` and
 /// `dlsm_pmma_run` refuse an unreasonable count (above 1024).
@@ -714,7 +740,8 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_precrack(
 ///
 /// What `dlsm_pmma_run` then does, and a host can do with the lattice functions: static solve
 /// with fracture off (tolerance 1e-8, at most 50000 iterations), set the time step, the loaded
-/// cut if the pre-crack is DYNAMIC, fracture on,
+/// cut if the pre-crack is DYNAMIC, the perturbation if one is set
+/// (`dlsm_pmma_config_set_perturbation`), fracture on,
 /// steps in blocks of 10, the tip after each block = the largest midpoint x of the bonds broken
 /// within d/4 of y_mid (of any broken bond when every bond is breakable), starting at
 /// crack_length.

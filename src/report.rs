@@ -594,19 +594,59 @@ pub fn chart_v_vs_w(path: &Path, runs: &[Run]) -> DrawResult {
         }
         pts.sort_by(|a, b| a.0.total_cmp(&b.0));
         let c = law_color(law);
+        // Several runs at one load (`--seed`): the line joins the means, and each mean carries
+        // a bar of +- one standard error; one run per load is drawn as it is.
+        let mut means: Vec<(f64, f64, f64, usize)> = Vec::new();
+        for (k, &(w, _)) in pts.iter().enumerate() {
+            if k > 0 && pts[k - 1].0.to_bits() == w.to_bits() {
+                continue;
+            }
+            let (mean, sd, n) = mean_sd(
+                pts.iter()
+                    .filter(|p| p.0.to_bits() == w.to_bits())
+                    .map(|p| p.1),
+            );
+            means.push((w, mean, sd / (n as f64).sqrt(), n));
+        }
         chart
-            .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
+            .draw_series(LineSeries::new(
+                means.iter().map(|m| (m.0, m.1)),
+                c.stroke_width(2),
+            ))
             .map_err(de)?;
+        for &(w, mean, se, _) in means.iter().filter(|m| m.3 > 1) {
+            let cap = 0.006 * x_hi;
+            let bar =
+                |a: (f64, f64), b: (f64, f64)| PathElement::new(vec![a, b], c.stroke_width(2));
+            chart
+                .draw_series([
+                    bar((w, mean - se), (w, mean + se)),
+                    bar((w - cap, mean - se), (w + cap, mean - se)),
+                    bar((w - cap, mean + se), (w + cap, mean + se)),
+                ])
+                .map_err(de)?;
+            chart
+                .draw_series([Circle::new((w, mean), 10, c.stroke_width(3))])
+                .map_err(de)?;
+        }
+        let size = if means.len() < pts.len() { 3 } else { 6 };
         let s = chart
-            .draw_series(pts.iter().map(|&p| Circle::new(p, 6, c.filled())))
+            .draw_series(pts.iter().map(|&p| Circle::new(p, size, c.filled())))
             .map_err(de)?;
         if text {
-            s.label(format!("{} (simulated)", law_label(law)))
-                .legend(move |(x, y)| {
-                    EmptyElement::at((x + 15, y))
-                        + Circle::new((0, 0), 6, c.filled())
-                        + PathElement::new(vec![(-15, 0), (15, 0)], c.stroke_width(2))
-                });
+            let label = if size == 3 {
+                format!(
+                    "{} (simulated; ring: mean, bar: +-1 std. error)",
+                    law_label(law)
+                )
+            } else {
+                format!("{} (simulated)", law_label(law))
+            };
+            s.label(label).legend(move |(x, y)| {
+                EmptyElement::at((x + 15, y))
+                    + Circle::new((0, 0), 6, c.filled())
+                    + PathElement::new(vec![(-15, 0), (15, 0)], c.stroke_width(2))
+            });
         }
     }
     if text {
@@ -655,8 +695,25 @@ pub fn chart_tip(path: &Path, law: LawKind, runs: &[&Run], plate_length: f64) ->
         "time t (us)",
         "crack tip position x (mm)",
     )?;
-    for (k, r) in runs.iter().enumerate() {
+    // One colour per load; with several runs at a load (`--seed`) they share it, and the
+    // legend names the load once, with its runs' count and mean speed.
+    let mut loads: Vec<u64> = Vec::new();
+    for r in runs {
+        if !loads.contains(&r.delta.to_bits()) {
+            loads.push(r.delta.to_bits());
+        }
+    }
+    let of_load = |bits: u64| runs.iter().filter(move |q| q.delta.to_bits() == bits);
+    for r in runs {
+        let k = loads
+            .iter()
+            .position(|&b| b == r.delta.to_bits())
+            .unwrap_or(0);
         let c = SERIES_COLORS[k % SERIES_COLORS.len()];
+        let count = of_load(r.delta.to_bits()).count();
+        let first = of_load(r.delta.to_bits())
+            .next()
+            .is_some_and(|q| std::ptr::eq(q, r));
         // A staircase: the tip holds its position until the next bond breaks.
         let mut pts: Vec<(f64, f64)> = Vec::with_capacity(2 * r.result.tip.len());
         for (i, s) in r.result.tip.iter().enumerate() {
@@ -675,8 +732,11 @@ pub fn chart_tip(path: &Path, law: LawKind, runs: &[&Run], plate_length: f64) ->
         let s = chart
             .draw_series(LineSeries::new(pts, c.stroke_width(2)))
             .map_err(de)?;
-        if text {
-            let v = if r.result.v_sim.is_finite() {
+        if text && first {
+            let v = if count > 1 {
+                let (mean, _, n) = mean_sd(of_load(r.delta.to_bits()).map(|q| q.result.v_sim));
+                format!("{count} runs, mean of {n}: {mean:.0} m/s")
+            } else if r.result.v_sim.is_finite() {
                 format!("{:.0} m/s", r.result.v_sim)
             } else {
                 r.result.status.clone()

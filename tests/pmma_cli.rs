@@ -410,6 +410,10 @@ fn pmma_seed_perturbs_the_plate_reproducibly() {
         );
     }
     assert!(!out.join("tip_rdf_0.03.csv").exists());
+    // The charts draw the ensemble (its mean with a bar of one standard error on v(W); one
+    // colour and one legend entry per load on the tip chart).
+    assert_png(&out.join("v_vs_W.png"));
+    assert_png(&out.join("tip_rdf.png"));
     assert_ne!(
         rows[0]["v_sim_m_s"], got[2].0["v_sim_m_s"],
         "seed 2 at 1e-9 and at 1e-6 of the spacing are two runs"

@@ -266,17 +266,24 @@ fn run_rdf_003(
     String,
     Vec<HashMap<String, String>>,
 ) {
+    let (out, _) = run_rdf_003_on(name, extra, "1");
+    let (_, r) = csv(&out.join("pmma.csv"));
+    let (eh, er) = csv(&out.join("pmma_extra.csv"));
+    (out, r, eh, er)
+}
+
+/// `dlsm pmma --law rdf --delta 0.03 <extra>` on the running plate on `threads` threads, quiet,
+/// into a fresh folder `name`, which must succeed: (its folder, its stdout).
+fn run_rdf_003_on(name: &str, extra: &[&str], threads: &str) -> (PathBuf, String) {
     let out = tmpdir(name);
     let o = out.to_str().unwrap();
     let mut args = vec!["pmma", "--law", "rdf", "--delta", "0.03"];
     args.extend(extra);
     args.extend(RUNNING_PLATE);
-    args.extend(["--threads", "1", "--out", o, "--quiet"]);
+    args.extend(["--threads", threads, "--out", o, "--quiet"]);
     let (code, stdout, stderr) = run(&args);
     assert_eq!(code, 0, "stdout:\n{stdout}\nstderr:\n{stderr}");
-    let (_, r) = csv(&out.join("pmma.csv"));
-    let (eh, er) = csv(&out.join("pmma_extra.csv"));
-    (out, r, eh, er)
+    (out, stdout)
 }
 
 /// `--rate-window`: the filter's time constant is recorded (d / c_S by default, 0 for the
@@ -350,13 +357,7 @@ fn pmma_seed_perturbs_the_plate_reproducibly() {
         let _ = std::fs::remove_dir_all(&out);
     }
     // The seed-1 run again, on two threads.
-    let out = tmpdir("seed_seed1_threads2");
-    let o = out.to_str().unwrap();
-    let mut args = vec!["pmma", "--law", "rdf", "--delta", "0.03", "--seed", "1"];
-    args.extend(RUNNING_PLATE);
-    args.extend(["--threads", "2", "--out", o, "--quiet"]);
-    let (code, stdout, stderr) = run(&args);
-    assert_eq!(code, 0, "stdout:\n{stdout}\nstderr:\n{stderr}");
+    let (out, _) = run_rdf_003_on("seed_seed1_threads2", &["--seed", "1"], "2");
     let (_, r2) = csv(&out.join("pmma.csv"));
     let (_, e2) = csv(&out.join("pmma_extra.csv"));
     let _ = std::fs::remove_dir_all(&out);
@@ -389,15 +390,7 @@ fn pmma_seed_perturbs_the_plate_reproducibly() {
     );
     // Several seeds: one run per seed, files ending in _s<seed>, the same runs as one seed at a
     // time, and pmma_ensemble.csv with their mean, sample deviation and standard error.
-    let out = tmpdir("seed_ensemble");
-    let o = out.to_str().unwrap();
-    let mut args = vec![
-        "pmma", "--law", "rdf", "--delta", "0.03", "--seed", "2,1,3-4",
-    ];
-    args.extend(RUNNING_PLATE);
-    args.extend(["--threads", "1", "--out", o, "--quiet"]);
-    let (code, stdout, stderr) = run(&args);
-    assert_eq!(code, 0, "stdout:\n{stdout}\nstderr:\n{stderr}");
+    let (out, stdout) = run_rdf_003_on("seed_ensemble", &["--seed", "2,1,3-4"], "1");
     assert!(stdout.contains("v_mean_m/s"), "{stdout}");
     let (_, rows) = csv(&out.join("pmma.csv"));
     let (_, extra) = csv(&out.join("pmma_extra.csv"));

@@ -766,12 +766,10 @@ mod pmma {
 
     /// One line of the ensemble table (`--seed` with several seeds).
     fn ensemble_table_row(e: &report::EnsembleRow) -> String {
-        let f = |x: f64, n: usize| {
-            if x.is_finite() {
-                format!("{x:.n$}")
-            } else {
-                "nan".into()
-            }
+        let signed = if e.error_pct.is_finite() {
+            format!("{:+.1}", e.error_pct)
+        } else {
+            "nan".into()
         };
         format!(
             "{:<5} {:>8} {:>5} {:>3} {:>10} {:>10} {:>9} {:>9} {:>8} {:>11}",
@@ -779,16 +777,12 @@ mod pmma {
             report::fmt_delta_mm(e.delta),
             e.runs,
             e.ok_runs,
-            f(e.v_exp, 1),
-            f(e.v_mean, 1),
-            f(e.v_sd, 1),
-            f(e.v_se, 1),
-            if e.error_pct.is_finite() {
-                format!("{:+.1}", e.error_pct)
-            } else {
-                "nan".into()
-            },
-            f(e.error_se_pct, 1),
+            report::fmt_fixed(e.v_exp, 1),
+            report::fmt_fixed(e.v_mean, 1),
+            report::fmt_fixed(e.v_sd, 1),
+            report::fmt_fixed(e.v_se, 1),
+            signed,
+            report::fmt_fixed(e.error_se_pct, 1),
         )
     }
 

@@ -596,18 +596,13 @@ pub fn chart_v_vs_w(path: &Path, runs: &[Run]) -> DrawResult {
         let c = law_color(law);
         // Several runs at one load (`--seed`): the line joins the means, and each mean carries
         // a bar of +- one standard error; one run per load is drawn as it is.
-        let mut means: Vec<(f64, f64, f64, usize)> = Vec::new();
-        for (k, &(w, _)) in pts.iter().enumerate() {
-            if k > 0 && pts[k - 1].0.to_bits() == w.to_bits() {
-                continue;
-            }
-            let (mean, sd, n) = mean_sd(
-                pts.iter()
-                    .filter(|p| p.0.to_bits() == w.to_bits())
-                    .map(|p| p.1),
-            );
-            means.push((w, mean, sd / (n as f64).sqrt(), n));
-        }
+        let means: Vec<(f64, f64, f64, usize)> = pts
+            .chunk_by(|a, b| a.0.to_bits() == b.0.to_bits())
+            .map(|load| {
+                let (mean, sd, n) = mean_sd(load.iter().map(|p| p.1));
+                (load[0].0, mean, sd / (n as f64).sqrt(), n)
+            })
+            .collect();
         chart
             .draw_series(LineSeries::new(
                 means.iter().map(|m| (m.0, m.1)),
@@ -704,16 +699,13 @@ pub fn chart_tip(path: &Path, law: LawKind, runs: &[&Run], plate_length: f64) ->
         }
     }
     let of_load = |bits: u64| runs.iter().filter(move |q| q.delta.to_bits() == bits);
+    let mut labelled = vec![false; loads.len()];
     for r in runs {
         let k = loads
             .iter()
             .position(|&b| b == r.delta.to_bits())
             .unwrap_or(0);
         let c = SERIES_COLORS[k % SERIES_COLORS.len()];
-        let count = of_load(r.delta.to_bits()).count();
-        let first = of_load(r.delta.to_bits())
-            .next()
-            .is_some_and(|q| std::ptr::eq(q, r));
         // A staircase: the tip holds its position until the next bond breaks.
         let mut pts: Vec<(f64, f64)> = Vec::with_capacity(2 * r.result.tip.len());
         for (i, s) in r.result.tip.iter().enumerate() {
@@ -732,7 +724,9 @@ pub fn chart_tip(path: &Path, law: LawKind, runs: &[&Run], plate_length: f64) ->
         let s = chart
             .draw_series(LineSeries::new(pts, c.stroke_width(2)))
             .map_err(de)?;
-        if text && first {
+        if text && !labelled[k] {
+            labelled[k] = true;
+            let count = of_load(r.delta.to_bits()).count();
             let v = if count > 1 {
                 let (mean, _, n) = mean_sd(of_load(r.delta.to_bits()).map(|q| q.result.v_sim));
                 format!("{count} runs, mean of {n}: {mean:.0} m/s")

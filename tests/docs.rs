@@ -1,6 +1,6 @@
 //! The documentation's own checks, plain std and fast:
 //! - every relative link in `README.md` and `docs/*.md` (`[text](path)`) points to a file or
-//!   folder that exists;
+//!   folder that exists, and a `#anchor` on a link to a page to one of its headings;
 //! - every path a page names in the text that ends in a file extension and lies under `docs/`
 //!   (`docs/formulation.md`, `docs/data/pmma_default.csv`, or from a page in `docs/` simply
 //!   `data/pmma_default.csv`) exists;
@@ -67,6 +67,11 @@ fn rel(p: &Path) -> String {
 /// The targets of `[text](target)` links that are not URLs or in-page anchors, without their
 /// `#anchor` or title.
 fn link_targets(text: &str) -> Vec<String> {
+    links(text).into_iter().map(|(t, _)| t).collect()
+}
+
+/// `[text](path#anchor)` links that are not URLs or in-page anchors: (path, anchor).
+fn links(text: &str) -> Vec<(String, Option<String>)> {
     let mut out = Vec::new();
     let mut rest = text;
     while let Some(i) = rest.find("](") {
@@ -75,11 +80,43 @@ fn link_targets(text: &str) -> Vec<String> {
         let raw = rest[..end].trim();
         let raw = raw.split_whitespace().next().unwrap_or("");
         let raw = raw.trim_start_matches('<').trim_end_matches('>');
-        let target = raw.split('#').next().unwrap_or("");
+        let mut parts = raw.splitn(2, '#');
+        let target = parts.next().unwrap_or("");
+        let anchor = parts.next().map(str::to_string);
         if target.is_empty() || target.contains("://") || target.starts_with("mailto:") {
             continue;
         }
-        out.push(target.to_string());
+        out.push((target.to_string(), anchor));
+    }
+    out
+}
+
+/// GitHub's anchor of a heading: lower case, spaces to `-`, only letters, digits, `-`, `_` kept.
+fn slug(heading: &str) -> String {
+    heading
+        .trim()
+        .to_lowercase()
+        .chars()
+        .filter_map(|c| match c {
+            ' ' => Some('-'),
+            c if c.is_alphanumeric() || c == '-' || c == '_' => Some(c),
+            _ => None,
+        })
+        .collect()
+}
+
+/// The anchors of a Markdown file's `#` headings (outside code fences).
+fn anchors(text: &str) -> BTreeSet<String> {
+    let mut out = BTreeSet::new();
+    let mut fenced = false;
+    for line in text.lines() {
+        if line.trim_start().starts_with("```") {
+            fenced = !fenced;
+            continue;
+        }
+        if !fenced && line.starts_with('#') {
+            out.insert(slug(line.trim_start_matches('#')));
+        }
     }
     out
 }
@@ -122,10 +159,15 @@ fn relative_links_and_named_paths_exist_and_every_data_file_is_cited() {
     let mut cited = BTreeSet::new();
     for page in pages() {
         let text = std::fs::read_to_string(&page).expect("read a page");
-        for t in link_targets(&text) {
+        for (t, anchor) in links(&text) {
             let p = resolve(&page, &t);
             if !p.exists() {
                 missing.push(format!("{}: link to `{t}` ({} is missing)", rel(&page), rel(&p)));
+            } else if let (Some(a), true) = (&anchor, t.ends_with(".md")) {
+                let target = std::fs::read_to_string(&p).expect("read a linked page");
+                if !anchors(&target).contains(a) {
+                    missing.push(format!("{}: link to `{t}#{a}` (no such heading)", rel(&page)));
+                }
             }
             if p.starts_with(&data_dir) {
                 cited.insert(p);
@@ -188,6 +230,9 @@ fn the_scanners_find_what_they_should() {
             "docs/data/sweep.csv".to_string()
         ]
     );
+    assert!(anchors("# Chaos at 0.16 mm\n```\n# not a heading\n```\n## The C API")
+        .into_iter()
+        .eq(["chaos-at-016-mm".to_string(), "the-c-api".to_string()]));
     let page = root().join("docs").join("validation.md");
     assert_eq!(
         resolve(&page, "data/sweep.csv"),

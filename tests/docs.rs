@@ -80,9 +80,10 @@ fn links(text: &str) -> Vec<(String, Option<String>)> {
         let raw = rest[..end].trim();
         let raw = raw.split_whitespace().next().unwrap_or("");
         let raw = raw.trim_start_matches('<').trim_end_matches('>');
-        let mut parts = raw.splitn(2, '#');
-        let target = parts.next().unwrap_or("");
-        let anchor = parts.next().map(str::to_string);
+        let (target, anchor) = match raw.split_once('#') {
+            Some((t, a)) => (t, Some(a.to_string())),
+            None => (raw, None),
+        };
         if target.is_empty() || target.contains("://") || target.starts_with("mailto:") {
             continue;
         }

@@ -14,8 +14,8 @@
 
 use super::lattice::dlsm_lattice;
 use super::lattice::{axis_of, model, model_mut};
-use super::law::{dlsm_law, dlsm_rate_params, kind_of, rate_of};
-use super::{boundary, check_capacity, deref, deref_mut, dlsm_status, slice, slice_mut, FfiError};
+use super::law::{dlsm_law, dlsm_law_kind, dlsm_rate_params, rate_of};
+use super::{check_capacity, deref, deref_mut, dlsm_status, slice, slice_mut, CEnum, FfiError};
 use super::{flag_of, put};
 use crate::error::{check_finite, Error};
 use crate::fracture::{Breakable, DamagedShear, LawVariable};
@@ -39,6 +39,12 @@ pub enum dlsm_law_variable {
     DLSM_LAW_VARIABLE_TENSILE_NORM = 2,
 }
 
+c_enum!(dlsm_law_variable => LawVariable {
+    DLSM_LAW_VARIABLE_NORMAL => Normal,
+    DLSM_LAW_VARIABLE_NORM => Norm,
+    DLSM_LAW_VARIABLE_TENSILE_NORM => TensileNorm,
+});
+
 /// How a damaged bond's weight in the particles' least-squares strain fit follows its damage
 /// (`dlsm_lattice_set_fit_weight`). Functions take it as an `int32_t` and refuse other values.
 #[repr(i32)]
@@ -55,6 +61,12 @@ pub enum dlsm_fit_weight {
     /// the strain fit (keeps RD-P stable with two or more layers in the PMMA scene).
     DLSM_FIT_WEIGHT_ULTIMATE = 2,
 }
+
+c_enum!(dlsm_fit_weight => FitWeight {
+    DLSM_FIT_WEIGHT_BINARY => Binary,
+    DLSM_FIT_WEIGHT_FADE => Fade,
+    DLSM_FIT_WEIGHT_ULTIMATE => Ultimate,
+});
 
 /// How a damaged bond's shear spring follows its damage when k_s < 0 (nu > 0.25)
 /// (`dlsm_lattice_set_damaged_shear`, `dlsm_pmma_config_set_damaged_shear`). With k_s >= 0
@@ -77,44 +89,11 @@ pub enum dlsm_damaged_shear {
     DLSM_DAMAGED_SHEAR_OFF = 2,
 }
 
-/// The Rust rule of a `dlsm_damaged_shear`.
-pub(crate) fn damaged_shear_of(mode: i32) -> Result<DamagedShear, FfiError> {
-    match mode {
-        0 => Ok(DamagedShear::SameRatio),
-        1 => Ok(DamagedShear::NegativeSquared),
-        2 => Ok(DamagedShear::NegativeOff),
-        m => Err(Error::invalid(format!(
-            "mode = {m} is not a dlsm_damaged_shear (0 SAME, 1 SQUARED, 2 OFF)"
-        ))
-        .into()),
-    }
-}
-
-/// The Rust variable of a `dlsm_law_variable`.
-pub(crate) fn law_variable_of(variable: i32) -> Result<LawVariable, FfiError> {
-    match variable {
-        0 => Ok(LawVariable::Normal),
-        1 => Ok(LawVariable::Norm),
-        2 => Ok(LawVariable::TensileNorm),
-        v => Err(Error::invalid(format!(
-            "variable = {v} is not a dlsm_law_variable (0 NORMAL, 1 NORM, 2 TENSILE_NORM)"
-        ))
-        .into()),
-    }
-}
-
-/// The Rust rule of a `dlsm_fit_weight`.
-pub(crate) fn fit_weight_of(weight: i32) -> Result<FitWeight, FfiError> {
-    match weight {
-        0 => Ok(FitWeight::Binary),
-        1 => Ok(FitWeight::Fade),
-        2 => Ok(FitWeight::Ultimate),
-        w => Err(Error::invalid(format!(
-            "weight = {w} is not a dlsm_fit_weight (0 BINARY, 1 FADE, 2 ULTIMATE)"
-        ))
-        .into()),
-    }
-}
+c_enum!(dlsm_damaged_shear => DamagedShear {
+    DLSM_DAMAGED_SHEAR_SAME => SameRatio,
+    DLSM_DAMAGED_SHEAR_SQUARED => NegativeSquared,
+    DLSM_DAMAGED_SHEAR_OFF => NegativeOff,
+});
 
 /// What the strain fit does with the weight a bond loses (`dlsm_lattice_set_fit_update`).
 /// Functions take it as an `int32_t` and refuse other values.
@@ -140,6 +119,12 @@ pub enum dlsm_fit_update {
     /// cancel, what is left is of order dt^2 (0.05 % in the same run).
     DLSM_FIT_UPDATE_FREEZE_MIDSTEP = 2,
 }
+
+c_enum!(dlsm_fit_update => FitUpdate {
+    DLSM_FIT_UPDATE_REFIT => Refit,
+    DLSM_FIT_UPDATE_FREEZE => Freeze,
+    DLSM_FIT_UPDATE_FREEZE_MIDSTEP => FreezeMidstep,
+});
 
 /// One bond broken by the cohesive law (`dlsm_lattice_broken_bonds`).
 #[repr(C)]
@@ -209,7 +194,7 @@ pub unsafe extern "C" fn dlsm_lattice_set_law(
     lat: *mut dlsm_lattice,
     law: *const dlsm_law,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_set_law", || {
+    export!({
         let m = model_mut(lat)?;
         let law = deref(law, "law")?;
         m.set_law(law.inner.clone())?;
@@ -240,10 +225,10 @@ pub unsafe extern "C" fn dlsm_lattice_new_law(
     rate: *const dlsm_rate_params,
     out: *mut *mut dlsm_law,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_new_law", || {
+    export!({
         let m = model(lat)?;
         let out = deref_mut(out, "out")?;
-        let kind = kind_of(kind)?;
+        let kind = dlsm_law_kind::from_c("kind", kind)?.into();
         let rate = rate_of(kind, rate)?;
         check_finite("delta1", delta1)?;
         let inputs = MaterialLawInputs {
@@ -268,9 +253,9 @@ pub unsafe extern "C" fn dlsm_lattice_set_law_variable(
     lat: *mut dlsm_lattice,
     variable: i32,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_set_law_variable", || {
+    export!({
         let m = model_mut(lat)?;
-        m.set_law_variable(law_variable_of(variable)?);
+        m.set_law_variable(dlsm_law_variable::from_c("variable", variable)?.into());
         Ok(())
     })
 }
@@ -286,9 +271,9 @@ pub unsafe extern "C" fn dlsm_lattice_set_fit_weight(
     lat: *mut dlsm_lattice,
     weight: i32,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_set_fit_weight", || {
+    export!({
         let m = model_mut(lat)?;
-        m.set_fit_weight(fit_weight_of(weight)?);
+        m.set_fit_weight(dlsm_fit_weight::from_c("weight", weight)?.into());
         Ok(())
     })
 }
@@ -301,9 +286,9 @@ pub unsafe extern "C" fn dlsm_lattice_set_damaged_shear(
     lat: *mut dlsm_lattice,
     mode: i32,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_set_damaged_shear", || {
+    export!({
         let m = model_mut(lat)?;
-        m.set_damaged_shear(damaged_shear_of(mode)?);
+        m.set_damaged_shear(dlsm_damaged_shear::from_c("mode", mode)?.into());
         Ok(())
     })
 }
@@ -323,7 +308,7 @@ pub unsafe extern "C" fn dlsm_lattice_set_energy_payback(
     lat: *mut dlsm_lattice,
     on: i32,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_set_energy_payback", || {
+    export!({
         let on = flag_of("on", on)?;
         model_mut(lat)?.set_energy_payback(on);
         Ok(())
@@ -343,20 +328,9 @@ pub unsafe extern "C" fn dlsm_lattice_set_fit_update(
     lat: *mut dlsm_lattice,
     update: i32,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_set_fit_update", || {
+    export!({
         let m = model_mut(lat)?;
-        let u = match update {
-            0 => FitUpdate::Refit,
-            1 => FitUpdate::Freeze,
-            2 => FitUpdate::FreezeMidstep,
-            u => {
-                return Err(Error::invalid(format!(
-                    "update = {u} is not a dlsm_fit_update (0 REFIT, 1 FREEZE, 2 FREEZE_MIDSTEP)"
-                ))
-                .into())
-            }
-        };
-        m.set_fit_update(u)?;
+        m.set_fit_update(dlsm_fit_update::from_c("update", update)?.into())?;
         Ok(())
     })
 }
@@ -369,7 +343,7 @@ pub unsafe extern "C" fn dlsm_lattice_set_fit_update(
 /// bond is elastic again; broken bonds stay broken. Fracture is off when a lattice is created.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_set_fracture(lat: *mut dlsm_lattice, on: u8) -> dlsm_status {
-    boundary("dlsm_lattice_set_fracture", || {
+    export!({
         let m = model_mut(lat)?;
         m.set_fracture(flag_of("on", on)?)?;
         Ok(())
@@ -383,7 +357,7 @@ pub unsafe extern "C" fn dlsm_lattice_set_fracture(lat: *mut dlsm_lattice, on: u
 /// deformation.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_set_breakable_all(lat: *mut dlsm_lattice) -> dlsm_status {
-    boundary("dlsm_lattice_set_breakable_all", || {
+    export!({
         model_mut(lat)?.set_breakable(Breakable::All)?;
         Ok(())
     })
@@ -400,7 +374,7 @@ pub unsafe extern "C" fn dlsm_lattice_set_breakable_plane(
     axis: i32,
     value: f64,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_set_breakable_plane", || {
+    export!({
         let m = model_mut(lat)?;
         let axis = axis_of(axis)?;
         m.set_breakable(Breakable::CrossingPlane { axis, value })?;
@@ -418,7 +392,7 @@ pub unsafe extern "C" fn dlsm_lattice_set_breakable_box(
     lo: *const f64,
     hi: *const f64,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_set_breakable_box", || {
+    export!({
         let m = model_mut(lat)?;
         let (lo, hi) = (vec3(lo, "lo")?, vec3(hi, "hi")?);
         check_ordered(&lo, &hi, 0..3)?;
@@ -457,7 +431,7 @@ pub unsafe extern "C" fn dlsm_lattice_cut_rectangle(
     hi: *const f64,
     n_cut: *mut usize,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_cut_rectangle", || {
+    export!({
         let m = model_mut(lat)?;
         let (axis, lo, hi) = rectangle(axis, lo, hi)?;
         let n = m.cut_rectangle(axis, value, lo, hi)?;
@@ -484,7 +458,7 @@ pub unsafe extern "C" fn dlsm_lattice_cut_rectangle_loaded(
     n_cut: *mut usize,
     energy: *mut f64,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_cut_rectangle_loaded", || {
+    export!({
         let m = model_mut(lat)?;
         let (axis, lo, hi) = rectangle(axis, lo, hi)?;
         let (n, e) = m.cut_rectangle_loaded(axis, value, lo, hi)?;
@@ -503,7 +477,7 @@ pub unsafe extern "C" fn dlsm_lattice_num_broken(
     lat: *const dlsm_lattice,
     n: *mut usize,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_num_broken", || {
+    export!({
         let m = model(lat)?;
         *deref_mut(n, "n")? = m.num_broken();
         Ok(())
@@ -516,7 +490,7 @@ pub unsafe extern "C" fn dlsm_lattice_num_cut(
     lat: *const dlsm_lattice,
     n: *mut usize,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_num_cut", || {
+    export!({
         let m = model(lat)?;
         *deref_mut(n, "n")? = m.num_cut();
         Ok(())
@@ -544,7 +518,7 @@ pub unsafe extern "C" fn dlsm_lattice_broken_bonds(
     written: *mut usize,
     remaining: *mut usize,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_broken_bonds", || {
+    export!({
         let m = model(lat)?;
         if cursor.is_null() {
             return Err(FfiError::Null("cursor"));
@@ -595,9 +569,7 @@ pub unsafe extern "C" fn dlsm_lattice_broken_mask(
     buf: *mut u8,
     capacity: usize,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_broken_mask", || {
-        mask_out(model(lat)?.broken_mask(), buf, capacity)
-    })
+    export!({ mask_out(model(lat)?.broken_mask(), buf, capacity) })
 }
 
 /// Per-bond breakable flags into `buf[capacity]`: `dlsm_lattice_num_bonds` bytes are needed (a
@@ -610,9 +582,7 @@ pub unsafe extern "C" fn dlsm_lattice_breakable_mask(
     buf: *mut u8,
     capacity: usize,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_breakable_mask", || {
-        mask_out(model(lat)?.breakable_mask(), buf, capacity)
-    })
+    export!({ mask_out(model(lat)?.breakable_mask(), buf, capacity) })
 }
 
 /// Per-particle damage (dimensionless, in [0, 1]) into `buf[capacity]`:
@@ -625,7 +595,7 @@ pub unsafe extern "C" fn dlsm_lattice_damage(
     buf: *mut f64,
     capacity: usize,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_damage", || {
+    export!({
         let m = model(lat)?;
         check_capacity("buf", capacity, m.num_particles())?;
         let d = m.damage();
@@ -654,7 +624,7 @@ pub unsafe extern "C" fn dlsm_lattice_energy_audit(
     external_work: *mut f64,
     damping_work: *mut f64,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_energy_audit", || {
+    export!({
         let e = model_mut(lat)?.energies();
         put(kinetic, e.kinetic);
         put(elastic, e.elastic);
@@ -680,7 +650,7 @@ pub unsafe extern "C" fn dlsm_lattice_energy_created(
     lat: *const dlsm_lattice,
     created: *mut f64,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_energy_created", || {
+    export!({
         let c = model(lat)?.energy_created();
         *deref_mut(created, "created")? = c;
         Ok(())
@@ -699,7 +669,7 @@ pub unsafe extern "C" fn dlsm_lattice_energy_payback(
     owed: *mut f64,
     unpaid: *mut f64,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_energy_payback", || {
+    export!({
         let m = model(lat)?;
         put(paid, m.energy_paid_back());
         put(owed, m.energy_debt());

@@ -11,8 +11,7 @@
 #![allow(clippy::missing_safety_doc)]
 
 use super::{
-    boundary, check_capacity, deref, deref_mut, dlsm_status, flag_of, put, slice, slice_mut,
-    FfiError,
+    check_capacity, deref, deref_mut, dlsm_status, flag_of, put, slice, slice_mut, CEnum, FfiError,
 };
 use crate::boundary::Prescribed;
 use crate::error::{check_finite, Error};
@@ -54,6 +53,11 @@ pub enum dlsm_alpha_convention {
     DLSM_ALPHA_BULK = 1,
 }
 
+c_enum!(dlsm_alpha_convention <=> AlphaConvention {
+    DLSM_ALPHA_MODEL <=> Model,
+    DLSM_ALPHA_BULK <=> Bulk,
+});
+
 /// How a bond's shear displacement is obtained. Functions take it as an `int32_t` and refuse
 /// other values.
 #[repr(i32)]
@@ -70,6 +74,12 @@ pub enum dlsm_shear_model {
     DLSM_SHEAR_TWOBODY = 2,
 }
 
+c_enum!(dlsm_shear_model <=> ShearModel {
+    DLSM_SHEAR_MULTIBODY <=> MultiBody,
+    DLSM_SHEAR_MULTIBODY_LITERAL <=> MultiBodyLiteral,
+    DLSM_SHEAR_TWOBODY <=> TwoBody,
+});
+
 /// Prescription of one degree of freedom (`dlsm_lattice_prescribe`). Functions take it as an
 /// `int32_t` and refuse other values.
 #[repr(i32)]
@@ -83,6 +93,13 @@ pub enum dlsm_bc_kind {
     DLSM_BC_VELOCITY = 2,
 }
 
+// A prescription carries its value: `dlsm_lattice_prescribe` matches on the C enum.
+c_enum!(dlsm_bc_kind {
+    DLSM_BC_FREE,
+    DLSM_BC_VALUE,
+    DLSM_BC_VELOCITY
+});
+
 /// A coordinate axis. Functions take it as an `int32_t` and refuse other values.
 #[repr(i32)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -94,6 +111,12 @@ pub enum dlsm_axis {
     /// z, the third component.
     DLSM_AXIS_Z = 2,
 }
+
+c_enum!(dlsm_axis {
+    DLSM_AXIS_X,
+    DLSM_AXIS_Y,
+    DLSM_AXIS_Z
+});
 
 // ---- helpers --------------------------------------------------------------------------------
 
@@ -112,34 +135,9 @@ fn elements<T>(n: usize, per: usize, name: &str) -> Result<usize, FfiError> {
         .ok_or_else(|| Error::invalid(format!("{name} = {n} is too large")).into())
 }
 
+/// The `axis` argument (a `dlsm_axis`) as the index of a vector component.
 pub(crate) fn axis_of(axis: i32) -> Result<usize, FfiError> {
-    match axis {
-        0..=2 => Ok(axis as usize),
-        a => Err(Error::invalid(format!("axis = {a} is not a dlsm_axis (0 X, 1 Y, 2 Z)")).into()),
-    }
-}
-
-fn alpha_of(conv: i32) -> Result<AlphaConvention, FfiError> {
-    match conv {
-        0 => Ok(AlphaConvention::Model),
-        1 => Ok(AlphaConvention::Bulk),
-        c => Err(Error::invalid(format!(
-            "alpha_convention = {c} is not a dlsm_alpha_convention (0 MODEL, 1 BULK)"
-        ))
-        .into()),
-    }
-}
-
-fn shear_of(s: i32) -> Result<ShearModel, FfiError> {
-    match s {
-        0 => Ok(ShearModel::MultiBody),
-        1 => Ok(ShearModel::MultiBodyLiteral),
-        2 => Ok(ShearModel::TwoBody),
-        s => Err(Error::invalid(format!(
-            "shear_model = {s} is not a dlsm_shear_model (0 MULTIBODY, 1 MULTIBODY_LITERAL, 2 TWOBODY)"
-        ))
-        .into()),
-    }
+    Ok(dlsm_axis::from_c("axis", axis)? as usize)
 }
 
 /// A caller array of `n` xyz triples as vectors.
@@ -211,7 +209,7 @@ pub unsafe extern "C" fn dlsm_lattice_new_box(
     spacing: f64,
     out: *mut *mut dlsm_lattice,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_new_box", || {
+    export!({
         let out = deref_mut(out, "out")?;
         new_model(Lattice::new_box(nx, ny, nz, spacing)?, out)
     })
@@ -235,7 +233,7 @@ pub unsafe extern "C" fn dlsm_lattice_new_from_points(
     radius: f64,
     out: *mut *mut dlsm_lattice,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_new_from_points", || {
+    export!({
         let out = deref_mut(out, "out")?;
         let points = vec3_in(xyz, n_points, "xyz")?;
         check_finite("radius", radius)?;
@@ -270,9 +268,9 @@ pub unsafe extern "C" fn dlsm_lattice_set_material(
     rho: f64,
     alpha_convention: i32,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_set_material", || {
+    export!({
         let m = model_mut(lat)?;
-        let conv = alpha_of(alpha_convention)?;
+        let conv = dlsm_alpha_convention::from_c("alpha_convention", alpha_convention)?.into();
         let mat = Material {
             youngs_modulus: e,
             poisson_ratio: nu,
@@ -293,19 +291,13 @@ pub unsafe extern "C" fn dlsm_lattice_get_material(
     rho: *mut f64,
     alpha_convention: *mut dlsm_alpha_convention,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_get_material", || {
+    export!({
         let m = model(lat)?;
         let mat = m.material();
         put(e, mat.youngs_modulus);
         put(nu, mat.poisson_ratio);
         put(rho, mat.density);
-        put(
-            alpha_convention,
-            match m.alpha_convention() {
-                AlphaConvention::Model => dlsm_alpha_convention::DLSM_ALPHA_MODEL,
-                AlphaConvention::Bulk => dlsm_alpha_convention::DLSM_ALPHA_BULK,
-            },
-        );
+        put(alpha_convention, m.alpha_convention().into());
         Ok(())
     })
 }
@@ -321,7 +313,7 @@ pub unsafe extern "C" fn dlsm_lattice_micro_params(
     alpha: *mut f64,
     mass: *mut f64,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_micro_params", || {
+    export!({
         let p = *model(lat)?.micro();
         put(kn, p.kn);
         put(ks, p.ks);
@@ -342,7 +334,7 @@ pub unsafe extern "C" fn dlsm_lattice_set_stiffness(
     kn: f64,
     ks: f64,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_set_stiffness", || {
+    export!({
         model_mut(lat)?.set_stiffness(kn, ks)?;
         Ok(())
     })
@@ -355,9 +347,9 @@ pub unsafe extern "C" fn dlsm_lattice_set_shear_model(
     lat: *mut dlsm_lattice,
     shear_model: i32,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_set_shear_model", || {
+    export!({
         let m = model_mut(lat)?;
-        let s = shear_of(shear_model)?;
+        let s = dlsm_shear_model::from_c("shear_model", shear_model)?.into();
         m.set_shear_model(s);
         Ok(())
     })
@@ -369,14 +361,10 @@ pub unsafe extern "C" fn dlsm_lattice_get_shear_model(
     lat: *const dlsm_lattice,
     shear_model: *mut dlsm_shear_model,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_get_shear_model", || {
+    export!({
         let m = model(lat)?;
         let out = deref_mut(shear_model, "shear_model")?;
-        *out = match m.shear_model() {
-            ShearModel::MultiBody => dlsm_shear_model::DLSM_SHEAR_MULTIBODY,
-            ShearModel::MultiBodyLiteral => dlsm_shear_model::DLSM_SHEAR_MULTIBODY_LITERAL,
-            ShearModel::TwoBody => dlsm_shear_model::DLSM_SHEAR_TWOBODY,
-        };
+        *out = m.shear_model().into();
         Ok(())
     })
 }
@@ -388,7 +376,7 @@ pub unsafe extern "C" fn dlsm_lattice_critical_dt(
     lat: *const dlsm_lattice,
     dt: *mut f64,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_critical_dt", || {
+    export!({
         let m = model(lat)?;
         *deref_mut(dt, "dt")? = m.critical_dt();
         Ok(())
@@ -399,7 +387,7 @@ pub unsafe extern "C" fn dlsm_lattice_critical_dt(
 /// refused with DLSM_STATUS_INVALID_ARGUMENT and a message giving the critical step).
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_set_dt(lat: *mut dlsm_lattice, dt: f64) -> dlsm_status {
-    boundary("dlsm_lattice_set_dt", || {
+    export!({
         model_mut(lat)?.set_dt(dt)?;
         Ok(())
     })
@@ -411,7 +399,7 @@ pub unsafe extern "C" fn dlsm_lattice_get_dt(
     lat: *const dlsm_lattice,
     dt: *mut f64,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_get_dt", || {
+    export!({
         let m = model(lat)?;
         *deref_mut(dt, "dt")? = m.dt();
         Ok(())
@@ -428,7 +416,7 @@ pub unsafe extern "C" fn dlsm_lattice_set_damping(
     mass_proportional: f64,
     local: f64,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_set_damping", || {
+    export!({
         model_mut(lat)?.set_damping(Damping {
             mass_proportional,
             local,
@@ -446,7 +434,7 @@ pub unsafe extern "C" fn dlsm_lattice_set_threads(
     lat: *mut dlsm_lattice,
     threads: usize,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_set_threads", || {
+    export!({
         model_mut(lat)?.set_threads(threads)?;
         Ok(())
     })
@@ -459,7 +447,7 @@ pub unsafe extern "C" fn dlsm_lattice_get_threads(
     lat: *const dlsm_lattice,
     threads: *mut usize,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_get_threads", || {
+    export!({
         let m = model(lat)?;
         *deref_mut(threads, "threads")? = m.threads();
         Ok(())
@@ -486,21 +474,15 @@ pub unsafe extern "C" fn dlsm_lattice_prescribe(
     kind: i32,
     value: f64,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_prescribe", || {
+    export!({
         let m = model_mut(lat)?;
         let idx = slice(particles, elements::<usize>(n, 1, "n")?, "particles")?;
         let axis = axis_of(axis)?;
         check_finite("value", value)?;
-        let what = match kind {
-            0 => Prescribed::Free,
-            1 => Prescribed::Value(value),
-            2 => Prescribed::Velocity(value),
-            k => {
-                return Err(Error::invalid(format!(
-                    "kind = {k} is not a dlsm_bc_kind (0 FREE, 1 VALUE, 2 VELOCITY)"
-                ))
-                .into())
-            }
+        let what = match dlsm_bc_kind::from_c("kind", kind)? {
+            dlsm_bc_kind::DLSM_BC_FREE => Prescribed::Free,
+            dlsm_bc_kind::DLSM_BC_VALUE => Prescribed::Value(value),
+            dlsm_bc_kind::DLSM_BC_VELOCITY => Prescribed::Velocity(value),
         };
         check_indices(idx, m.num_particles())?;
         for &p in idx {
@@ -527,7 +509,7 @@ pub unsafe extern "C" fn dlsm_lattice_select_face(
     capacity: usize,
     count: *mut usize,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_select_face", || {
+    export!({
         let m = model(lat)?;
         let axis = axis_of(axis)?;
         let upper = flag_of("upper", upper)?;
@@ -550,7 +532,7 @@ pub unsafe extern "C" fn dlsm_lattice_select_box(
     capacity: usize,
     count: *mut usize,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_select_box", || {
+    export!({
         let m = model(lat)?;
         let lo = slice(lo, 3, "lo")?;
         let hi = slice(hi, 3, "hi")?;
@@ -587,7 +569,7 @@ pub unsafe extern "C" fn dlsm_lattice_set_external_forces(
     n: usize,
     forces: *const f64,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_set_external_forces", || {
+    export!({
         let m = model_mut(lat)?;
         let idx = slice(particles, elements::<usize>(n, 1, "n")?, "particles")?;
         let f = vec3_in(forces, n, "forces")?;
@@ -617,7 +599,7 @@ pub unsafe extern "C" fn dlsm_lattice_set_displacements(
     u: *const f64,
     n: usize,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_set_displacements", || {
+    export!({
         let m = model_mut(lat)?;
         let u = vec3_in(u, n, "u")?;
         m.set_displacements(&u)?;
@@ -634,7 +616,7 @@ pub unsafe extern "C" fn dlsm_lattice_set_velocities(
     v: *const f64,
     n: usize,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_set_velocities", || {
+    export!({
         let m = model_mut(lat)?;
         let v = vec3_in(v, n, "v")?;
         m.set_velocities(&v)?;
@@ -660,7 +642,7 @@ pub unsafe extern "C" fn dlsm_lattice_static_solve(
     iterations: *mut usize,
     residual: *mut f64,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_static_solve", || {
+    export!({
         let info = model_mut(lat)?.static_solve(tol, max_iter)?;
         put(iterations, info.iterations);
         put(residual, info.relative_residual);
@@ -678,7 +660,7 @@ pub unsafe extern "C" fn dlsm_lattice_static_solve(
 /// the lattice's thread pool.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_step(lat: *mut dlsm_lattice, n_steps: u64) -> dlsm_status {
-    boundary("dlsm_lattice_step", || {
+    export!({
         model_mut(lat)?.step(n_steps)?;
         Ok(())
     })
@@ -692,7 +674,7 @@ pub unsafe extern "C" fn dlsm_lattice_num_particles(
     lat: *const dlsm_lattice,
     n: *mut usize,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_num_particles", || {
+    export!({
         let m = model(lat)?;
         *deref_mut(n, "n")? = m.num_particles();
         Ok(())
@@ -705,7 +687,7 @@ pub unsafe extern "C" fn dlsm_lattice_num_bonds(
     lat: *const dlsm_lattice,
     n: *mut usize,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_num_bonds", || {
+    export!({
         let m = model(lat)?;
         *deref_mut(n, "n")? = m.num_bonds();
         Ok(())
@@ -718,7 +700,7 @@ pub unsafe extern "C" fn dlsm_lattice_spacing(
     lat: *const dlsm_lattice,
     spacing: *mut f64,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_spacing", || {
+    export!({
         let m = model(lat)?;
         *deref_mut(spacing, "spacing")? = m.lattice().spacing;
         Ok(())
@@ -734,7 +716,7 @@ pub unsafe extern "C" fn dlsm_lattice_bonds(
     ij: *mut u32,
     capacity: usize,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_bonds", || {
+    export!({
         let l = model(lat)?.lattice();
         let need = 2 * l.num_bonds();
         check_capacity("ij", capacity, need)?;
@@ -755,9 +737,7 @@ pub unsafe extern "C" fn dlsm_lattice_positions(
     buf: *mut f64,
     capacity: usize,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_positions", || {
-        vec3_out(buf, capacity, model(lat)?.positions())
-    })
+    export!({ vec3_out(buf, capacity, model(lat)?.positions()) })
 }
 
 /// Displacements at the current time (m) into `buf[capacity]`, interleaved: 3N doubles needed
@@ -768,9 +748,7 @@ pub unsafe extern "C" fn dlsm_lattice_displacements(
     buf: *mut f64,
     capacity: usize,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_displacements", || {
-        vec3_out(buf, capacity, model(lat)?.displacements())
-    })
+    export!({ vec3_out(buf, capacity, model(lat)?.displacements()) })
 }
 
 /// Velocities (m/s) of the last half step (t - dt/2, the leapfrog velocity) into
@@ -782,9 +760,7 @@ pub unsafe extern "C" fn dlsm_lattice_velocities(
     buf: *mut f64,
     capacity: usize,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_velocities", || {
-        vec3_out(buf, capacity, model(lat)?.velocities())
-    })
+    export!({ vec3_out(buf, capacity, model(lat)?.velocities()) })
 }
 
 /// Internal (bond) force on each particle (N) at the current displacements into
@@ -796,7 +772,7 @@ pub unsafe extern "C" fn dlsm_lattice_internal_forces(
     buf: *mut f64,
     capacity: usize,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_internal_forces", || {
+    export!({
         let m = model_mut(lat)?;
         check_capacity("buf", capacity, 3 * m.num_particles())?;
         let f = m.internal_forces();
@@ -814,7 +790,7 @@ pub unsafe extern "C" fn dlsm_lattice_strains(
     buf: *mut f64,
     capacity: usize,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_strains", || {
+    export!({
         let m = model_mut(lat)?;
         let need = elements::<f64>(m.num_particles(), 6, "N")?;
         check_capacity("buf", capacity, need)?;
@@ -840,7 +816,7 @@ pub unsafe extern "C" fn dlsm_lattice_energies(
     external_work: *mut f64,
     damping_work: *mut f64,
 ) -> dlsm_status {
-    boundary("dlsm_lattice_energies", || {
+    export!({
         let e = model_mut(lat)?.energies();
         put(kinetic, e.kinetic);
         put(elastic, e.elastic);
@@ -853,7 +829,7 @@ pub unsafe extern "C" fn dlsm_lattice_energies(
 /// The simulated time t (s; `t` required): steps taken x their time steps.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_time(lat: *const dlsm_lattice, t: *mut f64) -> dlsm_status {
-    boundary("dlsm_lattice_time", || {
+    export!({
         let m = model(lat)?;
         *deref_mut(t, "t")? = m.time();
         Ok(())
@@ -863,7 +839,7 @@ pub unsafe extern "C" fn dlsm_lattice_time(lat: *const dlsm_lattice, t: *mut f64
 /// The number of steps taken since creation (`n` required).
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_steps(lat: *const dlsm_lattice, n: *mut u64) -> dlsm_status {
-    boundary("dlsm_lattice_steps", || {
+    export!({
         let m = model(lat)?;
         *deref_mut(n, "n")? = m.steps_taken();
         Ok(())

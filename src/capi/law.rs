@@ -4,7 +4,7 @@
 // The pointer contracts are stated in each function's C documentation (cbindgen copies it).
 #![allow(clippy::missing_safety_doc)]
 
-use super::{boundary, deref, deref_mut, dlsm_status, put, slice, slice_mut, FfiError};
+use super::{deref, deref_mut, dlsm_status, put, slice, slice_mut, CEnum, FfiError};
 use crate::error::{check_finite, check_positive, Error};
 use crate::law::{
     check_state, dlsm_bond_state, CohesiveLaw, Eval, LawKind, LawParams, MaterialLawInputs,
@@ -32,6 +32,13 @@ pub enum dlsm_law_kind {
     DLSM_LAW_RDF = 3,
 }
 
+c_enum!(dlsm_law_kind <=> LawKind {
+    DLSM_LAW_ELASTIC <=> Elastic,
+    DLSM_LAW_RI <=> Ri,
+    DLSM_LAW_RDP <=> RdP,
+    DLSM_LAW_RDF <=> RdF,
+});
+
 /// Parameters of Eq. 15.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -47,28 +54,6 @@ pub struct dlsm_rate_params {
     /// Time constant of the rate filter (s); 0 = the instantaneous backward difference (the
     /// paper's reading). C initialisers that leave it out get 0.
     pub window: f64,
-}
-
-pub(crate) fn kind_of(kind: i32) -> Result<LawKind, FfiError> {
-    match kind {
-        0 => Ok(LawKind::Elastic),
-        1 => Ok(LawKind::Ri),
-        2 => Ok(LawKind::RdP),
-        3 => Ok(LawKind::RdF),
-        k => Err(Error::invalid(format!(
-            "kind = {k} is not a dlsm_law_kind (0 ELASTIC, 1 RI, 2 RDP, 3 RDF)"
-        ))
-        .into()),
-    }
-}
-
-fn kind_to_c(kind: LawKind) -> dlsm_law_kind {
-    match kind {
-        LawKind::Elastic => dlsm_law_kind::DLSM_LAW_ELASTIC,
-        LawKind::Ri => dlsm_law_kind::DLSM_LAW_RI,
-        LawKind::RdP => dlsm_law_kind::DLSM_LAW_RDP,
-        LawKind::RdF => dlsm_law_kind::DLSM_LAW_RDF,
-    }
 }
 
 /// The rate parameters, required for RDP/RDF; for ELASTIC/RI a NULL pointer gives zeros (unused).
@@ -117,9 +102,9 @@ pub unsafe extern "C" fn dlsm_law_new(
     rate: *const dlsm_rate_params,
     out: *mut *mut dlsm_law,
 ) -> dlsm_status {
-    boundary("dlsm_law_new", || {
+    export!({
         let out = deref_mut(out, "out")?;
-        let kind = kind_of(kind)?;
+        let kind = dlsm_law_kind::from_c("kind", kind)?.into();
         let rate = rate_of(kind, rate)?;
         let inner = CohesiveLaw::new(LawParams {
             kind,
@@ -158,9 +143,9 @@ pub unsafe extern "C" fn dlsm_law_new_from_material(
     rate: *const dlsm_rate_params,
     out: *mut *mut dlsm_law,
 ) -> dlsm_status {
-    boundary("dlsm_law_new_from_material", || {
+    export!({
         let out = deref_mut(out, "out")?;
-        let kind = kind_of(kind)?;
+        let kind = dlsm_law_kind::from_c("kind", kind)?.into();
         let rate = rate_of(kind, rate)?;
         check_finite("delta1", delta1)?;
         let m = MaterialLawInputs {
@@ -193,10 +178,10 @@ pub unsafe extern "C" fn dlsm_law_get_kind(
     law: *const dlsm_law,
     kind: *mut dlsm_law_kind,
 ) -> dlsm_status {
-    boundary("dlsm_law_get_kind", || {
+    export!({
         let law = deref(law, "law")?;
         let kind = deref_mut(kind, "kind")?;
-        *kind = kind_to_c(law.inner.kind());
+        *kind = law.inner.kind().into();
         Ok(())
     })
 }
@@ -218,7 +203,7 @@ pub unsafe extern "C" fn dlsm_law_params(
     alpha_eq13: *mut f64,
     peak_force_static: *mut f64,
 ) -> dlsm_status {
-    boundary("dlsm_law_params", || {
+    export!({
         let law = &deref(law, "law")?.inner;
         let p = law.params();
         put(u_ult, p.u_ult);
@@ -243,7 +228,7 @@ pub unsafe extern "C" fn dlsm_law_rate_values(
     kred_hat: *mut f64,
     peak_force: *mut f64,
 ) -> dlsm_status {
-    boundary("dlsm_law_rate_values", || {
+    export!({
         let law = &deref(law, "law")?.inner;
         check_finite("rate", rate)?;
         put(u_ult_hat, law.u_ult_hat(rate));
@@ -262,7 +247,7 @@ pub unsafe extern "C" fn dlsm_law_work_to_break(
     rate: f64,
     work_J: *mut f64,
 ) -> dlsm_status {
-    boundary("dlsm_law_work_to_break", || {
+    export!({
         let law = &deref(law, "law")?.inner;
         let work = deref_mut(work_J, "work_J")?;
         check_finite("rate", rate)?;
@@ -325,7 +310,7 @@ pub unsafe extern "C" fn dlsm_law_eval(
     new_state: *mut dlsm_bond_state,
     broke_now: *mut u8,
 ) -> dlsm_status {
-    boundary("dlsm_law_eval", || {
+    export!({
         eval_one(
             law,
             old,
@@ -355,7 +340,7 @@ pub unsafe extern "C" fn dlsm_law_eval_rate(
     new_state: *mut dlsm_bond_state,
     broke_now: *mut u8,
 ) -> dlsm_status {
-    boundary("dlsm_law_eval_rate", || {
+    export!({
         eval_one(
             law,
             old,
@@ -398,7 +383,7 @@ pub unsafe extern "C" fn dlsm_law_eval_batch(
     tangent: *mut f64,
     broke: *mut u8,
 ) -> dlsm_status {
-    boundary("dlsm_law_eval_batch", || {
+    export!({
         let law = &deref(law, "law")?.inner;
         if n > isize::MAX as usize / std::mem::size_of::<dlsm_bond_state>() {
             return Err(Error::invalid(format!("n = {n} is too large")).into());
@@ -463,7 +448,7 @@ pub unsafe extern "C" fn dlsm_law_eval_batch(
 /// Reset a bond record to a virgin bond at rest (all fields zero). `state` required.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_law_state_init(state: *mut dlsm_bond_state) -> dlsm_status {
-    boundary("dlsm_law_state_init", || {
+    export!({
         let state = deref_mut(state, "state")?;
         *state = dlsm_bond_state::default();
         Ok(())

@@ -6,6 +6,74 @@
 use crate::error::{Error, ErrorKind};
 use std::cell::RefCell;
 
+/// The body of an exported function, run behind [`boundary`] under the function's own name.
+///
+/// `export!({ ...; Ok(()) })` is `boundary(<name>, || { ...; Ok(()) })`, where `<name>` is the
+/// name of the function the macro is expanded in (its `#[no_mangle]` C name), found from the
+/// type name of a nested item and computed only when a message needs it. The signature and its
+/// doc comment stay ordinary items, which is what cbindgen reads.
+macro_rules! export {
+    ($body:block) => {
+        $crate::capi::boundary(
+            || {
+                fn here() {}
+                $crate::capi::export_name(::std::any::type_name_of_val(&here))
+            },
+            || $body,
+        )
+    };
+}
+
+/// A C enum's conversions: the `int32_t` a C function takes to the C enum (refusing other
+/// values with one message), and the C enum to the Rust enum (`=>`) or both ways (`<=>`).
+///
+/// The C enum itself stays a literal `#[repr(i32)]` item for cbindgen; the macro only lists its
+/// variants, and a variant it does not list fails to compile (the generated matches are
+/// exhaustive on both enums).
+///
+/// ```ignore
+/// c_enum!(dlsm_axis { DLSM_AXIS_X, DLSM_AXIS_Y, DLSM_AXIS_Z });
+/// c_enum!(dlsm_alpha_convention <=> AlphaConvention {
+///     DLSM_ALPHA_MODEL <=> Model,
+///     DLSM_ALPHA_BULK <=> Bulk,
+/// });
+/// ```
+macro_rules! c_enum {
+    ($c:ident { $($v:ident),+ $(,)? }) => {
+        impl $crate::capi::CEnum for $c {
+            const NAME: &'static str = stringify!($c);
+            const VALUES: &'static [(Self, &'static str)] = &[$(($c::$v, stringify!($v))),+];
+            fn to_i32(self) -> i32 {
+                self as i32
+            }
+        }
+        // Every variant of the C enum is listed above.
+        const _: fn($c) = |c| match c {
+            $($c::$v => ()),+
+        };
+    };
+    ($c:ident => $r:ident { $($v:ident => $rv:ident),+ $(,)? }) => {
+        c_enum!($c { $($v),+ });
+        impl From<$c> for $r {
+            fn from(c: $c) -> Self {
+                match c {
+                    $($c::$v => $r::$rv),+
+                }
+            }
+        }
+    };
+    ($c:ident <=> $r:ident { $($v:ident <=> $rv:ident),+ $(,)? }) => {
+        c_enum!($c => $r { $($v => $rv),+ });
+        impl From<$r> for $c {
+            fn from(r: $r) -> Self {
+                match r {
+                    $($r::$rv => $c::$v),+
+                }
+            }
+        }
+    };
+}
+
 pub mod common;
 pub mod fracture;
 pub mod lattice;
@@ -67,9 +135,77 @@ impl From<Error> for FfiError {
     }
 }
 
-/// Run `body` behind the panic boundary and turn its outcome into a status + last-error message.
-pub(crate) fn boundary<F>(fname: &str, body: F) -> dlsm_status
+/// The C name of an exported function from the type name of an item nested in it
+/// (`dlsm::capi::lattice::dlsm_lattice_set_dt::{{closure}}::here`): the last path segment
+/// that is neither the nested item nor a closure. Used by [`export!`].
+pub(crate) fn export_name(type_name: &'static str) -> &'static str {
+    type_name
+        .rsplit("::")
+        .find(|s| *s != "here" && *s != "{{closure}}")
+        .unwrap_or(type_name)
+}
+
+/// A C enum that C functions take as an `int32_t` (implemented by [`c_enum!`]).
+pub(crate) trait CEnum: Copy + PartialEq + 'static {
+    /// The C type's name.
+    const NAME: &'static str;
+    /// Every variant with its C name, in declaration order.
+    const VALUES: &'static [(Self, &'static str)];
+    /// The variant's C value.
+    fn to_i32(self) -> i32;
+
+    /// The variant whose C value is `v`, if any.
+    fn from_i32(v: i32) -> Option<Self> {
+        Self::VALUES
+            .iter()
+            .map(|&(c, _)| c)
+            .find(|c| c.to_i32() == v)
+    }
+
+    /// The argument `arg` = `v` as a variant; DLSM_STATUS_INVALID_ARGUMENT naming the values
+    /// otherwise.
+    fn from_c(arg: &str, v: i32) -> Result<Self, FfiError> {
+        Self::from_i32(v).ok_or_else(|| {
+            Error::invalid(format!(
+                "{arg} = {v} is not a {} ({})",
+                Self::NAME,
+                Self::values_except(&[])
+            ))
+            .into()
+        })
+    }
+
+    /// "0 X, 1 Y, 2 Z": the values and their names without the prefix the variants share,
+    /// leaving out `except`.
+    fn values_except(except: &[Self]) -> String {
+        let names = Self::VALUES.iter().map(|&(_, n)| n);
+        let first = Self::VALUES[0].1;
+        // The longest prefix ending in `_` that every name shares.
+        let mut prefix = first.len();
+        for n in names {
+            prefix = prefix.min(
+                first
+                    .bytes()
+                    .zip(n.bytes())
+                    .take_while(|(a, b)| a == b)
+                    .count(),
+            );
+        }
+        let prefix = first[..prefix].rfind('_').map_or(0, |i| i + 1);
+        Self::VALUES
+            .iter()
+            .filter(|(c, _)| !except.contains(c))
+            .map(|&(c, n)| format!("{} {}", c.to_i32(), &n[prefix..]))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
+/// Run `body` behind the panic boundary and turn its outcome into a status + last-error
+/// message that starts with the function's name, `fname()` (asked for only on failure).
+pub(crate) fn boundary<N, F>(fname: N, body: F) -> dlsm_status
 where
+    N: FnOnce() -> &'static str,
     F: FnOnce() -> Result<(), FfiError>,
 {
     match std::panic::catch_unwind(std::panic::AssertUnwindSafe(body)) {
@@ -78,11 +214,11 @@ where
             dlsm_status::DLSM_STATUS_OK
         }
         Ok(Err(FfiError::Null(arg))) => {
-            set_last_error(&format!("{fname}: argument `{arg}` is NULL"));
+            set_last_error(&format!("{}: argument `{arg}` is NULL", fname()));
             dlsm_status::DLSM_STATUS_NULL_ARGUMENT
         }
         Ok(Err(FfiError::Rust(e))) => {
-            set_last_error(&format!("{fname}: {}", e.message));
+            set_last_error(&format!("{}: {}", fname(), e.message));
             status_of(&e)
         }
         Err(payload) => {
@@ -93,7 +229,7 @@ where
             } else {
                 "unknown panic".to_string()
             };
-            set_last_error(&format!("{fname}: internal error (panic): {text}"));
+            set_last_error(&format!("{}: internal error (panic): {text}", fname()));
             dlsm_status::DLSM_STATUS_INTERNAL
         }
     }
@@ -174,5 +310,143 @@ pub(crate) fn check_capacity(name: &str, capacity: usize, need: usize) -> Result
         ))))
     } else {
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fracture::{
+        dlsm_damaged_shear, dlsm_fit_update, dlsm_fit_weight, dlsm_law_variable,
+    };
+    use super::lattice::{dlsm_alpha_convention, dlsm_axis, dlsm_bc_kind, dlsm_shear_model};
+    use super::law::dlsm_law_kind;
+    use super::scene::{
+        dlsm_pmma_breakable, dlsm_pmma_precrack, dlsm_pmma_rate_window, dlsm_pmma_springs,
+    };
+    use super::*;
+
+    fn refusal<C: CEnum>(arg: &str, v: i32) -> String {
+        match C::from_c(arg, v) {
+            Err(FfiError::Rust(e)) => e.message,
+            _ => panic!("{} accepted {v}", C::NAME),
+        }
+    }
+
+    #[test]
+    fn enum_refusals_read_as_before() {
+        let cases = [
+            (
+                refusal::<dlsm_law_kind>("kind", 4),
+                "kind = 4 is not a dlsm_law_kind (0 ELASTIC, 1 RI, 2 RDP, 3 RDF)",
+            ),
+            (
+                refusal::<dlsm_axis>("axis", -1),
+                "axis = -1 is not a dlsm_axis (0 X, 1 Y, 2 Z)",
+            ),
+            (
+                refusal::<dlsm_alpha_convention>("alpha_convention", 7),
+                "alpha_convention = 7 is not a dlsm_alpha_convention (0 MODEL, 1 BULK)",
+            ),
+            (
+                refusal::<dlsm_shear_model>("shear_model", 3),
+                "shear_model = 3 is not a dlsm_shear_model (0 MULTIBODY, 1 MULTIBODY_LITERAL, \
+                 2 TWOBODY)",
+            ),
+            (
+                refusal::<dlsm_bc_kind>("kind", 3),
+                "kind = 3 is not a dlsm_bc_kind (0 FREE, 1 VALUE, 2 VELOCITY)",
+            ),
+            (
+                refusal::<dlsm_damaged_shear>("mode", 3),
+                "mode = 3 is not a dlsm_damaged_shear (0 SAME, 1 SQUARED, 2 OFF)",
+            ),
+            (
+                refusal::<dlsm_law_variable>("variable", 3),
+                "variable = 3 is not a dlsm_law_variable (0 NORMAL, 1 NORM, 2 TENSILE_NORM)",
+            ),
+            (
+                refusal::<dlsm_fit_weight>("weight", 3),
+                "weight = 3 is not a dlsm_fit_weight (0 BINARY, 1 FADE, 2 ULTIMATE)",
+            ),
+            (
+                refusal::<dlsm_fit_update>("update", 3),
+                "update = 3 is not a dlsm_fit_update (0 REFIT, 1 FREEZE, 2 FREEZE_MIDSTEP)",
+            ),
+            (
+                refusal::<dlsm_pmma_springs>("springs", 2),
+                "springs = 2 is not a dlsm_pmma_springs (0 EQ2, 1 PLATE)",
+            ),
+            (
+                refusal::<dlsm_pmma_rate_window>("kind", 3),
+                "kind = 3 is not a dlsm_pmma_rate_window (0 SHEAR_CROSSING, 1 INSTANTANEOUS, \
+                 2 SECONDS)",
+            ),
+            (
+                refusal::<dlsm_pmma_breakable>("breakable", 3),
+                "breakable = 3 is not a dlsm_pmma_breakable (0 PAPER, 1 PLANE, 2 ALL)",
+            ),
+            (
+                refusal::<dlsm_pmma_precrack>("precrack", 2),
+                "precrack = 2 is not a dlsm_pmma_precrack (0 STATIC, 1 DYNAMIC)",
+            ),
+        ];
+        for (got, want) in cases {
+            assert_eq!(got, want);
+        }
+    }
+
+    #[test]
+    fn enum_values_round_trip() {
+        for &(c, _) in dlsm_law_kind::VALUES {
+            let r: crate::law::LawKind = c.into();
+            assert_eq!(dlsm_law_kind::from(r), c);
+            assert_eq!(dlsm_law_kind::from_i32(c as i32), Some(c));
+        }
+        assert_eq!(
+            dlsm_axis::from_i32(2),
+            Some(dlsm_axis::DLSM_AXIS_Z),
+            "values are the C values, not positions"
+        );
+    }
+
+    fn last_error() -> String {
+        LAST_ERROR.with(|e| e.borrow().clone())
+    }
+
+    #[test]
+    fn export_names_the_function() {
+        // SAFETY: a NULL lattice is refused before anything is read.
+        let s = unsafe { lattice::dlsm_lattice_set_dt(std::ptr::null_mut(), 1e-8) };
+        assert_eq!(s, dlsm_status::DLSM_STATUS_NULL_ARGUMENT);
+        assert_eq!(last_error(), "dlsm_lattice_set_dt: argument `lat` is NULL");
+        // SAFETY: as above.
+        let s = unsafe { scene::dlsm_pmma_config_set_window(std::ptr::null_mut(), 0.0, 1.0) };
+        assert_eq!(s, dlsm_status::DLSM_STATUS_NULL_ARGUMENT);
+        assert_eq!(
+            last_error(),
+            "dlsm_pmma_config_set_window: argument `cfg` is NULL"
+        );
+        let mut out = std::ptr::null_mut();
+        // SAFETY: `out` is a valid pointer; kind 0 is refused before it is written.
+        let s = unsafe { scene::dlsm_pmma_config_new(0, 1e-4, &mut out) };
+        assert_eq!(s, dlsm_status::DLSM_STATUS_INVALID_ARGUMENT);
+        assert_eq!(
+            last_error(),
+            "dlsm_pmma_config_new: law_kind = 0 (DLSM_LAW_ELASTIC) never breaks: the PMMA \
+             scene needs 1 RI, 2 RDP or 3 RDF"
+        );
+        // SAFETY: as above.
+        let s = unsafe { scene::dlsm_pmma_config_new(9, 1e-4, &mut out) };
+        assert_eq!(s, dlsm_status::DLSM_STATUS_INVALID_ARGUMENT);
+        assert_eq!(
+            last_error(),
+            "dlsm_pmma_config_new: law_kind = 9 is not a dlsm_law_kind of a breaking law \
+             (1 RI, 2 RDP, 3 RDF)"
+        );
+        assert_eq!(
+            export_name("dlsm::capi::x::dlsm_f::{{closure}}::here"),
+            "dlsm_f"
+        );
+        assert_eq!(export_name("dlsm::capi::x::dlsm_f::here"), "dlsm_f");
     }
 }

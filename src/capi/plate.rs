@@ -4,7 +4,7 @@
 // lengths given.
 #![allow(clippy::missing_safety_doc)]
 
-use super::{boundary, check_capacity, deref_mut, dlsm_status, slice, slice_mut, FfiError};
+use super::{check_capacity, deref_mut, dlsm_status, slice, slice_mut, FfiError};
 use crate::error::Error;
 use crate::material::Material;
 use crate::plate::{matched_springs, PlateModuli};
@@ -42,7 +42,7 @@ pub unsafe extern "C" fn dlsm_plate_moduli(
     moduli: *mut f64,
     len: usize,
 ) -> dlsm_status {
-    boundary("dlsm_plate_moduli", || {
+    export!({
         if moduli.is_null() {
             return Err(FfiError::Null("moduli"));
         }
@@ -66,7 +66,7 @@ pub unsafe extern "C" fn dlsm_plate_rayleigh_speed(
     rho: f64,
     speed: *mut f64,
 ) -> dlsm_status {
-    boundary("dlsm_plate_rayleigh_speed", || {
+    export!({
         if moduli.is_null() {
             return Err(FfiError::Null("moduli"));
         }
@@ -98,7 +98,7 @@ pub unsafe extern "C" fn dlsm_plate_matched_springs(
     kn: *mut f64,
     ks: *mut f64,
 ) -> dlsm_status {
-    boundary("dlsm_plate_matched_springs", || {
+    export!({
         let kn = deref_mut(kn, "kn")?;
         let ks = deref_mut(ks, "ks")?;
         let mat = Material {

@@ -12,9 +12,10 @@
 // The pointer contracts are stated in each function's C documentation (cbindgen copies it).
 #![allow(clippy::missing_safety_doc)]
 
-use super::fracture::{damaged_shear_of, fit_weight_of, law_variable_of};
+use super::fracture::{dlsm_damaged_shear, dlsm_fit_weight, dlsm_law_variable};
 use super::lattice::dlsm_lattice;
-use super::{boundary, deref, deref_mut, dlsm_status, flag_of, FfiError};
+use super::law::dlsm_law_kind;
+use super::{deref, deref_mut, dlsm_status, flag_of, CEnum, FfiError};
 use crate::error::{check_finite, check_positive, Error};
 use crate::law::LawKind;
 use crate::scene::{
@@ -56,6 +57,12 @@ pub enum dlsm_pmma_breakable {
     DLSM_PMMA_BREAKABLE_ALL = 2,
 }
 
+c_enum!(dlsm_pmma_breakable => BreakableSet {
+    DLSM_PMMA_BREAKABLE_PAPER => Paper,
+    DLSM_PMMA_BREAKABLE_PLANE => Plane,
+    DLSM_PMMA_BREAKABLE_ALL => All,
+});
+
 /// When the PMMA plate's pre-crack is cut (`dlsm_pmma_config_set_precrack`). Functions take it
 /// as an `int32_t` and refuse other values.
 #[repr(i32)]
@@ -68,6 +75,11 @@ pub enum dlsm_pmma_precrack {
     /// (`dlsm_lattice_cut_rectangle_loaded`), as a strip experiment seeds its crack.
     DLSM_PMMA_PRECRACK_DYNAMIC = 1,
 }
+
+c_enum!(dlsm_pmma_precrack => Precrack {
+    DLSM_PMMA_PRECRACK_STATIC => Static,
+    DLSM_PMMA_PRECRACK_DYNAMIC => Dynamic,
+});
 
 /// Where the PMMA plate's spring stiffnesses come from (`dlsm_pmma_config_set_springs`).
 /// Functions take it as an `int32_t` and refuse other values.
@@ -83,6 +95,11 @@ pub enum dlsm_pmma_springs {
     DLSM_PMMA_SPRINGS_PLATE = 1,
 }
 
+c_enum!(dlsm_pmma_springs => Springs {
+    DLSM_PMMA_SPRINGS_EQ2 => Eq2,
+    DLSM_PMMA_SPRINGS_PLATE => Plate,
+});
+
 /// Time constant of the bonds' deformation-rate filter (`dlsm_pmma_config_set_rate_window`):
 /// the rate of Eq. 15 relaxes towards the step's backward difference with this time constant.
 /// Functions take it as an `int32_t` and refuse other values.
@@ -96,6 +113,14 @@ pub enum dlsm_pmma_rate_window {
     /// The time constant given in seconds.
     DLSM_PMMA_RATE_WINDOW_SECONDS = 2,
 }
+
+// The SECONDS window carries its time constant: `dlsm_pmma_config_set_rate_window` matches on
+// the C enum.
+c_enum!(dlsm_pmma_rate_window {
+    DLSM_PMMA_RATE_WINDOW_SHEAR_CROSSING,
+    DLSM_PMMA_RATE_WINDOW_INSTANTANEOUS,
+    DLSM_PMMA_RATE_WINDOW_SECONDS,
+});
 
 /// How a PMMA run ended (`dlsm_pmma_result.status`). Physics, not an API error: a run with any
 /// of these returns DLSM_STATUS_OK.
@@ -260,17 +285,18 @@ unsafe fn config_mut<'a>(cfg: *mut dlsm_pmma_config) -> Result<&'a mut PmmaConfi
     Ok(&mut deref_mut(cfg, "cfg")?.inner)
 }
 
-fn law_kind_of(kind: i32) -> Result<LawKind, FfiError> {
-    match kind {
-        1 => Ok(LawKind::Ri),
-        2 => Ok(LawKind::RdP),
-        3 => Ok(LawKind::RdF),
-        0 => Err(Error::invalid(
+/// The `law_kind` argument: a `dlsm_law_kind` of a breaking law (ELASTIC is refused).
+fn breaking_law_of(law_kind: i32) -> Result<LawKind, FfiError> {
+    const ELASTIC: dlsm_law_kind = dlsm_law_kind::DLSM_LAW_ELASTIC;
+    match dlsm_law_kind::from_i32(law_kind) {
+        Some(ELASTIC) => Err(Error::invalid(
             "law_kind = 0 (DLSM_LAW_ELASTIC) never breaks: the PMMA scene needs 1 RI, 2 RDP or 3 RDF",
         )
         .into()),
-        k => Err(Error::invalid(format!(
-            "law_kind = {k} is not a dlsm_law_kind of a breaking law (1 RI, 2 RDP, 3 RDF)"
+        Some(k) => Ok(k.into()),
+        None => Err(Error::invalid(format!(
+            "law_kind = {law_kind} is not a dlsm_law_kind of a breaking law ({})",
+            dlsm_law_kind::values_except(&[ELASTIC])
         ))
         .into()),
     }
@@ -355,9 +381,9 @@ pub unsafe extern "C" fn dlsm_pmma_config_new(
     delta: f64,
     out: *mut *mut dlsm_pmma_config,
 ) -> dlsm_status {
-    boundary("dlsm_pmma_config_new", || {
+    export!({
         let out = deref_mut(out, "out")?;
-        let law = law_kind_of(law_kind)?;
+        let law = breaking_law_of(law_kind)?;
         check_positive("delta", delta)?;
         let inner = PmmaConfig::paper(law, delta);
         *out = Box::into_raw(Box::new(dlsm_pmma_config { inner }));
@@ -385,7 +411,7 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_spacing(
     cfg: *mut dlsm_pmma_config,
     spacing: f64,
 ) -> dlsm_status {
-    boundary("dlsm_pmma_config_set_spacing", || {
+    export!({
         let c = config_mut(cfg)?;
         check_positive("spacing", spacing)?;
         c.spacing = spacing;
@@ -400,7 +426,7 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_layers(
     cfg: *mut dlsm_pmma_config,
     layers: usize,
 ) -> dlsm_status {
-    boundary("dlsm_pmma_config_set_layers", || {
+    export!({
         let c = config_mut(cfg)?;
         if layers == 0 {
             return Err(Error::invalid("layers must be >= 1, got 0").into());
@@ -421,7 +447,7 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_plate(
     height: f64,
     crack_length: f64,
 ) -> dlsm_status {
-    boundary("dlsm_pmma_config_set_plate", || {
+    export!({
         let c = config_mut(cfg)?;
         check_positive("length", length)?;
         check_positive("height", height)?;
@@ -448,7 +474,7 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_window(
     a: f64,
     b: f64,
 ) -> dlsm_status {
-    boundary("dlsm_pmma_config_set_window", || {
+    export!({
         let c = config_mut(cfg)?;
         check_finite("a", a)?;
         check_finite("b", b)?;
@@ -473,7 +499,7 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_dt(
     cfg: *mut dlsm_pmma_config,
     dt: f64,
 ) -> dlsm_status {
-    boundary("dlsm_pmma_config_set_dt", || {
+    export!({
         let c = config_mut(cfg)?;
         check_finite("dt", dt)?;
         c.dt = if dt > 0.0 {
@@ -493,7 +519,7 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_dt_fraction(
     cfg: *mut dlsm_pmma_config,
     f: f64,
 ) -> dlsm_status {
-    boundary("dlsm_pmma_config_set_dt_fraction", || {
+    export!({
         let c = config_mut(cfg)?;
         check_positive("f", f)?;
         if f > 1.0 {
@@ -521,7 +547,7 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_perturbation(
     seed: u64,
     amplitude: f64,
 ) -> dlsm_status {
-    boundary("dlsm_pmma_config_set_perturbation", || {
+    export!({
         let c = config_mut(cfg)?;
         check_finite("amplitude", amplitude)?;
         if amplitude < 0.0 {
@@ -540,7 +566,7 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_threads(
     cfg: *mut dlsm_pmma_config,
     threads: usize,
 ) -> dlsm_status {
-    boundary("dlsm_pmma_config_set_threads", || {
+    export!({
         config_mut(cfg)?.threads = threads;
         Ok(())
     })
@@ -553,7 +579,7 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_max_time(
     cfg: *mut dlsm_pmma_config,
     max_time: f64,
 ) -> dlsm_status {
-    boundary("dlsm_pmma_config_set_max_time", || {
+    export!({
         let c = config_mut(cfg)?;
         check_positive("max_time", max_time)?;
         c.max_time = max_time;
@@ -569,9 +595,9 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_law_variable(
     cfg: *mut dlsm_pmma_config,
     variable: i32,
 ) -> dlsm_status {
-    boundary("dlsm_pmma_config_set_law_variable", || {
+    export!({
         let c = config_mut(cfg)?;
-        c.law_variable = law_variable_of(variable)?;
+        c.law_variable = dlsm_law_variable::from_c("variable", variable)?.into();
         Ok(())
     })
 }
@@ -585,8 +611,8 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_fit_weight(
     cfg: *mut dlsm_pmma_config,
     weight: i32,
 ) -> dlsm_status {
-    boundary("dlsm_pmma_config_set_fit_weight", || {
-        let w = fit_weight_of(weight)?;
+    export!({
+        let w = dlsm_fit_weight::from_c("weight", weight)?.into();
         config_mut(cfg)?.fit_weight = w;
         Ok(())
     })
@@ -600,8 +626,8 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_damaged_shear(
     cfg: *mut dlsm_pmma_config,
     mode: i32,
 ) -> dlsm_status {
-    boundary("dlsm_pmma_config_set_damaged_shear", || {
-        let d = damaged_shear_of(mode)?;
+    export!({
+        let d = dlsm_damaged_shear::from_c("mode", mode)?.into();
         config_mut(cfg)?.damaged_shear = d;
         Ok(())
     })
@@ -615,7 +641,7 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_energy_payback(
     cfg: *mut dlsm_pmma_config,
     on: i32,
 ) -> dlsm_status {
-    boundary("dlsm_pmma_config_set_energy_payback", || {
+    export!({
         let on = flag_of("on", on)?;
         config_mut(cfg)?.energy_payback = on;
         Ok(())
@@ -629,18 +655,9 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_springs(
     cfg: *mut dlsm_pmma_config,
     springs: i32,
 ) -> dlsm_status {
-    boundary("dlsm_pmma_config_set_springs", || {
+    export!({
         let c = config_mut(cfg)?;
-        c.springs = match springs {
-            0 => Springs::Eq2,
-            1 => Springs::Plate,
-            v => {
-                return Err(Error::invalid(format!(
-                    "springs = {v} is not a dlsm_pmma_springs (0 EQ2, 1 PLATE)"
-                ))
-                .into())
-            }
-        };
+        c.springs = dlsm_pmma_springs::from_c("springs", springs)?.into();
         Ok(())
     })
 }
@@ -654,22 +671,20 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_rate_window(
     kind: i32,
     seconds: f64,
 ) -> dlsm_status {
-    boundary("dlsm_pmma_config_set_rate_window", || {
-        let w = match kind {
-            0 => RateWindow::ShearCrossing,
-            1 => RateWindow::Instantaneous,
-            2 if seconds > 0.0 && seconds.is_finite() => RateWindow::Seconds(seconds),
-            2 => {
-                return Err(Error::invalid(format!(
-                    "the rate window needs seconds > 0 and finite, got {seconds}"
-                ))
-                .into())
+    export!({
+        let w = match dlsm_pmma_rate_window::from_c("kind", kind)? {
+            dlsm_pmma_rate_window::DLSM_PMMA_RATE_WINDOW_SHEAR_CROSSING => {
+                RateWindow::ShearCrossing
             }
-            v => {
-                return Err(Error::invalid(format!(
-                    "kind = {v} is not a dlsm_pmma_rate_window (0 SHEAR_CROSSING, 1 INSTANTANEOUS, 2 SECONDS)"
-                ))
-                .into())
+            dlsm_pmma_rate_window::DLSM_PMMA_RATE_WINDOW_INSTANTANEOUS => RateWindow::Instantaneous,
+            dlsm_pmma_rate_window::DLSM_PMMA_RATE_WINDOW_SECONDS => {
+                if !(seconds > 0.0 && seconds.is_finite()) {
+                    return Err(Error::invalid(format!(
+                        "the rate window needs seconds > 0 and finite, got {seconds}"
+                    ))
+                    .into());
+                }
+                RateWindow::Seconds(seconds)
             }
         };
         config_mut(cfg)?.rate_window = w;
@@ -684,19 +699,9 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_breakable(
     cfg: *mut dlsm_pmma_config,
     breakable: i32,
 ) -> dlsm_status {
-    boundary("dlsm_pmma_config_set_breakable", || {
+    export!({
         let c = config_mut(cfg)?;
-        c.breakable = match breakable {
-            0 => BreakableSet::Paper,
-            1 => BreakableSet::Plane,
-            2 => BreakableSet::All,
-            b => {
-                return Err(Error::invalid(format!(
-                    "breakable = {b} is not a dlsm_pmma_breakable (0 PAPER, 1 PLANE, 2 ALL)"
-                ))
-                .into())
-            }
-        };
+        c.breakable = dlsm_pmma_breakable::from_c("breakable", breakable)?.into();
         Ok(())
     })
 }
@@ -708,18 +713,9 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_precrack(
     cfg: *mut dlsm_pmma_config,
     precrack: i32,
 ) -> dlsm_status {
-    boundary("dlsm_pmma_config_set_precrack", || {
+    export!({
         let c = config_mut(cfg)?;
-        c.precrack = match precrack {
-            0 => Precrack::Static,
-            1 => Precrack::Dynamic,
-            p => {
-                return Err(Error::invalid(format!(
-                    "precrack = {p} is not a dlsm_pmma_precrack (0 STATIC, 1 DYNAMIC)"
-                ))
-                .into())
-            }
-        };
+        c.precrack = dlsm_pmma_precrack::from_c("precrack", precrack)?.into();
         Ok(())
     })
 }
@@ -755,7 +751,7 @@ pub unsafe extern "C" fn dlsm_pmma_build(
     out: *mut *mut dlsm_lattice,
     y_mid: *mut f64,
 ) -> dlsm_status {
-    boundary("dlsm_pmma_build", || {
+    export!({
         let c = config(cfg)?;
         let out = deref_mut(out, "out")?;
         let (inner, y) = scene::build(c)?;
@@ -787,7 +783,7 @@ pub unsafe extern "C" fn dlsm_pmma_run(
     cfg: *const dlsm_pmma_config,
     result: *mut dlsm_pmma_result,
 ) -> dlsm_status {
-    boundary("dlsm_pmma_run", || {
+    export!({
         let c = config(cfg)?;
         if result.is_null() {
             return Err(FfiError::Null("result"));

@@ -1,6 +1,6 @@
 //! Library-wide C entry points: versions, status strings, the per-thread last error.
 
-use super::{dlsm_status, LAST_ERROR};
+use super::{dlsm_status, CEnum, LAST_ERROR};
 use std::os::raw::c_char;
 
 /// Major version, equal to the `DLSM_VERSION_MAJOR` header macro.
@@ -28,15 +28,16 @@ pub extern "C" fn dlsm_abi_version() -> u32 {
 /// A static, NUL-terminated name for a status code (any int32_t value is accepted) (never NULL, never to be freed). Thread-safe.
 #[no_mangle]
 pub extern "C" fn dlsm_status_str(status: i32) -> *const c_char {
-    let s: &'static [u8] = match status {
-        0 => b"ok\0",
-        1 => b"null argument\0",
-        2 => b"invalid argument\0",
-        3 => b"buffer too small\0",
-        4 => b"invalid state\0",
-        5 => b"numerical failure\0",
-        6 => b"internal error\0",
-        _ => b"unknown status\0",
+    use dlsm_status::*;
+    let s: &'static [u8] = match dlsm_status::from_i32(status) {
+        Some(DLSM_STATUS_OK) => b"ok\0",
+        Some(DLSM_STATUS_NULL_ARGUMENT) => b"null argument\0",
+        Some(DLSM_STATUS_INVALID_ARGUMENT) => b"invalid argument\0",
+        Some(DLSM_STATUS_BUFFER_TOO_SMALL) => b"buffer too small\0",
+        Some(DLSM_STATUS_INVALID_STATE) => b"invalid state\0",
+        Some(DLSM_STATUS_NUMERICAL) => b"numerical failure\0",
+        Some(DLSM_STATUS_INTERNAL) => b"internal error\0",
+        None => b"unknown status\0",
     };
     s.as_ptr() as *const c_char
 }

@@ -13,14 +13,14 @@
 #![allow(clippy::missing_safety_doc)]
 
 use super::lattice::dlsm_lattice;
-use super::lattice::{axis_of, model, model_mut};
-use super::law::{dlsm_law, dlsm_law_kind, dlsm_rate_params, rate_of};
+use super::lattice::{axis_of, model, model_mut, query};
+use super::law::{delta1_of, dlsm_law, dlsm_rate_params, kind_and_rate};
 use super::{check_capacity, deref, deref_mut, dlsm_status, slice, slice_mut, CEnum, FfiError};
-use super::{flag_of, put};
-use crate::error::{check_finite, Error};
+use super::{flag_of, give, put};
+use crate::error::Error;
 use crate::fracture::{Breakable, DamagedShear, LawVariable};
 use crate::law::MaterialLawInputs;
-use crate::model::{FitUpdate, FitWeight};
+use crate::model::{FitUpdate, FitWeight, Model};
 
 /// What the cohesive law reads as a bond's deformation u (`dlsm_lattice_set_law_variable`).
 /// Functions take it as an `int32_t` and refuse other values.
@@ -228,19 +228,17 @@ pub unsafe extern "C" fn dlsm_lattice_new_law(
     export!({
         let m = model(lat)?;
         let out = deref_mut(out, "out")?;
-        let kind = dlsm_law_kind::from_c("kind", kind)?.into();
-        let rate = rate_of(kind, rate)?;
-        check_finite("delta1", delta1)?;
+        let (kind, rate) = kind_and_rate(kind, rate)?;
         let inputs = MaterialLawInputs {
             e: m.material().youngs_modulus,
             sigma_max,
             gf,
             l_star: m.lattice().spacing,
             delta2,
-            delta1: if delta1 > 0.0 { Some(delta1) } else { None },
+            delta1: delta1_of(delta1)?,
         };
         let inner = m.law_from_material(kind, &inputs, rate)?;
-        *out = Box::into_raw(Box::new(dlsm_law { inner }));
+        give(out, dlsm_law { inner });
         Ok(())
     })
 }
@@ -477,11 +475,7 @@ pub unsafe extern "C" fn dlsm_lattice_num_broken(
     lat: *const dlsm_lattice,
     n: *mut usize,
 ) -> dlsm_status {
-    export!({
-        let m = model(lat)?;
-        *deref_mut(n, "n")? = m.num_broken();
-        Ok(())
-    })
+    export!({ query(lat, n, "n", Model::num_broken) })
 }
 
 /// The number of bonds cut by pre-cracks (`dlsm_lattice_cut_rectangle`) so far (`n` required).
@@ -490,11 +484,7 @@ pub unsafe extern "C" fn dlsm_lattice_num_cut(
     lat: *const dlsm_lattice,
     n: *mut usize,
 ) -> dlsm_status {
-    export!({
-        let m = model(lat)?;
-        *deref_mut(n, "n")? = m.num_cut();
-        Ok(())
-    })
+    export!({ query(lat, n, "n", Model::num_cut) })
 }
 
 /// Read the bonds broken by the law, in the order they broke, through a caller-kept cursor.
@@ -650,11 +640,7 @@ pub unsafe extern "C" fn dlsm_lattice_energy_created(
     lat: *const dlsm_lattice,
     created: *mut f64,
 ) -> dlsm_status {
-    export!({
-        let c = model(lat)?.energy_created();
-        *deref_mut(created, "created")? = c;
-        Ok(())
-    })
+    export!({ query(lat, created, "created", Model::energy_created) })
 }
 
 /// What the energy payback (`dlsm_lattice_set_energy_payback`) has removed so far into

@@ -11,7 +11,8 @@
 #![allow(clippy::missing_safety_doc)]
 
 use super::{
-    check_capacity, deref, deref_mut, dlsm_status, flag_of, put, slice, slice_mut, CEnum, FfiError,
+    check_capacity, deref, deref_mut, dlsm_status, flag_of, give, put, release, slice, slice_mut,
+    CEnum, FfiError,
 };
 use crate::boundary::Prescribed;
 use crate::error::{check_finite, Error};
@@ -128,6 +129,18 @@ pub(crate) unsafe fn model_mut<'a>(lat: *mut dlsm_lattice) -> Result<&'a mut Mod
     Ok(&mut deref_mut(lat, "lat")?.inner)
 }
 
+/// A query into a required output: `*out` (the argument `name`) receives `get` of the model.
+pub(crate) unsafe fn query<T>(
+    lat: *const dlsm_lattice,
+    out: *mut T,
+    name: &'static str,
+    get: impl FnOnce(&Model) -> T,
+) -> Result<(), FfiError> {
+    let v = get(model(lat)?);
+    *deref_mut(out, name)? = v;
+    Ok(())
+}
+
 /// `n * per` elements of type `T`, refused when the byte size of the array would overflow.
 fn elements<T>(n: usize, per: usize, name: &str) -> Result<usize, FfiError> {
     n.checked_mul(per)
@@ -184,7 +197,7 @@ fn check_indices(idx: &[usize], n: usize) -> Result<(), FfiError> {
 
 unsafe fn new_model(lattice: Lattice, out: &mut *mut dlsm_lattice) -> Result<(), FfiError> {
     let inner = Model::new(lattice, Material::pmma(), AlphaConvention::Model)?;
-    *out = Box::into_raw(Box::new(dlsm_lattice { inner }));
+    give(out, dlsm_lattice { inner });
     Ok(())
 }
 
@@ -247,10 +260,7 @@ pub unsafe extern "C" fn dlsm_lattice_new_from_points(
 /// another thread.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_free(lat: *mut dlsm_lattice) {
-    if lat.is_null() {
-        return;
-    }
-    let _ = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| drop(Box::from_raw(lat))));
+    release(lat);
 }
 
 // ---- material, springs, time step -----------------------------------------------------------
@@ -376,11 +386,7 @@ pub unsafe extern "C" fn dlsm_lattice_critical_dt(
     lat: *const dlsm_lattice,
     dt: *mut f64,
 ) -> dlsm_status {
-    export!({
-        let m = model(lat)?;
-        *deref_mut(dt, "dt")? = m.critical_dt();
-        Ok(())
-    })
+    export!({ query(lat, dt, "dt", Model::critical_dt) })
 }
 
 /// Set the time step `dt` (s, finite, > 0, at most `dlsm_lattice_critical_dt`; a larger one is
@@ -399,11 +405,7 @@ pub unsafe extern "C" fn dlsm_lattice_get_dt(
     lat: *const dlsm_lattice,
     dt: *mut f64,
 ) -> dlsm_status {
-    export!({
-        let m = model(lat)?;
-        *deref_mut(dt, "dt")? = m.dt();
-        Ok(())
-    })
+    export!({ query(lat, dt, "dt", Model::dt) })
 }
 
 /// Set the damping of the free DOFs (both 0 by default: undamped, energy-conserving).
@@ -447,11 +449,7 @@ pub unsafe extern "C" fn dlsm_lattice_get_threads(
     lat: *const dlsm_lattice,
     threads: *mut usize,
 ) -> dlsm_status {
-    export!({
-        let m = model(lat)?;
-        *deref_mut(threads, "threads")? = m.threads();
-        Ok(())
-    })
+    export!({ query(lat, threads, "threads", Model::threads) })
 }
 
 // ---- boundary conditions and loads ----------------------------------------------------------
@@ -674,11 +672,7 @@ pub unsafe extern "C" fn dlsm_lattice_num_particles(
     lat: *const dlsm_lattice,
     n: *mut usize,
 ) -> dlsm_status {
-    export!({
-        let m = model(lat)?;
-        *deref_mut(n, "n")? = m.num_particles();
-        Ok(())
-    })
+    export!({ query(lat, n, "n", Model::num_particles) })
 }
 
 /// The number of bonds (`n` required).
@@ -687,11 +681,7 @@ pub unsafe extern "C" fn dlsm_lattice_num_bonds(
     lat: *const dlsm_lattice,
     n: *mut usize,
 ) -> dlsm_status {
-    export!({
-        let m = model(lat)?;
-        *deref_mut(n, "n")? = m.num_bonds();
-        Ok(())
-    })
+    export!({ query(lat, n, "n", Model::num_bonds) })
 }
 
 /// The particle spacing d (m; `spacing` required).
@@ -700,11 +690,7 @@ pub unsafe extern "C" fn dlsm_lattice_spacing(
     lat: *const dlsm_lattice,
     spacing: *mut f64,
 ) -> dlsm_status {
-    export!({
-        let m = model(lat)?;
-        *deref_mut(spacing, "spacing")? = m.lattice().spacing;
-        Ok(())
-    })
+    export!({ query(lat, spacing, "spacing", |m| m.lattice().spacing) })
 }
 
 /// The bonds' particle pairs into `ij[capacity]`, interleaved i0,j0,i1,j1,... with i < j:
@@ -829,19 +815,11 @@ pub unsafe extern "C" fn dlsm_lattice_energies(
 /// The simulated time t (s; `t` required): steps taken x their time steps.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_time(lat: *const dlsm_lattice, t: *mut f64) -> dlsm_status {
-    export!({
-        let m = model(lat)?;
-        *deref_mut(t, "t")? = m.time();
-        Ok(())
-    })
+    export!({ query(lat, t, "t", Model::time) })
 }
 
 /// The number of steps taken since creation (`n` required).
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_steps(lat: *const dlsm_lattice, n: *mut u64) -> dlsm_status {
-    export!({
-        let m = model(lat)?;
-        *deref_mut(n, "n")? = m.steps_taken();
-        Ok(())
-    })
+    export!({ query(lat, n, "n", Model::steps_taken) })
 }

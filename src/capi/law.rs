@@ -4,7 +4,7 @@
 // The pointer contracts are stated in each function's C documentation (cbindgen copies it).
 #![allow(clippy::missing_safety_doc)]
 
-use super::{deref, deref_mut, dlsm_status, put, slice, slice_mut, CEnum, FfiError};
+use super::{deref, deref_mut, dlsm_status, give, put, release, slice, slice_mut, CEnum, FfiError};
 use crate::error::{check_finite, check_positive, Error};
 use crate::law::{
     check_state, dlsm_bond_state, CohesiveLaw, Eval, LawKind, LawParams, MaterialLawInputs,
@@ -56,11 +56,24 @@ pub struct dlsm_rate_params {
     pub window: f64,
 }
 
-/// The rate parameters, required for RDP/RDF; for ELASTIC/RI a NULL pointer gives zeros (unused).
-pub(crate) unsafe fn rate_of(
-    kind: LawKind,
+/// The `kind` argument (a `dlsm_law_kind`) and the rate parameters it needs.
+pub(crate) unsafe fn kind_and_rate(
+    kind: i32,
     rate: *const dlsm_rate_params,
-) -> Result<RateParams, FfiError> {
+) -> Result<(LawKind, RateParams), FfiError> {
+    let kind = dlsm_law_kind::from_c("kind", kind)?.into();
+    Ok((kind, rate_of(kind, rate)?))
+}
+
+/// The `delta1` argument of the constructors from material properties: finite; a value `<= 0`
+/// asks for delta1 to be derived (None).
+pub(crate) fn delta1_of(delta1: f64) -> Result<Option<f64>, FfiError> {
+    check_finite("delta1", delta1)?;
+    Ok((delta1 > 0.0).then_some(delta1))
+}
+
+/// The rate parameters, required for RDP/RDF; for ELASTIC/RI a NULL pointer gives zeros (unused).
+unsafe fn rate_of(kind: LawKind, rate: *const dlsm_rate_params) -> Result<RateParams, FfiError> {
     if rate.is_null() {
         return match kind {
             LawKind::RdP | LawKind::RdF => Err(FfiError::Null("rate")),
@@ -104,8 +117,7 @@ pub unsafe extern "C" fn dlsm_law_new(
 ) -> dlsm_status {
     export!({
         let out = deref_mut(out, "out")?;
-        let kind = dlsm_law_kind::from_c("kind", kind)?.into();
-        let rate = rate_of(kind, rate)?;
+        let (kind, rate) = kind_and_rate(kind, rate)?;
         let inner = CohesiveLaw::new(LawParams {
             kind,
             kn,
@@ -115,7 +127,7 @@ pub unsafe extern "C" fn dlsm_law_new(
             kred,
             rate,
         })?;
-        *out = Box::into_raw(Box::new(dlsm_law { inner }));
+        give(out, dlsm_law { inner });
         Ok(())
     })
 }
@@ -145,19 +157,17 @@ pub unsafe extern "C" fn dlsm_law_new_from_material(
 ) -> dlsm_status {
     export!({
         let out = deref_mut(out, "out")?;
-        let kind = dlsm_law_kind::from_c("kind", kind)?.into();
-        let rate = rate_of(kind, rate)?;
-        check_finite("delta1", delta1)?;
+        let (kind, rate) = kind_and_rate(kind, rate)?;
         let m = MaterialLawInputs {
             e,
             sigma_max,
             gf,
             l_star,
             delta2,
-            delta1: if delta1 > 0.0 { Some(delta1) } else { None },
+            delta1: delta1_of(delta1)?,
         };
         let inner = CohesiveLaw::from_material(kind, kn, &m, rate)?;
-        *out = Box::into_raw(Box::new(dlsm_law { inner }));
+        give(out, dlsm_law { inner });
         Ok(())
     })
 }
@@ -166,10 +176,7 @@ pub unsafe extern "C" fn dlsm_law_new_from_material(
 /// so it is safe in cleanup code before reading it.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_law_free(law: *mut dlsm_law) {
-    if law.is_null() {
-        return;
-    }
-    let _ = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| drop(Box::from_raw(law))));
+    release(law);
 }
 
 /// The law's kind (`kind` required).

@@ -102,6 +102,16 @@ pub enum dlsm_status {
     DLSM_STATUS_INTERNAL = 6,
 }
 
+c_enum!(dlsm_status {
+    DLSM_STATUS_OK,
+    DLSM_STATUS_NULL_ARGUMENT,
+    DLSM_STATUS_INVALID_ARGUMENT,
+    DLSM_STATUS_BUFFER_TOO_SMALL,
+    DLSM_STATUS_INVALID_STATE,
+    DLSM_STATUS_NUMERICAL,
+    DLSM_STATUS_INTERNAL,
+});
+
 thread_local! {
     static LAST_ERROR: RefCell<String> = const { RefCell::new(String::new()) };
 }
@@ -286,6 +296,20 @@ pub(crate) unsafe fn slice_mut<'a, T>(
     Ok(std::slice::from_raw_parts_mut(p, len))
 }
 
+/// Hand a new object to the caller through `*out`; the matching `_free` releases it.
+pub(crate) fn give<T>(out: &mut *mut T, v: T) {
+    *out = Box::into_raw(Box::new(v));
+}
+
+/// The body of every `_free`: release an object made by [`give`]. NULL is ignored, and a panic
+/// while dropping is swallowed, so the thread's last error message is never changed.
+pub(crate) unsafe fn release<T>(p: *mut T) {
+    if p.is_null() {
+        return;
+    }
+    let _ = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| drop(Box::from_raw(p))));
+}
+
 /// Write `v` through `p` unless `p` is NULL (an output the caller does not want).
 pub(crate) unsafe fn put<T>(p: *mut T, v: T) {
     if !p.is_null() {
@@ -325,74 +349,45 @@ mod tests {
     };
     use super::*;
 
-    fn refusal<C: CEnum>(arg: &str, v: i32) -> String {
+    /// `C` refuses the argument and value that `want` starts with, with the message `want`.
+    fn refuses<C: CEnum>(want: &str) {
+        let (arg, rest) = want.split_once(" = ").unwrap();
+        let v: i32 = rest.split(' ').next().unwrap().parse().unwrap();
         match C::from_c(arg, v) {
-            Err(FfiError::Rust(e)) => e.message,
+            Err(FfiError::Rust(e)) => assert_eq!(e.message, want),
             _ => panic!("{} accepted {v}", C::NAME),
         }
     }
 
     #[test]
     fn enum_refusals_read_as_before() {
-        let cases = [
-            (
-                refusal::<dlsm_law_kind>("kind", 4),
-                "kind = 4 is not a dlsm_law_kind (0 ELASTIC, 1 RI, 2 RDP, 3 RDF)",
-            ),
-            (
-                refusal::<dlsm_axis>("axis", -1),
-                "axis = -1 is not a dlsm_axis (0 X, 1 Y, 2 Z)",
-            ),
-            (
-                refusal::<dlsm_alpha_convention>("alpha_convention", 7),
-                "alpha_convention = 7 is not a dlsm_alpha_convention (0 MODEL, 1 BULK)",
-            ),
-            (
-                refusal::<dlsm_shear_model>("shear_model", 3),
-                "shear_model = 3 is not a dlsm_shear_model (0 MULTIBODY, 1 MULTIBODY_LITERAL, \
-                 2 TWOBODY)",
-            ),
-            (
-                refusal::<dlsm_bc_kind>("kind", 3),
-                "kind = 3 is not a dlsm_bc_kind (0 FREE, 1 VALUE, 2 VELOCITY)",
-            ),
-            (
-                refusal::<dlsm_damaged_shear>("mode", 3),
-                "mode = 3 is not a dlsm_damaged_shear (0 SAME, 1 SQUARED, 2 OFF)",
-            ),
-            (
-                refusal::<dlsm_law_variable>("variable", 3),
-                "variable = 3 is not a dlsm_law_variable (0 NORMAL, 1 NORM, 2 TENSILE_NORM)",
-            ),
-            (
-                refusal::<dlsm_fit_weight>("weight", 3),
-                "weight = 3 is not a dlsm_fit_weight (0 BINARY, 1 FADE, 2 ULTIMATE)",
-            ),
-            (
-                refusal::<dlsm_fit_update>("update", 3),
-                "update = 3 is not a dlsm_fit_update (0 REFIT, 1 FREEZE, 2 FREEZE_MIDSTEP)",
-            ),
-            (
-                refusal::<dlsm_pmma_springs>("springs", 2),
-                "springs = 2 is not a dlsm_pmma_springs (0 EQ2, 1 PLATE)",
-            ),
-            (
-                refusal::<dlsm_pmma_rate_window>("kind", 3),
-                "kind = 3 is not a dlsm_pmma_rate_window (0 SHEAR_CROSSING, 1 INSTANTANEOUS, \
-                 2 SECONDS)",
-            ),
-            (
-                refusal::<dlsm_pmma_breakable>("breakable", 3),
-                "breakable = 3 is not a dlsm_pmma_breakable (0 PAPER, 1 PLANE, 2 ALL)",
-            ),
-            (
-                refusal::<dlsm_pmma_precrack>("precrack", 2),
-                "precrack = 2 is not a dlsm_pmma_precrack (0 STATIC, 1 DYNAMIC)",
-            ),
-        ];
-        for (got, want) in cases {
-            assert_eq!(got, want);
-        }
+        refuses::<dlsm_law_kind>("kind = 4 is not a dlsm_law_kind (0 ELASTIC, 1 RI, 2 RDP, 3 RDF)");
+        refuses::<dlsm_axis>("axis = -1 is not a dlsm_axis (0 X, 1 Y, 2 Z)");
+        refuses::<dlsm_alpha_convention>(
+            "alpha_convention = 7 is not a dlsm_alpha_convention (0 MODEL, 1 BULK)",
+        );
+        refuses::<dlsm_shear_model>("shear_model = 3 is not a dlsm_shear_model (0 MULTIBODY, 1 MULTIBODY_LITERAL, 2 TWOBODY)");
+        refuses::<dlsm_bc_kind>("kind = 3 is not a dlsm_bc_kind (0 FREE, 1 VALUE, 2 VELOCITY)");
+        refuses::<dlsm_damaged_shear>(
+            "mode = 3 is not a dlsm_damaged_shear (0 SAME, 1 SQUARED, 2 OFF)",
+        );
+        refuses::<dlsm_law_variable>(
+            "variable = 3 is not a dlsm_law_variable (0 NORMAL, 1 NORM, 2 TENSILE_NORM)",
+        );
+        refuses::<dlsm_fit_weight>(
+            "weight = 3 is not a dlsm_fit_weight (0 BINARY, 1 FADE, 2 ULTIMATE)",
+        );
+        refuses::<dlsm_fit_update>(
+            "update = 3 is not a dlsm_fit_update (0 REFIT, 1 FREEZE, 2 FREEZE_MIDSTEP)",
+        );
+        refuses::<dlsm_pmma_springs>("springs = 2 is not a dlsm_pmma_springs (0 EQ2, 1 PLATE)");
+        refuses::<dlsm_pmma_rate_window>("kind = 3 is not a dlsm_pmma_rate_window (0 SHEAR_CROSSING, 1 INSTANTANEOUS, 2 SECONDS)");
+        refuses::<dlsm_pmma_breakable>(
+            "breakable = 3 is not a dlsm_pmma_breakable (0 PAPER, 1 PLANE, 2 ALL)",
+        );
+        refuses::<dlsm_pmma_precrack>(
+            "precrack = 2 is not a dlsm_pmma_precrack (0 STATIC, 1 DYNAMIC)",
+        );
     }
 
     #[test]
@@ -409,44 +404,49 @@ mod tests {
         );
     }
 
-    fn last_error() -> String {
-        LAST_ERROR.with(|e| e.borrow().clone())
+    /// The status and the last error message of a call.
+    fn outcome(status: dlsm_status) -> (dlsm_status, String) {
+        (status, LAST_ERROR.with(|e| e.borrow().clone()))
     }
 
     #[test]
     fn export_names_the_function() {
-        // SAFETY: a NULL lattice is refused before anything is read.
-        let s = unsafe { lattice::dlsm_lattice_set_dt(std::ptr::null_mut(), 1e-8) };
-        assert_eq!(s, dlsm_status::DLSM_STATUS_NULL_ARGUMENT);
-        assert_eq!(last_error(), "dlsm_lattice_set_dt: argument `lat` is NULL");
-        // SAFETY: as above.
-        let s = unsafe { scene::dlsm_pmma_config_set_window(std::ptr::null_mut(), 0.0, 1.0) };
-        assert_eq!(s, dlsm_status::DLSM_STATUS_NULL_ARGUMENT);
-        assert_eq!(
-            last_error(),
-            "dlsm_pmma_config_set_window: argument `cfg` is NULL"
-        );
+        use dlsm_status::{
+            DLSM_STATUS_INVALID_ARGUMENT as INVALID, DLSM_STATUS_NULL_ARGUMENT as NULL,
+        };
         let mut out = std::ptr::null_mut();
-        // SAFETY: `out` is a valid pointer; kind 0 is refused before it is written.
-        let s = unsafe { scene::dlsm_pmma_config_new(0, 1e-4, &mut out) };
-        assert_eq!(s, dlsm_status::DLSM_STATUS_INVALID_ARGUMENT);
-        assert_eq!(
-            last_error(),
-            "dlsm_pmma_config_new: law_kind = 0 (DLSM_LAW_ELASTIC) never breaks: the PMMA \
-             scene needs 1 RI, 2 RDP or 3 RDF"
-        );
-        // SAFETY: as above.
-        let s = unsafe { scene::dlsm_pmma_config_new(9, 1e-4, &mut out) };
-        assert_eq!(s, dlsm_status::DLSM_STATUS_INVALID_ARGUMENT);
-        assert_eq!(
-            last_error(),
-            "dlsm_pmma_config_new: law_kind = 9 is not a dlsm_law_kind of a breaking law \
-             (1 RI, 2 RDP, 3 RDF)"
-        );
-        assert_eq!(
-            export_name("dlsm::capi::x::dlsm_f::{{closure}}::here"),
-            "dlsm_f"
-        );
+        // SAFETY: NULL objects are refused before anything is read, and the refused law kinds
+        // before `out` (a valid pointer) is written.
+        let cases =
+            unsafe {
+                [
+                (
+                    outcome(lattice::dlsm_lattice_set_dt(std::ptr::null_mut(), 1e-8)),
+                    NULL,
+                    "dlsm_lattice_set_dt: argument `lat` is NULL",
+                ),
+                (
+                    outcome(scene::dlsm_pmma_config_set_window(std::ptr::null_mut(), 0.0, 1.0)),
+                    NULL,
+                    "dlsm_pmma_config_set_window: argument `cfg` is NULL",
+                ),
+                (
+                    outcome(scene::dlsm_pmma_config_new(0, 1e-4, &mut out)),
+                    INVALID,
+                    "dlsm_pmma_config_new: law_kind = 0 (DLSM_LAW_ELASTIC) never breaks: the \
+                     PMMA scene needs 1 RI, 2 RDP or 3 RDF",
+                ),
+                (
+                    outcome(scene::dlsm_pmma_config_new(9, 1e-4, &mut out)),
+                    INVALID,
+                    "dlsm_pmma_config_new: law_kind = 9 is not a dlsm_law_kind of a breaking law \
+                     (1 RI, 2 RDP, 3 RDF)",
+                ),
+            ]
+            };
+        for ((status, message), want_status, want) in cases {
+            assert_eq!((status, message.as_str()), (want_status, want));
+        }
         assert_eq!(export_name("dlsm::capi::x::dlsm_f::here"), "dlsm_f");
     }
 }

@@ -15,7 +15,7 @@
 use super::fracture::{dlsm_damaged_shear, dlsm_fit_weight, dlsm_law_variable};
 use super::lattice::dlsm_lattice;
 use super::law::dlsm_law_kind;
-use super::{deref, deref_mut, dlsm_status, flag_of, CEnum, FfiError};
+use super::{deref, deref_mut, dlsm_status, flag_of, give, release, CEnum, FfiError};
 use crate::error::{check_finite, check_positive, Error};
 use crate::law::LawKind;
 use crate::scene::{
@@ -386,7 +386,7 @@ pub unsafe extern "C" fn dlsm_pmma_config_new(
         let law = breaking_law_of(law_kind)?;
         check_positive("delta", delta)?;
         let inner = PmmaConfig::paper(law, delta);
-        *out = Box::into_raw(Box::new(dlsm_pmma_config { inner }));
+        give(out, dlsm_pmma_config { inner });
         Ok(())
     })
 }
@@ -396,10 +396,7 @@ pub unsafe extern "C" fn dlsm_pmma_config_new(
 /// configuration are independent of it and stay valid.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_pmma_config_free(cfg: *mut dlsm_pmma_config) {
-    if cfg.is_null() {
-        return;
-    }
-    let _ = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| drop(Box::from_raw(cfg))));
+    release(cfg);
 }
 
 /// Set the particle spacing d (m, finite, > 0; default 1e-4). The plate has
@@ -755,7 +752,7 @@ pub unsafe extern "C" fn dlsm_pmma_build(
         let c = config(cfg)?;
         let out = deref_mut(out, "out")?;
         let (inner, y) = scene::build(c)?;
-        *out = Box::into_raw(Box::new(dlsm_lattice { inner }));
+        give(out, dlsm_lattice { inner });
         if !y_mid.is_null() {
             *y_mid = y;
         }

@@ -37,9 +37,8 @@ enum dlsm_alpha_convention
   : int32_t
 #endif // __cplusplus
  {
-  // Over the model's own bonds with V = N d^3, surfaces included (the paper's convention:
-  // alpha = 140.19 /mm for its 320 x 160 x 10 block at d = 0.1 mm). Stiffens a thin model a
-  // little relative to E, since surface particles lack bonds.
+  // Over the model's own bonds with V = N d^3, surfaces included (the paper's convention).
+  // Stiffens a thin model a little relative to E, since surface particles lack bonds.
   DLSM_ALPHA_MODEL = 0,
   // The bulk value of the 18-neighbour simple-cubic lattice, 15 / d: the interior reproduces
   // E and nu exactly.
@@ -94,9 +93,9 @@ enum dlsm_damaged_shear
 #endif // __cplusplus
  {
   // The library's default (the paper's): the shear force is scaled by the same ratio
-  // f / (k_n u) as the normal force. With k_s < 0 a softening bond then has a negative
-  // shear stiffness: in the PMMA plate with more than one layer the RD-P runs and those
-  // with every bond breakable go unstable (README).
+  // f / (k_n u) as the normal force. With k_s < 0 a softening bond then keeps a negative
+  // shear stiffness while its normal stiffness fades, which can make a run unstable (see
+  // `docs/formulation.md`).
   DLSM_DAMAGED_SHEAR_SAME = 0,
   // Scaled once more by the damage ratio d = k_sec / k_n (shear ~ d^2): an experiment.
   DLSM_DAMAGED_SHEAR_SQUARED = 1,
@@ -120,20 +119,19 @@ enum dlsm_fit_update
   // Remove the lost weight from the fit and refit: the literal reading of "broken bonds drop
   // out of the fit". Removing a stretched bond changes its particles' strain at fixed
   // displacements and, with k_s < 0 (nu > 0.25), the shear energy of their other bonds with
-  // it, with no work paid: energy is created (22-48 % of the external work in a notched-block
-  // test; `dlsm_lattice_energy_audit` shows it). For comparison with the paper.
+  // it, with no work paid: energy is created (`dlsm_lattice_energy_audit` shows it). For
+  // comparison with the paper.
   DLSM_FIT_UPDATE_REFIT = 0,
   // The bond's current relative displacement leaves the fit, but the part of it that the
   // lost weight carried is kept, frozen at its value at the start of the step in which the
   // weight dropped, and the fit matrix keeps the bond. The strain is continuous when a bond
   // leaves, the forces stay the exact gradient of the energy, and the fit never becomes
   // ill-conditioned. The cost: a frozen residual in the strain of crack-face particles. Each
-  // drop still costs an energy error of order dt (the bond's motion over that step): 1.8 % of
-  // the stored energy in the two-layer PMMA plate, RI at Delta = 0.06 mm.
+  // drop still costs an energy error of order dt (the bond's motion over that step).
   DLSM_FIT_UPDATE_FREEZE = 1,
   // The default. As DLSM_FIT_UPDATE_FREEZE, but frozen at the mean of the relative
   // displacements at the start and the end of that step: the error's first-order parts
-  // cancel, what is left is of order dt^2 (0.05 % in the same run).
+  // cancel, what is left is of order dt^2.
   DLSM_FIT_UPDATE_FREEZE_MIDSTEP = 2,
 };
 #ifndef __cplusplus
@@ -151,11 +149,12 @@ enum dlsm_fit_weight
   // DLSM_FIT_UPDATE_FREEZE_MIDSTEP no energy is created when a bond leaves).
   DLSM_FIT_WEIGHT_BINARY = 0,
   // The bond's damaged-secant ratio d = k_sec / k_n (1 intact, 0 broken): the bond fades out
-  // of the fit as it softens (slows RD-F cracks by about 10 % in the PMMA scene).
+  // of the fit as it softens instead of leaving it at once.
   DLSM_FIT_WEIGHT_FADE = 1,
   // 1 until the bond passes the static ultimate deformation u* (where only the rate boost of
   // Eq. 15 still holds it), then 0: the opening of a rate-held bridging bond does not enter
-  // the strain fit (keeps RD-P stable with two or more layers in the PMMA scene).
+  // the strain fit, where it would strain the particles around it without the bond carrying
+  // a matching force.
   DLSM_FIT_WEIGHT_ULTIMATE = 2,
 };
 #ifndef __cplusplus
@@ -267,8 +266,8 @@ enum dlsm_pmma_springs
 #endif // __cplusplus
  {
   // Eq. 2 with the model-wide alpha (the default, the paper's). A thin plate is then
-  // stiffer than PMMA and its Rayleigh speed higher (2 layers: 1,091 m/s; 10: 948 m/s;
-  // PMMA: 906 m/s).
+  // stiffer than PMMA and its Rayleigh speed higher, the more so the fewer its layers
+  // (`dlsm_pmma_result.c_rayleigh` gives it).
   DLSM_PMMA_SPRINGS_EQ2 = 0,
   // Matched so that the modelled plate has PMMA's E and nu in plane stress
   // (`dlsm_plate_matched_springs`).
@@ -431,7 +430,8 @@ typedef struct {
 // (`offsetof(dlsm_pmma_result, v_path)`), version 4 at `final_path`
 // (`offsetof(dlsm_pmma_result, branch_above)`), version 5 at `branch_below_from_x`
 // (`offsetof(dlsm_pmma_result, energy_paid_pct)`), and a caller compiled against any of them
-// gets those fields only. Written only when the call succeeds.
+// gets those fields only (versioned structs: `docs/c-api.md`). Written only when the call
+// succeeds.
 typedef struct {
   // Set by the caller to `sizeof(dlsm_pmma_result)` (bytes); left as it is.
   size_t struct_size;
@@ -493,7 +493,7 @@ typedef struct {
   double speed_before;
   // Rayleigh speed along x of the modelled plate with its springs (m/s), from its in-plane
   // moduli (`dlsm_plate_moduli`, `dlsm_plate_rayleigh_speed`): the speed limit of a crack on
-  // this lattice, above PMMA's 906 m/s in a thin plate with Eq. 2's springs.
+  // this lattice, above the material's in a thin plate with Eq. 2's springs.
   double c_rayleigh;
   // Steady speed of the crack along its own path (m/s): the least-squares slope of its
   // length beyond the pre-crack tip (the shortest path through the broken bonds joined to
@@ -1044,9 +1044,8 @@ dlsm_status dlsm_law_new(int32_t kind,
 // `gf`: fracture energy (N/m). `l_star`: mean bond length (m). `delta2`: start of softening as a
 // fraction of u*, in (0, 1). `delta1`: end of the linear phase as a fraction of u*; a value
 // `<= 0` means "derive it" from delta1 u* = (sigma_max / E) l*; NaN/Inf is refused.
-// `rate`: as for `dlsm_law_new`. With PMMA (E = 3.09e9, sigma_max = 75e6, gf = 300,
-// l_star = 1e-4, delta2 = 0.536, delta1 derived) this gives u* = 6.789e-6 m, delta1 = 0.3575,
-// k_red / k_n = 0.667. Inputs with no solution (delta1 >= delta2) are refused with a message.
+// `rate`: as for `dlsm_law_new`. The equations and how they are solved:
+// `docs/formulation.md`. Inputs with no solution (delta1 >= delta2) are refused with a message.
 // On success `*out` receives a new law; on failure `*out` is untouched.
 dlsm_status dlsm_law_new_from_material(int32_t kind,
                                        double kn,
@@ -1151,11 +1150,12 @@ dlsm_status dlsm_law_state_init(dlsm_bond_state *state);
 // thickness layers x spacing; axes x and y of the lattice. Written to `moduli` (required,
 // `len` >= 4; DLSM_STATUS_BUFFER_TOO_SMALL otherwise) as C11, C22, C12, C66 (Pa).
 //
-// Measured on a 24 x 24 x layers block moved affinely in x and y with z relaxed by a static
-// solve (held at one layer, as the PMMA scene holds it), from the energy of its central
-// 8 x 8 cells. A thin plate with Eq. 2's springs is not the material: the paper's PMMA plate at
-// 2 layers has C66 = 1.82 G (README). DLSM_STATUS_NUMERICAL when, with more than one layer,
-// the springs leave the plate without a positive-definite stiffness.
+// Computed from the energy of the central 8 x 8 cells of a 24 x 24 x `layers` block moved
+// affinely in x and y with z relaxed by a static solve (held at one layer, as the PMMA scene
+// holds it), so the free faces count. A thin plate with Eq. 2's springs is not the material:
+// compare these moduli with the material's to see how far it is (`docs/formulation.md`).
+// DLSM_STATUS_NUMERICAL when, with more than one layer, the springs leave the plate without a
+// positive-definite stiffness.
 dlsm_status dlsm_plate_moduli(size_t layers,
                               double spacing,
                               double kn,
@@ -1166,17 +1166,17 @@ dlsm_status dlsm_plate_moduli(size_t layers,
 // Speed (m/s) of a Rayleigh wave along x on a free face normal to y of a medium with the
 // in-plane moduli `moduli` (C11, C22, C12, C66 in Pa, as `dlsm_plate_moduli` writes them;
 // `len` >= 4) and density `rho` (kg/m^3, > 0), into `*speed` (required): the speed that bounds
-// a crack running along x. PMMA in plane stress gives 906 m/s. DLSM_STATUS_NUMERICAL when the
-// moduli admit no surface wave below the shear-wave speed.
+// a crack running along x. DLSM_STATUS_NUMERICAL when the moduli admit no surface wave below
+// the shear-wave speed.
 dlsm_status dlsm_plate_rayleigh_speed(const double *moduli, size_t len, double rho, double *speed);
 
 // Spring stiffnesses that give a plate of `layers` layers (>= 1) at spacing `spacing` (m)
 // the material's Young's modulus `e` (Pa) and Poisson ratio `nu` in plane stress, loaded
 // along y: Eq. 2's two conditions taken on the plate, free faces included, instead of the
 // bulk. `*kn` and `*ks` (N/m, both required) receive them; set them with
-// `dlsm_lattice_set_stiffness`. PMMA at 2 layers and 0.1 mm: k_n = 149.3 N/mm, k_s = +2.0
-// N/mm (Eq. 2 with the model-wide alpha: 296.1 and -87.7). DLSM_STATUS_INVALID_ARGUMENT when
-// no ratio k_s / k_n in (-0.5, 1) gives nu.
+// `dlsm_lattice_set_stiffness`. Why a thin plate needs other springs than Eq. 2's:
+// `docs/formulation.md`. DLSM_STATUS_INVALID_ARGUMENT when no ratio k_s / k_n in (-0.5, 1)
+// gives nu.
 dlsm_status dlsm_plate_matched_springs(double e,
                                        double nu,
                                        size_t layers,
@@ -1244,8 +1244,8 @@ dlsm_status dlsm_pmma_config_set_dt(dlsm_pmma_config *cfg, double dt);
 dlsm_status dlsm_pmma_config_set_dt_fraction(dlsm_pmma_config *cfg, double f);
 
 // Perturb the preloaded plate before its dynamic stage, to measure how far a run's result
-// depends on its initial state (a crack that splits, as at Delta = 0.16 mm with every bond
-// breakable, is chaotic: each seed is one draw of an ensemble). Every displacement component
+// depends on its initial state (a crack that splits can be chaotic: each seed is then one
+// draw of an ensemble; `docs/validation.md`). Every displacement component
 // of each particle off the loaded rows moves by `amplitude` (m) times a number in [-1, 1)
 // drawn from `seed` (any value), the same at any thread count. `amplitude` must be finite
 // and not negative; 0 removes the perturbation (the default). `dlsm_pmma_build` and
@@ -1333,12 +1333,10 @@ dlsm_status dlsm_pmma_build(const dlsm_pmma_config *cfg, dlsm_lattice **out, dou
 // less 1.5 d, the crack arrests, the run turns unstable or runs away, or the maximum time
 // passes; then fit the speed. Uses the configured thread count; blocks until done.
 //
-// `result` (required) must have `struct_size` = `sizeof(dlsm_pmma_result)`, version 1's
-// size `offsetof(dlsm_pmma_result, negative_dissipation_pct)`, version 2's
-// `offsetof(dlsm_pmma_result, c_rayleigh)`, version 3's `offsetof(dlsm_pmma_result,
-// v_path)` or version 4's `offsetof(dlsm_pmma_result, branch_above)` (then only that
-// version's fields are written);
-// otherwise DLSM_STATUS_INVALID_ARGUMENT naming the sizes. On success it is
+// `result` (required) must have `struct_size` = `sizeof(dlsm_pmma_result)` or the size of an
+// earlier version that `dlsm_pmma_result` lists (then only that version's fields are written;
+// versioned structs: `docs/c-api.md`); otherwise DLSM_STATUS_INVALID_ARGUMENT naming the
+// sizes. On success it is
 // filled and DLSM_STATUS_OK is returned whatever the physics did: read `result->status` (a
 // `dlsm_pmma_status`). A configuration the scene cannot build (a spacing too coarse for the
 // plate, a fixed time step above the critical one, ...) returns DLSM_STATUS_INVALID_ARGUMENT, a

@@ -5,7 +5,7 @@
 //! physics is made by the Rust API; this file converts pointers, validates C enums and buffer
 //! sizes, and maps errors.
 //!
-//! Conventions (see `dlsm.h`): SI units, caller-owned buffers sized in elements, outputs written
+//! Conventions (`docs/c-api.md`): SI units, caller-owned buffers sized in elements, outputs written
 //! only on success. Threads: as for every lattice function, a lattice may move between threads
 //! but must not be used from two at once; a `dlsm_law` may be shared freely.
 
@@ -54,11 +54,12 @@ pub enum dlsm_fit_weight {
     /// DLSM_FIT_UPDATE_FREEZE_MIDSTEP no energy is created when a bond leaves).
     DLSM_FIT_WEIGHT_BINARY = 0,
     /// The bond's damaged-secant ratio d = k_sec / k_n (1 intact, 0 broken): the bond fades out
-    /// of the fit as it softens (slows RD-F cracks by about 10 % in the PMMA scene).
+    /// of the fit as it softens instead of leaving it at once.
     DLSM_FIT_WEIGHT_FADE = 1,
     /// 1 until the bond passes the static ultimate deformation u* (where only the rate boost of
     /// Eq. 15 still holds it), then 0: the opening of a rate-held bridging bond does not enter
-    /// the strain fit (keeps RD-P stable with two or more layers in the PMMA scene).
+    /// the strain fit, where it would strain the particles around it without the bond carrying
+    /// a matching force.
     DLSM_FIT_WEIGHT_ULTIMATE = 2,
 }
 
@@ -76,9 +77,9 @@ c_enum!(dlsm_fit_weight => FitWeight {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum dlsm_damaged_shear {
     /// The library's default (the paper's): the shear force is scaled by the same ratio
-    /// f / (k_n u) as the normal force. With k_s < 0 a softening bond then has a negative
-    /// shear stiffness: in the PMMA plate with more than one layer the RD-P runs and those
-    /// with every bond breakable go unstable (README).
+    /// f / (k_n u) as the normal force. With k_s < 0 a softening bond then keeps a negative
+    /// shear stiffness while its normal stiffness fades, which can make a run unstable (see
+    /// `docs/formulation.md`).
     DLSM_DAMAGED_SHEAR_SAME = 0,
     /// Scaled once more by the damage ratio d = k_sec / k_n (shear ~ d^2): an experiment.
     DLSM_DAMAGED_SHEAR_SQUARED = 1,
@@ -103,20 +104,19 @@ pub enum dlsm_fit_update {
     /// Remove the lost weight from the fit and refit: the literal reading of "broken bonds drop
     /// out of the fit". Removing a stretched bond changes its particles' strain at fixed
     /// displacements and, with k_s < 0 (nu > 0.25), the shear energy of their other bonds with
-    /// it, with no work paid: energy is created (22-48 % of the external work in a notched-block
-    /// test; `dlsm_lattice_energy_audit` shows it). For comparison with the paper.
+    /// it, with no work paid: energy is created (`dlsm_lattice_energy_audit` shows it). For
+    /// comparison with the paper.
     DLSM_FIT_UPDATE_REFIT = 0,
     /// The bond's current relative displacement leaves the fit, but the part of it that the
     /// lost weight carried is kept, frozen at its value at the start of the step in which the
     /// weight dropped, and the fit matrix keeps the bond. The strain is continuous when a bond
     /// leaves, the forces stay the exact gradient of the energy, and the fit never becomes
     /// ill-conditioned. The cost: a frozen residual in the strain of crack-face particles. Each
-    /// drop still costs an energy error of order dt (the bond's motion over that step): 1.8 % of
-    /// the stored energy in the two-layer PMMA plate, RI at Delta = 0.06 mm.
+    /// drop still costs an energy error of order dt (the bond's motion over that step).
     DLSM_FIT_UPDATE_FREEZE = 1,
     /// The default. As DLSM_FIT_UPDATE_FREEZE, but frozen at the mean of the relative
     /// displacements at the start and the end of that step: the error's first-order parts
-    /// cancel, what is left is of order dt^2 (0.05 % in the same run).
+    /// cancel, what is left is of order dt^2.
     DLSM_FIT_UPDATE_FREEZE_MIDSTEP = 2,
 }
 

@@ -3,7 +3,7 @@
 //! back into caller buffers. A thin layer: every check that belongs to the physics is made by the
 //! Rust API; this file converts pointers, validates C enums and buffer sizes, and maps errors.
 //!
-//! Conventions (see `dlsm.h`): SI units, caller-owned buffers sized in elements, vectors
+//! Conventions (`docs/c-api.md`): SI units, caller-owned buffers sized in elements, vectors
 //! interleaved x0,y0,z0,x1,..., outputs written only on success (except the `*count` of the
 //! two-call selection functions, which always receives the size needed).
 
@@ -45,9 +45,8 @@ const _: () = {
 #[repr(i32)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum dlsm_alpha_convention {
-    /// Over the model's own bonds with V = N d^3, surfaces included (the paper's convention:
-    /// alpha = 140.19 /mm for its 320 x 160 x 10 block at d = 0.1 mm). Stiffens a thin model a
-    /// little relative to E, since surface particles lack bonds.
+    /// Over the model's own bonds with V = N d^3, surfaces included (the paper's convention).
+    /// Stiffens a thin model a little relative to E, since surface particles lack bonds.
     DLSM_ALPHA_MODEL = 0,
     /// The bulk value of the 18-neighbour simple-cubic lattice, 15 / d: the interior reproduces
     /// E and nu exactly.

@@ -138,9 +138,8 @@ pub unsafe extern "C" fn dlsm_law_new(
 /// `gf`: fracture energy (N/m). `l_star`: mean bond length (m). `delta2`: start of softening as a
 /// fraction of u*, in (0, 1). `delta1`: end of the linear phase as a fraction of u*; a value
 /// `<= 0` means "derive it" from delta1 u* = (sigma_max / E) l*; NaN/Inf is refused.
-/// `rate`: as for `dlsm_law_new`. With PMMA (E = 3.09e9, sigma_max = 75e6, gf = 300,
-/// l_star = 1e-4, delta2 = 0.536, delta1 derived) this gives u* = 6.789e-6 m, delta1 = 0.3575,
-/// k_red / k_n = 0.667. Inputs with no solution (delta1 >= delta2) are refused with a message.
+/// `rate`: as for `dlsm_law_new`. The equations and how they are solved:
+/// `docs/formulation.md`. Inputs with no solution (delta1 >= delta2) are refused with a message.
 /// On success `*out` receives a new law; on failure `*out` is untouched.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_law_new_from_material(

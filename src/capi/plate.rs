@@ -28,11 +28,12 @@ fn moduli_of(m: &[f64]) -> Result<PlateModuli, FfiError> {
 /// thickness layers x spacing; axes x and y of the lattice. Written to `moduli` (required,
 /// `len` >= 4; DLSM_STATUS_BUFFER_TOO_SMALL otherwise) as C11, C22, C12, C66 (Pa).
 ///
-/// Measured on a 24 x 24 x layers block moved affinely in x and y with z relaxed by a static
-/// solve (held at one layer, as the PMMA scene holds it), from the energy of its central
-/// 8 x 8 cells. A thin plate with Eq. 2's springs is not the material: the paper's PMMA plate at
-/// 2 layers has C66 = 1.82 G (README). DLSM_STATUS_NUMERICAL when, with more than one layer,
-/// the springs leave the plate without a positive-definite stiffness.
+/// Computed from the energy of the central 8 x 8 cells of a 24 x 24 x `layers` block moved
+/// affinely in x and y with z relaxed by a static solve (held at one layer, as the PMMA scene
+/// holds it), so the free faces count. A thin plate with Eq. 2's springs is not the material:
+/// compare these moduli with the material's to see how far it is (`docs/formulation.md`).
+/// DLSM_STATUS_NUMERICAL when, with more than one layer, the springs leave the plate without a
+/// positive-definite stiffness.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_plate_moduli(
     layers: usize,
@@ -57,8 +58,8 @@ pub unsafe extern "C" fn dlsm_plate_moduli(
 /// Speed (m/s) of a Rayleigh wave along x on a free face normal to y of a medium with the
 /// in-plane moduli `moduli` (C11, C22, C12, C66 in Pa, as `dlsm_plate_moduli` writes them;
 /// `len` >= 4) and density `rho` (kg/m^3, > 0), into `*speed` (required): the speed that bounds
-/// a crack running along x. PMMA in plane stress gives 906 m/s. DLSM_STATUS_NUMERICAL when the
-/// moduli admit no surface wave below the shear-wave speed.
+/// a crack running along x. DLSM_STATUS_NUMERICAL when the moduli admit no surface wave below
+/// the shear-wave speed.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_plate_rayleigh_speed(
     moduli: *const f64,
@@ -86,9 +87,9 @@ pub unsafe extern "C" fn dlsm_plate_rayleigh_speed(
 /// the material's Young's modulus `e` (Pa) and Poisson ratio `nu` in plane stress, loaded
 /// along y: Eq. 2's two conditions taken on the plate, free faces included, instead of the
 /// bulk. `*kn` and `*ks` (N/m, both required) receive them; set them with
-/// `dlsm_lattice_set_stiffness`. PMMA at 2 layers and 0.1 mm: k_n = 149.3 N/mm, k_s = +2.0
-/// N/mm (Eq. 2 with the model-wide alpha: 296.1 and -87.7). DLSM_STATUS_INVALID_ARGUMENT when
-/// no ratio k_s / k_n in (-0.5, 1) gives nu.
+/// `dlsm_lattice_set_stiffness`. Why a thin plate needs other springs than Eq. 2's:
+/// `docs/formulation.md`. DLSM_STATUS_INVALID_ARGUMENT when no ratio k_s / k_n in (-0.5, 1)
+/// gives nu.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_plate_matched_springs(
     e: f64,

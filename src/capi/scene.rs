@@ -4,7 +4,7 @@
 //! A thin layer: the scene, its physics and its measurements live in `crate::scene`; this file
 //! converts pointers, validates C enums and arguments, and maps errors.
 //!
-//! Conventions (see `dlsm.h`): SI units, outputs written only on success. Threads: a
+//! Conventions (`docs/c-api.md`): SI units, outputs written only on success. Threads: a
 //! configuration may move between threads; its setters must not run while another thread uses
 //! it, but `dlsm_pmma_build` and `dlsm_pmma_run` only read it and may run at once from several
 //! threads on the same configuration.
@@ -87,8 +87,8 @@ c_enum!(dlsm_pmma_precrack => Precrack {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum dlsm_pmma_springs {
     /// Eq. 2 with the model-wide alpha (the default, the paper's). A thin plate is then
-    /// stiffer than PMMA and its Rayleigh speed higher (2 layers: 1,091 m/s; 10: 948 m/s;
-    /// PMMA: 906 m/s).
+    /// stiffer than PMMA and its Rayleigh speed higher, the more so the fewer its layers
+    /// (`dlsm_pmma_result.c_rayleigh` gives it).
     DLSM_PMMA_SPRINGS_EQ2 = 0,
     /// Matched so that the modelled plate has PMMA's E and nu in plane stress
     /// (`dlsm_plate_matched_springs`).
@@ -152,7 +152,8 @@ pub enum dlsm_pmma_status {
 /// (`offsetof(dlsm_pmma_result, v_path)`), version 4 at `final_path`
 /// (`offsetof(dlsm_pmma_result, branch_above)`), version 5 at `branch_below_from_x`
 /// (`offsetof(dlsm_pmma_result, energy_paid_pct)`), and a caller compiled against any of them
-/// gets those fields only. Written only when the call succeeds.
+/// gets those fields only (versioned structs: `docs/c-api.md`). Written only when the call
+/// succeeds.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct dlsm_pmma_result {
@@ -218,7 +219,7 @@ pub struct dlsm_pmma_result {
     // ---- version 3 ----
     /// Rayleigh speed along x of the modelled plate with its springs (m/s), from its in-plane
     /// moduli (`dlsm_plate_moduli`, `dlsm_plate_rayleigh_speed`): the speed limit of a crack on
-    /// this lattice, above PMMA's 906 m/s in a thin plate with Eq. 2's springs.
+    /// this lattice, above the material's in a thin plate with Eq. 2's springs.
     pub c_rayleigh: f64,
     // ---- version 4 ----
     /// Steady speed of the crack along its own path (m/s): the least-squares slope of its
@@ -530,8 +531,8 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_dt_fraction(
 }
 
 /// Perturb the preloaded plate before its dynamic stage, to measure how far a run's result
-/// depends on its initial state (a crack that splits, as at Delta = 0.16 mm with every bond
-/// breakable, is chaotic: each seed is one draw of an ensemble). Every displacement component
+/// depends on its initial state (a crack that splits can be chaotic: each seed is then one
+/// draw of an ensemble; `docs/validation.md`). Every displacement component
 /// of each particle off the loaded rows moves by `amplitude` (m) times a number in [-1, 1)
 /// drawn from `seed` (any value), the same at any thread count. `amplitude` must be finite
 /// and not negative; 0 removes the perturbation (the default). `dlsm_pmma_build` and
@@ -765,12 +766,10 @@ pub unsafe extern "C" fn dlsm_pmma_build(
 /// less 1.5 d, the crack arrests, the run turns unstable or runs away, or the maximum time
 /// passes; then fit the speed. Uses the configured thread count; blocks until done.
 ///
-/// `result` (required) must have `struct_size` = `sizeof(dlsm_pmma_result)`, version 1's
-/// size `offsetof(dlsm_pmma_result, negative_dissipation_pct)`, version 2's
-/// `offsetof(dlsm_pmma_result, c_rayleigh)`, version 3's `offsetof(dlsm_pmma_result,
-/// v_path)` or version 4's `offsetof(dlsm_pmma_result, branch_above)` (then only that
-/// version's fields are written);
-/// otherwise DLSM_STATUS_INVALID_ARGUMENT naming the sizes. On success it is
+/// `result` (required) must have `struct_size` = `sizeof(dlsm_pmma_result)` or the size of an
+/// earlier version that `dlsm_pmma_result` lists (then only that version's fields are written;
+/// versioned structs: `docs/c-api.md`); otherwise DLSM_STATUS_INVALID_ARGUMENT naming the
+/// sizes. On success it is
 /// filled and DLSM_STATUS_OK is returned whatever the physics did: read `result->status` (a
 /// `dlsm_pmma_status`). A configuration the scene cannot build (a spacing too coarse for the
 /// plate, a fixed time step above the critical one, ...) returns DLSM_STATUS_INVALID_ARGUMENT, a

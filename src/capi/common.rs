@@ -49,6 +49,7 @@ pub extern "C" fn dlsm_status_str(status: i32) -> *const c_char {
 /// `DLSM_STATUS_BUFFER_TOO_SMALL` is returned. This function never changes the last error.
 /// The message is per thread: it describes the last dlsm call made on this thread.
 #[no_mangle]
+#[allow(clippy::missing_safety_doc)] // The pointer contract is the C documentation above.
 pub unsafe extern "C" fn dlsm_last_error_message(
     buf: *mut c_char,
     capacity: usize,

@@ -1336,11 +1336,11 @@ dlsm_status dlsm_pmma_build(const dlsm_pmma_config *cfg, dlsm_lattice **out, dou
 // `result` (required) must have `struct_size` = `sizeof(dlsm_pmma_result)` or the size of an
 // earlier version that `dlsm_pmma_result` lists (then only that version's fields are written;
 // versioned structs: `docs/c-api.md`); otherwise DLSM_STATUS_INVALID_ARGUMENT naming the
-// sizes. On success it is
-// filled and DLSM_STATUS_OK is returned whatever the physics did: read `result->status` (a
-// `dlsm_pmma_status`). A configuration the scene cannot build (a spacing too coarse for the
-// plate, a fixed time step above the critical one, ...) returns DLSM_STATUS_INVALID_ARGUMENT, a
-// static stage that does not converge DLSM_STATUS_NUMERICAL; on failure `*result` is untouched.
+// sizes. On success it is filled and DLSM_STATUS_OK is returned whatever the physics did:
+// read `result->status` (a `dlsm_pmma_status`). A configuration the scene cannot build (a
+// spacing too coarse for the plate, a fixed time step above the critical one, ...) returns
+// DLSM_STATUS_INVALID_ARGUMENT, a static stage that does not converge DLSM_STATUS_NUMERICAL;
+// on failure `*result` is untouched.
 dlsm_status dlsm_pmma_run(const dlsm_pmma_config *cfg, dlsm_pmma_result *result);
 
 #ifdef __cplusplus

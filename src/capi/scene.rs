@@ -753,7 +753,7 @@ pub unsafe extern "C" fn dlsm_pmma_build(
         let c = config(cfg)?;
         let out = deref_mut(out, "out")?;
         let (inner, y) = scene::build(c)?;
-        give(out, dlsm_lattice { inner });
+        *out = Box::into_raw(Box::new(dlsm_lattice { inner }));
         if !y_mid.is_null() {
             *y_mid = y;
         }
@@ -769,11 +769,11 @@ pub unsafe extern "C" fn dlsm_pmma_build(
 /// `result` (required) must have `struct_size` = `sizeof(dlsm_pmma_result)` or the size of an
 /// earlier version that `dlsm_pmma_result` lists (then only that version's fields are written;
 /// versioned structs: `docs/c-api.md`); otherwise DLSM_STATUS_INVALID_ARGUMENT naming the
-/// sizes. On success it is
-/// filled and DLSM_STATUS_OK is returned whatever the physics did: read `result->status` (a
-/// `dlsm_pmma_status`). A configuration the scene cannot build (a spacing too coarse for the
-/// plate, a fixed time step above the critical one, ...) returns DLSM_STATUS_INVALID_ARGUMENT, a
-/// static stage that does not converge DLSM_STATUS_NUMERICAL; on failure `*result` is untouched.
+/// sizes. On success it is filled and DLSM_STATUS_OK is returned whatever the physics did:
+/// read `result->status` (a `dlsm_pmma_status`). A configuration the scene cannot build (a
+/// spacing too coarse for the plate, a fixed time step above the critical one, ...) returns
+/// DLSM_STATUS_INVALID_ARGUMENT, a static stage that does not converge DLSM_STATUS_NUMERICAL;
+/// on failure `*result` is untouched.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_pmma_run(
     cfg: *const dlsm_pmma_config,

@@ -4,7 +4,7 @@
 // The pointer contracts are stated in each function's C documentation (cbindgen copies it).
 #![allow(clippy::missing_safety_doc)]
 
-use super::{boundary, deref, deref_mut, dlsm_status, put, slice, slice_mut, FfiError};
+use super::{deref, deref_mut, dlsm_status, give, put, release, slice, slice_mut, CEnum, FfiError};
 use crate::error::{check_finite, check_positive, Error};
 use crate::law::{
     check_state, dlsm_bond_state, CohesiveLaw, Eval, LawKind, LawParams, MaterialLawInputs,
@@ -32,6 +32,13 @@ pub enum dlsm_law_kind {
     DLSM_LAW_RDF = 3,
 }
 
+c_enum!(dlsm_law_kind <=> LawKind {
+    DLSM_LAW_ELASTIC <=> Elastic,
+    DLSM_LAW_RI <=> Ri,
+    DLSM_LAW_RDP <=> RdP,
+    DLSM_LAW_RDF <=> RdF,
+});
+
 /// Parameters of Eq. 15.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -49,33 +56,24 @@ pub struct dlsm_rate_params {
     pub window: f64,
 }
 
-pub(crate) fn kind_of(kind: i32) -> Result<LawKind, FfiError> {
-    match kind {
-        0 => Ok(LawKind::Elastic),
-        1 => Ok(LawKind::Ri),
-        2 => Ok(LawKind::RdP),
-        3 => Ok(LawKind::RdF),
-        k => Err(Error::invalid(format!(
-            "kind = {k} is not a dlsm_law_kind (0 ELASTIC, 1 RI, 2 RDP, 3 RDF)"
-        ))
-        .into()),
-    }
+/// The `kind` argument (a `dlsm_law_kind`) and the rate parameters it needs.
+pub(crate) unsafe fn kind_and_rate(
+    kind: i32,
+    rate: *const dlsm_rate_params,
+) -> Result<(LawKind, RateParams), FfiError> {
+    let kind = dlsm_law_kind::from_c("kind", kind)?.into();
+    Ok((kind, rate_of(kind, rate)?))
 }
 
-fn kind_to_c(kind: LawKind) -> dlsm_law_kind {
-    match kind {
-        LawKind::Elastic => dlsm_law_kind::DLSM_LAW_ELASTIC,
-        LawKind::Ri => dlsm_law_kind::DLSM_LAW_RI,
-        LawKind::RdP => dlsm_law_kind::DLSM_LAW_RDP,
-        LawKind::RdF => dlsm_law_kind::DLSM_LAW_RDF,
-    }
+/// The `delta1` argument of the constructors from material properties: finite; a value `<= 0`
+/// asks for delta1 to be derived (None).
+pub(crate) fn delta1_of(delta1: f64) -> Result<Option<f64>, FfiError> {
+    check_finite("delta1", delta1)?;
+    Ok((delta1 > 0.0).then_some(delta1))
 }
 
 /// The rate parameters, required for RDP/RDF; for ELASTIC/RI a NULL pointer gives zeros (unused).
-pub(crate) unsafe fn rate_of(
-    kind: LawKind,
-    rate: *const dlsm_rate_params,
-) -> Result<RateParams, FfiError> {
+unsafe fn rate_of(kind: LawKind, rate: *const dlsm_rate_params) -> Result<RateParams, FfiError> {
     if rate.is_null() {
         return match kind {
             LawKind::RdP | LawKind::RdF => Err(FfiError::Null("rate")),
@@ -117,10 +115,9 @@ pub unsafe extern "C" fn dlsm_law_new(
     rate: *const dlsm_rate_params,
     out: *mut *mut dlsm_law,
 ) -> dlsm_status {
-    boundary("dlsm_law_new", || {
+    export!({
         let out = deref_mut(out, "out")?;
-        let kind = kind_of(kind)?;
-        let rate = rate_of(kind, rate)?;
+        let (kind, rate) = kind_and_rate(kind, rate)?;
         let inner = CohesiveLaw::new(LawParams {
             kind,
             kn,
@@ -130,7 +127,7 @@ pub unsafe extern "C" fn dlsm_law_new(
             kred,
             rate,
         })?;
-        *out = Box::into_raw(Box::new(dlsm_law { inner }));
+        give(out, dlsm_law { inner });
         Ok(())
     })
 }
@@ -141,9 +138,8 @@ pub unsafe extern "C" fn dlsm_law_new(
 /// `gf`: fracture energy (N/m). `l_star`: mean bond length (m). `delta2`: start of softening as a
 /// fraction of u*, in (0, 1). `delta1`: end of the linear phase as a fraction of u*; a value
 /// `<= 0` means "derive it" from delta1 u* = (sigma_max / E) l*; NaN/Inf is refused.
-/// `rate`: as for `dlsm_law_new`. With PMMA (E = 3.09e9, sigma_max = 75e6, gf = 300,
-/// l_star = 1e-4, delta2 = 0.536, delta1 derived) this gives u* = 6.789e-6 m, delta1 = 0.3575,
-/// k_red / k_n = 0.667. Inputs with no solution (delta1 >= delta2) are refused with a message.
+/// `rate`: as for `dlsm_law_new`. The equations and how they are solved:
+/// `docs/formulation.md`. Inputs with no solution (delta1 >= delta2) are refused with a message.
 /// On success `*out` receives a new law; on failure `*out` is untouched.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_law_new_from_material(
@@ -158,21 +154,19 @@ pub unsafe extern "C" fn dlsm_law_new_from_material(
     rate: *const dlsm_rate_params,
     out: *mut *mut dlsm_law,
 ) -> dlsm_status {
-    boundary("dlsm_law_new_from_material", || {
+    export!({
         let out = deref_mut(out, "out")?;
-        let kind = kind_of(kind)?;
-        let rate = rate_of(kind, rate)?;
-        check_finite("delta1", delta1)?;
+        let (kind, rate) = kind_and_rate(kind, rate)?;
         let m = MaterialLawInputs {
             e,
             sigma_max,
             gf,
             l_star,
             delta2,
-            delta1: if delta1 > 0.0 { Some(delta1) } else { None },
+            delta1: delta1_of(delta1)?,
         };
         let inner = CohesiveLaw::from_material(kind, kn, &m, rate)?;
-        *out = Box::into_raw(Box::new(dlsm_law { inner }));
+        give(out, dlsm_law { inner });
         Ok(())
     })
 }
@@ -181,10 +175,7 @@ pub unsafe extern "C" fn dlsm_law_new_from_material(
 /// so it is safe in cleanup code before reading it.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_law_free(law: *mut dlsm_law) {
-    if law.is_null() {
-        return;
-    }
-    let _ = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| drop(Box::from_raw(law))));
+    release(law);
 }
 
 /// The law's kind (`kind` required).
@@ -193,10 +184,10 @@ pub unsafe extern "C" fn dlsm_law_get_kind(
     law: *const dlsm_law,
     kind: *mut dlsm_law_kind,
 ) -> dlsm_status {
-    boundary("dlsm_law_get_kind", || {
+    export!({
         let law = deref(law, "law")?;
         let kind = deref_mut(kind, "kind")?;
-        *kind = kind_to_c(law.inner.kind());
+        *kind = law.inner.kind().into();
         Ok(())
     })
 }
@@ -218,7 +209,7 @@ pub unsafe extern "C" fn dlsm_law_params(
     alpha_eq13: *mut f64,
     peak_force_static: *mut f64,
 ) -> dlsm_status {
-    boundary("dlsm_law_params", || {
+    export!({
         let law = &deref(law, "law")?.inner;
         let p = law.params();
         put(u_ult, p.u_ult);
@@ -243,7 +234,7 @@ pub unsafe extern "C" fn dlsm_law_rate_values(
     kred_hat: *mut f64,
     peak_force: *mut f64,
 ) -> dlsm_status {
-    boundary("dlsm_law_rate_values", || {
+    export!({
         let law = &deref(law, "law")?.inner;
         check_finite("rate", rate)?;
         put(u_ult_hat, law.u_ult_hat(rate));
@@ -262,7 +253,7 @@ pub unsafe extern "C" fn dlsm_law_work_to_break(
     rate: f64,
     work_J: *mut f64,
 ) -> dlsm_status {
-    boundary("dlsm_law_work_to_break", || {
+    export!({
         let law = &deref(law, "law")?.inner;
         let work = deref_mut(work_J, "work_J")?;
         check_finite("rate", rate)?;
@@ -325,7 +316,7 @@ pub unsafe extern "C" fn dlsm_law_eval(
     new_state: *mut dlsm_bond_state,
     broke_now: *mut u8,
 ) -> dlsm_status {
-    boundary("dlsm_law_eval", || {
+    export!({
         eval_one(
             law,
             old,
@@ -355,7 +346,7 @@ pub unsafe extern "C" fn dlsm_law_eval_rate(
     new_state: *mut dlsm_bond_state,
     broke_now: *mut u8,
 ) -> dlsm_status {
-    boundary("dlsm_law_eval_rate", || {
+    export!({
         eval_one(
             law,
             old,
@@ -398,7 +389,7 @@ pub unsafe extern "C" fn dlsm_law_eval_batch(
     tangent: *mut f64,
     broke: *mut u8,
 ) -> dlsm_status {
-    boundary("dlsm_law_eval_batch", || {
+    export!({
         let law = &deref(law, "law")?.inner;
         if n > isize::MAX as usize / std::mem::size_of::<dlsm_bond_state>() {
             return Err(Error::invalid(format!("n = {n} is too large")).into());
@@ -463,7 +454,7 @@ pub unsafe extern "C" fn dlsm_law_eval_batch(
 /// Reset a bond record to a virgin bond at rest (all fields zero). `state` required.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_law_state_init(state: *mut dlsm_bond_state) -> dlsm_status {
-    boundary("dlsm_law_state_init", || {
+    export!({
         let state = deref_mut(state, "state")?;
         *state = dlsm_bond_state::default();
         Ok(())

@@ -345,3 +345,196 @@ pub fn crosses_rectangle(
         x >= lo[c] && x <= hi[c]
     })
 }
+
+/// How a damaged bond's weight in the particles' strain fit follows its damage.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FitWeight {
+    /// Default. 1 while intact, 0 once broken (the paper's DLSM). With `FitUpdate::Freeze` the
+    /// strain stays continuous when the bond leaves and no energy is created.
+    Binary,
+    /// The bond's damaged-secant ratio d = k_sec / k_n (1 intact, 0 broken): the bond fades out
+    /// of the fit as it softens. Also energy-honest with `Freeze`, but a softening bond then
+    /// stops carrying its share of the strain early, which slows RD-F cracks (docs/validation.md).
+    Fade,
+    /// 1 until the bond's history maximum passes the static ultimate deformation u* (its
+    /// damaged secant is then zero: the rate-independent law would have broken it), 0 from then
+    /// on, though the rate boost of Eq. 15 (RD-P, RD-F) still holds it together. Such a bond is a
+    /// crack bridged by a rate-held cohesive force: its opening is a displacement jump, not
+    /// strain. Kept in the fit (`Binary`), openings of many u* (RD-P bonds reach 100-200 um, over
+    /// a spacing, at 0.1 mm spacing) become the crack-face particles' fitted strain; with k_s < 0
+    /// the shear energy of their intact neighbours then falls as the square of the opening while
+    /// the bridging force stays bounded: an energy unbounded below, and a kinetic-energy runaway
+    /// (the RD-P runs with two layers). With `Freeze` the weight leaves without creating energy.
+    /// Softening bonds below u* keep their full weight, as in `Binary`. Not the default: how it
+    /// changes the runs' stability, energy audits and crack speeds is in docs/validation.md.
+    Ultimate,
+}
+
+impl FitWeight {
+    /// The fit weight this rule gives a bond with law state `s` (k_n for the secant ratio).
+    #[inline]
+    pub(crate) fn weight(self, kn: f64, s: &BondState) -> f64 {
+        match self {
+            FitWeight::Binary => 1.0,
+            FitWeight::Fade => secant_ratio(kn, s).clamp(0.0, 1.0),
+            FitWeight::Ultimate => {
+                if secant_ratio(kn, s) > 0.0 {
+                    1.0
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+}
+
+/// What happens to the fit when a bond's weight drops.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FitUpdate {
+    /// Remove the lost weight from the fit (A and B) and refit: the literal reading of "broken
+    /// bonds drop out of the fit". Removing a stretched bond changes its particles' strain at
+    /// fixed displacements, and with k_s < 0 the shear energy of their other bonds with it, with
+    /// no work paid: energy is created (how much: docs/validation.md).
+    Refit,
+    /// The bond's current relative displacement leaves the fit (A), but the part of it that the
+    /// lost weight carried is kept, frozen at its value when the weight dropped (at t_n, the
+    /// level whose strains found the drop), and the fit matrix B keeps the bond. The strain is
+    /// then continuous when a bond leaves, the forces stay the exact gradient of the energy,
+    /// and no energy is created in the continuous limit; the fit never becomes ill-conditioned.
+    /// The cost: a frozen residual in the strain of crack-face particles. In the time-discrete
+    /// run each drop still costs an energy error of order dt: the step from t_n to t_n+1 used
+    /// the live map from displacements to strain at t_n and the frozen one from t_n+1 on, and
+    /// the two differ at t_n+1 by the bond's motion over the step (docs/validation.md).
+    Freeze,
+    /// Default. As `Freeze`, but frozen at the mean of the relative displacements at t_n and
+    /// t_n+1, the two levels around the step in which the weight dropped. The live and frozen
+    /// maps then differ by half the bond's motion over the step, with opposite signs at the two
+    /// levels, and the first-order parts of the energy error cancel: what is left is of order
+    /// dt^2 (docs/validation.md). Bonds cut at rest
+    /// (`cut_rectangle_loaded`) freeze their current relative displacement.
+    FreezeMidstep,
+}
+
+/// A change of one bond's fit weight found by a step's law pass (`law_bond_step`), or a cut.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct FitEvent {
+    pub bond: u32,
+    pub weight: f64,
+    pub broke_now: bool,
+    /// Relative displacement u_j - u_i when the weight dropped (m).
+    pub du: [f64; 3],
+}
+
+/// What a step's law bonds follow: the law, the deformation it reads, the damaged shear
+/// spring, the fit-weight rule and the time step.
+#[derive(Clone, Copy)]
+pub(crate) struct LawStep<'a> {
+    pub law: &'a CohesiveLaw,
+    pub var: LawVariable,
+    pub shear_damage: DamagedShear,
+    pub fit: FitWeight,
+    pub dt: f64,
+}
+
+/// What one step did to one intact law bond (`law_bond_step`).
+pub(crate) struct LawBondStep {
+    /// Its normal force and shear scale for this step.
+    pub response: BondResponse,
+    /// Its break, or the drop of its fit weight, if either happened.
+    pub event: Option<FitEvent>,
+    /// Energy it created in the step (J, see `law_response`).
+    pub created: f64,
+    /// The change of its net creation: what its particles owe the payback (J).
+    pub owed: f64,
+    /// It left the undamaged state in this step.
+    pub damaged_now: bool,
+}
+
+/// The outcome of one step for the intact law bond `b` with kinematics `k`: its record
+/// advanced once by the law (`law_response`), and the fit event its new state gives under
+/// `c.fit` against its current fit weight `fit_w`, with its relative displacement in `u`.
+/// The kernel's law pass and the reference bond pass both call this, so a law bond does the
+/// same on either path.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn law_bond_step(
+    c: &LawStep,
+    kn: f64,
+    ks: f64,
+    k: &BondKinematics,
+    rec: &mut BondRecord,
+    lat: &Lattice,
+    u: &[[f64; 3]],
+    b: usize,
+    fit_w: f64,
+) -> LawBondStep {
+    let was_undamaged = c.law.undamaged(&rec.state);
+    let (response, now, created, owed) =
+        law_response(c.law, c.var, c.shear_damage, kn, ks, c.dt, k, rec);
+    let du = || {
+        let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
+        [u[j][0] - u[i][0], u[j][1] - u[i][1], u[j][2] - u[i][2]]
+    };
+    let event = if now {
+        Some(FitEvent {
+            bond: b as u32,
+            weight: 0.0,
+            broke_now: true,
+            du: du(),
+        })
+    } else if c.fit != FitWeight::Binary {
+        let w = c.fit.weight(kn, &rec.state);
+        (w < fit_w).then(|| FitEvent {
+            bond: b as u32,
+            weight: w,
+            broke_now: false,
+            du: du(),
+        })
+    } else {
+        None
+    };
+    LawBondStep {
+        response,
+        event,
+        created,
+        owed,
+        damaged_now: was_undamaged && !c.law.undamaged(&rec.state),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::FitWeight;
+    use crate::law::{BondState, CohesiveLaw, LawKind, MaterialLawInputs, RateParams};
+
+    /// `Ultimate` keeps a softening bond at full weight and drops it once it is past the static
+    /// u* but still held by the rate boost; `Binary` keeps both, `Fade` follows the secant.
+    #[test]
+    fn ultimate_fit_weight_drops_at_the_static_ultimate_deformation() {
+        let kn = 2.204e5;
+        let law = CohesiveLaw::from_material(
+            LawKind::RdP,
+            kn,
+            &MaterialLawInputs::pmma(),
+            RateParams::paper_rdp(),
+        )
+        .unwrap();
+        let u_ult = law.params().u_ult;
+        let rate = 500.0; // m/s: u*-hat well above u*
+        assert!(law.u_ult_hat(rate) > 1.5 * u_ult);
+        let soft = law.eval_with_rate(&BondState::default(), 0.9 * u_ult, rate);
+        assert!(soft.state.broken == 0 && soft.state.past_peak == 1);
+        assert_eq!(FitWeight::Ultimate.weight(kn, &soft.state), 1.0);
+        let fade = FitWeight::Fade.weight(kn, &soft.state);
+        assert!(fade > 0.0 && fade < 1.0, "{fade}");
+        let held = law.eval_with_rate(&soft.state, 1.2 * u_ult, rate);
+        assert!(
+            held.state.broken == 0 && held.force > 0.0,
+            "rate-held bridging bond"
+        );
+        assert_eq!(FitWeight::Ultimate.weight(kn, &held.state), 0.0);
+        assert_eq!(FitWeight::Fade.weight(kn, &held.state), 0.0);
+        assert_eq!(FitWeight::Binary.weight(kn, &held.state), 1.0);
+    }
+}
+

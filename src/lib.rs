@@ -15,9 +15,11 @@ pub mod boundary;
 /// cbindgen:ignore
 pub mod fracture;
 /// cbindgen:ignore
-pub mod integrator;
-/// cbindgen:ignore
-mod kernel;
+pub mod integrator {
+    //! Explicit central-difference time stepping: its public part (damping, the critical time
+    //! step, the update of a free DOF), from `step::integrate`.
+    pub use crate::step::integrate::{critical_dt, free_velocity, Damping};
+}
 /// cbindgen:ignore
 pub mod lattice;
 /// cbindgen:ignore
@@ -32,6 +34,8 @@ pub mod report;
 pub mod scene;
 /// cbindgen:ignore
 pub mod springs;
+/// cbindgen:ignore
+mod step;
 /// cbindgen:ignore
 pub mod strain;
 /// cbindgen:ignore

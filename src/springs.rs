@@ -2,6 +2,7 @@
 //! with the bond length restored) or classic two-body. Small-displacement formulation: the
 //! reference normal n is used throughout, as in the paper.
 
+use crate::lattice::Lattice;
 use crate::strain::{sym_mul_vec, Sym3};
 
 /// How a bond's shear displacement is obtained.
@@ -78,6 +79,20 @@ pub fn kinematics(
         ShearModel::TwoBody => [du[0] - un * n[0], du[1] - un * n[1], du[2] - un * n[2]],
     };
     BondKinematics { un, us }
+}
+
+/// Kinematics of bond b of `lat` from the displacements `u` and the particle strains `eps`.
+#[inline(always)]
+pub(crate) fn bond_kin(
+    lat: &Lattice,
+    shear: ShearModel,
+    u: &[[f64; 3]],
+    eps: &[Sym3],
+    b: usize,
+) -> BondKinematics {
+    let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
+    let (n, l) = lat.geom(b);
+    kinematics(shear, n, l, &u[i], &u[j], &eps[i], &eps[j])
 }
 
 /// Force on particle i (the force on j is its negative) for normal force `fnorm` (N, > 0 in

@@ -5,8 +5,8 @@
 //!   3. force: f_p = sum_b [f_n,b e_b + w_b l (M_p + M_o) e_b] (e_b from p to o), then integrate.
 //! A plain particle's normal part, sum_b k_n (du . e_b) e_b, is summed in pass 1, which loads
 //! the same neighbours' u anyway (`gn`), so pass 3, the step's largest, reads 9 arrays of its
-//! neighbours instead of 12 (the same sums in the same order: 8 % faster at 512,000
-//! particles, no faster at 51,200; README, Performance).
+//! neighbours instead of 12 (the same sums in the same order; what it gains is in
+//! docs/performance.md).
 //! Law bonds (breakable and intact, fracture on) are evaluated once per step between passes 1
 //! and 2, in a sparse pass over their list, so each record is updated exactly once.
 //!
@@ -29,11 +29,11 @@
 //! generic particles), the kernel also keeps particle-major copies (`e_aos`, `m_aos`), one
 //! cache line per particle instead of one per component.
 
-use crate::fracture::{law_response, BondRecord, DamagedShear, LawVariable};
+use crate::fracture::{law_bond_step, BondRecord, FitEvent, LawStep};
 use crate::lattice::{Lattice, SC18_FORWARD};
 use crate::law::CohesiveLaw;
-use crate::model::{FitEvent, FitWeight};
 use crate::springs::{kinematics, ShearModel};
+use crate::step::shared::SharedMut;
 use crate::strain::{self, FitData, Sym3};
 use rayon::prelude::*;
 
@@ -45,7 +45,7 @@ use field::{Aos, AosOut, Comps, Field, Out, Soa, SoaOut};
 pub(crate) use generic::Bonds;
 use generic::{generic_force, generic_stress};
 use lane::{F4, LANES};
-use stride::{m_of, plain_m, sub};
+use stride::{m_of, plain_m};
 
 /// Flag bit: the particle takes the generic path.
 const GENERIC: u32 = 1 << 31;
@@ -490,20 +490,6 @@ pub(crate) fn strains(
     });
 }
 
-/// What the law pass needs.
-pub(crate) struct LawPass<'a> {
-    pub law: &'a CohesiveLaw,
-    pub var: LawVariable,
-    pub shear_damage: DamagedShear,
-    pub fit_mode: FitWeight,
-    pub dt: f64,
-}
-
-#[derive(Clone, Copy)]
-struct Ptr<T>(*mut T);
-unsafe impl<T> Send for Ptr<T> {}
-unsafe impl<T> Sync for Ptr<T> {}
-
 /// What the law pass reports, in bond order.
 pub(crate) struct LawPassOut {
     /// Breaks and fit-weight drops.
@@ -520,12 +506,12 @@ pub(crate) struct LawPassOut {
 }
 
 /// Law pass: every intact law bond's normal force and shear scale into `out[b]`, its record
-/// advanced once.
+/// advanced once (`fracture::law_bond_step`).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn law_pass(
     k: &Kernel,
     lat: &Lattice,
-    lp: &LawPass,
+    lp: &LawStep,
     kn: f64,
     ks: f64,
     u: &[[f64; 3]],
@@ -534,7 +520,7 @@ pub(crate) fn law_pass(
     recs: &mut [BondRecord],
     out: &mut [[f64; 3]],
 ) -> LawPassOut {
-    let (rp, op) = (Ptr(recs.as_mut_ptr()), Ptr(out.as_mut_ptr()));
+    let (rp, op) = (SharedMut::of(recs), SharedMut::of(out));
     let (nrec, nout) = (recs.len(), out.len());
     let eps = k.eps_field();
     // Per chunk: events, newly damaged bonds, energy created, (bond, owed).
@@ -556,41 +542,21 @@ pub(crate) fn law_pass(
                 assert!(b < nrec && b < nout);
                 // SAFETY: law_bonds holds each bond once, so no two iterations touch the same
                 // record or output slot; b is in bounds (checked above).
-                let (rec, o) = unsafe { (&mut *rp.0.add(b), &mut *op.0.add(b)) };
+                let (rec, o) = unsafe { (rp.at(b), op.at(b)) };
                 let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
                 let (n, l) = lat.geom(b);
                 let (ei, ej) = (eps.at(i), eps.at(j));
                 let kin = kinematics(ShearModel::MultiBody, n, l, &u[i], &u[j], &ei, &ej);
-                let was_undamaged = lp.law.undamaged(&rec.state);
-                let (r, now, c, owed) =
-                    law_response(lp.law, lp.var, lp.shear_damage, kn, ks, lp.dt, &kin, rec);
-                created += c;
-                if owed != 0.0 {
-                    owed_by.push((b as u32, owed));
+                let x = law_bond_step(lp, kn, ks, &kin, rec, lat, u, b, fit_w[b]);
+                created += x.created;
+                if x.owed != 0.0 {
+                    owed_by.push((b as u32, x.owed));
                 }
-                *o = [r.fnorm, r.shear_scale, 0.0];
-                if was_undamaged && !lp.law.undamaged(&rec.state) {
+                *o = [x.response.fnorm, x.response.shear_scale, 0.0];
+                if x.damaged_now {
                     damaged.push(b as u32);
                 }
-                let du = sub(&u[j], &u[i]);
-                if now {
-                    evs.push(FitEvent {
-                        bond: b as u32,
-                        weight: 0.0,
-                        broke_now: true,
-                        du,
-                    });
-                } else if lp.fit_mode != FitWeight::Binary {
-                    let w = lp.fit_mode.weight(kn, &rec.state);
-                    if w < fit_w[b] {
-                        evs.push(FitEvent {
-                            bond: b as u32,
-                            weight: w,
-                            broke_now: false,
-                            du,
-                        });
-                    }
-                }
+                evs.extend(x.event);
             }
             (evs, damaged, created, owed_by)
         })

@@ -3,6 +3,7 @@
 //! outputs written at disjoint particles by the parallel chunks.
 
 use super::lane::{F4, LANES};
+use crate::step::shared::SharedMut;
 
 // ---- component-major storage ------------------------------------------------------------------
 
@@ -168,19 +169,17 @@ impl<const N: usize> Field<'_, N> {
 /// Raw particle-major output, written at disjoint particle indices by the parallel chunks
 /// (written only by the chunk functions built for a step that keeps the copy).
 #[derive(Clone, Copy)]
-pub(super) struct AosOut<const N: usize>(pub(super) *mut [f64; N], pub(super) usize);
-unsafe impl<const N: usize> Send for AosOut<N> {}
-unsafe impl<const N: usize> Sync for AosOut<N> {}
+pub(super) struct AosOut<const N: usize>(pub(super) SharedMut<[f64; N]>, pub(super) usize);
 
 impl<const N: usize> AosOut<N> {
     pub(super) fn of(v: &mut [[f64; N]]) -> Self {
-        AosOut(v.as_mut_ptr(), v.len())
+        AosOut(SharedMut::of(v), v.len())
     }
     /// SAFETY: q < len, and no other thread writes particle q.
     #[inline(always)]
     pub(super) unsafe fn put(&self, q: usize, x: &[f64; N]) {
         debug_assert!(q < self.1);
-        *self.0.add(q) = *x;
+        *self.0 .0.add(q) = *x;
     }
     /// SAFETY: q + LANES <= len, and no other thread writes these particles.
     #[inline(always)]
@@ -190,30 +189,28 @@ impl<const N: usize> AosOut<N> {
         // these particle-major stores instead of along the lanes.
         let x = std::hint::black_box(*x);
         for l in 0..LANES {
-            *self.0.add(q + l) = std::array::from_fn(|c| x[c].0[l]);
+            *self.0 .0.add(q + l) = std::array::from_fn(|c| x[c].0[l]);
         }
     }
 }
 
 /// Raw component-major output, written at disjoint particle indices by the parallel chunks.
 #[derive(Clone, Copy)]
-pub(super) struct SoaOut<const N: usize>(pub(super) [*mut f64; N], pub(super) usize);
-unsafe impl<const N: usize> Send for SoaOut<N> {}
-unsafe impl<const N: usize> Sync for SoaOut<N> {}
+pub(super) struct SoaOut<const N: usize>(pub(super) [SharedMut<f64>; N], pub(super) usize);
 
 impl<const N: usize> SoaOut<N> {
     pub(super) fn of(v: &mut Comps<N>) -> Self {
         let (n, start) = (v.n, v.start);
         let base = v.buf.as_mut_ptr();
         // SAFETY: each component's n entries lie inside the buffer (`Comps::resize`).
-        SoaOut(std::array::from_fn(|c| unsafe { base.add(start[c]) }), n)
+        SoaOut(std::array::from_fn(|c| SharedMut(unsafe { base.add(start[c]) })), n)
     }
     /// SAFETY: q < len, and no other thread writes particle q.
     #[inline(always)]
     pub(super) unsafe fn put(&self, q: usize, x: &[f64; N]) {
         debug_assert!(q < self.1);
         for (p, x) in self.0.iter().zip(x) {
-            *p.add(q) = *x;
+            *p.0.add(q) = *x;
         }
     }
     /// SAFETY: q + LANES <= len, and no other thread writes these particles.
@@ -222,7 +219,7 @@ impl<const N: usize> SoaOut<N> {
         debug_assert!(q + LANES <= self.1);
         for (p, x) in self.0.iter().zip(x) {
             for l in 0..LANES {
-                *p.add(q + l) = x.0[l];
+                *p.0.add(q + l) = x.0[l];
             }
         }
     }

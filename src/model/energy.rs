@@ -1,0 +1,300 @@
+//! The energy account of a `Model`: kinetic, elastic and dissipated energy at the last integer
+//! time level, per-bond energies, the energy law bonds create, and its payback by damping
+//! (`set_energy_payback`). Every sum runs over fixed chunks (`chunked_sum`), so it does not
+//! depend on the thread count.
+
+use super::Model;
+use crate::fracture::{
+    broken_response, elastic_response, stored_energy, BondRecord, DamagedShear, LawVariable,
+};
+use crate::lattice::Lattice;
+use crate::law::CohesiveLaw;
+use crate::springs::{bond_kin, ShearModel};
+use crate::step::kernel::CHUNK;
+use crate::strain::Sym3;
+use rayon::prelude::*;
+
+/// Energies of the lattice at the last completed integer time level t_n (J).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Energies {
+    /// Time t_n (s) the energies refer to (one step before `Model::time`).
+    pub time: f64,
+    /// 1/2 sum m v_{n-1/2} . v_{n+1/2}: the kinetic energy that central differences conserve.
+    pub kinetic: f64,
+    /// Elastic energy of the springs at u_n.
+    pub elastic: f64,
+    /// Work done on the lattice by prescribed displacements and external forces.
+    pub external_work: f64,
+    /// Energy removed by damping.
+    pub damping: f64,
+    /// Energy dissipated by the bonds' cohesive law: work done on them beyond what their damaged
+    /// secants store (J).
+    pub dissipated: f64,
+}
+
+impl Energies {
+    /// Where the external work went: kinetic + elastic + dissipated + damping (J). The audit
+    /// compares its change with the change of `external_work`.
+    pub fn held(&self) -> f64 {
+        self.kinetic + self.elastic + self.dissipated + self.damping
+    }
+}
+
+impl Model {
+    /// Energies at the last integer time level (see `Energies`).
+    pub fn energies(&mut self) -> Energies {
+        let dt = self.dt;
+        let un = self.u_integer_level();
+        let (elastic, dissipated) = self.bond_energies_of(&un);
+        let m = self.micro.mass;
+        let kinetic = chunked_sum(self.u.len(), |p| {
+            let (a, b) = (self.v_prev[p], self.v[p]);
+            0.5 * m * (a[0] * b[0] + a[1] * b[1] + a[2] * b[2])
+        });
+        Energies {
+            time: self.time - if self.steps > 0 { dt } else { 0.0 },
+            kinetic,
+            elastic,
+            external_work: self.work_ext,
+            damping: self.work_damp,
+            dissipated,
+        }
+    }
+
+    /// The displacements at the last integer time level, where the law records' work was
+    /// last advanced (the velocities are at the half level after it).
+    fn u_integer_level(&self) -> Vec<[f64; 3]> {
+        let dt = self.dt;
+        self.u
+            .par_iter()
+            .zip(self.v.par_iter())
+            .map(|(u, v)| [u[0] - dt * v[0], u[1] - dt * v[1], u[2] - dt * v[2]])
+            .collect()
+    }
+
+    /// Elastic energy of the springs at the current displacements (J).
+    pub fn elastic_energy(&mut self) -> f64 {
+        let u = self.u.clone();
+        self.bond_energies_of(&u).0
+    }
+
+    /// (stored, dissipated) energy of all bonds at displacements `u` with the current records.
+    pub(super) fn bond_energies_of(&mut self, u: &[[f64; 3]]) -> (f64, f64) {
+        self.strains_of(u);
+        let banked = self.dissipated_banked;
+        let e = BondEnergy::of(self, u);
+        self.pool.install(|| {
+            let [stored, dissipated] = chunked_sum2(e.lat.num_bonds(), |b| {
+                let (s, d) = e.at(b);
+                [s, d]
+            });
+            (stored, banked + dissipated)
+        })
+    }
+
+    /// Per-bond (stored, dissipated) energy (J) at the last integer time level (as `energies`),
+    /// in bond order: where a run stored and spent its energy. The dissipated part is the work
+    /// done on the bond by its law since fracture was switched on less what it stores now (0
+    /// for bonds without a started law record); `energies().dissipated` is their sum plus what
+    /// earlier fracture stages and loaded cuts banked. A negative value is energy the bond's
+    /// forces created.
+    pub fn bond_energies(&mut self) -> Vec<[f64; 2]> {
+        let u = self.u_integer_level();
+        self.strains_of(&u);
+        let e = BondEnergy::of(self, &u);
+        self.pool.install(|| {
+            (0..e.lat.num_bonds())
+                .into_par_iter()
+                .map(|b| {
+                    let (s, d) = e.at(b);
+                    [s, d]
+                })
+                .collect()
+        })
+    }
+
+    /// Energy the law bonds created since the model was built (J, >= 0): for each bond and step,
+    /// the negative part of its dissipation increment (work done on it over the step less the
+    /// change of what it stores), summed. An energy-honest law gives 0 up to its time
+    /// integration (RI with k_s = 0: exactly 0; RD-F adds a little where a bond on the
+    /// rate-boosted envelope starts to unload). With
+    /// k_s < 0 it counts the energy a damaged bond's fading or dropped negative shear spring
+    /// releases at fixed deformation, when it is released; `bond_energies` shows only each
+    /// bond's net dissipation, in which a bond that later breaks pays that energy back from
+    /// its fracture work. Steps that were rolled back as unstable still count.
+    pub fn energy_created(&self) -> f64 {
+        self.energy_created
+    }
+
+    /// Stored energy of the bonds whose reference midpoint lies at x > `x` (J), at the current
+    /// displacements.
+    pub fn bond_energy_beyond_x(&mut self, x: f64) -> f64 {
+        let u = self.u.clone();
+        self.strains_of(&u);
+        let Model {
+            lat,
+            eps,
+            micro,
+            shear,
+            pool,
+            broken,
+            ..
+        } = self;
+        let (kn, ks, shear) = (micro.kn, micro.ks, *shear);
+        pool.install(|| {
+            chunked_sum(lat.num_bonds(), |b| {
+                let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
+                if 0.5 * (lat.pos[i][0] + lat.pos[j][0]) <= x || broken[b] != 0 {
+                    return 0.0;
+                }
+                elastic_response(kn, ks, &bond_kin(lat, shear, &u, eps, b)).stored
+            })
+        })
+    }
+
+    /// Pay back, as kinetic energy removed, the energy the law bonds create (`energy_created`).
+    /// With k_s < 0 a damaged bond's fading or dropped negative shear spring releases energy no
+    /// work paid for (`DamagedShear`). With payback on, the change over a step of each bond's
+    /// net creation (the negative part of its net dissipation, `fracture::law_response`)
+    /// becomes a debt of its two particles, half each, or a credit when the bond pays it back
+    /// from its fracture work. A particle in debt feels the damping force -c m (v - v_nbr)
+    /// (v_nbr: the mean velocity of its lattice neighbours, so rigid motion is not damped),
+    /// with c set each step to remove the debt in that step, at most c dt = 1/2. What it
+    /// removes is counted in `Energies::damping` and `energy_paid_back`, and taken off the
+    /// debt; a particle that does not move relative to its neighbours, or whose DOFs are all
+    /// prescribed, keeps its debt (`energy_unpaid`). Energy a bond creates and later pays
+    /// back itself is paid twice, the second time as extra dissipation. Off by default. A
+    /// numerical remedy, not the paper's: the force jump that created the energy is unchanged
+    /// (docs/formulation.md).
+    pub fn set_energy_payback(&mut self, on: bool) {
+        self.payback = on;
+        if on && self.debt.len() != self.lat.num_particles() {
+            self.debt = vec![0.0; self.lat.num_particles()];
+        }
+    }
+
+    pub fn energy_payback(&self) -> bool {
+        self.payback
+    }
+
+    /// Energy paid back so far (J, see `set_energy_payback`).
+    pub fn energy_paid_back(&self) -> f64 {
+        self.energy_paid
+    }
+
+    /// Energy still owed by the particles, net (J, see `set_energy_payback`): negative where
+    /// bonds paid back more than was still owed (a credit).
+    pub fn energy_debt(&self) -> f64 {
+        // fold from +0.0: an empty sum of f64 is -0.0.
+        self.debt.iter().fold(0.0, |a, d| a + d)
+    }
+
+    /// The particles' debts without their credits (J, >= 0): what the payback has not yet
+    /// taken back.
+    pub fn energy_unpaid(&self) -> f64 {
+        self.debt.iter().fold(0.0, |a, d| a + d.max(0.0))
+    }
+}
+
+/// What the energy of one bond depends on (`Model::bond_energies_of`, `Model::bond_energies`).
+pub(super) struct BondEnergy<'a> {
+    lat: &'a Lattice,
+    u: &'a [[f64; 3]],
+    eps: &'a [Sym3],
+    kn: f64,
+    ks: f64,
+    shear: ShearModel,
+    var: LawVariable,
+    ds: DamagedShear,
+    law: Option<&'a CohesiveLaw>,
+    broken: &'a [u8],
+    breakable: &'a [u8],
+    recs: &'a [BondRecord],
+}
+
+impl<'a> BondEnergy<'a> {
+    pub(super) fn of(m: &'a Model, u: &'a [[f64; 3]]) -> Self {
+        BondEnergy {
+            lat: &m.lat,
+            u,
+            eps: &m.eps,
+            kn: m.micro.kn,
+            ks: m.micro.ks,
+            shear: m.shear,
+            var: m.law_var,
+            ds: m.damaged_shear,
+            law: m.law.as_ref().filter(|_| !m.recs.is_empty()),
+            broken: &m.broken,
+            breakable: &m.breakable,
+            recs: &m.recs,
+        }
+    }
+
+    /// (stored, dissipated) of bond b. The records hold the work done up to the last bond pass
+    /// (t_n); their stored energy is evaluated there too.
+    /// The law bond b follows, if it is a law bond with a started record.
+    pub(super) fn law_of(&self, b: usize) -> Option<&'a CohesiveLaw> {
+        self.law
+            .filter(|_| self.breakable[b] != 0 && self.recs[b].started)
+    }
+
+    pub(super) fn at(&self, b: usize) -> (f64, f64) {
+        let k = bond_kin(self.lat, self.shear, self.u, self.eps, b);
+        let law = match self.law_of(b) {
+            Some(law) => law,
+            None => {
+                let stored = if self.broken[b] != 0 {
+                    broken_response(self.kn, &k).stored
+                } else {
+                    elastic_response(self.kn, self.ks, &k).stored
+                };
+                return (stored, 0.0);
+            }
+        };
+        let r = &self.recs[b];
+        let stored = stored_energy(law, self.var, self.ds, self.kn, self.ks, &k, &r.state);
+        if r.state.broken != 0 {
+            // A broken bond's account closed when it broke (in tension, storing nothing); its
+            // later contact energy is stored energy, not a refund.
+            return (stored, r.work);
+        }
+        (stored, r.work - stored)
+    }
+}
+
+/// Deterministic parallel sum: fixed chunks summed in parallel, then in order.
+pub(crate) fn chunked_sum<F: Fn(usize) -> f64 + Sync>(n: usize, f: F) -> f64 {
+    let nchunks = n.div_ceil(CHUNK);
+    let parts: Vec<f64> = (0..nchunks)
+        .into_par_iter()
+        .map(|c| {
+            let mut s = 0.0;
+            for k in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                s += f(k);
+            }
+            s
+        })
+        .collect();
+    parts.iter().sum()
+}
+
+/// `chunked_sum` of two quantities at once (the same chunks and order, so the same sums).
+fn chunked_sum2<F: Fn(usize) -> [f64; 2] + Sync>(n: usize, f: F) -> [f64; 2] {
+    let nchunks = n.div_ceil(CHUNK);
+    let parts: Vec<[f64; 2]> = (0..nchunks)
+        .into_par_iter()
+        .map(|c| {
+            let mut s = [0.0; 2];
+            for k in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                let v = f(k);
+                s[0] += v[0];
+                s[1] += v[1];
+            }
+            s
+        })
+        .collect();
+    [
+        parts.iter().map(|p| p[0]).sum(),
+        parts.iter().map(|p| p[1]).sum(),
+    ]
+}

@@ -1,0 +1,197 @@
+//! Particle strains and internal forces of a `Model` outside a time step: for the static
+//! solve, `strains`, `bond_forces` and `internal_forces`, through the per-particle kernel
+//! (multi-body shear) or the per-bond reference passes (`step::reference`).
+
+use super::Model;
+use crate::springs::ShearModel;
+use crate::step::kernel::{self, Classify, CHUNK};
+use crate::step::reference::{bond_pass, fit_strains, gather, PassMode};
+use crate::strain::{self, FitData};
+use rayon::prelude::*;
+
+impl Model {
+    /// Recompute the strain-fit inverses after fit weights changed.
+    pub(crate) fn refresh_fit(&mut self) {
+        let (lat, w, inv, ok) = (&self.lat, &self.fit_b, &mut self.fit_inv, &mut self.fit_ok);
+        self.pool.install(|| strain::fit_inverses(lat, w, inv, ok));
+        self.kern.dirty = true;
+    }
+
+    /// Fill `eps` with the particle strains of displacements `u` (nothing for two-body shear).
+    pub(crate) fn strains_of(&mut self, u: &[[f64; 3]]) {
+        let Model {
+            lat,
+            fit_w,
+            fit_frozen,
+            fit_inv,
+            fit_ok,
+            eps,
+            shear,
+            pool,
+            ..
+        } = self;
+        let fit = FitData {
+            weight: fit_w,
+            frozen: fit_frozen,
+        };
+        pool.install(|| fit_strains(lat, *shear, fit, fit_inv, fit_ok, u, eps));
+    }
+
+    pub(super) fn update_strain_of_u(&mut self) {
+        let (lat, inv, ok, u, eps) = (
+            &self.lat,
+            &self.fit_inv,
+            &self.fit_ok,
+            &self.u,
+            &mut self.eps,
+        );
+        let fit = FitData {
+            weight: &self.fit_w,
+            frozen: &self.fit_frozen,
+        };
+        self.pool
+            .install(|| strain::particle_strains(lat, fit, inv, ok, u, eps));
+    }
+
+    /// Internal force on every particle for displacements `u` (linear elastic springs).
+    /// Uses `eps` and `bond_f` as scratch.
+    pub(super) fn internal_forces_of(&mut self, u: &[[f64; 3]], out: &mut [[f64; 3]]) {
+        if self.uses_kernel() {
+            // The linear operator through the per-particle kernel: no law, broken bonds open.
+            self.ensure_kernel(false);
+            let Model {
+                lat,
+                fit_w,
+                fit_frozen,
+                fit_inv,
+                fit_ok,
+                bond_f,
+                micro,
+                pool,
+                kern,
+                broken,
+                ..
+            } = self;
+            let (kn, ks) = (micro.kn, micro.ks);
+            let fit = FitData {
+                weight: fit_w,
+                frozen: fit_frozen,
+            };
+            let bonds = kernel::Bonds {
+                broken,
+                fit,
+                law_breakable: None,
+                law_out: bond_f,
+                contact: false,
+            };
+            pool.install(|| {
+                kernel::strains(kern, lat, fit, fit_inv, fit_ok, u);
+                kernel::stress(kern, lat, &bonds, ks, fit_inv);
+                let kern = &*kern;
+                out.par_chunks_mut(CHUNK).enumerate().for_each(|(c, oc)| {
+                    let mut fb = [[0.0f64; 3]; CHUNK];
+                    kernel::force_chunk(kern, lat, &bonds, kn, u, c * CHUNK, oc.len(), &mut fb);
+                    oc.copy_from_slice(&fb[..oc.len()]);
+                });
+            });
+            return;
+        }
+        self.reference_forces_of(u, out);
+    }
+
+    /// `internal_forces_of` by the per-bond reference passes (leaves each bond's force in
+    /// `bond_f`).
+    fn reference_forces_of(&mut self, u: &[[f64; 3]], out: &mut [[f64; 3]]) {
+        let Model {
+            lat,
+            fit_w,
+            fit_frozen,
+            fit_inv,
+            fit_ok,
+            eps,
+            bond_f,
+            micro,
+            shear,
+            pool,
+            scratch,
+            broken,
+            ..
+        } = self;
+        let (kn, ks, shear) = (micro.kn, micro.ks, *shear);
+        pool.install(|| {
+            fit_strains(
+                lat,
+                shear,
+                FitData {
+                    weight: fit_w,
+                    frozen: fit_frozen,
+                },
+                fit_inv,
+                fit_ok,
+                u,
+                eps,
+            );
+            bond_pass(
+                lat,
+                shear,
+                kn,
+                ks,
+                u,
+                eps,
+                fit_w,
+                fit_inv,
+                broken,
+                &PassMode::Linear,
+                scratch,
+                bond_f,
+            );
+            out.par_iter_mut()
+                .enumerate()
+                .with_min_len(512)
+                .for_each(|(p, f)| {
+                    *f = gather(lat, bond_f, p);
+                });
+        });
+    }
+
+    pub(crate) fn uses_kernel(&self) -> bool {
+        self.shear == ShearModel::MultiBody && !self.reference_kernel
+    }
+
+    /// Rebuild the kernel's classification when the bonds changed or the law's activity differs
+    /// from what it was built for.
+    pub(crate) fn ensure_kernel(&mut self, law_on: bool) {
+        if self.kern.dirty || self.kern.built_law_on != law_on {
+            let c = Classify {
+                broken: &self.broken,
+                fit_w: &self.fit_w,
+                fit_ok: &self.fit_ok,
+                law_breakable: law_on.then_some(&self.breakable[..]),
+                law: self
+                    .law
+                    .as_ref()
+                    .filter(|_| law_on)
+                    .map(|l| (l, &self.recs[..])),
+                fit_inv: &self.fit_inv,
+            };
+            self.kern.rebuild(&self.lat, &c);
+        }
+    }
+
+    /// Force of every bond on its first particle `bond_i` (N; the force on `bond_j` is its
+    /// negative) at the current displacements.
+    pub fn bond_forces(&mut self) -> Vec<[f64; 3]> {
+        let u = self.u.clone();
+        let mut out = vec![[0.0; 3]; u.len()];
+        self.reference_forces_of(&u, &mut out);
+        self.bond_f.clone()
+    }
+
+    /// Internal forces at the current displacements (N), for inspection and tests.
+    pub fn internal_forces(&mut self) -> Vec<[f64; 3]> {
+        let u = self.u.clone();
+        let mut out = vec![[0.0; 3]; u.len()];
+        self.internal_forces_of(&u, &mut out);
+        out
+    }
+}

@@ -1,0 +1,429 @@
+//! Fracture bookkeeping of a `Model`: the cohesive law and its settings, which bonds may
+//! break, pre-cracks (cut at rest or in a loaded lattice), the records of intact law bonds,
+//! and what a break does to the strain fit (`record_breaks`). The law itself is in `law`, a
+//! bond's response and energy account in `crate::fracture`.
+
+use super::energy::BondEnergy;
+use super::Model;
+use crate::error::{Error, Result};
+use crate::fracture::{
+    crosses_rectangle, start_record, BondRecord, Breakable, BrokenBond, DamagedShear, FitEvent,
+    FitUpdate, FitWeight, LawVariable,
+};
+use crate::law::CohesiveLaw;
+use crate::springs::bond_kin;
+use crate::strain;
+use rayon::prelude::*;
+
+impl Model {
+    /// Set the cohesive law followed by breakable bonds. Its k_n must equal the model's (build it
+    /// with [`Model::law_from_material`]). Fracture stays as switched (off until `set_fracture`).
+    pub fn set_law(&mut self, law: CohesiveLaw) -> Result<()> {
+        law_stiffness_matches(&law, self.micro.kn).map_err(Error::invalid)?;
+        if self.recs.is_empty() {
+            self.recs = vec![BondRecord::default(); self.num_bonds()];
+        }
+        self.law = Some(law);
+        self.kern.dirty = true;
+        if self.fracture_on {
+            self.start_records();
+        }
+        Ok(())
+    }
+
+    /// The law's k_n must still be the lattice's: `set_material` and `set_stiffness` change
+    /// k_n but cannot rescale a law's thresholds, so a fracture step after them needs a new law.
+    pub(crate) fn check_law_stiffness(&self) -> Result<()> {
+        match &self.law {
+            Some(l) => law_stiffness_matches(l, self.micro.kn).map_err(|m| {
+                Error::state(format!(
+                    "{m} (the material or stiffness changed after the law was set): set a law for the new k_n"
+                ))
+            }),
+            None => Ok(()),
+        }
+    }
+
+    /// A law with the lattice's k_n and parameters from material by Eqs. 12-14 (l* = spacing).
+    pub fn law_from_material(
+        &self,
+        kind: crate::law::LawKind,
+        m: &crate::law::MaterialLawInputs,
+        rate: crate::law::RateParams,
+    ) -> Result<CohesiveLaw> {
+        CohesiveLaw::from_material(kind, self.micro.kn, m, rate)
+    }
+
+    pub fn law(&self) -> Option<&CohesiveLaw> {
+        self.law.as_ref()
+    }
+
+    /// How damaged bonds leave the particles' strain fit (see [`FitWeight`]).
+    pub fn set_fit_weight(&mut self, f: FitWeight) {
+        self.fit_mode = f;
+    }
+
+    /// What the fit does with the weight a bond loses (see [`FitUpdate`]). Set it before any
+    /// bond breaks.
+    pub fn set_fit_update(&mut self, f: FitUpdate) -> Result<()> {
+        if f != self.fit_update
+            && self
+                .fit_w
+                .iter()
+                .zip(&self.broken)
+                .any(|(w, b)| *w < 1.0 && *b == 0)
+        {
+            return Err(Error::state(
+                "the fit update rule cannot change once bonds have left the fit",
+            ));
+        }
+        if !self.log.is_empty() && f != self.fit_update {
+            return Err(Error::state(
+                "the fit update rule cannot change once bonds have broken",
+            ));
+        }
+        self.fit_update = f;
+        Ok(())
+    }
+
+    pub fn fit_update(&self) -> FitUpdate {
+        self.fit_update
+    }
+
+    pub fn fit_weight(&self) -> FitWeight {
+        self.fit_mode
+    }
+
+    /// How a softening bond's shear spring follows its damage (see [`DamagedShear`]).
+    pub fn set_damaged_shear(&mut self, d: DamagedShear) {
+        self.damaged_shear = d;
+    }
+
+    pub fn damaged_shear(&self) -> DamagedShear {
+        self.damaged_shear
+    }
+
+    pub fn set_law_variable(&mut self, v: LawVariable) {
+        self.law_var = v;
+    }
+
+    pub fn law_variable(&self) -> LawVariable {
+        self.law_var
+    }
+
+    /// Switch fracture on (bonds follow the law from the next step; each record starts at the
+    /// current deformation, so the first step sees no rate spike) or off (bonds elastic, broken
+    /// bonds stay broken).
+    pub fn set_fracture(&mut self, on: bool) -> Result<()> {
+        if on && self.law.is_none() {
+            return Err(Error::state(
+                "set a cohesive law before switching fracture on",
+            ));
+        }
+        if on {
+            self.check_law_stiffness()?;
+        }
+        self.kern.dirty = true;
+        if on && !self.fracture_on {
+            self.fracture_on = true;
+            self.start_records();
+        } else if !on {
+            self.fracture_on = false;
+        }
+        Ok(())
+    }
+
+    pub fn fracture_enabled(&self) -> bool {
+        self.fracture_on
+    }
+
+    /// (Re)start the records of intact breakable bonds at the current displacements, banking
+    /// what they had dissipated.
+    fn start_records(&mut self) {
+        let u = self.u.clone();
+        // bond_energies_of leaves the strains of `u` in eps for the records below.
+        let (_, d) = self.bond_energies_of(&u);
+        self.dissipated_banked = d;
+        let Model {
+            lat,
+            eps,
+            micro,
+            shear,
+            pool,
+            broken,
+            law_var,
+            breakable,
+            recs,
+            ..
+        } = self;
+        let (kn, ks, shear, var) = (micro.kn, micro.ks, *shear, *law_var);
+        pool.install(|| {
+            recs.par_iter_mut()
+                .enumerate()
+                .with_min_len(2048)
+                .for_each(|(b, r)| {
+                    if breakable[b] != 0 && broken[b] == 0 {
+                        let k = bond_kin(lat, shear, &u, eps, b);
+                        start_record(var, kn, ks, &k, r);
+                    }
+                });
+        });
+    }
+
+    /// Choose which bonds may break. Bonds already broken stay broken.
+    pub fn set_breakable(&mut self, which: Breakable) -> Result<()> {
+        match which {
+            Breakable::CrossingPlane { axis, value } if axis > 2 || !value.is_finite() => {
+                return Err(Error::invalid(
+                    "breakable plane: axis must be 0, 1 or 2 and the value finite",
+                ));
+            }
+            Breakable::InsideBox { lo, hi }
+                if lo.iter().chain(hi.iter()).any(|x| !x.is_finite()) =>
+            {
+                return Err(Error::invalid("breakable box: coordinates must be finite"));
+            }
+            _ => {}
+        }
+        for b in 0..self.num_bonds() {
+            self.breakable[b] = which.admits(&self.lat, b) as u8;
+        }
+        self.kern.dirty = true;
+        if self.fracture_on {
+            self.start_records();
+        }
+        Ok(())
+    }
+
+    /// Per-bond breakable flags (1 may break).
+    pub fn breakable_mask(&self) -> &[u8] {
+        &self.breakable
+    }
+
+    /// Cut every bond crossing the rectangle in the plane x[axis] = value spanning [lo, hi] in
+    /// the two other axes (a pre-crack). Cut bonds are broken from the start: they leave the
+    /// strain fit and keep only compression contact. They are not in the broken-bond log.
+    /// Returns the number of bonds cut.
+    pub fn cut_rectangle(
+        &mut self,
+        axis: usize,
+        value: f64,
+        lo: [f64; 3],
+        hi: [f64; 3],
+    ) -> Result<usize> {
+        check_rectangle(axis, value, &lo, &hi)?;
+        let mut touched = Vec::new();
+        let mut count = 0;
+        for b in 0..self.num_bonds() {
+            if self.broken[b] != 0 {
+                continue;
+            }
+            let (i, j) = (self.lat.bond_i[b] as usize, self.lat.bond_j[b] as usize);
+            if crosses_rectangle(&self.lat.pos[i], &self.lat.pos[j], axis, value, &lo, &hi) {
+                self.broken[b] = 1;
+                self.fit_w[b] = 0.0;
+                self.fit_b[b] = 0.0;
+                if !self.recs.is_empty() {
+                    self.recs[b].state.broken = 1;
+                }
+                touched.push(i);
+                touched.push(j);
+                count += 1;
+            }
+        }
+        self.cut += count;
+        self.kern.dirty = true;
+        self.refit_particles(&mut touched);
+        Ok(count)
+    }
+
+    /// Cut every bond crossing the rectangle (as `cut_rectangle`) now, in a loaded lattice: the
+    /// way a strip test seeds its crack in a plate already strained, instead of preloading a
+    /// plate with the crack in it. Each cut bond leaves the strain fit as a bond that breaks
+    /// does (with `FitUpdate::Freeze` its relative displacement stays in the fit's data, so no
+    /// particle's strain jumps and no energy is created); the energy it stored is removed with
+    /// it and counted as dissipated by the cut. Returns (bonds cut, energy removed in J). Cut
+    /// bonds are not in the broken-bond log. The energies are taken at the current
+    /// displacements, while `energies` reads the last integer time level: cut at rest (as the
+    /// PMMA scene does, after its static stage) for an exact account.
+    pub fn cut_rectangle_loaded(
+        &mut self,
+        axis: usize,
+        value: f64,
+        lo: [f64; 3],
+        hi: [f64; 3],
+    ) -> Result<(usize, f64)> {
+        check_rectangle(axis, value, &lo, &hi)?;
+        let u = self.u.clone();
+        self.strains_of(&u);
+        let e = BondEnergy::of(self, &u);
+        let mut events = Vec::new();
+        let (mut removed, mut banked) = (0.0, 0.0);
+        for b in 0..self.num_bonds() {
+            if self.broken[b] != 0 {
+                continue;
+            }
+            let (i, j) = (self.lat.bond_i[b] as usize, self.lat.bond_j[b] as usize);
+            if !crosses_rectangle(&self.lat.pos[i], &self.lat.pos[j], axis, value, &lo, &hi) {
+                continue;
+            }
+            let stored = e.at(b).0;
+            removed += stored;
+            // A law record's work already holds what the bond stores, and once broken its whole
+            // account counts as dissipated; any other bond's energy is banked here.
+            if e.law_of(b).is_none() {
+                banked += stored;
+            }
+            events.push(FitEvent {
+                bond: b as u32,
+                weight: 0.0,
+                broke_now: false,
+                du: [u[j][0] - u[i][0], u[j][1] - u[i][1], u[j][2] - u[i][2]],
+            });
+        }
+        self.record_breaks(&events, self.time);
+        for ev in &events {
+            let b = ev.bond as usize;
+            self.broken[b] = 1;
+            if !self.recs.is_empty() {
+                self.recs[b].state.broken = 1;
+            }
+        }
+        self.dissipated_banked += banked;
+        self.cut += events.len();
+        self.kern.dirty = true;
+        Ok((events.len(), removed))
+    }
+
+    pub(crate) fn record_breaks(&mut self, events: &[FitEvent], t: f64) {
+        let mut touched = Vec::with_capacity(2 * events.len());
+        for ev in events {
+            let b = ev.bond as usize;
+            let (i, j) = (self.lat.bond_i[b] as usize, self.lat.bond_j[b] as usize);
+            let lost = self.fit_w[b] - ev.weight;
+            self.fit_w[b] = ev.weight;
+            self.kern.mark_generic(i);
+            self.kern.mark_generic(j);
+            touched.push(i);
+            touched.push(j);
+            match self.fit_update {
+                FitUpdate::Refit => {
+                    self.fit_b[b] = ev.weight;
+                }
+                FitUpdate::Freeze | FitUpdate::FreezeMidstep => {
+                    if self.fit_frozen.is_empty() {
+                        self.fit_frozen = vec![[0.0; 3]; self.lat.num_bonds()];
+                    }
+                    let fz = &mut self.fit_frozen[b];
+                    for a in 0..3 {
+                        fz[a] += lost * ev.du[a];
+                    }
+                }
+            }
+            if !ev.broke_now {
+                continue;
+            }
+            self.broken[b] = 1;
+            let (pi, pj) = (self.lat.pos[i], self.lat.pos[j]);
+            self.log.push(BrokenBond {
+                i: i as u32,
+                j: j as u32,
+                time: t,
+                midpoint: [
+                    0.5 * (pi[0] + pj[0]),
+                    0.5 * (pi[1] + pj[1]),
+                    0.5 * (pi[2] + pj[2]),
+                ],
+            });
+        }
+        if self.fit_update == FitUpdate::Refit {
+            self.refit_particles(&mut touched);
+        }
+    }
+
+    /// Recompute the strain-fit inverses of the given particles (after their bonds changed).
+    /// Recompute the inverse fit matrices of the given particles after B changed.
+    pub(super) fn refit_particles(&mut self, ps: &mut Vec<usize>) {
+        ps.sort_unstable();
+        ps.dedup();
+        for &p in ps.iter() {
+            let (inv, ok) = strain::fit_inverse_at(&self.lat, &self.fit_b, p);
+            self.fit_inv[p] = inv;
+            self.fit_ok[p] = ok;
+        }
+    }
+
+    /// Number of bonds broken by the law so far (pre-crack cuts not included).
+    pub fn num_broken(&self) -> usize {
+        self.log.len()
+    }
+
+    /// Number of bonds cut by pre-cracks.
+    pub fn num_cut(&self) -> usize {
+        self.cut
+    }
+
+    /// Bonds broken by the law, in the order they broke; `&log[cursor..]` are those broken
+    /// since a caller last read `cursor = log.len()`.
+    pub fn broken_log(&self) -> &[BrokenBond] {
+        &self.log
+    }
+
+    /// Per-bond law records (empty until a law is set), in bond order.
+    pub fn bond_records(&self) -> &[BondRecord] {
+        &self.recs
+    }
+
+    /// Per-bond weight in the particles' strain fit (1 intact, 0 out of the fit's data).
+    pub fn fit_weights(&self) -> &[f64] {
+        &self.fit_w
+    }
+
+    /// Per-bond broken flags (law breaks and cuts).
+    pub fn broken_mask(&self) -> &[u8] {
+        &self.broken
+    }
+
+    /// Per-particle damage: fraction of its bonds broken (law or cut).
+    pub fn damage(&self) -> Vec<f64> {
+        (0..self.num_particles())
+            .map(|p| {
+                let r = self.lat.adj(p);
+                if r.is_empty() {
+                    return 0.0;
+                }
+                let nb = r.len() as f64;
+                r.filter(|&k| self.broken[self.lat.adj_bond[k] as usize] != 0)
+                    .count() as f64
+                    / nb
+            })
+            .collect()
+    }
+}
+
+/// The arguments of a pre-crack rectangle (`Model::cut_rectangle` and its loaded form).
+fn check_rectangle(axis: usize, value: f64, lo: &[f64; 3], hi: &[f64; 3]) -> Result<()> {
+    if axis > 2 {
+        return Err(Error::invalid(format!(
+            "axis must be 0, 1 or 2, got {axis}"
+        )));
+    }
+    if !value.is_finite() || lo.iter().chain(hi.iter()).any(|x| !x.is_finite()) {
+        return Err(Error::invalid(
+            "pre-crack rectangle: coordinates must be finite",
+        ));
+    }
+    Ok(())
+}
+
+/// Err(message) when a law's k_n differs from the lattice's k_n (N/m).
+fn law_stiffness_matches(law: &CohesiveLaw, kn: f64) -> std::result::Result<(), String> {
+    let kn_law = law.params().kn;
+    if (kn_law - kn).abs() > 1e-9 * kn {
+        Err(format!(
+            "the law's k_n = {kn_law:.6e} N/m differs from the lattice's k_n = {kn:.6e} N/m"
+        ))
+    } else {
+        Ok(())
+    }
+}

@@ -1,0 +1,302 @@
+//! The stages of one time step (`Model::step_once`). Each says what it reads and writes; the
+//! parallel ones (fit, law, force and integrate) run over fixed chunks and write only their
+//! own slots, the others run in order on one thread.
+
+use super::integrate::{Integrate, Payback};
+use super::kernel;
+use super::reference::{bond_pass, fit_strains, gather, LawCtx, PassMode};
+use super::shared::SharedMut;
+use super::UNSTABLE_STEP_FRACTION;
+use crate::error::{Error, Result};
+use crate::fracture::{FitEvent, FitUpdate, LawStep};
+use crate::lattice::Lattice;
+use crate::model::Model;
+use crate::strain::FitData;
+use rayon::prelude::*;
+
+/// What a step does, decided before its first pass.
+pub(super) struct StepPlan {
+    /// The multi-body step through the per-particle kernel (else the reference passes).
+    pub kernel: bool,
+    /// Fracture is on with a law: the breakable intact bonds follow it.
+    pub law_on: bool,
+    /// The payback of created energy is on (and so is the law).
+    pub payback: bool,
+    /// The time t_n at the start of the step (s).
+    pub t: f64,
+}
+
+/// What the law stage found: the bonds' fit events (breaks, weight drops) in bond order, and
+/// the energy the law bonds created (J).
+pub(super) struct StepLaw {
+    pub events: Vec<FitEvent>,
+    pub created: f64,
+}
+
+/// Per chunk of particles: (external work, damping work, energy paid back, unstable).
+pub(super) type ChunkWork = Vec<(f64, f64, f64, bool)>;
+
+impl Model {
+    /// Plan. Reads the shear model, the law and the switches. Writes the kernel's
+    /// classification (rebuilt when the bonds changed or the law's activity did) and sizes the
+    /// scratch of the new displacements and of what each particle pays back.
+    pub(super) fn plan_step(&mut self) -> StepPlan {
+        let kernel = self.uses_kernel();
+        let law_on = self.law.is_some() && self.fracture_on;
+        if kernel {
+            self.ensure_kernel(law_on);
+        }
+        self.scratch.u_new.resize(self.u.len(), [0.0; 3]);
+        let payback = self.payback && law_on;
+        if payback {
+            self.scratch.paid.resize(self.u.len(), 0.0);
+        }
+        StepPlan {
+            kernel,
+            law_on,
+            payback,
+            t: self.time,
+        }
+    }
+
+    /// Fit. Reads u and the strain fit (weights, frozen parts, inverses). Writes the particle
+    /// strains: the kernel's (kernel path) or `eps` (reference path; none for two-body shear).
+    pub(super) fn fit_stage(&mut self, plan: &StepPlan) {
+        let fit = FitData {
+            weight: &self.fit_w,
+            frozen: &self.fit_frozen,
+        };
+        let (lat, inv, ok, u) = (&self.lat, &self.fit_inv, &self.fit_ok, &self.u);
+        if plan.kernel {
+            kernel::strains(&mut self.kern, lat, fit, inv, ok, u);
+        } else {
+            fit_strains(lat, self.shear, fit, inv, ok, u, &mut self.eps);
+        }
+    }
+
+    /// Law. Reads u, the strains of the fit stage, the broken and breakable flags and the fit
+    /// weights. Writes each intact law bond's record and its normal force and shear scale into
+    /// `bond_f` (kernel path: `kernel::law_pass`, which also sends the particles of newly
+    /// damaged bonds down the generic path), or every bond's force into `bond_f` (reference
+    /// path: `bond_pass`, which also writes its scratch M_p), and with payback on, the
+    /// particles' debts. Returns the fit events and the energy created.
+    pub(super) fn law_stage(&mut self, plan: &StepPlan) -> StepLaw {
+        let Model {
+            lat,
+            micro,
+            shear,
+            u,
+            eps,
+            fit_w,
+            fit_inv,
+            broken,
+            breakable,
+            recs,
+            law,
+            law_var,
+            damaged_shear,
+            fit_mode,
+            dt,
+            kern,
+            scratch,
+            bond_f,
+            debt,
+            ..
+        } = self;
+        let (kn, ks) = (micro.kn, micro.ks);
+        let step = law.as_ref().filter(|_| plan.law_on).map(|l| LawStep {
+            law: l,
+            var: *law_var,
+            shear_damage: *damaged_shear,
+            fit: *fit_mode,
+            dt: *dt,
+        });
+        let (events, created, owed_by) = match (plan.kernel, &step) {
+            (true, Some(lp)) => {
+                let out = kernel::law_pass(kern, lat, lp, kn, ks, u, broken, fit_w, recs, bond_f);
+                for &b in &out.damaged_now {
+                    kern.mark_generic(lat.bond_i[b as usize] as usize);
+                    kern.mark_generic(lat.bond_j[b as usize] as usize);
+                }
+                (out.events, out.created, out.owed_by)
+            }
+            (true, None) => (Vec::new(), 0.0, Vec::new()),
+            (false, _) => {
+                let law = step.map(|step| LawCtx {
+                    step,
+                    breakable,
+                    recs: SharedMut::of(recs),
+                });
+                let mode = PassMode::Dynamic { law };
+                bond_pass(
+                    lat, *shear, kn, ks, u, eps, fit_w, fit_inv, broken, &mode, scratch, bond_f,
+                )
+            }
+        };
+        if plan.payback {
+            owe(lat, debt, &owed_by);
+        }
+        StepLaw { events, created }
+    }
+
+    /// Force and integrate. Reads u, v, the boundary conditions, external forces, damping,
+    /// the debts and what the law stage wrote (the kernel path first writes M_p, its stress
+    /// pass). Writes the new displacements into `scratch.u_new`, the new velocities into
+    /// `v_prev`, and what each particle paid back into `scratch.paid`. Returns each chunk's
+    /// work and whether it went unstable.
+    pub(super) fn force_and_integrate_stage(&mut self, plan: &StepPlan) -> ChunkWork {
+        let Model {
+            lat,
+            micro,
+            fit_w,
+            fit_frozen,
+            fit_inv,
+            bond_f,
+            u,
+            v,
+            v_prev,
+            f_ext,
+            f_ext_zero,
+            fast_integration,
+            bc,
+            dt,
+            damping,
+            scratch,
+            kern,
+            broken,
+            breakable,
+            debt,
+            ..
+        } = self;
+        let (kn, ks) = (micro.kn, micro.ks);
+        let paid = SharedMut::of(&mut scratch.paid);
+        let integ = Integrate {
+            bc,
+            f_ext,
+            f_ext_zero: *f_ext_zero,
+            fast: *fast_integration,
+            avx2: kern.avx2(),
+            mass: micro.mass,
+            dt: *dt,
+            t: plan.t,
+            limit: UNSTABLE_STEP_FRACTION * lat.spacing,
+            damping: *damping,
+            payback: plan.payback.then_some(Payback { lat, debt, paid }),
+        };
+        let u_new = &mut scratch.u_new;
+        if !plan.kernel {
+            let bond_f = &*bond_f;
+            return integ.run(u, u_new, v, v_prev, |first, len, out| {
+                for i in 0..len {
+                    out[i] = gather(lat, bond_f, first + i);
+                }
+            });
+        }
+        let bonds = kernel::Bonds {
+            broken,
+            fit: FitData {
+                weight: fit_w,
+                frozen: fit_frozen,
+            },
+            law_breakable: plan.law_on.then_some(&breakable[..]),
+            law_out: bond_f,
+            contact: true,
+        };
+        kernel::stress(kern, lat, &bonds, ks, fit_inv);
+        let kern = &*kern;
+        integ.run(u, u_new, v, v_prev, |first, len, out| {
+            kernel::force_chunk(kern, lat, &bonds, kn, u, first, len, out)
+        })
+    }
+
+    /// Commit or roll back. Reads the chunks' work, in chunk order. Writes the work counters
+    /// (a rolled-back step's work still counts), and when the step is stable, the payback's
+    /// account and debts and the new u and v (swapped in: the old v becomes v_prev). Returns
+    /// whether the step went unstable.
+    pub(super) fn commit_or_roll_back(&mut self, chunks: ChunkWork, plan: &StepPlan) -> bool {
+        let mut bad = false;
+        let mut paid = 0.0;
+        for (we, wd, wp, b) in chunks {
+            self.work_ext += we;
+            self.work_damp += wd;
+            paid += wp;
+            bad |= b;
+        }
+        if plan.payback && !bad {
+            // (A rolled-back step pays nothing: its velocities are not kept.)
+            self.work_damp += paid;
+            self.energy_paid += paid;
+            let paid = &self.scratch.paid;
+            self.debt
+                .par_iter_mut()
+                .zip(paid.par_iter())
+                .with_min_len(4096)
+                .for_each(|(d, p)| *d -= *p);
+        }
+        if !bad {
+            std::mem::swap(&mut self.u, &mut self.scratch.u_new);
+            // v_prev holds the new velocities: swapped in, the old ones become v_prev.
+            std::mem::swap(&mut self.v, &mut self.v_prev);
+        }
+        bad
+    }
+
+    /// Record breaks. Reads the law stage's events and, under `FitUpdate::FreezeMidstep` in a
+    /// stable step, the new u. Writes the energy created, and for each event the bond's fit
+    /// weight, frozen part or fit inverses, broken flag and the broken-bond log
+    /// (`record_breaks`): bonds that broke at t_n leave the strain fit from the next step on.
+    pub(super) fn record_breaks_stage(&mut self, law: StepLaw, bad: bool, t: f64) {
+        let StepLaw {
+            mut events,
+            created,
+        } = law;
+        self.energy_created += created;
+        if events.is_empty() {
+            return;
+        }
+        if self.fit_update == FitUpdate::FreezeMidstep && !bad {
+            // The weight dropped in the step from t_n to t_n+1: freeze the mean of the
+            // relative displacements at the two levels (u is now at t_n+1), see
+            // `FitUpdate::FreezeMidstep`.
+            for ev in events.iter_mut() {
+                let b = ev.bond as usize;
+                let (i, j) = (self.lat.bond_i[b] as usize, self.lat.bond_j[b] as usize);
+                for a in 0..3 {
+                    ev.du[a] = 0.5 * (ev.du[a] + (self.u[j][a] - self.u[i][a]));
+                }
+            }
+        }
+        self.record_breaks(&events, t);
+    }
+
+    /// Advance the clock. Writes the time and the step count; after an unstable step, returns
+    /// them and `v_prev` to the start of the step, so the caller never sees NaN (u and v were
+    /// not replaced; v_prev, which received the new velocities, returns to the old ones), and
+    /// returns Err(Numerical).
+    pub(super) fn advance_clock(&mut self, bad: bool) -> Result<()> {
+        self.time += self.dt;
+        self.steps += 1;
+        if bad {
+            self.v_prev.copy_from_slice(&self.v);
+            self.time -= self.dt;
+            self.steps -= 1;
+            return Err(Error::numerical(format!(
+                "instability detected at step {} (t = {:.6e} s): a particle moved more than {} spacing in one step \
+                 (kinetic-energy runaway); the last stable state is kept",
+                self.steps + 1,
+                self.time,
+                UNSTABLE_STEP_FRACTION
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// The change of each bond's net creation is a debt (or a credit) of its two particles, half
+/// each, added in bond order (the same bits for any thread count).
+fn owe(lat: &Lattice, debt: &mut [f64], owed_by: &[(u32, f64)]) {
+    for &(b, c) in owed_by {
+        debt[lat.bond_i[b as usize] as usize] += 0.5 * c;
+        debt[lat.bond_j[b as usize] as usize] += 0.5 * c;
+    }
+}

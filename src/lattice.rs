@@ -433,6 +433,8 @@ mod tests {
         ep.sort();
         assert_eq!(eb, ep);
         // Interior particle has all 18 neighbours.
+        // x + nx (y + ny z) at (2, 1, 1) of the 5 x 4 box.
+        #[allow(clippy::identity_op)]
         let centre = 2 + 5 * (1 + 4 * 1);
         assert_eq!(b.adj(centre).len(), 18);
     }

@@ -16,8 +16,8 @@ pub mod boundary;
 pub mod fracture;
 /// cbindgen:ignore
 pub mod integrator {
-    //! Explicit central-difference time stepping: its public part (damping, the critical time
-    //! step, the update of a free DOF), from `step::integrate`.
+    // The public part of the time stepping (damping, the critical time step, the update of a
+    // free DOF), which lives in `step::integrate`.
     pub use crate::step::integrate::{critical_dt, free_velocity, Damping};
 }
 /// cbindgen:ignore

@@ -81,7 +81,7 @@ impl MicroParams {
             }
             AlphaConvention::Bulk => 15.0 / d,
         };
-        if !(alpha > 0.0) {
+        if alpha.is_nan() || alpha <= 0.0 {
             return Err(Error::invalid("lattice has no bonds: alpha = 0"));
         }
         let (e, nu) = (mat.youngs_modulus, mat.poisson_ratio);

@@ -314,9 +314,8 @@ impl Model {
                     if self.fit_frozen.is_empty() {
                         self.fit_frozen = vec![[0.0; 3]; self.lat.num_bonds()];
                     }
-                    let fz = &mut self.fit_frozen[b];
-                    for a in 0..3 {
-                        fz[a] += lost * ev.du[a];
+                    for (fz, du) in self.fit_frozen[b].iter_mut().zip(&ev.du) {
+                        *fz += lost * du;
                     }
                 }
             }

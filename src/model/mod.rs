@@ -334,8 +334,8 @@ impl Model {
     /// External force on particle p (N), held until changed.
     pub fn set_external_force(&mut self, p: usize, f: [f64; 3]) -> Result<()> {
         self.check_particle(p)?;
-        for a in 0..3 {
-            check_finite("external force", f[a])?;
+        for x in f {
+            check_finite("external force", x)?;
         }
         self.f_ext[p] = f;
         self.f_ext_zero &= f.iter().all(|x| x.to_bits() == 0);

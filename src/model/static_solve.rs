@@ -24,6 +24,7 @@ impl Model {
     /// The conjugate-gradient method needs a symmetric stiffness: the default energy-consistent
     /// multi-body and the two-body springs have one; the literal multi-body form does not, and is
     /// refused.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)] // !(pkp > 0) refuses NaN too
     pub fn static_solve(&mut self, tol: f64, max_iter: usize) -> Result<SolveInfo> {
         check_positive("tolerance", tol)?;
         if self.shear == ShearModel::MultiBodyLiteral {

@@ -308,6 +308,7 @@ impl FlatChunk<'_> {
     /// never -0) unless a velocity turned non-finite, and then the step is unstable and the
     /// chunk's work is summed again term by term, as the general loop does.
     #[inline(always)]
+    #[allow(clippy::neg_cmp_op_on_partial_ord)] // !(d <= limit) is also true for NaN
     fn run_in(&self, vnc: &mut [f64], unc: &mut [f64]) -> (f64, bool) {
         let (bc, first, u, fc, vc) = (self.bc, self.first, self.u, self.fc, self.vc);
         let (t, dt, mass, inv_mass, limit) =

@@ -8,6 +8,7 @@
 //!   3. per particle (multi-body shear): T_p and M_p = T_p B_p^-1 from its bonds' shear forces;
 //!   4. per bond (multi-body shear): the shear part w (M_i + M_j) dx_b added to its force;
 //!   5. per particle: the forces of its bonds summed in the adjacency's fixed order (`gather`).
+//!
 //! No pass writes to another element's slot, and the chunks are fixed, so the results are
 //! bit-identical for any number of threads.
 

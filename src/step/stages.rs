@@ -187,8 +187,8 @@ impl Model {
         if !plan.kernel {
             let bond_f = &*bond_f;
             return integ.run(u, u_new, v, v_prev, |first, len, out| {
-                for i in 0..len {
-                    out[i] = gather(lat, bond_f, first + i);
+                for (i, o) in out[..len].iter_mut().enumerate() {
+                    *o = gather(lat, bond_f, first + i);
                 }
             });
         }

@@ -268,7 +268,7 @@ mod tests {
         let out = SoaOut::of(&mut f);
         for c in 0..9 {
             // SAFETY: in bounds, one thread.
-            unsafe { *out.0[c].add(51_199) = c as f64 + 0.5 };
+            unsafe { *out.0[c].0.add(51_199) = c as f64 + 0.5 };
         }
         let g = f.clone();
         f.resize(60_000);

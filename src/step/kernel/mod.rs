@@ -3,6 +3,7 @@
 //!   1. strain: eps_p = sym(A_p B_p^-1), A_p = sum w (u_o - u_p) dx^T;
 //!   2. shear stress: T_p = 1/2 sum_b l sym(q_b n^T), q_b = k_s s_b u_s,b, then M_p = T_p B_p^-1;
 //!   3. force: f_p = sum_b [f_n,b e_b + w_b l (M_p + M_o) e_b] (e_b from p to o), then integrate.
+//!
 //! A plain particle's normal part, sum_b k_n (du . e_b) e_b, is summed in pass 1, which loads
 //! the same neighbours' u anyway (`gn`), so pass 3, the step's largest, reads 9 arrays of its
 //! neighbours instead of 12 (the same sums in the same order; what it gains is in

@@ -57,6 +57,17 @@ pub fn sym_part(g: &[[f64; 3]; 3]) -> Sym3 {
     ]
 }
 
+/// s += w v v^T, for symmetric s [xx, yy, zz, yz, xz, xy] (each entry w v_a v_b, left to right).
+#[inline(always)]
+fn add_outer(s: &mut Sym3, w: f64, v: &[f64; 3]) {
+    s[0] += w * v[0] * v[0];
+    s[1] += w * v[1] * v[1];
+    s[2] += w * v[2] * v[2];
+    s[3] += w * v[1] * v[2];
+    s[4] += w * v[0] * v[2];
+    s[5] += w * v[0] * v[1];
+}
+
 /// Inverse of a symmetric 3x3 [xx, yy, zz, yz, xz, xy] with its eigenvalues floored at `floor`;
 /// None when the matrix is zero (no bonds).
 fn sym_inverse_floored(m: &Sym3, floor: f64) -> Option<Sym3> {
@@ -70,12 +81,7 @@ fn sym_inverse_floored(m: &Sym3, floor: f64) -> Option<Sym3> {
     for k in 0..3 {
         let l = 1.0 / eig.eigenvalues[k].max(floor);
         let v = q.column(k);
-        inv[0] += l * v[0] * v[0];
-        inv[1] += l * v[1] * v[1];
-        inv[2] += l * v[2] * v[2];
-        inv[3] += l * v[1] * v[2];
-        inv[4] += l * v[0] * v[2];
-        inv[5] += l * v[0] * v[1];
+        add_outer(&mut inv, l, &[v[0], v[1], v[2]]);
     }
     Some(inv)
 }
@@ -91,13 +97,7 @@ pub fn fit_inverse_at(lat: &Lattice, weight: &[f64], p: usize) -> (Sym3, bool) {
             continue;
         }
         let (n, l) = lat.geom(b);
-        let l2 = l * l * w;
-        m[0] += l2 * n[0] * n[0];
-        m[1] += l2 * n[1] * n[1];
-        m[2] += l2 * n[2] * n[2];
-        m[3] += l2 * n[1] * n[2];
-        m[4] += l2 * n[0] * n[2];
-        m[5] += l2 * n[0] * n[1];
+        add_outer(&mut m, l * l * w, n);
     }
     match sym_inverse_floored(&m, FIT_EIG_FLOOR_REL * d2) {
         Some(v) => (v, true),
@@ -141,20 +141,8 @@ pub fn particle_strains(
         .enumerate()
         .with_min_len(512)
         .for_each(|(p, e)| {
-            *e = strain_at(lat, fit, &inv[p], ok[p], u, p);
+            *e = sym_part(&gradient_at(lat, fit, &inv[p], ok[p], u, p));
         });
-}
-
-#[inline]
-pub fn strain_at(
-    lat: &Lattice,
-    fit: FitData,
-    inv: &Sym3,
-    ok: bool,
-    u: &[[f64; 3]],
-    p: usize,
-) -> Sym3 {
-    sym_part(&gradient_at(lat, fit, inv, ok, u, p))
 }
 
 /// Fitted displacement gradient G = A B^-1 of particle p (zero where the fit is singular).

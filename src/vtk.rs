@@ -50,33 +50,20 @@ impl<W: Write> Out<W> {
     }
     /// Values `per_line` to a line in ASCII; big-endian f32 in binary, then a newline.
     fn floats(&mut self, v: impl Iterator<Item = f64>, per_line: usize) -> std::io::Result<()> {
-        match self.fmt {
-            Format::Ascii => {
-                let mut n = 0;
-                for x in v {
-                    // Legacy readers do not take `NaN`; a non-finite value is written as 0.
-                    let x = if x.is_finite() { x as f32 } else { 0.0 };
-                    write!(self.w, "{}{}", if n % per_line == 0 { "" } else { " " }, x)?;
-                    n += 1;
-                    if n % per_line == 0 {
-                        self.w.write_all(b"\n")?;
-                    }
-                }
-                if n % per_line != 0 {
-                    self.w.write_all(b"\n")?;
-                }
-            }
-            Format::Binary => {
-                for x in v {
-                    let x = if x.is_finite() { x as f32 } else { 0.0 };
-                    self.w.write_all(&x.to_be_bytes())?;
-                }
-                self.w.write_all(b"\n")?;
-            }
-        }
-        Ok(())
+        // Legacy readers do not take `NaN`; a non-finite value is written as 0.
+        let v = v.map(|x| if x.is_finite() { x as f32 } else { 0.0 });
+        self.values(v, per_line, f32::to_be_bytes)
     }
     fn ints(&mut self, v: impl Iterator<Item = i32>, per_line: usize) -> std::io::Result<()> {
+        self.values(v, per_line, i32::to_be_bytes)
+    }
+    /// Values `per_line` to a line in ASCII; `be` (big-endian bytes) in binary, then a newline.
+    fn values<T: std::fmt::Display>(
+        &mut self,
+        v: impl Iterator<Item = T>,
+        per_line: usize,
+        be: fn(T) -> [u8; 4],
+    ) -> std::io::Result<()> {
         match self.fmt {
             Format::Ascii => {
                 let mut n = 0;
@@ -93,7 +80,7 @@ impl<W: Write> Out<W> {
             }
             Format::Binary => {
                 for x in v {
-                    self.w.write_all(&x.to_be_bytes())?;
+                    self.w.write_all(&be(x))?;
                 }
                 self.w.write_all(b"\n")?;
             }

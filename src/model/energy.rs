@@ -9,7 +9,7 @@ use crate::fracture::{
 };
 use crate::lattice::Lattice;
 use crate::law::CohesiveLaw;
-use crate::springs::{bond_kin, ShearModel};
+use crate::springs::{bond_kin, BondKinematics, ShearModel};
 use crate::step::kernel::CHUNK;
 use crate::strain::Sym3;
 use rayon::prelude::*;
@@ -131,23 +131,15 @@ impl Model {
     pub fn bond_energy_beyond_x(&mut self, x: f64) -> f64 {
         let u = self.u.clone();
         self.strains_of(&u);
-        let Model {
-            lat,
-            eps,
-            micro,
-            shear,
-            pool,
-            broken,
-            ..
-        } = self;
-        let (kn, ks, shear) = (micro.kn, micro.ks, *shear);
-        pool.install(|| {
+        let e = BondEnergy::of(self, &u);
+        let lat = e.lat;
+        self.pool.install(|| {
             chunked_sum(lat.num_bonds(), |b| {
                 let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
-                if 0.5 * (lat.pos[i][0] + lat.pos[j][0]) <= x || broken[b] != 0 {
+                if 0.5 * (lat.pos[i][0] + lat.pos[j][0]) <= x || e.broken[b] != 0 {
                     return 0.0;
                 }
-                elastic_response(kn, ks, &bond_kin(lat, shear, &u, eps, b)).stored
+                elastic_response(e.kn, e.ks, &e.kin(b)).stored
             })
         })
     }
@@ -238,8 +230,13 @@ impl<'a> BondEnergy<'a> {
             .filter(|_| self.breakable[b] != 0 && self.recs[b].started)
     }
 
+    /// Bond b's kinematics.
+    fn kin(&self, b: usize) -> BondKinematics {
+        bond_kin(self.lat, self.shear, self.u, self.eps, b)
+    }
+
     pub(super) fn at(&self, b: usize) -> (f64, f64) {
-        let k = bond_kin(self.lat, self.shear, self.u, self.eps, b);
+        let k = self.kin(b);
         let law = match self.law_of(b) {
             Some(law) => law,
             None => {

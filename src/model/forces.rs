@@ -19,36 +19,24 @@ impl Model {
 
     /// Fill `eps` with the particle strains of displacements `u` (nothing for two-body shear).
     pub(crate) fn strains_of(&mut self, u: &[[f64; 3]]) {
-        let Model {
-            lat,
-            fit_w,
-            fit_frozen,
-            fit_inv,
-            fit_ok,
-            eps,
-            shear,
-            pool,
-            ..
-        } = self;
-        let fit = FitData {
-            weight: fit_w,
-            frozen: fit_frozen,
-        };
-        pool.install(|| fit_strains(lat, *shear, fit, fit_inv, fit_ok, u, eps));
-    }
-
-    pub(super) fn update_strain_of_u(&mut self) {
-        let (lat, inv, ok, u, eps) = (
-            &self.lat,
-            &self.fit_inv,
-            &self.fit_ok,
-            &self.u,
-            &mut self.eps,
-        );
+        let (lat, shear, inv, ok) = (&self.lat, self.shear, &self.fit_inv, &self.fit_ok);
         let fit = FitData {
             weight: &self.fit_w,
             frozen: &self.fit_frozen,
         };
+        let eps = &mut self.eps;
+        self.pool
+            .install(|| fit_strains(lat, shear, fit, inv, ok, u, eps));
+    }
+
+    /// Fill `eps` with the particle strains of the current displacements (for any shear model).
+    pub(super) fn update_strain_of_u(&mut self) {
+        let (lat, inv, ok, u) = (&self.lat, &self.fit_inv, &self.fit_ok, &self.u);
+        let fit = FitData {
+            weight: &self.fit_w,
+            frozen: &self.fit_frozen,
+        };
+        let eps = &mut self.eps;
         self.pool
             .install(|| strain::particle_strains(lat, fit, inv, ok, u, eps));
     }
@@ -102,12 +90,11 @@ impl Model {
     /// `internal_forces_of` by the per-bond reference passes (leaves each bond's force in
     /// `bond_f`).
     fn reference_forces_of(&mut self, u: &[[f64; 3]], out: &mut [[f64; 3]]) {
+        self.strains_of(u);
         let Model {
             lat,
             fit_w,
-            fit_frozen,
             fit_inv,
-            fit_ok,
             eps,
             bond_f,
             micro,
@@ -119,18 +106,6 @@ impl Model {
         } = self;
         let (kn, ks, shear) = (micro.kn, micro.ks, *shear);
         pool.install(|| {
-            fit_strains(
-                lat,
-                shear,
-                FitData {
-                    weight: fit_w,
-                    frozen: fit_frozen,
-                },
-                fit_inv,
-                fit_ok,
-                u,
-                eps,
-            );
             bond_pass(
                 lat,
                 shear,

@@ -211,30 +211,22 @@ impl Model {
         lo: [f64; 3],
         hi: [f64; 3],
     ) -> Result<usize> {
-        check_rectangle(axis, value, &lo, &hi)?;
-        let mut touched = Vec::new();
-        let mut count = 0;
-        for b in 0..self.num_bonds() {
-            if self.broken[b] != 0 {
-                continue;
+        let cut = self.bonds_crossing(axis, value, &lo, &hi)?;
+        let mut touched = Vec::with_capacity(2 * cut.len());
+        for &b in &cut {
+            self.broken[b] = 1;
+            self.fit_w[b] = 0.0;
+            self.fit_b[b] = 0.0;
+            if !self.recs.is_empty() {
+                self.recs[b].state.broken = 1;
             }
-            let (i, j) = (self.lat.bond_i[b] as usize, self.lat.bond_j[b] as usize);
-            if crosses_rectangle(&self.lat.pos[i], &self.lat.pos[j], axis, value, &lo, &hi) {
-                self.broken[b] = 1;
-                self.fit_w[b] = 0.0;
-                self.fit_b[b] = 0.0;
-                if !self.recs.is_empty() {
-                    self.recs[b].state.broken = 1;
-                }
-                touched.push(i);
-                touched.push(j);
-                count += 1;
-            }
+            touched.push(self.lat.bond_i[b] as usize);
+            touched.push(self.lat.bond_j[b] as usize);
         }
-        self.cut += count;
+        self.cut += cut.len();
         self.kern.dirty = true;
         self.refit_particles(&mut touched);
-        Ok(count)
+        Ok(cut.len())
     }
 
     /// Cut every bond crossing the rectangle (as `cut_rectangle`) now, in a loaded lattice: the
@@ -253,20 +245,14 @@ impl Model {
         lo: [f64; 3],
         hi: [f64; 3],
     ) -> Result<(usize, f64)> {
-        check_rectangle(axis, value, &lo, &hi)?;
+        let cut = self.bonds_crossing(axis, value, &lo, &hi)?;
         let u = self.u.clone();
         self.strains_of(&u);
         let e = BondEnergy::of(self, &u);
         let mut events = Vec::new();
         let (mut removed, mut banked) = (0.0, 0.0);
-        for b in 0..self.num_bonds() {
-            if self.broken[b] != 0 {
-                continue;
-            }
+        for &b in &cut {
             let (i, j) = (self.lat.bond_i[b] as usize, self.lat.bond_j[b] as usize);
-            if !crosses_rectangle(&self.lat.pos[i], &self.lat.pos[j], axis, value, &lo, &hi) {
-                continue;
-            }
             let stored = e.at(b).0;
             removed += stored;
             // A law record's work already holds what the bond stores, and once broken its whole
@@ -295,6 +281,28 @@ impl Model {
         Ok((events.len(), removed))
     }
 
+    /// The intact bonds crossing a pre-crack rectangle, in bond order (its arguments checked).
+    fn bonds_crossing(
+        &self,
+        axis: usize,
+        value: f64,
+        lo: &[f64; 3],
+        hi: &[f64; 3],
+    ) -> Result<Vec<usize>> {
+        check_rectangle(axis, value, lo, hi)?;
+        let lat = &self.lat;
+        Ok((0..lat.num_bonds())
+            .filter(|&b| {
+                let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
+                self.broken[b] == 0
+                    && crosses_rectangle(&lat.pos[i], &lat.pos[j], axis, value, lo, hi)
+            })
+            .collect())
+    }
+
+    /// What the bonds of `events` leaving the fit (and breaking, where `broke_now`) at time `t`
+    /// do: their fit weights drop (`FitUpdate`: refit, or the lost part frozen), their
+    /// particles take the kernel's generic path, and a break enters the broken-bond log.
     pub(crate) fn record_breaks(&mut self, events: &[FitEvent], t: f64) {
         let mut touched = Vec::with_capacity(2 * events.len());
         for ev in events {

@@ -294,6 +294,19 @@ fn group_at(flags: &[u32], p: usize, i: usize, len: usize) -> bool {
     f & GENERIC == 0 && flags[p + 1] == f && flags[p + 2] == f && flags[p + 3] == f
 }
 
+/// The plain pass `stride::$f` for a particle (or lane group) with neighbour mask `$mask`:
+/// its instance without neighbour tests when all 18 neighbours are present, else the testing
+/// one (the same sums either way).
+macro_rules! plain {
+    ($f:ident::<$($t:tt),*>($mask:expr, $($arg:expr),*)) => {
+        if $mask == FULL {
+            stride::$f::<$($t,)* false>($($arg),*)
+        } else {
+            stride::$f::<$($t,)* true>($($arg),*)
+        }
+    };
+}
+
 /// Walk particles first..end in order: generic ones, lane groups of four plain particles
 /// with the same flags, and single plain particles (lanes off, row ends, chunk ends), running
 /// the given block for each with the particle index (and, for plain ones, the neighbour mask
@@ -355,16 +368,19 @@ unsafe fn strain_chunk<const AOS: bool>(x: &StrainIn, first: usize, end: usize) 
     let (stride, d) = (x.stride, x.d);
     walk!(x.flags, x.classes, x.lanes, first, end,
         generic(p) => {
-            let e = strain::strain_at(x.lat, x.fit, &x.inv[p], x.ok[p], x.u, p);
+            let g = strain::gradient_at(x.lat, x.fit, &x.inv[p], x.ok[p], x.u, p);
+            let e = strain::sym_part(&g);
             x.e_out.put::<AOS>(p, &e);
         },
         group(p, mask, class) => {
-            let (e, g): ([F4; 6], [F4; 3]) = stride::strain(&x.u4, p, mask, stride, d, class);
+            let (e, g): ([F4; 6], [F4; 3]) =
+                plain!(strain::<_, _>(mask, &x.u4, p, mask, stride, d, class));
             x.e_out.put4::<AOS>(p, &e);
             x.gn_out.put4(p, &g);
         },
         single(p, mask, class) => {
-            let (e, g): (Sym3, [f64; 3]) = stride::strain(&Aos(x.u), p, mask, stride, d, class);
+            let (e, g): (Sym3, [f64; 3]) =
+                plain!(strain::<_, _>(mask, &Aos(x.u), p, mask, stride, d, class));
             x.e_out.put::<AOS>(p, &e);
             x.gn_out.put(p, &g);
         },
@@ -605,12 +621,12 @@ unsafe fn stress_chunk<const AOS: bool>(x: &StressIn, first: usize, end: usize) 
             x.m_out.put::<AOS>(p, &m);
         },
         group(p, mask, class) => {
-            let t: [F4; 6] = stride::stress(&x.eps, p, mask, stride);
+            let t: [F4; 6] = plain!(stress::<_, _>(mask, &x.eps, p, mask, stride));
             let m = plain_m(&t, scale, class);
             x.m_out.put4::<AOS>(p, &m);
         },
         single(p, mask, class) => {
-            let t: Sym3 = stride::stress(&x.eps, p, mask, stride);
+            let t: Sym3 = plain!(stress::<_, _>(mask, &x.eps, p, mask, stride));
             let m = plain_m(&t, scale, class);
             x.m_out.put::<AOS>(p, &m);
         },
@@ -700,7 +716,7 @@ unsafe fn force_chunk_in(x: &ForceIn, first: usize, out: &mut ForceBuf, len: usi
             out[p - first] = generic_force(x.lat, x.bonds, kn, x.u, &m_field, p);
         },
         group(p, mask, _class) => {
-            let g: [F4; 3] = stride::force(&g, &m, p, mask, stride, kn, d);
+            let g: [F4; 3] = plain!(force::<_, _, _>(mask, &g, &m, p, mask, stride, kn, d));
             // Through memory, so that the compiler does not vectorise the computation along
             // these particle-major stores instead of along the lanes.
             let g = std::hint::black_box(g);
@@ -709,7 +725,8 @@ unsafe fn force_chunk_in(x: &ForceIn, first: usize, out: &mut ForceBuf, len: usi
             }
         },
         single(p, mask, _class) => {
-            out[p - first] = stride::force(&g, &m, p, mask, stride, kn, d);
+            out[p - first] =
+                plain!(force::<_, _, _>(mask, &g, &m, p, mask, stride, kn, d));
         },
     );
 }

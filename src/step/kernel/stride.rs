@@ -4,7 +4,7 @@
 
 use super::field::Src;
 use super::lane::Lane;
-use super::{FitClass, FULL};
+use super::FitClass;
 use crate::strain::Sym3;
 
 // ---- compile-time direction algebra --------------------------------------------------------
@@ -284,9 +284,14 @@ fn pair<const CHECK: bool>(
 // Opposite neighbours p + c and p - c are taken together where both exist: the pair's terms
 // share one evaluation of the direction algebra (u_p cancels from the strain, the shear
 // operator is even in c, the multi-body term odd), which halves the work in the bulk.
+// Each pass has two instances: CHECK = false for a particle with all 18 neighbours (no
+// neighbour tests), true otherwise; the kernel picks one by the mask (`plain!`).
 
+/// The strain of a plain particle (or lane group) with neighbour mask `mask`, and the sum
+/// over its bonds of (du . c) c / |c|^2 (the normal force over k_n, formed as the force pass
+/// used to: the same du, the same order).
 #[inline(always)]
-unsafe fn plain_strain<T: Lane, S: Src<T, 3>, const CHECK: bool>(
+pub(super) unsafe fn strain<T: Lane, S: Src<T, 3>, const CHECK: bool>(
     u: &S,
     p: usize,
     mask: u32,
@@ -343,8 +348,9 @@ unsafe fn plain_strain<T: Lane, S: Src<T, 3>, const CHECK: bool>(
     (sym_part(&times_sym(&a, &class.inv)), gn)
 }
 
+/// T_p of a plain particle (or lane group) with neighbour mask `mask`.
 #[inline(always)]
-unsafe fn plain_stress<T: Lane, S: Src<T, 6>, const CHECK: bool>(
+pub(super) unsafe fn stress<T: Lane, S: Src<T, 6>, const CHECK: bool>(
     eps: &S,
     p: usize,
     mask: u32,
@@ -402,9 +408,11 @@ pub(super) fn plain_m<T: Lane>(t: &[T; 6], scale: f64, class: &FitClass) -> [T; 
     }
 }
 
+/// The internal force of a plain particle (or lane group) with neighbour mask `mask`, from
+/// the normal sum `g` of the strain pass and the neighbours' M.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-unsafe fn plain_force<T: Lane, G: Src<T, 3>, M: Src<T, 9>, const CHECK: bool>(
+pub(super) unsafe fn force<T: Lane, G: Src<T, 3>, M: Src<T, 9>, const CHECK: bool>(
     g: &G,
     m: &M,
     p: usize,
@@ -446,58 +454,4 @@ unsafe fn plain_force<T: Lane, G: Src<T, 3>, M: Src<T, 9>, const CHECK: bool>(
         f[r] = T::splat(kn) * gn[r] + T::splat(d) * (gm[r] + own);
     }
     f
-}
-
-/// The strain of a plain particle (or lane group) with neighbour mask `mask`, and the sum
-/// over its bonds of (du . c) c / |c|^2 (the normal force over k_n, formed as the force pass
-/// used to: the same du, the same order).
-#[inline(always)]
-pub(super) unsafe fn strain<T: Lane, S: Src<T, 3>>(
-    u: &S,
-    p: usize,
-    mask: u32,
-    stride: &[isize; 18],
-    d: f64,
-    class: &FitClass,
-) -> ([T; 6], [T; 3]) {
-    if mask == FULL {
-        plain_strain::<T, S, false>(u, p, mask, stride, d, class)
-    } else {
-        plain_strain::<T, S, true>(u, p, mask, stride, d, class)
-    }
-}
-
-/// T_p of a plain particle (or lane group) with neighbour mask `mask`.
-#[inline(always)]
-pub(super) unsafe fn stress<T: Lane, S: Src<T, 6>>(
-    eps: &S,
-    p: usize,
-    mask: u32,
-    stride: &[isize; 18],
-) -> [T; 6] {
-    if mask == FULL {
-        plain_stress::<T, S, false>(eps, p, mask, stride)
-    } else {
-        plain_stress::<T, S, true>(eps, p, mask, stride)
-    }
-}
-
-/// The internal force of a plain particle (or lane group) with neighbour mask `mask`, from
-/// the normal sum `g` of the strain pass and the neighbours' M.
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-pub(super) unsafe fn force<T: Lane, G: Src<T, 3>, M: Src<T, 9>>(
-    g: &G,
-    m: &M,
-    p: usize,
-    mask: u32,
-    stride: &[isize; 18],
-    kn: f64,
-    d: f64,
-) -> [T; 3] {
-    if mask == FULL {
-        plain_force::<T, G, M, false>(g, m, p, mask, stride, kn, d)
-    } else {
-        plain_force::<T, G, M, true>(g, m, p, mask, stride, kn, d)
-    }
 }

@@ -17,10 +17,9 @@ pub enum LawVariable {
     /// The norm of the tensile normal and the shear deformation, sqrt(max(u_n, 0)^2 + |u_s|^2),
     /// in tension and compression alike: a bond sheared while pressed is damaged by its shear
     /// (its normal contact stays elastic). Under `Norm` such a bond never leaves phase I
-    /// however far it is sheared: with every bond breakable at ten layers (RD-F, 0.10 mm) a
-    /// torn-out surface fibre, held by bonds pressed a micrometre and sheared a millimetre
-    /// (the small-displacement kinematics see no stretch), was pushed off by their negative
-    /// shear springs until the run went unstable (README).
+    /// however far it is sheared: a torn-out surface fibre held by bonds that are pressed and
+    /// sheared far (the small-displacement kinematics see no stretch) can be pushed off by
+    /// their negative shear springs until the run goes unstable (docs/validation.md).
     TensileNorm,
 }
 
@@ -32,15 +31,15 @@ pub enum DamagedShear {
     /// As `SameRatio` when k_s >= 0; when k_s < 0 the shear spring is scaled once more by the
     /// damage ratio d = k_sec / k_n (shear ~ d^2, normal ~ d). Scaled like the normal spring, the
     /// damaged bonds of a fracture zone can build up negative shear energy faster than their
-    /// normal springs resist it: with every bond breakable the PMMA plate at Delta = 0.16 mm
-    /// (one layer, RD-F) ran away, energy conserved while the stored energy went negative. This
-    /// option kept that run bounded at dt = 0.4 dt_crit (not at 0.9, nor for RI): an experiment,
-    /// not yet a cure.
+    /// normal springs resist it, and a run then runs away with its energy conserved while the
+    /// stored energy goes negative. This option is an experiment against that, not yet a cure
+    /// (where it helps: docs/validation.md).
     NegativeSquared,
     /// When k_s < 0 a bond that has left phase I carries no shear spring. Past delta_1 u* its
     /// normal tangent stiffness is zero (the plateau) or negative, and the negative shear spring
     /// then gives the bond a negative shear stiffness: with more than one layer and every bond
-    /// breakable that localises at 45 degrees at the tip and ejects particles (README). This
+    /// breakable that localises at 45 degrees at the tip and ejects particles
+    /// (docs/validation.md). This
     /// keeps those runs stable, but it is not energy-honest: the (negative) shear energy the
     /// bond held is removed without work, so the energy rises by 1/2 |k_s| |u_s|^2
     /// (`Model::energy_created` counts it then). A bond that later breaks pays it back from its
@@ -360,8 +359,8 @@ pub enum FitWeight {
     /// damaged secant is then zero: the rate-independent law would have broken it), 0 from then
     /// on, though the rate boost of Eq. 15 (RD-P, RD-F) still holds it together. Such a bond is a
     /// crack bridged by a rate-held cohesive force: its opening is a displacement jump, not
-    /// strain. Kept in the fit (`Binary`), openings of many u* (RD-P bonds reach 100-200 um, over
-    /// a spacing, at 0.1 mm spacing) become the crack-face particles' fitted strain; with k_s < 0
+    /// strain. Kept in the fit (`Binary`), openings of many u* (RD-P bonds open beyond a
+    /// spacing) become the crack-face particles' fitted strain; with k_s < 0
     /// the shear energy of their intact neighbours then falls as the square of the opening while
     /// the bridging force stays bounded: an energy unbounded below, and a kinetic-energy runaway
     /// (the RD-P runs with two layers). With `Freeze` the weight leaves without creating energy.
@@ -537,4 +536,3 @@ mod tests {
         assert_eq!(FitWeight::Binary.weight(kn, &held.state), 1.0);
     }
 }
-

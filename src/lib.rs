@@ -35,9 +35,9 @@ pub mod scene;
 /// cbindgen:ignore
 pub mod springs;
 /// cbindgen:ignore
-mod step;
-/// cbindgen:ignore
 pub mod strain;
+/// cbindgen:ignore
+mod step;
 /// cbindgen:ignore
 pub mod vtk;
 

@@ -2,10 +2,10 @@
 //!
 //! Eq. 2 gives k_n and k_s that reproduce E and nu in the bulk of the SC-18 lattice. A plate a
 //! few layers thick is mostly surface, where particles lack their out-of-plane bonds, so its
-//! in-plane moduli are not PMMA's: with the paper's model-wide alpha the two-layer PMMA plate
-//! has E_y = 1.13 E, nu = 0.55 and an in-plane shear modulus 1.82 G, so its shear-wave speed
-//! is 1,329 m/s (PMMA: 985) and its Rayleigh speed 1,091 m/s (PMMA, plane stress: 906). A crack
-//! whose speed is bounded by the Rayleigh speed sees the lattice's, not the continuum's.
+//! in-plane moduli are not PMMA's: with the paper's model-wide alpha a PMMA plate of two layers
+//! is stiffer in plane, above all in shear, so its shear-wave and Rayleigh speeds exceed
+//! PMMA's (the values: docs/validation.md). A crack whose speed is bounded by the Rayleigh
+//! speed sees the lattice's, not the continuum's.
 //!
 //! [`PlateModuli::measure`] measures the moduli of an infinite plate of given springs and
 //! [`PlateModuli::rayleigh_speed`] the speed of its surface waves along x (a crack face);
@@ -279,7 +279,7 @@ mod tests {
 
     #[test]
     fn continuum_rayleigh_speed() {
-        // PMMA in plane stress: 906 m/s (NOTES.md point 6).
+        // PMMA in plane stress: the continuum Rayleigh speed, 906 m/s (docs/validation.md).
         let c = PlateModuli::isotropic(3.09e9, 0.35);
         let v = c.rayleigh_speed(1180.0).unwrap();
         assert!((v - 906.0).abs() < 1.5, "{v}");

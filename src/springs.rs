@@ -17,7 +17,7 @@ pub enum ShearModel {
     /// stable. Rotation invariant.
     MultiBody,
     /// The multi-body spring as printed (Eq. 8): F_s = k_s u_s on the two particles. Its
-    /// stiffness is not symmetric (25 % asymmetry at nu = 0.35), so undamped energy is not
+    /// stiffness is not symmetric (docs/formulation.md), so undamped energy is not
     /// conserved: kept for comparison with the paper.
     MultiBodyLiteral,
     /// Textbook lattice spring: u_s = tangential part of u_j - u_i. Not rotation invariant, and

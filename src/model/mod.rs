@@ -403,8 +403,7 @@ impl Model {
     /// The step's fast paths on or off: the kernel's lane groups of four particles, their AVX2
     /// build (where the CPU has it), and the integrator's flat loop over a chunk's DOFs (when
     /// undamped and no external force was set). Each computes exactly what the plain path
-    /// does; the tests
-    /// check the results are the same bit for bit.
+    /// does; the tests check the results are the same bit for bit.
     #[doc(hidden)]
     pub fn set_fast_paths(&mut self, lanes: bool, avx2: bool, integration: bool) {
         self.kern.set_simd(lanes, avx2);

@@ -17,9 +17,9 @@ const SLACK: usize = SET_SPAN / 8;
 /// component at up to nine rows of neighbours at once; when every array starts at the same
 /// offset in 4 KiB, and the layer stride of the lattice is a multiple of 4 KiB (320 x 160
 /// particles a layer: 100 pages), those rows of every component fall in the same L1 sets,
-/// more lines than the cache has ways: 320 x 160 x 10 ran 35.7 ms a step, 321 x 160 x 10
-/// (513,600 particles) 29.7 ms. Skewed starts spread them over the sets. Only addresses
-/// move: the values, and so every result, are the same.
+/// more lines than the cache has ways, and the step slows down (docs/performance.md). Skewed
+/// starts spread them over the sets. Only addresses move: the values, and so every result,
+/// are the same.
 pub(super) struct Comps<const N: usize> {
     buf: Vec<f64>,
     start: [usize; N],
@@ -203,7 +203,10 @@ impl<const N: usize> SoaOut<N> {
         let (n, start) = (v.n, v.start);
         let base = v.buf.as_mut_ptr();
         // SAFETY: each component's n entries lie inside the buffer (`Comps::resize`).
-        SoaOut(std::array::from_fn(|c| SharedMut(unsafe { base.add(start[c]) })), n)
+        SoaOut(
+            std::array::from_fn(|c| SharedMut(unsafe { base.add(start[c]) })),
+            n,
+        )
     }
     /// SAFETY: q < len, and no other thread writes particle q.
     #[inline(always)]

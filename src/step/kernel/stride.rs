@@ -201,8 +201,8 @@ fn sym_full<T: Lane>(s: &[T; 6]) -> [[T; 3]; 3] {
 #[inline(always)]
 fn times_sym<T: Lane>(a: &[[T; 3]; 3], s: &Sym3) -> [[T; 3]; 3] {
     // Written out rather than `s.map(T::splat)`: whether `array::map` is inlined into the
-    // chunk loops depends on how the crate is split into codegen units (measured: a 22 %
-    // slower step at 51,200 particles when it was not).
+    // chunk loops depends on how the crate is split into codegen units, and the step is
+    // slower where it is not (docs/performance.md).
     let b = sym_full(&[
         T::splat(s[0]),
         T::splat(s[1]),

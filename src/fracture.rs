@@ -360,10 +360,10 @@ pub enum FitWeight {
     /// on, though the rate boost of Eq. 15 (RD-P, RD-F) still holds it together. Such a bond is a
     /// crack bridged by a rate-held cohesive force: its opening is a displacement jump, not
     /// strain. Kept in the fit (`Binary`), openings of many u* (RD-P bonds open beyond a
-    /// spacing) become the crack-face particles' fitted strain; with k_s < 0
-    /// the shear energy of their intact neighbours then falls as the square of the opening while
-    /// the bridging force stays bounded: an energy unbounded below, and a kinetic-energy runaway
-    /// (the RD-P runs with two layers). With `Freeze` the weight leaves without creating energy.
+    /// spacing) become the crack-face particles' fitted strain; with k_s < 0 the shear energy
+    /// of their intact neighbours then falls as the square of the opening while the bridging
+    /// force stays bounded: an energy unbounded below, and a kinetic-energy runaway (RD-P with
+    /// more than one layer). With `Freeze` the weight leaves without creating energy.
     /// Softening bonds below u* keep their full weight, as in `Binary`. Not the default: how it
     /// changes the runs' stability, energy audits and crack speeds is in docs/validation.md.
     Ultimate,

@@ -417,21 +417,17 @@ mod tests {
         let b = Lattice::new_box(5, 4, 3, 1e-3).unwrap();
         let p = Lattice::from_points(&b.pos, 1e-3, None).unwrap();
         assert_eq!(b.num_bonds(), p.num_bonds());
-        let mut eb: Vec<(u32, u32)> = b
-            .bond_i
-            .iter()
-            .zip(&b.bond_j)
-            .map(|(a, c)| (*a, *c))
-            .collect();
-        let mut ep: Vec<(u32, u32)> = p
-            .bond_i
-            .iter()
-            .zip(&p.bond_j)
-            .map(|(a, c)| (*a, *c))
-            .collect();
-        eb.sort();
-        ep.sort();
-        assert_eq!(eb, ep);
+        let pairs = |l: &Lattice| {
+            let mut v: Vec<(u32, u32)> = l
+                .bond_i
+                .iter()
+                .zip(&l.bond_j)
+                .map(|(a, c)| (*a, *c))
+                .collect();
+            v.sort();
+            v
+        };
+        assert_eq!(pairs(&b), pairs(&p));
         // Interior particle has all 18 neighbours.
         // x + nx (y + ny z) at (2, 1, 1) of the 5 x 4 box.
         #[allow(clippy::identity_op)]

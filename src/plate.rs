@@ -197,8 +197,8 @@ fn csqrt(a: Cx) -> Cx {
 /// E and nu in plane stress, loaded along y (E_y and nu_yx): Eq. 2's two conditions, taken on
 /// the plate instead of the bulk. The moduli are homogeneous of degree one in (k_n, k_s) and
 /// nu_yx falls as k_s / k_n rises, so the ratio is found by bisection on nu_yx and k_n then
-/// scales E_y to E. What is left is the plate's anisotropy: its C66 is not (C11 - C12) / 2
-/// (two layers: C66 = 1.32 G with these springs; Eq. 2 with the model-wide alpha: 1.82 G).
+/// scales E_y to E. What is left is the plate's anisotropy: its C66 is not (C11 - C12) / 2,
+/// though nearer G than with Eq. 2's springs (the values: docs/validation.md).
 /// Err when no ratio in (-0.5, 1) matches.
 pub fn matched_springs(mat: &Material, layers: usize, spacing: f64) -> Result<(f64, f64)> {
     mat.validate()?;

@@ -81,42 +81,27 @@ impl Model {
     /// path: `bond_pass`, which also writes its scratch M_p), and with payback on, the
     /// particles' debts. Returns the fit events and the energy created.
     pub(super) fn law_stage(&mut self, plan: &StepPlan) -> StepLaw {
-        let Model {
-            lat,
-            micro,
-            shear,
-            u,
-            eps,
-            fit_w,
-            fit_inv,
-            broken,
-            breakable,
-            recs,
-            law,
-            law_var,
-            damaged_shear,
-            fit_mode,
-            dt,
-            kern,
-            scratch,
-            bond_f,
-            debt,
-            ..
-        } = self;
-        let (kn, ks) = (micro.kn, micro.ks);
-        let step = law.as_ref().filter(|_| plan.law_on).map(|l| LawStep {
-            law: l,
-            var: *law_var,
-            shear_damage: *damaged_shear,
-            fit: *fit_mode,
-            dt: *dt,
-        });
+        let (lat, u, kn, ks) = (&self.lat, &self.u, self.micro.kn, self.micro.ks);
+        let (broken, fit_w) = (&self.broken, &self.fit_w);
+        let step = self
+            .law
+            .as_ref()
+            .filter(|_| plan.law_on)
+            .map(|law| LawStep {
+                law,
+                var: self.law_var,
+                shear_damage: self.damaged_shear,
+                fit: self.fit_mode,
+                dt: self.dt,
+            });
         let (events, created, owed_by) = match (plan.kernel, &step) {
             (true, Some(lp)) => {
-                let out = kernel::law_pass(kern, lat, lp, kn, ks, u, broken, fit_w, recs, bond_f);
+                let (recs, out) = (&mut self.recs, &mut self.bond_f);
+                let out =
+                    kernel::law_pass(&self.kern, lat, lp, kn, ks, u, broken, fit_w, recs, out);
                 for &b in &out.damaged_now {
-                    kern.mark_generic(lat.bond_i[b as usize] as usize);
-                    kern.mark_generic(lat.bond_j[b as usize] as usize);
+                    self.kern.mark_generic(lat.bond_i[b as usize] as usize);
+                    self.kern.mark_generic(lat.bond_j[b as usize] as usize);
                 }
                 (out.events, out.created, out.owed_by)
             }
@@ -124,17 +109,19 @@ impl Model {
             (false, _) => {
                 let law = step.map(|step| LawCtx {
                     step,
-                    breakable,
-                    recs: SharedMut::of(recs),
+                    breakable: &self.breakable,
+                    recs: SharedMut::of(&mut self.recs),
                 });
+                let (eps, inv, shear) = (&self.eps, &self.fit_inv, self.shear);
+                let (scratch, out) = (&mut self.scratch, &mut self.bond_f);
                 let mode = PassMode::Dynamic { law };
                 bond_pass(
-                    lat, *shear, kn, ks, u, eps, fit_w, fit_inv, broken, &mode, scratch, bond_f,
+                    lat, shear, kn, ks, u, eps, fit_w, inv, broken, &mode, scratch, out,
                 )
             }
         };
         if plan.payback {
-            owe(lat, debt, &owed_by);
+            owe(lat, &mut self.debt, &owed_by);
         }
         StepLaw { events, created }
     }
@@ -145,66 +132,47 @@ impl Model {
     /// `v_prev`, and what each particle paid back into `scratch.paid`. Returns each chunk's
     /// work and whether it went unstable.
     pub(super) fn force_and_integrate_stage(&mut self, plan: &StepPlan) -> ChunkWork {
-        let Model {
-            lat,
-            micro,
-            fit_w,
-            fit_frozen,
-            fit_inv,
-            bond_f,
-            u,
-            v,
-            v_prev,
-            f_ext,
-            f_ext_zero,
-            fast_integration,
-            bc,
-            dt,
-            damping,
-            scratch,
-            kern,
-            broken,
-            breakable,
-            debt,
-            ..
-        } = self;
-        let (kn, ks) = (micro.kn, micro.ks);
-        let paid = SharedMut::of(&mut scratch.paid);
+        let (lat, u, v, kn, ks) = (&self.lat, &self.u, &self.v, self.micro.kn, self.micro.ks);
+        let paid = SharedMut::of(&mut self.scratch.paid);
         let integ = Integrate {
-            bc,
-            f_ext,
-            f_ext_zero: *f_ext_zero,
-            fast: *fast_integration,
-            avx2: kern.avx2(),
-            mass: micro.mass,
-            dt: *dt,
+            bc: &self.bc,
+            f_ext: &self.f_ext,
+            f_ext_zero: self.f_ext_zero,
+            fast: self.fast_integration,
+            avx2: self.kern.avx2(),
+            mass: self.micro.mass,
+            dt: self.dt,
             t: plan.t,
             limit: UNSTABLE_STEP_FRACTION * lat.spacing,
-            damping: *damping,
-            payback: plan.payback.then_some(Payback { lat, debt, paid }),
+            damping: self.damping,
+            payback: plan.payback.then_some(Payback {
+                lat,
+                debt: &self.debt,
+                paid,
+            }),
         };
-        let u_new = &mut scratch.u_new;
+        let (u_new, v_new) = (&mut self.scratch.u_new, &mut self.v_prev);
+        let bond_f = &self.bond_f;
         if !plan.kernel {
-            let bond_f = &*bond_f;
-            return integ.run(u, u_new, v, v_prev, |first, len, out| {
+            return integ.run(u, u_new, v, v_new, |first, len, out| {
                 for (i, o) in out[..len].iter_mut().enumerate() {
                     *o = gather(lat, bond_f, first + i);
                 }
             });
         }
         let bonds = kernel::Bonds {
-            broken,
+            broken: &self.broken,
             fit: FitData {
-                weight: fit_w,
-                frozen: fit_frozen,
+                weight: &self.fit_w,
+                frozen: &self.fit_frozen,
             },
-            law_breakable: plan.law_on.then_some(&breakable[..]),
+            law_breakable: plan.law_on.then_some(&self.breakable[..]),
             law_out: bond_f,
             contact: true,
         };
-        kernel::stress(kern, lat, &bonds, ks, fit_inv);
-        let kern = &*kern;
-        integ.run(u, u_new, v, v_prev, |first, len, out| {
+        kernel::stress(&mut self.kern, lat, &bonds, ks, &self.fit_inv);
+        let kern = &self.kern;
+        integ.run(u, u_new, v, v_new, |first, len, out| {
             kernel::force_chunk(kern, lat, &bonds, kn, u, first, len, out)
         })
     }

@@ -324,7 +324,7 @@ pub fn stored_energy(
     0.5 * kn_st * k.un * k.un + 0.5 * shear_damage(ds, ks, d) * d * ks * us2
 }
 
-/// Does the bond from a to b cross the axis-aligned rectangle in the plane x[axis] = value,
+/// Does the bond from a to b cross the axis-aligned rectangle in the plane `x[axis] = value`,
 /// spanning [lo, hi] in the other two axes (lo/hi given as 3-vectors; the `axis` entry ignored)?
 pub fn crosses_rectangle(
     a: &[f64; 3],

@@ -60,7 +60,7 @@ pub struct Lattice {
     pub bond_n: Vec<[f64; 3]>,
     /// Reference bond length (m).
     pub bond_len: Vec<f64>,
-    /// CSR adjacency: bonds of particle p are adj[adj_start[p]..adj_start[p+1]],
+    /// CSR adjacency: bonds of particle p are `adj[adj_start[p]..adj_start[p+1]]`,
     /// in increasing bond index (a fixed order, so every gather sums identically).
     pub adj_start: Vec<u32>,
     pub adj_bond: Vec<u32>,

@@ -200,10 +200,10 @@ impl Model {
         &self.breakable
     }
 
-    /// Cut every bond crossing the rectangle in the plane x[axis] = value spanning [lo, hi] in
-    /// the two other axes (a pre-crack). Cut bonds are broken from the start: they leave the
-    /// strain fit and keep only compression contact. They are not in the broken-bond log.
-    /// Returns the number of bonds cut.
+    /// Cut every bond crossing the rectangle in the plane `x[axis] = value` spanning
+    /// `[lo, hi]` in the two other axes (a pre-crack). Cut bonds are broken from the start:
+    /// they leave the strain fit and keep only compression contact. They are not in the
+    /// broken-bond log. Returns the number of bonds cut.
     pub fn cut_rectangle(
         &mut self,
         axis: usize,

@@ -7,10 +7,11 @@
 //! PMMA's (the values: docs/validation.md). A crack whose speed is bounded by the Rayleigh
 //! speed sees the lattice's, not the continuum's.
 //!
-//! [`PlateModuli::measure`] measures the moduli of an infinite plate of given springs and
-//! [`PlateModuli::rayleigh_speed`] the speed of its surface waves along x (a crack face);
-//! [`matched_springs`] finds the k_n and k_s that give the plate E and nu, as Eq. 2 does for
-//! the bulk.
+//! [`PlateModuli::measure`](crate::plate::PlateModuli::measure) measures the moduli of an
+//! infinite plate of given springs and
+//! [`PlateModuli::rayleigh_speed`](crate::plate::PlateModuli::rayleigh_speed) the speed of its
+//! surface waves along x (a crack face); [`matched_springs`](crate::plate::matched_springs)
+//! finds the k_n and k_s that give the plate E and nu, as Eq. 2 does for the bulk.
 
 use crate::boundary::Prescribed;
 use crate::error::{Error, Result};

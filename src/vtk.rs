@@ -2,10 +2,11 @@
 //! ASCII or binary (big-endian, as the legacy format requires), and a small reader for the same
 //! subset, used by the tests and handy for scripts.
 //!
-//! Point data written by [`write_particles`]: `displacement` and `velocity` (VECTORS, m and m/s),
-//! `strain` (TENSORS, the full symmetric 3 x 3), the six components again as SCALARS `eps_xx`,
-//! `eps_yy`, `eps_zz`, `eps_yz`, `eps_xz`, `eps_xy` (easy to colour by in ParaView), and `damage`
-//! (SCALARS, fraction of a particle's bonds broken). Field data `TIME` holds the simulated time (s).
+//! Point data written by [`write_particles`](crate::vtk::write_particles): `displacement` and
+//! `velocity` (VECTORS, m and m/s), `strain` (TENSORS, the full symmetric 3 x 3), the six
+//! components again as SCALARS `eps_xx`, `eps_yy`, `eps_zz`, `eps_yz`, `eps_xz`, `eps_xy` (easy
+//! to colour by in ParaView), and `damage` (SCALARS, fraction of a particle's bonds broken).
+//! Field data `TIME` holds the simulated time (s).
 
 use crate::error::{Error, Result};
 use crate::strain::Sym3;

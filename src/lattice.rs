@@ -60,7 +60,7 @@ pub struct Lattice {
     pub bond_n: Vec<[f64; 3]>,
     /// Reference bond length (m).
     pub bond_len: Vec<f64>,
-    /// CSR adjacency: bonds of particle p are adj[adj_start[p]..adj_start[p+1]],
+    /// CSR adjacency: bonds of particle p are `adj[adj_start[p]..adj_start[p+1]]`,
     /// in increasing bond index (a fixed order, so every gather sums identically).
     pub adj_start: Vec<u32>,
     pub adj_bond: Vec<u32>,
@@ -417,22 +417,20 @@ mod tests {
         let b = Lattice::new_box(5, 4, 3, 1e-3).unwrap();
         let p = Lattice::from_points(&b.pos, 1e-3, None).unwrap();
         assert_eq!(b.num_bonds(), p.num_bonds());
-        let mut eb: Vec<(u32, u32)> = b
-            .bond_i
-            .iter()
-            .zip(&b.bond_j)
-            .map(|(a, c)| (*a, *c))
-            .collect();
-        let mut ep: Vec<(u32, u32)> = p
-            .bond_i
-            .iter()
-            .zip(&p.bond_j)
-            .map(|(a, c)| (*a, *c))
-            .collect();
-        eb.sort();
-        ep.sort();
-        assert_eq!(eb, ep);
+        let pairs = |l: &Lattice| {
+            let mut v: Vec<(u32, u32)> = l
+                .bond_i
+                .iter()
+                .zip(&l.bond_j)
+                .map(|(a, c)| (*a, *c))
+                .collect();
+            v.sort();
+            v
+        };
+        assert_eq!(pairs(&b), pairs(&p));
         // Interior particle has all 18 neighbours.
+        // x + nx (y + ny z) at (2, 1, 1) of the 5 x 4 box.
+        #[allow(clippy::identity_op)]
         let centre = 2 + 5 * (1 + 4 * 1);
         assert_eq!(b.adj(centre).len(), 18);
     }

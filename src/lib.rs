@@ -15,9 +15,11 @@ pub mod boundary;
 /// cbindgen:ignore
 pub mod fracture;
 /// cbindgen:ignore
-pub mod integrator;
-/// cbindgen:ignore
-mod kernel;
+pub mod integrator {
+    // The public part of the time stepping (damping, the critical time step, the update of a
+    // free DOF), which lives in `step::integrate`.
+    pub use crate::step::integrate::{critical_dt, free_velocity, Damping};
+}
 /// cbindgen:ignore
 pub mod lattice;
 /// cbindgen:ignore
@@ -34,6 +36,8 @@ pub mod scene;
 pub mod springs;
 /// cbindgen:ignore
 pub mod strain;
+/// cbindgen:ignore
+mod step;
 /// cbindgen:ignore
 pub mod vtk;
 

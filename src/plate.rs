@@ -2,15 +2,16 @@
 //!
 //! Eq. 2 gives k_n and k_s that reproduce E and nu in the bulk of the SC-18 lattice. A plate a
 //! few layers thick is mostly surface, where particles lack their out-of-plane bonds, so its
-//! in-plane moduli are not PMMA's: with the paper's model-wide alpha the two-layer PMMA plate
-//! has E_y = 1.13 E, nu = 0.55 and an in-plane shear modulus 1.82 G, so its shear-wave speed
-//! is 1,329 m/s (PMMA: 985) and its Rayleigh speed 1,091 m/s (PMMA, plane stress: 906). A crack
-//! whose speed is bounded by the Rayleigh speed sees the lattice's, not the continuum's.
+//! in-plane moduli are not PMMA's: with the paper's model-wide alpha a PMMA plate of two layers
+//! is stiffer in plane, above all in shear, so its shear-wave and Rayleigh speeds exceed
+//! PMMA's (the values: docs/validation.md). A crack whose speed is bounded by the Rayleigh
+//! speed sees the lattice's, not the continuum's.
 //!
-//! [`PlateModuli::measure`] measures the moduli of an infinite plate of given springs and
-//! [`PlateModuli::rayleigh_speed`] the speed of its surface waves along x (a crack face);
-//! [`matched_springs`] finds the k_n and k_s that give the plate E and nu, as Eq. 2 does for
-//! the bulk.
+//! [`PlateModuli::measure`](crate::plate::PlateModuli::measure) measures the moduli of an
+//! infinite plate of given springs and
+//! [`PlateModuli::rayleigh_speed`](crate::plate::PlateModuli::rayleigh_speed) the speed of its
+//! surface waves along x (a crack face); [`matched_springs`](crate::plate::matched_springs)
+//! finds the k_n and k_s that give the plate E and nu, as Eq. 2 does for the bulk.
 
 use crate::boundary::Prescribed;
 use crate::error::{Error, Result};
@@ -197,8 +198,8 @@ fn csqrt(a: Cx) -> Cx {
 /// E and nu in plane stress, loaded along y (E_y and nu_yx): Eq. 2's two conditions, taken on
 /// the plate instead of the bulk. The moduli are homogeneous of degree one in (k_n, k_s) and
 /// nu_yx falls as k_s / k_n rises, so the ratio is found by bisection on nu_yx and k_n then
-/// scales E_y to E. What is left is the plate's anisotropy: its C66 is not (C11 - C12) / 2
-/// (two layers: C66 = 1.32 G with these springs; Eq. 2 with the model-wide alpha: 1.82 G).
+/// scales E_y to E. What is left is the plate's anisotropy: its C66 is not (C11 - C12) / 2,
+/// though nearer G than with Eq. 2's springs (the values: docs/validation.md).
 /// Err when no ratio in (-0.5, 1) matches.
 pub fn matched_springs(mat: &Material, layers: usize, spacing: f64) -> Result<(f64, f64)> {
     mat.validate()?;
@@ -279,7 +280,7 @@ mod tests {
 
     #[test]
     fn continuum_rayleigh_speed() {
-        // PMMA in plane stress: 906 m/s (NOTES.md point 6).
+        // PMMA in plane stress: the continuum Rayleigh speed, 906 m/s (docs/validation.md).
         let c = PlateModuli::isotropic(3.09e9, 0.35);
         let v = c.rayleigh_speed(1180.0).unwrap();
         assert!((v - 906.0).abs() < 1.5, "{v}");

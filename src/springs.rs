@@ -2,6 +2,7 @@
 //! with the bond length restored) or classic two-body. Small-displacement formulation: the
 //! reference normal n is used throughout, as in the paper.
 
+use crate::lattice::Lattice;
 use crate::strain::{sym_mul_vec, Sym3};
 
 /// How a bond's shear displacement is obtained.
@@ -16,7 +17,7 @@ pub enum ShearModel {
     /// stable. Rotation invariant.
     MultiBody,
     /// The multi-body spring as printed (Eq. 8): F_s = k_s u_s on the two particles. Its
-    /// stiffness is not symmetric (25 % asymmetry at nu = 0.35), so undamped energy is not
+    /// stiffness is not symmetric (docs/formulation.md), so undamped energy is not
     /// conserved: kept for comparison with the paper.
     MultiBodyLiteral,
     /// Textbook lattice spring: u_s = tangential part of u_j - u_i. Not rotation invariant, and
@@ -78,6 +79,20 @@ pub fn kinematics(
         ShearModel::TwoBody => [du[0] - un * n[0], du[1] - un * n[1], du[2] - un * n[2]],
     };
     BondKinematics { un, us }
+}
+
+/// Kinematics of bond b of `lat` from the displacements `u` and the particle strains `eps`.
+#[inline(always)]
+pub(crate) fn bond_kin(
+    lat: &Lattice,
+    shear: ShearModel,
+    u: &[[f64; 3]],
+    eps: &[Sym3],
+    b: usize,
+) -> BondKinematics {
+    let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
+    let (n, l) = lat.geom(b);
+    kinematics(shear, n, l, &u[i], &u[j], &eps[i], &eps[j])
 }
 
 /// Force on particle i (the force on j is its negative) for normal force `fnorm` (N, > 0 in

@@ -3,10 +3,11 @@
 //!   1. strain: eps_p = sym(A_p B_p^-1), A_p = sum w (u_o - u_p) dx^T;
 //!   2. shear stress: T_p = 1/2 sum_b l sym(q_b n^T), q_b = k_s s_b u_s,b, then M_p = T_p B_p^-1;
 //!   3. force: f_p = sum_b [f_n,b e_b + w_b l (M_p + M_o) e_b] (e_b from p to o), then integrate.
+//!
 //! A plain particle's normal part, sum_b k_n (du . e_b) e_b, is summed in pass 1, which loads
 //! the same neighbours' u anyway (`gn`), so pass 3, the step's largest, reads 9 arrays of its
-//! neighbours instead of 12 (the same sums in the same order: 8 % faster at 512,000
-//! particles, no faster at 51,200; README, Performance).
+//! neighbours instead of 12 (the same sums in the same order; what it gains is in
+//! docs/performance.md).
 //! Law bonds (breakable and intact, fracture on) are evaluated once per step between passes 1
 //! and 2, in a sparse pass over their list, so each record is updated exactly once.
 //!
@@ -29,11 +30,11 @@
 //! generic particles), the kernel also keeps particle-major copies (`e_aos`, `m_aos`), one
 //! cache line per particle instead of one per component.
 
-use crate::fracture::{law_response, BondRecord, DamagedShear, LawVariable};
+use crate::fracture::{law_bond_step, BondRecord, FitEvent, LawStep};
 use crate::lattice::{Lattice, SC18_FORWARD};
 use crate::law::CohesiveLaw;
-use crate::model::{FitEvent, FitWeight};
 use crate::springs::{kinematics, ShearModel};
+use crate::step::shared::SharedMut;
 use crate::strain::{self, FitData, Sym3};
 use rayon::prelude::*;
 
@@ -45,7 +46,7 @@ use field::{Aos, AosOut, Comps, Field, Out, Soa, SoaOut};
 pub(crate) use generic::Bonds;
 use generic::{generic_force, generic_stress};
 use lane::{F4, LANES};
-use stride::{m_of, plain_m, sub};
+use stride::{m_of, plain_m};
 
 /// Flag bit: the particle takes the generic path.
 const GENERIC: u32 = 1 << 31;
@@ -293,6 +294,19 @@ fn group_at(flags: &[u32], p: usize, i: usize, len: usize) -> bool {
     f & GENERIC == 0 && flags[p + 1] == f && flags[p + 2] == f && flags[p + 3] == f
 }
 
+/// The plain pass `stride::$f` for a particle (or lane group) with neighbour mask `$mask`:
+/// its instance without neighbour tests when all 18 neighbours are present, else the testing
+/// one (the same sums either way).
+macro_rules! plain {
+    ($f:ident::<$($t:tt),*>($mask:expr, $($arg:expr),*)) => {
+        if $mask == FULL {
+            stride::$f::<$($t,)* false>($($arg),*)
+        } else {
+            stride::$f::<$($t,)* true>($($arg),*)
+        }
+    };
+}
+
 /// Walk particles first..end in order: generic ones, lane groups of four plain particles
 /// with the same flags, and single plain particles (lanes off, row ends, chunk ends), running
 /// the given block for each with the particle index (and, for plain ones, the neighbour mask
@@ -354,16 +368,19 @@ unsafe fn strain_chunk<const AOS: bool>(x: &StrainIn, first: usize, end: usize) 
     let (stride, d) = (x.stride, x.d);
     walk!(x.flags, x.classes, x.lanes, first, end,
         generic(p) => {
-            let e = strain::strain_at(x.lat, x.fit, &x.inv[p], x.ok[p], x.u, p);
+            let g = strain::gradient_at(x.lat, x.fit, &x.inv[p], x.ok[p], x.u, p);
+            let e = strain::sym_part(&g);
             x.e_out.put::<AOS>(p, &e);
         },
         group(p, mask, class) => {
-            let (e, g): ([F4; 6], [F4; 3]) = stride::strain(&x.u4, p, mask, stride, d, class);
+            let (e, g): ([F4; 6], [F4; 3]) =
+                plain!(strain::<_, _>(mask, &x.u4, p, mask, stride, d, class));
             x.e_out.put4::<AOS>(p, &e);
             x.gn_out.put4(p, &g);
         },
         single(p, mask, class) => {
-            let (e, g): (Sym3, [f64; 3]) = stride::strain(&Aos(x.u), p, mask, stride, d, class);
+            let (e, g): (Sym3, [f64; 3]) =
+                plain!(strain::<_, _>(mask, &Aos(x.u), p, mask, stride, d, class));
             x.e_out.put::<AOS>(p, &e);
             x.gn_out.put(p, &g);
         },
@@ -490,20 +507,6 @@ pub(crate) fn strains(
     });
 }
 
-/// What the law pass needs.
-pub(crate) struct LawPass<'a> {
-    pub law: &'a CohesiveLaw,
-    pub var: LawVariable,
-    pub shear_damage: DamagedShear,
-    pub fit_mode: FitWeight,
-    pub dt: f64,
-}
-
-#[derive(Clone, Copy)]
-struct Ptr<T>(*mut T);
-unsafe impl<T> Send for Ptr<T> {}
-unsafe impl<T> Sync for Ptr<T> {}
-
 /// What the law pass reports, in bond order.
 pub(crate) struct LawPassOut {
     /// Breaks and fit-weight drops.
@@ -520,12 +523,12 @@ pub(crate) struct LawPassOut {
 }
 
 /// Law pass: every intact law bond's normal force and shear scale into `out[b]`, its record
-/// advanced once.
+/// advanced once (`fracture::law_bond_step`).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn law_pass(
     k: &Kernel,
     lat: &Lattice,
-    lp: &LawPass,
+    lp: &LawStep,
     kn: f64,
     ks: f64,
     u: &[[f64; 3]],
@@ -534,7 +537,7 @@ pub(crate) fn law_pass(
     recs: &mut [BondRecord],
     out: &mut [[f64; 3]],
 ) -> LawPassOut {
-    let (rp, op) = (Ptr(recs.as_mut_ptr()), Ptr(out.as_mut_ptr()));
+    let (rp, op) = (SharedMut::of(recs), SharedMut::of(out));
     let (nrec, nout) = (recs.len(), out.len());
     let eps = k.eps_field();
     // Per chunk: events, newly damaged bonds, energy created, (bond, owed).
@@ -556,41 +559,21 @@ pub(crate) fn law_pass(
                 assert!(b < nrec && b < nout);
                 // SAFETY: law_bonds holds each bond once, so no two iterations touch the same
                 // record or output slot; b is in bounds (checked above).
-                let (rec, o) = unsafe { (&mut *rp.0.add(b), &mut *op.0.add(b)) };
+                let (rec, o) = unsafe { (rp.at(b), op.at(b)) };
                 let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
                 let (n, l) = lat.geom(b);
                 let (ei, ej) = (eps.at(i), eps.at(j));
                 let kin = kinematics(ShearModel::MultiBody, n, l, &u[i], &u[j], &ei, &ej);
-                let was_undamaged = lp.law.undamaged(&rec.state);
-                let (r, now, c, owed) =
-                    law_response(lp.law, lp.var, lp.shear_damage, kn, ks, lp.dt, &kin, rec);
-                created += c;
-                if owed != 0.0 {
-                    owed_by.push((b as u32, owed));
+                let x = law_bond_step(lp, kn, ks, &kin, rec, lat, u, b, fit_w[b]);
+                created += x.created;
+                if x.owed != 0.0 {
+                    owed_by.push((b as u32, x.owed));
                 }
-                *o = [r.fnorm, r.shear_scale, 0.0];
-                if was_undamaged && !lp.law.undamaged(&rec.state) {
+                *o = [x.response.fnorm, x.response.shear_scale, 0.0];
+                if x.damaged_now {
                     damaged.push(b as u32);
                 }
-                let du = sub(&u[j], &u[i]);
-                if now {
-                    evs.push(FitEvent {
-                        bond: b as u32,
-                        weight: 0.0,
-                        broke_now: true,
-                        du,
-                    });
-                } else if lp.fit_mode != FitWeight::Binary {
-                    let w = lp.fit_mode.weight(kn, &rec.state);
-                    if w < fit_w[b] {
-                        evs.push(FitEvent {
-                            bond: b as u32,
-                            weight: w,
-                            broke_now: false,
-                            du,
-                        });
-                    }
-                }
+                evs.extend(x.event);
             }
             (evs, damaged, created, owed_by)
         })
@@ -638,12 +621,12 @@ unsafe fn stress_chunk<const AOS: bool>(x: &StressIn, first: usize, end: usize) 
             x.m_out.put::<AOS>(p, &m);
         },
         group(p, mask, class) => {
-            let t: [F4; 6] = stride::stress(&x.eps, p, mask, stride);
+            let t: [F4; 6] = plain!(stress::<_, _>(mask, &x.eps, p, mask, stride));
             let m = plain_m(&t, scale, class);
             x.m_out.put4::<AOS>(p, &m);
         },
         single(p, mask, class) => {
-            let t: Sym3 = stride::stress(&x.eps, p, mask, stride);
+            let t: Sym3 = plain!(stress::<_, _>(mask, &x.eps, p, mask, stride));
             let m = plain_m(&t, scale, class);
             x.m_out.put::<AOS>(p, &m);
         },
@@ -733,7 +716,7 @@ unsafe fn force_chunk_in(x: &ForceIn, first: usize, out: &mut ForceBuf, len: usi
             out[p - first] = generic_force(x.lat, x.bonds, kn, x.u, &m_field, p);
         },
         group(p, mask, _class) => {
-            let g: [F4; 3] = stride::force(&g, &m, p, mask, stride, kn, d);
+            let g: [F4; 3] = plain!(force::<_, _, _>(mask, &g, &m, p, mask, stride, kn, d));
             // Through memory, so that the compiler does not vectorise the computation along
             // these particle-major stores instead of along the lanes.
             let g = std::hint::black_box(g);
@@ -742,7 +725,8 @@ unsafe fn force_chunk_in(x: &ForceIn, first: usize, out: &mut ForceBuf, len: usi
             }
         },
         single(p, mask, _class) => {
-            out[p - first] = stride::force(&g, &m, p, mask, stride, kn, d);
+            out[p - first] =
+                plain!(force::<_, _, _>(mask, &g, &m, p, mask, stride, kn, d));
         },
     );
 }

@@ -7,7 +7,7 @@
 //!
 //! usage: cargo run --release --example tip_static_field -- LAYERS DELTA_MM
 use dlsm::fracture::law_variable;
-use dlsm::scene::{self, BreakableSet, PmmaConfig};
+use dlsm::pmma::{self, BreakableSet, PmmaConfig};
 use dlsm::springs::{kinematics, ShearModel};
 use dlsm::{LawKind, LawVariable};
 fn main() {
@@ -22,7 +22,7 @@ fn main() {
     cfg.layers = layers;
     cfg.breakable = BreakableSet::All;
     cfg.threads = 1;
-    let (mut m, _) = scene::build(&cfg).unwrap();
+    let (mut m, _) = pmma::build(&cfg).unwrap();
     m.set_fracture(false).unwrap();
     m.static_solve(1e-8, 50_000).unwrap();
     let law = m.law().unwrap().clone();

@@ -27,9 +27,7 @@ pub mod model;
 /// cbindgen:ignore
 pub mod plate;
 /// cbindgen:ignore
-pub mod report;
-/// cbindgen:ignore
-pub mod scene;
+pub mod pmma;
 /// cbindgen:ignore
 pub mod springs;
 /// cbindgen:ignore

@@ -173,7 +173,7 @@ fn naive_fit_removal_creates_energy_and_the_audit_shows_it() {
 /// the paper: no external work in the dynamic stage).
 #[test]
 fn freezing_at_midstep_makes_the_fit_drop_error_second_order() {
-    use dlsm::scene::{run, PmmaConfig, TimeStep};
+    use dlsm::pmma::{run, PmmaConfig, TimeStep};
     let audit = |update: FitUpdate, frac: f64, nu: f64| {
         let mut c = PmmaConfig::paper(LawKind::Ri, 0.03e-3);
         (c.layers, c.length, c.height, c.crack_length) = (2, 8e-3, 4e-3, 1.5e-3);

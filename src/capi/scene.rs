@@ -17,8 +17,9 @@ use super::lattice::dlsm_lattice;
 use super::{boundary, deref, deref_mut, dlsm_status, flag_of, FfiError};
 use crate::error::{check_finite, check_positive, Error};
 use crate::law::LawKind;
-use crate::scene::{
-    self, BreakableSet, PmmaConfig, PmmaResult, Precrack, RateWindow, Springs, TimeStep,
+use crate::pmma::{
+    self as scene, BreakableSet, PmmaConfig, PmmaResult, PmmaStatus, Precrack, RateWindow, Springs,
+    TimeStep,
 };
 
 /// The fraction of the critical step that `dlsm_pmma_config_set_dt` with `dt <= 0` selects
@@ -276,15 +277,13 @@ fn law_kind_of(kind: i32) -> Result<LawKind, FfiError> {
     }
 }
 
-fn status_of_scene(s: &str) -> dlsm_pmma_status {
+fn status_of_scene(s: &PmmaStatus) -> dlsm_pmma_status {
     match s {
-        "ok" => dlsm_pmma_status::DLSM_PMMA_STATUS_OK,
-        "unstable" => dlsm_pmma_status::DLSM_PMMA_STATUS_UNSTABLE,
-        "runaway" => dlsm_pmma_status::DLSM_PMMA_STATUS_RUNAWAY,
-        "timeout" => dlsm_pmma_status::DLSM_PMMA_STATUS_TIMEOUT,
-        "short" => dlsm_pmma_status::DLSM_PMMA_STATUS_SHORT,
-        // The scene names its statuses itself: an unknown one is a bug here (caught as INTERNAL).
-        other => panic!("the PMMA scene returned an unknown status `{other}`"),
+        PmmaStatus::Ok => dlsm_pmma_status::DLSM_PMMA_STATUS_OK,
+        PmmaStatus::Unstable => dlsm_pmma_status::DLSM_PMMA_STATUS_UNSTABLE,
+        PmmaStatus::Runaway => dlsm_pmma_status::DLSM_PMMA_STATUS_RUNAWAY,
+        PmmaStatus::Timeout => dlsm_pmma_status::DLSM_PMMA_STATUS_TIMEOUT,
+        PmmaStatus::Short => dlsm_pmma_status::DLSM_PMMA_STATUS_SHORT,
     }
 }
 

@@ -2,10 +2,10 @@
 //! the six measured crack speeds of Eq. 1, by Nelder-Mead on their logarithms, each evaluation a
 //! full set of PMMA runs at the chosen resolution.
 
-use super::pmma::parse_list;
-use super::Opts;
-use dlsm::report;
-use dlsm::scene::{self, PmmaConfig, StaticCache, TimeStep};
+use crate::opts::{self, parse_list, Opts, LAW_OPTIONS, PLATE_OPTIONS, R};
+use crate::progress::Progress;
+use crate::report;
+use dlsm::pmma::{self, defaults, Event, PmmaConfig, PmmaStatus, StaticCache, TimeStep};
 use dlsm::{LawKind, RateParams};
 use std::fs;
 use std::io::Write;
@@ -42,7 +42,7 @@ options:
   --max-time-us T             longest simulated time per run (default 250)
   --out DIR                   output folder (default out/calibrate)
   --length-mm L --height-mm H --crack-mm C   a smaller plate, for quick checks only
-  --quiet                     no per-run progress on stderr
+  --quiet                     no progress on stderr
 
 writes DIR/calibrate.csv: one row per evaluation.
 ";
@@ -61,7 +61,7 @@ struct Problem {
     base: PmmaConfig,
     deltas: Vec<f64>,
     cache: StaticCache,
-    quiet: bool,
+    progress: Progress,
     evals: Vec<Eval>,
 }
 
@@ -93,23 +93,44 @@ impl Problem {
             cfg.rate_rdf.udot_ref_k = rp.udot_ref_k;
             cfg.rate_rdf.eta = rp.eta;
             cfg.rate_rdf.xi = rp.xi;
-            let v_exp = scene::eq1_speed(scene::eq17_energy(
+            let v_exp = pmma::eq1_speed(pmma::eq17_energy(
                 cfg.material.youngs_modulus,
                 delta,
                 cfg.height,
             ));
-            let v = match scene::run_cached(&cfg, &mut self.cache, &mut |_| {}) {
+            let tag = format!(
+                "eval {} {} mm",
+                self.evals.len() + 1,
+                report::fmt_delta_mm(delta)
+            );
+            let mut bar = self.progress.run(&tag, &cfg);
+            let mut observer = |e: Event| {
+                if let Event::Progress {
+                    t,
+                    tip,
+                    steps_per_s,
+                    ..
+                } = e
+                {
+                    bar.update(t, tip, steps_per_s);
+                }
+            };
+            let got = pmma::run_cached(&cfg, &mut self.cache, &mut observer);
+            bar.finish();
+            let ok = PmmaStatus::Ok;
+            let v = match got {
                 // With every bond breakable the fitted speed includes link-ups with cracks that
                 // broke ahead: the front's own speed is what Eq. 1 describes.
-                Ok(r) if r.status == "ok" && cfg.all_breakable() && r.v_front.is_finite() => {
+                Ok(r) if r.status == ok && cfg.all_breakable() && r.v_front.is_finite() => {
                     r.v_front
                 }
-                Ok(r) if r.status == "ok" && r.v_sim.is_finite() => r.v_sim,
+                Ok(r) if r.status == ok && r.v_sim.is_finite() => r.v_sim,
                 Ok(_) => f64::NAN,
                 Err(e) => {
-                    if !self.quiet {
-                        eprintln!("dlsm calibrate: run at {} mm failed: {e}", delta * 1e3);
-                    }
+                    self.progress.note(&format!(
+                        "dlsm calibrate: run at {} mm failed: {e}",
+                        delta * 1e3
+                    ));
                     f64::NAN
                 }
             };
@@ -119,7 +140,7 @@ impl Problem {
         }
         let residual = 100.0 * (sum / self.deltas.len() as f64).sqrt();
         let n = self.evals.len() + 1;
-        println!(
+        self.progress.suspend(|| println!(
             "eval {n:3}: u_ref^u {:8.3} m/s  u_ref^k {:8.3} m/s  eta {:6.3}  xi {:6.3}  residual {:6.2} %  v = {}",
             rp.udot_ref_u,
             rp.udot_ref_k,
@@ -131,7 +152,7 @@ impl Problem {
                 .map(|v| if v.is_finite() { format!("{v:.0}") } else { "-".into() })
                 .collect::<Vec<_>>()
                 .join(" ")
-        );
+        ));
         let _ = std::io::stdout().flush();
         self.evals.push(Eval {
             x: *x,
@@ -208,57 +229,32 @@ fn nelder_mead(p: &mut Problem, x0: [f64; 4], step: f64, budget: usize) {
     }
 }
 
-pub fn main(args: &[String]) -> Result<(), String> {
-    if args.iter().any(|a| a == "--help" || a == "-h") {
-        print!("{USAGE}");
-        return Ok(());
-    }
-    let o = Opts::parse_with_flags(
-        args,
-        &[
-            "delta",
-            "spacing-mm",
-            "layers",
-            "dt-frac",
-            "law-variable",
-            "fit-weight",
-            "damaged-shear",
-            "energy-payback",
-            "springs",
-            "rate-window",
-            "evals",
-            "start",
-            "threads",
-            "max-time-us",
-            "out",
-            "length-mm",
-            "height-mm",
-            "crack-mm",
-        ],
-        &["quiet"],
-    )?;
-    let deltas = parse_list("delta", o.str("delta", "0.06,0.08,0.10,0.12,0.14,0.16"))?;
+pub fn main(args: &[String]) -> R<()> {
+    let mut known = vec!["delta", "spacing-mm", "layers", "dt-frac", "evals", "start"];
+    known.extend(["threads", "max-time-us", "out"]);
+    known.extend(LAW_OPTIONS);
+    known.extend(PLATE_OPTIONS);
+    let o = Opts::parse_with_flags(args, &known, &["quiet"])?;
+    let deltas = match o.get("delta") {
+        Some(v) => parse_list("delta", v)?,
+        None => opts::default_deltas_mm(),
+    };
     let start = parse_list("start", o.str("start", "40,5,4,0.2"))?;
     if start.len() != 4 || start.iter().any(|x| !(*x > 0.0 && x.is_finite())) {
         return Err("--start needs four positive numbers U,K,ETA,XI".into());
     }
     let mut base = PmmaConfig::paper(LawKind::RdF, 1e-4);
-    base.spacing = o.f64("spacing-mm", 0.1)? * 1e-3;
-    base.layers = o.usize("layers", super::pmma::DEFAULT_LAYERS)?;
-    let frac = o.f64("dt-frac", 0.9)?;
+    base.spacing = o.f64("spacing-mm", defaults::SPACING_MM)? * 1e-3;
+    base.layers = o.usize("layers", defaults::LAYERS)?;
+    let frac = o.f64("dt-frac", defaults::DT_FRAC)?;
     if !(frac > 0.0 && frac <= 1.0) {
         return Err("--dt-frac must lie in (0, 1]".into());
     }
     base.dt = TimeStep::FractionOfCritical(frac);
-    base.law_variable = super::law_variable_option(&o)?;
-    base.fit_weight = super::fit_weight_option(&o)?;
-    base.damaged_shear = super::damaged_shear_option(&o)?;
-    base.energy_payback = super::energy_payback_option(&o)?;
-    base.springs = super::springs_option(&o)?;
-    base.rate_window = super::rate_window_option(&o)?;
+    opts::law_options(&o, &mut base)?;
     base.threads = o.usize("threads", 1)?;
-    base.max_time = o.f64("max-time-us", 250.0)? * 1e-6;
-    super::plate_options(&o, &mut base)?;
+    base.max_time = o.f64("max-time-us", defaults::MAX_TIME_US)? * 1e-6;
+    opts::plate_options(&o, &mut base)?;
     let budget = o.usize("evals", 40)?;
     if deltas.is_empty() || deltas.iter().any(|d| !(*d > 0.0)) || base.layers == 0 || budget < 1 {
         return Err("loads must be positive, layers and evals at least 1".into());
@@ -272,7 +268,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
         base,
         deltas: deltas.iter().map(|d| d * 1e-3).collect(),
         cache: StaticCache::default(),
-        quiet: o.flag("quiet"),
+        progress: Progress::new(o.flag("quiet")),
         evals: Vec::new(),
     };
     // Initial steps of 0.2 in the logarithms: factors of 1.22 on each parameter.
@@ -299,8 +295,8 @@ pub fn main(args: &[String]) -> Result<(), String> {
         "delta_mm  W_N_per_m  v_exp_m_s  v_start_m_s  v_best_m_s  error_start_pct  error_best_pct"
     );
     for (k, &delta) in p.deltas.iter().enumerate() {
-        let w = scene::eq17_energy(p.base.material.youngs_modulus, delta, p.base.height);
-        let v_exp = scene::eq1_speed(w);
+        let w = pmma::eq17_energy(p.base.material.youngs_modulus, delta, p.base.height);
+        let v_exp = pmma::eq1_speed(w);
         let (v0, v1) = (p.evals[0].speeds[k], best.speeds[k]);
         println!(
             "{:>8}  {:>9.0}  {:>9.1}  {:>11.1}  {:>10.1}  {:>15.1}  {:>14.1}",

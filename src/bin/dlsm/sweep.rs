@@ -2,13 +2,14 @@
 //! step, for one law at a few loads: a CSV row per run, a Pareto chart, the cheapest
 //! configuration within a tolerance of the finest run, and the observed convergence orders.
 
-use super::pmma::{parse_laws, parse_list};
-use super::Opts;
-use dlsm::report::{self, SweepPoint};
-use dlsm::scene::{self, PmmaConfig, TimeStep};
+use crate::opts::{self, parse_laws, parse_list, Opts, R};
+use crate::progress::Progress;
+use crate::report::{self, SweepPoint};
+use dlsm::pmma::{self, defaults, Event, PmmaConfig, TimeStep};
+use dlsm::LawKind;
 use std::fs;
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 pub const USAGE: &str = "usage: dlsm sweep [options]
 
@@ -93,7 +94,7 @@ enum Dt {
     Crit(f64),
 }
 
-fn parse_dt(v: &str) -> Result<Vec<(String, Dt)>, String> {
+fn parse_dt(v: &str) -> R<Vec<(String, Dt)>> {
     let mut out = Vec::new();
     for s in v.split(',').map(str::trim).filter(|s| !s.is_empty()) {
         let d = if let Some(f) = s.strip_suffix("crit") {
@@ -130,7 +131,7 @@ fn f(x: f64, dec: usize) -> String {
 }
 
 /// Rows of a sweep.csv written earlier.
-fn read_rows(path: &str) -> Result<Vec<Row>, String> {
+fn read_rows(path: &str) -> R<Vec<Row>> {
     let text = fs::read_to_string(path).map_err(|e| format!("--from-csv {path}: {e}"))?;
     let mut lines = text.lines();
     let keys: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
@@ -159,7 +160,7 @@ fn read_rows(path: &str) -> Result<Vec<Row>, String> {
     ]
     .iter()
     .map(|k| col(k))
-    .collect::<Result<_, _>>()?;
+    .collect::<R<_>>()?;
     let mut rows = Vec::new();
     for l in lines.filter(|l| !l.is_empty()) {
         let v: Vec<&str> = l.split(',').collect();
@@ -223,45 +224,78 @@ fn order(s: &[(f64, f64)]) -> Option<f64> {
     Some(0.5 * (lo + hi))
 }
 
-pub fn main(args: &[String]) -> Result<(), String> {
-    if args.iter().any(|a| a == "--help" || a == "-h") {
-        print!("{USAGE}");
-        return Ok(());
-    }
-    let o = Opts::parse_with_flags(
-        args,
-        &[
-            "law",
-            "delta",
-            "spacing-mm",
-            "layers",
-            "dt",
-            "law-variable",
-            "tolerance-pct",
-            "delta2",
-            "fit-weight",
-            "damaged-shear",
-            "energy-payback",
-            "springs",
-            "rate-window",
-            "max-time-us",
-            "out",
-            "max-particles-all",
-            "from-csv",
-            "length-mm",
-            "height-mm",
-            "crack-mm",
-        ],
-        &["quiet"],
-    )?;
+/// What the options ask for.
+struct Sweep {
+    law: LawKind,
+    /// Loads (mm), spacings (mm), layer counts and time steps: every combination runs.
+    deltas: Vec<f64>,
+    spacings: Vec<f64>,
+    layers: Vec<usize>,
+    dts: Vec<(String, Dt)>,
+    tol: f64,
+    /// One delta_2 for every spacing (`--delta2`), instead of `delta2_for_spacing`'s rule.
+    delta2: Option<f64>,
+    max_time: f64,
+    max_all: usize,
+    quiet: bool,
+    out: PathBuf,
+}
+
+const KNOWN: &[&str] = &[
+    "law",
+    "delta",
+    "spacing-mm",
+    "layers",
+    "dt",
+    "law-variable",
+    "tolerance-pct",
+    "delta2",
+    "fit-weight",
+    "damaged-shear",
+    "energy-payback",
+    "springs",
+    "rate-window",
+    "max-time-us",
+    "out",
+    "max-particles-all",
+    "from-csv",
+    "length-mm",
+    "height-mm",
+    "crack-mm",
+];
+
+pub fn main(args: &[String]) -> R<()> {
+    let o = Opts::parse_with_flags(args, KNOWN, &["quiet"])?;
+    let mut sw = settings(&o)?;
+    // Checked before anything runs: a bad option fails at once.
+    opts::law_options(&o, &mut PmmaConfig::paper(sw.law, 1e-4))?;
+    let progress = Progress::new(sw.quiet);
+    fs::create_dir_all(&sw.out).map_err(|e| format!("cannot create {}: {e}", sw.out.display()))?;
+    print_header();
+    let mut rows = match o.get("from-csv") {
+        Some(files) => earlier_rows(files, &mut sw)?,
+        None => run_rows(&o, &sw, &progress)?,
+    };
+    errors_against_finest(&mut rows, &sw.deltas);
+    let csv = sw.out.join("sweep.csv");
+    write_rows(&csv, sw.law, &rows)?;
+    print_cheapest(&rows, &sw.deltas, sw.tol);
+    print_orders(&rows, &sw.deltas);
+    let png = sw.out.join("sweep.png");
+    chart(&png, sw.law, &rows)?;
+    eprintln!("dlsm sweep: wrote {} and {}", csv.display(), png.display());
+    Ok(())
+}
+
+/// The options, checked.
+fn settings(o: &Opts) -> R<Sweep> {
     let laws = parse_laws(o.str("law", "rdf"))?;
     if laws.len() != 1 {
         return Err("--law takes one law (ri, rdp or rdf)".into());
     }
-    let law = laws[0];
-    let mut deltas = parse_list("delta", o.str("delta", "0.10,0.16"))?;
-    let mut spacings = parse_list("spacing-mm", o.str("spacing-mm", "0.4,0.2,0.1"))?;
-    let mut layers: Vec<usize> = o
+    let deltas = parse_list("delta", o.str("delta", "0.10,0.16"))?;
+    let spacings = parse_list("spacing-mm", o.str("spacing-mm", "0.4,0.2,0.1"))?;
+    let layers: Vec<usize> = o
         .str("layers", "1,2,4,10")
         .split(',')
         .map(|s| {
@@ -271,14 +305,8 @@ pub fn main(args: &[String]) -> Result<(), String> {
                 .filter(|&n| n > 0)
                 .ok_or_else(|| format!("--layers: `{s}` is not a positive count"))
         })
-        .collect::<Result<_, _>>()?;
+        .collect::<R<_>>()?;
     let dts = parse_dt(o.str("dt", "0.01,0.02,0.9crit"))?;
-    let law_variable = super::law_variable_option(&o)?;
-    let fit_weight = super::fit_weight_option(&o)?;
-    let damaged_shear = super::damaged_shear_option(&o)?;
-    let energy_payback = super::energy_payback_option(&o)?;
-    let springs = super::springs_option(&o)?;
-    let rate_window = super::rate_window_option(&o)?;
     let tol = o.f64("tolerance-pct", 3.0)?;
     // One delta_2 for every spacing (where Eqs. 12-14 allow it), so a series in d changes
     // nothing but d.
@@ -291,15 +319,26 @@ pub fn main(args: &[String]) -> Result<(), String> {
     } else {
         None
     };
-    let max_time = o.f64("max-time-us", 250.0)? * 1e-6;
+    let max_time = o.f64("max-time-us", defaults::MAX_TIME_US)? * 1e-6;
     if deltas.iter().chain(&spacings).any(|x| !(*x > 0.0)) || !(tol > 0.0 && max_time > 0.0) {
         return Err("loads, spacings, tolerance and max time must be positive".into());
     }
-    let max_all = o.usize("max-particles-all", 60_000)?;
-    let quiet = o.flag("quiet");
-    let out = PathBuf::from(o.str("out", "out/sweep"));
-    fs::create_dir_all(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    Ok(Sweep {
+        law: laws[0],
+        deltas,
+        spacings,
+        layers,
+        dts,
+        tol,
+        delta2,
+        max_time,
+        max_all: o.usize("max-particles-all", 60_000)?,
+        quiet: o.flag("quiet"),
+        out: PathBuf::from(o.str("out", "out/sweep")),
+    })
+}
 
+fn print_header() {
     println!(
         "{:>6} {:>7} {:>6} {:>9} {:>9} {:>6} {:>9} {:>8} {:>8} {:>9} {:>11}",
         "delta",
@@ -314,179 +353,193 @@ pub fn main(args: &[String]) -> Result<(), String> {
         "status",
         "energy_err%"
     );
+}
+
+/// `--from-csv`: the rows of earlier sweeps, merged (a configuration run twice counts once,
+/// the first file's row), and the sweep's loads, spacings and layers taken from them.
+fn earlier_rows(files: &str, sw: &mut Sweep) -> R<Vec<Row>> {
     let mut rows: Vec<Row> = Vec::new();
-    if let Some(files) = o.0.get("from-csv") {
-        // Summarise earlier sweeps instead of running: their rows, merged.
-        for path in files.split(',').filter(|s| !s.is_empty()) {
-            for r in read_rows(path)? {
-                // A configuration run twice counts once (the first file's row).
-                let same = |q: &Row| {
-                    (q.delta, q.spacing, q.layers, &q.dt_label)
-                        == (r.delta, r.spacing, r.layers, &r.dt_label)
-                };
-                if !rows.iter().any(same) {
-                    rows.push(r);
-                }
+    for path in files.split(',').filter(|s| !s.is_empty()) {
+        for r in read_rows(path)? {
+            let same = |q: &Row| {
+                (q.delta, q.spacing, q.layers, &q.dt_label)
+                    == (r.delta, r.spacing, r.layers, &r.dt_label)
+            };
+            if !rows.iter().any(same) {
+                rows.push(r);
             }
         }
-        let uniq = |v: Vec<f64>| {
-            let mut v = v;
-            v.sort_by(|a, b| a.total_cmp(b));
-            v.dedup();
-            v
-        };
-        deltas = uniq(rows.iter().map(|r| r.delta).collect());
-        spacings = uniq(rows.iter().map(|r| r.spacing).collect());
-        layers = uniq(rows.iter().map(|r| r.layers as f64).collect())
-            .into_iter()
-            .map(|l| l as usize)
-            .collect();
     }
-    for &delta_mm in deltas.clone().iter().filter(|_| !o.has("from-csv")) {
-        for &d_mm in &spacings {
-            for &nl in &layers {
-                for (label, dt) in &dts {
-                    let mut cfg = PmmaConfig::paper(law, delta_mm * 1e-3);
+    let uniq = |v: Vec<f64>| {
+        let mut v = v;
+        v.sort_by(|a, b| a.total_cmp(b));
+        v.dedup();
+        v
+    };
+    sw.deltas = uniq(rows.iter().map(|r| r.delta).collect());
+    sw.spacings = uniq(rows.iter().map(|r| r.spacing).collect());
+    sw.layers = uniq(rows.iter().map(|r| r.layers as f64).collect())
+        .into_iter()
+        .map(|l| l as usize)
+        .collect();
+    Ok(rows)
+}
+
+/// Every combination, one run each, its row printed as it is done.
+fn run_rows(o: &Opts, sw: &Sweep, progress: &Progress) -> R<Vec<Row>> {
+    let mut rows: Vec<Row> = Vec::new();
+    for &delta_mm in &sw.deltas {
+        for &d_mm in &sw.spacings {
+            for &nl in &sw.layers {
+                for (label, dt) in &sw.dts {
+                    let mut cfg = PmmaConfig::paper(sw.law, delta_mm * 1e-3);
                     cfg.spacing = d_mm * 1e-3;
                     cfg.layers = nl;
                     cfg.threads = 1;
-                    cfg.max_time = max_time;
-                    cfg.law_variable = law_variable;
-                    cfg.fit_weight = fit_weight;
-                    cfg.damaged_shear = damaged_shear;
-                    cfg.energy_payback = energy_payback;
-                    cfg.springs = springs;
-                    cfg.rate_window = rate_window;
-                    if let Some(x) = delta2 {
+                    cfg.max_time = sw.max_time;
+                    opts::law_options(o, &mut cfg)?;
+                    if let Some(x) = sw.delta2 {
                         cfg.delta2 = x;
                     }
-                    super::plate_options(&o, &mut cfg)?;
+                    opts::plate_options(o, &mut cfg)?;
                     cfg.dt = match *dt {
                         Dt::Us(us) => TimeStep::Fixed(us * 1e-6),
                         Dt::Crit(f) => TimeStep::FractionOfCritical(f),
                     };
-                    let mut row = Row {
-                        delta: delta_mm,
-                        spacing: d_mm,
-                        layers: nl,
-                        dt_label: label.clone(),
-                        dt: f64::NAN,
-                        delta2: f64::NAN,
-                        particles: 0,
-                        steps: 0,
-                        wall_s: f64::NAN,
-                        static_s: f64::NAN,
-                        v_sim: f64::NAN,
-                        v_fit: f64::NAN,
-                        v_front: f64::NAN,
-                        v_exp: scene::eq1_speed(scene::eq17_energy(
-                            cfg.material.youngs_modulus,
-                            cfg.delta,
-                            cfg.height,
-                        )),
-                        status: String::new(),
-                        energy_err: f64::NAN,
-                        err_finest: f64::NAN,
-                    };
-                    // Particles, as scene::build makes them.
-                    let nx = (cfg.length / cfg.spacing).round() as usize;
-                    let ny = (cfg.height / cfg.spacing).round() as usize;
-                    let estimate = nx * ny * nl;
-                    match scene::delta2_for_spacing(&cfg, cfg.spacing) {
-                        _ if cfg.all_breakable() && estimate > max_all => {
-                            row.status = "skipped".into();
-                        }
-                        Err(e) => {
-                            if !quiet {
-                                eprintln!("dlsm sweep: d = {d_mm} mm: {e}");
-                            }
-                            row.status = "infeasible".into();
-                        }
-                        Ok(d2) if delta2.is_some_and(|x| x != d2) => {
-                            if !quiet {
-                                eprintln!(
-                                    "dlsm sweep: d = {d_mm} mm: --delta2 {} does not solve Eqs. 12-14 here",
-                                    cfg.delta2
-                                );
-                            }
-                            row.status = "infeasible".into();
-                        }
-                        Ok(d2) => {
-                            cfg.delta2 = d2;
-                            row.delta2 = d2;
-                            let tag =
-                                format!("{delta_mm} mm, d {d_mm} mm, {nl} layers, dt {label}");
-                            let mut progress = |e: scene::Event| {
-                                if let scene::Event::Progress {
-                                    t,
-                                    tip,
-                                    steps_per_s,
-                                    ..
-                                } = e
-                                {
-                                    if !quiet {
-                                        eprintln!(
-                                            "[{tag}] t = {:7.2} us  tip = {:6.2} mm  {:8.0} steps/s",
-                                            t * 1e6,
-                                            tip * 1e3,
-                                            steps_per_s
-                                        );
-                                    }
-                                }
-                            };
-                            match scene::run(&cfg, &mut progress) {
-                                Ok(r) => {
-                                    row.dt = r.dt;
-                                    row.particles = r.particles;
-                                    row.steps = r.steps;
-                                    row.wall_s = r.wall_s;
-                                    row.static_s = r.static_wall_s;
-                                    row.v_fit = r.v_sim;
-                                    row.v_front = r.v_front;
-                                    row.v_sim = if cfg.all_breakable() {
-                                        r.v_front
-                                    } else {
-                                        r.v_sim
-                                    };
-                                    row.status = r.status.clone();
-                                    row.energy_err = r.energy_error_pct;
-                                }
-                                Err(e) => {
-                                    eprintln!("dlsm sweep: [{tag}] failed: {e}");
-                                    row.status = "failed".into();
-                                }
-                            }
-                        }
-                    }
-                    println!(
-                        "{:>6} {:>7} {:>6} {:>9} {:>9} {:>6} {:>9} {:>8} {:>8} {:>9} {:>11}",
-                        f(delta_mm, 2),
-                        f(d_mm, 2),
-                        nl,
-                        label,
-                        row.particles,
-                        f(row.delta2, 3),
-                        f(row.v_sim, 1),
-                        f(row.wall_s, 1),
-                        f(report::error_pct(row.v_sim, row.v_exp), 1),
-                        row.status,
-                        f(row.energy_err, 2)
-                    );
-                    let _ = std::io::stdout().flush();
+                    let row = run_one(sw, &mut cfg, (delta_mm, d_mm, label), progress);
+                    print_row(&row);
                     rows.push(row);
                 }
             }
         }
     }
+    Ok(rows)
+}
 
-    // Errors against the finest run of each load.
-    // Finer first: smaller spacing, then more layers.
+/// One configuration's row: its run, or why it did not run (`skipped`, `infeasible`, `failed`).
+/// `delta_mm` and `d_mm` are the load and spacing as listed.
+fn run_one(
+    sw: &Sweep,
+    cfg: &mut PmmaConfig,
+    (delta_mm, d_mm, label): (f64, f64, &str),
+    progress: &Progress,
+) -> Row {
+    let nl = cfg.layers;
+    let mut row = Row {
+        delta: delta_mm,
+        spacing: d_mm,
+        layers: nl,
+        dt_label: label.to_string(),
+        dt: f64::NAN,
+        delta2: f64::NAN,
+        particles: 0,
+        steps: 0,
+        wall_s: f64::NAN,
+        static_s: f64::NAN,
+        v_sim: f64::NAN,
+        v_fit: f64::NAN,
+        v_front: f64::NAN,
+        v_exp: pmma::eq1_speed(pmma::eq17_energy(
+            cfg.material.youngs_modulus,
+            cfg.delta,
+            cfg.height,
+        )),
+        status: String::new(),
+        energy_err: f64::NAN,
+        err_finest: f64::NAN,
+    };
+    // Particles, as pmma::build makes them.
+    let nx = (cfg.length / cfg.spacing).round() as usize;
+    let ny = (cfg.height / cfg.spacing).round() as usize;
+    let estimate = nx * ny * nl;
+    match pmma::delta2_for_spacing(cfg, cfg.spacing) {
+        _ if cfg.all_breakable() && estimate > sw.max_all => {
+            row.status = "skipped".into();
+        }
+        Err(e) => {
+            progress.note(&format!("dlsm sweep: d = {d_mm} mm: {e}"));
+            row.status = "infeasible".into();
+        }
+        Ok(d2) if sw.delta2.is_some_and(|x| x != d2) => {
+            progress.note(&format!(
+                "dlsm sweep: d = {d_mm} mm: --delta2 {} does not solve Eqs. 12-14 here",
+                cfg.delta2
+            ));
+            row.status = "infeasible".into();
+        }
+        Ok(d2) => {
+            cfg.delta2 = d2;
+            row.delta2 = d2;
+            let tag = format!("{delta_mm} mm, d {d_mm} mm, {nl} layers, dt {label}");
+            let mut bar = progress.run(&tag, cfg);
+            let mut observer = |e: Event| {
+                if let Event::Progress {
+                    t,
+                    tip,
+                    steps_per_s,
+                    ..
+                } = e
+                {
+                    bar.update(t, tip, steps_per_s);
+                }
+            };
+            let got = pmma::run(cfg, &mut observer);
+            bar.finish();
+            match got {
+                Ok(r) => {
+                    row.dt = r.dt;
+                    row.particles = r.particles;
+                    row.steps = r.steps;
+                    row.wall_s = r.wall_s;
+                    row.static_s = r.static_wall_s;
+                    row.v_fit = r.v_sim;
+                    row.v_front = r.v_front;
+                    row.v_sim = if cfg.all_breakable() {
+                        r.v_front
+                    } else {
+                        r.v_sim
+                    };
+                    row.status = r.status.to_string();
+                    row.energy_err = r.energy_error_pct;
+                }
+                Err(e) => {
+                    progress.warn(&format!("dlsm sweep: [{tag}] failed: {e}"));
+                    row.status = "failed".into();
+                }
+            }
+        }
+    }
+    row
+}
+
+/// A row of the table on stdout.
+fn print_row(row: &Row) {
+    println!(
+        "{:>6} {:>7} {:>6} {:>9} {:>9} {:>6} {:>9} {:>8} {:>8} {:>9} {:>11}",
+        f(row.delta, 2),
+        f(row.spacing, 2),
+        row.layers,
+        row.dt_label,
+        row.particles,
+        f(row.delta2, 3),
+        f(row.v_sim, 1),
+        f(row.wall_s, 1),
+        f(report::error_pct(row.v_sim, row.v_exp), 1),
+        row.status,
+        f(row.energy_err, 2)
+    );
+    let _ = std::io::stdout().flush();
+}
+
+/// Each row's error against the finest run of its load (smallest spacing, then most layers,
+/// then smallest step), and a note where a finer configuration has no result.
+fn errors_against_finest(rows: &mut [Row], deltas: &[f64]) {
     let finer = |a: &Row, b: &Row| {
         a.spacing
             .total_cmp(&b.spacing)
             .then(b.layers.cmp(&a.layers))
     };
-    for &delta_mm in &deltas {
+    for &delta_mm in deltas {
         let finest = rows
             .iter()
             .filter(|r| r.delta == delta_mm && r.status == "ok" && r.v_sim.is_finite())
@@ -516,7 +569,10 @@ pub fn main(args: &[String]) -> Result<(), String> {
             }
         }
     }
-    let csv = out.join("sweep.csv");
+}
+
+/// sweep.csv.
+fn write_rows(csv: &Path, law: LawKind, rows: &[Row]) -> R<()> {
     let lines = rows.iter().map(|r| {
         format!(
             "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
@@ -541,12 +597,14 @@ pub fn main(args: &[String]) -> Result<(), String> {
             f(r.v_front, 2)
         )
     });
-    report::write_csv(&csv, HEADER, lines)?;
+    report::write_csv(csv, HEADER, lines)
+}
 
-    // The cheapest configuration within the tolerance at every load.
+/// The cheapest configuration within the tolerance at every load, and load by load.
+fn print_cheapest(rows: &[Row], deltas: &[f64], tol: f64) {
     let key = |r: &Row| (r.spacing.to_bits(), r.layers, r.dt_label.clone());
     let mut configs: Vec<(u64, usize, String)> = Vec::new();
-    for r in &rows {
+    for r in rows {
         if !configs.contains(&key(r)) {
             configs.push(key(r));
         }
@@ -576,7 +634,7 @@ pub fn main(args: &[String]) -> Result<(), String> {
     // And load by load: at 0.16 mm the runs are chaotic (link-ups), so no configuration may
     // meet the tolerance there while one does at the other loads.
     if deltas.len() > 1 {
-        for &delta_mm in &deltas {
+        for &delta_mm in deltas {
             let cheapest = rows
                 .iter()
                 .filter(|r| r.delta == delta_mm && r.err_finest.abs() <= tol)
@@ -593,10 +651,12 @@ pub fn main(args: &[String]) -> Result<(), String> {
             }
         }
     }
+}
 
-    // Observed orders, at each load: in dt over the fixed steps of one (d, layers), in d over
-    // the spacings of one (layers, dt); of the series with three or more runs, the finest.
-    for &delta_mm in &deltas {
+/// Observed orders, at each load: in dt over the fixed steps of one (d, layers), in d over the
+/// spacings of one (layers, dt); of the series with three or more runs, the finest.
+fn print_orders(rows: &[Row], deltas: &[f64]) {
+    for &delta_mm in deltas {
         let ok: Vec<&Row> = rows
             .iter()
             .filter(|r| r.delta == delta_mm && r.status == "ok" && r.v_sim.is_finite())
@@ -646,7 +706,10 @@ pub fn main(args: &[String]) -> Result<(), String> {
         };
         println!("observed order at {delta_mm} mm: in dt {dt_text}; in d {d_text}");
     }
+}
 
+/// sweep.png: the Pareto chart of error against run time.
+fn chart(png: &Path, law: LawKind, rows: &[Row]) -> R<()> {
     let pts: Vec<SweepPoint> = rows
         .iter()
         .filter(|r| r.err_finest.is_finite())
@@ -657,17 +720,14 @@ pub fn main(args: &[String]) -> Result<(), String> {
             err_pct: r.err_finest,
         })
         .collect();
-    let png = out.join("sweep.png");
     report::chart_pareto(
-        &png,
+        png,
         &format!(
             "{}: crack-speed error against run time",
             report::law_label(law)
         ),
         &pts,
-    )?;
-    eprintln!("dlsm sweep: wrote {} and {}", csv.display(), png.display());
-    Ok(())
+    )
 }
 
 #[cfg(test)]

@@ -1,12 +1,16 @@
-//! Reports of the PMMA strip runs (`dlsm pmma`): the CSV files and the PNG charts.
+//! Reports of the PMMA strip runs (`dlsm pmma`, and the chart of `dlsm sweep`): the CSV files
+//! and the PNG charts. Only the command line draws charts, so they live here and the library
+//! does not depend on plotters.
 //!
 //! Charts use the `plotters` crate with its bitmap backend: it is well kept, and beats
 //! hand-writing a rasteriser, axes and text layout here. Text goes through plotters' pure-Rust
 //! `ab_glyph` renderer with a TrueType font registered at run time ([`init_fonts`]); where no font
 //! file is found the charts are still drawn, without any text, and a warning goes to stderr.
 
-use crate::law::LawKind;
-use crate::scene::{eq1_speed, BranchSample, BranchTip, Perturbation, PmmaResult, TipSample};
+use dlsm::pmma::{
+    eq1_speed, BranchSample, BranchTip, Perturbation, PmmaResult, PmmaStatus, TipSample,
+};
+use dlsm::LawKind;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::fs::File;
@@ -122,6 +126,8 @@ pub struct Run {
     /// m.
     pub delta: f64,
     pub result: PmmaResult,
+    /// The run failed with an error: `result` holds no numbers, and its status is `error`.
+    pub failed: bool,
     /// Settings echoed into `pmma_extra.csv`.
     pub spacing: f64,
     pub layers: usize,
@@ -131,9 +137,9 @@ pub struct Run {
     pub breakable: String,
     pub precrack: String,
     pub damaged_shear: String,
-    /// `on` or `off` (`scene::PmmaConfig::energy_payback`).
+    /// `on` or `off` (`PmmaConfig::energy_payback`).
     pub energy_payback: String,
-    /// `eq2` or `plate` (`scene::Springs`).
+    /// `eq2` or `plate` (`dlsm::pmma::Springs`).
     pub springs: String,
     /// Time constant of the bonds' rate filter (s; 0: the instantaneous backward difference).
     pub rate_window_s: f64,
@@ -142,6 +148,18 @@ pub struct Run {
     /// The seeded perturbation of the preloaded plate (`--seed`), if any: written as its seed
     /// and amplitude (m), `0,0` without one.
     pub perturbation: Option<Perturbation>,
+}
+
+impl Run {
+    /// The status written in the CSV files and the table: the run's (`PmmaStatus::as_str`), or
+    /// `error` for a run that failed with an error.
+    pub fn status(&self) -> &'static str {
+        if self.failed {
+            "error"
+        } else {
+            self.result.status.as_str()
+        }
+    }
 }
 
 /// One line of `pmma.csv` (no newline).
@@ -160,7 +178,7 @@ pub fn pmma_row(run: &Run) -> String {
         r.bonds.to_string(),
         r.steps.to_string(),
         fmt_fixed(r.wall_s, 3),
-        r.status.clone(),
+        run.status().to_string(),
         fmt_num(r.energy_error_pct),
     ];
     cols.join(",")
@@ -287,8 +305,8 @@ pub fn ensembles(runs: &[Run]) -> Vec<EnsembleRow> {
                 .collect();
             let ok: Vec<&PmmaResult> = all
                 .iter()
+                .filter(|r| !r.failed && r.result.status == PmmaStatus::Ok)
                 .map(|r| &r.result)
-                .filter(|r| r.status == "ok")
                 .collect();
             let v_exp = all[0].result.v_exp;
             let (v_mean, v_sd, n) = mean_sd(ok.iter().map(|r| r.v_sim));
@@ -733,7 +751,7 @@ pub fn chart_tip(path: &Path, law: LawKind, runs: &[&Run], plate_length: f64) ->
             } else if r.result.v_sim.is_finite() {
                 format!("{:.0} m/s", r.result.v_sim)
             } else {
-                r.result.status.clone()
+                r.status().to_string()
             };
             s.label(format!("Delta = {} mm ({v})", fmt_delta_mm(r.delta)))
                 .legend(move |(x, y)| {

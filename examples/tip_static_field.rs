@@ -41,8 +41,8 @@ fn main() {
     let mut st = [[0usize; 2]; 2];
     let mut mx = [0.0f64; 2];
     let mut where_max = [[0.0f64; 3]; 2];
-    for b in 0..lat.num_bonds() {
-        if broken[b] != 0 {
+    for (b, &gone) in broken.iter().enumerate().take(lat.num_bonds()) {
+        if gone != 0 {
             continue;
         }
         let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
@@ -76,8 +76,8 @@ fn main() {
     let mut far = [0.0f64; 2];
     let mut reach = [0.0f64; 2];
     let mut has = vec![[false; 2]; lat.num_particles()];
-    for b in 0..lat.num_bonds() {
-        if broken[b] != 0 {
+    for (b, &gone) in broken.iter().enumerate().take(lat.num_bonds()) {
+        if gone != 0 {
             continue;
         }
         let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);

@@ -1,4 +1,5 @@
-//! The `dlsm` command line: `dlsm params` prints the paper's numbers.
+//! The `dlsm` command line: `dlsm params` prints the paper's numbers, `dlsm bench` its CSV, and
+//! every subcommand answers `--help`.
 
 use std::collections::HashMap;
 use std::process::Command;
@@ -166,4 +167,45 @@ fn bench_times_every_bond_breakable_and_refuses_a_bad_set() {
         err.contains("--breakable must be paper, plane or all"),
         "{err}"
     );
+}
+
+/// Every subcommand answers `--help` and `-h` with its usage and its options on stdout and exits
+/// 0, running nothing; `dlsm --help` lists the subcommands; an unknown one is refused.
+#[test]
+fn every_subcommand_answers_help() {
+    for (cmd, opt) in [
+        ("params", "--spacing-mm"),
+        ("bench", "--sizes"),
+        ("sweep", "--tolerance-pct"),
+        ("calibrate", "--evals"),
+        ("pmma", "--law"),
+    ] {
+        for flag in ["--help", "-h"] {
+            let (code, stdout, stderr) = run(&[cmd, flag]);
+            assert_eq!(code, 0, "{cmd} {flag}: {stderr}");
+            assert!(
+                stdout.starts_with(&format!("usage: dlsm {cmd}")),
+                "{cmd} {flag}: {stdout}"
+            );
+            assert!(stdout.contains(opt), "{cmd} {flag} lists {opt}: {stdout}");
+            assert!(stderr.is_empty(), "{cmd} {flag}: {stderr}");
+        }
+        // Among other options too, and before a bad one.
+        let (code, stdout, _) = run(&[cmd, "--bogus", "--help"]);
+        assert_eq!(code, 0, "{cmd}");
+        assert!(stdout.starts_with(&format!("usage: dlsm {cmd}")), "{cmd}");
+    }
+    for flag in ["--help", "-h", "help"] {
+        let (code, stdout, _) = run(&[flag]);
+        assert_eq!(code, 0, "{flag}");
+        for cmd in ["params", "bench", "sweep", "calibrate", "pmma"] {
+            assert!(
+                stdout.contains(&format!("  {cmd} ")),
+                "{flag} lists {cmd}: {stdout}"
+            );
+        }
+    }
+    let (code, _, stderr) = run(&["nonsense"]);
+    assert_eq!(code, 2);
+    assert!(stderr.contains("unknown command `nonsense`"), "{stderr}");
 }

@@ -186,7 +186,9 @@ fn pmma_small_plate_writes_the_contract() {
     let (code, stdout, stderr) = run(&args);
     assert_eq!(code, 0, "stdout:\n{stdout}\nstderr:\n{stderr}");
     assert!(
-        !stderr.contains("steps/s"),
+        !stderr.contains("steps/s")
+            && !stderr.contains("static preload")
+            && !stderr.contains(" %  t ="),
         "--quiet prints no progress: {stderr}"
     );
     // The table: a header and one row.

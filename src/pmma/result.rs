@@ -174,3 +174,26 @@ pub enum Event<'a> {
     /// reaches it: the model, to read (or write out) its fields.
     Snapshot { t: f64, model: &'a mut Model },
 }
+
+#[cfg(test)]
+mod tests {
+    use super::PmmaStatus;
+
+    /// The names are those the CSV files have always carried, `Display` pads like a `&str`,
+    /// and only unstable and runaway runs count as failed.
+    #[test]
+    fn statuses_keep_their_names() {
+        let names: Vec<&str> = PmmaStatus::ALL.iter().map(|s| s.as_str()).collect();
+        assert_eq!(names, ["ok", "unstable", "runaway", "timeout", "short"]);
+        for s in PmmaStatus::ALL {
+            assert_eq!(s.to_string(), s.as_str());
+            assert!(s == s.as_str());
+        }
+        assert_eq!(
+            format!("{:>9}|{:<8}|", PmmaStatus::Ok, PmmaStatus::Short),
+            "       ok|short   |"
+        );
+        let failed: Vec<PmmaStatus> = PmmaStatus::ALL.into_iter().filter(|s| s.failed()).collect();
+        assert_eq!(failed, [PmmaStatus::Unstable, PmmaStatus::Runaway]);
+    }
+}

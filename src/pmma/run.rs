@@ -239,7 +239,7 @@ pub fn run_prepared(
                 below,
             });
         }
-        if blocks % audit_every == 0 {
+        if blocks.is_multiple_of(audit_every) {
             let e = m.energies();
             let bal = e.external_work - (e.held() - base);
             worst_audit = worst_audit.max(bal.abs());

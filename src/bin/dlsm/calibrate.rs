@@ -183,8 +183,8 @@ fn nelder_mead(p: &mut Problem, x0: [f64; 4], step: f64, budget: usize) {
         let worst = simplex[4];
         let mut c = [0.0; 4];
         for s in &simplex[..4] {
-            for k in 0..4 {
-                c[k] += s.0[k] / 4.0;
+            for (ck, sk) in c.iter_mut().zip(&s.0) {
+                *ck += sk / 4.0;
             }
         }
         let along =

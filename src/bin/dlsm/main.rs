@@ -3,6 +3,9 @@
 //! charts, `dlsm sweep` and `dlsm calibrate` run series of them, `dlsm bench` times the step.
 //! Every subcommand answers `--help` (or `-h`) with its usage on stdout.
 
+// The options are checked with negated comparisons (`!(x > 0.0)`) on purpose: they refuse NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 mod bench;
 mod calibrate;
 mod opts;

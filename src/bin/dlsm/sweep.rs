@@ -600,16 +600,22 @@ fn write_rows(csv: &Path, law: LawKind, rows: &[Row]) -> R<()> {
     report::write_csv(csv, HEADER, lines)
 }
 
+/// A configuration: its spacing's bits, its layers and its time step's label.
+type Config = (u64, usize, String);
+/// (step or spacing, speed) samples of one convergence series.
+type Series = Vec<(f64, f64)>;
+
 /// The cheapest configuration within the tolerance at every load, and load by load.
 fn print_cheapest(rows: &[Row], deltas: &[f64], tol: f64) {
     let key = |r: &Row| (r.spacing.to_bits(), r.layers, r.dt_label.clone());
-    let mut configs: Vec<(u64, usize, String)> = Vec::new();
+    let mut configs: Vec<Config> = Vec::new();
     for r in rows {
         if !configs.contains(&key(r)) {
             configs.push(key(r));
         }
     }
-    let mut best: Option<(f64, (u64, usize, String), Vec<f64>)> = None;
+    // (total run time, configuration, errors at each load).
+    let mut best: Option<(f64, Config, Vec<f64>)> = None;
     for c in &configs {
         let of: Vec<&Row> = rows.iter().filter(|r| key(r) == *c).collect();
         if of.len() != deltas.len() || of.iter().any(|r| !(r.err_finest.abs() <= tol)) {
@@ -661,8 +667,8 @@ fn print_orders(rows: &[Row], deltas: &[f64]) {
             .iter()
             .filter(|r| r.delta == delta_mm && r.status == "ok" && r.v_sim.is_finite())
             .collect();
-        let mut dt_series: Vec<(f64, usize, Vec<(f64, f64)>)> = Vec::new();
-        let mut d_series: Vec<(usize, f64, Vec<(f64, f64)>)> = Vec::new();
+        let mut dt_series: Vec<(f64, usize, Series)> = Vec::new();
+        let mut d_series: Vec<(usize, f64, Series)> = Vec::new();
         for r in ok.iter().filter(|r| !r.dt_label.ends_with("crit")) {
             match dt_series
                 .iter_mut()

@@ -3,7 +3,7 @@
 //! round by round, and the static preload's time. docs/performance.md discusses the numbers.
 
 use crate::opts::{Opts, BREAKABLES, R};
-use dlsm::pmma::{self, defaults, PmmaConfig};
+use dlsm::pmma::{self, defaults, BreakableSet, PmmaConfig};
 use dlsm::LawKind;
 use std::io::Write;
 
@@ -24,6 +24,15 @@ options:
   --csv FILE                  also write the rows to FILE
 ";
 
+/// The plan: sizes, thread counts, steps per timing, rounds, and how the plate starts.
+struct Plan {
+    threads: Vec<usize>,
+    steps: u64,
+    rounds: usize,
+    breakable: BreakableSet,
+    no_static: bool,
+}
+
 /// `dlsm bench`: the full step on the PMMA plate (RD-F, fracture on, after the static stage).
 pub fn main(args: &[String]) -> R<()> {
     let o = Opts::parse_with_flags(
@@ -43,17 +52,20 @@ pub fn main(args: &[String]) -> R<()> {
             }
         })
         .collect::<R<_>>()?;
-    let threads: Vec<usize> = o
-        .str("threads", "1,2")
-        .split(',')
-        .map(|t| {
-            t.parse()
-                .map_err(|_| format!("--threads: `{t}` is not a count"))
-        })
-        .collect::<R<_>>()?;
-    let steps = o.usize("steps", 20)? as u64;
-    let rounds = o.usize("rounds", 3)?;
-    let mut rows = Vec::new();
+    let plan = Plan {
+        threads: o
+            .str("threads", "1,2")
+            .split(',')
+            .map(|t| {
+                t.parse()
+                    .map_err(|_| format!("--threads: `{t}` is not a count"))
+            })
+            .collect::<R<_>>()?,
+        steps: o.usize("steps", 20)? as u64,
+        rounds: o.usize("rounds", 3)?,
+        breakable: o.choice("breakable", BREAKABLES, defaults::BREAKABLE)?,
+        no_static: o.flag("no-static"),
+    };
     println!(
         "{:>9} {:>9} {:>7} {:>11} {:>15} {:>10} {:>9}",
         "particles",
@@ -64,81 +76,11 @@ pub fn main(args: &[String]) -> R<()> {
         "B/particle",
         "static_s"
     );
+    let mut rows = Vec::new();
     for n in sizes {
-        let mut cfg = PmmaConfig::paper(LawKind::RdF, 0.1e-3);
-        // Spacing 0.1 mm; the plate is as large as the size asks (the paper's is 320 x 160).
-        cfg.length = cfg.spacing * n[0] as f64;
-        cfg.height = cfg.spacing * n[1] as f64;
-        cfg.crack_length = cfg.length / 8.0;
-        cfg.layers = n[2];
-        // The strain of the paper's Delta = 0.10 mm load on its 16 mm plate, whatever the size.
-        cfg.delta = 0.1e-3 * cfg.height / 16e-3;
-        cfg.breakable = o.choice("breakable", BREAKABLES, defaults::BREAKABLE)?;
-        let (mut m, _) = pmma::build(&cfg).map_err(|e| e.to_string())?;
-        let t = std::time::Instant::now();
-        m.set_fracture(false).map_err(|e| e.to_string())?;
-        // Without the preload the plate starts from the affine field (u_y linear from -Delta to
-        // +Delta between the loaded rows), so the rows do not jump by Delta in the first step;
-        // the step costs the same.
-        let static_s = if o.flag("no-static") {
-            let (lo, hi) = m.lattice().bounds();
-            let u: Vec<[f64; 3]> = m
-                .positions()
-                .iter()
-                .map(|x| {
-                    [
-                        0.0,
-                        cfg.delta * (2.0 * (x[1] - lo[1]) / (hi[1] - lo[1]) - 1.0),
-                        0.0,
-                    ]
-                })
-                .collect();
-            m.set_displacements(&u).map_err(|e| e.to_string())?;
-            f64::NAN
-        } else {
-            m.static_solve(1e-8, 50_000).map_err(|e| e.to_string())?;
-            t.elapsed().as_secs_f64()
-        };
-        m.set_dt(defaults::DT_FRAC * m.critical_dt())
-            .map_err(|e| e.to_string())?;
-        m.set_fracture(true).map_err(|e| e.to_string())?;
-        m.step(2).map_err(|e| e.to_string())?;
-        // Interleave thread counts round by round (the second core comes and goes); keep the best.
-        let mut best = vec![f64::INFINITY; threads.len()];
-        for _ in 0..rounds {
-            for (k, &th) in threads.iter().enumerate() {
-                m.set_threads(th).map_err(|e| e.to_string())?;
-                let t = std::time::Instant::now();
-                m.step(steps).map_err(|e| e.to_string())?;
-                best[k] = best[k].min(t.elapsed().as_secs_f64() * 1e3 / steps as f64);
-            }
-        }
-        let bpp = m.memory_bytes() as f64 / m.num_particles() as f64;
-        for (k, &th) in threads.iter().enumerate() {
-            let bsps = m.num_bonds() as f64 / (best[k] * 1e-3);
-            println!(
-                "{:>9} {:>9} {:>7} {:>11.2} {:>15.3e} {:>10.0} {:>9.2}",
-                m.num_particles(),
-                m.num_bonds(),
-                th,
-                best[k],
-                bsps,
-                bpp,
-                static_s
-            );
-            rows.push(format!(
-                "{},{},{},{:.4},{:.6e},{:.1}",
-                m.num_particles(),
-                m.num_bonds(),
-                th,
-                best[k],
-                bsps,
-                bpp
-            ));
-        }
+        rows.extend(time_size(n, &plan).map_err(|e| e.to_string())?);
     }
-    if o.has("csv") {
-        let path = o.str("csv", "");
+    if let Some(path) = o.get("csv") {
         let mut f = std::fs::File::create(path).map_err(|e| format!("{path}: {e}"))?;
         writeln!(
             f,
@@ -150,4 +92,81 @@ pub fn main(args: &[String]) -> R<()> {
         }
     }
     Ok(())
+}
+
+/// One plate size (particles in x, y, z): its table rows printed, its CSV rows returned.
+fn time_size(n: [usize; 3], plan: &Plan) -> dlsm::Result<Vec<String>> {
+    let mut cfg = PmmaConfig::paper(LawKind::RdF, 0.1e-3);
+    // Spacing 0.1 mm; the plate is as large as the size asks (the paper's is 320 x 160).
+    cfg.length = cfg.spacing * n[0] as f64;
+    cfg.height = cfg.spacing * n[1] as f64;
+    cfg.crack_length = cfg.length / 8.0;
+    cfg.layers = n[2];
+    // The strain of the paper's Delta = 0.10 mm load on its 16 mm plate, whatever the size.
+    cfg.delta = 0.1e-3 * cfg.height / 16e-3;
+    cfg.breakable = plan.breakable;
+    let (mut m, _) = pmma::build(&cfg)?;
+    let t = std::time::Instant::now();
+    m.set_fracture(false)?;
+    // Without the preload the plate starts from the affine field (u_y linear from -Delta to
+    // +Delta between the loaded rows), so the rows do not jump by Delta in the first step;
+    // the step costs the same.
+    let static_s = if plan.no_static {
+        let (lo, hi) = m.lattice().bounds();
+        let u: Vec<[f64; 3]> = m
+            .positions()
+            .iter()
+            .map(|x| {
+                [
+                    0.0,
+                    cfg.delta * (2.0 * (x[1] - lo[1]) / (hi[1] - lo[1]) - 1.0),
+                    0.0,
+                ]
+            })
+            .collect();
+        m.set_displacements(&u)?;
+        f64::NAN
+    } else {
+        m.static_solve(1e-8, 50_000)?;
+        t.elapsed().as_secs_f64()
+    };
+    m.set_dt(defaults::DT_FRAC * m.critical_dt())?;
+    m.set_fracture(true)?;
+    m.step(2)?;
+    // Interleave thread counts round by round (the second core comes and goes); keep the best.
+    let threads = &plan.threads;
+    let mut best = vec![f64::INFINITY; threads.len()];
+    for _ in 0..plan.rounds {
+        for (k, &th) in threads.iter().enumerate() {
+            m.set_threads(th)?;
+            let t = std::time::Instant::now();
+            m.step(plan.steps)?;
+            best[k] = best[k].min(t.elapsed().as_secs_f64() * 1e3 / plan.steps as f64);
+        }
+    }
+    let bpp = m.memory_bytes() as f64 / m.num_particles() as f64;
+    let mut rows = Vec::new();
+    for (k, &th) in threads.iter().enumerate() {
+        let bsps = m.num_bonds() as f64 / (best[k] * 1e-3);
+        println!(
+            "{:>9} {:>9} {:>7} {:>11.2} {:>15.3e} {:>10.0} {:>9.2}",
+            m.num_particles(),
+            m.num_bonds(),
+            th,
+            best[k],
+            bsps,
+            bpp,
+            static_s
+        );
+        rows.push(format!(
+            "{},{},{},{:.4},{:.6e},{:.1}",
+            m.num_particles(),
+            m.num_bonds(),
+            th,
+            best[k],
+            bsps,
+            bpp
+        ));
+    }
+    Ok(rows)
 }

@@ -9,7 +9,7 @@ use dlsm::pmma::{self, defaults, Event, PmmaConfig, PmmaStatus, StaticCache, Tim
 use dlsm::{LawKind, RateParams};
 use std::fs;
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 pub const USAGE: &str = "usage: dlsm calibrate [options]
 
@@ -273,7 +273,12 @@ pub fn main(args: &[String]) -> R<()> {
     };
     // Initial steps of 0.2 in the logarithms: factors of 1.22 on each parameter.
     nelder_mead(&mut p, x0, 0.2, budget);
+    print_best(&p)?;
+    write_evals(&p, &out)
+}
 
+/// The best evaluation: its parameters and residual, and its speeds against the start's.
+fn print_best(p: &Problem) -> R<()> {
     let best = p
         .evals
         .iter()
@@ -309,6 +314,11 @@ pub fn main(args: &[String]) -> R<()> {
             report::error_pct(v1, v_exp)
         );
     }
+    Ok(())
+}
+
+/// calibrate.csv: one row per evaluation.
+fn write_evals(p: &Problem, out: &Path) -> R<()> {
     let header = format!(
         "eval,udot_ref_u_m_s,udot_ref_k_m_s,eta,xi,residual_pct,{}",
         p.deltas

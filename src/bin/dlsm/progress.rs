@@ -63,17 +63,16 @@ impl Progress {
     pub fn run(&self, tag: &str, cfg: &PmmaConfig) -> RunProgress {
         let bar = match self {
             Progress::Bars(m) => {
-                let bar = m.add(ProgressBar::new(STEPS));
-                bar.set_style(
-                    ProgressStyle::with_template(
-                        "{prefix} [{bar:30}] {percent:>3}%  {msg}  (about {eta} left)",
-                    )
-                    .expect("a valid template")
-                    .progress_chars("=> "),
-                );
-                bar.set_prefix(format!("[{tag}]"));
-                bar.set_message("static preload");
-                Some(bar)
+                let style = ProgressStyle::with_template(
+                    "{prefix} [{bar:30}] {percent:>3}%  {msg}  (about {eta} left)",
+                )
+                .expect("a valid template")
+                .progress_chars("=> ");
+                let bar = ProgressBar::new(STEPS)
+                    .with_style(style)
+                    .with_prefix(format!("[{tag}]"))
+                    .with_message("static preload");
+                Some(m.add(bar))
             }
             _ => None,
         };

@@ -42,7 +42,8 @@ options:
   --max-time-us T             longest simulated time per run (default 250)
   --out DIR                   output folder (default out/calibrate)
   --length-mm L --height-mm H --crack-mm C   a smaller plate, for quick checks only
-  --quiet                     no progress on stderr
+  --quiet                     no progress on stderr (else a bar per run on a terminal, a
+                              line at every tenth of a run where stderr is not one)
 
 writes DIR/calibrate.csv: one row per evaluation.
 ";

@@ -43,7 +43,8 @@ options:
   --jobs N                    runs at once (default 1; runs with every bond breakable, the
                               longest, then start first)
   --threads N                 threads per run (default: all cores, or the cores / jobs)
-  --quiet                     no progress on stderr
+  --quiet                     no progress on stderr (else a bar per run on a terminal, a
+                              line at every tenth of a run where stderr is not one)
   --dt-us X | --dt-frac F     time step in us, or as a fraction of the critical step (default 0.9)
   --max-time-us T             longest simulated time per run (default 250)
   --law-variable norm|normal|tensile-norm
@@ -841,7 +842,8 @@ impl Table<'_> {
     }
 }
 
-/// A result for a run that failed with an error (no numbers; its `Run` is marked failed).
+/// A result for a run that failed with an error: no numbers, and its `status` a placeholder
+/// (its `Run` is marked `failed`, and the CSV files and the table say `error`).
 fn failed_result(cfg: &PmmaConfig) -> PmmaResult {
     let w = eq17_energy(cfg.material.youngs_modulus, cfg.delta, cfg.height);
     PmmaResult {

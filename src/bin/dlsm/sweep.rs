@@ -48,7 +48,8 @@ options:
   --length-mm L --height-mm H --crack-mm C   a smaller plate, for quick checks only
   --from-csv A.csv[,B.csv]    summarise earlier sweeps (merged) instead of running: errors, the
                               cheapest configuration, orders, CSV and chart anew
-  --quiet                     no progress on stderr
+  --quiet                     no progress on stderr (else a bar per run on a terminal, a
+                              line at every tenth of a run where stderr is not one)
 
 delta_2: the paper's 0.536 where Eqs. 12-14 allow it, else the midpoint between the smallest
 feasible value and 1 (0.80 at 0.2 mm); at 0.4 mm no delta_2 < 1 exists: those runs are listed

@@ -18,8 +18,9 @@ use super::law::dlsm_law_kind;
 use super::{deref, deref_mut, dlsm_status, flag_of, give, release, CEnum, FfiError};
 use crate::error::{check_finite, check_positive, Error};
 use crate::law::LawKind;
-use crate::scene::{
-    self, BreakableSet, PmmaConfig, PmmaResult, Precrack, RateWindow, Springs, TimeStep,
+use crate::pmma::{
+    self as scene, BreakableSet, PmmaConfig, PmmaResult, PmmaStatus, Precrack, RateWindow, Springs,
+    TimeStep,
 };
 
 /// The fraction of the critical step that `dlsm_pmma_config_set_dt` with `dt <= 0` selects
@@ -303,15 +304,13 @@ fn breaking_law_of(law_kind: i32) -> Result<LawKind, FfiError> {
     }
 }
 
-fn status_of_scene(s: &str) -> dlsm_pmma_status {
+fn status_of_scene(s: &PmmaStatus) -> dlsm_pmma_status {
     match s {
-        "ok" => dlsm_pmma_status::DLSM_PMMA_STATUS_OK,
-        "unstable" => dlsm_pmma_status::DLSM_PMMA_STATUS_UNSTABLE,
-        "runaway" => dlsm_pmma_status::DLSM_PMMA_STATUS_RUNAWAY,
-        "timeout" => dlsm_pmma_status::DLSM_PMMA_STATUS_TIMEOUT,
-        "short" => dlsm_pmma_status::DLSM_PMMA_STATUS_SHORT,
-        // The scene names its statuses itself: an unknown one is a bug here (caught as INTERNAL).
-        other => panic!("the PMMA scene returned an unknown status `{other}`"),
+        PmmaStatus::Ok => dlsm_pmma_status::DLSM_PMMA_STATUS_OK,
+        PmmaStatus::Unstable => dlsm_pmma_status::DLSM_PMMA_STATUS_UNSTABLE,
+        PmmaStatus::Runaway => dlsm_pmma_status::DLSM_PMMA_STATUS_RUNAWAY,
+        PmmaStatus::Timeout => dlsm_pmma_status::DLSM_PMMA_STATUS_TIMEOUT,
+        PmmaStatus::Short => dlsm_pmma_status::DLSM_PMMA_STATUS_SHORT,
     }
 }
 

@@ -238,9 +238,9 @@ fn precrack_cuts_exactly_the_crossing_bonds() {
     }
     m.static_solve(1e-10, 10_000).unwrap();
     let f = m.bond_forces();
-    for b in 0..m.num_bonds() {
-        if m.broken_mask()[b] != 0 {
-            assert_eq!(f[b], [0.0; 3]);
+    for (fb, &broken) in f.iter().zip(m.broken_mask()) {
+        if broken != 0 {
+            assert_eq!(*fb, [0.0; 3]);
         }
     }
     // The notch opens: the faces at x = 0 separate more than far from it.
@@ -560,11 +560,11 @@ fn kernel_linear_operator_matches_the_bond_forces() {
     let bf = n.m.bond_forces();
     let lat = n.m.lattice().clone();
     let mut g = vec![[0.0f64; 3]; f.len()];
-    for b in 0..lat.num_bonds() {
+    for (b, fb) in bf.iter().enumerate() {
         let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
         for a in 0..3 {
-            g[i][a] += bf[b][a];
-            g[j][a] -= bf[b][a];
+            g[i][a] += fb[a];
+            g[j][a] -= fb[a];
         }
     }
     let scale = g.iter().flatten().fold(0.0f64, |s, x| s.max(x.abs()));
@@ -638,9 +638,9 @@ fn a_loaded_cut_removes_its_bonds_energy_and_keeps_the_strains() {
     }
     // ...and the cut bonds carry no tension afterwards.
     let f = m.bond_forces();
-    for b in 0..m.num_bonds() {
-        if m.broken_mask()[b] != 0 {
-            assert_eq!(f[b], [0.0; 3]);
+    for (fb, &broken) in f.iter().zip(m.broken_mask()) {
+        if broken != 0 {
+            assert_eq!(*fb, [0.0; 3]);
         }
     }
     // With the refit the crack-face strains do jump: the frozen fit is what keeps them.

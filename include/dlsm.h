@@ -30,6 +30,14 @@
 // ABI version: raised whenever a change breaks binary compatibility.
 #define DLSM_ABI_VERSION 1
 
+// The largest factor by which Eq. 15 may raise `u*` or `k_red`: it sets the highest rate a
+// law evaluates ([`CohesiveLaw::max_rate`]), so that no force or rate overflows.
+#define MAX_RATE_BOOST 1e12
+
+// The largest exponent `eta`, `xi` of Eq. 15 a law accepts (beyond it the rate term is a step
+// function of the rate in all but name).
+#define MAX_RATE_EXPONENT 100.0
+
 // How alpha^3D = sum(l^2) / V of Eq. 3 (1/m) is taken when spring stiffnesses are derived
 // from E and nu. Functions take it as an `int32_t` and refuse other values.
 enum dlsm_alpha_convention
@@ -344,6 +352,9 @@ enum dlsm_status
   DLSM_STATUS_NUMERICAL = 5,
   // A bug inside dlsm (a caught panic). The message carries the panic text.
   DLSM_STATUS_INTERNAL = 6,
+  // The size asked for does not fit in the memory available: refused before allocating,
+  // with the bytes needed in the message.
+  DLSM_STATUS_OUT_OF_MEMORY = 7,
 };
 #ifndef __cplusplus
 typedef int32_t dlsm_status;

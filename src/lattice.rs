@@ -5,7 +5,44 @@
 //! Box lattices order particles x fastest, then y, then z; bonds are generated particle by
 //! particle (bond i < j), so a bond sweep walks memory nearly sequentially.
 
-use crate::error::{check_positive, Error, Result};
+use crate::error::{check_memory, check_positive, try_filled, try_vec, Error, Result};
+
+/// Bonds of an nx x ny x nz SC-18 box: for each forward offset, the particles it fits.
+pub fn box_bonds(nx: usize, ny: usize, nz: usize) -> usize {
+    SC18_FORWARD
+        .iter()
+        .map(|o| {
+            let fit = |n: usize, k: i64| n.saturating_sub(k.unsigned_abs() as usize);
+            fit(nx, o[0]) * fit(ny, o[1]) * fit(nz, o[2])
+        })
+        .sum()
+}
+
+/// Bytes a lattice of `n` particles and `nb` bonds holds at the peak of its construction
+/// (`cap` the capacity of the bond lists while they are built): positions, bonds, normals,
+/// lengths, adjacency and direction codes.
+fn lattice_bytes(n: usize, cap: usize, nb: usize) -> u128 {
+    let (n, cap, nb) = (n as u128, cap as u128, nb as u128);
+    // pos 24 n, adj_start and its fill 8 n; bond_i, bond_j 8 cap; bond_n 24, bond_len 8,
+    // adj_bond, adj_other 2 x 8, adj_sign 16, bond_dir 1 a bond.
+    32 * n + 8 * cap + 65 * nb
+}
+
+/// Refuse a spacing at which a box `along` particles long has coordinates or squared bond
+/// lengths outside the normal doubles (the geometry would be Inf, NaN or 0).
+fn check_geometry_scale(along: usize, d: f64) -> Result<()> {
+    let extent = along as f64 * d;
+    let l2 = 2.0 * d * d;
+    if extent.is_finite() && l2.is_finite() && (d * d).is_normal() {
+        Ok(())
+    } else {
+        Err(Error::invalid(format!(
+            "spacing {d:e} m is out of range: the box extent ({along} x d = {extent:e} m) and the \
+             squared bond lengths (2 d^2 = {l2:e} m^2) must be finite normal doubles (d from \
+             about 1.5e-154 to 1.3e154 m)"
+        )))
+    }
+}
 
 /// Forward half of the 18 simple-cubic neighbour offsets (the other 9 are their negatives):
 /// 3 axial bonds at d and 6 face diagonals at sqrt(2) d. Each has j > i in x-fastest order.
@@ -78,6 +115,11 @@ pub struct Lattice {
 
 impl Lattice {
     /// Simple cubic nx x ny x nz box, spacing d, first particle at the origin, 18 neighbours.
+    ///
+    /// Refused (InvalidArgument) when a dimension is 0, the box has 2^31 particles or more, or
+    /// the spacing is so large or small that the coordinates or the squared bond lengths 2 d^2
+    /// leave the normal doubles; OutOfMemory, before anything is allocated, when the lattice
+    /// and the state of a `Model` on it need more memory than is available.
     pub fn new_box(nx: usize, ny: usize, nz: usize, d: f64) -> Result<Self> {
         check_positive("spacing", d)?;
         if nx == 0 || ny == 0 || nz == 0 {
@@ -92,7 +134,13 @@ impl Lattice {
             .ok_or_else(|| {
                 Error::invalid(format!("box {nx} x {ny} x {nz} has too many particles"))
             })?;
-        let mut pos = Vec::with_capacity(n);
+        check_geometry_scale(nx.max(ny).max(nz), d)?;
+        let nb = box_bonds(nx, ny, nz);
+        check_memory(
+            &format!("a {nx} x {ny} x {nz} box lattice ({n} particles, {nb} bonds) and its model"),
+            lattice_bytes(n, 9 * n, nb) + crate::model::state_bytes(n, nb),
+        )?;
+        let mut pos = try_vec(n, "the particle positions")?;
         for iz in 0..nz {
             for iy in 0..ny {
                 for ix in 0..nx {
@@ -100,25 +148,28 @@ impl Lattice {
                 }
             }
         }
-        let mut bi = Vec::with_capacity(9 * n);
-        let mut bj = Vec::with_capacity(9 * n);
+        let mut bi = try_vec(9 * n, "the bonds' first particles")?;
+        let mut bj = try_vec(9 * n, "the bonds' second particles")?;
+        // Each bond's direction code, the index of its offset in SC18_FORWARD.
+        let mut dirs = try_vec(nb, "the bond directions")?;
         let (sx, sy, sz) = (nx as i64, ny as i64, nz as i64);
         for iz in 0..sz {
             for iy in 0..sy {
                 for ix in 0..sx {
                     let p = ix + sx * (iy + sy * iz);
-                    for o in SC18_FORWARD.iter() {
+                    for (k, o) in SC18_FORWARD.iter().enumerate() {
                         let (jx, jy, jz) = (ix + o[0], iy + o[1], iz + o[2]);
                         if jx < 0 || jy < 0 || jz < 0 || jx >= sx || jy >= sy || jz >= sz {
                             continue;
                         }
                         bi.push(p as u32);
                         bj.push((jx + sx * (jy + sy * jz)) as u32);
+                        dirs.push(k as u8);
                     }
                 }
             }
         }
-        let mut lat = Self::from_bonds(d, pos, Some([nx, ny, nz]), bi, bj);
+        let mut lat = Self::from_bonds(d, pos, Some([nx, ny, nz]), bi, bj)?;
         // Direction table: the 9 forward offsets (every bond points forward, i < j).
         let table: Vec<([f64; 3], f64)> = SC18_FORWARD
             .iter()
@@ -128,21 +179,10 @@ impl Lattice {
                 ([v[0] / l, v[1] / l, v[2] / l], l)
             })
             .collect();
-        let mut dirs = Vec::with_capacity(lat.num_bonds());
-        for b in 0..lat.num_bonds() {
-            let (pi, pj) = (
-                lat.pos[lat.bond_i[b] as usize],
-                lat.pos[lat.bond_j[b] as usize],
-            );
-            let o = [0, 1, 2].map(|a| ((pj[a] - pi[a]) / d).round() as i64);
-            let k = SC18_FORWARD
-                .iter()
-                .position(|f| *f == o)
-                .expect("box bonds are SC-18 offsets");
-            dirs.push(k as u8);
+        for (b, &k) in dirs.iter().enumerate() {
             // The table's normal and length are those of the arrays (same arithmetic).
-            lat.bond_n[b] = table[k].0;
-            lat.bond_len[b] = table[k].1;
+            lat.bond_n[b] = table[k as usize].0;
+            lat.bond_len[b] = table[k as usize].1;
         }
         lat.bond_dir = dirs;
         lat.dir_table = Some(table);
@@ -157,6 +197,12 @@ impl Lattice {
         check_positive("radius", r)?;
         if points.is_empty() {
             return Err(Error::invalid("no points given"));
+        }
+        if !(r / spacing).is_finite() || !(r * r).is_normal() || !(spacing * spacing).is_normal() {
+            return Err(Error::invalid(format!(
+                "spacing {spacing:e} m and bond radius {r:e} m: their squares must be normal \
+                 doubles (about 1.5e-154 to 1.3e154 m)"
+            )));
         }
         if points.len() >= u32::MAX as usize / 2 {
             return Err(Error::invalid("too many points"));
@@ -174,17 +220,35 @@ impl Lattice {
                 hi[a] = hi[a].max(p[a]);
             }
         }
+        // The cell grid, counted in floating point so that no extent overflows an integer:
+        // refused before anything is allocated when it would hold more than 64 cells a point.
+        let max_cells = 64 * points.len() + 64;
         let mut nc = [0usize; 3];
+        let mut cells = 1.0f64;
         for a in 0..3 {
-            nc[a] = (((hi[a] - lo[a]) / r).floor() as usize + 1).min(1 << 20);
+            let ext = hi[a] - lo[a];
+            let along = (ext / r).floor() + 1.0;
+            cells *= along;
+            if !(cells <= max_cells as f64) {
+                return Err(Error::invalid(format!(
+                    "points too sparse for the bond radius: they span {:e} m along {} with a \
+                     bond radius of {r:e} m, a cell grid of {:e} cells or more for {} points \
+                     (at most {max_cells})",
+                    ext,
+                    ["x", "y", "z"][a],
+                    cells,
+                    points.len()
+                )));
+            }
+            nc[a] = along as usize;
         }
-        let ncell = nc[0]
-            .checked_mul(nc[1])
-            .and_then(|v| v.checked_mul(nc[2]))
-            .filter(|&v| v <= 64 * points.len() + 64)
-            .ok_or_else(|| {
-                Error::invalid("points too sparse for the bond radius (cell grid too large)")
-            })?;
+        let ncell = nc[0] * nc[1] * nc[2];
+        check_memory(
+            &format!("a lattice of {} points and its model", points.len()),
+            16 * ncell as u128
+                + lattice_bytes(points.len(), 9 * points.len(), 9 * points.len())
+                + crate::model::state_bytes(points.len(), 9 * points.len()),
+        )?;
         let cell_of = |p: &[f64; 3]| -> [usize; 3] {
             let mut c = [0usize; 3];
             for a in 0..3 {
@@ -246,12 +310,22 @@ impl Lattice {
                 }
             }
             partners.sort_unstable();
+            if bi.try_reserve(partners.len()).is_err() || bj.try_reserve(partners.len()).is_err()
+            {
+                return Err(Error::out_of_memory(format!(
+                    "cannot allocate the bonds of {} points (more than {} bonds)",
+                    points.len(),
+                    bi.len()
+                )));
+            }
             for &j in &partners {
                 bi.push(i as u32);
                 bj.push(j);
             }
         }
-        Ok(Self::from_bonds(spacing, points.to_vec(), None, bi, bj))
+        let mut pos = try_vec(points.len(), "the particle positions")?;
+        pos.extend_from_slice(points);
+        Self::from_bonds(spacing, pos, None, bi, bj)
     }
 
     fn from_bonds(
@@ -260,10 +334,10 @@ impl Lattice {
         dims: Option<[usize; 3]>,
         bi: Vec<u32>,
         bj: Vec<u32>,
-    ) -> Self {
+    ) -> Result<Self> {
         let nb = bi.len();
-        let mut bond_n = Vec::with_capacity(nb);
-        let mut bond_len = Vec::with_capacity(nb);
+        let mut bond_n = try_vec(nb, "the bond normals")?;
+        let mut bond_len = try_vec(nb, "the bond lengths")?;
         for b in 0..nb {
             let (pi, pj) = (pos[bi[b] as usize], pos[bj[b] as usize]);
             let dx = [pj[0] - pi[0], pj[1] - pi[1], pj[2] - pi[2]];
@@ -272,7 +346,7 @@ impl Lattice {
             bond_len.push(l);
         }
         let n = pos.len();
-        let mut adj_start = vec![0u32; n + 1];
+        let mut adj_start = try_filled(0u32, n + 1, "the adjacency index")?;
         for b in 0..nb {
             adj_start[bi[b] as usize + 1] += 1;
             adj_start[bj[b] as usize + 1] += 1;
@@ -281,9 +355,9 @@ impl Lattice {
             adj_start[p + 1] += adj_start[p];
         }
         let m = 2 * nb;
-        let mut adj_bond = vec![0u32; m];
-        let mut adj_other = vec![0u32; m];
-        let mut adj_sign = vec![0f64; m];
+        let mut adj_bond = try_filled(0u32, m, "the adjacency bonds")?;
+        let mut adj_other = try_filled(0u32, m, "the adjacency partners")?;
+        let mut adj_sign = try_filled(0f64, m, "the adjacency signs")?;
         let mut fill: Vec<u32> = adj_start[..n].to_vec();
         // Bonds visited in increasing index: each particle's list comes out sorted by bond.
         for b in 0..nb {
@@ -299,7 +373,7 @@ impl Lattice {
             adj_sign[k] = -1.0;
             fill[j] += 1;
         }
-        Lattice {
+        Ok(Lattice {
             spacing,
             pos,
             dims,
@@ -313,7 +387,7 @@ impl Lattice {
             adj_sign,
             bond_dir: Vec::new(),
             dir_table: None,
-        }
+        })
     }
 
     /// Unit normal and length of bond b.

@@ -28,7 +28,18 @@
 // `!(a < b)` is used on purpose: it also refuses NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use crate::error::{check_finite, check_positive, Error, Result};
+use crate::error::{check_finite, check_normal_positive, check_positive, Error, Result};
+
+/// Refuse an exponent of Eq. 15 outside (0, MAX_RATE_EXPONENT].
+fn check_exponent(name: &str, v: f64) -> Result<()> {
+    check_positive(name, v)?;
+    if v > MAX_RATE_EXPONENT {
+        return Err(Error::invalid(format!(
+            "{name} = {v:e} is out of range: at most {MAX_RATE_EXPONENT}"
+        )));
+    }
+    Ok(())
+}
 
 /// Which version of the law a bond follows.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -193,7 +204,18 @@ pub struct CohesiveLaw {
     u2: f64,
     /// `k_n delta1 u*` (N): force at the end of phase I.
     f1: f64,
+    /// The highest deformation rate the law evaluates (m/s): where Eq. 15 raises `u*` or
+    /// `k_red` [`MAX_RATE_BOOST`] times (`f64::MAX` for `Elastic` and `Ri`).
+    max_rate: f64,
 }
+
+/// The largest factor by which Eq. 15 may raise `u*` or `k_red`: it sets the highest rate a
+/// law evaluates ([`CohesiveLaw::max_rate`]), so that no force or rate overflows.
+pub const MAX_RATE_BOOST: f64 = 1e12;
+
+/// The largest exponent `eta`, `xi` of Eq. 15 a law accepts (beyond it the rate term is a step
+/// function of the rate in all but name).
+pub const MAX_RATE_EXPONENT: f64 = 100.0;
 
 /// Closing (negative) rates and NaN give the static values: clip to zero.
 #[inline]
@@ -276,18 +298,27 @@ impl CohesiveLaw {
         match p.kind {
             LawKind::RdP => {
                 check_positive("rate.udot_ref_u", r.udot_ref_u)?;
-                check_positive("rate.eta", r.eta)?;
+                check_exponent("rate.eta", r.eta)?;
                 check_finite("rate.udot_ref_k", r.udot_ref_k)?;
                 check_finite("rate.xi", r.xi)?;
             }
             LawKind::RdF => {
                 check_positive("rate.udot_ref_u", r.udot_ref_u)?;
                 check_positive("rate.udot_ref_k", r.udot_ref_k)?;
-                check_positive("rate.eta", r.eta)?;
-                check_positive("rate.xi", r.xi)?;
+                check_exponent("rate.eta", r.eta)?;
+                check_exponent("rate.xi", r.xi)?;
             }
             LawKind::Elastic | LawKind::Ri => {}
         }
+        // The rate at which u* (RD-P, RD-F) or k_red (RD-F) is raised MAX_RATE_BOOST times.
+        let boosted = |reference: f64, exponent: f64| {
+            (reference * MAX_RATE_BOOST.powf(1.0 / exponent)).min(f64::MAX)
+        };
+        let max_rate = match p.kind {
+            LawKind::Elastic | LawKind::Ri => f64::MAX,
+            LawKind::RdP => boosted(r.udot_ref_u, r.eta),
+            LawKind::RdF => boosted(r.udot_ref_u, r.eta).min(boosted(r.udot_ref_k, r.xi)),
+        };
         let u1 = p.delta1 * p.u_ult;
         let u2 = p.delta2 * p.u_ult;
         let f1 = p.kn * u1;
@@ -297,12 +328,98 @@ impl CohesiveLaw {
                 p.kn, p.u_ult
             )));
         }
-        Ok(CohesiveLaw {
+        let law = CohesiveLaw {
             params: p,
             u1,
             u2,
             f1,
-        })
+            max_rate,
+        };
+        if p.kind != LawKind::Elastic {
+            // At the highest rate every force, slope and work of Eq. 16 must stay finite.
+            let (uh, kh) = (law.u_ult_hat(max_rate), law.kred_hat(max_rate));
+            let top = kh * u2;
+            let work = law.work_to_break(max_rate);
+            if !(uh.is_finite() && top.is_finite() && (top * uh).is_finite() && work.is_finite())
+            {
+                return Err(Error::invalid(format!(
+                    "the law's forces overflow at its highest rate {max_rate:e} m/s (u*-hat = \
+                     {uh:e} m, k_red-hat delta2 u* = {top:e} N, work to break {work:e} J): \
+                     k_n, u* or k_red are too large"
+                )));
+            }
+        }
+        Ok(law)
+    }
+
+    /// The highest deformation rate (m/s) the law evaluates: the rate at which Eq. 15 raises
+    /// `u*` (RD-P, RD-F) or `k_red` (RD-F) [`MAX_RATE_BOOST`] times; `f64::MAX` for `Elastic`
+    /// and `Ri`, which do not depend on the rate.
+    pub fn max_rate(&self) -> f64 {
+        self.max_rate
+    }
+
+    /// Refuse a rate (m/s) that is NaN, Inf or above [`max_rate`](Self::max_rate).
+    pub fn check_rate(&self, name: &str, rate: f64) -> Result<()> {
+        check_finite(name, rate)?;
+        if rate > self.max_rate {
+            return Err(Error::invalid(format!(
+                "{name} = {rate:e} m/s is beyond the law's range: at most {:e} m/s, where \
+                 Eq. 15 raises u* or k_red {MAX_RATE_BOOST:e} times (a higher rate would \
+                 overflow the force)",
+                self.max_rate
+            )));
+        }
+        Ok(())
+    }
+
+    /// Refuse a deformation `u` whose elastic force `k_n u` overflows.
+    fn check_u(&self, u: f64) -> Result<()> {
+        check_finite("u", u)?;
+        let f = self.params.kn * u;
+        if !f.is_finite() {
+            return Err(Error::invalid(format!(
+                "u = {u:e} m: the force k_n u = {f} would overflow"
+            )));
+        }
+        Ok(())
+    }
+
+    /// Check the arguments of [`eval`](Self::eval): `dt` finite, > 0 and not subnormal, `u`
+    /// finite with a finite force, and the rate it gives within [`max_rate`](Self::max_rate)
+    /// (`old` itself is checked by the caller).
+    pub fn check_eval(&self, old: &BondState, u: f64, dt: f64) -> Result<()> {
+        check_normal_positive("dt", dt)?;
+        self.check_u(u)?;
+        let rate = self.rate_of(old, u, dt);
+        if !(rate <= self.max_rate) {
+            return Err(Error::invalid(format!(
+                "the rate (u - u_prev) / dt = ({u:e} - {:e}) / {dt:e} gives {rate:e} m/s, beyond \
+                 the law's range of at most {:e} m/s: the rate or the force would overflow",
+                old.u_prev, self.max_rate
+            )));
+        }
+        Ok(())
+    }
+
+    /// Check the arguments of [`eval_with_rate`](Self::eval_with_rate): `u` as for
+    /// [`check_eval`](Self::check_eval), `rate` within [`max_rate`](Self::max_rate).
+    pub fn check_eval_rate(&self, u: f64, rate: f64) -> Result<()> {
+        self.check_u(u)?;
+        self.check_rate("rate", rate)
+    }
+
+    /// The rate [`eval`](Self::eval) uses (m/s): the backward difference, clipped at 0 and
+    /// filtered over the rate window.
+    #[inline(always)]
+    fn rate_of(&self, old: &BondState, u: f64, dt: f64) -> f64 {
+        let inst = clip_rate((u - old.u_prev) / dt);
+        let tau = self.params.rate.window;
+        if tau > 0.0 {
+            old.rate + (inst - old.rate) * (dt / tau).min(1.0)
+        } else {
+            inst
+        }
     }
 
     /// Build from material properties by Eqs. 12-14, with `s = (sigma_max / E) l*` the bond
@@ -530,13 +647,7 @@ impl CohesiveLaw {
     #[inline]
     pub fn eval(&self, old: &BondState, u: f64, dt: f64) -> Eval {
         debug_assert!(dt > 0.0, "dt must be > 0, got {dt}");
-        let inst = clip_rate((u - old.u_prev) / dt);
-        let tau = self.params.rate.window;
-        let rate = if tau > 0.0 {
-            old.rate + (inst - old.rate) * (dt / tau).min(1.0)
-        } else {
-            inst
-        };
+        let rate = self.rate_of(old, u, dt);
         self.eval_with_rate(old, u, rate)
     }
 
@@ -662,12 +773,13 @@ impl CohesiveLaw {
         if let Some(b) = broke.as_deref() {
             len_ok("broke", b.len())?;
         }
-        check_positive("dt", dt)?;
+        check_normal_positive("dt", dt)?;
         for (i, (s, &ui)) in old.iter().zip(u).enumerate() {
             if !ui.is_finite() {
                 return Err(Error::invalid(format!("u[{i}] must be finite, got {ui}")));
             }
             check_state(s, "old")
+                .and_then(|()| self.check_eval(s, ui, dt))
                 .map_err(|e| Error::invalid(format!("bond {i}: {}", e.message)))?;
         }
         for i in 0..n {

@@ -37,6 +37,7 @@ pub extern "C" fn dlsm_status_str(status: i32) -> *const c_char {
         Some(DLSM_STATUS_INVALID_STATE) => b"invalid state\0",
         Some(DLSM_STATUS_NUMERICAL) => b"numerical failure\0",
         Some(DLSM_STATUS_INTERNAL) => b"internal error\0",
+        Some(DLSM_STATUS_OUT_OF_MEMORY) => b"out of memory\0",
         None => b"unknown status\0",
     };
     s.as_ptr() as *const c_char

@@ -616,6 +616,7 @@ pub unsafe extern "C" fn dlsm_lattice_energy_audit(
 ) -> dlsm_status {
     export!({
         let e = model_mut(lat)?.energies();
+        e.check_finite()?;
         put(kinetic, e.kinetic);
         put(elastic, e.elastic);
         put(dissipated, e.dissipated);

@@ -761,6 +761,13 @@ pub unsafe extern "C" fn dlsm_lattice_internal_forces(
         let m = model_mut(lat)?;
         check_capacity("buf", capacity, 3 * m.num_particles())?;
         let f = m.internal_forces();
+        if let Some(p) = f.iter().position(|x| x.iter().any(|c| !c.is_finite())) {
+            return Err(Error::numerical(format!(
+                "the state is not finite: the internal force on particle {p} is {:?} N",
+                f[p]
+            ))
+            .into());
+        }
         vec3_out(buf, capacity, &f)
     })
 }
@@ -803,6 +810,7 @@ pub unsafe extern "C" fn dlsm_lattice_energies(
 ) -> dlsm_status {
     export!({
         let e = model_mut(lat)?.energies();
+        e.check_finite()?;
         put(kinetic, e.kinetic);
         put(elastic, e.elastic);
         put(external_work, e.external_work);

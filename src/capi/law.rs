@@ -5,7 +5,7 @@
 #![allow(clippy::missing_safety_doc)]
 
 use super::{deref, deref_mut, dlsm_status, give, put, release, slice, slice_mut, CEnum, FfiError};
-use crate::error::{check_finite, check_positive, Error};
+use crate::error::{check_finite, Error};
 use crate::law::{
     check_state, dlsm_bond_state, CohesiveLaw, Eval, LawKind, LawParams, MaterialLawInputs,
     RateParams,
@@ -236,7 +236,7 @@ pub unsafe extern "C" fn dlsm_law_rate_values(
 ) -> dlsm_status {
     export!({
         let law = &deref(law, "law")?.inner;
-        check_finite("rate", rate)?;
+        law.check_rate("rate", rate)?;
         put(u_ult_hat, law.u_ult_hat(rate));
         put(kred_hat, law.kred_hat(rate));
         put(peak_force, law.peak_force(rate));
@@ -256,7 +256,7 @@ pub unsafe extern "C" fn dlsm_law_work_to_break(
     export!({
         let law = &deref(law, "law")?.inner;
         let work = deref_mut(work_J, "work_J")?;
-        check_finite("rate", rate)?;
+        law.check_rate("rate", rate)?;
         *work = law.work_to_break(rate);
         Ok(())
     })
@@ -274,7 +274,7 @@ unsafe fn eval_one(
     tangent: *mut f64,
     new_state: *mut dlsm_bond_state,
     broke_now: *mut u8,
-    check_step: impl FnOnce() -> Result<(), FfiError>,
+    check_step: impl FnOnce(&CohesiveLaw, &dlsm_bond_state) -> Result<(), FfiError>,
     run: impl FnOnce(&CohesiveLaw, &dlsm_bond_state) -> Eval,
 ) -> Result<(), FfiError> {
     let law = &deref(law, "law")?.inner;
@@ -286,8 +286,8 @@ unsafe fn eval_one(
         return Err(FfiError::Null("new_state"));
     }
     check_finite("u", u)?;
-    check_step()?;
     check_state(&old, "old")?;
+    check_step(law, &old)?;
     let e = run(law, &old);
     *new_state = e.state;
     *force = e.force;
@@ -326,7 +326,7 @@ pub unsafe extern "C" fn dlsm_law_eval(
             tangent,
             new_state,
             broke_now,
-            || Ok(check_positive("dt", dt)?),
+            |l, s| Ok(l.check_eval(s, u, dt)?),
             |l, s| l.eval(s, u, dt),
         )
     })
@@ -356,7 +356,7 @@ pub unsafe extern "C" fn dlsm_law_eval_rate(
             tangent,
             new_state,
             broke_now,
-            || Ok(check_finite("rate", rate)?),
+            |l, _| Ok(l.check_eval_rate(u, rate)?),
             |l, s| l.eval_with_rate(s, u, rate),
         )
     })

@@ -4,7 +4,9 @@
 //! `dlsm_status` and leaves a per-thread message readable with `dlsm_last_error_message`.
 
 use crate::error::{Error, ErrorKind};
-use std::cell::RefCell;
+use std::cell::{Cell, RefCell};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Once;
 
 /// The body of an exported function, run behind [`boundary`] under the function's own name.
 ///
@@ -100,6 +102,9 @@ pub enum dlsm_status {
     DLSM_STATUS_NUMERICAL = 5,
     /// A bug inside dlsm (a caught panic). The message carries the panic text.
     DLSM_STATUS_INTERNAL = 6,
+    /// The size asked for does not fit in the memory available: refused before allocating,
+    /// with the bytes needed in the message.
+    DLSM_STATUS_OUT_OF_MEMORY = 7,
 }
 
 c_enum!(dlsm_status {
@@ -110,10 +115,46 @@ c_enum!(dlsm_status {
     DLSM_STATUS_INVALID_STATE,
     DLSM_STATUS_NUMERICAL,
     DLSM_STATUS_INTERNAL,
+    DLSM_STATUS_OUT_OF_MEMORY,
 });
 
 thread_local! {
     static LAST_ERROR: RefCell<String> = const { RefCell::new(String::new()) };
+    /// How many C-boundary calls this thread is inside (a callback may nest them).
+    static IN_BOUNDARY: Cell<u32> = const { Cell::new(0) };
+}
+
+/// Threads inside a C-boundary call, all threads together: a panic on a rayon worker thread
+/// while one is running belongs to that call (it is carried back to it and caught there).
+static BOUNDARY_CALLS: AtomicUsize = AtomicUsize::new(0);
+
+/// Install, once for the process, a panic hook that stays silent for the panics the C boundary
+/// catches (the host's stderr stays clean; the text still reaches `dlsm_last_error_message`)
+/// and hands every other panic to the hook that was there before.
+fn install_quiet_hook() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            let here = IN_BOUNDARY.try_with(|d| d.get() > 0).unwrap_or(false);
+            let worker_of_a_call = rayon::current_thread_index().is_some()
+                && BOUNDARY_CALLS.load(Ordering::SeqCst) > 0;
+            if !(here || worker_of_a_call) {
+                previous(info);
+            }
+        }));
+    });
+}
+
+/// Run `f` catching its panic, with the panic hook silent for it (see [`install_quiet_hook`]).
+pub(crate) fn catch_quietly<R>(f: impl FnOnce() -> R) -> std::thread::Result<R> {
+    install_quiet_hook();
+    IN_BOUNDARY.with(|d| d.set(d.get() + 1));
+    BOUNDARY_CALLS.fetch_add(1, Ordering::SeqCst);
+    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+    BOUNDARY_CALLS.fetch_sub(1, Ordering::SeqCst);
+    IN_BOUNDARY.with(|d| d.set(d.get() - 1));
+    r
 }
 
 pub(crate) fn set_last_error(msg: &str) {
@@ -130,6 +171,7 @@ pub(crate) fn status_of(err: &Error) -> dlsm_status {
         ErrorKind::BufferTooSmall => dlsm_status::DLSM_STATUS_BUFFER_TOO_SMALL,
         ErrorKind::InvalidState => dlsm_status::DLSM_STATUS_INVALID_STATE,
         ErrorKind::Numerical => dlsm_status::DLSM_STATUS_NUMERICAL,
+        ErrorKind::OutOfMemory => dlsm_status::DLSM_STATUS_OUT_OF_MEMORY,
     }
 }
 
@@ -218,7 +260,7 @@ where
     N: FnOnce() -> &'static str,
     F: FnOnce() -> Result<(), FfiError>,
 {
-    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(body)) {
+    match catch_quietly(body) {
         Ok(Ok(())) => {
             set_last_error("");
             dlsm_status::DLSM_STATUS_OK
@@ -307,7 +349,7 @@ pub(crate) unsafe fn release<T>(p: *mut T) {
     if p.is_null() {
         return;
     }
-    let _ = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| drop(Box::from_raw(p))));
+    let _ = catch_quietly(|| drop(Box::from_raw(p)));
 }
 
 /// Write `v` through `p` unless `p` is NULL (an output the caller does not want).
@@ -448,5 +490,51 @@ mod tests {
             assert_eq!((status, message.as_str()), (want_status, want));
         }
         assert_eq!(export_name("dlsm::capi::x::dlsm_f::here"), "dlsm_f");
+    }
+
+    /// The panic a child process (this test binary run again, `DLSM_HOOK_CHILD` set) makes:
+    /// one caught inside the boundary, then, with `outside`, one caught outside it.
+    #[test]
+    fn hook_child() {
+        let Some(mode) = std::env::var_os("DLSM_HOOK_CHILD") else {
+            return;
+        };
+        let s = boundary(|| "dlsm_probe", || panic!("boom inside"));
+        let (status, message) = outcome(s);
+        assert_eq!(status, dlsm_status::DLSM_STATUS_INTERNAL);
+        assert_eq!(message, "dlsm_probe: internal error (panic): boom inside");
+        // A panic on a worker thread of a pool, inside the boundary, carried back to it.
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        let s = boundary(
+            || "dlsm_probe",
+            || pool.install(|| rayon::join(|| panic!("boom on a worker"), || ())).0,
+        );
+        assert_eq!(outcome(s).0, dlsm_status::DLSM_STATUS_INTERNAL);
+        if mode == "outside" {
+            let r = std::panic::catch_unwind(|| panic!("boom outside"));
+            assert!(r.is_err());
+        }
+    }
+
+    /// The stderr of `hook_child` run in a child process with `DLSM_HOOK_CHILD` = `mode`.
+    fn child_stderr(mode: &str) -> String {
+        let out = std::process::Command::new(std::env::current_exe().unwrap())
+            .args(["--exact", "capi::tests::hook_child", "--nocapture", "--test-threads=1"])
+            .env("DLSM_HOOK_CHILD", mode)
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(out.status.success(), "{stdout}");
+        assert!(stdout.contains("1 passed"), "{stdout}");
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    }
+
+    #[test]
+    fn caught_panics_stay_off_stderr_and_others_reach_the_previous_hook() {
+        let quiet = child_stderr("inside");
+        assert!(!quiet.contains("boom"), "stderr: {quiet}");
+        let loud = child_stderr("outside");
+        assert!(loud.contains("boom outside"), "stderr: {loud}");
+        assert!(!loud.contains("boom inside") && !loud.contains("worker"), "{loud}");
     }
 }

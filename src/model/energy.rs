@@ -33,6 +33,24 @@ pub struct Energies {
 }
 
 impl Energies {
+    /// Err(Numerical) naming the first NaN or Inf among the energies: the state is not finite
+    /// (the C functions do not return OK with such values).
+    pub fn check_finite(&self) -> crate::error::Result<()> {
+        let named = [
+            ("kinetic", self.kinetic),
+            ("elastic", self.elastic),
+            ("external work", self.external_work),
+            ("damping work", self.damping),
+            ("dissipated", self.dissipated),
+        ];
+        match named.iter().find(|(_, v)| !v.is_finite()) {
+            None => Ok(()),
+            Some((name, v)) => Err(crate::error::Error::numerical(format!(
+                "the state is not finite: the {name} energy is {v}"
+            ))),
+        }
+    }
+
     /// Where the external work went: kinetic + elastic + dissipated + damping (J). The audit
     /// compares its change with the change of `external_work`.
     pub fn held(&self) -> f64 {

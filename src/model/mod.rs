@@ -19,7 +19,10 @@ pub use energy::Energies;
 pub use static_solve::SolveInfo;
 
 use crate::boundary::{Boundary, Prescribed};
-use crate::error::{check_finite, check_positive, Error, Result};
+use crate::error::{
+    check_derived, check_finite, check_memory, check_normal_positive, check_positive, try_filled,
+    Error, Result,
+};
 use crate::fracture::{BondRecord, BrokenBond, DamagedShear, LawVariable};
 use crate::lattice::Lattice;
 use crate::law::CohesiveLaw;
@@ -114,40 +117,87 @@ fn make_pool(threads: usize) -> Result<Arc<rayon::ThreadPool>> {
         })
 }
 
+/// Bytes the state of a `Model` of `n` particles and `nb` bonds holds beside its lattice once
+/// it has stepped (the memory check before a lattice and its model are allocated): the
+/// particle state, the boundary conditions, the strain fit, the bond forces and flags, and
+/// about 300 bytes a particle of the step kernel's arrays.
+pub fn state_bytes(n: usize, nb: usize) -> u128 {
+    let (n, nb) = (n as u128, nb as u128);
+    // u, v, v_prev, f_ext 96; eps, fit_inv 96; fit_ok 1; boundary 75; kernel about 300.
+    // fit_w, fit_b 16, bond_f 24, broken, breakable 2 a bond.
+    568 * n + 42 * nb
+}
+
+/// The mass, the stiffnesses and the critical step of `micro` on `lat`, checked: each must
+/// come out finite, > 0 (k_s: finite) and not subnormal, else Err naming it and its source.
+fn checked_critical_dt(lat: &Lattice, micro: &MicroParams, from: &str) -> Result<f64> {
+    check_derived("the particle mass rho d^3", micro.mass, from)?;
+    check_derived("the normal stiffness k_n", micro.kn, from)?;
+    if !micro.ks.is_finite() {
+        return Err(Error::invalid(format!(
+            "the shear stiffness k_s comes out as {:e} from {from}; it must be finite",
+            micro.ks
+        )));
+    }
+    let dt_crit = critical_dt(lat, micro.kn, micro.ks, micro.mass);
+    // A lattice without bonds has no critical step (infinity): any finite step is stable.
+    if lat.num_bonds() > 0 {
+        check_derived("the critical time step", dt_crit, from)?;
+        check_derived("the time step 0.5 x critical", 0.5 * dt_crit, from)?;
+    }
+    Ok(dt_crit)
+}
+
 impl Model {
     /// A model at rest, all DOFs free, time step 0.5 x critical, one thread.
+    ///
+    /// Refused when the particle mass, k_n, k_s or the critical step derived from the material
+    /// and spacing are not finite and > 0 (or subnormal), and with OutOfMemory when the
+    /// state does not fit in the memory available.
     pub fn new(lat: Lattice, mat: Material, conv: AlphaConvention) -> Result<Self> {
         let micro = MicroParams::compute(&mat, &lat, conv)?;
         let n = lat.num_particles();
         let nb = lat.num_bonds();
-        let dt_crit = critical_dt(&lat, micro.kn, micro.ks, micro.mass);
+        let dt_crit = checked_critical_dt(
+            &lat,
+            &micro,
+            &format!(
+                "the material (E = {:e} Pa, rho = {:e} kg/m^3) at spacing {:e} m",
+                mat.youngs_modulus, mat.density, lat.spacing
+            ),
+        )?;
+        check_memory(
+            &format!("the state of a model of {n} particles and {nb} bonds"),
+            state_bytes(n, nb),
+        )?;
+        let state = |what: &str| try_filled([0.0; 3], n, what);
         let mut m = Model {
             mat,
             conv,
             micro,
             shear: ShearModel::MultiBody,
-            u: vec![[0.0; 3]; n],
-            v: vec![[0.0; 3]; n],
-            v_prev: vec![[0.0; 3]; n],
-            f_ext: vec![[0.0; 3]; n],
+            u: state("the displacements")?,
+            v: state("the velocities")?,
+            v_prev: state("the velocities")?,
+            f_ext: state("the external forces")?,
             f_ext_zero: true,
             fast_integration: true,
-            eps: vec![[0.0; 6]; n],
-            fit_w: vec![1.0; nb],
-            fit_b: vec![1.0; nb],
+            eps: try_filled([0.0; 6], n, "the strains")?,
+            fit_w: try_filled(1.0, nb, "the fit weights")?,
+            fit_b: try_filled(1.0, nb, "the fit weights")?,
             fit_frozen: Vec::new(),
             fit_update: FitUpdate::FreezeMidstep,
-            fit_inv: vec![[0.0; 6]; n],
-            fit_ok: vec![false; n],
-            bond_f: vec![[0.0; 3]; nb],
+            fit_inv: try_filled([0.0; 6], n, "the strain fits")?,
+            fit_ok: try_filled(false, n, "the strain fits")?,
+            bond_f: try_filled([0.0; 3], nb, "the bond forces")?,
             scratch: Scratch::default(),
             kern: Kernel::new(),
             reference_kernel: false,
-            broken: vec![0; nb],
+            broken: try_filled(0, nb, "the broken-bond flags")?,
             law: None,
             law_var: LawVariable::Norm,
             fracture_on: false,
-            breakable: vec![1; nb],
+            breakable: try_filled(1, nb, "the breakable-bond flags")?,
             recs: Vec::new(),
             log: Vec::new(),
             cut: 0,
@@ -194,12 +244,23 @@ impl Model {
     /// time step exceeds the new critical one it is lowered to 0.5 x critical. A cohesive law
     /// set before keeps its k_n: fracture steps return an InvalidState error until a law for
     /// the new k_n is set.
+    ///
+    /// Refused, the model unchanged, when the mass, k_n, k_s or the critical step it gives are
+    /// not finite and > 0 (or subnormal).
     pub fn set_material(&mut self, mat: Material, conv: AlphaConvention) -> Result<()> {
         let micro = MicroParams::compute(&mat, &self.lat, conv)?;
+        let dt_crit = checked_critical_dt(
+            &self.lat,
+            &micro,
+            &format!(
+                "the material (E = {:e} Pa, rho = {:e} kg/m^3) at spacing {:e} m",
+                mat.youngs_modulus, mat.density, self.lat.spacing
+            ),
+        )?;
         self.mat = mat;
         self.conv = conv;
         self.micro = micro;
-        self.dt_crit = critical_dt(&self.lat, micro.kn, micro.ks, micro.mass);
+        self.dt_crit = dt_crit;
         if self.dt > self.dt_crit {
             self.dt = 0.5 * self.dt_crit;
         }
@@ -208,12 +269,20 @@ impl Model {
 
     /// Override the spring stiffnesses directly (N/m); the critical step follows. As with
     /// `set_material`, a law for the old k_n is refused by fracture steps until replaced.
+    /// Refused, the model unchanged, when the critical step they give is not finite and > 0
+    /// (or subnormal), as k_n = DBL_MAX gives 0.
     pub fn set_stiffness(&mut self, kn: f64, ks: f64) -> Result<()> {
         check_positive("k_n", kn)?;
         check_finite("k_s", ks)?;
+        let micro = MicroParams { kn, ks, ..self.micro };
+        let dt_crit = checked_critical_dt(
+            &self.lat,
+            &micro,
+            &format!("k_n = {kn:e} N/m, k_s = {ks:e} N/m and mass {:e} kg", micro.mass),
+        )?;
         self.micro.kn = kn;
         self.micro.ks = ks;
-        self.dt_crit = critical_dt(&self.lat, kn, ks, self.micro.mass);
+        self.dt_crit = dt_crit;
         if self.dt > self.dt_crit {
             self.dt = 0.5 * self.dt_crit;
         }
@@ -236,9 +305,10 @@ impl Model {
         self.dt
     }
 
-    /// Set the time step (s). Refused when not finite, not positive, or above the critical step.
+    /// Set the time step (s). Refused when not finite, not positive, subnormal, or above the
+    /// critical step.
     pub fn set_dt(&mut self, dt: f64) -> Result<()> {
-        check_positive("time step", dt)?;
+        check_normal_positive("time step", dt)?;
         if dt > self.dt_crit {
             return Err(Error::invalid(format!(
                 "time step {dt:.4e} s exceeds the critical time step {:.4e} s of this lattice",

@@ -15,12 +15,28 @@ pub struct SolveInfo {
     pub relative_residual: f64,
 }
 
+/// Err(Numerical) when the residual or the force scale is NaN or Inf: the forces of the
+/// current displacements, prescriptions or external forces overflow, and no comparison with
+/// the tolerance means anything (NaN would end the iteration as if converged).
+fn check_finite_residual(res: f64, fscale: f64, iters: usize) -> Result<()> {
+    if res.is_finite() && fscale.is_finite() {
+        Ok(())
+    } else {
+        Err(Error::numerical(format!(
+            "static solve: the residual is not finite after {iters} iterations (|r| = {res:e} N, \
+             force scale {fscale:e} N): the displacements, prescribed values or external forces \
+             give non-finite forces"
+        )))
+    }
+}
+
 impl Model {
     /// Static equilibrium of the linear lattice under the current prescriptions and external
     /// forces: preconditioned conjugate gradients (Jacobi), matrix-free, on the free DOFs, from the
     /// current displacements as the initial guess, until |residual| <= tol x (|internal force| +
     /// |external force|). Broken bonds count as open (no contact). Velocities are set to the
-    /// prescribed ones (zero elsewhere). Err(Numerical) when it does not converge in `max_iter`.
+    /// prescribed ones (zero elsewhere). Err(Numerical) when it does not converge in `max_iter`, or when the residual is NaN or Inf
+    /// (the model keeps its displacements then, but for the prescribed DOFs set to their values).
     /// The conjugate-gradient method needs a symmetric stiffness: the default energy-consistent
     /// multi-body and the two-body springs have one; the literal multi-body form does not, and is
     /// refused.
@@ -107,6 +123,7 @@ impl Model {
         let mut kp = vec![[0.0; 3]; n];
         let mut iters = 0;
         let mut res = dot(&r, &r).sqrt();
+        check_finite_residual(res, fscale, iters)?;
         while res > tol * fscale {
             if iters >= max_iter {
                 return Err(Error::numerical(format!(
@@ -153,6 +170,7 @@ impl Model {
                 precond(&r, &mut z);
                 rz = dot(&r, &z);
             }
+            check_finite_residual(res, fscale, iters)?;
         }
         self.u = x;
         for p in 0..n {

@@ -753,7 +753,8 @@ dlsm_status dlsm_lattice_damage(const dlsm_lattice *lat, double *buf, size_t cap
 // Audit: kinetic + elastic + dissipated + damping_work - external_work stays constant up to
 // the step error. `dlsm_lattice_static_solve` sets displacements without adding their work to
 // `external_work`, and prescribed-velocity DOFs start with kinetic energy, so audit a dynamic
-// stage against the energies at its own start (as `fracture_demo.c` does).
+// stage against the energies at its own start (as `fracture_demo.c` does). An energy that is
+// NaN or Inf returns DLSM_STATUS_NUMERICAL ("the state is not finite") and writes no output.
 dlsm_status dlsm_lattice_energy_audit(dlsm_lattice *lat,
                                       double *kinetic,
                                       double *elastic,
@@ -792,6 +793,14 @@ dlsm_status dlsm_lattice_energy_payback(const dlsm_lattice *lat,
 // `DLSM_ALPHA_MODEL`; change it with `dlsm_lattice_set_material`. The model starts at rest at
 // t = 0, every DOF free, no external force, no damping, multi-body shear, one thread, and a
 // time step of 0.5 x the critical one.
+// Refused with DLSM_STATUS_INVALID_ARGUMENT: a dimension 0, 2^31 particles or more, a
+// spacing whose box extent or squared bond length 2 d^2 is not a finite normal double (d from
+// about 1.5e-154 to 1.3e154 m), and a spacing at which the particle mass rho d^3, k_n, k_s or
+// the critical time step come out NaN, Inf, 0 or subnormal (the message names which: with
+// PMMA, d = 1e-120 gives a mass of 0, d = 1e102 an infinite one). A box whose lattice and state
+// need more memory than is available (MemAvailable + SwapFree) returns
+// DLSM_STATUS_OUT_OF_MEMORY with the bytes needed, before anything is allocated (about 1.6 kB a
+// particle).
 // On success `*out` receives a new lattice (free with `dlsm_lattice_free`); on failure `*out`
 // is untouched. The new lattice belongs to the caller and may be used from any one thread.
 dlsm_status dlsm_lattice_new_box(size_t nx,
@@ -808,6 +817,11 @@ dlsm_status dlsm_lattice_new_box(size_t nx,
 //
 // Particles keep the order of `xyz`. Material defaults as for `dlsm_lattice_new_box` (PMMA,
 // `DLSM_ALPHA_MODEL`, here alpha = sum(l^2) / (N d^3) over the bonds found).
+// Points so far apart that the cell grid of the bond search would exceed 64 cells a point
+// (the extent over the radius, per axis, multiplied) are refused with
+// DLSM_STATUS_INVALID_ARGUMENT before anything is allocated, as are a spacing or radius
+// whose square is not a normal double and the derived quantities `dlsm_lattice_new_box`
+// checks; DLSM_STATUS_OUT_OF_MEMORY when the lattice does not fit in memory.
 // On success `*out` receives a new lattice (free with `dlsm_lattice_free`); on failure `*out`
 // is untouched.
 dlsm_status dlsm_lattice_new_from_points(const double *xyz,
@@ -826,6 +840,8 @@ void dlsm_lattice_free(dlsm_lattice *lat);
 // (Eq. 2), the particle mass rho d^3 and the critical time step; if the current time step
 // exceeds the new critical one it is lowered to 0.5 x critical (read it with
 // `dlsm_lattice_get_dt`). Displacements, velocities and boundary conditions are kept.
+// Refused, the lattice unchanged, when the mass, k_n, k_s or the critical step derived come
+// out NaN, Inf, 0 or subnormal (rho = 5e-324 gives a mass of 0, E = 5e-324 a subnormal k_n).
 dlsm_status dlsm_lattice_set_material(dlsm_lattice *lat,
                                       double e,
                                       double nu,
@@ -853,7 +869,8 @@ dlsm_status dlsm_lattice_micro_params(const dlsm_lattice *lat,
 // finite), for example springs from `dlsm_plate_matched_springs`. The critical time step
 // follows; a time step above the new critical one is lowered to 0.5 x critical. A law set for
 // the old k_n is refused by fracture steps until a law is set again. A later
-// `dlsm_lattice_set_material` derives them from Eq. 2 again.
+// `dlsm_lattice_set_material` derives them from Eq. 2 again. Refused, the lattice unchanged,
+// when the critical step they give is 0, subnormal or not finite (k_n = DBL_MAX).
 dlsm_status dlsm_lattice_set_stiffness(dlsm_lattice *lat, double kn, double ks);
 
 // Choose the shear spring (`shear_model`: a `dlsm_shear_model`). The default is
@@ -867,9 +884,10 @@ dlsm_status dlsm_lattice_get_shear_model(const dlsm_lattice *lat, dlsm_shear_mod
 // bound on the highest eigenfrequency, so every step up to it is stable.
 dlsm_status dlsm_lattice_critical_dt(const dlsm_lattice *lat, double *dt);
 
-// Set the time step `dt` (s, finite, > 0, at most `dlsm_lattice_critical_dt`; a larger one is
+// Set the time step `dt` (s, finite, > 0, not subnormal, at most `dlsm_lattice_critical_dt`; a larger one is
 // refused with DLSM_STATUS_INVALID_ARGUMENT and a message giving the critical step).
-dlsm_status dlsm_lattice_set_dt(dlsm_lattice *lat, double dt);
+dlsm_status dlsm_lattice_set_dt(dlsm_lattice *lat,
+                                double dt);
 
 // The time step in use (s; `dt` required).
 dlsm_status dlsm_lattice_get_dt(const dlsm_lattice *lat, double *dt);
@@ -959,7 +977,8 @@ dlsm_status dlsm_lattice_set_velocities(dlsm_lattice *lat, const double *v, size
 // zeroed (prescribed-velocity DOFs keep their velocity); `*iterations` (may be NULL) and
 // `*residual` (relative, dimensionless; may be NULL) are written. Not converging, or a model
 // not constrained against rigid motion, returns DLSM_STATUS_NUMERICAL with the reached residual
-// in the message. Time does not advance.
+// in the message; so does a residual that is NaN or Inf (displacements, prescribed values or
+// external forces whose forces overflow), the outputs then unwritten. Time does not advance.
 dlsm_status dlsm_lattice_static_solve(dlsm_lattice *lat,
                                       double tol,
                                       size_t max_iter,
@@ -1005,7 +1024,9 @@ dlsm_status dlsm_lattice_velocities(const dlsm_lattice *lat, double *buf, size_t
 
 // Internal (bond) force on each particle (N) at the current displacements into
 // `buf[capacity]`, interleaved: 3N doubles needed. At a held DOF in equilibrium, minus this
-// force is the support reaction. Computed on demand (one force pass).
+// force is the support reaction. Computed on demand (one force pass). A force that is NaN or
+// Inf returns DLSM_STATUS_NUMERICAL ("the state is not finite", naming the particle) and
+// leaves `buf` untouched.
 dlsm_status dlsm_lattice_internal_forces(dlsm_lattice *lat, double *buf, size_t capacity);
 
 // Least-squares particle strains (dimensionless) of the current displacements into
@@ -1020,6 +1041,8 @@ dlsm_status dlsm_lattice_strains(dlsm_lattice *lat, double *buf, size_t capacity
 // on the lattice by prescribed DOFs and external forces since creation. `damping_work`:
 // energy removed by damping. Undamped, kinetic + elastic = external_work up to round-off,
 // except that `dlsm_lattice_static_solve` sets displacements without counting their work.
+// An energy that is NaN or Inf returns DLSM_STATUS_NUMERICAL ("the state is not finite",
+// naming it) and writes no output.
 dlsm_status dlsm_lattice_energies(dlsm_lattice *lat,
                                   double *kinetic,
                                   double *elastic,
@@ -1038,7 +1061,11 @@ dlsm_status dlsm_lattice_steps(const dlsm_lattice *lat, uint64_t *n);
 // deformation u* (m, > 0). `delta1`, `delta2`: phase limits as fractions of u*,
 // 0 < delta1 < delta2 < 1. `kred`: static initial softening stiffness (N/m, > 0).
 // ELASTIC reads only `kn`. `rate`: Eq. 15 parameters, required (non-NULL) for RDP (udot_ref_u,
-// eta > 0) and RDF (all four > 0); may be NULL for ELASTIC and RI, which ignore it.
+// eta > 0) and RDF (all four > 0); may be NULL for ELASTIC and RI, which ignore it. The
+// exponents read (eta; xi for RDF) must lie in (0, 100]. The law evaluates rates up to its
+// highest rate, where Eq. 15 raises u* or k_red 1e12 times (udot_ref_u 1e12^(1/eta), for RDF
+// also udot_ref_k 1e12^(1/xi)); parameters whose forces or work to break overflow there are
+// refused.
 // On success `*out` receives a new law (free with `dlsm_law_free`); on failure `*out` is untouched.
 dlsm_status dlsm_law_new(int32_t kind,
                          double kn,
@@ -1091,7 +1118,8 @@ dlsm_status dlsm_law_params(const dlsm_law *law,
                             double *alpha_eq13,
                             double *peak_force_static);
 
-// Eq. 15 values at a deformation rate `rate` (m/s, finite; negative counts as 0).
+// Eq. 15 values at a deformation rate `rate` (m/s, finite, at most the law's highest rate,
+// see `dlsm_law_new`; negative counts as 0; a higher rate is refused, it would overflow).
 // Each output may be NULL. `u_ult_hat`: u*-hat (m). `kred_hat`: k_red-hat (N/m).
 // `peak_force`: the highest envelope force at that rate (N).
 dlsm_status dlsm_law_rate_values(const dlsm_law *law,
@@ -1100,12 +1128,17 @@ dlsm_status dlsm_law_rate_values(const dlsm_law *law,
                                  double *kred_hat,
                                  double *peak_force);
 
-// Work (J) to break a virgin bond pulled at the constant rate `rate` (m/s, finite; negative
-// counts as 0): the integral of Eq. 16 from 0 to u*-hat. `work_J` required.
-dlsm_status dlsm_law_work_to_break(const dlsm_law *law, double rate, double *work_J);
+// Work (J) to break a virgin bond pulled at the constant rate `rate` (m/s, finite, at most the
+// law's highest rate; negative counts as 0): the integral of Eq. 16 from 0 to u*-hat. `work_J` required.
+dlsm_status dlsm_law_work_to_break(const dlsm_law *law,
+                                   double rate,
+                                   double *work_J);
 
 // Evaluate one bond at the law variable `u` (m, finite, > 0 opening) after a step `dt`
-// (s, finite, > 0) from the record `old`; the rate is max(0, (u - old->u_prev) / dt).
+// (s, finite, > 0, not subnormal) from the record `old`; the rate is
+// max(0, (u - old->u_prev) / dt) (filtered over the rate window). Refused with
+// DLSM_STATUS_INVALID_ARGUMENT, nothing written, when k_n u overflows or the rate exceeds the
+// law's highest rate (see `dlsm_law_new`): the force or the rate would be infinite.
 //
 // Outputs: `force` (N, > 0 tension; required), `secant` (N/m), `tangent` (N/m),
 // `new_state` (required), `broke_now` (1 if the bond broke in this call). `secant`, `tangent`
@@ -1121,8 +1154,8 @@ dlsm_status dlsm_law_eval(const dlsm_law *law,
                           dlsm_bond_state *new_state,
                           uint8_t *broke_now);
 
-// As `dlsm_law_eval`, with the deformation rate `rate` (m/s, finite; negative counts as 0)
-// given instead of taken from `old->u_prev` and a step.
+// As `dlsm_law_eval`, with the deformation rate `rate` (m/s, finite, at most the law's highest
+// rate; negative counts as 0) given instead of taken from `old->u_prev` and a step.
 dlsm_status dlsm_law_eval_rate(const dlsm_law *law,
                                const dlsm_bond_state *old,
                                double u,
@@ -1134,7 +1167,8 @@ dlsm_status dlsm_law_eval_rate(const dlsm_law *law,
                                uint8_t *broke_now);
 
 // Evaluate `n` bonds as `dlsm_law_eval` would one at a time (bit for bit the same results),
-// all with the same step `dt` (s, finite, > 0).
+// all with the same step `dt` (s, finite, > 0, not subnormal), each bond refused as
+// `dlsm_law_eval` refuses it (the message names the bond).
 //
 // Inputs: `old[n]`, `u[n]` (m, all finite). Outputs: `new_state[n]`, `force[n]` (N),
 // `tangent[n]` (N/m; may be NULL), `broke[n]` (1 where the bond broke in this call; may be NULL).
@@ -1166,7 +1200,10 @@ dlsm_status dlsm_law_state_init(dlsm_bond_state *state);
 // holds it), so the free faces count. A thin plate with Eq. 2's springs is not the material:
 // compare these moduli with the material's to see how far it is (`docs/formulation.md`).
 // DLSM_STATUS_NUMERICAL when, with more than one layer, the springs leave the plate without a
-// positive-definite stiffness.
+// positive-definite stiffness. The block is checked as `dlsm_lattice_new_box` checks it: a
+// spacing out of range or springs whose critical step is not finite and > 0 give
+// DLSM_STATUS_INVALID_ARGUMENT, a `layers` whose block does not fit in memory
+// DLSM_STATUS_OUT_OF_MEMORY, before it is allocated.
 dlsm_status dlsm_plate_moduli(size_t layers,
                               double spacing,
                               double kn,
@@ -1336,7 +1373,9 @@ dlsm_status dlsm_pmma_config_set_precrack(dlsm_pmma_config *cfg, int32_t precrac
 //
 // On success `*out` (required) receives a new lattice (free it with `dlsm_lattice_free`;
 // independent of `cfg`) and `*y_mid` (may be NULL) the y of the crack plane (m), halfway
-// between the two middle rows; on failure neither is written.
+// between the two middle rows; on failure neither is written. A plate whose lattice does not
+// fit in the memory available (a fine spacing: 2e-6 m asks for about 200 GB) returns
+// DLSM_STATUS_OUT_OF_MEMORY with the bytes needed, before anything is allocated.
 dlsm_status dlsm_pmma_build(const dlsm_pmma_config *cfg, dlsm_lattice **out, double *y_mid);
 
 // Run the whole experiment on a lattice of its own: build (as `dlsm_pmma_build`), static

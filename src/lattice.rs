@@ -229,7 +229,7 @@ impl Lattice {
             let ext = hi[a] - lo[a];
             let along = (ext / r).floor() + 1.0;
             cells *= along;
-            if !(cells <= max_cells as f64) {
+            if cells > max_cells as f64 {
                 return Err(Error::invalid(format!(
                     "points too sparse for the bond radius: they span {:e} m along {} with a \
                      bond radius of {r:e} m, a cell grid of {:e} cells or more for {} points \

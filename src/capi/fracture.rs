@@ -604,7 +604,8 @@ pub unsafe extern "C" fn dlsm_lattice_damage(
 /// Audit: kinetic + elastic + dissipated + damping_work - external_work stays constant up to
 /// the step error. `dlsm_lattice_static_solve` sets displacements without adding their work to
 /// `external_work`, and prescribed-velocity DOFs start with kinetic energy, so audit a dynamic
-/// stage against the energies at its own start (as `fracture_demo.c` does).
+/// stage against the energies at its own start (as `fracture_demo.c` does). An energy that is
+/// NaN or Inf returns DLSM_STATUS_NUMERICAL ("the state is not finite") and writes no output.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_energy_audit(
     lat: *mut dlsm_lattice,

@@ -211,6 +211,14 @@ unsafe fn new_model(lattice: Lattice, out: &mut *mut dlsm_lattice) -> Result<(),
 /// `DLSM_ALPHA_MODEL`; change it with `dlsm_lattice_set_material`. The model starts at rest at
 /// t = 0, every DOF free, no external force, no damping, multi-body shear, one thread, and a
 /// time step of 0.5 x the critical one.
+/// Refused with DLSM_STATUS_INVALID_ARGUMENT: a dimension 0, 2^31 particles or more, a
+/// spacing whose box extent or squared bond length 2 d^2 is not a finite normal double (d from
+/// about 1.5e-154 to 1.3e154 m), and a spacing at which the particle mass rho d^3, k_n, k_s or
+/// the critical time step come out NaN, Inf, 0 or subnormal (the message names which: with
+/// PMMA, d = 1e-120 gives a mass of 0, d = 1e102 an infinite one). A box whose lattice and state
+/// need more memory than is available (MemAvailable + SwapFree) returns
+/// DLSM_STATUS_OUT_OF_MEMORY with the bytes needed, before anything is allocated (about 1.6 kB a
+/// particle).
 /// On success `*out` receives a new lattice (free with `dlsm_lattice_free`); on failure `*out`
 /// is untouched. The new lattice belongs to the caller and may be used from any one thread.
 #[no_mangle]
@@ -235,6 +243,11 @@ pub unsafe extern "C" fn dlsm_lattice_new_box(
 ///
 /// Particles keep the order of `xyz`. Material defaults as for `dlsm_lattice_new_box` (PMMA,
 /// `DLSM_ALPHA_MODEL`, here alpha = sum(l^2) / (N d^3) over the bonds found).
+/// Points so far apart that the cell grid of the bond search would exceed 64 cells a point
+/// (the extent over the radius, per axis, multiplied) are refused with
+/// DLSM_STATUS_INVALID_ARGUMENT before anything is allocated, as are a spacing or radius
+/// whose square is not a normal double and the derived quantities `dlsm_lattice_new_box`
+/// checks; DLSM_STATUS_OUT_OF_MEMORY when the lattice does not fit in memory.
 /// On success `*out` receives a new lattice (free with `dlsm_lattice_free`); on failure `*out`
 /// is untouched.
 #[no_mangle]
@@ -269,6 +282,8 @@ pub unsafe extern "C" fn dlsm_lattice_free(lat: *mut dlsm_lattice) {
 /// (Eq. 2), the particle mass rho d^3 and the critical time step; if the current time step
 /// exceeds the new critical one it is lowered to 0.5 x critical (read it with
 /// `dlsm_lattice_get_dt`). Displacements, velocities and boundary conditions are kept.
+/// Refused, the lattice unchanged, when the mass, k_n, k_s or the critical step derived come
+/// out NaN, Inf, 0 or subnormal (rho = 5e-324 gives a mass of 0, E = 5e-324 a subnormal k_n).
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_set_material(
     lat: *mut dlsm_lattice,
@@ -336,7 +351,8 @@ pub unsafe extern "C" fn dlsm_lattice_micro_params(
 /// finite), for example springs from `dlsm_plate_matched_springs`. The critical time step
 /// follows; a time step above the new critical one is lowered to 0.5 x critical. A law set for
 /// the old k_n is refused by fracture steps until a law is set again. A later
-/// `dlsm_lattice_set_material` derives them from Eq. 2 again.
+/// `dlsm_lattice_set_material` derives them from Eq. 2 again. Refused, the lattice unchanged,
+/// when the critical step they give is 0, subnormal or not finite (k_n = DBL_MAX).
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_set_stiffness(
     lat: *mut dlsm_lattice,
@@ -388,7 +404,7 @@ pub unsafe extern "C" fn dlsm_lattice_critical_dt(
     export!({ query(lat, dt, "dt", Model::critical_dt) })
 }
 
-/// Set the time step `dt` (s, finite, > 0, at most `dlsm_lattice_critical_dt`; a larger one is
+/// Set the time step `dt` (s, finite, > 0, not subnormal, at most `dlsm_lattice_critical_dt`; a larger one is
 /// refused with DLSM_STATUS_INVALID_ARGUMENT and a message giving the critical step).
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_set_dt(lat: *mut dlsm_lattice, dt: f64) -> dlsm_status {
@@ -630,7 +646,8 @@ pub unsafe extern "C" fn dlsm_lattice_set_velocities(
 /// zeroed (prescribed-velocity DOFs keep their velocity); `*iterations` (may be NULL) and
 /// `*residual` (relative, dimensionless; may be NULL) are written. Not converging, or a model
 /// not constrained against rigid motion, returns DLSM_STATUS_NUMERICAL with the reached residual
-/// in the message. Time does not advance.
+/// in the message; so does a residual that is NaN or Inf (displacements, prescribed values or
+/// external forces whose forces overflow), the outputs then unwritten. Time does not advance.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_static_solve(
     lat: *mut dlsm_lattice,
@@ -750,7 +767,9 @@ pub unsafe extern "C" fn dlsm_lattice_velocities(
 
 /// Internal (bond) force on each particle (N) at the current displacements into
 /// `buf[capacity]`, interleaved: 3N doubles needed. At a held DOF in equilibrium, minus this
-/// force is the support reaction. Computed on demand (one force pass).
+/// force is the support reaction. Computed on demand (one force pass). A force that is NaN or
+/// Inf returns DLSM_STATUS_NUMERICAL ("the state is not finite", naming the particle) and
+/// leaves `buf` untouched.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_internal_forces(
     lat: *mut dlsm_lattice,
@@ -800,6 +819,8 @@ pub unsafe extern "C" fn dlsm_lattice_strains(
 /// on the lattice by prescribed DOFs and external forces since creation. `damping_work`:
 /// energy removed by damping. Undamped, kinetic + elastic = external_work up to round-off,
 /// except that `dlsm_lattice_static_solve` sets displacements without counting their work.
+/// An energy that is NaN or Inf returns DLSM_STATUS_NUMERICAL ("the state is not finite",
+/// naming it) and writes no output.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_energies(
     lat: *mut dlsm_lattice,

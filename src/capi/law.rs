@@ -102,7 +102,11 @@ unsafe fn rate_of(kind: LawKind, rate: *const dlsm_rate_params) -> Result<RatePa
 /// deformation u* (m, > 0). `delta1`, `delta2`: phase limits as fractions of u*,
 /// 0 < delta1 < delta2 < 1. `kred`: static initial softening stiffness (N/m, > 0).
 /// ELASTIC reads only `kn`. `rate`: Eq. 15 parameters, required (non-NULL) for RDP (udot_ref_u,
-/// eta > 0) and RDF (all four > 0); may be NULL for ELASTIC and RI, which ignore it.
+/// eta > 0) and RDF (all four > 0); may be NULL for ELASTIC and RI, which ignore it. The
+/// exponents read (eta; xi for RDF) must lie in (0, 100]. The law evaluates rates up to its
+/// highest rate, where Eq. 15 raises u* or k_red 1e12 times (udot_ref_u 1e12^(1/eta), for RDF
+/// also udot_ref_k 1e12^(1/xi)); parameters whose forces or work to break overflow there are
+/// refused.
 /// On success `*out` receives a new law (free with `dlsm_law_free`); on failure `*out` is untouched.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_law_new(
@@ -223,7 +227,8 @@ pub unsafe extern "C" fn dlsm_law_params(
     })
 }
 
-/// Eq. 15 values at a deformation rate `rate` (m/s, finite; negative counts as 0).
+/// Eq. 15 values at a deformation rate `rate` (m/s, finite, at most the law's highest rate,
+/// see `dlsm_law_new`; negative counts as 0; a higher rate is refused, it would overflow).
 /// Each output may be NULL. `u_ult_hat`: u*-hat (m). `kred_hat`: k_red-hat (N/m).
 /// `peak_force`: the highest envelope force at that rate (N).
 #[no_mangle]
@@ -244,8 +249,8 @@ pub unsafe extern "C" fn dlsm_law_rate_values(
     })
 }
 
-/// Work (J) to break a virgin bond pulled at the constant rate `rate` (m/s, finite; negative
-/// counts as 0): the integral of Eq. 16 from 0 to u*-hat. `work_J` required.
+/// Work (J) to break a virgin bond pulled at the constant rate `rate` (m/s, finite, at most the
+/// law's highest rate; negative counts as 0): the integral of Eq. 16 from 0 to u*-hat. `work_J` required.
 #[no_mangle]
 #[allow(non_snake_case)]
 pub unsafe extern "C" fn dlsm_law_work_to_break(
@@ -298,7 +303,10 @@ unsafe fn eval_one(
 }
 
 /// Evaluate one bond at the law variable `u` (m, finite, > 0 opening) after a step `dt`
-/// (s, finite, > 0) from the record `old`; the rate is max(0, (u - old->u_prev) / dt).
+/// (s, finite, > 0, not subnormal) from the record `old`; the rate is
+/// max(0, (u - old->u_prev) / dt) (filtered over the rate window). Refused with
+/// DLSM_STATUS_INVALID_ARGUMENT, nothing written, when k_n u overflows or the rate exceeds the
+/// law's highest rate (see `dlsm_law_new`): the force or the rate would be infinite.
 ///
 /// Outputs: `force` (N, > 0 tension; required), `secant` (N/m), `tangent` (N/m),
 /// `new_state` (required), `broke_now` (1 if the bond broke in this call). `secant`, `tangent`
@@ -332,8 +340,8 @@ pub unsafe extern "C" fn dlsm_law_eval(
     })
 }
 
-/// As `dlsm_law_eval`, with the deformation rate `rate` (m/s, finite; negative counts as 0)
-/// given instead of taken from `old->u_prev` and a step.
+/// As `dlsm_law_eval`, with the deformation rate `rate` (m/s, finite, at most the law's highest
+/// rate; negative counts as 0) given instead of taken from `old->u_prev` and a step.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_law_eval_rate(
     law: *const dlsm_law,
@@ -369,7 +377,8 @@ fn span<T>(p: *const T, n: usize) -> (usize, usize) {
 }
 
 /// Evaluate `n` bonds as `dlsm_law_eval` would one at a time (bit for bit the same results),
-/// all with the same step `dt` (s, finite, > 0).
+/// all with the same step `dt` (s, finite, > 0, not subnormal), each bond refused as
+/// `dlsm_law_eval` refuses it (the message names the bond).
 ///
 /// Inputs: `old[n]`, `u[n]` (m, all finite). Outputs: `new_state[n]`, `force[n]` (N),
 /// `tangent[n]` (N/m; may be NULL), `broke[n]` (1 where the bond broke in this call; may be NULL).

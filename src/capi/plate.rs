@@ -33,7 +33,10 @@ fn moduli_of(m: &[f64]) -> Result<PlateModuli, FfiError> {
 /// holds it), so the free faces count. A thin plate with Eq. 2's springs is not the material:
 /// compare these moduli with the material's to see how far it is (`docs/formulation.md`).
 /// DLSM_STATUS_NUMERICAL when, with more than one layer, the springs leave the plate without a
-/// positive-definite stiffness.
+/// positive-definite stiffness. The block is checked as `dlsm_lattice_new_box` checks it: a
+/// spacing out of range or springs whose critical step is not finite and > 0 give
+/// DLSM_STATUS_INVALID_ARGUMENT, a `layers` whose block does not fit in memory
+/// DLSM_STATUS_OUT_OF_MEMORY, before it is allocated.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_plate_moduli(
     layers: usize,

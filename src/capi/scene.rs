@@ -741,7 +741,9 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_precrack(
 ///
 /// On success `*out` (required) receives a new lattice (free it with `dlsm_lattice_free`;
 /// independent of `cfg`) and `*y_mid` (may be NULL) the y of the crack plane (m), halfway
-/// between the two middle rows; on failure neither is written.
+/// between the two middle rows; on failure neither is written. A plate whose lattice does not
+/// fit in the memory available (a fine spacing: 2e-6 m asks for about 200 GB) returns
+/// DLSM_STATUS_OUT_OF_MEMORY with the bytes needed, before anything is allocated.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_pmma_build(
     cfg: *const dlsm_pmma_config,

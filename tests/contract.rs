@@ -361,3 +361,4 @@ fn nothing_reaches_stderr() {
     assert!(stdout.contains("test result: ok"), "{stdout}");
     assert!(stderr.trim().is_empty(), "stderr: {stderr}");
 }
+

@@ -108,7 +108,8 @@ impl Model {
             }
             dot(fbuf, fbuf).sqrt() + fext_norm
         };
-        let mut fscale = residual(self, &x, &mut fbuf, &mut r).max(1e-300);
+        let scale0 = residual(self, &x, &mut fbuf, &mut r);
+        let mut fscale = scale0.max(1e-300);
         let precond = |r: &[[f64; 3]], z: &mut Vec<[f64; 3]>| {
             for p in 0..n {
                 for a in 0..3 {
@@ -123,7 +124,7 @@ impl Model {
         let mut kp = vec![[0.0; 3]; n];
         let mut iters = 0;
         let mut res = dot(&r, &r).sqrt();
-        check_finite_residual(res, fscale, iters)?;
+        check_finite_residual(res, scale0, iters)?;
         while res > tol * fscale {
             if iters >= max_iter {
                 return Err(Error::numerical(format!(
@@ -165,8 +166,10 @@ impl Model {
             res = dot(&r, &r).sqrt();
             if iters % 200 == 0 || res <= tol * fscale {
                 // The true residual guards against drift of the recursive one.
-                fscale = residual(self, &x, &mut fbuf, &mut r).max(1e-300);
+                let scale = residual(self, &x, &mut fbuf, &mut r);
                 res = dot(&r, &r).sqrt();
+                check_finite_residual(res, scale, iters)?;
+                fscale = scale.max(1e-300);
                 precond(&r, &mut z);
                 rz = dot(&r, &z);
             }

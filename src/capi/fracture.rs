@@ -604,7 +604,8 @@ pub unsafe extern "C" fn dlsm_lattice_damage(
 /// Audit: kinetic + elastic + dissipated + damping_work - external_work stays constant up to
 /// the step error. `dlsm_lattice_static_solve` sets displacements without adding their work to
 /// `external_work`, and prescribed-velocity DOFs start with kinetic energy, so audit a dynamic
-/// stage against the energies at its own start (as `fracture_demo.c` does).
+/// stage against the energies at its own start (as `fracture_demo.c` does). An energy that is
+/// NaN or Inf returns DLSM_STATUS_NUMERICAL ("the state is not finite") and writes no output.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_energy_audit(
     lat: *mut dlsm_lattice,
@@ -616,6 +617,7 @@ pub unsafe extern "C" fn dlsm_lattice_energy_audit(
 ) -> dlsm_status {
     export!({
         let e = model_mut(lat)?.energies();
+        e.check_finite()?;
         put(kinetic, e.kinetic);
         put(elastic, e.elastic);
         put(dissipated, e.dissipated);

@@ -5,7 +5,7 @@
 #![allow(clippy::missing_safety_doc)]
 
 use super::{deref, deref_mut, dlsm_status, give, put, release, slice, slice_mut, CEnum, FfiError};
-use crate::error::{check_finite, check_positive, Error};
+use crate::error::{check_finite, Error};
 use crate::law::{
     check_state, dlsm_bond_state, CohesiveLaw, Eval, LawKind, LawParams, MaterialLawInputs,
     RateParams,
@@ -102,7 +102,11 @@ unsafe fn rate_of(kind: LawKind, rate: *const dlsm_rate_params) -> Result<RatePa
 /// deformation u* (m, > 0). `delta1`, `delta2`: phase limits as fractions of u*,
 /// 0 < delta1 < delta2 < 1. `kred`: static initial softening stiffness (N/m, > 0).
 /// ELASTIC reads only `kn`. `rate`: Eq. 15 parameters, required (non-NULL) for RDP (udot_ref_u,
-/// eta > 0) and RDF (all four > 0); may be NULL for ELASTIC and RI, which ignore it.
+/// eta > 0) and RDF (all four > 0); may be NULL for ELASTIC and RI, which ignore it. The
+/// exponents read (eta; xi for RDF) must lie in (0, 100]. The law evaluates rates up to its
+/// highest rate, where Eq. 15 raises u* or k_red 1e12 times (udot_ref_u 1e12^(1/eta), for RDF
+/// also udot_ref_k 1e12^(1/xi)); parameters whose forces or work to break overflow there are
+/// refused.
 /// On success `*out` receives a new law (free with `dlsm_law_free`); on failure `*out` is untouched.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_law_new(
@@ -223,7 +227,8 @@ pub unsafe extern "C" fn dlsm_law_params(
     })
 }
 
-/// Eq. 15 values at a deformation rate `rate` (m/s, finite; negative counts as 0).
+/// Eq. 15 values at a deformation rate `rate` (m/s, finite, at most the law's highest rate,
+/// see `dlsm_law_new`; negative counts as 0; a higher rate is refused, it would overflow).
 /// Each output may be NULL. `u_ult_hat`: u*-hat (m). `kred_hat`: k_red-hat (N/m).
 /// `peak_force`: the highest envelope force at that rate (N).
 #[no_mangle]
@@ -236,7 +241,7 @@ pub unsafe extern "C" fn dlsm_law_rate_values(
 ) -> dlsm_status {
     export!({
         let law = &deref(law, "law")?.inner;
-        check_finite("rate", rate)?;
+        law.check_rate("rate", rate)?;
         put(u_ult_hat, law.u_ult_hat(rate));
         put(kred_hat, law.kred_hat(rate));
         put(peak_force, law.peak_force(rate));
@@ -244,8 +249,8 @@ pub unsafe extern "C" fn dlsm_law_rate_values(
     })
 }
 
-/// Work (J) to break a virgin bond pulled at the constant rate `rate` (m/s, finite; negative
-/// counts as 0): the integral of Eq. 16 from 0 to u*-hat. `work_J` required.
+/// Work (J) to break a virgin bond pulled at the constant rate `rate` (m/s, finite, at most the
+/// law's highest rate; negative counts as 0): the integral of Eq. 16 from 0 to u*-hat. `work_J` required.
 #[no_mangle]
 #[allow(non_snake_case)]
 pub unsafe extern "C" fn dlsm_law_work_to_break(
@@ -256,7 +261,7 @@ pub unsafe extern "C" fn dlsm_law_work_to_break(
     export!({
         let law = &deref(law, "law")?.inner;
         let work = deref_mut(work_J, "work_J")?;
-        check_finite("rate", rate)?;
+        law.check_rate("rate", rate)?;
         *work = law.work_to_break(rate);
         Ok(())
     })
@@ -274,7 +279,7 @@ unsafe fn eval_one(
     tangent: *mut f64,
     new_state: *mut dlsm_bond_state,
     broke_now: *mut u8,
-    check_step: impl FnOnce() -> Result<(), FfiError>,
+    check_step: impl FnOnce(&CohesiveLaw, &dlsm_bond_state) -> Result<(), FfiError>,
     run: impl FnOnce(&CohesiveLaw, &dlsm_bond_state) -> Eval,
 ) -> Result<(), FfiError> {
     let law = &deref(law, "law")?.inner;
@@ -286,8 +291,8 @@ unsafe fn eval_one(
         return Err(FfiError::Null("new_state"));
     }
     check_finite("u", u)?;
-    check_step()?;
     check_state(&old, "old")?;
+    check_step(law, &old)?;
     let e = run(law, &old);
     *new_state = e.state;
     *force = e.force;
@@ -298,7 +303,10 @@ unsafe fn eval_one(
 }
 
 /// Evaluate one bond at the law variable `u` (m, finite, > 0 opening) after a step `dt`
-/// (s, finite, > 0) from the record `old`; the rate is max(0, (u - old->u_prev) / dt).
+/// (s, finite, > 0, not subnormal) from the record `old`; the rate is
+/// max(0, (u - old->u_prev) / dt) (filtered over the rate window). Refused with
+/// DLSM_STATUS_INVALID_ARGUMENT, nothing written, when k_n u overflows or the rate exceeds the
+/// law's highest rate (see `dlsm_law_new`): the force or the rate would be infinite.
 ///
 /// Outputs: `force` (N, > 0 tension; required), `secant` (N/m), `tangent` (N/m),
 /// `new_state` (required), `broke_now` (1 if the bond broke in this call). `secant`, `tangent`
@@ -326,14 +334,14 @@ pub unsafe extern "C" fn dlsm_law_eval(
             tangent,
             new_state,
             broke_now,
-            || Ok(check_positive("dt", dt)?),
+            |l, s| Ok(l.check_eval(s, u, dt)?),
             |l, s| l.eval(s, u, dt),
         )
     })
 }
 
-/// As `dlsm_law_eval`, with the deformation rate `rate` (m/s, finite; negative counts as 0)
-/// given instead of taken from `old->u_prev` and a step.
+/// As `dlsm_law_eval`, with the deformation rate `rate` (m/s, finite, at most the law's highest
+/// rate; negative counts as 0) given instead of taken from `old->u_prev` and a step.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_law_eval_rate(
     law: *const dlsm_law,
@@ -356,7 +364,7 @@ pub unsafe extern "C" fn dlsm_law_eval_rate(
             tangent,
             new_state,
             broke_now,
-            || Ok(check_finite("rate", rate)?),
+            |l, _| Ok(l.check_eval_rate(u, rate)?),
             |l, s| l.eval_with_rate(s, u, rate),
         )
     })
@@ -369,7 +377,8 @@ fn span<T>(p: *const T, n: usize) -> (usize, usize) {
 }
 
 /// Evaluate `n` bonds as `dlsm_law_eval` would one at a time (bit for bit the same results),
-/// all with the same step `dt` (s, finite, > 0).
+/// all with the same step `dt` (s, finite, > 0, not subnormal), each bond refused as
+/// `dlsm_law_eval` refuses it (the message names the bond).
 ///
 /// Inputs: `old[n]`, `u[n]` (m, all finite). Outputs: `new_state[n]`, `force[n]` (N),
 /// `tangent[n]` (N/m; may be NULL), `broke[n]` (1 where the bond broke in this call; may be NULL).

@@ -1,0 +1,300 @@
+//! Checkpoint and restart: a fracturing run saved mid-way, loaded and continued equals the
+//! run that was never interrupted, bit for bit, at any thread count; every damaged file is
+//! refused with a message, never a crash.
+
+use dlsm::*;
+
+const D: f64 = 1e-4;
+
+/// A 30 x 16 x 2 PMMA block, notched on its centre plane, stretched 2.2 % in y and let go,
+/// its left face pulled in x and its bottom layer held in z, so that the notch runs. `all`:
+/// every bond breakable (else the crack plane only); `payback`: the energy payback on.
+fn fracturing(all: bool, payback: bool, threads: usize) -> Model {
+    let (nx, ny, nz) = (30usize, 16usize, 2usize);
+    let lat = Lattice::new_box(nx, ny, nz, D).unwrap();
+    let mut m = Model::new(lat, Material::pmma(), AlphaConvention::Model).unwrap();
+    m.set_threads(threads).unwrap();
+    let ymid = 0.5 * (ny - 1) as f64 * D;
+    m.cut_rectangle(1, ymid, [-1.0, 0.0, -1.0], [8.5 * D, 0.0, 1.0])
+        .unwrap();
+    m.set_breakable(if all {
+        Breakable::All
+    } else {
+        Breakable::CrossingPlane {
+            axis: 1,
+            value: ymid,
+        }
+    })
+    .unwrap();
+    let law = m
+        .law_from_material(
+            LawKind::RdF,
+            &MaterialLawInputs::pmma(),
+            RateParams::paper_rdf(),
+        )
+        .unwrap();
+    m.set_law(law).unwrap();
+    m.set_energy_payback(payback);
+    let u: Vec<[f64; 3]> = m
+        .positions()
+        .iter()
+        .map(|x| [0.0, 0.022 * (x[1] - ymid), 0.0])
+        .collect();
+    m.set_displacements(&u).unwrap();
+    for p in 0..nx * ny {
+        m.prescribe(p, 2, Prescribed::Value(0.0)).unwrap();
+    }
+    for p in m.lattice().face(0, false) {
+        m.prescribe(p, 0, Prescribed::Velocity(-0.5)).unwrap();
+    }
+    m.set_fracture(true).unwrap();
+    m.set_dt(0.9 * m.critical_dt()).unwrap();
+    m
+}
+
+/// Everything a continuation must reproduce, exactly: displacements, velocities, bond
+/// flags, every law record, the broken-bond log, the energies and the energy accounts
+/// (`{:?}` of an f64 is its shortest exact form, so equal text is equal bits, signs of
+/// zeros included).
+fn state(m: &mut Model) -> String {
+    let e = m.energies();
+    format!(
+        "{:?}\n{:?}\n{:?}\n{:?}\n{:?}\n{:?}\n{:?} {:?} {:?} {:?} {} {}",
+        m.displacements(),
+        m.velocities(),
+        m.broken_mask(),
+        m.bond_records(),
+        m.broken_log(),
+        e,
+        m.energy_created(),
+        m.energy_paid_back(),
+        m.energy_unpaid(),
+        m.time(),
+        m.steps_taken(),
+        m.num_cut(),
+    )
+}
+
+/// Phases the records are in: (in phase I or II, past peak and intact, broken).
+fn phases(m: &Model) -> (usize, usize, usize) {
+    let mut c = (0, 0, 0);
+    for (r, &b) in m.bond_records().iter().zip(m.breakable_mask()) {
+        if b == 0 || !r.started {
+            continue;
+        }
+        match (r.state.broken, r.state.past_peak) {
+            (1, _) => c.2 += 1,
+            (0, 1) => c.1 += 1,
+            _ => c.0 += 1,
+        }
+    }
+    c
+}
+
+const FIRST: u64 = 400;
+const REST: u64 = 300;
+
+#[test]
+fn a_run_continued_from_its_checkpoint_equals_the_uninterrupted_run() {
+    for (all, payback) in [(true, false), (false, true), (true, true)] {
+        let mut whole = fracturing(all, payback, 1);
+        whole.step(FIRST).unwrap();
+        let (intact, softening, broken) = phases(&whole);
+        assert!(
+            intact > 0 && softening > 0 && broken > 0,
+            "records in every phase at the checkpoint: {intact} {softening} {broken}"
+        );
+        let saved = whole.checkpoint_bytes();
+        // Loading gives the state that was saved.
+        let mut loaded = Model::from_checkpoint_bytes(&saved).unwrap();
+        assert_eq!(state(&mut loaded), state(&mut whole.clone()));
+        assert_eq!(loaded.checkpoint_bytes(), saved, "save(load(x)) = x");
+        whole.step(REST).unwrap();
+        assert!(whole.num_broken() > broken, "nothing broke after the checkpoint");
+        let want = state(&mut whole);
+        loaded.step(REST).unwrap();
+        assert_eq!(state(&mut loaded), want, "continued at 1 thread ({all}, {payback})");
+        // Saved at 1 thread, continued at 2, and saved at 2 and continued at 1.
+        let mut two = Model::from_checkpoint_bytes(&saved).unwrap();
+        two.set_threads(2).unwrap();
+        two.step(REST).unwrap();
+        assert_eq!(state(&mut two), want, "continued at 2 threads");
+        let mut at2 = fracturing(all, payback, 2);
+        at2.step(FIRST).unwrap();
+        let saved2 = at2.checkpoint_bytes();
+        let mut one = Model::from_checkpoint_bytes(&saved2).unwrap();
+        assert_eq!(one.threads(), 2, "the thread count is saved");
+        one.set_threads(1).unwrap();
+        one.step(REST).unwrap();
+        assert_eq!(state(&mut one), want, "saved at 2 threads, continued at 1");
+    }
+}
+
+#[test]
+fn the_file_path_saves_atomically_and_loads_the_same() {
+    let dir = std::env::temp_dir().join(format!("dlsm-ckpt-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("run.ckpt");
+    let mut m = fracturing(false, false, 1);
+    m.step(50).unwrap();
+    m.save_checkpoint(&path).unwrap();
+    // A second save replaces the first whole, and leaves no temporary file.
+    m.step(10).unwrap();
+    m.save_checkpoint(&path).unwrap();
+    let names: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(names, vec![std::ffi::OsString::from("run.ckpt")]);
+    let mut l = Model::load_checkpoint(&path).unwrap();
+    assert_eq!(state(&mut l), state(&mut m));
+    let Err(e) = Model::load_checkpoint(&dir.join("missing.ckpt")) else {
+        panic!("a missing file loaded");
+    };
+    assert!(e.message.contains("cannot read checkpoint"), "{}", e.message);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A small fracturing lattice's checkpoint (a 4 x 4 x 1 block pulled apart).
+fn small_checkpoint() -> Vec<u8> {
+    let lat = Lattice::new_box(4, 4, 1, D).unwrap();
+    let mut m = Model::new(lat, Material::pmma(), AlphaConvention::Model).unwrap();
+    let law = m
+        .law_from_material(
+            LawKind::RdF,
+            &MaterialLawInputs::pmma(),
+            RateParams::paper_rdf(),
+        )
+        .unwrap();
+    m.set_law(law).unwrap();
+    m.set_energy_payback(true);
+    let u: Vec<[f64; 3]> = m
+        .positions()
+        .iter()
+        .map(|x| [0.0, 0.06 * x[1], 0.0])
+        .collect();
+    m.set_displacements(&u).unwrap();
+    m.set_fracture(true).unwrap();
+    for p in m.lattice().face(1, true) {
+        m.prescribe(p, 1, Prescribed::Velocity(2.0)).unwrap();
+    }
+    for p in m.lattice().face(1, false) {
+        m.prescribe(p, 1, Prescribed::Value(0.0)).unwrap();
+    }
+    m.step(100).unwrap();
+    assert!(m.num_broken() > 0);
+    m.checkpoint_bytes()
+}
+
+fn refused(bytes: &[u8]) -> String {
+    match Model::from_checkpoint_bytes(bytes) {
+        Ok(_) => panic!("a damaged checkpoint was accepted"),
+        Err(e) => {
+            assert_eq!(e.kind, ErrorKind::InvalidArgument);
+            assert!(e.message.starts_with("not a valid checkpoint: "), "{}", e.message);
+            e.message
+        }
+    }
+}
+
+/// The checkpoint with its CRC recomputed (a file damaged before it was sealed).
+fn resealed(mut b: Vec<u8>) -> Vec<u8> {
+    let end = b.len() - 4;
+    let crc = crc32(&b[..end]);
+    b[end..].copy_from_slice(&crc.to_le_bytes());
+    b
+}
+
+/// CRC-32 (IEEE), bit by bit: the test's own, independent of the library's.
+fn crc32(data: &[u8]) -> u32 {
+    let mut c = !0u32;
+    for &x in data {
+        c ^= x as u32;
+        for _ in 0..8 {
+            c = if c & 1 != 0 { (c >> 1) ^ 0xEDB8_8320 } else { c >> 1 };
+        }
+    }
+    !c
+}
+
+#[test]
+fn truncated_and_flipped_checkpoints_are_refused_with_a_message() {
+    let good = small_checkpoint();
+    let n = good.len();
+    assert!(Model::from_checkpoint_bytes(&good).is_ok());
+    // Truncated at every length.
+    for k in 0..n {
+        let msg = refused(&good[..k]);
+        assert!(msg.contains(&format!("truncated at byte {k}")), "{k}: {msg}");
+    }
+    let mut longer = good.clone();
+    longer.push(0);
+    assert!(refused(&longer).contains("1 bytes after the end"));
+    // Every byte flipped in turn: the checksum (or the header check before it) finds each.
+    for k in 0..n {
+        let mut b = good.clone();
+        b[k] ^= 0xff;
+        let msg = refused(&b);
+        let why = if k < 8 {
+            "bad magic number"
+        } else if k < 12 {
+            "format version"
+        } else if k < 16 {
+            "byte-order marker"
+        } else if k < 20 {
+            "content"
+        } else if k < 24 {
+            "reserved header word"
+        } else if k < 32 {
+            // The payload length: too long or too short for the file.
+            if msg.contains("truncated at byte") {
+                "truncated at byte"
+            } else {
+                "bytes after the end announced by the header"
+            }
+        } else {
+            "checksum mismatch"
+        };
+        assert!(msg.contains(why), "byte {k}: {msg}");
+    }
+}
+
+#[test]
+fn wrong_version_and_byte_order_are_named() {
+    let good = small_checkpoint();
+    let mut v = good.clone();
+    v[8..12].copy_from_slice(&2u32.to_le_bytes());
+    assert!(refused(&resealed(v)).contains("format version 2 unsupported (this build reads version 1)"));
+    let mut e = good.clone();
+    e[12..16].copy_from_slice(&0x0102_0304u32.to_be_bytes());
+    assert!(refused(&resealed(e)).contains("other byte order"));
+    let mut m = good.clone();
+    m[0] = b'X';
+    assert!(refused(&m).contains("bad magic number"));
+}
+
+/// A file sealed with a valid checksum around a damaged payload (written by something else):
+/// every byte of the payload flipped in turn, the checksum recomputed. Each is refused with a
+/// message or, where the flip only changed a number, loads and steps without a panic.
+#[test]
+fn resealed_damaged_payloads_never_panic() {
+    let good = small_checkpoint();
+    let (mut refused_n, mut loaded_n) = (0, 0);
+    for k in 32..good.len() - 4 {
+        let mut b = good.clone();
+        b[k] ^= 0xff;
+        match Model::from_checkpoint_bytes(&resealed(b)) {
+            Err(e) => {
+                assert!(e.message.starts_with("not a valid checkpoint: "), "{}", e.message);
+                refused_n += 1;
+            }
+            Ok(mut m) => {
+                loaded_n += 1;
+                // A changed number may make the run unstable: a status, not a crash.
+                let _ = m.step(3);
+                let _ = m.energies();
+            }
+        }
+    }
+    assert!(refused_n > 0 && loaded_n > 0, "{refused_n} refused, {loaded_n} loaded");
+}

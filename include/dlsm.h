@@ -539,6 +539,49 @@ typedef struct {
 extern "C" {
 #endif // __cplusplus
 
+// Save the complete state of `lat` to the file `path` (a NUL-terminated path): geometry and
+// cuts, material and springs, the law and every bond's history, breakable and broken flags,
+// the strain fit's weights, boundary conditions, external forces, damping, the rules, time
+// step, time, step count, energy accounts, the broken-bond log and the thread count
+// (docs/c-api.md, "Checkpoint and restart", has the format).
+//
+// Atomic: the checkpoint is written to a temporary file in the same directory, flushed to the
+// disk and renamed over `path`, so `path` holds either its previous content or the whole new
+// checkpoint, even if the process dies meanwhile. A file that cannot be written returns
+// DLSM_STATUS_INVALID_ARGUMENT with the system's reason in the message. `lat` is not changed.
+dlsm_status dlsm_lattice_save(const dlsm_lattice *lat, const char *path);
+
+// Make a new lattice from the checkpoint file `path` (written by `dlsm_lattice_save` or the
+// bytes of `dlsm_lattice_save_to_buffer`). The lattice continues bit for bit as the saved one
+// would have; its thread count is the saved one (change it with `dlsm_lattice_set_threads`:
+// results do not depend on it). A cursor over the broken-bond log kept by the host stays valid.
+//
+// A file that is not a valid checkpoint returns DLSM_STATUS_INVALID_ARGUMENT with a message
+// saying what is wrong: a bad magic number, format version N unsupported, the other byte
+// order, truncated at byte K, a checksum mismatch, or a field inconsistent with the lattice.
+// On success `*out` receives a new lattice (free with `dlsm_lattice_free`); on failure `*out`
+// is untouched.
+dlsm_status dlsm_lattice_load(const char *path, dlsm_lattice **out);
+
+// Write the checkpoint of `lat` (the bytes `dlsm_lattice_save` writes to a file) into
+// `buf[capacity]` (bytes).
+//
+// Two-call pattern: `*needed` (if not NULL) always receives the checkpoint's size in bytes;
+// with `buf == NULL` or `capacity < *needed` nothing is written to `buf` and
+// DLSM_STATUS_BUFFER_TOO_SMALL is returned with a message giving the size needed. `buf` may be
+// NULL when `capacity` is 0. `lat` is not changed.
+dlsm_status dlsm_lattice_save_to_buffer(const dlsm_lattice *lat,
+                                        uint8_t *buf,
+                                        size_t capacity,
+                                        size_t *needed);
+
+// Make a new lattice from the checkpoint in `buf[len]` (bytes, as written by
+// `dlsm_lattice_save_to_buffer` or read from a `dlsm_lattice_save` file). Refusals and
+// messages as for `dlsm_lattice_load`; `buf` may be NULL only when `len` is 0 (then refused as
+// truncated). On success `*out` receives a new lattice (free with `dlsm_lattice_free`); on
+// failure `*out` is untouched.
+dlsm_status dlsm_lattice_load_from_buffer(const uint8_t *buf, size_t len, dlsm_lattice **out);
+
 // Runtime library version as major*10000 + minor*100 + patch.
 // Compare with the header macros to detect a header/library mismatch. Thread-safe.
 uint32_t dlsm_version(void);

@@ -34,6 +34,7 @@ const CHECKS: &[(&str, Check)] = &[
     ("fracture_demo", check_fracture_demo),
     ("pmma_plate", check_pmma_plate),
     ("plate_springs", check_plate_springs),
+    ("checkpoint_restart", check_checkpoint_restart),
 ];
 
 // ---- build and run ------------------------------------------------------------------------
@@ -765,6 +766,37 @@ fn check_plate_springs(stdout: &str) -> Result<(), String> {
 /// The README's C sample is compiled (not run: it sets up the paper's plate) against the header,
 /// so the sample cannot drift from the API. Its `#include` lines go first and the rest becomes
 /// the body of main.
+/// checkpoint_restart: both loaded lattices ended bit for bit where the original did, bonds
+/// broke before and after the checkpoint, and each damaged checkpoint was named as such.
+fn check_checkpoint_restart(stdout: &str) -> Result<(), String> {
+    let mut problems = Vec::new();
+    for key in ["same_file", "same_buffer_2threads"] {
+        if !(value_of(stdout, key)? == 1.0) {
+            problems.push(format!("{key} is not 1"));
+        }
+    }
+    if !(value_of(stdout, "broken_at_end")? > value_of(stdout, "broken_at_save")?) {
+        problems.push("no bond broke after the checkpoint".to_string());
+    }
+    for (label, want) in [
+        ("flipped: ", "checksum mismatch"),
+        ("truncated: ", "truncated at byte"),
+        ("missing: ", "cannot read checkpoint"),
+    ] {
+        if !stdout
+            .lines()
+            .any(|l| l.starts_with(label) && l.contains(want))
+        {
+            problems.push(format!("no `{label}` line saying `{want}`"));
+        }
+    }
+    if problems.is_empty() {
+        Ok(())
+    } else {
+        Err(problems.join("\n"))
+    }
+}
+
 #[test]
 fn readme_c_sample_compiles() {
     let readme = std::fs::read_to_string(manifest_dir().join("README.md")).unwrap();

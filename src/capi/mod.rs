@@ -74,6 +74,7 @@ macro_rules! c_enum {
     };
 }
 
+pub mod checkpoint;
 pub mod common;
 pub mod fracture;
 pub mod lattice;

@@ -5,7 +5,6 @@
 use crate::opts::{Opts, BREAKABLES, R};
 use dlsm::pmma::{self, defaults, BreakableSet, PmmaConfig};
 use dlsm::LawKind;
-use std::io::Write;
 
 pub const USAGE: &str = "usage: dlsm bench [options]
 
@@ -81,15 +80,11 @@ pub fn main(args: &[String]) -> R<()> {
         rows.extend(time_size(n, &plan).map_err(|e| e.to_string())?);
     }
     if let Some(path) = o.get("csv") {
-        let mut f = std::fs::File::create(path).map_err(|e| format!("{path}: {e}"))?;
-        writeln!(
-            f,
-            "particles,bonds,threads,ms_per_step,bond_steps_per_s,bytes_per_particle"
-        )
-        .map_err(|e| e.to_string())?;
-        for r in rows {
-            writeln!(f, "{r}").map_err(|e| e.to_string())?;
-        }
+        crate::report::write_csv(
+            std::path::Path::new(path),
+            "particles,bonds,threads,ms_per_step,bond_steps_per_s,bytes_per_particle",
+            rows.iter().map(|r| r.to_string()),
+        )?;
     }
     Ok(())
 }

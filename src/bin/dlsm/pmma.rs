@@ -18,7 +18,7 @@ use dlsm::pmma::{
     PmmaStatus, StaticCache, TimeStep,
 };
 use dlsm::{vtk, ErrorKind, LawKind};
-use std::fs::{self, OpenOptions};
+use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -883,12 +883,16 @@ fn failed_result(cfg: &PmmaConfig) -> PmmaResult {
     }
 }
 
+/// Add a row to a CSV file: the file is written again whole at a temporary name and renamed
+/// (`report::write_atomically`), so a killed run leaves its rows complete.
 fn append(path: &Path, line: &str) -> R<()> {
-    let mut f = OpenOptions::new()
-        .append(true)
-        .open(path)
-        .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-    writeln!(f, "{line}").map_err(|e| format!("cannot write {}: {e}", path.display()))
+    let mut text =
+        fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    text.push_str(line);
+    text.push('\n');
+    report::write_atomically(path, |tmp| {
+        fs::write(tmp, &text).map_err(|e| format!("cannot write {}: {e}", path.display()))
+    })
 }
 
 /// One line of the table on stdout.

@@ -356,13 +356,52 @@ fn io_err(path: &Path, e: std::io::Error) -> String {
     format!("cannot write {}: {e}", path.display())
 }
 
-/// Write a CSV file from a header and rows.
+/// Write `path` whole or not at all: `write` writes a temporary file in the same folder (named
+/// `.<stem>.tmp<pid>.<extension>`, so that an encoder that picks its format by extension still
+/// sees it), which is renamed to `path` once `write` returned Ok; on an error it is removed.
+/// Every CSV and PNG file the command line writes goes through here, so a killed run never
+/// leaves a half-written one.
+pub fn write_atomically<T>(
+    path: &Path,
+    write: impl FnOnce(&Path) -> Result<T, String>,
+) -> Result<T, String> {
+    let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("out");
+    let mut name = format!(".{stem}.tmp{}", std::process::id());
+    if let Some(ext) = path.extension().and_then(|s| s.to_str()) {
+        name = format!("{name}.{ext}");
+    }
+    let tmp = path.with_file_name(name);
+    match write(&tmp) {
+        Ok(v) => {
+            std::fs::rename(&tmp, path).map_err(|e| {
+                let _ = std::fs::remove_file(&tmp);
+                io_err(path, e)
+            })?;
+            Ok(v)
+        }
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            Err(e)
+        }
+    }
+}
+
+/// Write a CSV file from a header and rows (atomically: `write_atomically`).
 pub fn write_csv(
     path: &Path,
     header: &str,
     rows: impl IntoIterator<Item = String>,
 ) -> Result<(), String> {
-    let f = File::create(path).map_err(|e| io_err(path, e))?;
+    write_atomically(path, |tmp| write_csv_at(tmp, path, header, rows))
+}
+
+fn write_csv_at(
+    tmp: &Path,
+    path: &Path,
+    header: &str,
+    rows: impl IntoIterator<Item = String>,
+) -> Result<(), String> {
+    let f = File::create(tmp).map_err(|e| io_err(path, e))?;
     let mut w = BufWriter::new(f);
     let go = || -> std::io::Result<()> {
         writeln!(w, "{header}")?;
@@ -545,6 +584,10 @@ fn nice_max(x: f64) -> f64 {
 /// `v_vs_W.png`: simulated speed against W (Eq. 17) per law, with Eq. 1 and the Rayleigh speed
 /// (the paper's Figs. 7 and 8).
 pub fn chart_v_vs_w(path: &Path, runs: &[Run]) -> DrawResult {
+    write_atomically(path, |tmp| draw_v_vs_w(tmp, runs))
+}
+
+fn draw_v_vs_w(path: &Path, runs: &[Run]) -> DrawResult {
     let text = init_fonts();
     let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
     root.fill(&WHITE).map_err(de)?;
@@ -679,6 +722,10 @@ pub fn chart_v_vs_w(path: &Path, runs: &[Run]) -> DrawResult {
 
 /// `tip_<law>.png`: tip position (mm) against time (us), one line per load (Fig. 6).
 pub fn chart_tip(path: &Path, law: LawKind, runs: &[&Run], plate_length: f64) -> DrawResult {
+    write_atomically(path, |tmp| draw_tip(tmp, law, runs, plate_length))
+}
+
+fn draw_tip(path: &Path, law: LawKind, runs: &[&Run], plate_length: f64) -> DrawResult {
     let text = init_fonts();
     let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
     root.fill(&WHITE).map_err(de)?;
@@ -899,6 +946,16 @@ pub fn chart_field(
     range: (f64, f64),
     bar_label: &str,
 ) -> DrawResult {
+    write_atomically(path, |tmp| draw_field(tmp, title, g, range, bar_label))
+}
+
+fn draw_field(
+    path: &Path,
+    title: &str,
+    g: &FieldGrid,
+    range: (f64, f64),
+    bar_label: &str,
+) -> DrawResult {
     let text = init_fonts();
     let (lx, ly) = (g.nx as f64 * g.d * 1e3, g.ny as f64 * g.d * 1e3);
     // Plot area about 900 px wide, its height from the plate's aspect ratio.
@@ -956,6 +1013,10 @@ pub struct SweepPoint {
 /// `sweep.png`: |speed error against the finest run| against wall time, log-log, one colour per
 /// load, each load's Pareto front (no other run both cheaper and more accurate) joined.
 pub fn chart_pareto(path: &Path, title: &str, pts: &[SweepPoint]) -> DrawResult {
+    write_atomically(path, |tmp| draw_pareto(tmp, title, pts))
+}
+
+fn draw_pareto(path: &Path, title: &str, pts: &[SweepPoint]) -> DrawResult {
     let text = init_fonts();
     let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
     root.fill(&WHITE).map_err(de)?;

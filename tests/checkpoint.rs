@@ -298,3 +298,56 @@ fn resealed_damaged_payloads_never_panic() {
     }
     assert!(refused_n > 0 && loaded_n > 0, "{refused_n} refused, {loaded_n} loaded");
 }
+
+/// The cost figures of docs/c-api.md ("Checkpoint and restart"): save and load time and the
+/// file size per particle of a 320 x 160 x 2 plate with every bond breakable and fracture on.
+/// `cargo test --release --test checkpoint -- --ignored --nocapture checkpoint_cost`
+#[test]
+#[ignore]
+fn checkpoint_cost() {
+    let lat = Lattice::new_box(320, 160, 2, D).unwrap();
+    let mut m = Model::new(lat, Material::pmma(), AlphaConvention::Model).unwrap();
+    let law = m
+        .law_from_material(
+            LawKind::RdF,
+            &MaterialLawInputs::pmma(),
+            RateParams::paper_rdf(),
+        )
+        .unwrap();
+    m.set_law(law).unwrap();
+    m.set_fracture(true).unwrap();
+    for p in m.lattice().face(1, true) {
+        m.prescribe(p, 1, Prescribed::Velocity(1.0)).unwrap();
+    }
+    m.step(20).unwrap();
+    let dir = std::env::temp_dir().join(format!("dlsm-cost-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("plate.ckpt");
+    let best = |f: &mut dyn FnMut()| {
+        (0..3)
+            .map(|_| {
+                let t = std::time::Instant::now();
+                f();
+                t.elapsed().as_secs_f64()
+            })
+            .fold(f64::INFINITY, f64::min)
+    };
+    let bytes_t = best(&mut || {
+        std::hint::black_box(m.checkpoint_bytes());
+    });
+    let save_t = best(&mut || m.save_checkpoint(&path).unwrap());
+    let load_t = best(&mut || {
+        std::hint::black_box(Model::load_checkpoint(&path).unwrap());
+    });
+    let size = std::fs::metadata(&path).unwrap().len();
+    let n = m.num_particles();
+    println!(
+        "particles {n} bonds {} file {size} B ({:.0} B/particle) to_bytes {:.3} s save {:.3} s load {:.3} s",
+        m.num_bonds(),
+        size as f64 / n as f64,
+        bytes_t,
+        save_t,
+        load_t
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

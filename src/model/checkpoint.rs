@@ -460,19 +460,16 @@ impl Persist for Lattice {
         let bond_dir: Vec<u8> = Persist::get(r)?;
         r.field = "lattice.dir_table";
         let dir_table: Option<Vec<([f64; 3], f64)>> = Persist::get(r)?;
-        match &dir_table {
+        let codes_fit = match &dir_table {
             Some(t) => {
-                if t.len() != crate::lattice::SC18_FORWARD.len()
-                    || bond_dir.len() != nb
-                    || bond_dir.iter().any(|&k| k as usize >= t.len())
-                {
-                    return Err(r.malformed("direction codes do not match the table"));
-                }
+                t.len() == crate::lattice::SC18_FORWARD.len()
+                    && bond_dir.len() == nb
+                    && bond_dir.iter().all(|&k| (k as usize) < t.len())
             }
-            None if !bond_dir.is_empty() => {
-                return Err(r.malformed("direction codes without a table"));
-            }
-            None => {}
+            None => bond_dir.is_empty(),
+        };
+        if !codes_fit {
+            return Err(r.malformed("direction codes do not match the table"));
         }
         // The adjacency, exactly as `Lattice::from_bonds` builds it: bonds visited in
         // increasing index, so each particle's list is sorted by bond.

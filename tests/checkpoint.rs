@@ -110,10 +110,17 @@ fn a_run_continued_from_its_checkpoint_equals_the_uninterrupted_run() {
         assert_eq!(state(&mut loaded), state(&mut whole.clone()));
         assert_eq!(loaded.checkpoint_bytes(), saved, "save(load(x)) = x");
         whole.step(REST).unwrap();
-        assert!(whole.num_broken() > broken, "nothing broke after the checkpoint");
+        assert!(
+            whole.num_broken() > broken,
+            "nothing broke after the checkpoint"
+        );
         let want = state(&mut whole);
         loaded.step(REST).unwrap();
-        assert_eq!(state(&mut loaded), want, "continued at 1 thread ({all}, {payback})");
+        assert_eq!(
+            state(&mut loaded),
+            want,
+            "continued at 1 thread ({all}, {payback})"
+        );
         // Saved at 1 thread, continued at 2, and saved at 2 and continued at 1.
         let mut two = Model::from_checkpoint_bytes(&saved).unwrap();
         two.set_threads(2).unwrap();
@@ -151,7 +158,11 @@ fn the_file_path_saves_atomically_and_loads_the_same() {
     let Err(e) = Model::load_checkpoint(&dir.join("missing.ckpt")) else {
         panic!("a missing file loaded");
     };
-    assert!(e.message.contains("cannot read checkpoint"), "{}", e.message);
+    assert!(
+        e.message.contains("cannot read checkpoint"),
+        "{}",
+        e.message
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -191,7 +202,11 @@ fn refused(bytes: &[u8]) -> String {
         Ok(_) => panic!("a damaged checkpoint was accepted"),
         Err(e) => {
             assert_eq!(e.kind, ErrorKind::InvalidArgument);
-            assert!(e.message.starts_with("not a valid checkpoint: "), "{}", e.message);
+            assert!(
+                e.message.starts_with("not a valid checkpoint: "),
+                "{}",
+                e.message
+            );
             e.message
         }
     }
@@ -211,7 +226,11 @@ fn crc32(data: &[u8]) -> u32 {
     for &x in data {
         c ^= x as u32;
         for _ in 0..8 {
-            c = if c & 1 != 0 { (c >> 1) ^ 0xEDB8_8320 } else { c >> 1 };
+            c = if c & 1 != 0 {
+                (c >> 1) ^ 0xEDB8_8320
+            } else {
+                c >> 1
+            };
         }
     }
     !c
@@ -225,7 +244,10 @@ fn truncated_and_flipped_checkpoints_are_refused_with_a_message() {
     // Truncated at every length.
     for k in 0..n {
         let msg = refused(&good[..k]);
-        assert!(msg.contains(&format!("truncated at byte {k}")), "{k}: {msg}");
+        assert!(
+            msg.contains(&format!("truncated at byte {k}")),
+            "{k}: {msg}"
+        );
     }
     let mut longer = good.clone();
     longer.push(0);
@@ -264,7 +286,9 @@ fn wrong_version_and_byte_order_are_named() {
     let good = small_checkpoint();
     let mut v = good.clone();
     v[8..12].copy_from_slice(&2u32.to_le_bytes());
-    assert!(refused(&resealed(v)).contains("format version 2 unsupported (this build reads version 1)"));
+    assert!(
+        refused(&resealed(v)).contains("format version 2 unsupported (this build reads version 1)")
+    );
     let mut e = good.clone();
     e[12..16].copy_from_slice(&0x0102_0304u32.to_be_bytes());
     assert!(refused(&resealed(e)).contains("other byte order"));
@@ -285,7 +309,11 @@ fn resealed_damaged_payloads_never_panic() {
         b[k] ^= 0xff;
         match Model::from_checkpoint_bytes(&resealed(b)) {
             Err(e) => {
-                assert!(e.message.starts_with("not a valid checkpoint: "), "{}", e.message);
+                assert!(
+                    e.message.starts_with("not a valid checkpoint: "),
+                    "{}",
+                    e.message
+                );
                 refused_n += 1;
             }
             Ok(mut m) => {
@@ -296,7 +324,10 @@ fn resealed_damaged_payloads_never_panic() {
             }
         }
     }
-    assert!(refused_n > 0 && loaded_n > 0, "{refused_n} refused, {loaded_n} loaded");
+    assert!(
+        refused_n > 0 && loaded_n > 0,
+        "{refused_n} refused, {loaded_n} loaded"
+    );
 }
 
 /// The cost figures of docs/c-api.md ("Checkpoint and restart"): save and load time and the
@@ -350,4 +381,111 @@ fn checkpoint_cost() {
         load_t
     );
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The C functions: NULL arguments, the two-call size pattern, refusals with a message, and a
+/// round trip through the buffer and the file.
+#[test]
+fn the_c_functions_check_their_arguments() {
+    use dlsm::capi::checkpoint::*;
+    use dlsm::capi::common::dlsm_last_error_message;
+    use dlsm::capi::dlsm_status::*;
+    use dlsm::capi::lattice::{dlsm_lattice_free, dlsm_lattice_new_box, dlsm_lattice_step};
+    use std::ptr::{null, null_mut};
+    let message = || {
+        let mut buf = [0 as std::ffi::c_char; 512];
+        let mut need = 0usize;
+        // SAFETY: a 512-byte buffer and a valid out-pointer.
+        unsafe { dlsm_last_error_message(buf.as_mut_ptr(), buf.len(), &mut need) };
+        // SAFETY: the library NUL-terminates the message.
+        unsafe { std::ffi::CStr::from_ptr(buf.as_ptr()) }
+            .to_string_lossy()
+            .into_owned()
+    };
+    // SAFETY: every pointer passed is valid or NULL, as each call's contract allows.
+    unsafe {
+        let mut lat = null_mut();
+        assert_eq!(dlsm_lattice_new_box(4, 3, 2, D, &mut lat), DLSM_STATUS_OK);
+        assert_eq!(dlsm_lattice_step(lat, 5), DLSM_STATUS_OK);
+        let path = c"target/capi_checkpoint_test.ckpt";
+        assert_eq!(
+            dlsm_lattice_save(null(), path.as_ptr()),
+            DLSM_STATUS_NULL_ARGUMENT
+        );
+        assert_eq!(message(), "dlsm_lattice_save: argument `lat` is NULL");
+        assert_eq!(dlsm_lattice_save(lat, null()), DLSM_STATUS_NULL_ARGUMENT);
+        assert_eq!(
+            dlsm_lattice_save(lat, c"".as_ptr()),
+            DLSM_STATUS_INVALID_ARGUMENT
+        );
+        let mut need = 0usize;
+        assert_eq!(
+            dlsm_lattice_save_to_buffer(lat, null_mut(), 0, &mut need),
+            DLSM_STATUS_BUFFER_TOO_SMALL
+        );
+        assert!(need > 32, "{need}");
+        let mut buf = vec![0u8; need];
+        assert_eq!(
+            dlsm_lattice_save_to_buffer(lat, buf.as_mut_ptr(), need - 1, null_mut()),
+            DLSM_STATUS_BUFFER_TOO_SMALL
+        );
+        assert!(
+            message().contains(&format!("{need} are needed")),
+            "{}",
+            message()
+        );
+        assert_eq!(
+            dlsm_lattice_save_to_buffer(lat, buf.as_mut_ptr(), need, &mut need),
+            DLSM_STATUS_OK
+        );
+        let mut out = null_mut();
+        assert_eq!(
+            dlsm_lattice_load_from_buffer(null(), 0, &mut out),
+            DLSM_STATUS_INVALID_ARGUMENT
+        );
+        assert!(message().contains("truncated at byte 0"), "{}", message());
+        assert_eq!(
+            dlsm_lattice_load_from_buffer(null(), 5, &mut out),
+            DLSM_STATUS_NULL_ARGUMENT
+        );
+        assert_eq!(
+            dlsm_lattice_load_from_buffer(buf.as_ptr(), need, null_mut()),
+            DLSM_STATUS_NULL_ARGUMENT
+        );
+        assert!(out.is_null());
+        assert_eq!(
+            dlsm_lattice_load_from_buffer(buf.as_ptr(), need, &mut out),
+            DLSM_STATUS_OK
+        );
+        assert!(!out.is_null());
+        dlsm_lattice_free(out);
+        out = null_mut();
+        assert_eq!(dlsm_lattice_save(lat, path.as_ptr()), DLSM_STATUS_OK);
+        let mut from_file = null_mut();
+        assert_eq!(
+            dlsm_lattice_load(path.as_ptr(), &mut from_file),
+            DLSM_STATUS_OK
+        );
+        assert_eq!(
+            std::fs::read("target/capi_checkpoint_test.ckpt").unwrap(),
+            buf
+        );
+        dlsm_lattice_free(from_file);
+        assert_eq!(
+            dlsm_lattice_load(null(), &mut out),
+            DLSM_STATUS_NULL_ARGUMENT
+        );
+        assert_eq!(
+            dlsm_lattice_load(c"target/no_such.ckpt".as_ptr(), &mut out),
+            DLSM_STATUS_INVALID_ARGUMENT
+        );
+        assert!(
+            message().starts_with("dlsm_lattice_load: cannot read checkpoint"),
+            "{}",
+            message()
+        );
+        assert!(out.is_null());
+        std::fs::remove_file("target/capi_checkpoint_test.ckpt").unwrap();
+        dlsm_lattice_free(lat);
+    }
 }

@@ -1164,3 +1164,96 @@ fn pmma_energy_payback_is_recorded_and_pays() {
         "{stderr}"
     );
 }
+
+/// `--checkpoint-every` and `--resume`: a command killed with SIGKILL while its second run is
+/// under way (its first run finished, the second's first checkpoint written) and resumed
+/// writes the rows and tip histories of a command never killed (but for the wall times); the
+/// finished run is read back, not run again, and the other continues from its checkpoint.
+#[test]
+fn a_killed_run_resumed_writes_the_same_rows() {
+    let mut common: Vec<String> = vec!["pmma".into()];
+    common.extend(RUNNING_PLATE.iter().map(|s| s.to_string()));
+    for a in [
+        "--law",
+        "ri,rdf",
+        "--delta",
+        "0.16",
+        "--layers",
+        "1",
+        "--threads",
+        "1",
+    ] {
+        common.push(a.into());
+    }
+    let with = |extra: &[&str]| -> Vec<String> {
+        let mut v = common.clone();
+        v.extend(extra.iter().map(|s| s.to_string()));
+        v
+    };
+    let whole = tmpdir("resume_whole");
+    let cut = tmpdir("resume_cut");
+    let (w, c) = (whole.to_str().unwrap(), cut.to_str().unwrap());
+    let args = with(&["--out", w, "--quiet"]);
+    let (rc, _, err) = run(&args.iter().map(|s| s.as_str()).collect::<Vec<_>>());
+    assert_eq!(rc, 0, "{err}");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_dlsm"))
+        .args(with(&["--out", c, "--quiet", "--checkpoint-every", "1"]))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("start dlsm");
+    let dir = cut.join("checkpoints");
+    let t0 = std::time::Instant::now();
+    while !dir.join("rdf_0.16.ckpt").exists() {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the command finished before its second run's first checkpoint"
+        );
+        assert!(t0.elapsed().as_secs() < 300, "no checkpoint after 300 s");
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    assert!(dir.join("ri_0.16.done").exists());
+    let (rows_killed, _) = {
+        let (_, r) = csv(&cut.join("pmma.csv"));
+        (r, ())
+    };
+    assert_eq!(
+        rows_killed.len(),
+        1,
+        "the killed command had written the first run's row"
+    );
+    let args = with(&["--resume", c]);
+    let (rc, _, err) = run(&args.iter().map(|s| s.as_str()).collect::<Vec<_>>());
+    assert_eq!(rc, 0, "{err}");
+    assert!(err.contains("[ri 0.16] finished before"), "{err}");
+    assert!(err.contains("[rdf 0.16] resumed from"), "{err}");
+    let strip = |path: &Path, drop: &str| -> Vec<Vec<(String, String)>> {
+        let (_, rows) = csv(path);
+        rows.into_iter()
+            .map(|r| {
+                let mut v: Vec<(String, String)> =
+                    r.into_iter().filter(|(k, _)| k != drop).collect();
+                v.sort();
+                v
+            })
+            .collect()
+    };
+    for (file, drop) in [("pmma.csv", "wall_s"), ("pmma_extra.csv", "static_wall_s")] {
+        let (a, b) = (strip(&whole.join(file), drop), strip(&cut.join(file), drop));
+        assert_eq!(a.len(), 2, "{file}");
+        assert!(a == b, "{file} differs after the kill and resume");
+    }
+    for file in ["tip_ri_0.16.csv", "tip_rdf_0.16.csv"] {
+        let a = std::fs::read(whole.join(file)).unwrap();
+        assert_eq!(a, std::fs::read(cut.join(file)).unwrap(), "{file}");
+    }
+    // No temporary file is left behind.
+    for e in std::fs::read_dir(&cut).unwrap() {
+        let name = e.unwrap().file_name().into_string().unwrap();
+        assert!(!name.starts_with('.'), "{name} left in {}", cut.display());
+    }
+    let _ = std::fs::remove_dir_all(&whole);
+    let _ = std::fs::remove_dir_all(&cut);
+}

@@ -118,7 +118,10 @@ pub fn unseal(bytes: &[u8], content: u32) -> Result<&[u8]> {
         )));
     }
     if u32_at(20) != 0 {
-        return Err(bad(format!("reserved header word is {}, not 0", u32_at(20))));
+        return Err(bad(format!(
+            "reserved header word is {}, not 0",
+            u32_at(20)
+        )));
     }
     let plen = u64::from_le_bytes(bytes[24..32].try_into().unwrap());
     let total = (plen as u128) + (HEADER_BYTES + TRAILER_BYTES) as u128;
@@ -155,9 +158,12 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => std::path::PathBuf::from("."),
     };
+    // Unique per process and call: two threads saving to one path never share a temporary.
+    static SERIAL: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let serial = SERIAL.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let mut tmp_name = std::ffi::OsString::from(".");
     tmp_name.push(name);
-    tmp_name.push(format!(".tmp{}", std::process::id()));
+    tmp_name.push(format!(".tmp{}-{serial}", std::process::id()));
     let tmp = dir.join(tmp_name);
     let result = (|| {
         let mut f = std::fs::File::create(&tmp)?;
@@ -342,18 +348,42 @@ impl<A: Persist, B: Persist> Persist for (A, B) {
     }
 }
 
+impl Persist for String {
+    fn put(&self, w: &mut Vec<u8>) {
+        self.as_bytes().to_vec().put(w);
+    }
+    fn get(r: &mut Reader<'_>) -> Result<Self> {
+        let b = Vec::<u8>::get(r)?;
+        String::from_utf8(b).map_err(|_| r.malformed("text is not UTF-8"))
+    }
+}
+
+impl Persist for Model {
+    /// A whole model checkpoint (sealed, with its own checksum) inside another's payload.
+    fn put(&self, w: &mut Vec<u8>) {
+        self.checkpoint_bytes().put(w);
+    }
+    fn get(r: &mut Reader<'_>) -> Result<Self> {
+        let b = Vec::<u8>::get(r)?;
+        Model::from_checkpoint_bytes(&b).map_err(|e| r.malformed(e.message))
+    }
+}
+
 /// A field-less enum as one byte, its variants numbered in the order listed (never reorder:
 /// append).
 macro_rules! persist_enum {
     ($t:ty { $($v:ident),+ $(,)? }) => {
-        impl Persist for $t {
+        impl $crate::model::checkpoint::Persist for $t {
             fn put(&self, w: &mut Vec<u8>) {
                 let all = [$(<$t>::$v),+];
-                (all.iter().position(|x| x == self).unwrap() as u8).put(w);
+                let k = all.iter().position(|x| x == self).unwrap() as u8;
+                $crate::model::checkpoint::Persist::put(&k, w);
             }
-            fn get(r: &mut Reader<'_>) -> Result<Self> {
+            fn get(
+                r: &mut $crate::model::checkpoint::Reader<'_>,
+            ) -> $crate::error::Result<Self> {
                 let all = [$(<$t>::$v),+];
-                let k = u8::get(r)?;
+                let k: u8 = $crate::model::checkpoint::Persist::get(r)?;
                 all.get(k as usize).copied().ok_or_else(|| {
                     r.malformed(format!("{k} is not a {}", stringify!($t)))
                 })
@@ -361,35 +391,115 @@ macro_rules! persist_enum {
         }
     };
 }
+pub(crate) use persist_enum;
 persist_enum!(AlphaConvention { Model, Bulk });
-persist_enum!(ShearModel { MultiBody, MultiBodyLiteral, TwoBody });
-persist_enum!(FitUpdate { Refit, Freeze, FreezeMidstep });
-persist_enum!(FitWeight { Binary, Fade, Ultimate });
-persist_enum!(LawVariable { Normal, Norm, TensileNorm });
-persist_enum!(DamagedShear { SameRatio, NegativeSquared, NegativeOff });
-persist_enum!(LawKind { Elastic, Ri, RdP, RdF });
+persist_enum!(ShearModel {
+    MultiBody,
+    MultiBodyLiteral,
+    TwoBody
+});
+persist_enum!(FitUpdate {
+    Refit,
+    Freeze,
+    FreezeMidstep
+});
+persist_enum!(FitWeight {
+    Binary,
+    Fade,
+    Ultimate
+});
+persist_enum!(LawVariable {
+    Normal,
+    Norm,
+    TensileNorm
+});
+persist_enum!(DamagedShear {
+    SameRatio,
+    NegativeSquared,
+    NegativeOff
+});
+persist_enum!(LawKind {
+    Elastic,
+    Ri,
+    RdP,
+    RdF
+});
 
 /// A plain struct, field by field in the order listed.
 macro_rules! persist_struct {
     ($t:ident { $($f:ident),+ $(,)? }) => {
-        impl Persist for $t {
+        impl $crate::model::checkpoint::Persist for $t {
             fn put(&self, w: &mut Vec<u8>) {
-                $(self.$f.put(w);)+
+                $($crate::model::checkpoint::Persist::put(&self.$f, w);)+
             }
-            fn get(r: &mut Reader<'_>) -> Result<Self> {
-                Ok($t { $($f: { r.field = concat!(stringify!($t), ".", stringify!($f)); Persist::get(r)? },)+ })
+            fn get(
+                r: &mut $crate::model::checkpoint::Reader<'_>,
+            ) -> $crate::error::Result<Self> {
+                Ok($t {
+                    $($f: {
+                        r.field = concat!(stringify!($t), ".", stringify!($f));
+                        $crate::model::checkpoint::Persist::get(r)?
+                    },)+
+                })
             }
         }
     };
 }
-persist_struct!(Material { youngs_modulus, poisson_ratio, density });
-persist_struct!(MicroParams { alpha, kn, ks, mass });
-persist_struct!(Damping { mass_proportional, local });
-persist_struct!(RateParams { udot_ref_u, udot_ref_k, eta, xi, window });
-persist_struct!(LawParams { kind, kn, u_ult, delta1, delta2, kred, rate });
-persist_struct!(BondState { u_prev, u_max, f_max, rate, broken, past_peak });
-persist_struct!(BondRecord { state, work, x_old, fn_old, fs_old, started, stored_prev });
-persist_struct!(BrokenBond { i, j, time, midpoint });
+pub(crate) use persist_struct;
+persist_struct!(Material {
+    youngs_modulus,
+    poisson_ratio,
+    density
+});
+persist_struct!(MicroParams {
+    alpha,
+    kn,
+    ks,
+    mass
+});
+persist_struct!(Damping {
+    mass_proportional,
+    local
+});
+persist_struct!(RateParams {
+    udot_ref_u,
+    udot_ref_k,
+    eta,
+    xi,
+    window
+});
+persist_struct!(LawParams {
+    kind,
+    kn,
+    u_ult,
+    delta1,
+    delta2,
+    kred,
+    rate
+});
+persist_struct!(BondState {
+    u_prev,
+    u_max,
+    f_max,
+    rate,
+    broken,
+    past_peak
+});
+persist_struct!(BondRecord {
+    state,
+    work,
+    x_old,
+    fn_old,
+    fs_old,
+    started,
+    stored_prev
+});
+persist_struct!(BrokenBond {
+    i,
+    j,
+    time,
+    midpoint
+});
 persist_struct!(Boundary { kind, u0, vel, t0 });
 
 impl Persist for CohesiveLaw {
@@ -570,6 +680,7 @@ macro_rules! encode_model {
     ($($f:ident),+ $(,)?) => {
         fn encode_model(m: &Model, w: &mut Vec<u8>) {
             $(m.$f.put(w);)+
+            kernel_law_bonds(m).put(w);
         }
     };
 }
@@ -577,11 +688,13 @@ model_fields!(encode_model);
 
 macro_rules! decode_model {
     ($($f:ident),+ $(,)?) => {
-        fn decode_model(r: &mut Reader<'_>) -> Result<Model> {
+        fn decode_model(r: &mut Reader<'_>) -> Result<(Model, Option<(bool, Vec<u32>)>)> {
             $(
                 r.field = stringify!($f);
                 let $f = Persist::get(r)?;
             )+
+            r.field = "kernel law bonds";
+            let law_bonds: Option<(bool, Vec<u32>)> = Persist::get(r)?;
             r.finish()?;
             let mut m = Model {
                 $($f,)+
@@ -601,11 +714,38 @@ macro_rules! decode_model {
             }
             m.eps = vec![[0.0; 6]; m.num_particles()];
             m.bond_f = vec![[0.0; 3]; m.num_bonds()];
-            Ok(m)
+            Ok((m, law_bonds))
         }
     };
 }
 model_fields!(decode_model);
+
+/// The kernel's list of law bonds when it is built (not dirty), with the law activity it was
+/// built for. The list is classified once and then only shrinks in effect (a bond that breaks
+/// stays in it, skipped, until the next rebuild), and the law pass sums the energy the bonds
+/// create over fixed chunks of it: a continuation must keep the same list to give the same sums.
+fn kernel_law_bonds(m: &Model) -> Option<(bool, Vec<u32>)> {
+    (!m.kern.dirty).then(|| (m.kern.built_law_on, m.kern.law_bonds.clone()))
+}
+
+/// Rebuild the kernel's classification as the saved one was built, and restore its law bonds.
+fn restore_kernel(m: &mut Model, saved: Option<(bool, Vec<u32>)>) -> Result<()> {
+    let Some((law_on, bonds)) = saved else {
+        return Ok(());
+    };
+    let nb = m.num_bonds();
+    if bonds.iter().any(|&b| b as usize >= nb) || bonds.windows(2).any(|w| w[0] >= w[1]) {
+        return Err(bad("kernel law bonds not increasing bond indices"));
+    }
+    if law_on && (m.law.is_none() || !m.fracture_on) {
+        return Err(bad("kernel built for a law that is not on"));
+    }
+    if m.uses_kernel() {
+        m.ensure_kernel(law_on);
+        m.kern.law_bonds = bonds;
+    }
+    Ok(())
+}
 
 /// Refuse a decoded model whose arrays do not fit its lattice or whose values no run can
 /// have produced (a file whose checksum matches but was written by something else).
@@ -615,7 +755,9 @@ fn validate(m: &Model) -> Result<()> {
         if want.contains(&got) {
             Ok(())
         } else {
-            Err(bad(format!("`{what}` has {got} entries, expected {want:?}")))
+            Err(bad(format!(
+                "`{what}` has {got} entries, expected {want:?}"
+            )))
         }
     };
     len("u", m.u.len(), &[n])?;
@@ -629,7 +771,11 @@ fn validate(m: &Model) -> Result<()> {
     len("fit_ok", m.fit_ok.len(), &[n])?;
     len("broken", m.broken.len(), &[nb])?;
     len("breakable", m.breakable.len(), &[nb])?;
-    let recs_want = if m.law.is_some() { vec![nb] } else { vec![0, nb] };
+    let recs_want = if m.law.is_some() {
+        vec![nb]
+    } else {
+        vec![0, nb]
+    };
     len("recs", m.recs.len(), &recs_want)?;
     len("debt", m.debt.len(), &[0, n])?;
     len("bc.kind", m.bc.kind.len(), &[3 * n])?;
@@ -642,7 +788,11 @@ fn validate(m: &Model) -> Result<()> {
     if m.fracture_on && m.law.is_none() {
         return Err(bad("fracture on without a law"));
     }
-    if let Some(k) = m.bc.kind.iter().position(|&k| k > crate::boundary::HELD_AT_ZERO) {
+    if let Some(k) =
+        m.bc.kind
+            .iter()
+            .position(|&k| k > crate::boundary::HELD_AT_ZERO)
+    {
         return Err(bad(format!("boundary kind {} at DOF {k}", m.bc.kind[k])));
     }
     if m.broken.iter().chain(&m.breakable).any(|&b| b > 1) {
@@ -653,14 +803,15 @@ fn validate(m: &Model) -> Result<()> {
         .iter()
         .position(|b| !(b.i < b.j && (b.j as usize) < n))
     {
-        return Err(bad(format!("broken-bond log entry {b} names particles outside the lattice")));
+        return Err(bad(format!(
+            "broken-bond log entry {b} names particles outside the lattice"
+        )));
     }
     if m.cut > nb || m.log.len() > nb {
         return Err(bad("more bonds broken or cut than there are bonds"));
     }
     for (b, r) in m.recs.iter().enumerate() {
-        check_state(&r.state, &format!("bond {b}'s law record"))
-            .map_err(|e| bad(e.message))?;
+        check_state(&r.state, &format!("bond {b}'s law record")).map_err(|e| bad(e.message))?;
     }
     if !(m.dt.is_finite() && m.dt > 0.0 && m.dt_crit.is_finite() && m.time.is_finite()) {
         return Err(bad(format!(
@@ -684,16 +835,16 @@ impl Model {
     pub fn from_checkpoint_bytes(bytes: &[u8]) -> Result<Model> {
         let payload = unseal(bytes, CONTENT_MODEL)?;
         let mut r = Reader::new(payload);
-        let m = decode_model(&mut r)?;
+        let (mut m, law_bonds) = decode_model(&mut r)?;
         validate(&m)?;
+        restore_kernel(&mut m, law_bonds)?;
         Ok(m)
     }
 
     /// Save the checkpoint to `path` atomically (`write_atomic`).
     pub fn save_checkpoint(&self, path: &Path) -> Result<()> {
-        write_atomic(path, &self.checkpoint_bytes()).map_err(|e| {
-            Error::invalid(format!("cannot write checkpoint {}: {e}", path.display()))
-        })
+        write_atomic(path, &self.checkpoint_bytes())
+            .map_err(|e| Error::invalid(format!("cannot write checkpoint {}: {e}", path.display())))
     }
 
     /// Load a model from the checkpoint at `path`.

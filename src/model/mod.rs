@@ -8,7 +8,7 @@
 //! One time step, its stages, kernels and integrator are in `crate::step`. The module map and
 //! the table of a step's stages are in docs/architecture.md.
 
-mod checkpoint;
+pub mod checkpoint;
 mod energy;
 mod forces;
 mod fracture;
@@ -16,7 +16,6 @@ mod static_solve;
 
 pub use crate::fracture::{FitUpdate, FitWeight};
 pub(crate) use energy::chunked_sum;
-pub use checkpoint::{write_atomic, Persist, Reader};
 pub use energy::Energies;
 pub use static_solve::SolveInfo;
 

@@ -589,3 +589,27 @@ mod tests {
         );
     }
 }
+
+// The crack front is part of a PMMA run's checkpoint (`super::run`), every field in order.
+crate::model::checkpoint::persist_struct!(CrackFront {
+    x0,
+    y0,
+    h,
+    nx,
+    ny,
+    cell,
+    dist,
+    tip,
+    path,
+    prev,
+    joined,
+    joined_t,
+    now,
+    stamp,
+    main,
+    ahead,
+    near,
+    anchor,
+    junction,
+    side
+});

@@ -29,4 +29,7 @@ pub use front::{BranchRun, BranchSample, BranchTip};
 pub use paper::*;
 pub use perturbation::Perturbation;
 pub use result::{Branching, Event, PmmaResult, PmmaStatus, TipSample};
-pub use run::{run, run_cached, run_prepared, StaticCache};
+pub use run::{
+    result_bytes, result_from_bytes, run, run_cached, run_checkpointed, run_prepared, Checkpoints,
+    StaticCache,
+};

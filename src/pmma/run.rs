@@ -4,13 +4,19 @@
 
 use super::analysis::analyse_branching;
 use super::build::crack_rectangle;
+use super::front::BranchTip;
 use super::front::CrackFront;
 use super::{
     build, eq17_energy, eq1_speed, fit_speed, front_speed, BranchRun, BranchSample, Branching,
     Event, PmmaConfig, PmmaResult, PmmaStatus, Precrack, TimeStep, TipSample,
 };
-use crate::error::Result;
+use crate::error::{Error, Result};
+use crate::model::checkpoint::{
+    persist_enum, persist_struct, seal, unseal, write_atomic, Persist, Reader, CONTENT_PMMA_RUN,
+};
+use crate::model::Model;
 use crate::plate::PlateModuli;
+use std::path::Path;
 use std::time::Instant;
 
 /// Static solutions kept between runs of the same plate. The static stage (fracture off, the
@@ -117,7 +123,231 @@ pub fn run_prepared(
     cache: &StaticCache,
     observer: &mut dyn FnMut(Event),
 ) -> Result<PmmaResult> {
+    run_checkpointed(cfg, cache, observer, None)
+}
+
+/// Where and how often a run saves its state (`run_checkpointed`).
+#[derive(Clone, Debug)]
+pub struct Checkpoints<'a> {
+    /// The checkpoint file, replaced atomically at each save.
+    pub path: &'a Path,
+    /// Simulated time between saves (s); 0 or infinite: none.
+    pub every: f64,
+    /// Continue from `path` when it exists (else start afresh).
+    pub resume: bool,
+}
+
+/// The state of a run's dynamic stage between two blocks of steps: the model and everything
+/// the loop and the final measurements read. Saved whole by `Checkpoints`, so that a resumed
+/// run gives the same result as one never interrupted.
+struct Dynamics {
+    /// `config_key` of the run's configuration (a checkpoint resumes only its own run).
+    key: String,
+    m: Model,
+    y_mid: f64,
+    ref_iterations: usize,
+    static_iterations: usize,
+    static_wall_s: f64,
+    stored_total: f64,
+    w_lattice: f64,
+    w_eq17: f64,
+    dt: f64,
+    cut_energy: f64,
+    created_base: f64,
+    paid_base: f64,
+    base: f64,
+    tip: f64,
+    front: CrackFront,
+    tips: Vec<TipSample>,
+    paths: Vec<TipSample>,
+    branch_tips: Vec<BranchSample>,
+    joined_seen: usize,
+    cursor: usize,
+    status: PmmaStatus,
+    arrested: bool,
+    last_advance_t: f64,
+    worst_audit: f64,
+    blocks: u64,
+    snaps: Vec<f64>,
+    /// Wall seconds spent before the last save (a resumed run adds them to its own).
+    wall_before: f64,
+}
+
+persist_struct!(Dynamics {
+    key,
+    m,
+    y_mid,
+    ref_iterations,
+    static_iterations,
+    static_wall_s,
+    stored_total,
+    w_lattice,
+    w_eq17,
+    dt,
+    cut_energy,
+    created_base,
+    paid_base,
+    base,
+    tip,
+    front,
+    tips,
+    paths,
+    branch_tips,
+    joined_seen,
+    cursor,
+    status,
+    arrested,
+    last_advance_t,
+    worst_audit,
+    blocks,
+    snaps,
+    wall_before
+});
+persist_struct!(TipSample { t, tip });
+persist_struct!(BranchTip {
+    x,
+    y,
+    length,
+    from_x,
+    from_y,
+    main_beyond
+});
+persist_struct!(BranchSample {
+    t,
+    tip,
+    above,
+    below
+});
+persist_struct!(BranchRun {
+    length,
+    x,
+    y,
+    from_x,
+    main_beyond,
+    speed
+});
+persist_struct!(Branching {
+    split_length,
+    onset_x,
+    onset_t,
+    speed_before
+});
+persist_enum!(PmmaStatus {
+    Ok,
+    Unstable,
+    Runaway,
+    Timeout,
+    Short
+});
+persist_struct!(PmmaResult {
+    particles,
+    bonds,
+    steps,
+    dt,
+    wall_s,
+    static_iterations,
+    static_wall_s,
+    w_eq17,
+    w_lattice,
+    v_exp,
+    v_sim,
+    v_front,
+    v_path,
+    v_path_front,
+    final_path,
+    arrested,
+    branched,
+    branching,
+    branch_tips,
+    branches,
+    status,
+    energy_error_pct,
+    g_lattice,
+    negative_dissipation_pct,
+    energy_created_pct,
+    energy_paid_pct,
+    energy_unpaid_pct,
+    c_rayleigh,
+    tip,
+    final_tip
+});
+
+impl Persist for [BranchRun; 2] {
+    fn put(&self, w: &mut Vec<u8>) {
+        self[0].put(w);
+        self[1].put(w);
+    }
+    fn get(r: &mut Reader<'_>) -> Result<Self> {
+        Ok([BranchRun::get(r)?, BranchRun::get(r)?])
+    }
+}
+
+/// What a run's results depend on: its configuration but the thread count.
+fn config_key(cfg: &PmmaConfig) -> String {
+    let mut c = cfg.clone();
+    c.threads = 1;
+    format!("{c:?}")
+}
+
+/// A finished run's result as bytes (the container of `crate::model::checkpoint`), for a
+/// caller that keeps finished runs, such as `dlsm pmma --resume`.
+pub fn result_bytes(r: &PmmaResult) -> Vec<u8> {
+    let mut w = Vec::new();
+    r.put(&mut w);
+    seal(CONTENT_PMMA_RUN + 1, &w)
+}
+
+/// The result `result_bytes` wrote; refused with a message when the bytes are not one.
+pub fn result_from_bytes(bytes: &[u8]) -> Result<PmmaResult> {
+    let mut r = Reader::new(unseal(bytes, CONTENT_PMMA_RUN + 1)?);
+    let x = PmmaResult::get(&mut r)?;
+    r.finish()?;
+    Ok(x)
+}
+
+/// The saved dynamic stage at `path`, if it is this configuration's.
+fn load_dynamics(path: &Path, cfg: &PmmaConfig) -> Result<Dynamics> {
+    let bytes = std::fs::read(path)
+        .map_err(|e| Error::invalid(format!("cannot read {}: {e}", path.display())))?;
+    let payload = unseal(&bytes, CONTENT_PMMA_RUN)
+        .map_err(|e| Error::invalid(format!("{}: {}", path.display(), e.message)))?;
+    let mut r = Reader::new(payload);
+    let mut d = Dynamics::get(&mut r)?;
+    r.finish()?;
+    if d.key != config_key(cfg) {
+        return Err(Error::invalid(format!(
+            "{} is the checkpoint of another run configuration",
+            path.display()
+        )));
+    }
+    d.m.set_threads(cfg.threads)?;
+    Ok(d)
+}
+
+/// `run_prepared`, saving the dynamic stage's state every `ck.every` of simulated time to
+/// `ck.path`, and with `ck.resume` continuing from it: the result is the same, bit for bit, as
+/// a run never interrupted (but for the wall-clock times).
+pub fn run_checkpointed(
+    cfg: &PmmaConfig,
+    cache: &StaticCache,
+    observer: &mut dyn FnMut(Event),
+    ck: Option<&Checkpoints>,
+) -> Result<PmmaResult> {
     let t_start = Instant::now();
+    let resumed = match ck {
+        Some(c) if c.resume && c.path.exists() => Some(load_dynamics(c.path, cfg)?),
+        _ => None,
+    };
+    let mut s = match resumed {
+        Some(d) => d,
+        None => start_dynamics(cfg, cache)?,
+    };
+    dynamics(cfg, &mut s, observer, ck, t_start)?;
+    Ok(finish(cfg, s, t_start))
+}
+
+/// The static stage, the cut, the perturbation, fracture switched on: the dynamic stage at t = 0.
+fn start_dynamics(cfg: &PmmaConfig, cache: &StaticCache) -> Result<Dynamics> {
     let (mut m, y_mid) = build(cfg)?;
     let d = cfg.spacing;
     let thickness = cfg.layers as f64 * d;
@@ -174,116 +404,207 @@ pub fn run_prepared(
     let e0 = m.energies();
     // The payback damping's work (`Model::set_energy_payback`) is energy dissipated too.
     let base = e0.held() - e0.external_work;
-    let x_end = (m.lattice().bounds().1[0]) - 1.5 * d;
-    let all = cfg.all_breakable();
-    let mut tip = cfg.crack_length;
     let (lo, hi) = m.lattice().bounds();
-    let mut front = CrackFront::new(lo, hi, d, y_mid, cfg.crack_length);
-    let mut tips = vec![TipSample { t: 0.0, tip }];
-    // The crack's length along its own path beyond the pre-crack (`CrackFront`).
-    let mut paths = vec![TipSample { t: 0.0, tip: 0.0 }];
-    let mut branch_tips: Vec<BranchSample> = Vec::new();
-    let mut joined_seen = 0;
-    let mut cursor = 0;
-    let mut status = PmmaStatus::Ok;
-    let mut arrested = false;
-    let mut last_advance_t = 0.0;
-    let mut worst_audit = 0.0f64;
-    let block = 10u64;
-    let audit_every = 20u64;
-    let mut blocks = 0u64;
+    let front = CrackFront::new(lo, hi, d, y_mid, cfg.crack_length);
     let mut snaps: Vec<f64> = cfg.snapshot_times.clone();
     snaps.sort_by(|a, b| b.total_cmp(a));
+    Ok(Dynamics {
+        key: config_key(cfg),
+        m,
+        y_mid,
+        ref_iterations,
+        static_iterations: info.iterations,
+        static_wall_s,
+        stored_total,
+        w_lattice,
+        w_eq17,
+        dt,
+        cut_energy,
+        created_base,
+        paid_base,
+        base,
+        tip: cfg.crack_length,
+        front,
+        tips: vec![TipSample {
+            t: 0.0,
+            tip: cfg.crack_length,
+        }],
+        // The crack's length along its own path beyond the pre-crack (`CrackFront`).
+        paths: vec![TipSample { t: 0.0, tip: 0.0 }],
+        branch_tips: Vec::new(),
+        joined_seen: 0,
+        cursor: 0,
+        status: PmmaStatus::Ok,
+        arrested: false,
+        last_advance_t: 0.0,
+        worst_audit: 0.0,
+        blocks: 0,
+        snaps,
+        wall_before: 0.0,
+    })
+}
+
+/// The dynamic stage from where `s` stands until the run ends, saving `s` at block ends
+/// every `ck.every` of simulated time.
+fn dynamics(
+    cfg: &PmmaConfig,
+    s: &mut Dynamics,
+    observer: &mut dyn FnMut(Event),
+    ck: Option<&Checkpoints>,
+    t_start: Instant,
+) -> Result<()> {
+    let d = cfg.spacing;
+    let (y_mid, stored_total, base) = (s.y_mid, s.stored_total, s.base);
+    let x_end = (s.m.lattice().bounds().1[0]) - 1.5 * d;
+    let all = cfg.all_breakable();
+    let block = 10u64;
+    let audit_every = 20u64;
     let mut last_report = Instant::now();
-    let mut steps_at_report = 0u64;
+    let mut steps_at_report = s.m.steps_taken();
     // A crack that has not moved for this long has arrested: many times the time a wave needs
     // to cross the plate height (the plate's own unloading time).
     let arrest_time = (2.0 * cfg.height / cfg.material.s_wave_speed()).max(20e-6);
+    let every = ck.map_or(0.0, |c| c.every);
+    let saving = every > 0.0 && every.is_finite();
+    let mut next_save = if saving {
+        ((s.m.time() / every).floor() + 1.0) * every
+    } else {
+        f64::INFINITY
+    };
     loop {
-        let t0 = m.time();
-        if let Err(e) = m.step(block) {
+        let t0 = s.m.time();
+        if let Err(e) = s.m.step(block) {
             if e.kind == crate::error::ErrorKind::Numerical {
-                status = PmmaStatus::Unstable;
+                s.status = PmmaStatus::Unstable;
                 break;
             }
             return Err(e);
         }
-        blocks += 1;
-        let t = m.time();
-        let log = m.broken_log();
-        let mut new_tip = tip;
-        front.now = t;
-        for b in &log[cursor..] {
+        s.blocks += 1;
+        let t = s.m.time();
+        let log = s.m.broken_log();
+        let mut new_tip = s.tip;
+        s.front.now = t;
+        for b in &log[s.cursor..] {
             let on_plane = (b.midpoint[1] - y_mid).abs() < 0.25 * d;
             if on_plane || all {
-                new_tip = new_tip.max(front.add(b.midpoint[0], b.midpoint[1]));
+                new_tip = new_tip.max(s.front.add(b.midpoint[0], b.midpoint[1]));
             }
         }
-        cursor = log.len();
-        if new_tip > tip {
-            tip = new_tip;
-            last_advance_t = t;
-            tips.push(TipSample { t, tip });
+        s.cursor = log.len();
+        if new_tip > s.tip {
+            s.tip = new_tip;
+            s.last_advance_t = t;
+            s.tips.push(TipSample { t, tip: s.tip });
         }
-        if front.path > paths[paths.len() - 1].tip {
-            paths.push(TipSample { t, tip: front.path });
+        if s.front.path > s.paths[s.paths.len() - 1].tip {
+            s.paths.push(TipSample {
+                t,
+                tip: s.front.path,
+            });
         }
         // The branches change only when cells join (the sweep over the crack is O(its cells)).
-        if all && (branch_tips.is_empty() || front.joined.len() != joined_seen) {
-            joined_seen = front.joined.len();
-            let [above, below] = front.branches();
-            branch_tips.push(BranchSample {
+        if all && (s.branch_tips.is_empty() || s.front.joined.len() != s.joined_seen) {
+            s.joined_seen = s.front.joined.len();
+            let [above, below] = s.front.branches();
+            s.branch_tips.push(BranchSample {
                 t,
-                tip,
+                tip: s.tip,
                 above,
                 below,
             });
         }
-        if blocks.is_multiple_of(audit_every) {
-            let e = m.energies();
+        if s.blocks.is_multiple_of(audit_every) {
+            let e = s.m.energies();
             let bal = e.external_work - (e.held() - base);
-            worst_audit = worst_audit.max(bal.abs());
+            s.worst_audit = s.worst_audit.max(bal.abs());
             if !(e.kinetic.is_finite()) || e.kinetic > 2.0 * stored_total {
-                status = PmmaStatus::Runaway;
+                s.status = PmmaStatus::Runaway;
                 break;
             }
         }
-        while let Some(&ts) = snaps.last() {
+        while let Some(&ts) = s.snaps.last() {
             if ts <= t && ts > t0 - 1e-15 {
-                observer(Event::Snapshot { t, model: &mut m });
-                snaps.pop();
+                observer(Event::Snapshot { t, model: &mut s.m });
+                s.snaps.pop();
             } else if ts < t0 {
-                snaps.pop();
+                s.snaps.pop();
             } else {
                 break;
             }
         }
         if last_report.elapsed().as_secs_f64() > 2.0 {
             let sps =
-                (m.steps_taken() - steps_at_report) as f64 / last_report.elapsed().as_secs_f64();
+                (s.m.steps_taken() - steps_at_report) as f64 / last_report.elapsed().as_secs_f64();
             observer(Event::Progress {
                 t,
-                steps: m.steps_taken(),
-                tip,
+                steps: s.m.steps_taken(),
+                tip: s.tip,
                 steps_per_s: sps,
             });
             last_report = Instant::now();
-            steps_at_report = m.steps_taken();
+            steps_at_report = s.m.steps_taken();
         }
-        if tip >= x_end {
+        if s.tip >= x_end {
             // Done, unless a requested snapshot (a Fig. 9 map) is still ahead.
-            if snaps.iter().all(|&ts| ts > cfg.max_time) {
+            if s.snaps.iter().all(|&ts| ts > cfg.max_time) {
                 break;
             }
-        } else if t - last_advance_t > arrest_time {
-            arrested = true;
+        } else if t - s.last_advance_t > arrest_time {
+            s.arrested = true;
             break;
         }
         if t > cfg.max_time {
-            status = PmmaStatus::Timeout;
+            s.status = PmmaStatus::Timeout;
             break;
         }
+        if t >= next_save {
+            // At a block's end, with the loop's state complete: a resumed run continues here.
+            next_save = ((t / every).floor() + 1.0) * every;
+            if let Some(c) = ck {
+                s.wall_before += t_start.elapsed().as_secs_f64();
+                let mut w = Vec::new();
+                s.put(&mut w);
+                s.wall_before -= t_start.elapsed().as_secs_f64();
+                write_atomic(c.path, &seal(CONTENT_PMMA_RUN, &w)).map_err(|e| {
+                    Error::invalid(format!("cannot write {}: {e}", c.path.display()))
+                })?;
+            }
+        }
     }
+    Ok(())
+}
+
+/// The measurements of a finished dynamic stage.
+fn finish(cfg: &PmmaConfig, s: Dynamics, t_start: Instant) -> PmmaResult {
+    let d = cfg.spacing;
+    let thickness = cfg.layers as f64 * d;
+    let Dynamics {
+        mut m,
+        y_mid,
+        ref_iterations,
+        static_iterations,
+        static_wall_s,
+        stored_total,
+        w_lattice,
+        w_eq17,
+        dt,
+        cut_energy,
+        created_base,
+        paid_base,
+        base,
+        tip,
+        mut front,
+        tips,
+        paths,
+        branch_tips,
+        mut status,
+        arrested,
+        mut worst_audit,
+        wall_before,
+        ..
+    } = s;
+    let all = cfg.all_breakable();
     let e = m.energies();
     let bal = e.external_work - (e.held() - base);
     worst_audit = worst_audit.max(bal.abs());
@@ -327,14 +648,14 @@ pub fn run_prepared(
     } else {
         [BranchRun::NONE; 2]
     };
-    Ok(PmmaResult {
+    PmmaResult {
         particles: m.num_particles(),
         bonds: m.num_bonds(),
         steps: m.steps_taken(),
         dt,
-        wall_s: t_start.elapsed().as_secs_f64(),
+        wall_s: wall_before + t_start.elapsed().as_secs_f64(),
         // The reference solve's iterations (0 when this run reused a cached solution).
-        static_iterations: ref_iterations + info.iterations,
+        static_iterations: ref_iterations + static_iterations,
         static_wall_s,
         w_eq17,
         w_lattice,
@@ -364,5 +685,5 @@ pub fn run_prepared(
             .unwrap_or(f64::NAN),
         final_tip: tip,
         tip: tips,
-    })
+    }
 }

@@ -114,6 +114,14 @@ options:
                               (default 0.25 and 0.875 of the length: 8,28 on the paper's plate)
   --vtk-every US              write DIR/vtk/<law>_<delta>_<t_us>.vtk every US of simulated time
   --vtk-format binary|ascii   legacy VTK encoding (default binary)
+  --checkpoint-every US       save each run's state every US of simulated time to
+                              DIR/checkpoints/<law>_<delta>.ckpt (atomically: a kill leaves
+                              the last one whole), and each finished run's result to
+                              DIR/checkpoints/<law>_<delta>.done
+  --resume DIR                continue the runs of DIR (give the options of the interrupted
+                              command again): a finished run is read back, not run again; a
+                              run with a checkpoint continues from it; the rows come out the
+                              same as without the interruption (but for the wall times)
 for quick checks only (the paper's plate is 32 x 16 mm with a 4 mm crack):
   --length-mm L --height-mm H --crack-mm C
 
@@ -164,6 +172,8 @@ const KNOWN: &[&str] = &[
     "length-mm",
     "height-mm",
     "crack-mm",
+    "checkpoint-every",
+    "resume",
 ];
 
 const VTK_FORMATS: &[(&str, vtk::Format)] = &[
@@ -195,6 +205,11 @@ struct Settings {
     base: PmmaConfig,
     /// One per seed, or `[None]` without `--seed`.
     perturbations: Vec<Option<Perturbation>>,
+    /// `DIR/checkpoints` with `--checkpoint-every` or `--resume`.
+    ckpt_dir: Option<PathBuf>,
+    /// Simulated time between checkpoints (s; 0: none).
+    ckpt_every: f64,
+    resume: bool,
 }
 
 pub fn main(args: &[String]) -> R<()> {
@@ -202,6 +217,9 @@ pub fn main(args: &[String]) -> R<()> {
     let progress = Progress::new(o.flag("quiet"));
     let s = settings(&o)?;
     fs::create_dir_all(&s.out).map_err(|e| format!("cannot create {}: {e}", s.out.display()))?;
+    if let Some(dir) = &s.ckpt_dir {
+        fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    }
     let vtk_dir = s.out.join("vtk");
     if s.vtk_every.is_some() {
         fs::create_dir_all(&vtk_dir)
@@ -221,6 +239,9 @@ pub fn main(args: &[String]) -> R<()> {
         vtk_dir: &vtk_dir,
         vtk_format: s.vtk_format,
         cache: &cache,
+        ckpt_dir: s.ckpt_dir.as_deref(),
+        ckpt_every: s.ckpt_every,
+        resume: s.resume,
     };
     progress.suspend(|| {
         println!("{TABLE_HEADER}");
@@ -260,7 +281,33 @@ fn settings(o: &Opts) -> R<Settings> {
     }
     let spacing = o.f64("spacing-mm", defaults::SPACING_MM)? * 1e-3;
     let layers = o.usize("layers", defaults::LAYERS)?;
-    let out = PathBuf::from(o.str("out", DEFAULT_OUT));
+    let resume = o.has("resume");
+    let out = match (o.get("resume"), o.get("out")) {
+        (Some(r), Some(d)) if Path::new(r) != Path::new(d) => {
+            return Err(format!(
+                "--resume {r} continues the runs of {r}, not of --out {d}"
+            ))
+        }
+        (Some(r), _) => PathBuf::from(r),
+        (None, d) => PathBuf::from(d.unwrap_or(DEFAULT_OUT)),
+    };
+    if resume && !out.join("checkpoints").is_dir() {
+        return Err(format!(
+            "--resume {}: no checkpoints there (a run with --checkpoint-every writes them)",
+            out.display()
+        ));
+    }
+    let ckpt_every = match o.has("checkpoint-every") {
+        true => {
+            let v = o.f64("checkpoint-every", 0.0)? * 1e-6;
+            if !(v > 0.0 && v.is_finite()) {
+                return Err("--checkpoint-every must be a positive time in us".into());
+            }
+            v
+        }
+        false => 0.0,
+    };
+    let ckpt_dir = (resume || ckpt_every > 0.0).then(|| out.join("checkpoints"));
     let (jobs, threads) = jobs_and_threads(o, laws.len() * deltas.len())?;
     let dt = time_step(o)?;
     let max_time = o.f64("max-time-us", defaults::MAX_TIME_US)? * 1e-6;
@@ -300,6 +347,9 @@ fn settings(o: &Opts) -> R<Settings> {
         vtk_format,
         base,
         perturbations,
+        ckpt_dir,
+        ckpt_every,
+        resume,
     })
 }
 
@@ -584,11 +634,16 @@ struct JobCtx<'a> {
     vtk_dir: &'a Path,
     vtk_format: vtk::Format,
     cache: &'a StaticCache,
+    ckpt_dir: Option<&'a Path>,
+    ckpt_every: f64,
+    resume: bool,
 }
 
 /// What one run hands back to the thread that writes the outputs.
 struct Outcome {
     result: dlsm::Result<PmmaResult>,
+    /// Read back from a finished run's `.done` file (`--resume`), not run now.
+    read_back: bool,
     maps: Vec<(f64, FieldGrid)>,
     snap_err: Option<String>,
 }
@@ -642,6 +697,31 @@ fn run_all(list: &[Job], jobs: usize, ctx: &JobCtx, table: &mut Table) -> R<()> 
 /// One run, its VTK snapshots written as they come (its own files), its progress reported.
 fn run_job(job: &Job, ctx: &JobCtx) -> Outcome {
     let tag = &job.tag;
+    let ckpt = ctx
+        .ckpt_dir
+        .map(|d| d.join(format!("{}.ckpt", job.file_stem)));
+    if let (true, Some(dir)) = (ctx.resume, ctx.ckpt_dir) {
+        let done = dir.join(format!("{}.done", job.file_stem));
+        if done.exists() {
+            ctx.progress.note(&format!(
+                "[{tag}] finished before: read back from {}",
+                done.display()
+            ));
+            let result = fs::read(&done)
+                .map_err(|e| dlsm::Error::invalid(format!("cannot read {}: {e}", done.display())))
+                .and_then(|b| pmma::result_from_bytes(&b));
+            return Outcome {
+                result,
+                read_back: true,
+                maps: Vec::new(),
+                snap_err: None,
+            };
+        }
+        if let Some(p) = ckpt.as_ref().filter(|p| p.exists()) {
+            ctx.progress
+                .note(&format!("[{tag}] resumed from {}", p.display()));
+        }
+    }
     let mut cfg = job.cfg.clone();
     cfg.threads = ctx.threads;
     ctx.progress.note(&format!(
@@ -662,7 +742,16 @@ fn run_job(job: &Job, ctx: &JobCtx) -> Outcome {
             ..
         } => bar.update(t, tip, steps_per_s),
         Event::Snapshot { t, model } => {
-            // The run hands one snapshot per requested time, in ascending order.
+            // The run hands one snapshot per requested time, in ascending order, at the end
+            // of the first block of 10 steps that reaches it; a resumed run does not hand
+            // those before its checkpoint again: requests older than this block are passed.
+            while job
+                .reqs
+                .get(next)
+                .is_some_and(|q| q.t < t - 10.5 * model.dt())
+            {
+                next += 1;
+            }
             let Some(q) = job.reqs.get(next) else { return };
             next += 1;
             if q.vtk && snap_err.is_none() {
@@ -678,10 +767,16 @@ fn run_job(job: &Job, ctx: &JobCtx) -> Outcome {
             }
         }
     };
-    let result = pmma::run_prepared(&cfg, ctx.cache, &mut observer);
+    let ck = ckpt.as_ref().map(|path| pmma::Checkpoints {
+        path,
+        every: ctx.ckpt_every,
+        resume: ctx.resume,
+    });
+    let result = pmma::run_checkpointed(&cfg, ctx.cache, &mut observer, ck.as_ref());
     bar.finish();
     Outcome {
         result,
+        read_back: false,
         maps,
         snap_err,
     }
@@ -742,7 +837,18 @@ impl Table<'_> {
             return Err(e);
         }
         let (mut result, failed) = match got.result {
-            Ok(r) => (r, false),
+            Ok(r) => {
+                if let (Some(dir), false) = (&self.s.ckpt_dir, got.read_back) {
+                    // The result as the run gave it, before this table adds its share of the
+                    // static solve (added again when it is read back); then the run's
+                    // checkpoint is no longer needed.
+                    let done = dir.join(format!("{}.done", job.file_stem));
+                    dlsm::model::checkpoint::write_atomic(&done, &pmma::result_bytes(&r))
+                        .map_err(|e| format!("cannot write {}: {e}", done.display()))?;
+                    let _ = fs::remove_file(dir.join(format!("{}.ckpt", job.file_stem)));
+                }
+                (r, false)
+            }
             Err(e) if e.kind == ErrorKind::InvalidArgument => {
                 return Err(format!("{}: {e}", job.tag))
             }

@@ -249,6 +249,8 @@ fn truncated_and_flipped_checkpoints_are_refused_with_a_message() {
             "{k}: {msg}"
         );
     }
+    // The figures of docs/reliability.md (`-- --nocapture`).
+    println!("checkpoint of {n} bytes: {n} truncations and {n} flipped bytes refused");
     let mut longer = good.clone();
     longer.push(0);
     assert!(refused(&longer).contains("1 bytes after the end"));
@@ -324,6 +326,7 @@ fn resealed_damaged_payloads_never_panic() {
             }
         }
     }
+    println!("resealed payload flips: {refused_n} refused, {loaded_n} loaded and stepped");
     assert!(
         refused_n > 0 && loaded_n > 0,
         "{refused_n} refused, {loaded_n} loaded"

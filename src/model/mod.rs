@@ -8,6 +8,7 @@
 //! One time step, its stages, kernels and integrator are in `crate::step`. The module map and
 //! the table of a step's stages are in docs/architecture.md.
 
+pub mod checkpoint;
 mod energy;
 mod forces;
 mod fracture;

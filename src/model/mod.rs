@@ -410,42 +410,59 @@ impl Model {
         self.fast_integration = integration;
     }
 
-    /// Heap bytes held by the model's arrays (lattice, state, records, scratch).
+    /// Heap bytes held by the model: every array's capacity (the lattice, the state, the
+    /// strain fit, the law records, the broken-bond log, the boundary conditions, the kernel's
+    /// buffers and the passes' scratch), the sum of `memory_breakdown`. Not counted: the
+    /// thread pool's worker stacks (allocated by the operating system for rayon's threads, not
+    /// heap this crate holds), the allocator's own overhead, and the few fixed-size fields.
     pub fn memory_bytes(&self) -> usize {
+        self.memory_breakdown().iter().map(|x| x.1).sum()
+    }
+
+    /// `memory_bytes` array by array: (name, heap bytes held), in a fixed order.
+    pub fn memory_breakdown(&self) -> Vec<(&'static str, usize)> {
         fn v<T>(x: &Vec<T>) -> usize {
             x.capacity() * std::mem::size_of::<T>()
         }
         let l = &self.lat;
-        v(&l.pos)
-            + v(&l.bond_i)
-            + v(&l.bond_j)
-            + v(&l.bond_n)
-            + v(&l.bond_len)
-            + v(&l.adj_start)
-            + v(&l.adj_bond)
-            + v(&l.adj_other)
-            + v(&l.adj_sign)
-            + v(&l.bond_dir)
-            + v(&self.u)
-            + v(&self.v)
-            + v(&self.v_prev)
-            + v(&self.f_ext)
-            + v(&self.eps)
-            + v(&self.fit_w)
-            + v(&self.fit_b)
-            + v(&self.fit_frozen)
-            + v(&self.fit_inv)
-            + v(&self.fit_ok)
-            + v(&self.bond_f)
-            + v(&self.scratch.q)
-            + v(&self.scratch.m)
-            + v(&self.scratch.u_new)
-            + v(&self.broken)
-            + v(&self.breakable)
-            + v(&self.recs)
-            + v(&self.log)
-            + self.kern.bytes()
-            + self.bc.kind.capacity()
-            + 8 * (self.bc.u0.capacity() + self.bc.vel.capacity() + self.bc.t0.capacity())
+        let mut out = vec![
+            ("lattice.pos", v(&l.pos)),
+            ("lattice.bond_i", v(&l.bond_i)),
+            ("lattice.bond_j", v(&l.bond_j)),
+            ("lattice.bond_n", v(&l.bond_n)),
+            ("lattice.bond_len", v(&l.bond_len)),
+            ("lattice.adj_start", v(&l.adj_start)),
+            ("lattice.adj_bond", v(&l.adj_bond)),
+            ("lattice.adj_other", v(&l.adj_other)),
+            ("lattice.adj_sign", v(&l.adj_sign)),
+            ("lattice.bond_dir", v(&l.bond_dir)),
+            ("lattice.dir_table", l.dir_table.as_ref().map_or(0, v)),
+            ("u", v(&self.u)),
+            ("v", v(&self.v)),
+            ("v_prev", v(&self.v_prev)),
+            ("f_ext", v(&self.f_ext)),
+            ("eps", v(&self.eps)),
+            ("fit_w", v(&self.fit_w)),
+            ("fit_b", v(&self.fit_b)),
+            ("fit_frozen", v(&self.fit_frozen)),
+            ("fit_inv", v(&self.fit_inv)),
+            ("fit_ok", v(&self.fit_ok)),
+            ("bond_f", v(&self.bond_f)),
+            ("scratch.q", v(&self.scratch.q)),
+            ("scratch.m", v(&self.scratch.m)),
+            ("scratch.u_new", v(&self.scratch.u_new)),
+            ("scratch.paid", v(&self.scratch.paid)),
+            ("broken", v(&self.broken)),
+            ("breakable", v(&self.breakable)),
+            ("recs", v(&self.recs)),
+            ("log", v(&self.log)),
+            ("debt", v(&self.debt)),
+            ("bc.kind", v(&self.bc.kind)),
+            ("bc.u0", v(&self.bc.u0)),
+            ("bc.vel", v(&self.bc.vel)),
+            ("bc.t0", v(&self.bc.t0)),
+        ];
+        out.extend(self.kern.breakdown());
+        out
     }
 }

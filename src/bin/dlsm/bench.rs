@@ -22,6 +22,7 @@ options:
   --breakable paper|plane|all bonds that may break (default paper: the crack plane)
   --no-static                 skip the preload: start from the affine field
   --csv FILE                  also write the rows to FILE
+  --breakdown                 also print the memory per particle array by array
 ";
 
 /// The plan: sizes, thread counts, steps per timing, rounds, and how the plate starts.
@@ -31,6 +32,7 @@ struct Plan {
     rounds: usize,
     breakable: BreakableSet,
     no_static: bool,
+    breakdown: bool,
 }
 
 /// `dlsm bench`: the full step on the PMMA plate (RD-F, fracture on, after the static stage).
@@ -38,7 +40,7 @@ pub fn main(args: &[String]) -> R<()> {
     let o = Opts::parse_with_flags(
         args,
         &["sizes", "threads", "steps", "rounds", "csv", "breakable"],
-        &["no-static"],
+        &["no-static", "breakdown"],
     )?;
     let sizes: Vec<[usize; 3]> = o
         .str("sizes", "320x160x1,320x160x10")
@@ -65,6 +67,7 @@ pub fn main(args: &[String]) -> R<()> {
         rounds: o.usize("rounds", 3)?,
         breakable: o.choice("breakable", BREAKABLES, defaults::BREAKABLE)?,
         no_static: o.flag("no-static"),
+        breakdown: o.flag("breakdown"),
     };
     println!(
         "{:>9} {:>9} {:>7} {:>11} {:>15} {:>10} {:>9}",
@@ -105,7 +108,10 @@ fn time_size(n: [usize; 3], plan: &Plan) -> dlsm::Result<Vec<String>> {
     // The strain of the paper's Delta = 0.10 mm load on its 16 mm plate, whatever the size.
     cfg.delta = 0.1e-3 * cfg.height / 16e-3;
     cfg.breakable = plan.breakable;
+    let rss0 = resident_bytes();
     let (mut m, _) = pmma::build(&cfg)?;
+    let rss_built = resident_bytes();
+    let bytes_built = m.memory_bytes();
     let t = std::time::Instant::now();
     m.set_fracture(false)?;
     // Without the preload the plate starts from the affine field (u_y linear from -Delta to
@@ -144,7 +150,9 @@ fn time_size(n: [usize; 3], plan: &Plan) -> dlsm::Result<Vec<String>> {
             best[k] = best[k].min(t.elapsed().as_secs_f64() * 1e3 / plan.steps as f64);
         }
     }
-    let bpp = m.memory_bytes() as f64 / m.num_particles() as f64;
+    let np = m.num_particles() as f64;
+    let bpp = m.memory_bytes() as f64 / np;
+    let rss_run = resident_bytes();
     let mut rows = Vec::new();
     for (k, &th) in threads.iter().enumerate() {
         let bsps = m.num_bonds() as f64 / (best[k] * 1e-3);
@@ -168,5 +176,33 @@ fn time_size(n: [usize; 3], plan: &Plan) -> dlsm::Result<Vec<String>> {
             bpp
         ));
     }
+    let growth = |r: Option<usize>| match (rss0, r) {
+        (Some(a), Some(b)) => format!("{:.0}", b.saturating_sub(a) as f64 / np),
+        _ => "n/a".to_string(),
+    };
+    println!(
+        "memory ({} particles): {:.0} B/particle after creation (resident growth {}), \
+         {bpp:.0} after the steps (resident growth {})",
+        m.num_particles(),
+        bytes_built as f64 / np,
+        growth(rss_built),
+        growth(rss_run)
+    );
+    if plan.breakdown {
+        for (name, bytes) in m.memory_breakdown() {
+            if bytes > 0 {
+                println!("  {name:<20} {:>9.1} B/particle", bytes as f64 / np);
+            }
+        }
+    }
     Ok(rows)
+}
+
+/// The process's resident memory (bytes, `/proc/self/statm`; None where it cannot be read).
+fn resident_bytes() -> Option<usize> {
+    let s = std::fs::read_to_string("/proc/self/statm").ok()?;
+    let pages: usize = s.split_whitespace().nth(1)?.parse().ok()?;
+    // SAFETY: sysconf has no preconditions.
+    let page = unsafe { libc::sysconf(libc::_SC_PAGESIZE) };
+    Some(pages * usize::try_from(page).ok()?)
 }

@@ -270,14 +270,22 @@ impl Kernel {
         }
     }
 
-    pub fn bytes(&self) -> usize {
-        let soa = self.m.bytes()
-            + self.u_soa.bytes()
-            + self.e_soa.bytes()
-            + self.gn.bytes()
-            + self.e_aos.capacity() * 48
-            + self.m_aos.capacity() * 72;
-        self.flags.capacity() * 4 + soa + self.law_bonds.capacity() * 4
+    /// Heap bytes of the kernel's buffers, buffer by buffer.
+    pub fn breakdown(&self) -> Vec<(&'static str, usize)> {
+        fn v<T>(x: &Vec<T>) -> usize {
+            x.capacity() * std::mem::size_of::<T>()
+        }
+        vec![
+            ("kernel.flags", v(&self.flags)),
+            ("kernel.m", self.m.bytes()),
+            ("kernel.u_soa", self.u_soa.bytes()),
+            ("kernel.e_soa", self.e_soa.bytes()),
+            ("kernel.gn", self.gn.bytes()),
+            ("kernel.e_aos", v(&self.e_aos)),
+            ("kernel.m_aos", v(&self.m_aos)),
+            ("kernel.classes", v(&self.classes)),
+            ("kernel.law_bonds", v(&self.law_bonds)),
+        ]
     }
 }
 

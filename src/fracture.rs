@@ -100,8 +100,12 @@ pub struct BrokenBond {
     pub midpoint: [f64; 3],
 }
 
-/// Per-bond law record. Touched only for breakable bonds, so a model where few bonds may
-/// break pays little for it (untouched pages of a zeroed allocation stay unmapped).
+/// No slot: the bond has no law record (`Model::rec_slot`) or no frozen fit data
+/// (`strain::FitData::frozen_slot`).
+pub(crate) const NO_SLOT: u32 = u32::MAX;
+
+/// A bond's law record. A model holds one only for the bonds that may break (and for any
+/// bond whose record already has a history), found through the per-bond slot index.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct BondRecord {
     pub state: BondState,

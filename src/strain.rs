@@ -3,6 +3,7 @@
 //!
 //! Strain is stored as [xx, yy, zz, yz, xz, xy]. A particle without fitted bonds has zero strain.
 
+use crate::fracture::NO_SLOT;
 use crate::lattice::{by_normal_pattern, Lattice};
 use rayon::prelude::*;
 
@@ -121,11 +122,26 @@ pub fn fit_inverses(lat: &Lattice, weight: &[f64], inv: &mut [Sym3], ok: &mut [b
 
 /// What the fit reads: each bond's weight on its current relative displacement, and a frozen
 /// relative displacement (oriented i -> j) kept for the part of the weight it lost (see
-/// `model::FitUpdate::Freeze`). `frozen` may be empty when nothing is frozen.
+/// `model::FitUpdate::Freeze`). Frozen data is held only for the bonds that lost weight:
+/// `frozen_slot[b]` is bond b's entry in `frozen` (`NO_SLOT`: none, it reads as zero). Both
+/// are empty while nothing is frozen.
 #[derive(Clone, Copy)]
 pub struct FitData<'a> {
     pub weight: &'a [f64],
     pub frozen: &'a [[f64; 3]],
+    pub frozen_slot: &'a [u32],
+}
+
+impl FitData<'_> {
+    /// Bond b's frozen relative displacement (zero where it has none); `frozen_slot` must
+    /// not be empty.
+    #[inline]
+    pub fn frozen_at(&self, b: usize) -> &[f64; 3] {
+        match self.frozen_slot[b] {
+            NO_SLOT => &[0.0; 3],
+            s => &self.frozen[s as usize],
+        }
+    }
 }
 
 /// Fitted strain of every particle from displacements `u`.
@@ -200,8 +216,9 @@ fn gradient_term<const X: bool, const Y: bool, const Z: bool>(
             }
         }
     }
-    if w != 1.0 && !fit.frozen.is_empty() {
-        let fz = &fit.frozen[b];
+    if w != 1.0 && !fit.frozen_slot.is_empty() {
+        // A bond without frozen data adds zeros, as a full per-bond array of them did.
+        let fz = fit.frozen_at(b);
         for r in 0..3 {
             for c in 0..3 {
                 if nz[c] {

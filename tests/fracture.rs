@@ -685,7 +685,9 @@ fn bond_energies_split_the_energies_bond_by_bond() {
     // the same time level (the records' work is at t_n, while the displacements are at t_n+1).
     let law = n.m.law().unwrap().clone();
     let bond_scale = e.elastic / n.m.num_bonds() as f64;
-    for (b, r) in n.m.bond_records().iter().enumerate() {
+    for (&b, r) in n.m.record_bonds().iter().zip(n.m.bond_records()) {
+        let b = b as usize;
+        assert!(std::ptr::eq(n.m.bond_record(b).unwrap(), r));
         if r.started && law.undamaged(&r.state) {
             assert!(be[b][1].abs() < 1e-9 * bond_scale, "bond {b}: {:?}", be[b]);
         } else if r.started {

@@ -6,6 +6,7 @@
 use super::Model;
 use crate::fracture::{
     broken_response, elastic_response, stored_energy, BondRecord, DamagedShear, LawVariable,
+    NO_SLOT,
 };
 use crate::lattice::Lattice;
 use crate::law::CohesiveLaw;
@@ -202,6 +203,7 @@ pub(super) struct BondEnergy<'a> {
     broken: &'a [u8],
     breakable: &'a [u8],
     recs: &'a [BondRecord],
+    rec_slot: &'a [u32],
 }
 
 impl<'a> BondEnergy<'a> {
@@ -215,10 +217,11 @@ impl<'a> BondEnergy<'a> {
             shear: m.shear,
             var: m.law_var,
             ds: m.damaged_shear,
-            law: m.law.as_ref().filter(|_| !m.recs.is_empty()),
+            law: m.law.as_ref().filter(|_| !m.rec_slot.is_empty()),
             broken: &m.broken,
             breakable: &m.breakable,
             recs: &m.recs,
+            rec_slot: &m.rec_slot,
         }
     }
 
@@ -227,7 +230,15 @@ impl<'a> BondEnergy<'a> {
     /// The law bond b follows, if it is a law bond with a started record.
     pub(super) fn law_of(&self, b: usize) -> Option<&'a CohesiveLaw> {
         self.law
-            .filter(|_| self.breakable[b] != 0 && self.recs[b].started)
+            .filter(|_| self.breakable[b] != 0 && self.rec(b).is_some_and(|r| r.started))
+    }
+
+    /// Bond b's law record, if it holds one.
+    fn rec(&self, b: usize) -> Option<&'a BondRecord> {
+        match self.rec_slot[b] {
+            NO_SLOT => None,
+            s => Some(&self.recs[s as usize]),
+        }
     }
 
     /// Bond b's kinematics.
@@ -248,7 +259,9 @@ impl<'a> BondEnergy<'a> {
                 return (stored, 0.0);
             }
         };
-        let r = &self.recs[b];
+        let Some(r) = self.rec(b) else {
+            unreachable!("law_of gave a law only for a bond with a record")
+        };
         let stored = stored_energy(law, self.var, self.ds, self.kn, self.ks, &k, &r.state);
         if r.state.broken != 0 {
             // A broken bond's account closed when it broke (in tension, storing nothing); its

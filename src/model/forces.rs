@@ -23,6 +23,7 @@ impl Model {
         let fit = FitData {
             weight: &self.fit_w,
             frozen: &self.fit_frozen,
+            frozen_slot: &self.frozen_slot,
         };
         let eps = &mut self.eps;
         self.pool
@@ -35,6 +36,7 @@ impl Model {
         let fit = FitData {
             weight: &self.fit_w,
             frozen: &self.fit_frozen,
+            frozen_slot: &self.frozen_slot,
         };
         let eps = &mut self.eps;
         self.pool
@@ -42,7 +44,7 @@ impl Model {
     }
 
     /// Internal force on every particle for displacements `u` (linear elastic springs).
-    /// Uses `eps` and `bond_f` as scratch.
+    /// Uses `eps` (and on the reference passes `bond_f`) as scratch.
     pub(super) fn internal_forces_of(&mut self, u: &[[f64; 3]], out: &mut [[f64; 3]]) {
         if self.uses_kernel() {
             // The linear operator through the per-particle kernel: no law, broken bonds open.
@@ -51,9 +53,9 @@ impl Model {
                 lat,
                 fit_w,
                 fit_frozen,
+                frozen_slot,
                 fit_inv,
                 fit_ok,
-                bond_f,
                 micro,
                 pool,
                 kern,
@@ -64,12 +66,14 @@ impl Model {
             let fit = FitData {
                 weight: fit_w,
                 frozen: fit_frozen,
+                frozen_slot,
             };
             let bonds = kernel::Bonds {
                 broken,
                 fit,
                 law_breakable: None,
-                law_out: bond_f,
+                law_out: &[],
+                rec_slot: &[],
                 contact: false,
             };
             pool.install(|| {
@@ -91,6 +95,7 @@ impl Model {
     /// `bond_f`).
     fn reference_forces_of(&mut self, u: &[[f64; 3]], out: &mut [[f64; 3]]) {
         self.strains_of(u);
+        self.bond_f.resize(self.lat.num_bonds(), [0.0; 3]);
         let Model {
             lat,
             fit_w,
@@ -146,7 +151,7 @@ impl Model {
                     .law
                     .as_ref()
                     .filter(|_| law_on)
-                    .map(|l| (l, &self.recs[..])),
+                    .map(|l| (l, &self.recs[..], &self.rec_slot[..])),
                 fit_inv: &self.fit_inv,
             };
             self.kern.rebuild(&self.lat, &c);

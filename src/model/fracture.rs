@@ -8,8 +8,9 @@ use super::Model;
 use crate::error::{Error, Result};
 use crate::fracture::{
     crosses_rectangle, start_record, BondRecord, Breakable, BrokenBond, DamagedShear, FitEvent,
-    FitUpdate, FitWeight, LawVariable,
+    FitUpdate, FitWeight, LawVariable, NO_SLOT,
 };
+use crate::law::BondState;
 use crate::law::CohesiveLaw;
 use crate::springs::bond_kin;
 use crate::strain;
@@ -20,8 +21,8 @@ impl Model {
     /// with [`Model::law_from_material`]). Fracture stays as switched (off until `set_fracture`).
     pub fn set_law(&mut self, law: CohesiveLaw) -> Result<()> {
         law_stiffness_matches(&law, self.micro.kn).map_err(Error::invalid)?;
-        if self.recs.is_empty() {
-            self.recs = vec![BondRecord::default(); self.num_bonds()];
+        if self.rec_slot.is_empty() {
+            self.assign_records();
         }
         self.law = Some(law);
         self.kern.dirty = true;
@@ -154,14 +155,16 @@ impl Model {
             law_var,
             breakable,
             recs,
+            rec_bond,
             ..
         } = self;
         let (kn, ks, shear, var) = (micro.kn, micro.ks, *shear, *law_var);
         pool.install(|| {
             recs.par_iter_mut()
-                .enumerate()
+                .zip(rec_bond.par_iter())
                 .with_min_len(2048)
-                .for_each(|(b, r)| {
+                .for_each(|(r, &b)| {
+                    let b = b as usize;
                     if breakable[b] != 0 && broken[b] == 0 {
                         let k = bond_kin(lat, shear, &u, eps, b);
                         start_record(var, kn, ks, &k, r);
@@ -188,11 +191,58 @@ impl Model {
         for b in 0..self.num_bonds() {
             self.breakable[b] = which.admits(&self.lat, b) as u8;
         }
+        if !self.rec_slot.is_empty() {
+            self.assign_records();
+        }
         self.kern.dirty = true;
         if self.fracture_on {
             self.start_records();
         }
         Ok(())
+    }
+
+    /// Give every breakable bond a law record, keeping the records bonds already have. A bond
+    /// no longer breakable keeps its record only if it has a history (started, or a state
+    /// other than a virgin one): one that could be read again if the bond became breakable
+    /// again. Any other record equals the fresh one such a bond would get, so dropping it
+    /// changes nothing. Records stay in bond order.
+    pub(crate) fn assign_records(&mut self) {
+        let nb = self.num_bonds();
+        let old_slot = std::mem::take(&mut self.rec_slot);
+        let old_recs = std::mem::take(&mut self.recs);
+        let old = |b: usize| {
+            old_slot
+                .get(b)
+                .filter(|&&s| s != NO_SLOT)
+                .map(|&s| &old_recs[s as usize])
+        };
+        let holds = |b: usize| {
+            self.breakable[b] != 0
+                || old(b).is_some_and(|r| r.started || r.state != BondState::default())
+        };
+        let count = (0..nb).filter(|&b| holds(b)).count();
+        let mut recs = Vec::with_capacity(count);
+        let mut bonds = Vec::with_capacity(count);
+        let mut slot = vec![NO_SLOT; nb];
+        for (b, s) in slot.iter_mut().enumerate() {
+            if holds(b) {
+                *s = recs.len() as u32;
+                recs.push(old(b).copied().unwrap_or_default());
+                bonds.push(b as u32);
+            }
+        }
+        self.recs = recs;
+        self.rec_bond = bonds;
+        self.rec_slot = slot;
+        self.rec_f = vec![[0.0; 3]; count];
+    }
+
+    /// Bond b's law record, if it holds one.
+    pub(crate) fn record_mut(&mut self, b: usize) -> Option<&mut BondRecord> {
+        match self.rec_slot.get(b) {
+            Some(&s) if s != NO_SLOT => Some(&mut self.recs[s as usize]),
+            _ => None,
+        }
     }
 
     /// Per-bond breakable flags (1 may break).
@@ -217,8 +267,8 @@ impl Model {
             self.broken[b] = 1;
             self.fit_w[b] = 0.0;
             self.fit_b[b] = 0.0;
-            if !self.recs.is_empty() {
-                self.recs[b].state.broken = 1;
+            if let Some(r) = self.record_mut(b) {
+                r.state.broken = 1;
             }
             touched.push(self.lat.bond_i[b] as usize);
             touched.push(self.lat.bond_j[b] as usize);
@@ -271,8 +321,8 @@ impl Model {
         for ev in &events {
             let b = ev.bond as usize;
             self.broken[b] = 1;
-            if !self.recs.is_empty() {
-                self.recs[b].state.broken = 1;
+            if let Some(r) = self.record_mut(b) {
+                r.state.broken = 1;
             }
         }
         self.dissipated_banked += banked;
@@ -319,10 +369,15 @@ impl Model {
                     self.fit_b[b] = ev.weight;
                 }
                 FitUpdate::Freeze | FitUpdate::FreezeMidstep => {
-                    if self.fit_frozen.is_empty() {
-                        self.fit_frozen = vec![[0.0; 3]; self.lat.num_bonds()];
+                    if self.frozen_slot.is_empty() {
+                        self.frozen_slot = vec![NO_SLOT; self.lat.num_bonds()];
                     }
-                    for (fz, du) in self.fit_frozen[b].iter_mut().zip(&ev.du) {
+                    if self.frozen_slot[b] == NO_SLOT {
+                        self.frozen_slot[b] = self.fit_frozen.len() as u32;
+                        self.fit_frozen.push([0.0; 3]);
+                    }
+                    let s = self.frozen_slot[b] as usize;
+                    for (fz, du) in self.fit_frozen[s].iter_mut().zip(&ev.du) {
                         *fz += lost * du;
                     }
                 }
@@ -376,9 +431,24 @@ impl Model {
         &self.log
     }
 
-    /// Per-bond law records (empty until a law is set), in bond order.
+    /// The law records (empty until a law is set), one per bond of `record_bonds`: the
+    /// breakable bonds (and any bond no longer breakable whose record has a history), in bond
+    /// order.
     pub fn bond_records(&self) -> &[BondRecord] {
         &self.recs
+    }
+
+    /// The bond of each of `bond_records`, increasing.
+    pub fn record_bonds(&self) -> &[u32] {
+        &self.rec_bond
+    }
+
+    /// Bond b's law record, if it holds one.
+    pub fn bond_record(&self, b: usize) -> Option<&BondRecord> {
+        match self.rec_slot.get(b) {
+            Some(&s) if s != NO_SLOT => Some(&self.recs[s as usize]),
+            _ => None,
+        }
     }
 
     /// Per-bond weight in the particles' strain fit (1 intact, 0 out of the fit's data).

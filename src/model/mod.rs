@@ -54,11 +54,16 @@ pub struct Model {
     pub(crate) fit_w: Vec<f64>,
     /// Per-bond weight in the fit matrix B (0 for pre-crack cuts; follows fit_w under Refit).
     pub(crate) fit_b: Vec<f64>,
-    /// Per-bond frozen relative displacement in the fit (Freeze, FreezeMidstep), oriented i -> j (m).
+    /// Frozen relative displacements in the fit (Freeze, FreezeMidstep), oriented i -> j (m),
+    /// one per bond whose fit weight dropped, in the order they first dropped.
     pub(crate) fit_frozen: Vec<[f64; 3]>,
+    /// Per bond: its entry in `fit_frozen`, or `NO_SLOT` (empty until a weight first drops).
+    pub(crate) frozen_slot: Vec<u32>,
     pub(crate) fit_update: FitUpdate,
     pub(crate) fit_inv: Vec<Sym3>,
     pub(crate) fit_ok: Vec<bool>,
+    /// Per-bond force of the reference passes (empty until they first run: the kernel does not
+    /// use it).
     pub(crate) bond_f: Vec<[f64; 3]>,
     pub(crate) scratch: Scratch,
     /// The multi-body step's per-particle kernel state (classification, M_p).
@@ -72,8 +77,15 @@ pub struct Model {
     pub(crate) fracture_on: bool,
     /// 1 for a bond that may break.
     pub(crate) breakable: Vec<u8>,
-    /// Per-bond law records (allocated with the law; touched only for breakable bonds).
+    /// Law records, one per bond in `rec_bond` (allocated with the law): the breakable bonds,
+    /// and bonds no longer breakable whose record has a history (see `assign_records`).
     pub(crate) recs: Vec<BondRecord>,
+    /// The bond of each record, increasing.
+    pub(crate) rec_bond: Vec<u32>,
+    /// Per bond: its record's index in `recs`, or `NO_SLOT` (empty until a law is set).
+    pub(crate) rec_slot: Vec<u32>,
+    /// Per record: [f_n (N), shear scale, 0] of its bond from the kernel's last law pass.
+    pub(crate) rec_f: Vec<[f64; 3]>,
     /// Bonds broken by the law, in the order they broke.
     pub(crate) log: Vec<BrokenBond>,
     pub(crate) cut: usize,
@@ -136,10 +148,11 @@ impl Model {
             fit_w: vec![1.0; nb],
             fit_b: vec![1.0; nb],
             fit_frozen: Vec::new(),
+            frozen_slot: Vec::new(),
             fit_update: FitUpdate::FreezeMidstep,
             fit_inv: vec![[0.0; 6]; n],
             fit_ok: vec![false; n],
-            bond_f: vec![[0.0; 3]; nb],
+            bond_f: Vec::new(),
             scratch: Scratch::default(),
             kern: Kernel::new(),
             reference_kernel: false,
@@ -149,6 +162,9 @@ impl Model {
             fracture_on: false,
             breakable: vec![1; nb],
             recs: Vec::new(),
+            rec_bond: Vec::new(),
+            rec_slot: Vec::new(),
+            rec_f: Vec::new(),
             log: Vec::new(),
             cut: 0,
             dissipated_banked: 0.0,
@@ -445,6 +461,7 @@ impl Model {
             ("fit_w", v(&self.fit_w)),
             ("fit_b", v(&self.fit_b)),
             ("fit_frozen", v(&self.fit_frozen)),
+            ("frozen_slot", v(&self.frozen_slot)),
             ("fit_inv", v(&self.fit_inv)),
             ("fit_ok", v(&self.fit_ok)),
             ("bond_f", v(&self.bond_f)),
@@ -455,6 +472,9 @@ impl Model {
             ("broken", v(&self.broken)),
             ("breakable", v(&self.breakable)),
             ("recs", v(&self.recs)),
+            ("rec_bond", v(&self.rec_bond)),
+            ("rec_slot", v(&self.rec_slot)),
+            ("rec_f", v(&self.rec_f)),
             ("log", v(&self.log)),
             ("debt", v(&self.debt)),
             ("bc.kind", v(&self.bc.kind)),

@@ -64,6 +64,9 @@ pub(crate) struct LawCtx<'a> {
     pub step: LawStep<'a>,
     pub breakable: &'a [u8],
     pub recs: SharedMut<BondRecord>,
+    /// Per bond: its record's index (`Model::rec_slot`), and the number of records.
+    pub rec_slot: &'a [u32],
+    pub nrec: usize,
 }
 
 /// Passes 2-4: the force on each bond's first particle into `out`. Returns the bonds that
@@ -99,8 +102,11 @@ pub(crate) fn bond_pass(
         }
         if let PassMode::Dynamic { law: Some(c) } = mode {
             if c.breakable[b] != 0 {
-                // SAFETY: bond b's record is only touched by this iteration (see LawCtx).
-                let rec = unsafe { c.recs.at(b) };
+                let s = c.rec_slot[b] as usize;
+                assert!(s < c.nrec, "a breakable bond without a law record");
+                // SAFETY: bond b's record is only touched by this iteration (see LawCtx; each
+                // bond has its own slot), and s is in bounds (checked above).
+                let rec = unsafe { c.recs.at(s) };
                 let x = law_bond_step(&c.step, kn, ks, k, rec, lat, u, b, fit_w[b]);
                 let r = x.response;
                 return (r.fnorm, r.shear_scale, x.event, x.created, x.owed);

@@ -65,6 +65,7 @@ impl Model {
         let fit = FitData {
             weight: &self.fit_w,
             frozen: &self.fit_frozen,
+            frozen_slot: &self.frozen_slot,
         };
         let (lat, inv, ok, u) = (&self.lat, &self.fit_inv, &self.fit_ok, &self.u);
         if plan.kernel {
@@ -76,7 +77,7 @@ impl Model {
 
     /// Law. Reads u, the strains of the fit stage, the broken and breakable flags and the fit
     /// weights. Writes each intact law bond's record and its normal force and shear scale into
-    /// `bond_f` (kernel path: `kernel::law_pass`, which also sends the particles of newly
+    /// `rec_f` (kernel path: `kernel::law_pass`, which also sends the particles of newly
     /// damaged bonds down the generic path), or every bond's force into `bond_f` (reference
     /// path: `bond_pass`, which also writes its scratch M_p), and with payback on, the
     /// particles' debts. Returns the fit events and the energy created.
@@ -96,9 +97,10 @@ impl Model {
             });
         let (events, created, owed_by) = match (plan.kernel, &step) {
             (true, Some(lp)) => {
-                let (recs, out) = (&mut self.recs, &mut self.bond_f);
-                let out =
-                    kernel::law_pass(&self.kern, lat, lp, kn, ks, u, broken, fit_w, recs, out);
+                let (recs, slot, out) = (&mut self.recs, &self.rec_slot, &mut self.rec_f);
+                let out = kernel::law_pass(
+                    &self.kern, lat, lp, kn, ks, u, broken, fit_w, recs, slot, out,
+                );
                 for &b in &out.damaged_now {
                     self.kern.mark_generic(lat.bond_i[b as usize] as usize);
                     self.kern.mark_generic(lat.bond_j[b as usize] as usize);
@@ -107,10 +109,13 @@ impl Model {
             }
             (true, None) => (Vec::new(), 0.0, Vec::new()),
             (false, _) => {
+                self.bond_f.resize(lat.num_bonds(), [0.0; 3]);
                 let law = step.map(|step| LawCtx {
                     step,
                     breakable: &self.breakable,
                     recs: SharedMut::of(&mut self.recs),
+                    rec_slot: &self.rec_slot,
+                    nrec: self.recs.len(),
                 });
                 let (eps, inv, shear) = (&self.eps, &self.fit_inv, self.shear);
                 let (scratch, out) = (&mut self.scratch, &mut self.bond_f);
@@ -165,9 +170,11 @@ impl Model {
             fit: FitData {
                 weight: &self.fit_w,
                 frozen: &self.fit_frozen,
+                frozen_slot: &self.frozen_slot,
             },
             law_breakable: plan.law_on.then_some(&self.breakable[..]),
-            law_out: bond_f,
+            law_out: &self.rec_f,
+            rec_slot: &self.rec_slot,
             contact: true,
         };
         kernel::stress(&mut self.kern, lat, &bonds, ks, &self.fit_inv);

@@ -16,8 +16,10 @@ pub(crate) struct Bonds<'a> {
     pub fit: FitData<'a>,
     /// Breakable flags when the law is active.
     pub law_breakable: Option<&'a [u8]>,
-    /// [f_n (N), shear scale, 0] of each law bond, written by the law pass.
+    /// [f_n (N), shear scale, 0] of each law bond, written by the law pass, at its record's
+    /// slot `rec_slot[b]`.
     pub law_out: &'a [[f64; 3]],
+    pub rec_slot: &'a [u32],
     /// Broken bonds resist closing (compression-only contact, the dynamic step) or carry
     /// nothing (the linear operator of the static solve).
     pub contact: bool,
@@ -27,6 +29,12 @@ impl Bonds<'_> {
     #[inline]
     fn is_law_bond(&self, b: usize) -> bool {
         self.broken[b] == 0 && self.law_breakable.is_some_and(|br| br[b] != 0)
+    }
+
+    /// What the law pass wrote for law bond b.
+    #[inline]
+    fn law_out_of(&self, b: usize) -> &[f64; 3] {
+        &self.law_out[self.rec_slot[b] as usize]
     }
 }
 
@@ -44,7 +52,7 @@ pub(super) fn generic_stress(
         let sc = if bonds.broken[b] != 0 {
             0.0
         } else if bonds.is_law_bond(b) {
-            bonds.law_out[b][1]
+            bonds.law_out_of(b)[1]
         } else {
             1.0
         };
@@ -176,7 +184,7 @@ fn force_term<const X: bool, const Y: bool, const Z: bool>(
             0.0
         }
     } else if bonds.is_law_bond(b) {
-        bonds.law_out[b][0]
+        bonds.law_out_of(b)[0]
     } else {
         kn * un
     };
@@ -241,10 +249,16 @@ mod tests {
         let frozen: Vec<[f64; 3]> = (0..nb)
             .map(|_| [r() * 1e-7, r() * 1e-7, r() * 1e-7])
             .collect();
+        // Frozen data for every other bond (the rest read as zero), law outputs in reverse.
+        let frozen_slot: Vec<u32> = (0..nb as u32)
+            .map(|b| if b % 2 == 0 { b } else { crate::fracture::NO_SLOT })
+            .collect();
+        let rec_slot: Vec<u32> = (0..nb as u32).rev().collect();
         let law_out: Vec<[f64; 3]> = (0..nb).map(|_| [r(), 0.5 + 0.5 * r(), 0.0]).collect();
         let fit = FitData {
             weight: &weight,
             frozen: &frozen,
+            frozen_slot: &frozen_slot,
         };
         let inv: Sym3 = [2.0, 3.0, 4.0, 0.1, 0.2, 0.3];
         for contact in [true, false] {
@@ -253,6 +267,7 @@ mod tests {
                 fit,
                 law_breakable: Some(&breakable),
                 law_out: &law_out,
+                rec_slot: &rec_slot,
                 contact,
             };
             let (ef, mf) = (Field::Aos(&eps), Field::Aos(&m));

@@ -30,7 +30,7 @@
 //! generic particles), the kernel also keeps particle-major copies (`e_aos`, `m_aos`), one
 //! cache line per particle instead of one per component.
 
-use crate::fracture::{law_bond_step, BondRecord, FitEvent, LawStep};
+use crate::fracture::{law_bond_step, BondRecord, FitEvent, LawStep, NO_SLOT};
 use crate::lattice::{Lattice, SC18_FORWARD};
 use crate::law::CohesiveLaw;
 use crate::springs::{kinematics, ShearModel};
@@ -124,8 +124,9 @@ pub(crate) struct Classify<'a> {
     pub fit_ok: &'a [bool],
     /// Breakable flags when the law is active, else None.
     pub law_breakable: Option<&'a [u8]>,
-    /// The active law and the bonds' records: an undamaged law bond is a plain spring.
-    pub law: Option<(&'a CohesiveLaw, &'a [BondRecord])>,
+    /// The active law, the records and each bond's record slot: an undamaged law bond is a
+    /// plain spring.
+    pub law: Option<(&'a CohesiveLaw, &'a [BondRecord], &'a [u32])>,
     /// Per-particle fit inverses.
     pub fit_inv: &'a [Sym3],
 }
@@ -166,7 +167,10 @@ impl Kernel {
             c.broken[b] == 0
                 && c.fit_w[b] == 1.0
                 && c.law_breakable.is_none_or(|br| {
-                    br[b] == 0 || c.law.is_some_and(|(l, r)| l.undamaged(&r[b].state))
+                    br[b] == 0
+                        || c.law.is_some_and(|(l, r, s)| {
+                            s[b] != NO_SLOT && l.undamaged(&r[s[b] as usize].state)
+                        })
                 })
         };
         self.flags
@@ -530,8 +534,8 @@ pub(crate) struct LawPassOut {
     pub owed_by: Vec<(u32, f64)>,
 }
 
-/// Law pass: every intact law bond's normal force and shear scale into `out[b]`, its record
-/// advanced once (`fracture::law_bond_step`).
+/// Law pass: every intact law bond's normal force and shear scale into `out[s]`, its record
+/// `recs[s]` advanced once (`fracture::law_bond_step`), s = `rec_slot[b]`.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn law_pass(
     k: &Kernel,
@@ -543,6 +547,7 @@ pub(crate) fn law_pass(
     broken: &[u8],
     fit_w: &[f64],
     recs: &mut [BondRecord],
+    rec_slot: &[u32],
     out: &mut [[f64; 3]],
 ) -> LawPassOut {
     let (rp, op) = (SharedMut::of(recs), SharedMut::of(out));
@@ -564,10 +569,12 @@ pub(crate) fn law_pass(
                 if broken[b] != 0 {
                     continue;
                 }
-                assert!(b < nrec && b < nout);
-                // SAFETY: law_bonds holds each bond once, so no two iterations touch the same
-                // record or output slot; b is in bounds (checked above).
-                let (rec, o) = unsafe { (rp.at(b), op.at(b)) };
+                let s = rec_slot[b] as usize;
+                assert!(s < nrec && s < nout);
+                // SAFETY: law_bonds holds each bond once and each bond has its own slot, so no
+                // two iterations touch the same record or output slot; s is in bounds (checked
+                // above).
+                let (rec, o) = unsafe { (rp.at(s), op.at(s)) };
                 let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
                 let (n, l) = lat.geom(b);
                 let (ei, ej) = (eps.at(i), eps.at(j));

@@ -100,9 +100,39 @@ pub struct BrokenBond {
     pub midpoint: [f64; 3],
 }
 
-/// No slot: the bond has no law record (`Model::rec_slot`) or no frozen fit data
-/// (`strain::FitData::frozen_slot`).
+/// No slot: the bond has no law record (`RecordIndex::slot`).
 pub(crate) const NO_SLOT: u32 = u32::MAX;
+
+/// Where each bond's law record is among a model's records (which are in bond order): a
+/// per-bond index when the records are many (more than one bond in `DENSE_RECORDS`), else a
+/// binary search of the records' bonds, so a model where few bonds may break holds no
+/// per-bond array for them. The hot loops find their records by a list built once
+/// (`Kernel::law_slots`); a search serves the sparse readers (damaged bonds, energies).
+#[derive(Clone, Copy)]
+pub struct RecordIndex<'a> {
+    /// Per bond: its record's slot or `NO_SLOT`; empty when `bonds` is searched instead.
+    pub slot: &'a [u32],
+    /// The bond of each record, increasing.
+    pub bonds: &'a [u32],
+}
+
+/// The per-bond index is kept when more than one bond in this many holds a record.
+pub(crate) const DENSE_RECORDS: usize = 8;
+
+impl RecordIndex<'_> {
+    /// Bond b's record slot, if it holds one.
+    #[inline]
+    pub fn get(&self, b: usize) -> Option<usize> {
+        if self.slot.is_empty() {
+            self.bonds.binary_search(&(b as u32)).ok()
+        } else {
+            match self.slot[b] {
+                NO_SLOT => None,
+                s => Some(s as usize),
+            }
+        }
+    }
+}
 
 /// A bond's law record. A model holds one only for the bonds that may break (and for any
 /// bond whose record already has a history), found through the per-bond slot index.

@@ -3,7 +3,7 @@
 //!
 //! Strain is stored as [xx, yy, zz, yz, xz, xy]. A particle without fitted bonds has zero strain.
 
-use crate::fracture::NO_SLOT;
+use crate::fracture::RecordIndex;
 use crate::lattice::{by_normal_pattern, Lattice};
 use rayon::prelude::*;
 
@@ -88,12 +88,12 @@ fn sym_inverse_floored(m: &Sym3, floor: f64) -> Option<Sym3> {
 }
 
 /// Inverse fit matrix of particle p for the given bond weights; false where singular.
-pub fn fit_inverse_at(lat: &Lattice, weight: &[f64], p: usize) -> (Sym3, bool) {
+pub fn fit_inverse_at(lat: &Lattice, weight: impl Fn(usize) -> f64, p: usize) -> (Sym3, bool) {
     let d2 = lat.spacing * lat.spacing;
     let mut m = [0.0; 6];
     for k in lat.adj(p) {
         let b = lat.adj_bond[k] as usize;
-        let w = weight[b];
+        let w = weight(b);
         if w == 0.0 {
             continue;
         }
@@ -108,39 +108,53 @@ pub fn fit_inverse_at(lat: &Lattice, weight: &[f64], p: usize) -> (Sym3, bool) {
 
 /// Per-particle inverse fit matrices for the given bond weights (1 intact, 0 out of the fit).
 /// `ok[p]` is false where the fit is singular.
-pub fn fit_inverses(lat: &Lattice, weight: &[f64], inv: &mut [Sym3], ok: &mut [bool]) {
+pub fn fit_inverses(
+    lat: &Lattice,
+    weight: impl Fn(usize) -> f64 + Sync,
+    inv: &mut [Sym3],
+    ok: &mut [bool],
+) {
     inv.par_iter_mut()
         .zip(ok.par_iter_mut())
         .enumerate()
         .with_min_len(512)
         .for_each(|(p, (inv, ok))| {
-            let (v, o) = fit_inverse_at(lat, weight, p);
+            let (v, o) = fit_inverse_at(lat, &weight, p);
             *inv = v;
             *ok = o;
         });
 }
 
+/// Per-bond fit flag: the bond's weight in the fit matrix B stays 1 although its fit weight
+/// dropped (`FitUpdate::Freeze`, `FreezeMidstep`); without it B uses the fit weight (the
+/// weight in B is always one of the two, see `Model::fit_b_weight`).
+pub(crate) const FIT_B_ONE: u8 = 1;
+/// Per-bond fit flag: the bond has frozen fit data (at its law record's slot).
+pub(crate) const FIT_FROZEN: u8 = 2;
+
 /// What the fit reads: each bond's weight on its current relative displacement, and a frozen
 /// relative displacement (oriented i -> j) kept for the part of the weight it lost (see
-/// `model::FitUpdate::Freeze`). Frozen data is held only for the bonds that lost weight:
-/// `frozen_slot[b]` is bond b's entry in `frozen` (`NO_SLOT`: none, it reads as zero). Both
-/// are empty while nothing is frozen.
+/// `model::FitUpdate::Freeze`). Frozen data is held only for the bonds that lost weight, which
+/// all hold a law record: `frozen[s]` for the bond of record slot s, where the bond's flag
+/// `FIT_FROZEN` is set. `frozen` is empty while nothing is frozen.
 #[derive(Clone, Copy)]
 pub struct FitData<'a> {
     pub weight: &'a [f64],
     pub frozen: &'a [[f64; 3]],
-    pub frozen_slot: &'a [u32],
+    /// Per bond: `FIT_B_ONE`, `FIT_FROZEN` (empty when nothing is frozen).
+    pub flags: &'a [u8],
+    /// Where each bond's record, and so its frozen data, is.
+    pub rec: RecordIndex<'a>,
 }
 
 impl FitData<'_> {
-    /// Bond b's frozen relative displacement (zero where it has none); `frozen_slot` must
-    /// not be empty.
+    /// Bond b's frozen relative displacement, if it has one.
     #[inline]
-    pub fn frozen_at(&self, b: usize) -> &[f64; 3] {
-        match self.frozen_slot[b] {
-            NO_SLOT => &[0.0; 3],
-            s => &self.frozen[s as usize],
+    pub fn frozen_at(&self, b: usize) -> Option<&[f64; 3]> {
+        if self.frozen.is_empty() || self.flags[b] & FIT_FROZEN == 0 {
+            return None;
         }
+        self.rec.get(b).map(|s| &self.frozen[s])
     }
 }
 
@@ -216,9 +230,9 @@ fn gradient_term<const X: bool, const Y: bool, const Z: bool>(
             }
         }
     }
-    if w != 1.0 && !fit.frozen_slot.is_empty() {
-        // A bond without frozen data adds zeros, as a full per-bond array of them did.
-        let fz = fit.frozen_at(b);
+    // A bond without frozen data is left out: a full per-bond array of zeros added +-0 here,
+    // which changes no bit (a sum started at +0.0 never becomes -0.0, so adding +-0 leaves it).
+    if let Some(fz) = (w != 1.0).then(|| fit.frozen_at(b)).flatten() {
         for r in 0..3 {
             for c in 0..3 {
                 if nz[c] {

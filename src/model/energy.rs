@@ -6,7 +6,7 @@
 use super::Model;
 use crate::fracture::{
     broken_response, elastic_response, stored_energy, BondRecord, DamagedShear, LawVariable,
-    NO_SLOT,
+    RecordIndex,
 };
 use crate::lattice::Lattice;
 use crate::law::CohesiveLaw;
@@ -203,7 +203,7 @@ pub(super) struct BondEnergy<'a> {
     broken: &'a [u8],
     breakable: &'a [u8],
     recs: &'a [BondRecord],
-    rec_slot: &'a [u32],
+    rec: RecordIndex<'a>,
 }
 
 impl<'a> BondEnergy<'a> {
@@ -217,11 +217,11 @@ impl<'a> BondEnergy<'a> {
             shear: m.shear,
             var: m.law_var,
             ds: m.damaged_shear,
-            law: m.law.as_ref().filter(|_| !m.rec_slot.is_empty()),
+            law: m.law.as_ref(),
             broken: &m.broken,
             breakable: &m.breakable,
             recs: &m.recs,
-            rec_slot: &m.rec_slot,
+            rec: m.rec_index(),
         }
     }
 
@@ -235,10 +235,7 @@ impl<'a> BondEnergy<'a> {
 
     /// Bond b's law record, if it holds one.
     fn rec(&self, b: usize) -> Option<&'a BondRecord> {
-        match self.rec_slot[b] {
-            NO_SLOT => None,
-            s => Some(&self.recs[s as usize]),
-        }
+        self.rec.get(b).map(|s| &self.recs[s])
     }
 
     /// Bond b's kinematics.

@@ -3,6 +3,7 @@
 //! (multi-body shear) or the per-bond reference passes (`step::reference`).
 
 use super::Model;
+use crate::fracture::RecordIndex;
 use crate::springs::ShearModel;
 use crate::step::kernel::{self, Classify, CHUNK};
 use crate::step::reference::{bond_pass, fit_strains, gather, PassMode};
@@ -12,8 +13,11 @@ use rayon::prelude::*;
 impl Model {
     /// Recompute the strain-fit inverses after fit weights changed.
     pub(crate) fn refresh_fit(&mut self) {
-        let (lat, w, inv, ok) = (&self.lat, &self.fit_b, &mut self.fit_inv, &mut self.fit_ok);
-        self.pool.install(|| strain::fit_inverses(lat, w, inv, ok));
+        let (lat, inv, ok) = (&self.lat, &mut self.fit_inv, &mut self.fit_ok);
+        let (w, flags) = (&self.fit_w, &self.fit_flags);
+        let weight = |b| Model::fit_b_weight(w, flags, b);
+        self.pool
+            .install(|| strain::fit_inverses(lat, weight, inv, ok));
         self.kern.dirty = true;
     }
 
@@ -23,7 +27,11 @@ impl Model {
         let fit = FitData {
             weight: &self.fit_w,
             frozen: &self.fit_frozen,
-            frozen_slot: &self.frozen_slot,
+            flags: &self.fit_flags,
+            rec: RecordIndex {
+                slot: &self.rec_slot,
+                bonds: &self.rec_bond,
+            },
         };
         let eps = &mut self.eps;
         self.pool
@@ -36,7 +44,11 @@ impl Model {
         let fit = FitData {
             weight: &self.fit_w,
             frozen: &self.fit_frozen,
-            frozen_slot: &self.frozen_slot,
+            flags: &self.fit_flags,
+            rec: RecordIndex {
+                slot: &self.rec_slot,
+                bonds: &self.rec_bond,
+            },
         };
         let eps = &mut self.eps;
         self.pool
@@ -53,7 +65,9 @@ impl Model {
                 lat,
                 fit_w,
                 fit_frozen,
-                frozen_slot,
+                fit_flags,
+                rec_slot,
+                rec_bond,
                 fit_inv,
                 fit_ok,
                 micro,
@@ -63,17 +77,22 @@ impl Model {
                 ..
             } = self;
             let (kn, ks) = (micro.kn, micro.ks);
+            let rec = RecordIndex {
+                slot: rec_slot,
+                bonds: rec_bond,
+            };
             let fit = FitData {
                 weight: fit_w,
                 frozen: fit_frozen,
-                frozen_slot,
+                flags: fit_flags,
+                rec,
             };
             let bonds = kernel::Bonds {
                 broken,
                 fit,
                 law_breakable: None,
                 law_out: &[],
-                rec_slot: &[],
+                rec,
                 contact: false,
             };
             pool.install(|| {
@@ -151,7 +170,11 @@ impl Model {
                     .law
                     .as_ref()
                     .filter(|_| law_on)
-                    .map(|l| (l, &self.recs[..], &self.rec_slot[..])),
+                    .map(|l| (l, &self.recs[..])),
+                rec: RecordIndex {
+                    slot: &self.rec_slot,
+                    bonds: &self.rec_bond,
+                },
                 fit_inv: &self.fit_inv,
             };
             self.kern.rebuild(&self.lat, &c);

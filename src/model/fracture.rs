@@ -8,12 +8,13 @@ use super::Model;
 use crate::error::{Error, Result};
 use crate::fracture::{
     crosses_rectangle, start_record, BondRecord, Breakable, BrokenBond, DamagedShear, FitEvent,
-    FitUpdate, FitWeight, LawVariable, NO_SLOT,
+    FitUpdate, FitWeight, LawVariable, RecordIndex, DENSE_RECORDS, NO_SLOT,
 };
 use crate::law::BondState;
 use crate::law::CohesiveLaw;
 use crate::springs::bond_kin;
 use crate::strain;
+use crate::strain::{FIT_B_ONE, FIT_FROZEN};
 use rayon::prelude::*;
 
 impl Model {
@@ -21,9 +22,7 @@ impl Model {
     /// with [`Model::law_from_material`]). Fracture stays as switched (off until `set_fracture`).
     pub fn set_law(&mut self, law: CohesiveLaw) -> Result<()> {
         law_stiffness_matches(&law, self.micro.kn).map_err(Error::invalid)?;
-        if self.rec_slot.is_empty() {
-            self.assign_records();
-        }
+        self.assign_records(&[]);
         self.law = Some(law);
         self.kern.dirty = true;
         if self.fracture_on {
@@ -191,8 +190,8 @@ impl Model {
         for b in 0..self.num_bonds() {
             self.breakable[b] = which.admits(&self.lat, b) as u8;
         }
-        if !self.rec_slot.is_empty() {
-            self.assign_records();
+        if self.law.is_some() || !self.rec_bond.is_empty() {
+            self.assign_records(&[]);
         }
         self.kern.dirty = true;
         if self.fracture_on {
@@ -201,48 +200,62 @@ impl Model {
         Ok(())
     }
 
-    /// Give every breakable bond a law record, keeping the records bonds already have. A bond
-    /// no longer breakable keeps its record only if it has a history (started, or a state
-    /// other than a virgin one): one that could be read again if the bond became breakable
-    /// again. Any other record equals the fresh one such a bond would get, so dropping it
-    /// changes nothing. Records stay in bond order.
-    pub(crate) fn assign_records(&mut self) {
+    /// Give every breakable bond, and the bonds of `extra` (increasing), a law record, keeping
+    /// the records (and frozen fit data) bonds already have. A bond no longer breakable keeps
+    /// its record only if it has a history (started, a state other than a virgin one, or
+    /// frozen fit data): one that could be read again. Any other record equals the fresh one
+    /// such a bond would get, so dropping it changes nothing. Records stay in bond order.
+    pub(crate) fn assign_records(&mut self, extra: &[usize]) {
         let nb = self.num_bonds();
         let old_slot = std::mem::take(&mut self.rec_slot);
+        let old_bond = std::mem::take(&mut self.rec_bond);
         let old_recs = std::mem::take(&mut self.recs);
-        let old = |b: usize| {
-            old_slot
-                .get(b)
-                .filter(|&&s| s != NO_SLOT)
-                .map(|&s| &old_recs[s as usize])
+        let old_frozen = std::mem::take(&mut self.fit_frozen);
+        let index = RecordIndex {
+            slot: &old_slot,
+            bonds: &old_bond,
         };
+        let flags = &self.fit_flags;
         let holds = |b: usize| {
             self.breakable[b] != 0
-                || old(b).is_some_and(|r| r.started || r.state != BondState::default())
+                || extra.binary_search(&b).is_ok()
+                || flags[b] & FIT_FROZEN != 0
+                || index.get(b).is_some_and(|s| {
+                    let r = &old_recs[s];
+                    r.started || r.state != BondState::default()
+                })
         };
         let count = (0..nb).filter(|&b| holds(b)).count();
         let mut recs = Vec::with_capacity(count);
         let mut bonds = Vec::with_capacity(count);
-        let mut slot = vec![NO_SLOT; nb];
-        for (b, s) in slot.iter_mut().enumerate() {
-            if holds(b) {
-                *s = recs.len() as u32;
-                recs.push(old(b).copied().unwrap_or_default());
-                bonds.push(b as u32);
+        let mut frozen = Vec::with_capacity(if old_frozen.is_empty() { 0 } else { count });
+        for b in (0..nb).filter(|&b| holds(b)) {
+            let old = index.get(b);
+            recs.push(old.map_or_else(BondRecord::default, |s| old_recs[s]));
+            bonds.push(b as u32);
+            if !old_frozen.is_empty() {
+                frozen.push(old.map_or([0.0; 3], |s| old_frozen[s]));
+            }
+        }
+        let mut slot = Vec::new();
+        if count * DENSE_RECORDS > nb {
+            slot = vec![NO_SLOT; nb];
+            for (s, &b) in bonds.iter().enumerate() {
+                slot[b as usize] = s as u32;
             }
         }
         self.recs = recs;
         self.rec_bond = bonds;
         self.rec_slot = slot;
+        self.fit_frozen = frozen;
         self.rec_f = vec![[0.0; 3]; count];
+        self.kern.dirty = true;
     }
 
     /// Bond b's law record, if it holds one.
     pub(crate) fn record_mut(&mut self, b: usize) -> Option<&mut BondRecord> {
-        match self.rec_slot.get(b) {
-            Some(&s) if s != NO_SLOT => Some(&mut self.recs[s as usize]),
-            _ => None,
-        }
+        let s = self.rec_index().get(b)?;
+        Some(&mut self.recs[s])
     }
 
     /// Per-bond breakable flags (1 may break).
@@ -266,7 +279,8 @@ impl Model {
         for &b in &cut {
             self.broken[b] = 1;
             self.fit_w[b] = 0.0;
-            self.fit_b[b] = 0.0;
+            // B follows the fit weight: 0.
+            self.fit_flags[b] &= !FIT_B_ONE;
             if let Some(r) = self.record_mut(b) {
                 r.state.broken = 1;
             }
@@ -317,6 +331,10 @@ impl Model {
                 du: [u[j][0] - u[i][0], u[j][1] - u[i][1], u[j][2] - u[i][2]],
             });
         }
+        // Every bond whose weight drops holds a record (for its frozen fit data).
+        if cut.iter().any(|&b| self.rec_index().get(b).is_none()) {
+            self.assign_records(&cut);
+        }
         self.record_breaks(&events, self.time);
         for ev in &events {
             let b = ev.bond as usize;
@@ -359,6 +377,7 @@ impl Model {
             let b = ev.bond as usize;
             let (i, j) = (self.lat.bond_i[b] as usize, self.lat.bond_j[b] as usize);
             let lost = self.fit_w[b] - ev.weight;
+            let b_weight = Model::fit_b_weight(&self.fit_w, &self.fit_flags, b);
             self.fit_w[b] = ev.weight;
             self.kern.mark_generic(i);
             self.kern.mark_generic(j);
@@ -366,17 +385,22 @@ impl Model {
             touched.push(j);
             match self.fit_update {
                 FitUpdate::Refit => {
-                    self.fit_b[b] = ev.weight;
+                    // B follows the fit weight.
+                    self.fit_flags[b] &= !FIT_B_ONE;
                 }
                 FitUpdate::Freeze | FitUpdate::FreezeMidstep => {
-                    if self.frozen_slot.is_empty() {
-                        self.frozen_slot = vec![NO_SLOT; self.lat.num_bonds()];
+                    // B keeps its weight, which is 1 here: it can be below 1 only by a cut
+                    // (the bond is broken then, and has no events) or under Refit (which
+                    // cannot change to Freeze while a bond is out of the fit and intact).
+                    debug_assert!(b_weight == 1.0, "bond {b}: weight {b_weight} in B");
+                    self.fit_flags[b] |= FIT_B_ONE | FIT_FROZEN;
+                    let s = self
+                        .rec_index()
+                        .get(b)
+                        .expect("a bond whose fit weight drops holds a law record");
+                    if self.fit_frozen.is_empty() {
+                        self.fit_frozen = vec![[0.0; 3]; self.recs.len()];
                     }
-                    if self.frozen_slot[b] == NO_SLOT {
-                        self.frozen_slot[b] = self.fit_frozen.len() as u32;
-                        self.fit_frozen.push([0.0; 3]);
-                    }
-                    let s = self.frozen_slot[b] as usize;
                     for (fz, du) in self.fit_frozen[s].iter_mut().zip(&ev.du) {
                         *fz += lost * du;
                     }
@@ -409,7 +433,9 @@ impl Model {
         ps.sort_unstable();
         ps.dedup();
         for &p in ps.iter() {
-            let (inv, ok) = strain::fit_inverse_at(&self.lat, &self.fit_b, p);
+            let (w, flags) = (&self.fit_w, &self.fit_flags);
+            let (inv, ok) =
+                strain::fit_inverse_at(&self.lat, |b| Model::fit_b_weight(w, flags, b), p);
             self.fit_inv[p] = inv;
             self.fit_ok[p] = ok;
         }

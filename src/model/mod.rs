@@ -20,7 +20,7 @@ pub use static_solve::SolveInfo;
 
 use crate::boundary::{Boundary, Prescribed};
 use crate::error::{check_finite, check_positive, Error, Result};
-use crate::fracture::{BondRecord, BrokenBond, DamagedShear, LawVariable};
+use crate::fracture::{BondRecord, BrokenBond, DamagedShear, LawVariable, RecordIndex};
 use crate::lattice::Lattice;
 use crate::law::CohesiveLaw;
 use crate::material::{AlphaConvention, Material, MicroParams};
@@ -52,13 +52,15 @@ pub struct Model {
     pub(crate) eps: Vec<Sym3>,
     /// Per-bond weight in the strain fit (1 intact, 0 out).
     pub(crate) fit_w: Vec<f64>,
-    /// Per-bond weight in the fit matrix B (0 for pre-crack cuts; follows fit_w under Refit).
-    pub(crate) fit_b: Vec<f64>,
+    /// Per-bond fit flags (`strain::FIT_B_ONE`, `FIT_FROZEN`). The weight of a bond in the fit
+    /// matrix B is 1 where `FIT_B_ONE` is set, else its fit weight (`fit_b_weight`): 0 for
+    /// pre-crack cuts, the fit weight under Refit, 1 for a bond whose weight dropped under
+    /// Freeze or FreezeMidstep.
+    pub(crate) fit_flags: Vec<u8>,
     /// Frozen relative displacements in the fit (Freeze, FreezeMidstep), oriented i -> j (m),
-    /// one per bond whose fit weight dropped, in the order they first dropped.
+    /// one per law record (slot by slot, like `recs`; empty until a weight first drops): every
+    /// bond whose weight drops holds a record.
     pub(crate) fit_frozen: Vec<[f64; 3]>,
-    /// Per bond: its entry in `fit_frozen`, or `NO_SLOT` (empty until a weight first drops).
-    pub(crate) frozen_slot: Vec<u32>,
     pub(crate) fit_update: FitUpdate,
     pub(crate) fit_inv: Vec<Sym3>,
     pub(crate) fit_ok: Vec<bool>,
@@ -82,7 +84,9 @@ pub struct Model {
     pub(crate) recs: Vec<BondRecord>,
     /// The bond of each record, increasing.
     pub(crate) rec_bond: Vec<u32>,
-    /// Per bond: its record's index in `recs`, or `NO_SLOT` (empty until a law is set).
+    /// Per bond: its record's index in `recs`, or `NO_SLOT`; empty unless more than one bond
+    /// in `fracture::DENSE_RECORDS` holds a record (then `rec_bond` is searched, see
+    /// `RecordIndex`).
     pub(crate) rec_slot: Vec<u32>,
     /// Per record: [f_n (N), shear scale, 0] of its bond from the kernel's last law pass.
     pub(crate) rec_f: Vec<[f64; 3]>,
@@ -146,9 +150,8 @@ impl Model {
             fast_integration: true,
             eps: vec![[0.0; 6]; n],
             fit_w: vec![1.0; nb],
-            fit_b: vec![1.0; nb],
+            fit_flags: vec![0; nb],
             fit_frozen: Vec::new(),
-            frozen_slot: Vec::new(),
             fit_update: FitUpdate::FreezeMidstep,
             fit_inv: vec![[0.0; 6]; n],
             fit_ok: vec![false; n],
@@ -188,6 +191,23 @@ impl Model {
         };
         m.refresh_fit();
         Ok(m)
+    }
+
+    /// Where each bond's law record is.
+    pub(crate) fn rec_index(&self) -> RecordIndex<'_> {
+        RecordIndex {
+            slot: &self.rec_slot,
+            bonds: &self.rec_bond,
+        }
+    }
+
+    /// Bond b's weight in the fit matrix B (see `fit_flags`).
+    pub(crate) fn fit_b_weight(fit_w: &[f64], flags: &[u8], b: usize) -> f64 {
+        if flags[b] & crate::strain::FIT_B_ONE != 0 {
+            1.0
+        } else {
+            fit_w[b]
+        }
     }
 
     pub fn lattice(&self) -> &Lattice {
@@ -459,9 +479,8 @@ impl Model {
             ("f_ext", v(&self.f_ext)),
             ("eps", v(&self.eps)),
             ("fit_w", v(&self.fit_w)),
-            ("fit_b", v(&self.fit_b)),
+            ("fit_flags", v(&self.fit_flags)),
             ("fit_frozen", v(&self.fit_frozen)),
-            ("frozen_slot", v(&self.frozen_slot)),
             ("fit_inv", v(&self.fit_inv)),
             ("fit_ok", v(&self.fit_ok)),
             ("bond_f", v(&self.bond_f)),

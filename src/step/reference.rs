@@ -14,7 +14,7 @@
 
 use super::kernel::CHUNK;
 use super::shared::SharedMut;
-use crate::fracture::{law_bond_step, BondRecord, FitEvent, LawStep};
+use crate::fracture::{law_bond_step, BondRecord, FitEvent, LawStep, RecordIndex};
 use crate::lattice::Lattice;
 use crate::springs::{bond_force, bond_kin, BondKinematics, ShearModel};
 use crate::strain::{self, FitData, Sym3};
@@ -64,8 +64,8 @@ pub(crate) struct LawCtx<'a> {
     pub step: LawStep<'a>,
     pub breakable: &'a [u8],
     pub recs: SharedMut<BondRecord>,
-    /// Per bond: its record's index (`Model::rec_slot`), and the number of records.
-    pub rec_slot: &'a [u32],
+    /// Where each bond's record is, and the number of records.
+    pub rec: RecordIndex<'a>,
     pub nrec: usize,
 }
 
@@ -102,8 +102,8 @@ pub(crate) fn bond_pass(
         }
         if let PassMode::Dynamic { law: Some(c) } = mode {
             if c.breakable[b] != 0 {
-                let s = c.rec_slot[b] as usize;
-                assert!(s < c.nrec, "a breakable bond without a law record");
+                let s = c.rec.get(b).expect("a breakable bond holds a law record");
+                assert!(s < c.nrec);
                 // SAFETY: bond b's record is only touched by this iteration (see LawCtx; each
                 // bond has its own slot), and s is in bounds (checked above).
                 let rec = unsafe { c.recs.at(s) };

@@ -8,7 +8,7 @@ use super::reference::{bond_pass, fit_strains, gather, LawCtx, PassMode};
 use super::shared::SharedMut;
 use super::UNSTABLE_STEP_FRACTION;
 use crate::error::{Error, Result};
-use crate::fracture::{FitEvent, FitUpdate, LawStep};
+use crate::fracture::{FitEvent, FitUpdate, LawStep, RecordIndex};
 use crate::lattice::Lattice;
 use crate::model::Model;
 use crate::strain::FitData;
@@ -65,7 +65,11 @@ impl Model {
         let fit = FitData {
             weight: &self.fit_w,
             frozen: &self.fit_frozen,
-            frozen_slot: &self.frozen_slot,
+            flags: &self.fit_flags,
+            rec: RecordIndex {
+                slot: &self.rec_slot,
+                bonds: &self.rec_bond,
+            },
         };
         let (lat, inv, ok, u) = (&self.lat, &self.fit_inv, &self.fit_ok, &self.u);
         if plan.kernel {
@@ -97,10 +101,9 @@ impl Model {
             });
         let (events, created, owed_by) = match (plan.kernel, &step) {
             (true, Some(lp)) => {
-                let (recs, slot, out) = (&mut self.recs, &self.rec_slot, &mut self.rec_f);
-                let out = kernel::law_pass(
-                    &self.kern, lat, lp, kn, ks, u, broken, fit_w, recs, slot, out,
-                );
+                let (recs, out) = (&mut self.recs, &mut self.rec_f);
+                let out =
+                    kernel::law_pass(&self.kern, lat, lp, kn, ks, u, broken, fit_w, recs, out);
                 for &b in &out.damaged_now {
                     self.kern.mark_generic(lat.bond_i[b as usize] as usize);
                     self.kern.mark_generic(lat.bond_j[b as usize] as usize);
@@ -113,9 +116,12 @@ impl Model {
                 let law = step.map(|step| LawCtx {
                     step,
                     breakable: &self.breakable,
-                    recs: SharedMut::of(&mut self.recs),
-                    rec_slot: &self.rec_slot,
                     nrec: self.recs.len(),
+                    recs: SharedMut::of(&mut self.recs),
+                    rec: RecordIndex {
+                        slot: &self.rec_slot,
+                        bonds: &self.rec_bond,
+                    },
                 });
                 let (eps, inv, shear) = (&self.eps, &self.fit_inv, self.shear);
                 let (scratch, out) = (&mut self.scratch, &mut self.bond_f);
@@ -170,11 +176,18 @@ impl Model {
             fit: FitData {
                 weight: &self.fit_w,
                 frozen: &self.fit_frozen,
-                frozen_slot: &self.frozen_slot,
+                flags: &self.fit_flags,
+                rec: RecordIndex {
+                    slot: &self.rec_slot,
+                    bonds: &self.rec_bond,
+                },
             },
             law_breakable: plan.law_on.then_some(&self.breakable[..]),
             law_out: &self.rec_f,
-            rec_slot: &self.rec_slot,
+            rec: RecordIndex {
+                slot: &self.rec_slot,
+                bonds: &self.rec_bond,
+            },
             contact: true,
         };
         kernel::stress(&mut self.kern, lat, &bonds, ks, &self.fit_inv);

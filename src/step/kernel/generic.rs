@@ -3,6 +3,7 @@
 
 use super::field::Field;
 use super::stride::sub;
+use crate::fracture::RecordIndex;
 use crate::lattice::{by_normal_pattern, Lattice};
 use crate::springs::bond_strain;
 use crate::strain::{FitData, Sym3};
@@ -17,9 +18,9 @@ pub(crate) struct Bonds<'a> {
     /// Breakable flags when the law is active.
     pub law_breakable: Option<&'a [u8]>,
     /// [f_n (N), shear scale, 0] of each law bond, written by the law pass, at its record's
-    /// slot `rec_slot[b]`.
+    /// slot.
     pub law_out: &'a [[f64; 3]],
-    pub rec_slot: &'a [u32],
+    pub rec: RecordIndex<'a>,
     /// Broken bonds resist closing (compression-only contact, the dynamic step) or carry
     /// nothing (the linear operator of the static solve).
     pub contact: bool,
@@ -34,7 +35,8 @@ impl Bonds<'_> {
     /// What the law pass wrote for law bond b.
     #[inline]
     fn law_out_of(&self, b: usize) -> &[f64; 3] {
-        &self.law_out[self.rec_slot[b] as usize]
+        let s = self.rec.get(b).expect("a law bond holds a law record");
+        &self.law_out[s]
     }
 }
 
@@ -238,7 +240,6 @@ mod tests {
             .collect();
         let m: Vec<[f64; 9]> = (0..n).map(|_| std::array::from_fn(|_| r() * 1e3)).collect();
         let broken: Vec<u8> = (0..nb).map(|b| (b % 7 == 0) as u8).collect();
-        let breakable: Vec<u8> = (0..nb).map(|b| (b % 3 != 0) as u8).collect();
         let weight: Vec<f64> = (0..nb)
             .map(|b| match b % 5 {
                 0 => 0.0,
@@ -249,16 +250,30 @@ mod tests {
         let frozen: Vec<[f64; 3]> = (0..nb)
             .map(|_| [r() * 1e-7, r() * 1e-7, r() * 1e-7])
             .collect();
-        // Frozen data for every other bond (the rest read as zero), law outputs in reverse.
-        let frozen_slot: Vec<u32> = (0..nb as u32)
-            .map(|b| if b % 2 == 0 { b } else { crate::fracture::NO_SLOT })
+        // Records for every other bond (in the first half of the slots, the rest after them:
+        // a sparse index is searched), frozen data for every third bond with a record.
+        let rec_bonds: Vec<u32> = (0..nb as u32).filter(|b| b % 2 == 0).collect();
+        let rec = RecordIndex {
+            slot: &[],
+            bonds: &rec_bonds,
+        };
+        let flags: Vec<u8> = (0..nb)
+            .map(|b| {
+                if b % 6 == 0 {
+                    crate::strain::FIT_FROZEN
+                } else {
+                    0
+                }
+            })
             .collect();
-        let rec_slot: Vec<u32> = (0..nb as u32).rev().collect();
+        // Law bonds must hold a record: here the breakable ones are those with one.
+        let breakable: Vec<u8> = (0..nb).map(|b| (b % 2 == 0) as u8).collect();
         let law_out: Vec<[f64; 3]> = (0..nb).map(|_| [r(), 0.5 + 0.5 * r(), 0.0]).collect();
         let fit = FitData {
             weight: &weight,
             frozen: &frozen,
-            frozen_slot: &frozen_slot,
+            flags: &flags,
+            rec,
         };
         let inv: Sym3 = [2.0, 3.0, 4.0, 0.1, 0.2, 0.3];
         for contact in [true, false] {
@@ -267,7 +282,7 @@ mod tests {
                 fit,
                 law_breakable: Some(&breakable),
                 law_out: &law_out,
-                rec_slot: &rec_slot,
+                rec,
                 contact,
             };
             let (ef, mf) = (Field::Aos(&eps), Field::Aos(&m));

@@ -30,7 +30,7 @@
 //! generic particles), the kernel also keeps particle-major copies (`e_aos`, `m_aos`), one
 //! cache line per particle instead of one per component.
 
-use crate::fracture::{law_bond_step, BondRecord, FitEvent, LawStep, NO_SLOT};
+use crate::fracture::{law_bond_step, BondRecord, FitEvent, LawStep, RecordIndex};
 use crate::lattice::{Lattice, SC18_FORWARD};
 use crate::law::CohesiveLaw;
 use crate::springs::{kinematics, ShearModel};
@@ -93,6 +93,8 @@ pub(crate) struct Kernel {
     classes: Vec<FitClass>,
     /// Intact breakable bonds that follow the law (fracture on), in increasing order.
     pub law_bonds: Vec<u32>,
+    /// The record slot of each of `law_bonds`.
+    law_slots: Vec<u32>,
     /// Flags and law list must be rebuilt before the next step.
     pub dirty: bool,
     /// Whether the flags were built with the law active (law bonds sent down the generic path).
@@ -124,9 +126,10 @@ pub(crate) struct Classify<'a> {
     pub fit_ok: &'a [bool],
     /// Breakable flags when the law is active, else None.
     pub law_breakable: Option<&'a [u8]>,
-    /// The active law, the records and each bond's record slot: an undamaged law bond is a
-    /// plain spring.
-    pub law: Option<(&'a CohesiveLaw, &'a [BondRecord], &'a [u32])>,
+    /// The active law and the records: an undamaged law bond is a plain spring.
+    pub law: Option<(&'a CohesiveLaw, &'a [BondRecord])>,
+    /// Where each bond's record is.
+    pub rec: RecordIndex<'a>,
     /// Per-particle fit inverses.
     pub fit_inv: &'a [Sym3],
 }
@@ -168,8 +171,8 @@ impl Kernel {
                 && c.fit_w[b] == 1.0
                 && c.law_breakable.is_none_or(|br| {
                     br[b] == 0
-                        || c.law.is_some_and(|(l, r, s)| {
-                            s[b] != NO_SLOT && l.undamaged(&r[s[b] as usize].state)
+                        || c.law.is_some_and(|(l, r)| {
+                            c.rec.get(b).is_some_and(|s| l.undamaged(&r[s].state))
                         })
                 })
         };
@@ -234,12 +237,18 @@ impl Kernel {
         }
         self.generic = self.flags.iter().filter(|&&f| f & GENERIC != 0).count();
         self.law_bonds.clear();
+        self.law_slots.clear();
         if let Some(br) = c.law_breakable {
             self.law_bonds.extend(
                 (0..lat.num_bonds())
                     .filter(|&b| br[b] != 0 && c.broken[b] == 0)
                     .map(|b| b as u32),
             );
+            self.law_slots.extend(self.law_bonds.iter().map(|&b| {
+                c.rec
+                    .get(b as usize)
+                    .expect("a breakable bond holds a law record") as u32
+            }));
         }
         self.dirty = false;
         self.built_law_on = c.law_breakable.is_some();
@@ -289,6 +298,7 @@ impl Kernel {
             ("kernel.m_aos", v(&self.m_aos)),
             ("kernel.classes", v(&self.classes)),
             ("kernel.law_bonds", v(&self.law_bonds)),
+            ("kernel.law_slots", v(&self.law_slots)),
         ]
     }
 }
@@ -535,7 +545,7 @@ pub(crate) struct LawPassOut {
 }
 
 /// Law pass: every intact law bond's normal force and shear scale into `out[s]`, its record
-/// `recs[s]` advanced once (`fracture::law_bond_step`), s = `rec_slot[b]`.
+/// `recs[s]` advanced once (`fracture::law_bond_step`), s its record slot.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn law_pass(
     k: &Kernel,
@@ -547,7 +557,6 @@ pub(crate) fn law_pass(
     broken: &[u8],
     fit_w: &[f64],
     recs: &mut [BondRecord],
-    rec_slot: &[u32],
     out: &mut [[f64; 3]],
 ) -> LawPassOut {
     let (rp, op) = (SharedMut::of(recs), SharedMut::of(out));
@@ -555,21 +564,22 @@ pub(crate) fn law_pass(
     let eps = k.eps_field();
     // Per chunk: events, newly damaged bonds, energy created, (bond, owed).
     type ChunkOut = (Vec<FitEvent>, Vec<u32>, f64, Vec<(u32, f64)>);
+    assert!(k.law_slots.len() == k.law_bonds.len());
     let lists: Vec<ChunkOut> = k
         .law_bonds
         .par_chunks(CHUNK)
-        .map(|chunk| {
+        .zip(k.law_slots.par_chunks(CHUNK))
+        .map(|(chunk, slots)| {
             let (rp, op) = (rp, op);
             let mut evs = Vec::new();
             let mut damaged = Vec::new();
             let mut created = 0.0;
             let mut owed_by = Vec::new();
-            for &b in chunk {
-                let b = b as usize;
+            for (&b, &s) in chunk.iter().zip(slots) {
+                let (b, s) = (b as usize, s as usize);
                 if broken[b] != 0 {
                     continue;
                 }
-                let s = rec_slot[b] as usize;
                 assert!(s < nrec && s < nout);
                 // SAFETY: law_bonds holds each bond once and each bond has its own slot, so no
                 // two iterations touch the same record or output slot; s is in bounds (checked

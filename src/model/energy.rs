@@ -211,7 +211,7 @@ impl<'a> BondEnergy<'a> {
         BondEnergy {
             lat: &m.lat,
             u,
-            eps: &m.eps,
+            eps: m.kern.eps_scratch(),
             kn: m.micro.kn,
             ks: m.micro.ks,
             shear: m.shear,

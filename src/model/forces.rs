@@ -33,7 +33,9 @@ impl Model {
                 bonds: &self.rec_bond,
             },
         };
-        let eps = &mut self.eps;
+        // The particle strains outside a step: scratch in the kernel (`eps_scratch_mut`),
+        // sized even for two-body shear, whose kinematics index but do not read them.
+        let eps = self.kern.eps_scratch_mut(self.lat.num_particles());
         self.pool
             .install(|| fit_strains(lat, shear, fit, inv, ok, u, eps));
     }
@@ -50,7 +52,7 @@ impl Model {
                 bonds: &self.rec_bond,
             },
         };
-        let eps = &mut self.eps;
+        let eps = self.kern.eps_scratch_mut(self.lat.num_particles());
         self.pool
             .install(|| strain::particle_strains(lat, fit, inv, ok, u, eps));
     }
@@ -119,7 +121,7 @@ impl Model {
             lat,
             fit_w,
             fit_inv,
-            eps,
+            kern,
             bond_f,
             micro,
             shear,
@@ -128,6 +130,7 @@ impl Model {
             broken,
             ..
         } = self;
+        let eps = kern.eps_scratch();
         let (kn, ks, shear) = (micro.kn, micro.ks, *shear);
         pool.install(|| {
             bond_pass(

@@ -146,7 +146,7 @@ impl Model {
         self.dissipated_banked = d;
         let Model {
             lat,
-            eps,
+            kern,
             micro,
             shear,
             pool,
@@ -158,6 +158,7 @@ impl Model {
             ..
         } = self;
         let (kn, ks, shear, var) = (micro.kn, micro.ks, *shear, *law_var);
+        let eps = kern.eps_scratch();
         pool.install(|| {
             recs.par_iter_mut()
                 .zip(rec_bond.par_iter())

@@ -47,9 +47,6 @@ pub struct Model {
     pub(crate) f_ext_zero: bool,
     /// The integrator's flat loop when undamped and without external forces (`set_fast_paths`).
     pub(crate) fast_integration: bool,
-    /// Particle strains: scratch of the strain fits (`strains_of`). A kernel step keeps its
-    /// strains in the kernel and leaves this as it was; every reader refits first.
-    pub(crate) eps: Vec<Sym3>,
     /// Per-bond weight in the strain fit (1 intact, 0 out).
     pub(crate) fit_w: Vec<f64>,
     /// Per-bond fit flags (`strain::FIT_B_ONE`, `FIT_FROZEN`). The weight of a bond in the fit
@@ -148,7 +145,6 @@ impl Model {
             f_ext: vec![[0.0; 3]; n],
             f_ext_zero: true,
             fast_integration: true,
-            eps: vec![[0.0; 6]; n],
             fit_w: vec![1.0; nb],
             fit_flags: vec![0; nb],
             fit_frozen: Vec::new(),
@@ -426,7 +422,7 @@ impl Model {
     /// Particle strains [xx, yy, zz, yz, xz, xy] of the current displacements.
     pub fn strains(&mut self) -> &[Sym3] {
         self.update_strain_of_u();
-        &self.eps
+        self.kern.eps_scratch()
     }
 
     /// Use the per-bond reference passes (bond forces, then a gather) instead of the
@@ -477,7 +473,6 @@ impl Model {
             ("v", v(&self.v)),
             ("v_prev", v(&self.v_prev)),
             ("f_ext", v(&self.f_ext)),
-            ("eps", v(&self.eps)),
             ("fit_w", v(&self.fit_w)),
             ("fit_flags", v(&self.fit_flags)),
             ("fit_frozen", v(&self.fit_frozen)),

@@ -75,7 +75,8 @@ impl Model {
         if plan.kernel {
             kernel::strains(&mut self.kern, lat, fit, inv, ok, u);
         } else {
-            fit_strains(lat, self.shear, fit, inv, ok, u, &mut self.eps);
+            let eps = self.kern.eps_scratch_mut(lat.num_particles());
+            fit_strains(lat, self.shear, fit, inv, ok, u, eps);
         }
     }
 
@@ -123,7 +124,7 @@ impl Model {
                         bonds: &self.rec_bond,
                     },
                 });
-                let (eps, inv, shear) = (&self.eps, &self.fit_inv, self.shear);
+                let (eps, inv, shear) = (self.kern.eps_scratch(), &self.fit_inv, self.shear);
                 let (scratch, out) = (&mut self.scratch, &mut self.bond_f);
                 let mode = PassMode::Dynamic { law };
                 bond_pass(

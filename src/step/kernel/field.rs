@@ -58,6 +58,21 @@ impl<const N: usize> Comps<N> {
         self.n = n;
     }
 
+    /// The buffer seen as `len` particle-major rows (its first N x len values), for a user
+    /// that holds it between the kernel's passes (`Kernel::eps_scratch`).
+    pub(super) fn rows(&self) -> &[[f64; N]] {
+        assert!(self.buf.len() >= N * self.n);
+        // SAFETY: [f64; N] has the alignment of f64, and the buffer holds N x n values.
+        unsafe { std::slice::from_raw_parts(self.buf.as_ptr() as *const [f64; N], self.n) }
+    }
+
+    /// `rows`, mutable.
+    pub(super) fn rows_mut(&mut self) -> &mut [[f64; N]] {
+        assert!(self.buf.len() >= N * self.n);
+        // SAFETY: as `rows`; the borrow of self is exclusive.
+        unsafe { std::slice::from_raw_parts_mut(self.buf.as_mut_ptr() as *mut [f64; N], self.n) }
+    }
+
     /// Entries per component.
     pub(super) fn len(&self) -> usize {
         self.n

@@ -283,6 +283,23 @@ impl Kernel {
         }
     }
 
+    /// The model's particle strains outside a step (`Model::strains_of` and its readers),
+    /// particle-major in the buffer of the kernel's component-major strains `e_soa`, sized
+    /// for n particles. The two never live at once: a kernel pass writes `e_soa` whole (the
+    /// strain pass) before any reads it, and the model's strains are refitted before every
+    /// read, so one buffer serves both (the model held a copy of its own before).
+    pub fn eps_scratch_mut(&mut self, n: usize) -> &mut [Sym3] {
+        if self.e_soa.len() != n || self.e_soa.bytes() == 0 {
+            self.e_soa.resize(n);
+        }
+        self.e_soa.rows_mut()
+    }
+
+    /// The strains `eps_scratch_mut` left (sized by it).
+    pub fn eps_scratch(&self) -> &[Sym3] {
+        self.e_soa.rows()
+    }
+
     /// Heap bytes of the kernel's buffers, buffer by buffer.
     pub fn breakdown(&self) -> Vec<(&'static str, usize)> {
         fn v<T>(x: &Vec<T>) -> usize {

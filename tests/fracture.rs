@@ -876,3 +876,54 @@ fn energy_payback_takes_back_what_the_bonds_create() {
     assert!(off.3 < 0.02 && on.3 < 0.02, "audits {} / {}", off.3, on.3);
     assert_eq!(on, run(true, 2), "payback: not bit-identical for 2 threads");
 }
+
+/// Law records are held only for the bonds that may break: a model where few bonds may break
+/// holds little for them (`Model::memory_bytes`). Changing the breakable set keeps every
+/// record that has a history, bit for bit, and gives new breakable bonds fresh ones.
+#[test]
+fn law_records_are_held_for_the_breakable_bonds() {
+    let mut n = notched(2, LawKind::RdF, 1.0, |_| {});
+    let m = &mut n.m;
+    let nb = m.num_bonds();
+    let breakable: Vec<usize> = (0..nb).filter(|&b| m.breakable_mask()[b] != 0).collect();
+    assert!(breakable.len() > 50 && breakable.len() * 10 < nb);
+    let held: Vec<usize> = m.record_bonds().iter().map(|&b| b as usize).collect();
+    assert_eq!(held, breakable);
+    assert_eq!(m.bond_records().len(), breakable.len());
+    for b in 0..nb {
+        assert_eq!(m.bond_record(b).is_some(), m.breakable_mask()[b] != 0, "bond {b}");
+    }
+    assert!(m.bond_record(nb).is_none());
+    for _ in 0..200 {
+        m.step(20).unwrap();
+        if m.num_broken() > 5 {
+            break;
+        }
+    }
+    assert!(m.num_broken() > 5, "the crack has to run");
+    let before: Vec<(usize, String)> = breakable
+        .iter()
+        .map(|&b| (b, format!("{:?}", m.bond_record(b).unwrap())))
+        .collect();
+    // (With fracture on, a change of the breakable set restarts the records at the current
+    // displacements; off, it leaves them.)
+    m.set_fracture(false).unwrap();
+    m.set_breakable(Breakable::All).unwrap();
+    assert_eq!(m.bond_records().len(), nb);
+    for (b, r) in &before {
+        assert_eq!(&format!("{:?}", m.bond_record(*b).unwrap()), r, "bond {b}");
+    }
+    m.set_breakable(Breakable::CrossingPlane {
+        axis: 1,
+        value: n.ymid,
+    })
+    .unwrap();
+    for (b, r) in &before {
+        assert_eq!(&format!("{:?}", m.bond_record(*b).unwrap()), r, "bond {b}");
+    }
+    // The records the other bonds got were never used: they are dropped again.
+    let held: Vec<usize> = m.record_bonds().iter().map(|&b| b as usize).collect();
+    assert_eq!(held, breakable);
+    m.set_fracture(true).unwrap();
+    m.step(20).unwrap();
+}

@@ -472,10 +472,10 @@ impl Model {
 
     /// Bond b's law record, if it holds one.
     pub fn bond_record(&self, b: usize) -> Option<&BondRecord> {
-        match self.rec_slot.get(b) {
-            Some(&s) if s != NO_SLOT => Some(&self.recs[s as usize]),
-            _ => None,
+        if b >= self.num_bonds() {
+            return None;
         }
+        self.rec_index().get(b).map(|s| &self.recs[s])
     }
 
     /// Per-bond weight in the particles' strain fit (1 intact, 0 out of the fit's data).

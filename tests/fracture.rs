@@ -891,7 +891,11 @@ fn law_records_are_held_for_the_breakable_bonds() {
     assert_eq!(held, breakable);
     assert_eq!(m.bond_records().len(), breakable.len());
     for b in 0..nb {
-        assert_eq!(m.bond_record(b).is_some(), m.breakable_mask()[b] != 0, "bond {b}");
+        assert_eq!(
+            m.bond_record(b).is_some(),
+            m.breakable_mask()[b] != 0,
+            "bond {b}"
+        );
     }
     assert!(m.bond_record(nb).is_none());
     for _ in 0..200 {

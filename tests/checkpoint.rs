@@ -59,10 +59,11 @@ fn fracturing(all: bool, payback: bool, threads: usize) -> Model {
 fn state(m: &mut Model) -> String {
     let e = m.energies();
     format!(
-        "{:?}\n{:?}\n{:?}\n{:?}\n{:?}\n{:?}\n{:?} {:?} {:?} {:?} {} {}",
+        "{:?}\n{:?}\n{:?}\n{:?}\n{:?}\n{:?}\n{:?}\n{:?} {:?} {:?} {:?} {} {}",
         m.displacements(),
         m.velocities(),
         m.broken_mask(),
+        m.record_bonds(),
         m.bond_records(),
         m.broken_log(),
         e,
@@ -78,8 +79,9 @@ fn state(m: &mut Model) -> String {
 /// Phases the records are in: (in phase I or II, past peak and intact, broken).
 fn phases(m: &Model) -> (usize, usize, usize) {
     let mut c = (0, 0, 0);
-    for (r, &b) in m.bond_records().iter().zip(m.breakable_mask()) {
-        if b == 0 || !r.started {
+    let breakable = m.breakable_mask();
+    for (r, &b) in m.bond_records().iter().zip(m.record_bonds()) {
+        if breakable[b as usize] == 0 || !r.started {
             continue;
         }
         match (r.state.broken, r.state.past_peak) {

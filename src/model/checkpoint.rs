@@ -642,7 +642,7 @@ macro_rules! model_fields {
             f_ext_zero,
             fast_integration,
             fit_w,
-            fit_b,
+            fit_flags,
             fit_frozen,
             fit_update,
             fit_inv,
@@ -654,6 +654,8 @@ macro_rules! model_fields {
             fracture_on,
             breakable,
             recs,
+            rec_bond,
+            rec_slot,
             log,
             cut,
             dissipated_banked,
@@ -699,7 +701,7 @@ macro_rules! decode_model {
             let mut m = Model {
                 $($f,)+
                 // Rebuilt: scratch that every step and every reader write before they read.
-                eps: Vec::new(),
+                rec_f: Vec::new(),
                 bond_f: Vec::new(),
                 scratch: Scratch::default(),
                 // Classified again before the first step, as after any change of the bonds.
@@ -712,8 +714,7 @@ macro_rules! decode_model {
             if m.threads != 1 {
                 m.pool = make_pool(m.threads)?;
             }
-            m.eps = vec![[0.0; 6]; m.num_particles()];
-            m.bond_f = vec![[0.0; 3]; m.num_bonds()];
+            m.rec_f = vec![[0.0; 3]; m.recs.len()];
             Ok((m, law_bonds))
         }
     };
@@ -742,6 +743,13 @@ fn restore_kernel(m: &mut Model, saved: Option<(bool, Vec<u32>)>) -> Result<()> 
     }
     if m.uses_kernel() {
         m.ensure_kernel(law_on);
+        let index = m.rec_index();
+        let slots = bonds
+            .iter()
+            .map(|&b| index.get(b as usize).map(|s| s as u32))
+            .collect::<Option<Vec<u32>>>()
+            .ok_or_else(|| bad("a kernel law bond without a law record"))?;
+        m.kern.law_slots = slots;
         m.kern.law_bonds = bonds;
     }
     Ok(())
@@ -765,18 +773,32 @@ fn validate(m: &Model) -> Result<()> {
     len("v_prev", m.v_prev.len(), &[n])?;
     len("f_ext", m.f_ext.len(), &[n])?;
     len("fit_w", m.fit_w.len(), &[nb])?;
-    len("fit_b", m.fit_b.len(), &[nb])?;
-    len("fit_frozen", m.fit_frozen.len(), &[0, nb])?;
+    len("fit_flags", m.fit_flags.len(), &[nb])?;
+    len("fit_frozen", m.fit_frozen.len(), &[0, m.recs.len()])?;
     len("fit_inv", m.fit_inv.len(), &[n])?;
     len("fit_ok", m.fit_ok.len(), &[n])?;
     len("broken", m.broken.len(), &[nb])?;
     len("breakable", m.breakable.len(), &[nb])?;
-    let recs_want = if m.law.is_some() {
-        vec![nb]
-    } else {
-        vec![0, nb]
-    };
-    len("recs", m.recs.len(), &recs_want)?;
+    len("recs", m.recs.len(), &[m.rec_bond.len()])?;
+    if m.rec_bond.iter().any(|&b| b as usize >= nb) || m.rec_bond.windows(2).any(|w| w[0] >= w[1])
+    {
+        return Err(bad("record bonds not increasing bond indices"));
+    }
+    if m.law.is_some()
+        && (0..nb).any(|b| m.breakable[b] != 0 && m.rec_bond.binary_search(&(b as u32)).is_err())
+    {
+        return Err(bad("a breakable bond without a law record"));
+    }
+    len("rec_slot", m.rec_slot.len(), &[0, nb])?;
+    if !m.rec_slot.is_empty() {
+        let index_ok = m.rec_slot.iter().enumerate().all(|(b, &s)| match s {
+            crate::fracture::NO_SLOT => m.rec_bond.binary_search(&(b as u32)).is_err(),
+            s => m.rec_bond.get(s as usize) == Some(&(b as u32)),
+        });
+        if !index_ok {
+            return Err(bad("record slots do not match the record bonds"));
+        }
+    }
     len("debt", m.debt.len(), &[0, n])?;
     len("bc.kind", m.bc.kind.len(), &[3 * n])?;
     len("bc.u0", m.bc.u0.len(), &[3 * n])?;
@@ -810,7 +832,7 @@ fn validate(m: &Model) -> Result<()> {
     if m.cut > nb || m.log.len() > nb {
         return Err(bad("more bonds broken or cut than there are bonds"));
     }
-    for (b, r) in m.recs.iter().enumerate() {
+    for (r, b) in m.recs.iter().zip(&m.rec_bond) {
         check_state(&r.state, &format!("bond {b}'s law record")).map_err(|e| bad(e.message))?;
     }
     if !(m.dt.is_finite() && m.dt > 0.0 && m.dt_crit.is_finite() && m.time.is_finite()) {

@@ -6,6 +6,7 @@
 use super::Model;
 use crate::fracture::{
     broken_response, elastic_response, stored_energy, BondRecord, DamagedShear, LawVariable,
+    RecordIndex,
 };
 use crate::lattice::Lattice;
 use crate::law::CohesiveLaw;
@@ -220,6 +221,7 @@ pub(super) struct BondEnergy<'a> {
     broken: &'a [u8],
     breakable: &'a [u8],
     recs: &'a [BondRecord],
+    rec: RecordIndex<'a>,
 }
 
 impl<'a> BondEnergy<'a> {
@@ -227,16 +229,17 @@ impl<'a> BondEnergy<'a> {
         BondEnergy {
             lat: &m.lat,
             u,
-            eps: &m.eps,
+            eps: m.kern.eps_scratch(),
             kn: m.micro.kn,
             ks: m.micro.ks,
             shear: m.shear,
             var: m.law_var,
             ds: m.damaged_shear,
-            law: m.law.as_ref().filter(|_| !m.recs.is_empty()),
+            law: m.law.as_ref(),
             broken: &m.broken,
             breakable: &m.breakable,
             recs: &m.recs,
+            rec: m.rec_index(),
         }
     }
 
@@ -245,7 +248,12 @@ impl<'a> BondEnergy<'a> {
     /// The law bond b follows, if it is a law bond with a started record.
     pub(super) fn law_of(&self, b: usize) -> Option<&'a CohesiveLaw> {
         self.law
-            .filter(|_| self.breakable[b] != 0 && self.recs[b].started)
+            .filter(|_| self.breakable[b] != 0 && self.rec(b).is_some_and(|r| r.started))
+    }
+
+    /// Bond b's law record, if it holds one.
+    fn rec(&self, b: usize) -> Option<&'a BondRecord> {
+        self.rec.get(b).map(|s| &self.recs[s])
     }
 
     /// Bond b's kinematics.
@@ -266,7 +274,9 @@ impl<'a> BondEnergy<'a> {
                 return (stored, 0.0);
             }
         };
-        let r = &self.recs[b];
+        let Some(r) = self.rec(b) else {
+            unreachable!("law_of gave a law only for a bond with a record")
+        };
         let stored = stored_energy(law, self.var, self.ds, self.kn, self.ks, &k, &r.state);
         if r.state.broken != 0 {
             // A broken bond's account closed when it broke (in tension, storing nothing); its

@@ -3,6 +3,7 @@
 //! (multi-body shear) or the per-bond reference passes (`step::reference`).
 
 use super::Model;
+use crate::fracture::RecordIndex;
 use crate::springs::ShearModel;
 use crate::step::kernel::{self, Classify, CHUNK};
 use crate::step::reference::{bond_pass, fit_strains, gather, PassMode};
@@ -12,8 +13,11 @@ use rayon::prelude::*;
 impl Model {
     /// Recompute the strain-fit inverses after fit weights changed.
     pub(crate) fn refresh_fit(&mut self) {
-        let (lat, w, inv, ok) = (&self.lat, &self.fit_b, &mut self.fit_inv, &mut self.fit_ok);
-        self.pool.install(|| strain::fit_inverses(lat, w, inv, ok));
+        let (lat, inv, ok) = (&self.lat, &mut self.fit_inv, &mut self.fit_ok);
+        let (w, flags) = (&self.fit_w, &self.fit_flags);
+        let weight = |b| Model::fit_b_weight(w, flags, b);
+        self.pool
+            .install(|| strain::fit_inverses(lat, weight, inv, ok));
         self.kern.dirty = true;
     }
 
@@ -23,8 +27,15 @@ impl Model {
         let fit = FitData {
             weight: &self.fit_w,
             frozen: &self.fit_frozen,
+            flags: &self.fit_flags,
+            rec: RecordIndex {
+                slot: &self.rec_slot,
+                bonds: &self.rec_bond,
+            },
         };
-        let eps = &mut self.eps;
+        // The particle strains outside a step: scratch in the kernel (`eps_scratch_mut`),
+        // sized even for two-body shear, whose kinematics index but do not read them.
+        let eps = self.kern.eps_scratch_mut(self.lat.num_particles());
         self.pool
             .install(|| fit_strains(lat, shear, fit, inv, ok, u, eps));
     }
@@ -35,14 +46,19 @@ impl Model {
         let fit = FitData {
             weight: &self.fit_w,
             frozen: &self.fit_frozen,
+            flags: &self.fit_flags,
+            rec: RecordIndex {
+                slot: &self.rec_slot,
+                bonds: &self.rec_bond,
+            },
         };
-        let eps = &mut self.eps;
+        let eps = self.kern.eps_scratch_mut(self.lat.num_particles());
         self.pool
             .install(|| strain::particle_strains(lat, fit, inv, ok, u, eps));
     }
 
     /// Internal force on every particle for displacements `u` (linear elastic springs).
-    /// Uses `eps` and `bond_f` as scratch.
+    /// Uses `eps` (and on the reference passes `bond_f`) as scratch.
     pub(super) fn internal_forces_of(&mut self, u: &[[f64; 3]], out: &mut [[f64; 3]]) {
         if self.uses_kernel() {
             // The linear operator through the per-particle kernel: no law, broken bonds open.
@@ -51,9 +67,11 @@ impl Model {
                 lat,
                 fit_w,
                 fit_frozen,
+                fit_flags,
+                rec_slot,
+                rec_bond,
                 fit_inv,
                 fit_ok,
-                bond_f,
                 micro,
                 pool,
                 kern,
@@ -61,15 +79,22 @@ impl Model {
                 ..
             } = self;
             let (kn, ks) = (micro.kn, micro.ks);
+            let rec = RecordIndex {
+                slot: rec_slot,
+                bonds: rec_bond,
+            };
             let fit = FitData {
                 weight: fit_w,
                 frozen: fit_frozen,
+                flags: fit_flags,
+                rec,
             };
             let bonds = kernel::Bonds {
                 broken,
                 fit,
                 law_breakable: None,
-                law_out: bond_f,
+                law_out: &[],
+                rec,
                 contact: false,
             };
             pool.install(|| {
@@ -91,11 +116,12 @@ impl Model {
     /// `bond_f`).
     fn reference_forces_of(&mut self, u: &[[f64; 3]], out: &mut [[f64; 3]]) {
         self.strains_of(u);
+        self.bond_f.resize(self.lat.num_bonds(), [0.0; 3]);
         let Model {
             lat,
             fit_w,
             fit_inv,
-            eps,
+            kern,
             bond_f,
             micro,
             shear,
@@ -104,6 +130,7 @@ impl Model {
             broken,
             ..
         } = self;
+        let eps = kern.eps_scratch();
         let (kn, ks, shear) = (micro.kn, micro.ks, *shear);
         pool.install(|| {
             bond_pass(
@@ -147,6 +174,10 @@ impl Model {
                     .as_ref()
                     .filter(|_| law_on)
                     .map(|l| (l, &self.recs[..])),
+                rec: RecordIndex {
+                    slot: &self.rec_slot,
+                    bonds: &self.rec_bond,
+                },
                 fit_inv: &self.fit_inv,
             };
             self.kern.rebuild(&self.lat, &c);

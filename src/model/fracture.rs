@@ -8,11 +8,13 @@ use super::Model;
 use crate::error::{Error, Result};
 use crate::fracture::{
     crosses_rectangle, start_record, BondRecord, Breakable, BrokenBond, DamagedShear, FitEvent,
-    FitUpdate, FitWeight, LawVariable,
+    FitUpdate, FitWeight, LawVariable, RecordIndex, DENSE_RECORDS, NO_SLOT,
 };
+use crate::law::BondState;
 use crate::law::CohesiveLaw;
 use crate::springs::bond_kin;
 use crate::strain;
+use crate::strain::{FIT_B_ONE, FIT_FROZEN};
 use rayon::prelude::*;
 
 impl Model {
@@ -20,9 +22,7 @@ impl Model {
     /// with [`Model::law_from_material`]). Fracture stays as switched (off until `set_fracture`).
     pub fn set_law(&mut self, law: CohesiveLaw) -> Result<()> {
         law_stiffness_matches(&law, self.micro.kn).map_err(Error::invalid)?;
-        if self.recs.is_empty() {
-            self.recs = vec![BondRecord::default(); self.num_bonds()];
-        }
+        self.assign_records(&[]);
         self.law = Some(law);
         self.kern.dirty = true;
         if self.fracture_on {
@@ -146,7 +146,7 @@ impl Model {
         self.dissipated_banked = d;
         let Model {
             lat,
-            eps,
+            kern,
             micro,
             shear,
             pool,
@@ -154,14 +154,17 @@ impl Model {
             law_var,
             breakable,
             recs,
+            rec_bond,
             ..
         } = self;
         let (kn, ks, shear, var) = (micro.kn, micro.ks, *shear, *law_var);
+        let eps = kern.eps_scratch();
         pool.install(|| {
             recs.par_iter_mut()
-                .enumerate()
+                .zip(rec_bond.par_iter())
                 .with_min_len(2048)
-                .for_each(|(b, r)| {
+                .for_each(|(r, &b)| {
+                    let b = b as usize;
                     if breakable[b] != 0 && broken[b] == 0 {
                         let k = bond_kin(lat, shear, &u, eps, b);
                         start_record(var, kn, ks, &k, r);
@@ -188,11 +191,72 @@ impl Model {
         for b in 0..self.num_bonds() {
             self.breakable[b] = which.admits(&self.lat, b) as u8;
         }
+        if self.law.is_some() || !self.rec_bond.is_empty() {
+            self.assign_records(&[]);
+        }
         self.kern.dirty = true;
         if self.fracture_on {
             self.start_records();
         }
         Ok(())
+    }
+
+    /// Give every breakable bond, and the bonds of `extra` (increasing), a law record, keeping
+    /// the records (and frozen fit data) bonds already have. A bond no longer breakable keeps
+    /// its record only if it has a history (started, a state other than a virgin one, or
+    /// frozen fit data): one that could be read again. Any other record equals the fresh one
+    /// such a bond would get, so dropping it changes nothing. Records stay in bond order.
+    pub(crate) fn assign_records(&mut self, extra: &[usize]) {
+        let nb = self.num_bonds();
+        let old_slot = std::mem::take(&mut self.rec_slot);
+        let old_bond = std::mem::take(&mut self.rec_bond);
+        let old_recs = std::mem::take(&mut self.recs);
+        let old_frozen = std::mem::take(&mut self.fit_frozen);
+        let index = RecordIndex {
+            slot: &old_slot,
+            bonds: &old_bond,
+        };
+        let flags = &self.fit_flags;
+        let holds = |b: usize| {
+            self.breakable[b] != 0
+                || extra.binary_search(&b).is_ok()
+                || flags[b] & FIT_FROZEN != 0
+                || index.get(b).is_some_and(|s| {
+                    let r = &old_recs[s];
+                    r.started || r.state != BondState::default()
+                })
+        };
+        let count = (0..nb).filter(|&b| holds(b)).count();
+        let mut recs = Vec::with_capacity(count);
+        let mut bonds = Vec::with_capacity(count);
+        let mut frozen = Vec::with_capacity(if old_frozen.is_empty() { 0 } else { count });
+        for b in (0..nb).filter(|&b| holds(b)) {
+            let old = index.get(b);
+            recs.push(old.map_or_else(BondRecord::default, |s| old_recs[s]));
+            bonds.push(b as u32);
+            if !old_frozen.is_empty() {
+                frozen.push(old.map_or([0.0; 3], |s| old_frozen[s]));
+            }
+        }
+        let mut slot = Vec::new();
+        if count * DENSE_RECORDS > nb {
+            slot = vec![NO_SLOT; nb];
+            for (s, &b) in bonds.iter().enumerate() {
+                slot[b as usize] = s as u32;
+            }
+        }
+        self.recs = recs;
+        self.rec_bond = bonds;
+        self.rec_slot = slot;
+        self.fit_frozen = frozen;
+        self.rec_f = vec![[0.0; 3]; count];
+        self.kern.dirty = true;
+    }
+
+    /// Bond b's law record, if it holds one.
+    pub(crate) fn record_mut(&mut self, b: usize) -> Option<&mut BondRecord> {
+        let s = self.rec_index().get(b)?;
+        Some(&mut self.recs[s])
     }
 
     /// Per-bond breakable flags (1 may break).
@@ -216,9 +280,10 @@ impl Model {
         for &b in &cut {
             self.broken[b] = 1;
             self.fit_w[b] = 0.0;
-            self.fit_b[b] = 0.0;
-            if !self.recs.is_empty() {
-                self.recs[b].state.broken = 1;
+            // B follows the fit weight: 0.
+            self.fit_flags[b] &= !FIT_B_ONE;
+            if let Some(r) = self.record_mut(b) {
+                r.state.broken = 1;
             }
             touched.push(self.lat.bond_i[b] as usize);
             touched.push(self.lat.bond_j[b] as usize);
@@ -267,12 +332,16 @@ impl Model {
                 du: [u[j][0] - u[i][0], u[j][1] - u[i][1], u[j][2] - u[i][2]],
             });
         }
+        // Every bond whose weight drops holds a record (for its frozen fit data).
+        if cut.iter().any(|&b| self.rec_index().get(b).is_none()) {
+            self.assign_records(&cut);
+        }
         self.record_breaks(&events, self.time);
         for ev in &events {
             let b = ev.bond as usize;
             self.broken[b] = 1;
-            if !self.recs.is_empty() {
-                self.recs[b].state.broken = 1;
+            if let Some(r) = self.record_mut(b) {
+                r.state.broken = 1;
             }
         }
         self.dissipated_banked += banked;
@@ -309,6 +378,7 @@ impl Model {
             let b = ev.bond as usize;
             let (i, j) = (self.lat.bond_i[b] as usize, self.lat.bond_j[b] as usize);
             let lost = self.fit_w[b] - ev.weight;
+            let b_weight = Model::fit_b_weight(&self.fit_w, &self.fit_flags, b);
             self.fit_w[b] = ev.weight;
             self.kern.mark_generic(i);
             self.kern.mark_generic(j);
@@ -316,13 +386,23 @@ impl Model {
             touched.push(j);
             match self.fit_update {
                 FitUpdate::Refit => {
-                    self.fit_b[b] = ev.weight;
+                    // B follows the fit weight.
+                    self.fit_flags[b] &= !FIT_B_ONE;
                 }
                 FitUpdate::Freeze | FitUpdate::FreezeMidstep => {
+                    // B keeps its weight, which is 1 here: it can be below 1 only by a cut
+                    // (the bond is broken then, and has no events) or under Refit (which
+                    // cannot change to Freeze while a bond is out of the fit and intact).
+                    debug_assert!(b_weight == 1.0, "bond {b}: weight {b_weight} in B");
+                    self.fit_flags[b] |= FIT_B_ONE | FIT_FROZEN;
+                    let s = self
+                        .rec_index()
+                        .get(b)
+                        .expect("a bond whose fit weight drops holds a law record");
                     if self.fit_frozen.is_empty() {
-                        self.fit_frozen = vec![[0.0; 3]; self.lat.num_bonds()];
+                        self.fit_frozen = vec![[0.0; 3]; self.recs.len()];
                     }
-                    for (fz, du) in self.fit_frozen[b].iter_mut().zip(&ev.du) {
+                    for (fz, du) in self.fit_frozen[s].iter_mut().zip(&ev.du) {
                         *fz += lost * du;
                     }
                 }
@@ -354,7 +434,9 @@ impl Model {
         ps.sort_unstable();
         ps.dedup();
         for &p in ps.iter() {
-            let (inv, ok) = strain::fit_inverse_at(&self.lat, &self.fit_b, p);
+            let (w, flags) = (&self.fit_w, &self.fit_flags);
+            let (inv, ok) =
+                strain::fit_inverse_at(&self.lat, |b| Model::fit_b_weight(w, flags, b), p);
             self.fit_inv[p] = inv;
             self.fit_ok[p] = ok;
         }
@@ -376,9 +458,24 @@ impl Model {
         &self.log
     }
 
-    /// Per-bond law records (empty until a law is set), in bond order.
+    /// The law records (empty until a law is set), one per bond of `record_bonds`: the
+    /// breakable bonds (and any bond no longer breakable whose record has a history), in bond
+    /// order.
     pub fn bond_records(&self) -> &[BondRecord] {
         &self.recs
+    }
+
+    /// The bond of each of `bond_records`, increasing.
+    pub fn record_bonds(&self) -> &[u32] {
+        &self.rec_bond
+    }
+
+    /// Bond b's law record, if it holds one.
+    pub fn bond_record(&self, b: usize) -> Option<&BondRecord> {
+        if b >= self.num_bonds() {
+            return None;
+        }
+        self.rec_index().get(b).map(|s| &self.recs[s])
     }
 
     /// Per-bond weight in the particles' strain fit (1 intact, 0 out of the fit's data).

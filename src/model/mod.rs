@@ -24,7 +24,7 @@ use crate::error::{
     check_derived, check_finite, check_memory, check_normal_positive, check_positive, try_filled,
     Error, Result,
 };
-use crate::fracture::{BondRecord, BrokenBond, DamagedShear, LawVariable};
+use crate::fracture::{BondRecord, BrokenBond, DamagedShear, LawVariable, RecordIndex};
 use crate::lattice::Lattice;
 use crate::law::CohesiveLaw;
 use crate::material::{AlphaConvention, Material, MicroParams};
@@ -51,18 +51,22 @@ pub struct Model {
     pub(crate) f_ext_zero: bool,
     /// The integrator's flat loop when undamped and without external forces (`set_fast_paths`).
     pub(crate) fast_integration: bool,
-    /// Particle strains: scratch of the strain fits (`strains_of`). A kernel step keeps its
-    /// strains in the kernel and leaves this as it was; every reader refits first.
-    pub(crate) eps: Vec<Sym3>,
     /// Per-bond weight in the strain fit (1 intact, 0 out).
     pub(crate) fit_w: Vec<f64>,
-    /// Per-bond weight in the fit matrix B (0 for pre-crack cuts; follows fit_w under Refit).
-    pub(crate) fit_b: Vec<f64>,
-    /// Per-bond frozen relative displacement in the fit (Freeze, FreezeMidstep), oriented i -> j (m).
+    /// Per-bond fit flags (`strain::FIT_B_ONE`, `FIT_FROZEN`). The weight of a bond in the fit
+    /// matrix B is 1 where `FIT_B_ONE` is set, else its fit weight (`fit_b_weight`): 0 for
+    /// pre-crack cuts, the fit weight under Refit, 1 for a bond whose weight dropped under
+    /// Freeze or FreezeMidstep.
+    pub(crate) fit_flags: Vec<u8>,
+    /// Frozen relative displacements in the fit (Freeze, FreezeMidstep), oriented i -> j (m),
+    /// one per law record (slot by slot, like `recs`; empty until a weight first drops): every
+    /// bond whose weight drops holds a record.
     pub(crate) fit_frozen: Vec<[f64; 3]>,
     pub(crate) fit_update: FitUpdate,
     pub(crate) fit_inv: Vec<Sym3>,
     pub(crate) fit_ok: Vec<bool>,
+    /// Per-bond force of the reference passes (empty until they first run: the kernel does not
+    /// use it).
     pub(crate) bond_f: Vec<[f64; 3]>,
     pub(crate) scratch: Scratch,
     /// The multi-body step's per-particle kernel state (classification, M_p).
@@ -76,8 +80,17 @@ pub struct Model {
     pub(crate) fracture_on: bool,
     /// 1 for a bond that may break.
     pub(crate) breakable: Vec<u8>,
-    /// Per-bond law records (allocated with the law; touched only for breakable bonds).
+    /// Law records, one per bond in `rec_bond` (allocated with the law): the breakable bonds,
+    /// and bonds no longer breakable whose record has a history (see `assign_records`).
     pub(crate) recs: Vec<BondRecord>,
+    /// The bond of each record, increasing.
+    pub(crate) rec_bond: Vec<u32>,
+    /// Per bond: its record's index in `recs`, or `NO_SLOT`; empty unless more than one bond
+    /// in `fracture::DENSE_RECORDS` holds a record (then `rec_bond` is searched, see
+    /// `RecordIndex`).
+    pub(crate) rec_slot: Vec<u32>,
+    /// Per record: [f_n (N), shear scale, 0] of its bond from the kernel's last law pass.
+    pub(crate) rec_f: Vec<[f64; 3]>,
     /// Bonds broken by the law, in the order they broke.
     pub(crate) log: Vec<BrokenBond>,
     pub(crate) cut: usize,
@@ -183,14 +196,13 @@ impl Model {
             f_ext: state("the external forces")?,
             f_ext_zero: true,
             fast_integration: true,
-            eps: try_filled([0.0; 6], n, "the strains")?,
             fit_w: try_filled(1.0, nb, "the fit weights")?,
-            fit_b: try_filled(1.0, nb, "the fit weights")?,
+            fit_flags: try_filled(0, nb, "the fit flags")?,
             fit_frozen: Vec::new(),
             fit_update: FitUpdate::FreezeMidstep,
             fit_inv: try_filled([0.0; 6], n, "the strain fits")?,
             fit_ok: try_filled(false, n, "the strain fits")?,
-            bond_f: try_filled([0.0; 3], nb, "the bond forces")?,
+            bond_f: Vec::new(),
             scratch: Scratch::default(),
             kern: Kernel::new(),
             reference_kernel: false,
@@ -200,6 +212,9 @@ impl Model {
             fracture_on: false,
             breakable: try_filled(1, nb, "the breakable-bond flags")?,
             recs: Vec::new(),
+            rec_bond: Vec::new(),
+            rec_slot: Vec::new(),
+            rec_f: Vec::new(),
             log: Vec::new(),
             cut: 0,
             dissipated_banked: 0.0,
@@ -223,6 +238,23 @@ impl Model {
         };
         m.refresh_fit();
         Ok(m)
+    }
+
+    /// Where each bond's law record is.
+    pub(crate) fn rec_index(&self) -> RecordIndex<'_> {
+        RecordIndex {
+            slot: &self.rec_slot,
+            bonds: &self.rec_bond,
+        }
+    }
+
+    /// Bond b's weight in the fit matrix B (see `fit_flags`).
+    pub(crate) fn fit_b_weight(fit_w: &[f64], flags: &[u8], b: usize) -> f64 {
+        if flags[b] & crate::strain::FIT_B_ONE != 0 {
+            1.0
+        } else {
+            fit_w[b]
+        }
     }
 
     pub fn lattice(&self) -> &Lattice {
@@ -461,7 +493,7 @@ impl Model {
     /// Particle strains [xx, yy, zz, yz, xz, xy] of the current displacements.
     pub fn strains(&mut self) -> &[Sym3] {
         self.update_strain_of_u();
-        &self.eps
+        self.kern.eps_scratch()
     }
 
     /// Use the per-bond reference passes (bond forces, then a gather) instead of the
@@ -481,42 +513,61 @@ impl Model {
         self.fast_integration = integration;
     }
 
-    /// Heap bytes held by the model's arrays (lattice, state, records, scratch).
+    /// Heap bytes held by the model: every array's capacity (the lattice, the state, the
+    /// strain fit, the law records, the broken-bond log, the boundary conditions, the kernel's
+    /// buffers and the passes' scratch), the sum of `memory_breakdown`. Not counted: the
+    /// thread pool's worker stacks (allocated by the operating system for rayon's threads, not
+    /// heap this crate holds), the allocator's own overhead, and the few fixed-size fields.
     pub fn memory_bytes(&self) -> usize {
+        self.memory_breakdown().iter().map(|x| x.1).sum()
+    }
+
+    /// `memory_bytes` array by array: (name, heap bytes held), in a fixed order.
+    pub fn memory_breakdown(&self) -> Vec<(&'static str, usize)> {
         fn v<T>(x: &Vec<T>) -> usize {
             x.capacity() * std::mem::size_of::<T>()
         }
         let l = &self.lat;
-        v(&l.pos)
-            + v(&l.bond_i)
-            + v(&l.bond_j)
-            + v(&l.bond_n)
-            + v(&l.bond_len)
-            + v(&l.adj_start)
-            + v(&l.adj_bond)
-            + v(&l.adj_other)
-            + v(&l.adj_sign)
-            + v(&l.bond_dir)
-            + v(&self.u)
-            + v(&self.v)
-            + v(&self.v_prev)
-            + v(&self.f_ext)
-            + v(&self.eps)
-            + v(&self.fit_w)
-            + v(&self.fit_b)
-            + v(&self.fit_frozen)
-            + v(&self.fit_inv)
-            + v(&self.fit_ok)
-            + v(&self.bond_f)
-            + v(&self.scratch.q)
-            + v(&self.scratch.m)
-            + v(&self.scratch.u_new)
-            + v(&self.broken)
-            + v(&self.breakable)
-            + v(&self.recs)
-            + v(&self.log)
-            + self.kern.bytes()
-            + self.bc.kind.capacity()
-            + 8 * (self.bc.u0.capacity() + self.bc.vel.capacity() + self.bc.t0.capacity())
+        let mut out = vec![
+            ("lattice.pos", v(&l.pos)),
+            ("lattice.bond_i", v(&l.bond_i)),
+            ("lattice.bond_j", v(&l.bond_j)),
+            ("lattice.bond_n", v(&l.bond_n)),
+            ("lattice.bond_len", v(&l.bond_len)),
+            ("lattice.adj_start", v(&l.adj_start)),
+            ("lattice.adj_bond", v(&l.adj_bond)),
+            ("lattice.adj_other", v(&l.adj_other)),
+            ("lattice.adj_sign", v(&l.adj_sign)),
+            ("lattice.bond_dir", v(&l.bond_dir)),
+            ("lattice.dir_table", l.dir_table.as_ref().map_or(0, v)),
+            ("u", v(&self.u)),
+            ("v", v(&self.v)),
+            ("v_prev", v(&self.v_prev)),
+            ("f_ext", v(&self.f_ext)),
+            ("fit_w", v(&self.fit_w)),
+            ("fit_flags", v(&self.fit_flags)),
+            ("fit_frozen", v(&self.fit_frozen)),
+            ("fit_inv", v(&self.fit_inv)),
+            ("fit_ok", v(&self.fit_ok)),
+            ("bond_f", v(&self.bond_f)),
+            ("scratch.q", v(&self.scratch.q)),
+            ("scratch.m", v(&self.scratch.m)),
+            ("scratch.u_new", v(&self.scratch.u_new)),
+            ("scratch.paid", v(&self.scratch.paid)),
+            ("broken", v(&self.broken)),
+            ("breakable", v(&self.breakable)),
+            ("recs", v(&self.recs)),
+            ("rec_bond", v(&self.rec_bond)),
+            ("rec_slot", v(&self.rec_slot)),
+            ("rec_f", v(&self.rec_f)),
+            ("log", v(&self.log)),
+            ("debt", v(&self.debt)),
+            ("bc.kind", v(&self.bc.kind)),
+            ("bc.u0", v(&self.bc.u0)),
+            ("bc.vel", v(&self.bc.vel)),
+            ("bc.t0", v(&self.bc.t0)),
+        ];
+        out.extend(self.kern.breakdown());
+        out
     }
 }

@@ -14,7 +14,7 @@
 
 use super::kernel::CHUNK;
 use super::shared::SharedMut;
-use crate::fracture::{law_bond_step, BondRecord, FitEvent, LawStep};
+use crate::fracture::{law_bond_step, BondRecord, FitEvent, LawStep, RecordIndex};
 use crate::lattice::Lattice;
 use crate::springs::{bond_force, bond_kin, BondKinematics, ShearModel};
 use crate::strain::{self, FitData, Sym3};
@@ -64,6 +64,9 @@ pub(crate) struct LawCtx<'a> {
     pub step: LawStep<'a>,
     pub breakable: &'a [u8],
     pub recs: SharedMut<BondRecord>,
+    /// Where each bond's record is, and the number of records.
+    pub rec: RecordIndex<'a>,
+    pub nrec: usize,
 }
 
 /// Passes 2-4: the force on each bond's first particle into `out`. Returns the bonds that
@@ -99,8 +102,11 @@ pub(crate) fn bond_pass(
         }
         if let PassMode::Dynamic { law: Some(c) } = mode {
             if c.breakable[b] != 0 {
-                // SAFETY: bond b's record is only touched by this iteration (see LawCtx).
-                let rec = unsafe { c.recs.at(b) };
+                let s = c.rec.get(b).expect("a breakable bond holds a law record");
+                assert!(s < c.nrec);
+                // SAFETY: bond b's record is only touched by this iteration (see LawCtx; each
+                // bond has its own slot), and s is in bounds (checked above).
+                let rec = unsafe { c.recs.at(s) };
                 let x = law_bond_step(&c.step, kn, ks, k, rec, lat, u, b, fit_w[b]);
                 let r = x.response;
                 return (r.fnorm, r.shear_scale, x.event, x.created, x.owed);

@@ -8,7 +8,7 @@ use super::reference::{bond_pass, fit_strains, gather, LawCtx, PassMode};
 use super::shared::SharedMut;
 use super::UNSTABLE_STEP_FRACTION;
 use crate::error::{Error, Result};
-use crate::fracture::{FitEvent, FitUpdate, LawStep};
+use crate::fracture::{FitEvent, FitUpdate, LawStep, RecordIndex};
 use crate::lattice::Lattice;
 use crate::model::Model;
 use crate::strain::FitData;
@@ -65,18 +65,24 @@ impl Model {
         let fit = FitData {
             weight: &self.fit_w,
             frozen: &self.fit_frozen,
+            flags: &self.fit_flags,
+            rec: RecordIndex {
+                slot: &self.rec_slot,
+                bonds: &self.rec_bond,
+            },
         };
         let (lat, inv, ok, u) = (&self.lat, &self.fit_inv, &self.fit_ok, &self.u);
         if plan.kernel {
             kernel::strains(&mut self.kern, lat, fit, inv, ok, u);
         } else {
-            fit_strains(lat, self.shear, fit, inv, ok, u, &mut self.eps);
+            let eps = self.kern.eps_scratch_mut(lat.num_particles());
+            fit_strains(lat, self.shear, fit, inv, ok, u, eps);
         }
     }
 
     /// Law. Reads u, the strains of the fit stage, the broken and breakable flags and the fit
     /// weights. Writes each intact law bond's record and its normal force and shear scale into
-    /// `bond_f` (kernel path: `kernel::law_pass`, which also sends the particles of newly
+    /// `rec_f` (kernel path: `kernel::law_pass`, which also sends the particles of newly
     /// damaged bonds down the generic path), or every bond's force into `bond_f` (reference
     /// path: `bond_pass`, which also writes its scratch M_p), and with payback on, the
     /// particles' debts. Returns the fit events and the energy created.
@@ -96,7 +102,7 @@ impl Model {
             });
         let (events, created, owed_by) = match (plan.kernel, &step) {
             (true, Some(lp)) => {
-                let (recs, out) = (&mut self.recs, &mut self.bond_f);
+                let (recs, out) = (&mut self.recs, &mut self.rec_f);
                 let out =
                     kernel::law_pass(&self.kern, lat, lp, kn, ks, u, broken, fit_w, recs, out);
                 for &b in &out.damaged_now {
@@ -107,12 +113,18 @@ impl Model {
             }
             (true, None) => (Vec::new(), 0.0, Vec::new()),
             (false, _) => {
+                self.bond_f.resize(lat.num_bonds(), [0.0; 3]);
                 let law = step.map(|step| LawCtx {
                     step,
                     breakable: &self.breakable,
+                    nrec: self.recs.len(),
                     recs: SharedMut::of(&mut self.recs),
+                    rec: RecordIndex {
+                        slot: &self.rec_slot,
+                        bonds: &self.rec_bond,
+                    },
                 });
-                let (eps, inv, shear) = (&self.eps, &self.fit_inv, self.shear);
+                let (eps, inv, shear) = (self.kern.eps_scratch(), &self.fit_inv, self.shear);
                 let (scratch, out) = (&mut self.scratch, &mut self.bond_f);
                 let mode = PassMode::Dynamic { law };
                 bond_pass(
@@ -165,9 +177,18 @@ impl Model {
             fit: FitData {
                 weight: &self.fit_w,
                 frozen: &self.fit_frozen,
+                flags: &self.fit_flags,
+                rec: RecordIndex {
+                    slot: &self.rec_slot,
+                    bonds: &self.rec_bond,
+                },
             },
             law_breakable: plan.law_on.then_some(&self.breakable[..]),
-            law_out: bond_f,
+            law_out: &self.rec_f,
+            rec: RecordIndex {
+                slot: &self.rec_slot,
+                bonds: &self.rec_bond,
+            },
             contact: true,
         };
         kernel::stress(&mut self.kern, lat, &bonds, ks, &self.fit_inv);

@@ -30,7 +30,7 @@
 //! generic particles), the kernel also keeps particle-major copies (`e_aos`, `m_aos`), one
 //! cache line per particle instead of one per component.
 
-use crate::fracture::{law_bond_step, BondRecord, FitEvent, LawStep};
+use crate::fracture::{law_bond_step, BondRecord, FitEvent, LawStep, RecordIndex};
 use crate::lattice::{Lattice, SC18_FORWARD};
 use crate::law::CohesiveLaw;
 use crate::springs::{kinematics, ShearModel};
@@ -93,6 +93,8 @@ pub(crate) struct Kernel {
     classes: Vec<FitClass>,
     /// Intact breakable bonds that follow the law (fracture on), in increasing order.
     pub law_bonds: Vec<u32>,
+    /// The record slot of each of `law_bonds`.
+    pub law_slots: Vec<u32>,
     /// Flags and law list must be rebuilt before the next step.
     pub dirty: bool,
     /// Whether the flags were built with the law active (law bonds sent down the generic path).
@@ -124,8 +126,10 @@ pub(crate) struct Classify<'a> {
     pub fit_ok: &'a [bool],
     /// Breakable flags when the law is active, else None.
     pub law_breakable: Option<&'a [u8]>,
-    /// The active law and the bonds' records: an undamaged law bond is a plain spring.
+    /// The active law and the records: an undamaged law bond is a plain spring.
     pub law: Option<(&'a CohesiveLaw, &'a [BondRecord])>,
+    /// Where each bond's record is.
+    pub rec: RecordIndex<'a>,
     /// Per-particle fit inverses.
     pub fit_inv: &'a [Sym3],
 }
@@ -166,7 +170,10 @@ impl Kernel {
             c.broken[b] == 0
                 && c.fit_w[b] == 1.0
                 && c.law_breakable.is_none_or(|br| {
-                    br[b] == 0 || c.law.is_some_and(|(l, r)| l.undamaged(&r[b].state))
+                    br[b] == 0
+                        || c.law.is_some_and(|(l, r)| {
+                            c.rec.get(b).is_some_and(|s| l.undamaged(&r[s].state))
+                        })
                 })
         };
         self.flags
@@ -230,12 +237,18 @@ impl Kernel {
         }
         self.generic = self.flags.iter().filter(|&&f| f & GENERIC != 0).count();
         self.law_bonds.clear();
+        self.law_slots.clear();
         if let Some(br) = c.law_breakable {
             self.law_bonds.extend(
                 (0..lat.num_bonds())
                     .filter(|&b| br[b] != 0 && c.broken[b] == 0)
                     .map(|b| b as u32),
             );
+            self.law_slots.extend(self.law_bonds.iter().map(|&b| {
+                c.rec
+                    .get(b as usize)
+                    .expect("a breakable bond holds a law record") as u32
+            }));
         }
         self.dirty = false;
         self.built_law_on = c.law_breakable.is_some();
@@ -270,14 +283,40 @@ impl Kernel {
         }
     }
 
-    pub fn bytes(&self) -> usize {
-        let soa = self.m.bytes()
-            + self.u_soa.bytes()
-            + self.e_soa.bytes()
-            + self.gn.bytes()
-            + self.e_aos.capacity() * 48
-            + self.m_aos.capacity() * 72;
-        self.flags.capacity() * 4 + soa + self.law_bonds.capacity() * 4
+    /// The model's particle strains outside a step (`Model::strains_of` and its readers),
+    /// particle-major in the buffer of the kernel's component-major strains `e_soa`, sized
+    /// for n particles. The two never live at once: a kernel pass writes `e_soa` whole (the
+    /// strain pass) before any reads it, and the model's strains are refitted before every
+    /// read, so one buffer serves both (the model held a copy of its own before).
+    pub fn eps_scratch_mut(&mut self, n: usize) -> &mut [Sym3] {
+        if self.e_soa.len() != n || self.e_soa.bytes() == 0 {
+            self.e_soa.resize(n);
+        }
+        self.e_soa.rows_mut()
+    }
+
+    /// The strains `eps_scratch_mut` left (sized by it).
+    pub fn eps_scratch(&self) -> &[Sym3] {
+        self.e_soa.rows()
+    }
+
+    /// Heap bytes of the kernel's buffers, buffer by buffer.
+    pub fn breakdown(&self) -> Vec<(&'static str, usize)> {
+        fn v<T>(x: &Vec<T>) -> usize {
+            x.capacity() * std::mem::size_of::<T>()
+        }
+        vec![
+            ("kernel.flags", v(&self.flags)),
+            ("kernel.m", self.m.bytes()),
+            ("kernel.u_soa", self.u_soa.bytes()),
+            ("kernel.e_soa", self.e_soa.bytes()),
+            ("kernel.gn", self.gn.bytes()),
+            ("kernel.e_aos", v(&self.e_aos)),
+            ("kernel.m_aos", v(&self.m_aos)),
+            ("kernel.classes", v(&self.classes)),
+            ("kernel.law_bonds", v(&self.law_bonds)),
+            ("kernel.law_slots", v(&self.law_slots)),
+        ]
     }
 }
 
@@ -522,8 +561,8 @@ pub(crate) struct LawPassOut {
     pub owed_by: Vec<(u32, f64)>,
 }
 
-/// Law pass: every intact law bond's normal force and shear scale into `out[b]`, its record
-/// advanced once (`fracture::law_bond_step`).
+/// Law pass: every intact law bond's normal force and shear scale into `out[s]`, its record
+/// `recs[s]` advanced once (`fracture::law_bond_step`), s its record slot.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn law_pass(
     k: &Kernel,
@@ -542,24 +581,27 @@ pub(crate) fn law_pass(
     let eps = k.eps_field();
     // Per chunk: events, newly damaged bonds, energy created, (bond, owed).
     type ChunkOut = (Vec<FitEvent>, Vec<u32>, f64, Vec<(u32, f64)>);
+    assert!(k.law_slots.len() == k.law_bonds.len());
     let lists: Vec<ChunkOut> = k
         .law_bonds
         .par_chunks(CHUNK)
-        .map(|chunk| {
+        .zip(k.law_slots.par_chunks(CHUNK))
+        .map(|(chunk, slots)| {
             let (rp, op) = (rp, op);
             let mut evs = Vec::new();
             let mut damaged = Vec::new();
             let mut created = 0.0;
             let mut owed_by = Vec::new();
-            for &b in chunk {
-                let b = b as usize;
+            for (&b, &s) in chunk.iter().zip(slots) {
+                let (b, s) = (b as usize, s as usize);
                 if broken[b] != 0 {
                     continue;
                 }
-                assert!(b < nrec && b < nout);
-                // SAFETY: law_bonds holds each bond once, so no two iterations touch the same
-                // record or output slot; b is in bounds (checked above).
-                let (rec, o) = unsafe { (rp.at(b), op.at(b)) };
+                assert!(s < nrec && s < nout);
+                // SAFETY: law_bonds holds each bond once and each bond has its own slot, so no
+                // two iterations touch the same record or output slot; s is in bounds (checked
+                // above).
+                let (rec, o) = unsafe { (rp.at(s), op.at(s)) };
                 let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
                 let (n, l) = lat.geom(b);
                 let (ei, ej) = (eps.at(i), eps.at(j));

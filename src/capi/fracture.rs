@@ -633,8 +633,8 @@ pub unsafe extern "C" fn dlsm_lattice_energy_audit(
 /// (the step in which a bond on the rate-boosted envelope starts to unload). With k_s < 0 it
 /// counts the negative shear energy a damaged bond's shear spring releases as it fades
 /// (`DLSM_DAMAGED_SHEAR_SAME`) or is dropped (`DLSM_DAMAGED_SHEAR_OFF`), at the moment it is
-/// released, even when the bond pays it back later from its fracture work. Unstable steps
-/// that were rolled back still count.
+/// released, even when the bond pays it back later from its fracture work. A failed
+/// `dlsm_lattice_step` call puts it back with the rest of the state.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_energy_created(
     lat: *const dlsm_lattice,

@@ -19,7 +19,7 @@ use crate::error::{check_finite, Error};
 use crate::integrator::Damping;
 use crate::lattice::Lattice;
 use crate::material::{AlphaConvention, Material};
-use crate::model::Model;
+use crate::model::{FailureReason, Model};
 use crate::springs::ShearModel;
 
 /// An opaque lattice model: geometry, material, boundary conditions, state and time step.
@@ -648,17 +648,75 @@ pub unsafe extern "C" fn dlsm_lattice_static_solve(
 }
 
 /// Advance `n_steps` explicit central-difference steps of `dlsm_lattice_get_dt` each.
-/// An instability (a particle moving more than 0.1 spacing in one step, or a non-finite value)
-/// stops the run and returns DLSM_STATUS_NUMERICAL with the step and time in the message. The
-/// displacements, velocities, time and step count return to their values before the offending
-/// step, so they stay finite (the steps before it are kept: read `dlsm_lattice_steps`); the law
-/// records, the bonds that step broke and the work counters keep it, so bond states and the
-/// energy audit read after an instability include the failed step. Stop the run there. Uses
-/// the lattice's thread pool.
+///
+/// When a step goes unstable (a particle moving more than 0.1 spacing in one step, or a
+/// displacement, velocity or energy turning NaN or infinite) the call stops and returns
+/// DLSM_STATUS_NUMERICAL with the failed step's number and time in the message, and the
+/// lattice is back EXACTLY at its state before the call, bit for bit: displacements,
+/// velocities, law records, broken bonds, strain fit, broken-bond log, energy accounts, time
+/// and step count (the steps of the call before the failed one are undone too). Read the
+/// failure with `dlsm_lattice_last_failure`. A further step is then refused with
+/// DLSM_STATUS_INVALID_STATE until a setter changes something (a smaller dt, damping, the
+/// material, loads, ...). For this, each call first copies the state a step changes (its cost,
+/// which a call of many steps spreads over them, is in docs/c-api.md, "When a step fails").
+/// `n_steps == 0` does nothing. Uses the lattice's thread pool.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_step(lat: *mut dlsm_lattice, n_steps: u64) -> dlsm_status {
     export!({
         model_mut(lat)?.step(n_steps)?;
+        Ok(())
+    })
+}
+
+/// Why the last `dlsm_lattice_step` call failed (`dlsm_lattice_last_failure`).
+#[repr(i32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum dlsm_failure_reason {
+    /// The last step call succeeded (or none was made).
+    DLSM_FAILURE_NONE = 0,
+    /// A displacement, velocity or energy of the step turned NaN or infinite.
+    DLSM_FAILURE_NON_FINITE = 1,
+    /// A particle moved more than 0.1 spacing in one step (kinetic-energy runaway).
+    DLSM_FAILURE_DISPLACEMENT_JUMP = 2,
+}
+
+c_enum!(dlsm_failure_reason {
+    DLSM_FAILURE_NONE,
+    DLSM_FAILURE_NON_FINITE,
+    DLSM_FAILURE_DISPLACEMENT_JUMP,
+});
+
+/// The failed step of the last `dlsm_lattice_step` call: `*reason` (required) its
+/// `dlsm_failure_reason` (DLSM_FAILURE_NONE when the last call succeeded or none was made;
+/// then `*step` and `*time` are 0), `*step` (may be NULL) its number (the steps taken before
+/// it plus one: the lattice is back at step `*step - 1` or earlier, where the call started),
+/// `*time` (may be NULL) the time at its start (s).
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_lattice_last_failure(
+    lat: *const dlsm_lattice,
+    reason: *mut dlsm_failure_reason,
+    step: *mut u64,
+    time: *mut f64,
+) -> dlsm_status {
+    export!({
+        let m = model(lat)?;
+        let out = deref_mut(reason, "reason")?;
+        let (r, s, t) = match m.last_failure() {
+            None => (dlsm_failure_reason::DLSM_FAILURE_NONE, 0, 0.0),
+            Some(f) => (
+                match f.reason {
+                    FailureReason::NonFinite => dlsm_failure_reason::DLSM_FAILURE_NON_FINITE,
+                    FailureReason::DisplacementJump => {
+                        dlsm_failure_reason::DLSM_FAILURE_DISPLACEMENT_JUMP
+                    }
+                },
+                f.step,
+                f.time,
+            ),
+        };
+        *out = r;
+        put(step, s);
+        put(time, t);
         Ok(())
     })
 }

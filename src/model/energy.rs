@@ -121,7 +121,7 @@ impl Model {
     /// k_s < 0 it counts the energy a damaged bond's fading or dropped negative shear spring
     /// releases at fixed deformation, when it is released; `bond_energies` shows only each
     /// bond's net dissipation, in which a bond that later breaks pays that energy back from
-    /// its fracture work. Steps that were rolled back as unstable still count.
+    /// its fracture work. A failed `step` call puts it back with the rest of the state.
     pub fn energy_created(&self) -> f64 {
         self.energy_created
     }
@@ -163,6 +163,7 @@ impl Model {
         if on && self.debt.len() != self.lat.num_particles() {
             self.debt = vec![0.0; self.lat.num_particles()];
         }
+        self.state_changed();
     }
 
     pub fn energy_payback(&self) -> bool {

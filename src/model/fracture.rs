@@ -28,6 +28,7 @@ impl Model {
         if self.fracture_on {
             self.start_records();
         }
+        self.state_changed();
         Ok(())
     }
 
@@ -61,6 +62,7 @@ impl Model {
     /// How damaged bonds leave the particles' strain fit (see [`FitWeight`]).
     pub fn set_fit_weight(&mut self, f: FitWeight) {
         self.fit_mode = f;
+        self.state_changed();
     }
 
     /// What the fit does with the weight a bond loses (see [`FitUpdate`]). Set it before any
@@ -83,6 +85,7 @@ impl Model {
             ));
         }
         self.fit_update = f;
+        self.state_changed();
         Ok(())
     }
 
@@ -97,6 +100,7 @@ impl Model {
     /// How a softening bond's shear spring follows its damage (see [`DamagedShear`]).
     pub fn set_damaged_shear(&mut self, d: DamagedShear) {
         self.damaged_shear = d;
+        self.state_changed();
     }
 
     pub fn damaged_shear(&self) -> DamagedShear {
@@ -105,6 +109,7 @@ impl Model {
 
     pub fn set_law_variable(&mut self, v: LawVariable) {
         self.law_var = v;
+        self.state_changed();
     }
 
     pub fn law_variable(&self) -> LawVariable {
@@ -130,6 +135,7 @@ impl Model {
         } else if !on {
             self.fracture_on = false;
         }
+        self.state_changed();
         Ok(())
     }
 
@@ -192,6 +198,7 @@ impl Model {
         if self.fracture_on {
             self.start_records();
         }
+        self.state_changed();
         Ok(())
     }
 
@@ -226,6 +233,7 @@ impl Model {
         self.cut += cut.len();
         self.kern.dirty = true;
         self.refit_particles(&mut touched);
+        self.state_changed();
         Ok(cut.len())
     }
 
@@ -278,6 +286,7 @@ impl Model {
         self.dissipated_banked += banked;
         self.cut += events.len();
         self.kern.dirty = true;
+        self.state_changed();
         Ok((events.len(), removed))
     }
 

@@ -28,6 +28,8 @@ use crate::springs::ShearModel;
 use crate::step::integrate::{critical_dt, Damping};
 use crate::step::kernel::Kernel;
 use crate::step::reference::Scratch;
+use crate::step::rollback::Backup;
+pub use crate::step::{FailureReason, StepFailure};
 use crate::strain::Sym3;
 use std::sync::Arc;
 
@@ -100,6 +102,12 @@ pub struct Model {
     pub(crate) work_damp: f64,
     pub(crate) threads: usize,
     pub(crate) pool: Arc<rayon::ThreadPool>,
+    /// The state saved at the start of a `step` call, put back when a step of it fails.
+    pub(crate) backup: Backup,
+    /// The failed step of the last `step` call.
+    pub(crate) last_failure: Option<StepFailure>,
+    /// A step failed and no setter changed anything since: steps are refused.
+    pub(crate) step_blocked: bool,
 }
 
 fn make_pool(threads: usize) -> Result<Arc<rayon::ThreadPool>> {
@@ -168,6 +176,9 @@ impl Model {
             work_damp: 0.0,
             threads: 1,
             pool: make_pool(1)?,
+            backup: Backup::default(),
+            last_failure: None,
+            step_blocked: false,
             lat,
         };
         m.refresh_fit();
@@ -203,6 +214,7 @@ impl Model {
         if self.dt > self.dt_crit {
             self.dt = 0.5 * self.dt_crit;
         }
+        self.state_changed();
         Ok(())
     }
 
@@ -217,6 +229,7 @@ impl Model {
         if self.dt > self.dt_crit {
             self.dt = 0.5 * self.dt_crit;
         }
+        self.state_changed();
         Ok(())
     }
 
@@ -226,6 +239,7 @@ impl Model {
 
     pub fn set_shear_model(&mut self, s: ShearModel) {
         self.shear = s;
+        self.state_changed();
     }
 
     pub fn critical_dt(&self) -> f64 {
@@ -246,12 +260,14 @@ impl Model {
             )));
         }
         self.dt = dt;
+        self.state_changed();
         Ok(())
     }
 
     pub fn set_damping(&mut self, d: Damping) -> Result<()> {
         d.validate()?;
         self.damping = d;
+        self.state_changed();
         Ok(())
     }
 
@@ -328,6 +344,7 @@ impl Model {
             }
             Prescribed::Free => {}
         }
+        self.state_changed();
         Ok(())
     }
 
@@ -339,6 +356,7 @@ impl Model {
         }
         self.f_ext[p] = f;
         self.f_ext_zero &= f.iter().all(|x| x.to_bits() == 0);
+        self.state_changed();
         Ok(())
     }
 
@@ -349,6 +367,7 @@ impl Model {
             return Err(Error::invalid("displacements must be finite"));
         }
         self.u.copy_from_slice(u);
+        self.state_changed();
         Ok(())
     }
 
@@ -360,6 +379,7 @@ impl Model {
         }
         self.v.copy_from_slice(v);
         self.v_prev.copy_from_slice(v);
+        self.state_changed();
         Ok(())
     }
 
@@ -447,5 +467,6 @@ impl Model {
             + self.kern.bytes()
             + self.bc.kind.capacity()
             + 8 * (self.bc.u0.capacity() + self.bc.vel.capacity() + self.bc.t0.capacity())
+            + self.backup.bytes()
     }
 }

@@ -32,6 +32,9 @@ impl Model {
                 "static solve needs a symmetric stiffness; the literal multi-body spring has none (use MultiBody)",
             ));
         }
+        // The solve sets the displacements and velocities: a step refused after a failure is
+        // allowed again.
+        self.state_changed();
         let n = self.num_particles();
         let t = self.time;
         for k in 0..3 * n {

@@ -1,13 +1,14 @@
 //! The stages of one time step (`Model::step_once`). Each says what it reads and writes; the
 //! parallel ones (fit, law, force and integrate) run over fixed chunks and write only their
-//! own slots, the others run in order on one thread.
+//! own slots, the others run in order on one thread. An unstable step is not committed: the
+//! caller (`Model::step`) puts back the state of the start of its call (`rollback`).
 
 use super::integrate::{Integrate, Payback};
 use super::kernel;
 use super::reference::{bond_pass, fit_strains, gather, LawCtx, PassMode};
 use super::shared::SharedMut;
+use super::rollback::FailureReason;
 use super::UNSTABLE_STEP_FRACTION;
-use crate::error::{Error, Result};
 use crate::fracture::{FitEvent, FitUpdate, LawStep};
 use crate::lattice::Lattice;
 use crate::model::Model;
@@ -177,21 +178,40 @@ impl Model {
         })
     }
 
-    /// Commit or roll back. Reads the chunks' work, in chunk order. Writes the work counters
-    /// (a rolled-back step's work still counts), and when the step is stable, the payback's
-    /// account and debts and the new u and v (swapped in: the old v becomes v_prev). Returns
-    /// whether the step went unstable.
-    pub(super) fn commit_or_roll_back(&mut self, chunks: ChunkWork, plan: &StepPlan) -> bool {
+    /// Commit. Reads the chunks' work, in chunk order, and whether the law stage's created
+    /// energy is finite. When the step is stable and its work finite, writes the work
+    /// counters, the payback's account and debts and the new u and v (swapped in: the old v
+    /// becomes v_prev), and returns None; otherwise writes nothing and returns why the step is
+    /// unstable (read from the new u and v the integrator left in `scratch.u_new`, `v_prev`).
+    pub(super) fn commit(
+        &mut self,
+        chunks: ChunkWork,
+        plan: &StepPlan,
+        created_ok: bool,
+    ) -> Option<FailureReason> {
+        // Each chunk's work added to the counters in chunk order (kept aside until committed).
+        let (mut work_ext, mut work_damp, mut paid) = (self.work_ext, self.work_damp, 0.0);
         let mut bad = false;
-        let mut paid = 0.0;
         for (we, wd, wp, b) in chunks {
-            self.work_ext += we;
-            self.work_damp += wd;
+            work_ext += we;
+            work_damp += wd;
             paid += wp;
             bad |= b;
         }
-        if plan.payback && !bad {
-            // (A rolled-back step pays nothing: its velocities are not kept.)
+        if bad {
+            let finite = |x: &[[f64; 3]]| x.iter().flatten().all(|c| c.is_finite());
+            return Some(if finite(&self.scratch.u_new) && finite(&self.v_prev) {
+                FailureReason::DisplacementJump
+            } else {
+                FailureReason::NonFinite
+            });
+        }
+        if !(created_ok && work_ext.is_finite() && work_damp.is_finite() && paid.is_finite()) {
+            return Some(FailureReason::NonFinite);
+        }
+        self.work_ext = work_ext;
+        self.work_damp = work_damp;
+        if plan.payback {
             self.work_damp += paid;
             self.energy_paid += paid;
             let paid = &self.scratch.paid;
@@ -201,19 +221,18 @@ impl Model {
                 .with_min_len(4096)
                 .for_each(|(d, p)| *d -= *p);
         }
-        if !bad {
-            std::mem::swap(&mut self.u, &mut self.scratch.u_new);
-            // v_prev holds the new velocities: swapped in, the old ones become v_prev.
-            std::mem::swap(&mut self.v, &mut self.v_prev);
-        }
-        bad
+        std::mem::swap(&mut self.u, &mut self.scratch.u_new);
+        // v_prev holds the new velocities: swapped in, the old ones become v_prev.
+        std::mem::swap(&mut self.v, &mut self.v_prev);
+        None
     }
 
-    /// Record breaks. Reads the law stage's events and, under `FitUpdate::FreezeMidstep` in a
-    /// stable step, the new u. Writes the energy created, and for each event the bond's fit
-    /// weight, frozen part or fit inverses, broken flag and the broken-bond log
-    /// (`record_breaks`): bonds that broke at t_n leave the strain fit from the next step on.
-    pub(super) fn record_breaks_stage(&mut self, law: StepLaw, bad: bool, t: f64) {
+    /// Record breaks. Reads the law stage's events and, under `FitUpdate::FreezeMidstep`, the
+    /// new u. Writes the energy created, and for each event the bond's fit weight, frozen
+    /// part or fit inverses, broken flag and the broken-bond log (`record_breaks`, after the
+    /// call's first event saved them for a rollback): bonds that broke at t_n leave the strain
+    /// fit from the next step on.
+    pub(super) fn record_breaks_stage(&mut self, law: StepLaw, t: f64) {
         let StepLaw {
             mut events,
             created,
@@ -222,7 +241,8 @@ impl Model {
         if events.is_empty() {
             return;
         }
-        if self.fit_update == FitUpdate::FreezeMidstep && !bad {
+        self.save_fit();
+        if self.fit_update == FitUpdate::FreezeMidstep {
             // The weight dropped in the step from t_n to t_n+1: freeze the mean of the
             // relative displacements at the two levels (u is now at t_n+1), see
             // `FitUpdate::FreezeMidstep`.
@@ -237,26 +257,10 @@ impl Model {
         self.record_breaks(&events, t);
     }
 
-    /// Advance the clock. Writes the time and the step count; after an unstable step, returns
-    /// them and `v_prev` to the start of the step, so the caller never sees NaN (u and v were
-    /// not replaced; v_prev, which received the new velocities, returns to the old ones), and
-    /// returns Err(Numerical).
-    pub(super) fn advance_clock(&mut self, bad: bool) -> Result<()> {
+    /// Advance the clock: the time and the step count of a committed step.
+    pub(super) fn advance_clock(&mut self) {
         self.time += self.dt;
         self.steps += 1;
-        if bad {
-            self.v_prev.copy_from_slice(&self.v);
-            self.time -= self.dt;
-            self.steps -= 1;
-            return Err(Error::numerical(format!(
-                "instability detected at step {} (t = {:.6e} s): a particle moved more than {} spacing in one step \
-                 (kinetic-energy runaway); the last stable state is kept",
-                self.steps + 1,
-                self.time,
-                UNSTABLE_STEP_FRACTION
-            )));
-        }
-        Ok(())
     }
 }
 

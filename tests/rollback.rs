@@ -128,9 +128,9 @@ fn a_failed_call_restores_the_state_refuses_steps_and_the_run_goes_on_as_one_tha
             "{}",
             err.message
         );
-        let f = m.last_failure().expect("a failure is recorded");
-        assert_eq!(f.step, fail_at);
-        assert_eq!(f.reason, FailureReason::DisplacementJump);
+        let fl = m.last_failure().expect("a failure is recorded");
+        assert_eq!(fl.step, fail_at);
+        assert_eq!(fl.reason, FailureReason::DisplacementJump);
         assert_same(&before, &snapshot(&mut m), "after the failed call");
 
         // Refused, with nothing changed, until a setter changes something.
@@ -143,15 +143,18 @@ fn a_failed_call_restores_the_state_refuses_steps_and_the_run_goes_on_as_one_tha
         assert!(m.set_dt(f64::NAN).is_err());
         assert_eq!(m.step(1).unwrap_err().kind, ErrorKind::InvalidState);
 
-        // Fix: a smaller force, and a smaller step; both runs get the same fix.
+        // Fix: a smaller force, and a smaller step; both runs get the same fix, and go on to
+        // break the bonds that broke in the failed call again.
         for r in [&mut m, &mut never] {
-            r.set_external_force(p, [0.0, 0.0, 0.0]).unwrap();
+            r.set_external_force(p, [0.0, 0.5 * f[1], 0.0]).unwrap();
             r.set_dt(0.4 * r.critical_dt()).unwrap();
         }
-        m.step(120).unwrap();
-        never.step(120).unwrap();
+        let go_on = 2 * (fail_at - steps0);
+        m.step(go_on).unwrap();
+        never.step(go_on).unwrap();
         assert!(m.last_failure().is_none());
-        assert_eq!(m.steps_taken(), steps0 + 120);
+        assert_eq!(m.steps_taken(), steps0 + go_on);
+        assert!(m.num_broken() > broken_before + 20, "the resumed run broke {} bonds", m.num_broken());
         assert_same(
             &snapshot(&mut never),
             &snapshot(&mut m),

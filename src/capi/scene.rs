@@ -39,6 +39,15 @@ pub struct dlsm_pmma_config {
     pub(crate) inner: PmmaConfig,
 }
 
+impl dlsm_pmma_config {
+    /// Every field of the configuration as text (tests check that a refused setter changed
+    /// nothing; not part of the C API).
+    #[doc(hidden)]
+    pub fn describe(&self) -> String {
+        format!("{:?}", self.inner)
+    }
+}
+
 const _: () = {
     const fn assert_send_sync<T: Send + Sync>() {}
     assert_send_sync::<dlsm_pmma_config>();
@@ -556,15 +565,24 @@ pub unsafe extern "C" fn dlsm_pmma_config_set_perturbation(
 }
 
 /// Set the size of the thread pool of the scene's lattice: `threads` >= 1, or 0 for one per
-/// core (default 1). Results are bit-identical for any thread count. `dlsm_pmma_build` and
-/// `dlsm_pmma_run` refuse an unreasonable count (above 1024).
+/// core (default 1). Results are bit-identical for any thread count. A count above 1024 is
+/// refused.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_pmma_config_set_threads(
     cfg: *mut dlsm_pmma_config,
     threads: usize,
 ) -> dlsm_status {
     export!({
-        config_mut(cfg)?.threads = threads;
+        let c = config_mut(cfg)?;
+        // The lattice's own limit (`dlsm_lattice_set_threads`), checked here rather than at
+        // build time.
+        if threads > 1024 {
+            return Err(Error::invalid(format!(
+                "threads = {threads} is unreasonable (at most 1024; 0 = one per core)"
+            ))
+            .into());
+        }
+        c.threads = threads;
         Ok(())
     })
 }

@@ -180,14 +180,16 @@ impl Model {
     pub fn set_breakable(&mut self, which: Breakable) -> Result<()> {
         match which {
             Breakable::CrossingPlane { axis, value } if axis > 2 || !value.is_finite() => {
-                return Err(Error::invalid(
-                    "breakable plane: axis must be 0, 1 or 2 and the value finite",
-                ));
+                return Err(Error::invalid(format!(
+                    "breakable plane: axis must be 0, 1 or 2 and the value finite, got axis = {axis}, value = {value}"
+                )));
             }
             Breakable::InsideBox { lo, hi }
                 if lo.iter().chain(hi.iter()).any(|x| !x.is_finite()) =>
             {
-                return Err(Error::invalid("breakable box: coordinates must be finite"));
+                return Err(Error::invalid(format!(
+                    "breakable box: lo = {lo:?} and hi = {hi:?} must be finite"
+                )));
             }
             _ => {}
         }
@@ -424,10 +426,18 @@ fn check_rectangle(axis: usize, value: f64, lo: &[f64; 3], hi: &[f64; 3]) -> Res
             "axis must be 0, 1 or 2, got {axis}"
         )));
     }
-    if !value.is_finite() || lo.iter().chain(hi.iter()).any(|x| !x.is_finite()) {
-        return Err(Error::invalid(
-            "pre-crack rectangle: coordinates must be finite",
-        ));
+    if !value.is_finite() {
+        return Err(Error::invalid(format!(
+            "pre-crack rectangle: value must be finite, got {value}"
+        )));
+    }
+    for (name, x) in [("lo", lo), ("hi", hi)] {
+        if let Some(a) = x.iter().position(|c| !c.is_finite()) {
+            return Err(Error::invalid(format!(
+                "pre-crack rectangle: {name}[{a}] must be finite, got {}",
+                x[a]
+            )));
+        }
     }
     Ok(())
 }

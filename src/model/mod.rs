@@ -285,7 +285,9 @@ impl Model {
             threads
         };
         if t > 1024 {
-            return Err(Error::invalid(format!("thread count {t} is unreasonable")));
+            return Err(Error::invalid(format!(
+                "thread count {t} is unreasonable (at most 1024; 0 = one per core)"
+            )));
         }
         self.pool = make_pool(t)?;
         self.threads = t;
@@ -386,7 +388,7 @@ impl Model {
     fn check_len(&self, n: usize) -> Result<()> {
         if n != self.num_particles() {
             Err(Error::invalid(format!(
-                "expected {} particles, got {n}",
+                "n = {n} particles given, the lattice has {}",
                 self.num_particles()
             )))
         } else {

@@ -775,8 +775,8 @@ dlsm_status dlsm_lattice_energy_audit(dlsm_lattice *lat,
 // (the step in which a bond on the rate-boosted envelope starts to unload). With k_s < 0 it
 // counts the negative shear energy a damaged bond's shear spring releases as it fades
 // (`DLSM_DAMAGED_SHEAR_SAME`) or is dropped (`DLSM_DAMAGED_SHEAR_OFF`), at the moment it is
-// released, even when the bond pays it back later from its fracture work. Unstable steps
-// that were rolled back still count.
+// released, even when the bond pays it back later from its fracture work. A failed
+// `dlsm_lattice_step` call puts it back with the rest of the state.
 dlsm_status dlsm_lattice_energy_created(const dlsm_lattice *lat, double *created);
 
 // What the energy payback (`dlsm_lattice_set_energy_payback`) has removed so far into
@@ -1289,8 +1289,8 @@ dlsm_status dlsm_pmma_config_set_perturbation(dlsm_pmma_config *cfg,
                                               double amplitude);
 
 // Set the size of the thread pool of the scene's lattice: `threads` >= 1, or 0 for one per
-// core (default 1). Results are bit-identical for any thread count. `dlsm_pmma_build` and
-// `dlsm_pmma_run` refuse an unreasonable count (above 1024).
+// core (default 1). Results are bit-identical for any thread count. A count above 1024 is
+// refused.
 dlsm_status dlsm_pmma_config_set_threads(dlsm_pmma_config *cfg, size_t threads);
 
 // Set the longest simulated time of the dynamic stage (s, finite, > 0; default 250e-6): a run

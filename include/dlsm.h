@@ -982,8 +982,10 @@ dlsm_status dlsm_lattice_static_solve(dlsm_lattice *lat,
 // and step count (the steps of the call before the failed one are undone too). Read the
 // failure with `dlsm_lattice_last_failure`. A further step is then refused with
 // DLSM_STATUS_INVALID_STATE until a setter changes something (a smaller dt, damping, the
-// material, loads, ...). For this, each call first copies the state a step changes (its cost,
-// which a call of many steps spreads over them, is in docs/c-api.md, "When a step fails").
+// material, loads, ...). For this, each call first copies the state a step changes: with
+// fracture on about 72 bytes per particle and 104 per bond, once per call, so a call of many
+// steps spreads the cost and one step per call pays it every step (measured in docs/c-api.md,
+// "When a step fails").
 // `n_steps == 0` does nothing. Uses the lattice's thread pool.
 dlsm_status dlsm_lattice_step(dlsm_lattice *lat, uint64_t n_steps);
 

@@ -706,6 +706,11 @@ macro_rules! decode_model {
                 scratch: Scratch::default(),
                 // Classified again before the first step, as after any change of the bonds.
                 kern: Kernel::new(),
+                // A loaded lattice starts with no failed call behind it: the rollback's
+                // backup is taken afresh by its first `step` call.
+                backup: Default::default(),
+                last_failure: None,
+                step_blocked: false,
                 pool: make_pool(1)?,
             };
             if m.threads == 0 || m.threads > 1024 {

@@ -28,6 +28,7 @@ impl Model {
         if self.fracture_on {
             self.start_records();
         }
+        self.state_changed();
         Ok(())
     }
 
@@ -61,6 +62,7 @@ impl Model {
     /// How damaged bonds leave the particles' strain fit (see [`FitWeight`]).
     pub fn set_fit_weight(&mut self, f: FitWeight) {
         self.fit_mode = f;
+        self.state_changed();
     }
 
     /// What the fit does with the weight a bond loses (see [`FitUpdate`]). Set it before any
@@ -83,6 +85,7 @@ impl Model {
             ));
         }
         self.fit_update = f;
+        self.state_changed();
         Ok(())
     }
 
@@ -97,6 +100,7 @@ impl Model {
     /// How a softening bond's shear spring follows its damage (see [`DamagedShear`]).
     pub fn set_damaged_shear(&mut self, d: DamagedShear) {
         self.damaged_shear = d;
+        self.state_changed();
     }
 
     pub fn damaged_shear(&self) -> DamagedShear {
@@ -105,6 +109,7 @@ impl Model {
 
     pub fn set_law_variable(&mut self, v: LawVariable) {
         self.law_var = v;
+        self.state_changed();
     }
 
     pub fn law_variable(&self) -> LawVariable {
@@ -130,6 +135,7 @@ impl Model {
         } else if !on {
             self.fracture_on = false;
         }
+        self.state_changed();
         Ok(())
     }
 
@@ -177,14 +183,16 @@ impl Model {
     pub fn set_breakable(&mut self, which: Breakable) -> Result<()> {
         match which {
             Breakable::CrossingPlane { axis, value } if axis > 2 || !value.is_finite() => {
-                return Err(Error::invalid(
-                    "breakable plane: axis must be 0, 1 or 2 and the value finite",
-                ));
+                return Err(Error::invalid(format!(
+                    "breakable plane: axis must be 0, 1 or 2 and the value finite, got axis = {axis}, value = {value}"
+                )));
             }
             Breakable::InsideBox { lo, hi }
                 if lo.iter().chain(hi.iter()).any(|x| !x.is_finite()) =>
             {
-                return Err(Error::invalid("breakable box: coordinates must be finite"));
+                return Err(Error::invalid(format!(
+                    "breakable box: lo = {lo:?} and hi = {hi:?} must be finite"
+                )));
             }
             _ => {}
         }
@@ -198,6 +206,7 @@ impl Model {
         if self.fracture_on {
             self.start_records();
         }
+        self.state_changed();
         Ok(())
     }
 
@@ -291,6 +300,7 @@ impl Model {
         self.cut += cut.len();
         self.kern.dirty = true;
         self.refit_particles(&mut touched);
+        self.state_changed();
         Ok(cut.len())
     }
 
@@ -347,6 +357,7 @@ impl Model {
         self.dissipated_banked += banked;
         self.cut += events.len();
         self.kern.dirty = true;
+        self.state_changed();
         Ok((events.len(), removed))
     }
 
@@ -512,10 +523,18 @@ fn check_rectangle(axis: usize, value: f64, lo: &[f64; 3], hi: &[f64; 3]) -> Res
             "axis must be 0, 1 or 2, got {axis}"
         )));
     }
-    if !value.is_finite() || lo.iter().chain(hi.iter()).any(|x| !x.is_finite()) {
-        return Err(Error::invalid(
-            "pre-crack rectangle: coordinates must be finite",
-        ));
+    if !value.is_finite() {
+        return Err(Error::invalid(format!(
+            "pre-crack rectangle: value must be finite, got {value}"
+        )));
+    }
+    for (name, x) in [("lo", lo), ("hi", hi)] {
+        if let Some(a) = x.iter().position(|c| !c.is_finite()) {
+            return Err(Error::invalid(format!(
+                "pre-crack rectangle: {name}[{a}] must be finite, got {}",
+                x[a]
+            )));
+        }
     }
     Ok(())
 }

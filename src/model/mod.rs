@@ -32,6 +32,8 @@ use crate::springs::ShearModel;
 use crate::step::integrate::{critical_dt, Damping};
 use crate::step::kernel::Kernel;
 use crate::step::reference::Scratch;
+use crate::step::rollback::Backup;
+pub use crate::step::{FailureReason, StepFailure};
 use crate::strain::Sym3;
 use std::sync::Arc;
 
@@ -117,6 +119,12 @@ pub struct Model {
     pub(crate) work_damp: f64,
     pub(crate) threads: usize,
     pub(crate) pool: Arc<rayon::ThreadPool>,
+    /// The state saved at the start of a `step` call, put back when a step of it fails.
+    pub(crate) backup: Backup,
+    /// The failed step of the last `step` call.
+    pub(crate) last_failure: Option<StepFailure>,
+    /// A step failed and no setter changed anything since: steps are refused.
+    pub(crate) step_blocked: bool,
 }
 
 fn make_pool(threads: usize) -> Result<Arc<rayon::ThreadPool>> {
@@ -234,6 +242,9 @@ impl Model {
             work_damp: 0.0,
             threads: 1,
             pool: make_pool(1)?,
+            backup: Backup::default(),
+            last_failure: None,
+            step_blocked: false,
             lat,
         };
         m.refresh_fit();
@@ -297,6 +308,7 @@ impl Model {
         if self.dt > self.dt_crit {
             self.dt = 0.5 * self.dt_crit;
         }
+        self.state_changed();
         Ok(())
     }
 
@@ -319,6 +331,7 @@ impl Model {
         if self.dt > self.dt_crit {
             self.dt = 0.5 * self.dt_crit;
         }
+        self.state_changed();
         Ok(())
     }
 
@@ -328,6 +341,7 @@ impl Model {
 
     pub fn set_shear_model(&mut self, s: ShearModel) {
         self.shear = s;
+        self.state_changed();
     }
 
     pub fn critical_dt(&self) -> f64 {
@@ -349,12 +363,14 @@ impl Model {
             )));
         }
         self.dt = dt;
+        self.state_changed();
         Ok(())
     }
 
     pub fn set_damping(&mut self, d: Damping) -> Result<()> {
         d.validate()?;
         self.damping = d;
+        self.state_changed();
         Ok(())
     }
 
@@ -372,7 +388,9 @@ impl Model {
             threads
         };
         if t > 1024 {
-            return Err(Error::invalid(format!("thread count {t} is unreasonable")));
+            return Err(Error::invalid(format!(
+                "thread count {t} is unreasonable (at most 1024; 0 = one per core)"
+            )));
         }
         self.pool = make_pool(t)?;
         self.threads = t;
@@ -431,6 +449,7 @@ impl Model {
             }
             Prescribed::Free => {}
         }
+        self.state_changed();
         Ok(())
     }
 
@@ -442,6 +461,7 @@ impl Model {
         }
         self.f_ext[p] = f;
         self.f_ext_zero &= f.iter().all(|x| x.to_bits() == 0);
+        self.state_changed();
         Ok(())
     }
 
@@ -452,6 +472,7 @@ impl Model {
             return Err(Error::invalid("displacements must be finite"));
         }
         self.u.copy_from_slice(u);
+        self.state_changed();
         Ok(())
     }
 
@@ -463,13 +484,14 @@ impl Model {
         }
         self.v.copy_from_slice(v);
         self.v_prev.copy_from_slice(v);
+        self.state_changed();
         Ok(())
     }
 
     fn check_len(&self, n: usize) -> Result<()> {
         if n != self.num_particles() {
             Err(Error::invalid(format!(
-                "expected {} particles, got {n}",
+                "n = {n} particles given, the lattice has {}",
                 self.num_particles()
             )))
         } else {
@@ -568,6 +590,7 @@ impl Model {
             ("bc.t0", v(&self.bc.t0)),
         ];
         out.extend(self.kern.breakdown());
+        out.push(("rollback backup", self.backup.bytes()));
         out
     }
 }

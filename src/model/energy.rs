@@ -44,12 +44,17 @@ impl Model {
     /// Energies at the last integer time level (see `Energies`).
     pub fn energies(&mut self) -> Energies {
         let dt = self.dt;
-        let un = self.u_integer_level();
+        // The parallel sums run in the model's pool: outside an `install` they would start
+        // rayon's global pool, threads that freeing the lattice cannot join.
+        let pool = std::sync::Arc::clone(&self.pool);
+        let un = pool.install(|| self.u_integer_level());
         let (elastic, dissipated) = self.bond_energies_of(&un);
         let m = self.micro.mass;
-        let kinetic = chunked_sum(self.u.len(), |p| {
-            let (a, b) = (self.v_prev[p], self.v[p]);
-            0.5 * m * (a[0] * b[0] + a[1] * b[1] + a[2] * b[2])
+        let kinetic = pool.install(|| {
+            chunked_sum(self.u.len(), |p| {
+                let (a, b) = (self.v_prev[p], self.v[p]);
+                0.5 * m * (a[0] * b[0] + a[1] * b[1] + a[2] * b[2])
+            })
         });
         Energies {
             time: self.time - if self.steps > 0 { dt } else { 0.0 },

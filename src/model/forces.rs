@@ -149,7 +149,10 @@ impl Model {
                     .map(|l| (l, &self.recs[..])),
                 fit_inv: &self.fit_inv,
             };
-            self.kern.rebuild(&self.lat, &c);
+            // In the model's pool: outside an `install` the rebuild's parallel iterators
+            // would start rayon's global pool, threads that freeing the lattice cannot join.
+            let (kern, lat) = (&mut self.kern, &self.lat);
+            self.pool.install(|| kern.rebuild(lat, &c));
         }
     }
 

@@ -99,19 +99,74 @@ pub struct Model {
     pub(crate) work_ext: f64,
     pub(crate) work_damp: f64,
     pub(crate) threads: usize,
-    pub(crate) pool: Arc<rayon::ThreadPool>,
+    pub(crate) pool: Arc<Pool>,
 }
 
-fn make_pool(threads: usize) -> Result<Arc<rayon::ThreadPool>> {
-    rayon::ThreadPoolBuilder::new()
+/// A model's own rayon pool with the worker threads it spawned. Dropping it (the last `Arc`,
+/// when the model is dropped or its thread count changed) terminates the pool and joins every
+/// worker, so freeing a lattice leaves no thread of it behind (valgrind then sees their stacks
+/// and thread-locals freed, and a host that unloads the library finds no thread running it).
+/// It dereferences to the `rayon::ThreadPool`, so the stages call `pool.install` on it.
+pub(crate) struct Pool {
+    pool: Option<rayon::ThreadPool>,
+    workers: Vec<std::thread::JoinHandle<()>>,
+}
+
+impl std::ops::Deref for Pool {
+    type Target = rayon::ThreadPool;
+    fn deref(&self) -> &rayon::ThreadPool {
+        self.pool.as_ref().expect("the pool lives until its Pool is dropped")
+    }
+}
+
+impl Drop for Pool {
+    fn drop(&mut self) {
+        // Dropping the ThreadPool only tells its workers to stop; joining waits until they
+        // have. A worker that panicked has nothing left to clean up: its result is ignored.
+        drop(self.pool.take());
+        for w in self.workers.drain(..) {
+            let _ = w.join();
+        }
+    }
+}
+
+/// A pool of `threads` workers spawned through `spawn_handler`, which keeps their handles for
+/// `Pool`'s drop to join.
+fn make_pool(threads: usize) -> Result<Arc<Pool>> {
+    let spawned = Arc::new(std::sync::Mutex::new(Vec::new()));
+    let keep = Arc::clone(&spawned);
+    let built = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
-        .build()
-        .map(Arc::new)
-        .map_err(|e| {
-            Error::invalid(format!(
-                "cannot build a thread pool of {threads} threads: {e}"
-            ))
+        .spawn_handler(move |worker| {
+            let mut b = std::thread::Builder::new();
+            if let Some(name) = worker.name() {
+                b = b.name(name.to_owned());
+            }
+            if let Some(size) = worker.stack_size() {
+                b = b.stack_size(size);
+            }
+            let handle = b.spawn(|| worker.run())?;
+            keep.lock().unwrap_or_else(|e| e.into_inner()).push(handle);
+            Ok(())
         })
+        .build();
+    // `build` has spawned every worker (or failed) before it returns.
+    let workers = std::mem::take(&mut *spawned.lock().unwrap_or_else(|e| e.into_inner()));
+    match built {
+        Ok(pool) => Ok(Arc::new(Pool {
+            pool: Some(pool),
+            workers,
+        })),
+        Err(e) => {
+            // rayon terminates the workers it started; wait for them before reporting.
+            for w in workers {
+                let _ = w.join();
+            }
+            Err(Error::invalid(format!(
+                "cannot build a thread pool of {threads} threads: {e}"
+            )))
+        }
+    }
 }
 
 impl Model {

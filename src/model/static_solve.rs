@@ -69,9 +69,13 @@ impl Model {
             .zip(&free)
             .map(|(d, f)| [0, 1, 2].map(|a| if d[a] > 0.0 { f[a] / d[a] } else { 0.0 }))
             .collect();
+        // In the model's pool (not rayon's global one, whose threads a lattice cannot join).
+        let pool = std::sync::Arc::clone(&self.pool);
         let dot = |a: &[[f64; 3]], b: &[[f64; 3]]| {
-            chunked_sum(a.len(), |k| {
-                a[k][0] * b[k][0] + a[k][1] * b[k][1] + a[k][2] * b[k][2]
+            pool.install(|| {
+                chunked_sum(a.len(), |k| {
+                    a[k][0] * b[k][0] + a[k][1] * b[k][1] + a[k][2] * b[k][2]
+                })
             })
         };
         let fext_norm = dot(&self.f_ext, &self.f_ext).sqrt();

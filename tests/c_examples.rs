@@ -34,6 +34,7 @@ const CHECKS: &[(&str, Check)] = &[
     ("fracture_demo", check_fracture_demo),
     ("pmma_plate", check_pmma_plate),
     ("plate_springs", check_plate_springs),
+    ("threads", check_threads),
 ];
 
 // ---- build and run ------------------------------------------------------------------------
@@ -755,6 +756,48 @@ fn check_plate_springs(stdout: &str) -> Result<(), String> {
         get(&eq2, "c_r_m_s")?,
         get(&matched, "c_r_m_s")?
     );
+    if problems.is_empty() {
+        Ok(())
+    } else {
+        Err(problems.join("\n"))
+    }
+}
+
+/// threads: both lattices stepped at once equal their serial runs bit for bit, and both broke
+/// bonds (the runs reach fracture); the law shared by two threads gives the serial batches; on
+/// Linux the process had its lattices' workers while they lived and one thread after freeing
+/// them.
+fn check_threads(stdout: &str) -> Result<(), String> {
+    let mut problems = Vec::new();
+    for key in ["same_state", "same_law"] {
+        let v = value_of(stdout, key)?;
+        if v != 1.0 {
+            problems.push(format!("{key} = {v}, expected 1"));
+        }
+    }
+    let lattices: Vec<_> = stdout
+        .lines()
+        .filter(|l| l.starts_with("lattice "))
+        .map(pairs)
+        .collect();
+    if lattices.len() != 2 {
+        problems.push(format!("{} `lattice` lines, expected 2", lattices.len()));
+    }
+    for m in &lattices {
+        let broken = num(m, "broken", "lattice line")?;
+        if !(broken > 0.0) {
+            problems.push(format!("a lattice broke {broken} bonds, expected > 0"));
+        }
+    }
+    if cfg!(target_os = "linux") {
+        let after = value_of(stdout, "tasks_after_free")?;
+        let alive = value_of(stdout, "tasks_alive")?;
+        if after != 1.0 || alive < 7.0 {
+            problems.push(format!(
+                "{alive} threads with the lattices alive, {after} after freeing them (expected >= 7 and 1)"
+            ));
+        }
+    }
     if problems.is_empty() {
         Ok(())
     } else {

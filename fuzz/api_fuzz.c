@@ -31,6 +31,7 @@
 #include <float.h>
 #include <math.h>
 #include <stdint.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -163,6 +164,28 @@ static size_t arg_cap(in_t *in, size_t needed) {
     }
 }
 
+/* ---- statuses ------------------------------------------------------------------------ */
+
+/* DLSM_STATUS_INTERNAL is a caught panic: a bug the library reports instead of crashing. With
+ * DLSM_FUZZ_STRICT=1 in the environment it is a finding (the harness aborts and libFuzzer
+ * writes the input to fuzz/crashes/); without, it passes as any other status (the library
+ * still prints the panic to stderr), until the contract fixes of issue #28 are merged. */
+static int strict = -1;
+
+static dlsm_status ST(dlsm_status st) {
+    if (st == DLSM_STATUS_INTERNAL) {
+        char msg[512];
+        size_t need;
+        if (strict < 0) strict = getenv("DLSM_FUZZ_STRICT") && atoi(getenv("DLSM_FUZZ_STRICT"));
+        if (dlsm_last_error_message(msg, sizeof msg, &need) != DLSM_STATUS_OK) msg[0] = 0;
+        if (strict) {
+            fprintf(stderr, "api_fuzz: DLSM_STATUS_INTERNAL: %s\n", msg);
+            abort();
+        }
+    }
+    return st;
+}
+
 /* ---- the harness's handles ----------------------------------------------------------- */
 
 static dlsm_lattice *lat[2];
@@ -171,7 +194,7 @@ static dlsm_pmma_config *cfg;
 /* What the harness set on the configuration, for its estimate of a build's size. */
 static double cfg_spacing, cfg_length, cfg_height, cfg_max_time, cfg_dt, cfg_frac;
 static size_t cfg_layers;
-static int matched_once; /* dlsm_plate_matched_springs reached with valid layers */
+static int matched_once, slow = -1; /* dlsm_plate_matched_springs reached with valid layers */
 
 /* A lattice slot: NULL one time in 16, else one of the two (possibly NULL) lattices. */
 static dlsm_lattice *pick_lat(in_t *in) {
@@ -293,7 +316,7 @@ static void call(in_t *in) {
     case 2: {
         size_t cap = arg_small(in, 256, 4096), need = 0;
         char *b = buf(in, cap, 1);
-        (void)dlsm_last_error_message(b, cap, null(in) ? NULL : &need);
+        ST(dlsm_last_error_message(b, cap, null(in) ? NULL : &need));
         if (b && cap > 0 && memchr(b, 0, cap) == NULL) abort(); /* must be terminated */
         free(b);
         break;
@@ -304,7 +327,7 @@ static void call(in_t *in) {
         arg_box(in, &nx, &ny, &nz);
         double d = arg_f(in, 1e-3);
         dlsm_lattice *l = NULL;
-        if (dlsm_lattice_new_box(nx, ny, nz, d, null(in) ? NULL : &l) == DLSM_STATUS_OK)
+        if (ST(dlsm_lattice_new_box(nx, ny, nz, d, null(in) ? NULL : &l)) == DLSM_STATUS_OK)
             put_lat(in, l);
         else if (l) abort(); /* *out untouched on failure */
         break;
@@ -322,7 +345,7 @@ static void call(in_t *in) {
         for (int k = 0; k < hostile && n > 0; k++) xyz[u8(in) % (3 * n)] = arg_f(in, 1e20);
         dlsm_lattice *l = NULL;
         const double *p = null(in) ? NULL : xyz;
-        if (dlsm_lattice_new_from_points(p, n, arg_f(in, d), arg_f(in, 0.0), null(in) ? NULL : &l) ==
+        if (ST(dlsm_lattice_new_from_points(p, n, arg_f(in, d), arg_f(in, 0.0), null(in) ? NULL : &l)) ==
             DLSM_STATUS_OK)
             put_lat(in, l);
         free(xyz);
@@ -337,58 +360,58 @@ static void call(in_t *in) {
     case 6: dlsm_lattice_free(NULL); dlsm_law_free(NULL); dlsm_pmma_config_free(NULL); break;
     /* -- material, springs, time step -- */
     case 7:
-        (void)dlsm_lattice_set_material(pick_lat(in), arg_f(in, 3.09e9), arg_f(in, 0.35),
-                                        arg_f(in, 1180.0), arg_enum(in, DLSM_ALPHA_MODEL));
+        ST(dlsm_lattice_set_material(pick_lat(in), arg_f(in, 3.09e9), arg_f(in, 0.35),
+                                        arg_f(in, 1180.0), arg_enum(in, DLSM_ALPHA_MODEL)));
         break;
     case 8: {
         double e, nu, rho;
         dlsm_alpha_convention c;
-        (void)dlsm_lattice_get_material(pick_lat(in), null(in) ? NULL : &e, null(in) ? NULL : &nu,
-                                        null(in) ? NULL : &rho, null(in) ? NULL : &c);
+        ST(dlsm_lattice_get_material(pick_lat(in), null(in) ? NULL : &e, null(in) ? NULL : &nu,
+                                        null(in) ? NULL : &rho, null(in) ? NULL : &c));
         break;
     }
     case 9: {
         double kn, ks, a, m;
-        (void)dlsm_lattice_micro_params(pick_lat(in), null(in) ? NULL : &kn, null(in) ? NULL : &ks,
-                                        null(in) ? NULL : &a, null(in) ? NULL : &m);
+        ST(dlsm_lattice_micro_params(pick_lat(in), null(in) ? NULL : &kn, null(in) ? NULL : &ks,
+                                        null(in) ? NULL : &a, null(in) ? NULL : &m));
         break;
     }
     case 10:
-        (void)dlsm_lattice_set_stiffness(pick_lat(in), arg_f(in, 2.2e6), arg_f(in, -1e5));
+        ST(dlsm_lattice_set_stiffness(pick_lat(in), arg_f(in, 2.2e6), arg_f(in, -1e5)));
         break;
-    case 11: (void)dlsm_lattice_set_shear_model(pick_lat(in), arg_enum(in, 0)); break;
+    case 11: ST(dlsm_lattice_set_shear_model(pick_lat(in), arg_enum(in, 0))); break;
     case 12: {
         dlsm_shear_model m;
-        (void)dlsm_lattice_get_shear_model(pick_lat(in), null(in) ? NULL : &m);
+        ST(dlsm_lattice_get_shear_model(pick_lat(in), null(in) ? NULL : &m));
         break;
     }
     case 13: {
         double dt;
-        (void)dlsm_lattice_critical_dt(pick_lat(in), null(in) ? NULL : &dt);
+        ST(dlsm_lattice_critical_dt(pick_lat(in), null(in) ? NULL : &dt));
         break;
     }
     case 14: {
         dlsm_lattice *l = pick_lat(in);
         double dc = 1e-7;
         if (l) dlsm_lattice_critical_dt(l, &dc);
-        (void)dlsm_lattice_set_dt(l, arg_f(in, 0.5 * dc));
+        ST(dlsm_lattice_set_dt(l, arg_f(in, 0.5 * dc)));
         break;
     }
     case 15: {
         double dt;
-        (void)dlsm_lattice_get_dt(pick_lat(in), null(in) ? NULL : &dt);
+        ST(dlsm_lattice_get_dt(pick_lat(in), null(in) ? NULL : &dt));
         break;
     }
-    case 16: (void)dlsm_lattice_set_damping(pick_lat(in), arg_f(in, 1e3), arg_f(in, 0.1)); break;
+    case 16: ST(dlsm_lattice_set_damping(pick_lat(in), arg_f(in, 1e3), arg_f(in, 0.1))); break;
     case 17: {
         uint8_t k = u8(in);
         size_t t = k < 200 ? k % 3 : (k & 1 ? SIZE_MAX : 1025);
-        (void)dlsm_lattice_set_threads(pick_lat(in), t);
+        ST(dlsm_lattice_set_threads(pick_lat(in), t));
         break;
     }
     case 18: {
         size_t t;
-        (void)dlsm_lattice_get_threads(pick_lat(in), null(in) ? NULL : &t);
+        ST(dlsm_lattice_get_threads(pick_lat(in), null(in) ? NULL : &t));
         break;
     }
     /* -- boundary conditions -- */
@@ -398,8 +421,8 @@ static void call(in_t *in) {
         size_t n = arg_small(in, 4, 64);
         size_t *ps = calloc(n ? n : 1, sizeof(size_t));
         for (size_t i = 0; i < n; i++) ps[i] = arg_sz(in, np ? u8(in) % np : 0);
-        (void)dlsm_lattice_prescribe(l, null(in) ? NULL : ps, n, arg_enum(in, 0), arg_enum(in, 1),
-                                     arg_f(in, 1e-6));
+        ST(dlsm_lattice_prescribe(l, null(in) ? NULL : ps, n, arg_enum(in, 0), arg_enum(in, 1),
+                                     arg_f(in, 1e-6)));
         free(ps);
         break;
     }
@@ -409,7 +432,7 @@ static void call(in_t *in) {
         uint8_t upper = (uint8_t)arg_enum(in, u8(in) & 1);
         size_t np = particles_of(l), cap = arg_cap(in, np), count;
         size_t *b = buf(in, cap, sizeof(size_t));
-        (void)dlsm_lattice_select_face(l, axis, upper, b, cap, null(in) ? NULL : &count);
+        ST(dlsm_lattice_select_face(l, axis, upper, b, cap, null(in) ? NULL : &count));
         free(b);
         break;
     }
@@ -419,8 +442,8 @@ static void call(in_t *in) {
         double hi[3] = {arg_f(in, 2e-3), arg_f(in, 1.0), arg_f(in, 1.0)};
         size_t np = particles_of(l), cap = arg_cap(in, np), count;
         size_t *b = buf(in, cap, sizeof(size_t));
-        (void)dlsm_lattice_select_box(l, null(in) ? NULL : lo, null(in) ? NULL : hi, b, cap,
-                                      null(in) ? NULL : &count);
+        ST(dlsm_lattice_select_box(l, null(in) ? NULL : lo, null(in) ? NULL : hi, b, cap,
+                                      null(in) ? NULL : &count));
         free(b);
         break;
     }
@@ -434,7 +457,7 @@ static void call(in_t *in) {
             ps[i] = arg_sz(in, np ? u8(in) % np : 0);
             for (int a = 0; a < 3; a++) f[3 * i + a] = arg_f(in, 1.0);
         }
-        (void)dlsm_lattice_set_external_forces(l, null(in) ? NULL : ps, n, null(in) ? NULL : f);
+        ST(dlsm_lattice_set_external_forces(l, null(in) ? NULL : ps, n, null(in) ? NULL : f));
         free(ps);
         free(f);
         break;
@@ -448,9 +471,9 @@ static void call(in_t *in) {
         double sane = op % 97 == 23 ? 1e-7 : 1e-3;
         for (size_t i = 0; i < 3 * n; i++) u[i] = u8(in) < 240 ? sane * (double)(i % 5) : arg_f(in, sane);
         if (op % 97 == 23)
-            (void)dlsm_lattice_set_displacements(l, null(in) ? NULL : u, n);
+            ST(dlsm_lattice_set_displacements(l, null(in) ? NULL : u, n));
         else
-            (void)dlsm_lattice_set_velocities(l, null(in) ? NULL : u, n);
+            ST(dlsm_lattice_set_velocities(l, null(in) ? NULL : u, n));
         free(u);
         break;
     }
@@ -459,39 +482,39 @@ static void call(in_t *in) {
         size_t it;
         double res;
         size_t max_iter = arg_small(in, 100, MAX_ITER);
-        (void)dlsm_lattice_static_solve(pick_lat(in), arg_f(in, 1e-8), max_iter,
-                                        null(in) ? NULL : &it, null(in) ? NULL : &res);
+        ST(dlsm_lattice_static_solve(pick_lat(in), arg_f(in, 1e-8), max_iter,
+                                        null(in) ? NULL : &it, null(in) ? NULL : &res));
         break;
     }
     case 26: {
         uint8_t k = u8(in);
         /* Huge counts only on NULL (refused first) or where the lattice fails at once. */
         uint64_t n = k < 250 ? k % (MAX_STEPS + 1) : 0;
-        (void)dlsm_lattice_step(pick_lat(in), n);
+        ST(dlsm_lattice_step(pick_lat(in), n));
         break;
     }
     case 27: dlsm_lattice_step(NULL, UINT64_MAX); break;
     /* -- queries -- */
     case 28: {
         size_t n;
-        (void)dlsm_lattice_num_particles(pick_lat(in), null(in) ? NULL : &n);
+        ST(dlsm_lattice_num_particles(pick_lat(in), null(in) ? NULL : &n));
         break;
     }
     case 29: {
         size_t n;
-        (void)dlsm_lattice_num_bonds(pick_lat(in), null(in) ? NULL : &n);
+        ST(dlsm_lattice_num_bonds(pick_lat(in), null(in) ? NULL : &n));
         break;
     }
     case 30: {
         double d;
-        (void)dlsm_lattice_spacing(pick_lat(in), null(in) ? NULL : &d);
+        ST(dlsm_lattice_spacing(pick_lat(in), null(in) ? NULL : &d));
         break;
     }
     case 31: {
         dlsm_lattice *l = pick_lat(in);
         size_t cap = arg_cap(in, 2 * bonds_of(l));
         uint32_t *b = buf(in, cap, sizeof(uint32_t));
-        (void)dlsm_lattice_bonds(l, b, cap);
+        ST(dlsm_lattice_bonds(l, b, cap));
         free(b);
         break;
     }
@@ -505,56 +528,56 @@ static void call(in_t *in) {
         size_t cap = arg_cap(in, per * particles_of(l));
         double *b = buf(in, cap, sizeof(double));
         switch (op % 97) {
-        case 32: (void)dlsm_lattice_positions(l, b, cap); break;
-        case 33: (void)dlsm_lattice_displacements(l, b, cap); break;
-        case 34: (void)dlsm_lattice_velocities(l, b, cap); break;
-        case 35: (void)dlsm_lattice_internal_forces(l, b, cap); break;
-        default: (void)dlsm_lattice_strains(l, b, cap); break;
+        case 32: ST(dlsm_lattice_positions(l, b, cap)); break;
+        case 33: ST(dlsm_lattice_displacements(l, b, cap)); break;
+        case 34: ST(dlsm_lattice_velocities(l, b, cap)); break;
+        case 35: ST(dlsm_lattice_internal_forces(l, b, cap)); break;
+        default: ST(dlsm_lattice_strains(l, b, cap)); break;
         }
         free(b);
         break;
     }
     case 37: {
         double k, e, w, d;
-        (void)dlsm_lattice_energies(pick_lat(in), null(in) ? NULL : &k, null(in) ? NULL : &e,
-                                    null(in) ? NULL : &w, null(in) ? NULL : &d);
+        ST(dlsm_lattice_energies(pick_lat(in), null(in) ? NULL : &k, null(in) ? NULL : &e,
+                                    null(in) ? NULL : &w, null(in) ? NULL : &d));
         break;
     }
     case 38: {
         double t;
-        (void)dlsm_lattice_time(pick_lat(in), null(in) ? NULL : &t);
+        ST(dlsm_lattice_time(pick_lat(in), null(in) ? NULL : &t));
         break;
     }
     case 39: {
         uint64_t n;
-        (void)dlsm_lattice_steps(pick_lat(in), null(in) ? NULL : &n);
+        ST(dlsm_lattice_steps(pick_lat(in), null(in) ? NULL : &n));
         break;
     }
     /* -- law on a lattice and fracture rules -- */
-    case 40: (void)dlsm_lattice_set_law(pick_lat(in), pick_law(in)); break;
+    case 40: ST(dlsm_lattice_set_law(pick_lat(in), pick_law(in))); break;
     case 41: {
         dlsm_rate_params r = arg_rate(in);
         dlsm_law *l = NULL;
-        if (dlsm_lattice_new_law(pick_lat(in), arg_enum(in, DLSM_LAW_RDF), arg_f(in, 75e6),
+        if (ST(dlsm_lattice_new_law(pick_lat(in), arg_enum(in, DLSM_LAW_RDF), arg_f(in, 75e6),
                                  arg_f(in, 300.0), arg_f(in, 0.536), arg_f(in, 0.0),
-                                 null(in) ? NULL : &r, null(in) ? NULL : &l) == DLSM_STATUS_OK)
+                                 null(in) ? NULL : &r, null(in) ? NULL : &l)) == DLSM_STATUS_OK)
             put_law(in, l);
         break;
     }
-    case 42: (void)dlsm_lattice_set_law_variable(pick_lat(in), arg_enum(in, 1)); break;
-    case 43: (void)dlsm_lattice_set_fit_weight(pick_lat(in), arg_enum(in, 0)); break;
-    case 44: (void)dlsm_lattice_set_damaged_shear(pick_lat(in), arg_enum(in, 2)); break;
-    case 45: (void)dlsm_lattice_set_energy_payback(pick_lat(in), arg_enum(in, 1)); break;
-    case 46: (void)dlsm_lattice_set_fit_update(pick_lat(in), arg_enum(in, 2)); break;
-    case 47: (void)dlsm_lattice_set_fracture(pick_lat(in), (uint8_t)arg_enum(in, 1)); break;
-    case 48: (void)dlsm_lattice_set_breakable_all(pick_lat(in)); break;
+    case 42: ST(dlsm_lattice_set_law_variable(pick_lat(in), arg_enum(in, 1))); break;
+    case 43: ST(dlsm_lattice_set_fit_weight(pick_lat(in), arg_enum(in, 0))); break;
+    case 44: ST(dlsm_lattice_set_damaged_shear(pick_lat(in), arg_enum(in, 2))); break;
+    case 45: ST(dlsm_lattice_set_energy_payback(pick_lat(in), arg_enum(in, 1))); break;
+    case 46: ST(dlsm_lattice_set_fit_update(pick_lat(in), arg_enum(in, 2))); break;
+    case 47: ST(dlsm_lattice_set_fracture(pick_lat(in), (uint8_t)arg_enum(in, 1))); break;
+    case 48: ST(dlsm_lattice_set_breakable_all(pick_lat(in))); break;
     case 49:
-        (void)dlsm_lattice_set_breakable_plane(pick_lat(in), arg_enum(in, 0), arg_f(in, 2.5e-3));
+        ST(dlsm_lattice_set_breakable_plane(pick_lat(in), arg_enum(in, 0), arg_f(in, 2.5e-3)));
         break;
     case 50: {
         double lo[3] = {arg_f(in, -1.0), arg_f(in, -1.0), arg_f(in, -1.0)};
         double hi[3] = {arg_f(in, 3e-3), arg_f(in, 1.0), arg_f(in, 1.0)};
-        (void)dlsm_lattice_set_breakable_box(pick_lat(in), null(in) ? NULL : lo, null(in) ? NULL : hi);
+        ST(dlsm_lattice_set_breakable_box(pick_lat(in), null(in) ? NULL : lo, null(in) ? NULL : hi));
         break;
     }
     case 51:
@@ -567,22 +590,22 @@ static void call(in_t *in) {
         size_t n_cut;
         double e;
         if (op % 97 == 51)
-            (void)dlsm_lattice_cut_rectangle(l, axis, v, null(in) ? NULL : lo, null(in) ? NULL : hi,
-                                             null(in) ? NULL : &n_cut);
+            ST(dlsm_lattice_cut_rectangle(l, axis, v, null(in) ? NULL : lo, null(in) ? NULL : hi,
+                                             null(in) ? NULL : &n_cut));
         else
-            (void)dlsm_lattice_cut_rectangle_loaded(l, axis, v, null(in) ? NULL : lo,
+            ST(dlsm_lattice_cut_rectangle_loaded(l, axis, v, null(in) ? NULL : lo,
                                                     null(in) ? NULL : hi, null(in) ? NULL : &n_cut,
-                                                    null(in) ? NULL : &e);
+                                                    null(in) ? NULL : &e));
         break;
     }
     case 53: {
         size_t n;
-        (void)dlsm_lattice_num_broken(pick_lat(in), null(in) ? NULL : &n);
+        ST(dlsm_lattice_num_broken(pick_lat(in), null(in) ? NULL : &n));
         break;
     }
     case 54: {
         size_t n;
-        (void)dlsm_lattice_num_cut(pick_lat(in), null(in) ? NULL : &n);
+        ST(dlsm_lattice_num_cut(pick_lat(in), null(in) ? NULL : &n));
         break;
     }
     case 55: {
@@ -591,8 +614,8 @@ static void call(in_t *in) {
         uint64_t cursor = u8(in) < 200 ? (uint64_t)(u8(in) % (nb + 2)) : u64(in);
         size_t cap = arg_cap(in, nb), written, remaining;
         dlsm_broken_bond *b = buf(in, cap, sizeof(dlsm_broken_bond));
-        (void)dlsm_lattice_broken_bonds(l, null(in) ? NULL : &cursor, b, cap,
-                                        null(in) ? NULL : &written, null(in) ? NULL : &remaining);
+        ST(dlsm_lattice_broken_bonds(l, null(in) ? NULL : &cursor, b, cap,
+                                        null(in) ? NULL : &written, null(in) ? NULL : &remaining));
         free(b);
         break;
     }
@@ -602,9 +625,9 @@ static void call(in_t *in) {
         size_t cap = arg_cap(in, bonds_of(l));
         uint8_t *b = buf(in, cap, 1);
         if (op % 97 == 56)
-            (void)dlsm_lattice_broken_mask(l, b, cap);
+            ST(dlsm_lattice_broken_mask(l, b, cap));
         else
-            (void)dlsm_lattice_breakable_mask(l, b, cap);
+            ST(dlsm_lattice_breakable_mask(l, b, cap));
         free(b);
         break;
     }
@@ -612,45 +635,45 @@ static void call(in_t *in) {
         dlsm_lattice *l = pick_lat(in);
         size_t cap = arg_cap(in, bonds_of(l));
         double *b = buf(in, cap, sizeof(double));
-        (void)dlsm_lattice_damage(l, b, cap);
+        ST(dlsm_lattice_damage(l, b, cap));
         free(b);
         break;
     }
     case 59: {
         double k, e, d, w, dw;
-        (void)dlsm_lattice_energy_audit(pick_lat(in), null(in) ? NULL : &k, null(in) ? NULL : &e,
+        ST(dlsm_lattice_energy_audit(pick_lat(in), null(in) ? NULL : &k, null(in) ? NULL : &e,
                                         null(in) ? NULL : &d, null(in) ? NULL : &w,
-                                        null(in) ? NULL : &dw);
+                                        null(in) ? NULL : &dw));
         break;
     }
     case 60: {
         double c;
-        (void)dlsm_lattice_energy_created(pick_lat(in), null(in) ? NULL : &c);
+        ST(dlsm_lattice_energy_created(pick_lat(in), null(in) ? NULL : &c));
         break;
     }
     case 61: {
         double p, o, u;
-        (void)dlsm_lattice_energy_payback(pick_lat(in), null(in) ? NULL : &p, null(in) ? NULL : &o,
-                                          null(in) ? NULL : &u);
+        ST(dlsm_lattice_energy_payback(pick_lat(in), null(in) ? NULL : &p, null(in) ? NULL : &o,
+                                          null(in) ? NULL : &u));
         break;
     }
     /* -- laws -- */
     case 62: {
         dlsm_rate_params r = arg_rate(in);
         dlsm_law *l = NULL;
-        if (dlsm_law_new(arg_enum(in, DLSM_LAW_RDF), arg_f(in, 2.2e5), arg_f(in, 4.3e-4),
+        if (ST(dlsm_law_new(arg_enum(in, DLSM_LAW_RDF), arg_f(in, 2.2e5), arg_f(in, 4.3e-4),
                          arg_f(in, 0.0), arg_f(in, 0.536), arg_f(in, 1e5), null(in) ? NULL : &r,
-                         null(in) ? NULL : &l) == DLSM_STATUS_OK)
+                         null(in) ? NULL : &l)) == DLSM_STATUS_OK)
             put_law(in, l);
         break;
     }
     case 63: {
         dlsm_rate_params r = arg_rate(in);
         dlsm_law *l = NULL;
-        if (dlsm_law_new_from_material(arg_enum(in, DLSM_LAW_RDF), arg_f(in, 2.204e5),
+        if (ST(dlsm_law_new_from_material(arg_enum(in, DLSM_LAW_RDF), arg_f(in, 2.204e5),
                                        arg_f(in, 3.09e9), arg_f(in, 75e6), arg_f(in, 300.0),
                                        arg_f(in, 1e-4), arg_f(in, 0.536), arg_f(in, 0.0),
-                                       null(in) ? NULL : &r, null(in) ? NULL : &l) == DLSM_STATUS_OK)
+                                       null(in) ? NULL : &r, null(in) ? NULL : &l)) == DLSM_STATUS_OK)
             put_law(in, l);
         break;
     }
@@ -662,26 +685,26 @@ static void call(in_t *in) {
     }
     case 65: {
         dlsm_law_kind k;
-        (void)dlsm_law_get_kind(pick_law(in), null(in) ? NULL : &k);
+        ST(dlsm_law_get_kind(pick_law(in), null(in) ? NULL : &k));
         break;
     }
     case 66: {
         double v[7];
-        (void)dlsm_law_params(pick_law(in), null(in) ? NULL : &v[0], null(in) ? NULL : &v[1],
+        ST(dlsm_law_params(pick_law(in), null(in) ? NULL : &v[0], null(in) ? NULL : &v[1],
                               null(in) ? NULL : &v[2], null(in) ? NULL : &v[3],
                               null(in) ? NULL : &v[4], null(in) ? NULL : &v[5],
-                              null(in) ? NULL : &v[6]);
+                              null(in) ? NULL : &v[6]));
         break;
     }
     case 67: {
         double a, b, c;
-        (void)dlsm_law_rate_values(pick_law(in), arg_f(in, 10.0), null(in) ? NULL : &a,
-                                   null(in) ? NULL : &b, null(in) ? NULL : &c);
+        ST(dlsm_law_rate_values(pick_law(in), arg_f(in, 10.0), null(in) ? NULL : &a,
+                                   null(in) ? NULL : &b, null(in) ? NULL : &c));
         break;
     }
     case 68: {
         double w;
-        (void)dlsm_law_work_to_break(pick_law(in), arg_f(in, 10.0), null(in) ? NULL : &w);
+        ST(dlsm_law_work_to_break(pick_law(in), arg_f(in, 10.0), null(in) ? NULL : &w));
         break;
     }
     case 69:
@@ -695,13 +718,13 @@ static void call(in_t *in) {
         int inplace = u8(in) < 32; /* new_state may be old itself */
         dlsm_bond_state *out = inplace ? &old : &nw;
         if (op % 97 == 69)
-            (void)dlsm_law_eval(l, null(in) ? NULL : &old, u, x, null(in) ? NULL : &f,
+            ST(dlsm_law_eval(l, null(in) ? NULL : &old, u, x, null(in) ? NULL : &f,
                                 null(in) ? NULL : &s, null(in) ? NULL : &t, null(in) ? NULL : out,
-                                null(in) ? NULL : &broke);
+                                null(in) ? NULL : &broke));
         else
-            (void)dlsm_law_eval_rate(l, null(in) ? NULL : &old, u, x, null(in) ? NULL : &f,
+            ST(dlsm_law_eval_rate(l, null(in) ? NULL : &old, u, x, null(in) ? NULL : &f,
                                      null(in) ? NULL : &s, null(in) ? NULL : &t,
-                                     null(in) ? NULL : out, null(in) ? NULL : &broke);
+                                     null(in) ? NULL : out, null(in) ? NULL : &broke));
         break;
     }
     case 71: {
@@ -717,15 +740,15 @@ static void call(in_t *in) {
         }
         uint8_t alias = u8(in);
         dlsm_bond_state *ns = alias < 16 ? old : nw; /* aliased buffers must be refused */
-        (void)dlsm_law_eval_batch(l, n, null(in) ? NULL : old, null(in) ? NULL : u, arg_f(in, 1e-8),
+        ST(dlsm_law_eval_batch(l, n, null(in) ? NULL : old, null(in) ? NULL : u, arg_f(in, 1e-8),
                                   null(in) ? NULL : ns, null(in) ? NULL : f, null(in) ? NULL : t,
-                                  null(in) ? NULL : k);
+                                  null(in) ? NULL : k));
         free(old), free(nw), free(u), free(f), free(t), free(k);
         break;
     }
     case 72: {
         dlsm_bond_state s;
-        (void)dlsm_law_state_init(null(in) ? NULL : &s);
+        ST(dlsm_law_state_init(null(in) ? NULL : &s));
         break;
     }
     /* -- plate -- */
@@ -737,7 +760,7 @@ static void call(in_t *in) {
 #endif
         size_t len = arg_small(in, 4, 8);
         double *m = buf(in, len, sizeof(double));
-        (void)dlsm_plate_moduli(layers, arg_f(in, 1e-4), arg_f(in, 2.2e5), arg_f(in, -2e4), m, len);
+        ST(dlsm_plate_moduli(layers, arg_f(in, 1e-4), arg_f(in, 2.2e5), arg_f(in, -2e4), m, len));
         free(m);
         break;
     }
@@ -747,25 +770,28 @@ static void call(in_t *in) {
         if (m)
             for (size_t i = 0; i < len; i++) m[i] = arg_f(in, i == 3 ? 1.1e9 : 4e9);
         double sp;
-        (void)dlsm_plate_rayleigh_speed(m, len, arg_f(in, 1180.0), null(in) ? NULL : &sp);
+        ST(dlsm_plate_rayleigh_speed(m, len, arg_f(in, 1180.0), null(in) ? NULL : &sp));
         free(m);
         break;
     }
     case 75: {
-        /* A valid matching takes 0.5 s at one layer (2.5 s at two: several plate solves), so
-         * valid arguments reach it once per input, at one layer; the rest must be refused. */
+        /* A valid matching takes 0.5 s at one layer (2.5 s at two: several plate solves, by
+         * design), too close to the 1 s timeout on a loaded machine: valid layer counts only
+         * with DLSM_FUZZ_SLOW=1 in the environment (then once per input, at one layer);
+         * otherwise only refused ones (the other arguments are still checked first). */
         uint8_t k = u8(in);
-        size_t layers = k < 128 && !matched_once ? 1 : (k & 1 ? 0 : SIZE_MAX);
+        if (slow < 0) slow = getenv("DLSM_FUZZ_SLOW") && atoi(getenv("DLSM_FUZZ_SLOW"));
+        size_t layers = slow && k < 128 && !matched_once ? 1 : (k & 1 ? 0 : SIZE_MAX);
         if (layers == 1) matched_once = 1;
         double kn, ks;
-        (void)dlsm_plate_matched_springs(arg_f(in, 3.09e9), arg_f(in, 0.35), layers, arg_f(in, 1e-4),
-                                         null(in) ? NULL : &kn, null(in) ? NULL : &ks);
+        ST(dlsm_plate_matched_springs(arg_f(in, 3.09e9), arg_f(in, 0.35), layers, arg_f(in, 1e-4),
+                                         null(in) ? NULL : &kn, null(in) ? NULL : &ks));
         break;
     }
     /* -- PMMA scene -- */
     case 76: {
         dlsm_pmma_config *c = NULL;
-        if (dlsm_pmma_config_new(arg_enum(in, DLSM_LAW_RDF), arg_f(in, 0.1e-3), null(in) ? NULL : &c) ==
+        if (ST(dlsm_pmma_config_new(arg_enum(in, DLSM_LAW_RDF), arg_f(in, 0.1e-3), null(in) ? NULL : &c)) ==
             DLSM_STATUS_OK) {
             dlsm_pmma_config_free(cfg);
             cfg = c;
@@ -782,53 +808,53 @@ static void call(in_t *in) {
 #if !DLSM_FUZZ_UNALLOCATABLE
         if (s > 0 && s < 2e-4) s = 5e-324; /* tiny but refused at once; 2e-6 would allocate */
 #endif
-        if (dlsm_pmma_config_set_spacing(pick_cfg(in), s) == DLSM_STATUS_OK) cfg_spacing = s;
+        if (ST(dlsm_pmma_config_set_spacing(pick_cfg(in), s)) == DLSM_STATUS_OK) cfg_spacing = s;
         break;
     }
     case 79: {
         uint8_t k = u8(in);
         size_t layers = k < 240 ? 1 + k % 3 : (k & 1 ? 0 : SIZE_MAX);
-        if (dlsm_pmma_config_set_layers(pick_cfg(in), layers) == DLSM_STATUS_OK) cfg_layers = layers;
+        if (ST(dlsm_pmma_config_set_layers(pick_cfg(in), layers)) == DLSM_STATUS_OK) cfg_layers = layers;
         break;
     }
     case 80: {
         double L = arg_f(in, 16e-3), H = arg_f(in, 8e-3), a = arg_f(in, 4e-3);
-        if (dlsm_pmma_config_set_plate(pick_cfg(in), L, H, a) == DLSM_STATUS_OK)
+        if (ST(dlsm_pmma_config_set_plate(pick_cfg(in), L, H, a)) == DLSM_STATUS_OK)
             cfg_length = L, cfg_height = H;
         break;
     }
-    case 81: (void)dlsm_pmma_config_set_window(pick_cfg(in), arg_f(in, 6e-3), arg_f(in, 12e-3)); break;
+    case 81: ST(dlsm_pmma_config_set_window(pick_cfg(in), arg_f(in, 6e-3), arg_f(in, 12e-3))); break;
     case 82: {
         double dt = arg_f(in, 1e-7);
-        if (dlsm_pmma_config_set_dt(pick_cfg(in), dt) == DLSM_STATUS_OK) cfg_dt = dt > 0.0 ? dt : 0.0;
+        if (ST(dlsm_pmma_config_set_dt(pick_cfg(in), dt)) == DLSM_STATUS_OK) cfg_dt = dt > 0.0 ? dt : 0.0;
         break;
     }
     case 83: {
         double f = arg_f(in, 0.9);
-        if (dlsm_pmma_config_set_dt_fraction(pick_cfg(in), f) == DLSM_STATUS_OK) cfg_frac = f, cfg_dt = 0.0;
+        if (ST(dlsm_pmma_config_set_dt_fraction(pick_cfg(in), f)) == DLSM_STATUS_OK) cfg_frac = f, cfg_dt = 0.0;
         break;
     }
     case 84:
-        (void)dlsm_pmma_config_set_perturbation(pick_cfg(in), u64(in), arg_f(in, 1e-9));
+        ST(dlsm_pmma_config_set_perturbation(pick_cfg(in), u64(in), arg_f(in, 1e-9)));
         break;
     case 85: {
         uint8_t k = u8(in);
-        (void)dlsm_pmma_config_set_threads(pick_cfg(in), k < 200 ? k % 3 : SIZE_MAX);
+        ST(dlsm_pmma_config_set_threads(pick_cfg(in), k < 200 ? k % 3 : SIZE_MAX));
         break;
     }
     case 86: {
         double t = arg_f(in, 2e-6);
-        if (dlsm_pmma_config_set_max_time(pick_cfg(in), t) == DLSM_STATUS_OK) cfg_max_time = t;
+        if (ST(dlsm_pmma_config_set_max_time(pick_cfg(in), t)) == DLSM_STATUS_OK) cfg_max_time = t;
         break;
     }
-    case 87: (void)dlsm_pmma_config_set_law_variable(pick_cfg(in), arg_enum(in, 2)); break;
-    case 88: (void)dlsm_pmma_config_set_fit_weight(pick_cfg(in), arg_enum(in, 2)); break;
-    case 89: (void)dlsm_pmma_config_set_damaged_shear(pick_cfg(in), arg_enum(in, 2)); break;
-    case 90: (void)dlsm_pmma_config_set_energy_payback(pick_cfg(in), arg_enum(in, 0)); break;
-    case 91: (void)dlsm_pmma_config_set_springs(pick_cfg(in), arg_enum(in, 0)); break;
-    case 92: (void)dlsm_pmma_config_set_rate_window(pick_cfg(in), arg_enum(in, 0), arg_f(in, 1e-7)); break;
-    case 93: (void)dlsm_pmma_config_set_breakable(pick_cfg(in), arg_enum(in, 0)); break;
-    case 94: (void)dlsm_pmma_config_set_precrack(pick_cfg(in), arg_enum(in, 0)); break;
+    case 87: ST(dlsm_pmma_config_set_law_variable(pick_cfg(in), arg_enum(in, 2))); break;
+    case 88: ST(dlsm_pmma_config_set_fit_weight(pick_cfg(in), arg_enum(in, 2))); break;
+    case 89: ST(dlsm_pmma_config_set_damaged_shear(pick_cfg(in), arg_enum(in, 2))); break;
+    case 90: ST(dlsm_pmma_config_set_energy_payback(pick_cfg(in), arg_enum(in, 0))); break;
+    case 91: ST(dlsm_pmma_config_set_springs(pick_cfg(in), arg_enum(in, 0))); break;
+    case 92: ST(dlsm_pmma_config_set_rate_window(pick_cfg(in), arg_enum(in, 0), arg_f(in, 1e-7))); break;
+    case 93: ST(dlsm_pmma_config_set_breakable(pick_cfg(in), arg_enum(in, 0))); break;
+    case 94: ST(dlsm_pmma_config_set_precrack(pick_cfg(in), arg_enum(in, 0))); break;
     case 95:
     case 96: {
         /* The harness's estimate of the plate: build and run only small ones (the checks of a
@@ -843,14 +869,14 @@ static void call(in_t *in) {
         if (op % 97 == 95) {
             dlsm_lattice *l = NULL;
             double y;
-            if (dlsm_pmma_build(c, null(in) ? NULL : &l, null(in) ? NULL : &y) == DLSM_STATUS_OK)
+            if (ST(dlsm_pmma_build(c, null(in) ? NULL : &l, null(in) ? NULL : &y)) == DLSM_STATUS_OK)
                 put_lat(in, l);
         } else {
             dlsm_pmma_result r;
             memset(&r, 0, sizeof r);
             r.struct_size = u8(in) < 200 ? sizeof r : arg_sz(in, sizeof r);
             if (r.struct_size > sizeof r) r.struct_size = SIZE_MAX; /* refused, never written */
-            (void)dlsm_pmma_run(c, null(in) ? NULL : &r);
+            ST(dlsm_pmma_run(c, null(in) ? NULL : &r));
         }
         break;
     }

@@ -136,6 +136,23 @@ static void *run_job(void *arg) {
     if (written != o->n_broken) goto fail;
     CHECK(dlsm_lattice_energy_audit(j->lat, &o->energy[0], &o->energy[1], &o->energy[2],
                                     &o->energy[3], &o->energy[4]));
+    {
+        /* The other parallel passes, for the thread count of part 3: each must run in the
+         * lattice's own pool (rayon's global one would leave threads behind). */
+        double *buf = (double *)malloc(6 * o->n * sizeof(double)), e[4];
+        size_t it = 0;
+        double res = 0.0;
+        if (buf == NULL) goto fail;
+        if (failed(dlsm_lattice_strains(j->lat, buf, 6 * o->n), "strains") ||
+            failed(dlsm_lattice_internal_forces(j->lat, buf, 3 * o->n), "internal_forces") ||
+            failed(dlsm_lattice_energies(j->lat, &e[0], &e[1], &e[2], &e[3]), "energies")) {
+            free(buf);
+            goto fail;
+        }
+        free(buf);
+        CHECK(dlsm_lattice_set_fracture(j->lat, 0));
+        (void)dlsm_lattice_static_solve(j->lat, 1e-3, 5, &it, &res); /* need not converge */
+    }
     j->rc = 0;
 fail:
     return NULL;

@@ -28,6 +28,7 @@
  */
 #include "dlsm.h"
 
+#include <dirent.h>
 #include <float.h>
 #include <math.h>
 #include <stdint.h>
@@ -753,8 +754,10 @@ static void call(in_t *in) {
     }
     /* -- plate -- */
     case 73: {
+        /* One layer: a 24 x 24 x 1 block solved statically (10 ms; hostile stiffnesses make
+         * the solve iterate longer). */
         uint8_t k = u8(in);
-        size_t layers = k < 240 ? 1 + k % 2 : (k & 1 ? 0 : SIZE_MAX);
+        size_t layers = k < 240 ? 1 : (k & 1 ? 0 : SIZE_MAX);
 #if DLSM_FUZZ_UNALLOCATABLE
         if (k == 255) layers = 1000000;
 #endif
@@ -883,7 +886,24 @@ static void call(in_t *in) {
     }
 }
 
+/* Threads of this process (Linux; -1 elsewhere). */
+static int process_threads(void) {
+#ifdef __linux__
+    DIR *dir = opendir("/proc/self/task");
+    struct dirent *e;
+    int n = 0;
+    if (dir == NULL) return -1;
+    while ((e = readdir(dir)) != NULL)
+        if (e->d_name[0] != '.') ++n;
+    closedir(dir);
+    return n;
+#else
+    return -1;
+#endif
+}
+
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
+    static int baseline = -2;
     in_t in = {data, size};
     for (int k = 0; k < MAX_CALLS && in.n > 0; k++) call(&in);
     /* Free everything: no input leaves a handle behind (LeakSanitizer checks the library). */
@@ -896,5 +916,13 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
     dlsm_pmma_config_free(cfg);
     cfg = NULL;
     matched_once = 0;
+    /* With every handle freed no thread of the library is left: a lattice's workers are joined
+     * when it is freed, and nothing may start rayon's global pool (whose threads would stay). */
+    if (baseline == -2) baseline = process_threads();
+    if (baseline >= 0 && process_threads() > baseline) {
+        fprintf(stderr, "api_fuzz: %d threads after freeing every handle, %d before the first input\n",
+                process_threads(), baseline);
+        abort();
+    }
     return 0;
 }

@@ -47,7 +47,7 @@ impl Model {
         // The parallel sums run in the model's pool: outside an `install` they would start
         // rayon's global pool, threads that freeing the lattice cannot join.
         let pool = std::sync::Arc::clone(&self.pool);
-        let un = pool.install(|| self.u_integer_level());
+        let un = self.u_integer_level();
         let (elastic, dissipated) = self.bond_energies_of(&un);
         let m = self.micro.mass;
         let kinetic = pool.install(|| {
@@ -70,11 +70,15 @@ impl Model {
     /// last advanced (the velocities are at the half level after it).
     fn u_integer_level(&self) -> Vec<[f64; 3]> {
         let dt = self.dt;
-        self.u
-            .par_iter()
-            .zip(self.v.par_iter())
-            .map(|(u, v)| [u[0] - dt * v[0], u[1] - dt * v[1], u[2] - dt * v[2]])
-            .collect()
+        // In the model's pool, as every parallel pass (rayon's global pool's threads could not
+        // be joined when the lattice is freed).
+        self.pool.install(|| {
+            self.u
+                .par_iter()
+                .zip(self.v.par_iter())
+                .map(|(u, v)| [u[0] - dt * v[0], u[1] - dt * v[1], u[2] - dt * v[2]])
+                .collect()
+        })
     }
 
     /// Elastic energy of the springs at the current displacements (J).

@@ -35,6 +35,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 /* 1: also pass sizes under the 2^31-particle limit that cannot be allocated (needs fallible
  * allocation in the library, else the process aborts: "memory allocation of ... failed"). */
@@ -919,6 +920,12 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
     /* With every handle freed no thread of the library is left: a lattice's workers are joined
      * when it is freed, and nothing may start rayon's global pool (whose threads would stay). */
     if (baseline == -2) baseline = process_threads();
+    /* pthread_join returns when a worker has left, a moment before the kernel drops it from
+     * /proc/self/task: a thread really left behind is still there after 200 ms. */
+    for (int wait = 0; baseline >= 0 && wait < 40 && process_threads() > baseline; wait++) {
+        struct timespec ts = {0, 5000000};
+        nanosleep(&ts, NULL);
+    }
     if (baseline >= 0 && process_threads() > baseline) {
         fprintf(stderr, "api_fuzz: %d threads after freeing every handle, %d before the first input\n",
                 process_threads(), baseline);

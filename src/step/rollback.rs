@@ -4,14 +4,14 @@
 //! calls (`clone_from` reuses their allocations: no allocation per call after the first).
 //!
 //! What a step changes, and so what is saved: u, v and v_prev; the law records (each intact
-//! law bond's, every step); the payback debts; the broken flags, the strain fit (weights,
-//! frozen parts, fit flags, inverses) and the broken-bond log (only when a bond leaves the
-//! fit: saved at the call's first such event, before which a step leaves them as they were;
-//! the log is only appended to, so its length is enough); the energy and work accounts, the
+//! law bond's, every step); the payback debts; the broken flags and the strain fit (weights,
+//! frozen parts, fit flags, inverses), changed only when a bond leaves the fit: journaled
+//! per event, with the values they had (`journal_fit`); the broken-bond log (only appended
+//! to, so its length is enough); the energy and work accounts, the
 //! time and the step count. The kernel's classification follows the bonds and is rebuilt
 //! after a rollback.
 
-use crate::fracture::BondRecord;
+use crate::fracture::{BondRecord, FitEvent, FitUpdate, RecordIndex};
 use crate::model::Model;
 use crate::strain::Sym3;
 
@@ -46,6 +46,25 @@ pub struct StepFailure {
     pub reason: FailureReason,
 }
 
+/// A bond's fit state before a fit event changed it.
+#[derive(Clone, Copy)]
+struct BondUndo {
+    bond: u32,
+    fit_w: f64,
+    flags: u8,
+    broken: u8,
+    /// Its record slot and frozen part, where `fit_frozen` is allocated.
+    frozen: Option<(u32, [f64; 3])>,
+}
+
+/// A particle's fit inverse before a refit changed it.
+#[derive(Clone, Copy)]
+struct ParticleUndo {
+    p: u32,
+    inv: Sym3,
+    ok: bool,
+}
+
 /// The saved state (see the module doc).
 #[derive(Clone, Default)]
 pub(crate) struct Backup {
@@ -54,14 +73,14 @@ pub(crate) struct Backup {
     v_prev: Vec<[f64; 3]>,
     recs: Vec<BondRecord>,
     debt: Vec<f64>,
-    /// The fit, broken flags and log below were saved in this call.
-    pub fit_saved: bool,
-    broken: Vec<u8>,
-    fit_w: Vec<f64>,
-    fit_flags: Vec<u8>,
-    fit_frozen: Vec<[f64; 3]>,
-    fit_inv: Vec<Sym3>,
-    fit_ok: Vec<bool>,
+    /// The fit as it was before each change this call made to it, oldest first: undone
+    /// newest first, it gives back the fit of the call's start. Fit events are few per step,
+    /// so a journal costs far less than copies of the per-bond arrays.
+    bonds: Vec<BondUndo>,
+    particles: Vec<ParticleUndo>,
+    /// Whether `fit_frozen` was still unallocated at the call's first fit event (None: no
+    /// event yet in this call).
+    frozen_was_empty: Option<bool>,
     log_len: usize,
     energy_created: f64,
     energy_paid: f64,
@@ -82,12 +101,8 @@ impl Backup {
             + v(&self.v_prev)
             + v(&self.recs)
             + v(&self.debt)
-            + v(&self.broken)
-            + v(&self.fit_w)
-            + v(&self.fit_flags)
-            + v(&self.fit_frozen)
-            + v(&self.fit_inv)
-            + v(&self.fit_ok)
+            + v(&self.bonds)
+            + v(&self.particles)
     }
 }
 
@@ -105,7 +120,9 @@ impl Model {
             b.recs.clone_from(&self.recs);
         }
         b.debt.clone_from(&self.debt);
-        b.fit_saved = false;
+        b.bonds.clear();
+        b.particles.clear();
+        b.frozen_was_empty = None;
         b.log_len = self.log.len();
         b.energy_created = self.energy_created;
         b.energy_paid = self.energy_paid;
@@ -115,20 +132,39 @@ impl Model {
         b.steps = self.steps;
     }
 
-    /// Save the broken flags and the strain fit before the first fit event of the call
-    /// changes them (until then they are as at the start of the call).
-    pub(super) fn save_fit(&mut self) {
+    /// Journal the fit state that `record_breaks` is about to change for `events`: each
+    /// event's bond (weight, flags, broken flag, frozen part) and, under `FitUpdate::Refit`,
+    /// the fit inverses of its two particles.
+    pub(super) fn journal_fit(&mut self, events: &[FitEvent]) {
         let b = &mut self.backup;
-        if b.fit_saved {
-            return;
+        b.frozen_was_empty.get_or_insert(self.fit_frozen.is_empty());
+        let index = RecordIndex {
+            slot: &self.rec_slot,
+            bonds: &self.rec_bond,
+        };
+        for ev in events {
+            let bond = ev.bond as usize;
+            let frozen = index
+                .get(bond)
+                .filter(|_| !self.fit_frozen.is_empty())
+                .map(|s| (s as u32, self.fit_frozen[s]));
+            b.bonds.push(BondUndo {
+                bond: ev.bond,
+                fit_w: self.fit_w[bond],
+                flags: self.fit_flags[bond],
+                broken: self.broken[bond],
+                frozen,
+            });
+            if self.fit_update == FitUpdate::Refit {
+                for p in [self.lat.bond_i[bond] as usize, self.lat.bond_j[bond] as usize] {
+                    b.particles.push(ParticleUndo {
+                        p: p as u32,
+                        inv: self.fit_inv[p],
+                        ok: self.fit_ok[p],
+                    });
+                }
+            }
         }
-        b.broken.clone_from(&self.broken);
-        b.fit_w.clone_from(&self.fit_w);
-        b.fit_flags.clone_from(&self.fit_flags);
-        b.fit_frozen.clone_from(&self.fit_frozen);
-        b.fit_inv.clone_from(&self.fit_inv);
-        b.fit_ok.clone_from(&self.fit_ok);
-        b.fit_saved = true;
     }
 
     /// Put back the state saved at the start of the call, bit for bit.
@@ -141,13 +177,22 @@ impl Model {
             self.recs.clone_from(&b.recs);
         }
         self.debt.clone_from(&b.debt);
-        if b.fit_saved {
-            self.broken.clone_from(&b.broken);
-            self.fit_w.clone_from(&b.fit_w);
-            self.fit_flags.clone_from(&b.fit_flags);
-            self.fit_frozen.clone_from(&b.fit_frozen);
-            self.fit_inv.clone_from(&b.fit_inv);
-            self.fit_ok.clone_from(&b.fit_ok);
+        for u in b.particles.iter().rev() {
+            self.fit_inv[u.p as usize] = u.inv;
+            self.fit_ok[u.p as usize] = u.ok;
+        }
+        for u in b.bonds.iter().rev() {
+            let bond = u.bond as usize;
+            self.fit_w[bond] = u.fit_w;
+            self.fit_flags[bond] = u.flags;
+            self.broken[bond] = u.broken;
+            if let Some((s, fz)) = u.frozen {
+                self.fit_frozen[s as usize] = fz;
+            }
+        }
+        if b.frozen_was_empty == Some(true) {
+            // Allocated by this call's first frozen event: every entry was zero before it.
+            self.fit_frozen = Vec::new();
         }
         self.log.truncate(b.log_len);
         self.energy_created = b.energy_created;

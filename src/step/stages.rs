@@ -250,8 +250,8 @@ impl Model {
 
     /// Record breaks. Reads the law stage's events and, under `FitUpdate::FreezeMidstep`, the
     /// new u. Writes the energy created, and for each event the bond's fit weight, frozen
-    /// part or fit inverses, broken flag and the broken-bond log (`record_breaks`, after the
-    /// call's first event saved them for a rollback): bonds that broke at t_n leave the strain
+    /// part or fit inverses, broken flag and the broken-bond log (`record_breaks`, after
+    /// `journal_fit` noted what they were, for a rollback): bonds that broke at t_n leave the strain
     /// fit from the next step on.
     pub(super) fn record_breaks_stage(&mut self, law: StepLaw, t: f64) {
         let StepLaw {
@@ -262,7 +262,7 @@ impl Model {
         if events.is_empty() {
             return;
         }
-        self.save_fit();
+        self.journal_fit(&events);
         if self.fit_update == FitUpdate::FreezeMidstep {
             // The weight dropped in the step from t_n to t_n+1: freeze the mean of the
             // relative displacements at the two levels (u is now at t_n+1), see

@@ -24,8 +24,8 @@ pub fn box_bonds(nx: usize, ny: usize, nz: usize) -> usize {
 fn lattice_bytes(n: usize, cap: usize, nb: usize) -> u128 {
     let (n, cap, nb) = (n as u128, cap as u128, nb as u128);
     // pos 24 n, adj_start and its fill 8 n; bond_i, bond_j 8 cap; bond_n 24, bond_len 8,
-    // adj_bond, adj_other 2 x 8, adj_sign 16, bond_dir 1 a bond.
-    32 * n + 8 * cap + 65 * nb
+    // adj_bond, adj_other 2 x 8, bond_dir 1 a bond.
+    32 * n + 8 * cap + 49 * nb
 }
 
 /// Refuse a spacing at which a box `along` particles long has coordinates or squared bond
@@ -101,10 +101,10 @@ pub struct Lattice {
     /// in increasing bond index (a fixed order, so every gather sums identically).
     pub adj_start: Vec<u32>,
     pub adj_bond: Vec<u32>,
-    /// The other particle of that bond.
+    /// The other particle of that bond. Bonds run from i to j with i < j, so p is the bond's
+    /// i (force on p is +f_b) exactly when the other particle's index is above p's: no sign
+    /// array is stored.
     pub adj_other: Vec<u32>,
-    /// +1 when p is the bond's i (force on p is +f_b), -1 when p is its j.
-    pub adj_sign: Vec<f64>,
     /// Box lattices: each bond's direction code into `dir_table` (the hot loops then read one
     /// byte per bond instead of a normal and a length). Entry k of the table is the normal and
     /// length of `SC18_FORWARD[k]`; the adjacency path relies on its zero components (see
@@ -357,7 +357,6 @@ impl Lattice {
         let m = 2 * nb;
         let mut adj_bond = try_filled(0u32, m, "the adjacency bonds")?;
         let mut adj_other = try_filled(0u32, m, "the adjacency partners")?;
-        let mut adj_sign = try_filled(0f64, m, "the adjacency signs")?;
         let mut fill: Vec<u32> = adj_start[..n].to_vec();
         // Bonds visited in increasing index: each particle's list comes out sorted by bond.
         for b in 0..nb {
@@ -365,12 +364,10 @@ impl Lattice {
             let k = fill[i] as usize;
             adj_bond[k] = b as u32;
             adj_other[k] = j as u32;
-            adj_sign[k] = 1.0;
             fill[i] += 1;
             let k = fill[j] as usize;
             adj_bond[k] = b as u32;
             adj_other[k] = i as u32;
-            adj_sign[k] = -1.0;
             fill[j] += 1;
         }
         Ok(Lattice {
@@ -384,7 +381,6 @@ impl Lattice {
             adj_start,
             adj_bond,
             adj_other,
-            adj_sign,
             bond_dir: Vec::new(),
             dir_table: None,
         })

@@ -594,15 +594,13 @@ impl Persist for Lattice {
         let m = 2 * nb;
         let mut adj_bond = vec![0u32; m];
         let mut adj_other = vec![0u32; m];
-        let mut adj_sign = vec![0f64; m];
         let mut fill: Vec<u32> = adj_start[..n].to_vec();
         for b in 0..nb {
             let (i, j) = (bond_i[b] as usize, bond_j[b] as usize);
-            for (p, other, sign) in [(i, j, 1.0), (j, i, -1.0)] {
+            for (p, other) in [(i, j), (j, i)] {
                 let k = fill[p] as usize;
                 adj_bond[k] = b as u32;
                 adj_other[k] = other as u32;
-                adj_sign[k] = sign;
                 fill[p] += 1;
             }
         }
@@ -617,7 +615,6 @@ impl Persist for Lattice {
             adj_start,
             adj_bond,
             adj_other,
-            adj_sign,
             bond_dir,
             dir_table,
         })

@@ -614,7 +614,6 @@ impl Model {
             ("lattice.adj_start", v(&l.adj_start)),
             ("lattice.adj_bond", v(&l.adj_bond)),
             ("lattice.adj_other", v(&l.adj_other)),
-            ("lattice.adj_sign", v(&l.adj_sign)),
             ("lattice.bond_dir", v(&l.bond_dir)),
             ("lattice.dir_table", l.dir_table.as_ref().map_or(0, v)),
             ("u", v(&self.u)),

@@ -345,31 +345,7 @@ impl Lattice {
             bond_n.push([dx[0] / l, dx[1] / l, dx[2] / l]);
             bond_len.push(l);
         }
-        let n = pos.len();
-        let mut adj_start = try_filled(0u32, n + 1, "the adjacency index")?;
-        for b in 0..nb {
-            adj_start[bi[b] as usize + 1] += 1;
-            adj_start[bj[b] as usize + 1] += 1;
-        }
-        for p in 0..n {
-            adj_start[p + 1] += adj_start[p];
-        }
-        let m = 2 * nb;
-        let mut adj_bond = try_filled(0u32, m, "the adjacency bonds")?;
-        let mut adj_other = try_filled(0u32, m, "the adjacency partners")?;
-        let mut fill: Vec<u32> = adj_start[..n].to_vec();
-        // Bonds visited in increasing index: each particle's list comes out sorted by bond.
-        for b in 0..nb {
-            let (i, j) = (bi[b] as usize, bj[b] as usize);
-            let k = fill[i] as usize;
-            adj_bond[k] = b as u32;
-            adj_other[k] = j as u32;
-            fill[i] += 1;
-            let k = fill[j] as usize;
-            adj_bond[k] = b as u32;
-            adj_other[k] = i as u32;
-            fill[j] += 1;
-        }
+        let (adj_start, adj_bond, adj_other) = adjacency(pos.len(), &bi, &bj)?;
         Ok(Lattice {
             spacing,
             pos,
@@ -469,6 +445,43 @@ impl Lattice {
             .filter(|&p| (0..3).all(|a| self.pos[p][a] >= lo[a] && self.pos[p][a] <= hi[a]))
             .collect()
     }
+}
+
+
+/// The CSR adjacency of `n` particles and the bonds `bi[b]`-`bj[b]`: (start, bond, other).
+/// Bonds are visited in increasing index, so each particle's list comes out sorted by bond
+/// (the fixed order every gather sums in).
+pub(crate) fn adjacency(
+    n: usize,
+    bi: &[u32],
+    bj: &[u32],
+) -> Result<(Vec<u32>, Vec<u32>, Vec<u32>)> {
+    let nb = bi.len();
+    let mut adj_start = try_filled(0u32, n + 1, "the adjacency index")?;
+    for b in 0..nb {
+        adj_start[bi[b] as usize + 1] += 1;
+        adj_start[bj[b] as usize + 1] += 1;
+    }
+    for p in 0..n {
+        adj_start[p + 1] += adj_start[p];
+    }
+    let m = 2 * nb;
+    let mut adj_bond = try_filled(0u32, m, "the adjacency bonds")?;
+    let mut adj_other = try_filled(0u32, m, "the adjacency partners")?;
+    let mut fill: Vec<u32> = adj_start[..n].to_vec();
+    // Bonds visited in increasing index: each particle's list comes out sorted by bond.
+    for b in 0..nb {
+        let (i, j) = (bi[b] as usize, bj[b] as usize);
+        let k = fill[i] as usize;
+        adj_bond[k] = b as u32;
+        adj_other[k] = j as u32;
+        fill[i] += 1;
+        let k = fill[j] as usize;
+        adj_bond[k] = b as u32;
+        adj_other[k] = i as u32;
+        fill[j] += 1;
+    }
+    Ok((adj_start, adj_bond, adj_other))
 }
 
 #[cfg(test)]

@@ -194,6 +194,14 @@ pub struct Eval {
     pub rate: f64,
 }
 
+/// The outputs of a batch evaluation (`CohesiveLaw::eval_batch`), each as long as its input.
+pub(crate) struct BatchOut<'a> {
+    pub new: &'a mut [BondState],
+    pub force: &'a mut [f64],
+    pub tangent: Option<&'a mut [f64]>,
+    pub broke: Option<&'a mut [u8]>,
+}
+
 /// A validated cohesive law. Immutable, cheap to copy around by reference, `Send + Sync`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CohesiveLaw {
@@ -739,21 +747,29 @@ impl CohesiveLaw {
         tangent: Option<&mut [f64]>,
         broke: &mut [u8],
     ) -> Result<()> {
-        self.eval_batch_impl(old, u, dt, new, force, tangent, Some(broke))
+        let out = BatchOut {
+            new,
+            force,
+            tangent,
+            broke: Some(broke),
+        };
+        self.eval_batch_impl(old, u, dt, out)
     }
 
     /// [`eval_batch`](Self::eval_batch) with `broke` optional too (for the C layer).
-    #[allow(clippy::too_many_arguments)]
     pub(crate) fn eval_batch_impl(
         &self,
         old: &[BondState],
         u: &[f64],
         dt: f64,
-        new: &mut [BondState],
-        force: &mut [f64],
-        mut tangent: Option<&mut [f64]>,
-        mut broke: Option<&mut [u8]>,
+        out: BatchOut<'_>,
     ) -> Result<()> {
+        let BatchOut {
+            new,
+            force,
+            mut tangent,
+            mut broke,
+        } = out;
         let n = old.len();
         let len_ok = |name: &str, len: usize| -> Result<()> {
             if len == n {

@@ -455,7 +455,13 @@ pub unsafe extern "C" fn dlsm_law_eval_batch(
         } else {
             Some(slice_mut(broke, n, "broke")?)
         };
-        law.eval_batch_impl(old_s, u_s, dt, new_s, force_s, tangent_s, broke_s)?;
+        let out = crate::law::BatchOut {
+            new: new_s,
+            force: force_s,
+            tangent: tangent_s,
+            broke: broke_s,
+        };
+        law.eval_batch_impl(old_s, u_s, dt, out)?;
         Ok(())
     })
 }

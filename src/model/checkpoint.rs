@@ -581,29 +581,8 @@ impl Persist for Lattice {
         if !codes_fit {
             return Err(r.malformed("direction codes do not match the table"));
         }
-        // The adjacency, exactly as `Lattice::from_bonds` builds it: bonds visited in
-        // increasing index, so each particle's list is sorted by bond.
-        let mut adj_start = vec![0u32; n + 1];
-        for b in 0..nb {
-            adj_start[bond_i[b] as usize + 1] += 1;
-            adj_start[bond_j[b] as usize + 1] += 1;
-        }
-        for p in 0..n {
-            adj_start[p + 1] += adj_start[p];
-        }
-        let m = 2 * nb;
-        let mut adj_bond = vec![0u32; m];
-        let mut adj_other = vec![0u32; m];
-        let mut fill: Vec<u32> = adj_start[..n].to_vec();
-        for b in 0..nb {
-            let (i, j) = (bond_i[b] as usize, bond_j[b] as usize);
-            for (p, other) in [(i, j), (j, i)] {
-                let k = fill[p] as usize;
-                adj_bond[k] = b as u32;
-                adj_other[k] = other as u32;
-                fill[p] += 1;
-            }
-        }
+        // The adjacency, exactly as `Lattice::from_bonds` builds it.
+        let (adj_start, adj_bond, adj_other) = crate::lattice::adjacency(n, &bond_i, &bond_j)?;
         Ok(Lattice {
             spacing,
             pos,

@@ -2,6 +2,7 @@
 //! solve, `strains`, `bond_forces` and `internal_forces`, through the per-particle kernel
 //! (multi-body shear) or the per-bond reference passes (`step::reference`).
 
+use crate::model::{fit_data, rec_index};
 use super::Model;
 use crate::fracture::RecordIndex;
 use crate::springs::ShearModel;
@@ -24,15 +25,7 @@ impl Model {
     /// Fill `eps` with the particle strains of displacements `u` (nothing for two-body shear).
     pub(crate) fn strains_of(&mut self, u: &[[f64; 3]]) {
         let (lat, shear, inv, ok) = (&self.lat, self.shear, &self.fit_inv, &self.fit_ok);
-        let fit = FitData {
-            weight: &self.fit_w,
-            frozen: &self.fit_frozen,
-            flags: &self.fit_flags,
-            rec: RecordIndex {
-                slot: &self.rec_slot,
-                bonds: &self.rec_bond,
-            },
-        };
+        let fit = fit_data!(self);
         // The particle strains outside a step: scratch in the kernel (`eps_scratch_mut`),
         // sized even for two-body shear, whose kinematics index but do not read them.
         let eps = self.kern.eps_scratch_mut(self.lat.num_particles());
@@ -43,15 +36,7 @@ impl Model {
     /// Fill `eps` with the particle strains of the current displacements (for any shear model).
     pub(super) fn update_strain_of_u(&mut self) {
         let (lat, inv, ok, u) = (&self.lat, &self.fit_inv, &self.fit_ok, &self.u);
-        let fit = FitData {
-            weight: &self.fit_w,
-            frozen: &self.fit_frozen,
-            flags: &self.fit_flags,
-            rec: RecordIndex {
-                slot: &self.rec_slot,
-                bonds: &self.rec_bond,
-            },
-        };
+        let fit = fit_data!(self);
         let eps = self.kern.eps_scratch_mut(self.lat.num_particles());
         self.pool
             .install(|| strain::particle_strains(lat, fit, inv, ok, u, eps));
@@ -174,10 +159,7 @@ impl Model {
                     .as_ref()
                     .filter(|_| law_on)
                     .map(|l| (l, &self.recs[..])),
-                rec: RecordIndex {
-                    slot: &self.rec_slot,
-                    bonds: &self.rec_bond,
-                },
+                rec: rec_index!(self),
                 fit_inv: &self.fit_inv,
             };
             // In the model's pool: outside an `install` the rebuild's parallel iterators

@@ -194,6 +194,31 @@ fn make_pool(threads: usize) -> Result<Arc<Pool>> {
     }
 }
 
+/// The record index of a model (`RecordIndex` over its `rec_slot` and `rec_bond`), borrowing only
+/// those two fields, so it can be taken beside mutable borrows of others.
+macro_rules! rec_index {
+    ($m:expr) => {
+        $crate::fracture::RecordIndex {
+            slot: &$m.rec_slot,
+            bonds: &$m.rec_bond,
+        }
+    };
+}
+pub(crate) use rec_index;
+
+/// The strain fit's bond data of a model (`FitData`), borrowing only its fit fields.
+macro_rules! fit_data {
+    ($m:expr) => {
+        $crate::strain::FitData {
+            weight: &$m.fit_w,
+            frozen: &$m.fit_frozen,
+            flags: &$m.fit_flags,
+            rec: $crate::model::rec_index!($m),
+        }
+    };
+}
+pub(crate) use fit_data;
+
 /// Bytes the state of a `Model` of `n` particles and `nb` bonds holds beside its lattice once
 /// it has stepped (the memory check before a lattice and its model are allocated): the
 /// particle state, the boundary conditions, the strain fit, the bond forces and flags, and
@@ -308,10 +333,7 @@ impl Model {
 
     /// Where each bond's law record is.
     pub(crate) fn rec_index(&self) -> RecordIndex<'_> {
-        RecordIndex {
-            slot: &self.rec_slot,
-            bonds: &self.rec_bond,
-        }
+        rec_index!(self)
     }
 
     /// Bond b's weight in the fit matrix B (see `fit_flags`).

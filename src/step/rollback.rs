@@ -11,7 +11,8 @@
 //! time and the step count. The kernel's classification follows the bonds and is rebuilt
 //! after a rollback.
 
-use crate::fracture::{BondRecord, FitEvent, FitUpdate, RecordIndex};
+use crate::model::rec_index;
+use crate::fracture::{BondRecord, FitEvent, FitUpdate};
 use crate::model::Model;
 use crate::strain::Sym3;
 
@@ -138,10 +139,7 @@ impl Model {
     pub(super) fn journal_fit(&mut self, events: &[FitEvent]) {
         let b = &mut self.backup;
         b.frozen_was_empty.get_or_insert(self.fit_frozen.is_empty());
-        let index = RecordIndex {
-            slot: &self.rec_slot,
-            bonds: &self.rec_bond,
-        };
+        let index = rec_index!(self);
         for ev in events {
             let bond = ev.bond as usize;
             let frozen = index

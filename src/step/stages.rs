@@ -3,16 +3,16 @@
 //! own slots, the others run in order on one thread. An unstable step is not committed: the
 //! caller (`Model::step`) puts back the state of the start of its call (`rollback`).
 
+use crate::model::{fit_data, rec_index};
 use super::integrate::{Integrate, Payback};
 use super::kernel;
 use super::reference::{bond_pass, fit_strains, gather, LawCtx, PassMode};
 use super::shared::SharedMut;
 use super::rollback::FailureReason;
 use super::UNSTABLE_STEP_FRACTION;
-use crate::fracture::{FitEvent, FitUpdate, LawStep, RecordIndex};
+use crate::fracture::{FitEvent, FitUpdate, LawStep};
 use crate::lattice::Lattice;
 use crate::model::Model;
-use crate::strain::FitData;
 use rayon::prelude::*;
 
 /// What a step does, decided before its first pass.
@@ -63,15 +63,7 @@ impl Model {
     /// Fit. Reads u and the strain fit (weights, frozen parts, inverses). Writes the particle
     /// strains: the kernel's (kernel path) or `eps` (reference path; none for two-body shear).
     pub(super) fn fit_stage(&mut self, plan: &StepPlan) {
-        let fit = FitData {
-            weight: &self.fit_w,
-            frozen: &self.fit_frozen,
-            flags: &self.fit_flags,
-            rec: RecordIndex {
-                slot: &self.rec_slot,
-                bonds: &self.rec_bond,
-            },
-        };
+        let fit = fit_data!(self);
         let (lat, inv, ok, u) = (&self.lat, &self.fit_inv, &self.fit_ok, &self.u);
         if plan.kernel {
             kernel::strains(&mut self.kern, lat, fit, inv, ok, u);
@@ -120,10 +112,7 @@ impl Model {
                     breakable: &self.breakable,
                     nrec: self.recs.len(),
                     recs: SharedMut::of(&mut self.recs),
-                    rec: RecordIndex {
-                        slot: &self.rec_slot,
-                        bonds: &self.rec_bond,
-                    },
+                    rec: rec_index!(self),
                 });
                 let (eps, inv, shear) = (self.kern.eps_scratch(), &self.fit_inv, self.shear);
                 let (scratch, out) = (&mut self.scratch, &mut self.bond_f);
@@ -175,21 +164,10 @@ impl Model {
         }
         let bonds = kernel::Bonds {
             broken: &self.broken,
-            fit: FitData {
-                weight: &self.fit_w,
-                frozen: &self.fit_frozen,
-                flags: &self.fit_flags,
-                rec: RecordIndex {
-                    slot: &self.rec_slot,
-                    bonds: &self.rec_bond,
-                },
-            },
+            fit: fit_data!(self),
             law_breakable: plan.law_on.then_some(&self.breakable[..]),
             law_out: &self.rec_f,
-            rec: RecordIndex {
-                slot: &self.rec_slot,
-                bonds: &self.rec_bond,
-            },
+            rec: rec_index!(self),
             contact: true,
         };
         kernel::stress(&mut self.kern, lat, &bonds, ks, &self.fit_inv);

@@ -118,7 +118,12 @@ fn available_memory() -> Option<u128> {
     let text = std::fs::read_to_string("/proc/meminfo").ok()?;
     let field = |name: &str| -> Option<u128> {
         let line = text.lines().find(|l| l.starts_with(name))?;
-        let kb: u128 = line[name.len()..].trim().trim_end_matches("kB").trim().parse().ok()?;
+        let kb: u128 = line[name.len()..]
+            .trim()
+            .trim_end_matches("kB")
+            .trim()
+            .parse()
+            .ok()?;
         Some(kb * 1024)
     };
     Some(field("MemAvailable:")? + field("SwapFree:").unwrap_or(0))

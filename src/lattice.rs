@@ -310,8 +310,7 @@ impl Lattice {
                 }
             }
             partners.sort_unstable();
-            if bi.try_reserve(partners.len()).is_err() || bj.try_reserve(partners.len()).is_err()
-            {
+            if bi.try_reserve(partners.len()).is_err() || bj.try_reserve(partners.len()).is_err() {
                 return Err(Error::out_of_memory(format!(
                     "cannot allocate the bonds of {} points (more than {} bonds)",
                     points.len(),
@@ -446,7 +445,6 @@ impl Lattice {
             .collect()
     }
 }
-
 
 /// The CSR adjacency of `n` particles and the bonds `bi[b]`-`bj[b]`: (start, bond, other).
 /// Bonds are visited in increasing index, so each particle's list comes out sorted by bond

@@ -348,8 +348,7 @@ impl CohesiveLaw {
             let (uh, kh) = (law.u_ult_hat(max_rate), law.kred_hat(max_rate));
             let top = kh * u2;
             let work = law.work_to_break(max_rate);
-            if !(uh.is_finite() && top.is_finite() && (top * uh).is_finite() && work.is_finite())
-            {
+            if !(uh.is_finite() && top.is_finite() && (top * uh).is_finite() && work.is_finite()) {
                 return Err(Error::invalid(format!(
                     "the law's forces overflow at its highest rate {max_rate:e} m/s (u*-hat = \
                      {uh:e} m, k_red-hat delta2 u* = {top:e} N, work to break {work:e} J): \

@@ -33,9 +33,9 @@ pub mod pmma;
 /// cbindgen:ignore
 pub mod springs;
 /// cbindgen:ignore
-pub mod strain;
-/// cbindgen:ignore
 mod step;
+/// cbindgen:ignore
+pub mod strain;
 /// cbindgen:ignore
 pub mod vtk;
 

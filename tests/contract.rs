@@ -75,7 +75,11 @@ fn far_apart_points_are_refused_not_binned() {
     refused(
         s,
         DLSM_STATUS_INVALID_ARGUMENT,
-        &["dlsm_lattice_new_from_points", "too sparse", "1e20 m along x"],
+        &[
+            "dlsm_lattice_new_from_points",
+            "too sparse",
+            "1e20 m along x",
+        ],
     );
     assert!(out.is_null());
     // Points spanning the whole double range: the extent itself overflows.
@@ -137,7 +141,11 @@ fn a_material_or_stiffness_whose_step_is_not_finite_is_refused_unchanged() {
     unsafe {
         // rho = 5e-324: the mass is subnormal or 0 (dt was 0).
         let s = dlsm_lattice_set_material(l.0, 3.09e9, 0.35, 5e-324, 0);
-        refused(s, DLSM_STATUS_INVALID_ARGUMENT, &["dlsm_lattice_set_material", "mass"]);
+        refused(
+            s,
+            DLSM_STATUS_INVALID_ARGUMENT,
+            &["dlsm_lattice_set_material", "mass"],
+        );
         assert_eq!(dt_of(&l), before);
         // E = 5e-324: k_n is subnormal (dt_crit was inf).
         let s = dlsm_lattice_set_material(l.0, 5e-324, 0.35, 1180.0, 0);
@@ -229,7 +237,10 @@ fn energies_and_forces_of_a_non_finite_state_are_refused() {
     unsafe {
         let s = dlsm_lattice_energies(l.0, &mut e[0], &mut e[1], &mut e[2], &mut e[3]);
         assert_eq!(s, DLSM_STATUS_OK);
-        assert_eq!(dlsm_lattice_internal_forces(l.0, f.as_mut_ptr(), 81), DLSM_STATUS_OK);
+        assert_eq!(
+            dlsm_lattice_internal_forces(l.0, f.as_mut_ptr(), 81),
+            DLSM_STATUS_OK
+        );
     }
 }
 
@@ -258,31 +269,79 @@ fn law_evaluations_that_would_overflow_are_refused() {
     let (mut f, mut sec, mut tan, mut broke) = (-1.0, -1.0, -1.0, 9u8);
     // SAFETY: a live law and valid pointers throughout.
     unsafe {
-        let s = dlsm_law_eval(law, &old, 1e300, 1e-300, &mut f, &mut sec, &mut tan, &mut st, &mut broke);
-        refused(s, DLSM_STATUS_INVALID_ARGUMENT, &["dlsm_law_eval", "overflow"]);
+        let s = dlsm_law_eval(
+            law, &old, 1e300, 1e-300, &mut f, &mut sec, &mut tan, &mut st, &mut broke,
+        );
+        refused(
+            s,
+            DLSM_STATUS_INVALID_ARGUMENT,
+            &["dlsm_law_eval", "overflow"],
+        );
         assert_eq!((f, broke), (-1.0, 9), "outputs untouched");
         // A huge rate at a small u: refused for the rate.
-        let s = dlsm_law_eval(law, &old, 1e-7, 1e-300, &mut f, &mut sec, &mut tan, &mut st, &mut broke);
-        refused(s, DLSM_STATUS_INVALID_ARGUMENT, &["rate", "beyond the law's range"]);
+        let s = dlsm_law_eval(
+            law, &old, 1e-7, 1e-300, &mut f, &mut sec, &mut tan, &mut st, &mut broke,
+        );
+        refused(
+            s,
+            DLSM_STATUS_INVALID_ARGUMENT,
+            &["rate", "beyond the law's range"],
+        );
         // A subnormal step.
-        let s = dlsm_law_eval(law, &old, 1e-7, 5e-324, &mut f, &mut sec, &mut tan, &mut st, &mut broke);
+        let s = dlsm_law_eval(
+            law, &old, 1e-7, 5e-324, &mut f, &mut sec, &mut tan, &mut st, &mut broke,
+        );
         refused(s, DLSM_STATUS_INVALID_ARGUMENT, &["dt", "subnormal"]);
-        let s = dlsm_law_eval_rate(law, &old, 1e-7, f64::MAX, &mut f, &mut sec, &mut tan, &mut st, &mut broke);
-        refused(s, DLSM_STATUS_INVALID_ARGUMENT, &["dlsm_law_eval_rate", "beyond the law's range"]);
+        let s = dlsm_law_eval_rate(
+            law,
+            &old,
+            1e-7,
+            f64::MAX,
+            &mut f,
+            &mut sec,
+            &mut tan,
+            &mut st,
+            &mut broke,
+        );
+        refused(
+            s,
+            DLSM_STATUS_INVALID_ARGUMENT,
+            &["dlsm_law_eval_rate", "beyond the law's range"],
+        );
         let (mut uh, mut kh, mut pk) = (-1.0, -1.0, -1.0);
         let s = dlsm_law_rate_values(law, f64::MAX, &mut uh, &mut kh, &mut pk);
-        refused(s, DLSM_STATUS_INVALID_ARGUMENT, &["dlsm_law_rate_values", "beyond the law's range"]);
+        refused(
+            s,
+            DLSM_STATUS_INVALID_ARGUMENT,
+            &["dlsm_law_rate_values", "beyond the law's range"],
+        );
         assert_eq!((uh, kh, pk), (-1.0, -1.0, -1.0));
         // The batch refuses the same bond, and writes nothing.
         let olds = [old, old];
         let us = [1e-7, 1e300];
         let mut news = [dlsm_bond_state::default(); 2];
         let mut fs = [-1.0; 2];
-        let s = dlsm_law_eval_batch(law, 2, olds.as_ptr(), us.as_ptr(), 1e-300, news.as_mut_ptr(), fs.as_mut_ptr(), null_mut(), null_mut());
-        refused(s, DLSM_STATUS_INVALID_ARGUMENT, &["dlsm_law_eval_batch", "bond 0"]);
+        let s = dlsm_law_eval_batch(
+            law,
+            2,
+            olds.as_ptr(),
+            us.as_ptr(),
+            1e-300,
+            news.as_mut_ptr(),
+            fs.as_mut_ptr(),
+            null_mut(),
+            null_mut(),
+        );
+        refused(
+            s,
+            DLSM_STATUS_INVALID_ARGUMENT,
+            &["dlsm_law_eval_batch", "bond 0"],
+        );
         assert_eq!(fs, [-1.0; 2]);
         // Within the range every output is finite.
-        let s = dlsm_law_eval(law, &old, 5e-7, 1e-9, &mut f, &mut sec, &mut tan, &mut st, &mut broke);
+        let s = dlsm_law_eval(
+            law, &old, 5e-7, 1e-9, &mut f, &mut sec, &mut tan, &mut st, &mut broke,
+        );
         assert_eq!(s, DLSM_STATUS_OK, "{}", message());
         assert!(f.is_finite() && f > 0.0 && sec.is_finite() && tan.is_finite());
         let s = dlsm_law_rate_values(law, 1e3, &mut uh, &mut kh, &mut pk);
@@ -295,7 +354,11 @@ fn law_evaluations_that_would_overflow_are_refused() {
 #[test]
 fn law_exponents_outside_their_range_are_refused() {
     let (s, law) = rdf_law(1e300);
-    refused(s, DLSM_STATUS_INVALID_ARGUMENT, &["dlsm_law_new", "rate.eta", "at most 100"]);
+    refused(
+        s,
+        DLSM_STATUS_INVALID_ARGUMENT,
+        &["dlsm_law_new", "rate.eta", "at most 100"],
+    );
     assert!(law.is_null());
     let (s, law) = rdf_law(100.0);
     assert_eq!(s, DLSM_STATUS_OK, "{}", message());
@@ -318,12 +381,26 @@ fn sizes_that_do_not_fit_in_memory_fail_with_a_status() {
     let mut moduli = [0.0; 4];
     // SAFETY: `moduli` holds 4 doubles.
     let s = unsafe { dlsm_plate_moduli(1_000_000, 1e-4, 2e5, 1e4, moduli.as_mut_ptr(), 4) };
-    refused(s, DLSM_STATUS_OUT_OF_MEMORY, &["dlsm_plate_moduli", "bytes"]);
+    refused(
+        s,
+        DLSM_STATUS_OUT_OF_MEMORY,
+        &["dlsm_plate_moduli", "bytes"],
+    );
     let mut cfg = null_mut();
     // SAFETY: valid pointers; the config is freed below.
     unsafe {
-        assert_eq!(dlsm_pmma_config_new(3, 1e-5, &mut cfg), DLSM_STATUS_OK, "{}", message());
-        assert_eq!(dlsm_pmma_config_set_spacing(cfg, 2e-6), DLSM_STATUS_OK, "{}", message());
+        assert_eq!(
+            dlsm_pmma_config_new(3, 1e-5, &mut cfg),
+            DLSM_STATUS_OK,
+            "{}",
+            message()
+        );
+        assert_eq!(
+            dlsm_pmma_config_set_spacing(cfg, 2e-6),
+            DLSM_STATUS_OK,
+            "{}",
+            message()
+        );
         let mut out = null_mut();
         let s = dlsm_pmma_build(cfg, &mut out, null_mut());
         refused(s, DLSM_STATUS_OUT_OF_MEMORY, &["dlsm_pmma_build", "bytes"]);
@@ -351,7 +428,12 @@ fn nothing_reaches_stderr() {
     }
     let exe = std::env::current_exe().unwrap();
     let out = std::process::Command::new(exe)
-        .args(["--test-threads=1", "--nocapture", "--skip", "nothing_reaches_stderr"])
+        .args([
+            "--test-threads=1",
+            "--nocapture",
+            "--skip",
+            "nothing_reaches_stderr",
+        ])
         .env("DLSM_CONTRACT_CHILD", "1")
         .output()
         .unwrap();
@@ -361,4 +443,3 @@ fn nothing_reaches_stderr() {
     assert!(stdout.contains("test result: ok"), "{stdout}");
     assert!(stderr.trim().is_empty(), "stderr: {stderr}");
 }
-

@@ -163,11 +163,18 @@ fn relative_links_and_named_paths_exist_and_every_data_file_is_cited() {
         for (t, anchor) in links(&text) {
             let p = resolve(&page, &t);
             if !p.exists() {
-                missing.push(format!("{}: link to `{t}` ({} is missing)", rel(&page), rel(&p)));
+                missing.push(format!(
+                    "{}: link to `{t}` ({} is missing)",
+                    rel(&page),
+                    rel(&p)
+                ));
             } else if let (Some(a), true) = (&anchor, t.ends_with(".md")) {
                 let target = std::fs::read_to_string(&p).expect("read a linked page");
                 if !anchors(&target).contains(a) {
-                    missing.push(format!("{}: link to `{t}#{a}` (no such heading)", rel(&page)));
+                    missing.push(format!(
+                        "{}: link to `{t}#{a}` (no such heading)",
+                        rel(&page)
+                    ));
                 }
             }
             if p.starts_with(&data_dir) {
@@ -177,7 +184,11 @@ fn relative_links_and_named_paths_exist_and_every_data_file_is_cited() {
         for t in named_paths(&text) {
             let p = resolve(&page, &t);
             if p.starts_with(root().join("docs")) && !p.exists() {
-                missing.push(format!("{}: names `{t}` ({} is missing)", rel(&page), rel(&p)));
+                missing.push(format!(
+                    "{}: names `{t}` ({} is missing)",
+                    rel(&page),
+                    rel(&p)
+                ));
             }
             if p.starts_with(&data_dir) {
                 cited.insert(p);
@@ -231,9 +242,11 @@ fn the_scanners_find_what_they_should() {
             "docs/data/sweep.csv".to_string()
         ]
     );
-    assert!(anchors("# Chaos at 0.16 mm\n```\n# not a heading\n```\n## The C API")
-        .into_iter()
-        .eq(["chaos-at-016-mm".to_string(), "the-c-api".to_string()]));
+    assert!(
+        anchors("# Chaos at 0.16 mm\n```\n# not a heading\n```\n## The C API")
+            .into_iter()
+            .eq(["chaos-at-016-mm".to_string(), "the-c-api".to_string()])
+    );
     let page = root().join("docs").join("validation.md");
     assert_eq!(
         resolve(&page, "data/sweep.csv"),

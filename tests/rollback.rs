@@ -154,7 +154,11 @@ fn a_failed_call_restores_the_state_refuses_steps_and_the_run_goes_on_as_one_tha
         never.step(go_on).unwrap();
         assert!(m.last_failure().is_none());
         assert_eq!(m.steps_taken(), steps0 + go_on);
-        assert!(m.num_broken() > broken_before + 20, "the resumed run broke {} bonds", m.num_broken());
+        assert!(
+            m.num_broken() > broken_before + 20,
+            "the resumed run broke {} bonds",
+            m.num_broken()
+        );
         assert_same(
             &snapshot(&mut never),
             &snapshot(&mut m),
@@ -211,12 +215,18 @@ fn the_c_api_reports_the_failed_step_and_refuses_the_next() {
         let mut steps = 0u64;
         assert_eq!(dlsm_lattice_steps(lat, &mut steps), ok);
         assert_eq!(steps, 5);
-        assert_eq!(dlsm_lattice_step(lat, 1), dlsm_status::DLSM_STATUS_INVALID_STATE);
+        assert_eq!(
+            dlsm_lattice_step(lat, 1),
+            dlsm_status::DLSM_STATUS_INVALID_STATE
+        );
         // A setter lifts the refusal (the particle is still thrown: it fails again).
         let mut dt = 0.0;
         assert_eq!(dlsm_lattice_get_dt(lat, &mut dt), ok);
         assert_eq!(dlsm_lattice_set_dt(lat, dt), ok);
-        assert_eq!(dlsm_lattice_step(lat, 1), dlsm_status::DLSM_STATUS_NUMERICAL);
+        assert_eq!(
+            dlsm_lattice_step(lat, 1),
+            dlsm_status::DLSM_STATUS_NUMERICAL
+        );
         v[3 * 7] = 0.0;
         assert_eq!(dlsm_lattice_set_velocities(lat, v.as_ptr(), n), ok);
         assert_eq!(dlsm_lattice_step(lat, 1), ok);

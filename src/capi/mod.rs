@@ -505,10 +505,16 @@ mod tests {
         assert_eq!(status, dlsm_status::DLSM_STATUS_INTERNAL);
         assert_eq!(message, "dlsm_probe: internal error (panic): boom inside");
         // A panic on a worker thread of a pool, inside the boundary, carried back to it.
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
         let s = boundary(
             || "dlsm_probe",
-            || pool.install(|| rayon::join(|| panic!("boom on a worker"), || ())).0,
+            || {
+                pool.install(|| rayon::join(|| panic!("boom on a worker"), || ()))
+                    .0
+            },
         );
         assert_eq!(outcome(s).0, dlsm_status::DLSM_STATUS_INTERNAL);
         if mode == "outside" {
@@ -520,7 +526,12 @@ mod tests {
     /// The stderr of `hook_child` run in a child process with `DLSM_HOOK_CHILD` = `mode`.
     fn child_stderr(mode: &str) -> String {
         let out = std::process::Command::new(std::env::current_exe().unwrap())
-            .args(["--exact", "capi::tests::hook_child", "--nocapture", "--test-threads=1"])
+            .args([
+                "--exact",
+                "capi::tests::hook_child",
+                "--nocapture",
+                "--test-threads=1",
+            ])
             .env("DLSM_HOOK_CHILD", mode)
             .output()
             .unwrap();
@@ -536,6 +547,9 @@ mod tests {
         assert!(!quiet.contains("boom"), "stderr: {quiet}");
         let loud = child_stderr("outside");
         assert!(loud.contains("boom outside"), "stderr: {loud}");
-        assert!(!loud.contains("boom inside") && !loud.contains("worker"), "{loud}");
+        assert!(
+            !loud.contains("boom inside") && !loud.contains("worker"),
+            "{loud}"
+        );
     }
 }

@@ -761,8 +761,7 @@ fn validate(m: &Model) -> Result<()> {
     len("broken", m.broken.len(), &[nb])?;
     len("breakable", m.breakable.len(), &[nb])?;
     len("recs", m.recs.len(), &[m.rec_bond.len()])?;
-    if m.rec_bond.iter().any(|&b| b as usize >= nb) || m.rec_bond.windows(2).any(|w| w[0] >= w[1])
-    {
+    if m.rec_bond.iter().any(|&b| b as usize >= nb) || m.rec_bond.windows(2).any(|w| w[0] >= w[1]) {
         return Err(bad("record bonds not increasing bond indices"));
     }
     if m.law.is_some()

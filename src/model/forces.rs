@@ -2,9 +2,9 @@
 //! solve, `strains`, `bond_forces` and `internal_forces`, through the per-particle kernel
 //! (multi-body shear) or the per-bond reference passes (`step::reference`).
 
-use crate::model::{fit_data, rec_index};
 use super::Model;
 use crate::fracture::RecordIndex;
+use crate::model::{fit_data, rec_index};
 use crate::springs::ShearModel;
 use crate::step::kernel::{self, Classify, CHUNK};
 use crate::step::reference::{bond_pass, fit_strains, gather, PassMode};

@@ -140,7 +140,9 @@ pub(crate) struct Pool {
 impl std::ops::Deref for Pool {
     type Target = rayon::ThreadPool;
     fn deref(&self) -> &rayon::ThreadPool {
-        self.pool.as_ref().expect("the pool lives until its Pool is dropped")
+        self.pool
+            .as_ref()
+            .expect("the pool lives until its Pool is dropped")
     }
 }
 
@@ -396,11 +398,18 @@ impl Model {
     pub fn set_stiffness(&mut self, kn: f64, ks: f64) -> Result<()> {
         check_positive("k_n", kn)?;
         check_finite("k_s", ks)?;
-        let micro = MicroParams { kn, ks, ..self.micro };
+        let micro = MicroParams {
+            kn,
+            ks,
+            ..self.micro
+        };
         let dt_crit = checked_critical_dt(
             &self.lat,
             &micro,
-            &format!("k_n = {kn:e} N/m, k_s = {ks:e} N/m and mass {:e} kg", micro.mass),
+            &format!(
+                "k_n = {kn:e} N/m, k_s = {ks:e} N/m and mass {:e} kg",
+                micro.mass
+            ),
         )?;
         self.micro.kn = kn;
         self.micro.ks = ks;

@@ -9,8 +9,8 @@
 pub(crate) mod integrate;
 pub(crate) mod kernel;
 pub(crate) mod reference;
-pub(crate) mod shared;
 pub(crate) mod rollback;
+pub(crate) mod shared;
 mod stages;
 
 use crate::error::{Error, Result};

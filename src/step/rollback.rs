@@ -11,8 +11,8 @@
 //! time and the step count. The kernel's classification follows the bonds and is rebuilt
 //! after a rollback.
 
-use crate::model::rec_index;
 use crate::fracture::{BondRecord, FitEvent, FitUpdate};
+use crate::model::rec_index;
 use crate::model::Model;
 use crate::strain::Sym3;
 
@@ -154,7 +154,10 @@ impl Model {
                 frozen,
             });
             if self.fit_update == FitUpdate::Refit {
-                for p in [self.lat.bond_i[bond] as usize, self.lat.bond_j[bond] as usize] {
+                for p in [
+                    self.lat.bond_i[bond] as usize,
+                    self.lat.bond_j[bond] as usize,
+                ] {
                     b.particles.push(ParticleUndo {
                         p: p as u32,
                         inv: self.fit_inv[p],

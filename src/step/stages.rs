@@ -3,16 +3,16 @@
 //! own slots, the others run in order on one thread. An unstable step is not committed: the
 //! caller (`Model::step`) puts back the state of the start of its call (`rollback`).
 
-use crate::model::{fit_data, rec_index};
 use super::integrate::{Integrate, Payback};
 use super::kernel;
 use super::reference::{bond_pass, fit_strains, gather, LawCtx, PassMode};
-use super::shared::SharedMut;
 use super::rollback::FailureReason;
+use super::shared::SharedMut;
 use super::UNSTABLE_STEP_FRACTION;
 use crate::fracture::{FitEvent, FitUpdate, LawStep};
 use crate::lattice::Lattice;
 use crate::model::Model;
+use crate::model::{fit_data, rec_index};
 use rayon::prelude::*;
 
 /// What a step does, decided before its first pass.

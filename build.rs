@@ -21,7 +21,10 @@ fn main() {
         .generate()
     {
         Ok(b) => {
-            b.write_to_file(&generated);
+            let mut bytes = Vec::new();
+            b.write(&mut bytes);
+            let text = String::from_utf8(bytes).expect("cbindgen writes UTF-8");
+            std::fs::write(&generated, c89_comments(&text)).expect("write the generated header");
         }
         Err(e) => {
             // A header that cannot be generated is a build error: the C ABI is the product.
@@ -40,4 +43,42 @@ fn main() {
         std::fs::create_dir_all(crate_dir.join("include")).unwrap();
         std::fs::copy(&generated, crate_dir.join("include/dlsm.h")).unwrap();
     }
+}
+
+/// Make cbindgen's output strict C89 (the doc comments are already `/* */`,
+/// `documentation_style = "doxy"`): its own `#endif // __cplusplus` and `}  // extern "C"` line
+/// comments become `/* */` ones, and the comma after an enum's last enumerator, which C89
+/// `-pedantic` rejects, is dropped. `tests/header.rs` compiles the result as C89, C99 and C++.
+fn c89_comments(text: &str) -> String {
+    let is_comment = |l: &str| {
+        let t = l.trim_start();
+        t.starts_with('*') || t.starts_with("/*")
+    };
+    let mut lines: Vec<String> = Vec::new();
+    for line in text.lines() {
+        let fixed = match line.find("//") {
+            // Only a comment cbindgen itself appends after code or a directive: never inside a
+            // doc comment (whose lines start with ` *` or `/*`).
+            Some(k) if !is_comment(line) => {
+                format!("{} /* {} */", line[..k].trim_end(), line[k + 2..].trim())
+            }
+            _ => line.to_string(),
+        };
+        if fixed.trim() == "};" {
+            // The enum's (or struct's) last member line, comments and blank lines skipped.
+            if let Some(last) = lines
+                .iter_mut()
+                .rev()
+                .find(|l| !l.trim().is_empty() && !is_comment(l))
+            {
+                if last.ends_with(',') {
+                    last.pop();
+                }
+            }
+        }
+        lines.push(fixed);
+    }
+    let mut out = lines.join("\n");
+    out.push('\n');
+    out
 }

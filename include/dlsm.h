@@ -18,724 +18,1044 @@
 #include <stddef.h>
 #include <stdint.h>
 
-// Major version, equal to the `DLSM_VERSION_MAJOR` header macro.
+/**
+ * Major version of the library this header belongs to; `dlsm_version()` returns
+ * major*10000 + minor*100 + patch of the library actually loaded.
+ */
 #define DLSM_VERSION_MAJOR 0
 
-// Minor version, equal to the `DLSM_VERSION_MINOR` header macro.
+/**
+ * Minor version of the library this header belongs to (see `DLSM_VERSION_MAJOR`).
+ */
 #define DLSM_VERSION_MINOR 1
 
-// Patch version, equal to the `DLSM_VERSION_PATCH` header macro.
+/**
+ * Patch version of the library this header belongs to (see `DLSM_VERSION_MAJOR`).
+ */
 #define DLSM_VERSION_PATCH 0
 
-// ABI version: raised whenever a change breaks binary compatibility.
-#define DLSM_ABI_VERSION 1
+/**
+ * ABI version of this header: raised whenever a change breaks binary compatibility (the
+ * conventions of ABI 2 and every change from ABI 1: `CHANGELOG.md`). A host compares it with
+ * `dlsm_abi_version()`, the ABI of the library actually loaded.
+ */
+#define DLSM_ABI_VERSION 2
 
-// The largest factor by which Eq. 15 may raise `u*` or `k_red`: it sets the highest rate a
-// law evaluates ([`CohesiveLaw::max_rate`]), so that no force or rate overflows.
+/**
+ * The largest factor by which Eq. 15 may raise `u*` or `k_red` (dimensionless): it sets the
+ * highest rate a law evaluates, so that no force or rate overflows.
+ */
 #define MAX_RATE_BOOST 1e12
 
-// The largest exponent `eta`, `xi` of Eq. 15 a law accepts (beyond it the rate term is a step
-// function of the rate in all but name).
+/**
+ * The largest exponent `eta`, `xi` of Eq. 15 a law accepts (beyond it the rate term is a step
+ * function of the rate in all but name).
+ */
 #define MAX_RATE_EXPONENT 100.0
 
-// How alpha^3D = sum(l^2) / V of Eq. 3 (1/m) is taken when spring stiffnesses are derived
-// from E and nu. Functions take it as an `int32_t` and refuse other values.
+/**
+ * How alpha^3D = sum(l^2) / V of Eq. 3 (1/m) is taken when spring stiffnesses are derived
+ * from E and nu. Functions take it as an `int32_t` and refuse other values.
+ */
 enum dlsm_alpha_convention
 #ifdef __cplusplus
   : int32_t
-#endif // __cplusplus
+#endif /* __cplusplus */
  {
-  // Over the model's own bonds with V = N d^3, surfaces included (the paper's convention).
-  // Stiffens a thin model a little relative to E, since surface particles lack bonds.
+  /**
+   * Over the model's own bonds with V = N d^3, surfaces included (the paper's convention).
+   * Stiffens a thin model a little relative to E, since surface particles lack bonds.
+   */
   DLSM_ALPHA_MODEL = 0,
-  // The bulk value of the 18-neighbour simple-cubic lattice, 15 / d: the interior reproduces
-  // E and nu exactly.
-  DLSM_ALPHA_BULK = 1,
+  /**
+   * The bulk value of the 18-neighbour simple-cubic lattice, 15 / d: the interior reproduces
+   * E and nu exactly.
+   */
+  DLSM_ALPHA_BULK = 1
 };
 #ifndef __cplusplus
 typedef int32_t dlsm_alpha_convention;
-#endif // __cplusplus
+#endif /* __cplusplus */
 
-// A coordinate axis. Functions take it as an `int32_t` and refuse other values.
+/**
+ * A coordinate axis. Functions take it as an `int32_t` and refuse other values.
+ */
 enum dlsm_axis
 #ifdef __cplusplus
   : int32_t
-#endif // __cplusplus
+#endif /* __cplusplus */
  {
-  // x, the first component of an interleaved vector.
+  /**
+   * x, the first component of an interleaved vector.
+   */
   DLSM_AXIS_X = 0,
-  // y, the second component.
+  /**
+   * y, the second component.
+   */
   DLSM_AXIS_Y = 1,
-  // z, the third component.
-  DLSM_AXIS_Z = 2,
+  /**
+   * z, the third component.
+   */
+  DLSM_AXIS_Z = 2
 };
 #ifndef __cplusplus
 typedef int32_t dlsm_axis;
-#endif // __cplusplus
+#endif /* __cplusplus */
 
-// Prescription of one degree of freedom (`dlsm_lattice_prescribe`). Functions take it as an
-// `int32_t` and refuse other values.
+/**
+ * Prescription of one degree of freedom (`dlsm_lattice_prescribe`). Functions take it as an
+ * `int32_t` and refuse other values.
+ */
 enum dlsm_bc_kind
 #ifdef __cplusplus
   : int32_t
-#endif // __cplusplus
+#endif /* __cplusplus */
  {
-  // Free: the DOF moves under bond and external forces.
+  /**
+   * Free: the DOF moves under bond and external forces.
+   */
   DLSM_BC_FREE = 0,
-  // Held at a displacement (m); the particle is moved there at once, its velocity zeroed.
+  /**
+   * Held at a displacement (m); the particle is moved there at once, its velocity zeroed.
+   */
   DLSM_BC_VALUE = 1,
-  // Moves at a constant velocity (m/s) from its displacement at the time of the call.
-  DLSM_BC_VELOCITY = 2,
+  /**
+   * Moves at a constant velocity (m/s) from its displacement at the time of the call.
+   */
+  DLSM_BC_VELOCITY = 2
 };
 #ifndef __cplusplus
 typedef int32_t dlsm_bc_kind;
-#endif // __cplusplus
+#endif /* __cplusplus */
 
-// How a damaged bond's shear spring follows its damage when k_s < 0 (nu > 0.25)
-// (`dlsm_lattice_set_damaged_shear`, `dlsm_pmma_config_set_damaged_shear`). With k_s >= 0
-// every rule is `DLSM_DAMAGED_SHEAR_SAME`. Functions take it as an `int32_t` and refuse other
-// values.
+/**
+ * How a damaged bond's shear spring follows its damage when k_s < 0 (nu > 0.25)
+ * (`dlsm_lattice_set_damaged_shear`, `dlsm_pmma_config_set_damaged_shear`). With k_s >= 0
+ * every rule is `DLSM_DAMAGED_SHEAR_SAME`. Functions take it as an `int32_t` and refuse other
+ * values.
+ */
 enum dlsm_damaged_shear
 #ifdef __cplusplus
   : int32_t
-#endif // __cplusplus
+#endif /* __cplusplus */
  {
-  // The library's default (the paper's): the shear force is scaled by the same ratio
-  // f / (k_n u) as the normal force. With k_s < 0 a softening bond then keeps a negative
-  // shear stiffness while its normal stiffness fades, which can make a run unstable (see
-  // `docs/formulation.md`).
+  /**
+   * The library's default (the paper's): the shear force is scaled by the same ratio
+   * f / (k_n u) as the normal force. With k_s < 0 a softening bond then keeps a negative
+   * shear stiffness while its normal stiffness fades, which can make a run unstable (see
+   * `docs/formulation.md`).
+   */
   DLSM_DAMAGED_SHEAR_SAME = 0,
-  // Scaled once more by the damage ratio d = k_sec / k_n (shear ~ d^2): an experiment.
+  /**
+   * Scaled once more by the damage ratio d = k_sec / k_n (shear ~ d^2): an experiment.
+   */
   DLSM_DAMAGED_SHEAR_SQUARED = 1,
-  // The bond drops its shear spring when it leaves phase I (the default of `dlsm pmma`).
-  // Stable where `SAME` runs away, but the negative shear energy it held, 1/2 |k_s| |u_s|^2,
-  // is released without work (`dlsm_lattice_energy_created` counts it): a bond that then
-  // breaks pays it back from its fracture work, one that never breaks does not.
-  DLSM_DAMAGED_SHEAR_OFF = 2,
+  /**
+   * The bond drops its shear spring when it leaves phase I (the default of `dlsm pmma`).
+   * Stable where `SAME` runs away, but the negative shear energy it held, 1/2 |k_s| |u_s|^2,
+   * is released without work (`dlsm_lattice_energy_created` counts it): a bond that then
+   * breaks pays it back from its fracture work, one that never breaks does not.
+   */
+  DLSM_DAMAGED_SHEAR_OFF = 2
 };
 #ifndef __cplusplus
 typedef int32_t dlsm_damaged_shear;
-#endif // __cplusplus
+#endif /* __cplusplus */
 
-// Why the last `dlsm_lattice_step` call failed (`dlsm_lattice_last_failure`).
+/**
+ * Why the last `dlsm_lattice_step` call failed (`dlsm_lattice_last_failure`).
+ */
 enum dlsm_failure_reason
 #ifdef __cplusplus
   : int32_t
-#endif // __cplusplus
+#endif /* __cplusplus */
  {
-  // The last step call succeeded (or none was made).
+  /**
+   * The last step call succeeded (or none was made).
+   */
   DLSM_FAILURE_NONE = 0,
-  // A displacement, velocity or energy of the step turned NaN or infinite.
+  /**
+   * A displacement, velocity or energy of the step turned NaN or infinite.
+   */
   DLSM_FAILURE_NON_FINITE = 1,
-  // A particle moved more than 0.1 spacing in one step (kinetic-energy runaway).
-  DLSM_FAILURE_DISPLACEMENT_JUMP = 2,
+  /**
+   * A particle moved more than 0.1 spacing in one step (kinetic-energy runaway).
+   */
+  DLSM_FAILURE_DISPLACEMENT_JUMP = 2
 };
 #ifndef __cplusplus
 typedef int32_t dlsm_failure_reason;
-#endif // __cplusplus
+#endif /* __cplusplus */
 
-// What the strain fit does with the weight a bond loses (`dlsm_lattice_set_fit_update`).
-// Functions take it as an `int32_t` and refuse other values.
+/**
+ * What the strain fit does with the weight a bond loses (`dlsm_lattice_set_fit_update`).
+ * Functions take it as an `int32_t` and refuse other values.
+ */
 enum dlsm_fit_update
 #ifdef __cplusplus
   : int32_t
-#endif // __cplusplus
+#endif /* __cplusplus */
  {
-  // Remove the lost weight from the fit and refit: the literal reading of "broken bonds drop
-  // out of the fit". Removing a stretched bond changes its particles' strain at fixed
-  // displacements and, with k_s < 0 (nu > 0.25), the shear energy of their other bonds with
-  // it, with no work paid: energy is created (`dlsm_lattice_energy_audit` shows it). For
-  // comparison with the paper.
+  /**
+   * Remove the lost weight from the fit and refit: the literal reading of "broken bonds drop
+   * out of the fit". Removing a stretched bond changes its particles' strain at fixed
+   * displacements and, with k_s < 0 (nu > 0.25), the shear energy of their other bonds with
+   * it, with no work paid: energy is created (`dlsm_lattice_energy_audit` shows it). For
+   * comparison with the paper.
+   */
   DLSM_FIT_UPDATE_REFIT = 0,
-  // The bond's current relative displacement leaves the fit, but the part of it that the
-  // lost weight carried is kept, frozen at its value at the start of the step in which the
-  // weight dropped, and the fit matrix keeps the bond. The strain is continuous when a bond
-  // leaves, the forces stay the exact gradient of the energy, and the fit never becomes
-  // ill-conditioned. The cost: a frozen residual in the strain of crack-face particles. Each
-  // drop still costs an energy error of order dt (the bond's motion over that step).
+  /**
+   * The bond's current relative displacement leaves the fit, but the part of it that the
+   * lost weight carried is kept, frozen at its value at the start of the step in which the
+   * weight dropped, and the fit matrix keeps the bond. The strain is continuous when a bond
+   * leaves, the forces stay the exact gradient of the energy, and the fit never becomes
+   * ill-conditioned. The cost: a frozen residual in the strain of crack-face particles. Each
+   * drop still costs an energy error of order dt (the bond's motion over that step).
+   */
   DLSM_FIT_UPDATE_FREEZE = 1,
-  // The default. As DLSM_FIT_UPDATE_FREEZE, but frozen at the mean of the relative
-  // displacements at the start and the end of that step: the error's first-order parts
-  // cancel, what is left is of order dt^2.
-  DLSM_FIT_UPDATE_FREEZE_MIDSTEP = 2,
+  /**
+   * The default. As DLSM_FIT_UPDATE_FREEZE, but frozen at the mean of the relative
+   * displacements at the start and the end of that step: the error's first-order parts
+   * cancel, what is left is of order dt^2.
+   */
+  DLSM_FIT_UPDATE_FREEZE_MIDSTEP = 2
 };
 #ifndef __cplusplus
 typedef int32_t dlsm_fit_update;
-#endif // __cplusplus
+#endif /* __cplusplus */
 
-// How a damaged bond's weight in the particles' least-squares strain fit follows its damage
-// (`dlsm_lattice_set_fit_weight`). Functions take it as an `int32_t` and refuse other values.
+/**
+ * How a damaged bond's weight in the particles' least-squares strain fit follows its damage
+ * (`dlsm_lattice_set_fit_weight`). Functions take it as an `int32_t` and refuse other values.
+ */
 enum dlsm_fit_weight
 #ifdef __cplusplus
   : int32_t
-#endif // __cplusplus
+#endif /* __cplusplus */
  {
-  // The default. 1 while intact, 0 once broken (the paper's DLSM; with the default
-  // DLSM_FIT_UPDATE_FREEZE_MIDSTEP no energy is created when a bond leaves).
+  /**
+   * The default. 1 while intact, 0 once broken (the paper's DLSM; with the default
+   * DLSM_FIT_UPDATE_FREEZE_MIDSTEP no energy is created when a bond leaves).
+   */
   DLSM_FIT_WEIGHT_BINARY = 0,
-  // The bond's damaged-secant ratio d = k_sec / k_n (1 intact, 0 broken): the bond fades out
-  // of the fit as it softens instead of leaving it at once.
+  /**
+   * The bond's damaged-secant ratio d = k_sec / k_n (1 intact, 0 broken): the bond fades out
+   * of the fit as it softens instead of leaving it at once.
+   */
   DLSM_FIT_WEIGHT_FADE = 1,
-  // 1 until the bond passes the static ultimate deformation u* (where only the rate boost of
-  // Eq. 15 still holds it), then 0: the opening of a rate-held bridging bond does not enter
-  // the strain fit, where it would strain the particles around it without the bond carrying
-  // a matching force.
-  DLSM_FIT_WEIGHT_ULTIMATE = 2,
+  /**
+   * 1 until the bond passes the static ultimate deformation u* (where only the rate boost of
+   * Eq. 15 still holds it), then 0: the opening of a rate-held bridging bond does not enter
+   * the strain fit, where it would strain the particles around it without the bond carrying
+   * a matching force.
+   */
+  DLSM_FIT_WEIGHT_ULTIMATE = 2
 };
 #ifndef __cplusplus
 typedef int32_t dlsm_fit_weight;
-#endif // __cplusplus
+#endif /* __cplusplus */
 
-// Which version of the law. Functions take the kind as an `int32_t` and refuse other values.
+/**
+ * Which version of the law. Functions take the kind as an `int32_t` and refuse other values.
+ */
 enum dlsm_law_kind
 #ifdef __cplusplus
   : int32_t
-#endif // __cplusplus
+#endif /* __cplusplus */
  {
-  // Linear spring k_n u, never breaks.
+  /**
+   * Linear spring k_n u, never breaks.
+   */
   DLSM_LAW_ELASTIC = 0,
-  // Rate-independent law (Eq. 11).
+  /**
+   * Rate-independent law (Eq. 11).
+   */
   DLSM_LAW_RI = 1,
-  // Rate-dependent ultimate deformation only (Eq. 15 for u*, k_red fixed).
+  /**
+   * Rate-dependent ultimate deformation only (Eq. 15 for u*, k_red fixed).
+   */
   DLSM_LAW_RDP = 2,
-  // Fully rate-dependent law (Eq. 16 with both parts of Eq. 15).
-  DLSM_LAW_RDF = 3,
+  /**
+   * Fully rate-dependent law (Eq. 16 with both parts of Eq. 15).
+   */
+  DLSM_LAW_RDF = 3
 };
 #ifndef __cplusplus
 typedef int32_t dlsm_law_kind;
-#endif // __cplusplus
+#endif /* __cplusplus */
 
-// What the cohesive law reads as a bond's deformation u (`dlsm_lattice_set_law_variable`).
-// Functions take it as an `int32_t` and refuse other values.
+/**
+ * What the cohesive law reads as a bond's deformation u (`dlsm_lattice_set_law_variable`).
+ * Functions take it as an `int32_t` and refuse other values.
+ */
 enum dlsm_law_variable
 #ifdef __cplusplus
   : int32_t
-#endif // __cplusplus
+#endif /* __cplusplus */
  {
-  // The normal elongation u_ij . n (m).
+  /**
+   * The normal elongation u_ij . n (m).
+   */
   DLSM_LAW_VARIABLE_NORMAL = 0,
-  // The default. The norm of normal plus shear deformation, sqrt(u_n^2 + |u_s|^2) (m), while
-  // the bond is in tension (u_n > 0); in compression the normal elongation (contact, no
-  // cohesive damage). The paper writes "u represents the norm of u".
+  /**
+   * The default. The norm of normal plus shear deformation, sqrt(u_n^2 + |u_s|^2) (m), while
+   * the bond is in tension (u_n > 0); in compression the normal elongation (contact, no
+   * cohesive damage). The paper writes "u represents the norm of u".
+   */
   DLSM_LAW_VARIABLE_NORM = 1,
-  // The norm of the tensile normal and the shear deformation, sqrt(max(u_n, 0)^2 + |u_s|^2)
-  // (m), in tension and compression alike: a bond sheared while pressed is damaged by its
-  // shear (the normal contact stays elastic).
-  DLSM_LAW_VARIABLE_TENSILE_NORM = 2,
+  /**
+   * The norm of the tensile normal and the shear deformation, sqrt(max(u_n, 0)^2 + |u_s|^2)
+   * (m), in tension and compression alike: a bond sheared while pressed is damaged by its
+   * shear (the normal contact stays elastic).
+   */
+  DLSM_LAW_VARIABLE_TENSILE_NORM = 2
 };
 #ifndef __cplusplus
 typedef int32_t dlsm_law_variable;
-#endif // __cplusplus
+#endif /* __cplusplus */
 
-// Which bonds of the PMMA plate may break (`dlsm_pmma_config_set_breakable`). Functions take
-// it as an `int32_t` and refuse other values.
+/**
+ * Which bonds of the PMMA plate may break (`dlsm_pmma_config_set_breakable`). Functions take
+ * it as an `int32_t` and refuse other values.
+ */
 enum dlsm_pmma_breakable
 #ifdef __cplusplus
   : int32_t
-#endif // __cplusplus
+#endif /* __cplusplus */
  {
-  // The paper's choice (the default): the bonds crossing the crack plane for
-  // Delta <= 0.15 mm, every bond above (where the paper's cracks branch).
+  /**
+   * The paper's choice (the default): the bonds crossing the crack plane for
+   * Delta <= 0.15 mm, every bond above (where the paper's cracks branch).
+   */
   DLSM_PMMA_BREAKABLE_PAPER = 0,
-  // Only the bonds crossing the crack plane, at any load.
+  /**
+   * Only the bonds crossing the crack plane, at any load.
+   */
   DLSM_PMMA_BREAKABLE_PLANE = 1,
-  // Every bond, at any load.
-  DLSM_PMMA_BREAKABLE_ALL = 2,
+  /**
+   * Every bond, at any load.
+   */
+  DLSM_PMMA_BREAKABLE_ALL = 2
 };
 #ifndef __cplusplus
 typedef int32_t dlsm_pmma_breakable;
-#endif // __cplusplus
+#endif /* __cplusplus */
 
-// When the PMMA plate's pre-crack is cut (`dlsm_pmma_config_set_precrack`). Functions take it
-// as an `int32_t` and refuse other values.
+/**
+ * When the PMMA plate's pre-crack is cut (`dlsm_pmma_config_set_precrack`). Functions take it
+ * as an `int32_t` and refuse other values.
+ */
 enum dlsm_pmma_precrack
 #ifdef __cplusplus
   : int32_t
-#endif // __cplusplus
+#endif /* __cplusplus */
  {
-  // Before the static preload (the default): the preload meets the crack, and the bonds at
-  // its tip start the dynamic stage loaded by the linear lattice's singular field.
+  /**
+   * Before the static preload (the default): the preload meets the crack, and the bonds at
+   * its tip start the dynamic stage loaded by the linear lattice's singular field.
+   */
   DLSM_PMMA_PRECRACK_STATIC = 0,
-  // The intact plate is preloaded and the crack is cut at t = 0
-  // (`dlsm_lattice_cut_rectangle_loaded`), as a strip experiment seeds its crack.
-  DLSM_PMMA_PRECRACK_DYNAMIC = 1,
+  /**
+   * The intact plate is preloaded and the crack is cut at t = 0
+   * (`dlsm_lattice_cut_rectangle_loaded`), as a strip experiment seeds its crack.
+   */
+  DLSM_PMMA_PRECRACK_DYNAMIC = 1
 };
 #ifndef __cplusplus
 typedef int32_t dlsm_pmma_precrack;
-#endif // __cplusplus
+#endif /* __cplusplus */
 
-// Time constant of the bonds' deformation-rate filter (`dlsm_pmma_config_set_rate_window`):
-// the rate of Eq. 15 relaxes towards the step's backward difference with this time constant.
-// Functions take it as an `int32_t` and refuse other values.
+/**
+ * Time constant of the bonds' deformation-rate filter (`dlsm_pmma_config_set_rate_window`):
+ * the rate of Eq. 15 relaxes towards the step's backward difference with this time constant.
+ * Functions take it as an `int32_t` and refuse other values.
+ */
 enum dlsm_pmma_rate_window
 #ifdef __cplusplus
   : int32_t
-#endif // __cplusplus
+#endif /* __cplusplus */
  {
-  // d / c_S, the time a shear wave takes to cross one spacing (the default).
+  /**
+   * d / c_S, the time a shear wave takes to cross one spacing (the default).
+   */
   DLSM_PMMA_RATE_WINDOW_SHEAR_CROSSING = 0,
-  // None: the backward difference of one step, as the paper (speeds then depend on dt).
+  /**
+   * None: the backward difference of one step, as the paper (speeds then depend on dt).
+   */
   DLSM_PMMA_RATE_WINDOW_INSTANTANEOUS = 1,
-  // The time constant given in seconds.
-  DLSM_PMMA_RATE_WINDOW_SECONDS = 2,
+  /**
+   * The time constant given in seconds.
+   */
+  DLSM_PMMA_RATE_WINDOW_SECONDS = 2
 };
 #ifndef __cplusplus
 typedef int32_t dlsm_pmma_rate_window;
-#endif // __cplusplus
+#endif /* __cplusplus */
 
-// Where the PMMA plate's spring stiffnesses come from (`dlsm_pmma_config_set_springs`).
-// Functions take it as an `int32_t` and refuse other values.
+/**
+ * Where the PMMA plate's spring stiffnesses come from (`dlsm_pmma_config_set_springs`).
+ * Functions take it as an `int32_t` and refuse other values.
+ */
 enum dlsm_pmma_springs
 #ifdef __cplusplus
   : int32_t
-#endif // __cplusplus
+#endif /* __cplusplus */
  {
-  // Eq. 2 with the model-wide alpha (the default, the paper's). A thin plate is then
-  // stiffer than PMMA and its Rayleigh speed higher, the more so the fewer its layers
-  // (`dlsm_pmma_result.c_rayleigh` gives it).
+  /**
+   * Eq. 2 with the model-wide alpha (the default, the paper's). A thin plate is then
+   * stiffer than PMMA and its Rayleigh speed higher, the more so the fewer its layers
+   * (`dlsm_pmma_result.c_rayleigh` gives it).
+   */
   DLSM_PMMA_SPRINGS_EQ2 = 0,
-  // Matched so that the modelled plate has PMMA's E and nu in plane stress
-  // (`dlsm_plate_matched_springs`).
-  DLSM_PMMA_SPRINGS_PLATE = 1,
+  /**
+   * Matched so that the modelled plate has PMMA's E and nu in plane stress
+   * (`dlsm_plate_matched_springs`).
+   */
+  DLSM_PMMA_SPRINGS_PLATE = 1
 };
 #ifndef __cplusplus
 typedef int32_t dlsm_pmma_springs;
-#endif // __cplusplus
+#endif /* __cplusplus */
 
-// How a PMMA run ended (`dlsm_pmma_result.status`). Physics, not an API error: a run with any
-// of these returns DLSM_STATUS_OK.
+/**
+ * How a PMMA run ended (`dlsm_pmma_result.status`). Physics, not an API error: a run with any
+ * of these returns DLSM_STATUS_OK.
+ */
 enum dlsm_pmma_status
 #ifdef __cplusplus
   : int32_t
-#endif // __cplusplus
+#endif /* __cplusplus */
  {
-  // The tip reached the far edge (less 1.5 d), or arrested (`arrested` = 1).
+  /**
+   * The tip reached the far edge (less 1.5 d), or arrested (`arrested` = 1).
+   */
   DLSM_PMMA_STATUS_OK = 0,
-  // A step was unstable (a particle moved more than 0.1 d, or a value was not finite); the
-  // run stopped there. `v_sim` is NaN.
+  /**
+   * A step was unstable (a particle moved more than 0.1 d, or a value was not finite); the
+   * run stopped there. `v_sim` is NaN.
+   */
   DLSM_PMMA_STATUS_UNSTABLE = 1,
-  // The kinetic energy exceeded twice the stored energy, or was not finite. `v_sim` is NaN.
+  /**
+   * The kinetic energy exceeded twice the stored energy, or was not finite. `v_sim` is NaN.
+   */
   DLSM_PMMA_STATUS_RUNAWAY = 2,
-  // The simulated time passed the configured maximum (`dlsm_pmma_config_set_max_time`)
-  // before the tip reached the far edge.
+  /**
+   * The simulated time passed the configured maximum (`dlsm_pmma_config_set_max_time`)
+   * before the tip reached the far edge.
+   */
   DLSM_PMMA_STATUS_TIMEOUT = 3,
-  // The run ended, but the tip history has fewer than 3 samples inside the speed window
-  // (`dlsm_pmma_config_set_window`) and the crack did not arrest: `v_sim` is NaN.
-  DLSM_PMMA_STATUS_SHORT = 4,
+  /**
+   * The run ended, but the tip history has fewer than 3 samples inside the speed window
+   * (`dlsm_pmma_config_set_window`) and the crack did not arrest: `v_sim` is NaN.
+   */
+  DLSM_PMMA_STATUS_SHORT = 4
 };
 #ifndef __cplusplus
 typedef int32_t dlsm_pmma_status;
-#endif // __cplusplus
+#endif /* __cplusplus */
 
-// How a bond's shear displacement is obtained. Functions take it as an `int32_t` and refuse
-// other values.
+/**
+ * How a bond's shear displacement is obtained. Functions take it as an `int32_t` and refuse
+ * other values.
+ */
 enum dlsm_shear_model
 #ifdef __cplusplus
   : int32_t
-#endif // __cplusplus
+#endif /* __cplusplus */
  {
-  // DLSM multi-body shear spring, energy-consistent form (the default): symmetric stiffness,
-  // conserves energy, stable with the negative k_s of nu > 0.25, rotation invariant.
+  /**
+   * DLSM multi-body shear spring, energy-consistent form (the default): symmetric stiffness,
+   * conserves energy, stable with the negative k_s of nu > 0.25, rotation invariant.
+   */
   DLSM_SHEAR_MULTIBODY = 0,
-  // The multi-body spring as printed in the paper (Eq. 8): non-symmetric stiffness, so
-  // undamped energy is not conserved. For comparison with the paper.
+  /**
+   * The multi-body spring as printed in the paper (Eq. 8): non-symmetric stiffness, so
+   * undamped energy is not conserved. For comparison with the paper.
+   */
   DLSM_SHEAR_MULTIBODY_LITERAL = 1,
-  // Classic two-body shear spring: not rotation invariant, unstable for nu > 0.25 (k_s < 0).
-  // For comparison only.
-  DLSM_SHEAR_TWOBODY = 2,
+  /**
+   * Classic two-body shear spring: not rotation invariant, unstable for nu > 0.25 (k_s < 0).
+   * For comparison only.
+   */
+  DLSM_SHEAR_TWOBODY = 2
 };
 #ifndef __cplusplus
 typedef int32_t dlsm_shear_model;
-#endif // __cplusplus
+#endif /* __cplusplus */
 
-// Status returned by every dlsm function except `_free` and the version queries.
-// Values are explicit and never reused.
+/**
+ * Status returned by every dlsm function except `_free` and the version queries.
+ * Values are explicit and never reused.
+ */
 enum dlsm_status
 #ifdef __cplusplus
   : int32_t
-#endif // __cplusplus
+#endif /* __cplusplus */
  {
-  // Success.
+  /**
+   * Success.
+   */
   DLSM_STATUS_OK = 0,
-  // A required pointer argument was NULL.
+  /**
+   * A required pointer argument was NULL.
+   */
   DLSM_STATUS_NULL_ARGUMENT = 1,
-  // An argument was out of range, NaN/Inf or inconsistent.
+  /**
+   * An argument was out of range, NaN/Inf or inconsistent.
+   */
   DLSM_STATUS_INVALID_ARGUMENT = 2,
-  // A caller buffer was too small; the message and the `*_needed` out-parameter give the size.
+  /**
+   * A caller buffer was too small; the message and the `*_needed` out-parameter give the size.
+   */
   DLSM_STATUS_BUFFER_TOO_SMALL = 3,
-  // The call is not valid in the object's current state.
+  /**
+   * The call is not valid in the object's current state.
+   */
   DLSM_STATUS_INVALID_STATE = 4,
-  // Numerical failure: instability detected, non-finite values, solver did not converge.
+  /**
+   * Numerical failure: instability detected, non-finite values, solver did not converge.
+   */
   DLSM_STATUS_NUMERICAL = 5,
-  // A bug inside dlsm (a caught panic). The message carries the panic text.
+  /**
+   * A bug inside dlsm (a caught panic). The message carries the panic text.
+   */
   DLSM_STATUS_INTERNAL = 6,
-  // The size asked for does not fit in the memory available: refused before allocating,
-  // with the bytes needed in the message.
-  DLSM_STATUS_OUT_OF_MEMORY = 7,
+  /**
+   * The size asked for does not fit in the memory available: refused before allocating,
+   * with the bytes needed in the message.
+   */
+  DLSM_STATUS_OUT_OF_MEMORY = 7
 };
 #ifndef __cplusplus
 typedef int32_t dlsm_status;
-#endif // __cplusplus
+#endif /* __cplusplus */
 
-// An opaque lattice model: geometry, material, boundary conditions, state and time step.
-//
-// Threads: a lattice may move between threads but must not be used from two threads at once
-// (not even for queries: guard it with a lock if several threads share it). Its internal
-// parallelism runs in the lattice's own thread pool (`dlsm_lattice_set_threads`); results are
-// bit-identical for any thread count.
-// Create with `dlsm_lattice_new_box` or `dlsm_lattice_new_from_points`, release with
-// `dlsm_lattice_free`.
+/**
+ * An opaque lattice model: geometry, material, boundary conditions, state and time step.
+ *
+ * Threads: a lattice may move between threads but must not be used from two threads at once
+ * (not even for queries: guard it with a lock if several threads share it). Its internal
+ * parallelism runs in the lattice's own thread pool (`dlsm_lattice_set_threads`); results are
+ * bit-identical for any thread count.
+ * Create with `dlsm_lattice_new_box` or `dlsm_lattice_new_from_points`, release with
+ * `dlsm_lattice_free`.
+ */
 typedef struct dlsm_lattice dlsm_lattice;
 
-// An opaque cohesive bond law (Eqs. 11-16 of Kazerani, Zhao & Zhao).
-// Immutable after creation: safe to share between threads and to use from several at once.
-// Create with `dlsm_law_new` or `dlsm_law_new_from_material`, release with `dlsm_law_free`.
+/**
+ * An opaque cohesive bond law (Eqs. 11-16 of Kazerani, Zhao & Zhao).
+ * Immutable after creation: safe to share between threads and to use from several at once.
+ * Create with `dlsm_law_new` or `dlsm_law_new_from_material`, release with `dlsm_law_free`.
+ */
 typedef struct dlsm_law dlsm_law;
 
-// An opaque configuration of the PMMA strip test (Sect. 4-6 of Kazerani, Zhao & Zhao): a
-// plate with an edge crack on its centre plane, Delta prescribed in y on its top and bottom
-// rows, a static preload with fracture off, then dynamics with fracture on.
-//
-// Threads: may move between threads; a setter must not run while another thread uses the
-// configuration, but `dlsm_pmma_build` and `dlsm_pmma_run` only read it and may run at once
-// from several threads. Create with `dlsm_pmma_config_new`, release with
-// `dlsm_pmma_config_free`.
+/**
+ * An opaque configuration of the PMMA strip test (Sect. 4-6 of Kazerani, Zhao & Zhao): a
+ * plate with an edge crack on its centre plane, Delta prescribed in y on its top and bottom
+ * rows, a static preload with fracture off, then dynamics with fracture on.
+ *
+ * Threads: may move between threads; a setter must not run while another thread uses the
+ * configuration, but `dlsm_pmma_build` and `dlsm_pmma_run` only read it and may run at once
+ * from several threads. Create with `dlsm_pmma_config_new`, release with
+ * `dlsm_pmma_config_free`.
+ */
 typedef struct dlsm_pmma_config dlsm_pmma_config;
 
-// Parameters of Eq. 15.
+/**
+ * Parameters of Eq. 15.
+ */
 typedef struct {
-  // Reference rate of the ultimate deformation (m/s).
+  /**
+   * Reference rate of the ultimate deformation (m/s).
+   */
   double udot_ref_u;
-  // Reference rate of the softening stiffness (m/s); read by RDF only.
+  /**
+   * Reference rate of the softening stiffness (m/s); read by RDF only.
+   */
   double udot_ref_k;
-  // Exponent of the ultimate deformation (dimensionless).
+  /**
+   * Exponent of the ultimate deformation (dimensionless).
+   */
   double eta;
-  // Exponent of the softening stiffness (dimensionless); read by RDF only.
+  /**
+   * Exponent of the softening stiffness (dimensionless); read by RDF only.
+   */
   double xi;
-  // Time constant of the rate filter (s); 0 = the instantaneous backward difference (the
-  // paper's reading). C initialisers that leave it out get 0.
+  /**
+   * Time constant of the rate filter (s); 0 = the instantaneous backward difference (the
+   * paper's reading). C initialisers that leave it out get 0.
+   */
   double window;
 } dlsm_rate_params;
 
-// One bond broken by the cohesive law (`dlsm_lattice_broken_bonds`).
+/**
+ * One bond broken by the cohesive law (`dlsm_lattice_broken_bonds`).
+ */
 typedef struct {
-  // First particle of the bond (i < j).
-  uint32_t i;
-  // Second particle of the bond.
-  uint32_t j;
-  // Time of the step in which the bond broke (s): the time level the law was evaluated at.
+  /**
+   * First particle of the bond (index, i < j).
+   */
+  size_t i;
+  /**
+   * Second particle of the bond (index).
+   */
+  size_t j;
+  /**
+   * Time of the step in which the bond broke (s): the time level the law was evaluated at.
+   */
   double time;
-  // Midpoint of the bond's reference positions (m), x, y, z.
+  /**
+   * Midpoint of the bond's reference positions (m), x, y, z.
+   */
   double midpoint[3];
 } dlsm_broken_bond;
 
-// History of one bond; the same record crosses the C ABI.
-//
-// A zeroed record (`dlsm_law_state_init`) is a virgin bond at rest.
+/**
+ * History of one bond; the same record crosses the C ABI.
+ *
+ * A zeroed record (`dlsm_law_state_init`) is a virgin bond at rest.
+ */
 typedef struct {
-  // Law variable at the previous evaluation (m); the rate is taken from it.
+  /**
+   * Law variable at the previous evaluation (m); the rate is taken from it.
+   */
   double u_prev;
-  // History maximum of `u` (m).
+  /**
+   * History maximum of `u` (m).
+   */
   double u_max;
-  // Force of the rate-independent envelope at `u_max` (N); the damaged secant stiffness is
-  // `f_max / u_max`.
+  /**
+   * Force of the rate-independent envelope at `u_max` (N); the damaged secant stiffness is
+   * `f_max / u_max`.
+   */
   double f_max;
-  // Deformation rate used by the last evaluation (m/s, >= 0): the filter's memory.
+  /**
+   * Deformation rate used by the last evaluation (m/s, >= 0): the filter's memory.
+   */
   double rate;
-  // 0 intact, 1 broken for good.
-  uint32_t broken;
-  // 1 once the bond has entered softening (phase III, `u_max > delta2 u*`).
-  uint32_t past_peak;
+  /**
+   * 0 intact, 1 broken for good (a boolean: any other value is refused).
+   */
+  int32_t broken;
+  /**
+   * 1 once the bond has entered softening (phase III, `u_max > delta2 u*`), else 0 (a
+   * boolean: any other value is refused).
+   */
+  int32_t past_peak;
 } dlsm_bond_state;
 
-// The outcome of `dlsm_pmma_run`.
-//
-// Versioned by its size: set `struct_size` to `sizeof(dlsm_pmma_result)` before the call (the
-// library refuses a size it does not know, and a later version that grows the struct will keep
-// accepting this size and fill only these fields). Version 1 ended at `status`: its size is
-// `offsetof(dlsm_pmma_result, negative_dissipation_pct)`, version 2 at `speed_before`
-// (`offsetof(dlsm_pmma_result, c_rayleigh)`), version 3 at `c_rayleigh`
-// (`offsetof(dlsm_pmma_result, v_path)`), version 4 at `final_path`
-// (`offsetof(dlsm_pmma_result, branch_above)`), version 5 at `branch_below_from_x`
-// (`offsetof(dlsm_pmma_result, energy_paid_pct)`), and a caller compiled against any of them
-// gets those fields only (versioned structs: `docs/c-api.md`). Written only when the call
-// succeeds.
+/**
+ * The outcome of `dlsm_pmma_run`.
+ *
+ * Versioned by its size: set `struct_size` to `sizeof(dlsm_pmma_result)` before the call (the
+ * library refuses a size it does not know, and a later version that grows the struct will keep
+ * accepting this size and fill only these fields). Version 1 ended at `status`: its size is
+ * `offsetof(dlsm_pmma_result, negative_dissipation_pct)`, version 2 at `speed_before`
+ * (`offsetof(dlsm_pmma_result, c_rayleigh)`), version 3 at `c_rayleigh`
+ * (`offsetof(dlsm_pmma_result, v_path)`), version 4 at `final_path`
+ * (`offsetof(dlsm_pmma_result, branch_above)`), version 5 at `branch_below_from_x`
+ * (`offsetof(dlsm_pmma_result, energy_paid_pct)`), version 6, this header's, at
+ * `energy_unpaid_pct` (`sizeof(dlsm_pmma_result)`); a caller compiled against any of them
+ * gets those fields only (versioned structs: `docs/c-api.md`). Written only when the call
+ * succeeds.
+ */
 typedef struct {
-  // Set by the caller to `sizeof(dlsm_pmma_result)` (bytes); left as it is.
+  /**
+   * Set by the caller to `sizeof(dlsm_pmma_result)` (bytes); left as it is.
+   */
   size_t struct_size;
-  // Steady crack speed (m/s): least-squares slope of the tip position against time over the
-  // samples with the tip inside the speed window; 0 when the crack arrested before the window
-  // was crossed; NaN when the status is UNSTABLE, RUNAWAY or SHORT.
+  /**
+   * Steady crack speed (m/s): least-squares slope of the tip position against time over the
+   * samples with the tip inside the speed window; 0 when the crack arrested before the window
+   * was crossed; NaN when the status is UNSTABLE, RUNAWAY or SHORT.
+   */
   double v_sim;
-  // The front's own speed in the window (m/s): the tip's advance without link-ups (single
-  // advances over 5 spacings, where the crack joins one that broke ahead of it) over the
-  // time it took; close to `v_sim` for one steady crack. NaN as `v_sim`, with too few
-  // samples, or when every advance in the window is a link-up.
+  /**
+   * The front's own speed in the window (m/s): the tip's advance without link-ups (single
+   * advances over 5 spacings, where the crack joins one that broke ahead of it) over the
+   * time it took; close to `v_sim` for one steady crack. NaN as `v_sim`, with too few
+   * samples, or when every advance in the window is a link-up.
+   */
   double v_front;
-  // The experiments' speed at this load (m/s), Eq. 1 at W = `w_eq17`:
-  // 675 (1 - 1000 / W), 0 below W = 1000 N/m.
+  /**
+   * The experiments' speed at this load (m/s), Eq. 1 at W = `w_eq17`:
+   * 675 (1 - 1000 / W), 0 below W = 1000 N/m.
+   */
   double v_exp;
-  // Stored energy per unit crack area, Eq. 17: W = 2 E Delta^2 / h (N/m).
+  /**
+   * Stored energy per unit crack area, Eq. 17: W = 2 E Delta^2 / h (N/m).
+   */
   double w_eq17;
-  // Strain energy per unit crack area the lattice stored after the static stage, measured on
-  // the far half of the plate (N/m).
+  /**
+   * Strain energy per unit crack area the lattice stored after the static stage, measured on
+   * the far half of the plate (N/m).
+   */
   double w_lattice;
-  // Worst energy-audit imbalance over the run, as a percentage of the stored energy after the
-  // static stage (%).
+  /**
+   * Worst energy-audit imbalance over the run, as a percentage of the stored energy after the
+   * static stage (%).
+   */
   double energy_error_pct;
-  // Tip position at the end of the run (m from the left edge).
+  /**
+   * Tip position at the end of the run (m from the left edge).
+   */
   double final_tip;
-  // Wall-clock time of the whole run, static stage included (s).
+  /**
+   * Wall-clock time of the whole run, static stage included (s).
+   */
   double wall_s;
-  // Explicit steps taken.
+  /**
+   * Explicit steps taken.
+   */
   uint64_t steps;
-  // Number of particles of the plate.
+  /**
+   * Number of particles of the plate.
+   */
   size_t particles;
-  // Number of bonds of the plate.
+  /**
+   * Number of bonds of the plate.
+   */
   size_t bonds;
-  // 1 when the tip stopped advancing for longer than max(2 h / c_S, 20 us), 0 otherwise.
-  uint8_t arrested;
-  // 1 when every bond was breakable and the broken bonds formed two or more separate fronts
-  // over at least 1 mm of x, 0 otherwise.
-  uint8_t branched;
-  // How the run ended: a `dlsm_pmma_status`.
+  /**
+   * 1 when the tip stopped advancing for longer than max(2 h / c_S, 20 us), 0 otherwise.
+   */
+  int32_t arrested;
+  /**
+   * 1 when every bond was breakable and the broken bonds formed two or more separate fronts
+   * over at least 1 mm of x, 0 otherwise.
+   */
+  int32_t branched;
+  /**
+   * How the run ended: a `dlsm_pmma_status`.
+   */
   int32_t status;
-  // The law bonds' negative dissipations at the end, summed, as a percentage of the stored
-  // energy after the static stage (%, >= 0): energy the bond forces created that the audit
-  // cannot see.
+  /**
+   * The law bonds' negative dissipations at the end, summed, as a percentage of the stored
+   * energy after the static stage (%, >= 0): energy the bond forces created that the audit
+   * cannot see.
+   */
   double negative_dissipation_pct;
-  // The same counted step by step (`dlsm_lattice_energy_created` over the dynamic stage), as
-  // a percentage of the stored energy (%, >= `negative_dissipation_pct`): it also counts
-  // what bonds created and later paid back from their fracture work.
+  /**
+   * The same counted step by step (`dlsm_lattice_energy_created` over the dynamic stage), as
+   * a percentage of the stored energy (%, >= `negative_dissipation_pct`): it also counts
+   * what bonds created and later paid back from their fracture work.
+   */
   double energy_created_pct;
-  // Energy dissipated per unit of new crack area (N/m): the lattice's own fracture energy.
+  /**
+   * Energy dissipated per unit of new crack area (N/m): the lattice's own fracture energy.
+   */
   double g_lattice;
-  // With every bond breakable: the longest x extent over which the broken bonds form two or
-  // more separate fronts (m; 0 when the crack stayed single, and with only the crack plane
-  // breakable).
+  /**
+   * With every bond breakable: the longest x extent over which the broken bonds form two or
+   * more separate fronts (m; 0 when the crack stayed single, and with only the crack plane
+   * breakable).
+   */
   double split_length;
-  // Where (m from the left edge) and when (s) two fronts first appear; 0 when they do not.
+  /**
+   * Where two fronts first appear (m from the left edge); 0 when they do not.
+   */
   double onset_x;
+  /**
+   * When two fronts first appear (s); 0 when they do not.
+   */
   double onset_t;
-  // Tip speed over the 3 us before the onset (m/s); 0 without an onset.
+  /**
+   * Tip speed over the 3 us before the onset (m/s); 0 without an onset.
+   */
   double speed_before;
-  // Rayleigh speed along x of the modelled plate with its springs (m/s), from its in-plane
-  // moduli (`dlsm_plate_moduli`, `dlsm_plate_rayleigh_speed`): the speed limit of a crack on
-  // this lattice, above the material's in a thin plate with Eq. 2's springs.
+  /**
+   * Rayleigh speed along x of the modelled plate with its springs (m/s), from its in-plane
+   * moduli (`dlsm_plate_moduli`, `dlsm_plate_rayleigh_speed`): the speed limit of a crack on
+   * this lattice, above the material's in a thin plate with Eq. 2's springs.
+   */
   double c_rayleigh;
-  // Steady speed of the crack along its own path (m/s): the least-squares slope of its
-  // length beyond the pre-crack tip (the shortest path through the broken bonds joined to
-  // the pre-crack, projected on the x-y plane) against time, over the speed window moved to
-  // start at the pre-crack tip. Equal to `v_sim` for a single crack on the centre plane; a
-  // branch that runs at an angle is measured along itself. 0 and NaN as `v_sim`.
+  /**
+   * Steady speed of the crack along its own path (m/s): the least-squares slope of its
+   * length beyond the pre-crack tip (the shortest path through the broken bonds joined to
+   * the pre-crack, projected on the x-y plane) against time, over the speed window moved to
+   * start at the pre-crack tip. Equal to `v_sim` for a single crack on the centre plane; a
+   * branch that runs at an angle is measured along itself. 0 and NaN as `v_sim`.
+   */
   double v_path;
-  // `v_path` without the link-ups (single advances over 5 spacings), as `v_front` is
-  // `v_sim` without them. NaN as `v_front`.
+  /**
+   * `v_path` without the link-ups (single advances over 5 spacings), as `v_front` is
+   * `v_sim` without them. NaN as `v_front`.
+   */
   double v_path_front;
-  // The crack's length along its path beyond the pre-crack tip at the end (m).
+  /**
+   * The crack's length along its path beyond the pre-crack tip at the end (m).
+   */
   double final_path;
-  // With every bond breakable: the length (m) of the longest branch on the main crack's
-  // left (above, for a crack running in +x) at the end, along its path beyond its junction
-  // with the main crack. The main crack is the path through the broken bonds to the one
-  // farthest along the crack (`final_path`); any other broken bond joined to the crack is on
-  // a branch. 0 without one, and with only the crack plane breakable.
+  /**
+   * With every bond breakable: the length (m) of the longest branch on the main crack's
+   * left (above, for a crack running in +x) at the end, along its path beyond its junction
+   * with the main crack. The main crack is the path through the broken bonds to the one
+   * farthest along the crack (`final_path`); any other broken bond joined to the crack is on
+   * a branch. 0 without one, and with only the crack plane breakable.
+   */
   double branch_above;
-  // That branch's speed along its own path (m/s): its advance without the link-ups (single
-  // advances over 5 spacings, as in `v_front`) over the time from its first to its last
-  // join, from its path's broken bonds traced back from its tip to the band and the times
-  // they joined the crack. NaN without a branch, with fewer than 3 join times, when it
-  // grew only by link-ups, and as `v_sim`.
+  /**
+   * That branch's speed along its own path (m/s): its advance without the link-ups (single
+   * advances over 5 spacings, as in `v_front`) over the time from its first to its last
+   * join, from its path's broken bonds traced back from its tip to the band and the times
+   * they joined the crack. NaN without a branch, with fewer than 3 join times, when it
+   * grew only by link-ups, and as `v_sim`.
+   */
   double branch_above_speed;
-  // The same on the main crack's right (below) (m, m/s).
+  /**
+   * As `branch_above`, on the main crack's right (below) (m).
+   */
   double branch_below;
+  /**
+   * As `branch_above_speed`, for the branch below (m/s).
+   */
   double branch_below_speed;
-  // x of each one's junction with the main crack (m); NaN without a branch.
+  /**
+   * x of the branch above's junction with the main crack (m); NaN without a branch.
+   */
   double branch_above_from_x;
+  /**
+   * x of the branch below's junction with the main crack (m); NaN without a branch.
+   */
   double branch_below_from_x;
-  // Energy the payback damping removed over the run
-  // (`dlsm_pmma_config_set_energy_payback`), as a percentage of the stored energy after the
-  // static stage (%; 0 with payback off): the net energy the run created is
-  // `negative_dissipation_pct` less this.
+  /**
+   * Energy the payback damping removed over the run
+   * (`dlsm_pmma_config_set_energy_payback`), as a percentage of the stored energy after the
+   * static stage (%; 0 with payback off): the net energy the run created is
+   * `negative_dissipation_pct` less this.
+   */
   double energy_paid_pct;
-  // What the particles still owed at the end, credits left out (the `unpaid` of
-  // `dlsm_lattice_energy_payback`), as a percentage of the stored energy (%; 0 with payback
-  // off).
+  /**
+   * What the particles still owed at the end, credits left out (the `unpaid` of
+   * `dlsm_lattice_energy_payback`), as a percentage of the stored energy (%; 0 with payback
+   * off).
+   */
   double energy_unpaid_pct;
 } dlsm_pmma_result;
 
 #ifdef __cplusplus
 extern "C" {
-#endif // __cplusplus
+#endif /* __cplusplus */
 
-// Save the complete state of `lat` to the file `path` (a NUL-terminated path): geometry and
-// cuts, material and springs, the law and every bond's history, breakable and broken flags,
-// the strain fit's weights, boundary conditions, external forces, damping, the rules, time
-// step, time, step count, energy accounts, the broken-bond log and the thread count
-// (docs/c-api.md, "Checkpoint and restart", has the format).
-//
-// Atomic: the checkpoint is written to a temporary file in the same directory, flushed to the
-// disk and renamed over `path`, so `path` holds either its previous content or the whole new
-// checkpoint, even if the process dies meanwhile. A file that cannot be written returns
-// DLSM_STATUS_INVALID_ARGUMENT with the system's reason in the message. `lat` is not changed.
+/**
+ * Save the complete state of `lat` to the file `path` (a NUL-terminated path): geometry and
+ * cuts, material and springs, the law and every bond's history, breakable and broken flags,
+ * the strain fit's weights, boundary conditions, external forces, damping, the rules, time
+ * step, time, step count, energy accounts, the broken-bond log and the thread count
+ * (docs/c-api.md, "Checkpoint and restart", has the format).
+ *
+ * Atomic: the checkpoint is written to a temporary file in the same directory, flushed to the
+ * disk and renamed over `path`, so `path` holds either its previous content or the whole new
+ * checkpoint, even if the process dies meanwhile. A file that cannot be written returns
+ * DLSM_STATUS_INVALID_ARGUMENT with the system's reason in the message. `lat` is not changed.
+ */
 dlsm_status dlsm_lattice_save(const dlsm_lattice *lat, const char *path);
 
-// Make a new lattice from the checkpoint file `path` (written by `dlsm_lattice_save` or the
-// bytes of `dlsm_lattice_save_to_buffer`). The lattice continues bit for bit as the saved one
-// would have; its thread count is the saved one (change it with `dlsm_lattice_set_threads`:
-// results do not depend on it). A cursor over the broken-bond log kept by the host stays valid.
-//
-// A file that is not a valid checkpoint returns DLSM_STATUS_INVALID_ARGUMENT with a message
-// saying what is wrong: a bad magic number, format version N unsupported, the other byte
-// order, truncated at byte K, a checksum mismatch, or a field inconsistent with the lattice.
-// On success `*out` receives a new lattice (free with `dlsm_lattice_free`); on failure `*out`
-// is untouched.
+/**
+ * Make a new lattice from the checkpoint file `path` (written by `dlsm_lattice_save` or the
+ * bytes of `dlsm_lattice_save_to_buffer`). The lattice continues bit for bit as the saved one
+ * would have; its thread count is the saved one (change it with `dlsm_lattice_set_threads`:
+ * results do not depend on it). A cursor over the broken-bond log kept by the host stays valid.
+ *
+ * A file that is not a valid checkpoint returns DLSM_STATUS_INVALID_ARGUMENT with a message
+ * saying what is wrong: a bad magic number, format version N unsupported, the other byte
+ * order, truncated at byte K, a checksum mismatch, or a field inconsistent with the lattice.
+ * On success `*out` receives a new lattice (free with `dlsm_lattice_free`); on failure `*out`
+ * is untouched.
+ */
 dlsm_status dlsm_lattice_load(const char *path, dlsm_lattice **out);
 
-// Write the checkpoint of `lat` (the bytes `dlsm_lattice_save` writes to a file) into
-// `buf[capacity]` (bytes).
-//
-// Two-call pattern: `*needed` (if not NULL) always receives the checkpoint's size in bytes;
-// with `buf == NULL` or `capacity < *needed` nothing is written to `buf` and
-// DLSM_STATUS_BUFFER_TOO_SMALL is returned with a message giving the size needed. `buf` may be
-// NULL when `capacity` is 0. `lat` is not changed.
+/**
+ * Write the checkpoint of `lat` (the bytes `dlsm_lattice_save` writes to a file) into
+ * `buf[capacity]` (bytes).
+ *
+ * Two-call pattern: `*needed` (required) receives the checkpoint's size in bytes; with
+ * `capacity < *needed` nothing is written to `buf` and DLSM_STATUS_BUFFER_TOO_SMALL is
+ * returned with a message giving the size needed. `buf` may be NULL only when `capacity` is 0.
+ * `lat` is not changed. Cost: each call, the sizing one included, encodes the whole state in
+ * memory (a temporary copy of the checkpoint's size) and checksums it.
+ */
 dlsm_status dlsm_lattice_save_to_buffer(const dlsm_lattice *lat,
                                         uint8_t *buf,
                                         size_t capacity,
                                         size_t *needed);
 
-// Make a new lattice from the checkpoint in `buf[len]` (bytes, as written by
-// `dlsm_lattice_save_to_buffer` or read from a `dlsm_lattice_save` file). Refusals and
-// messages as for `dlsm_lattice_load`; `buf` may be NULL only when `len` is 0 (then refused as
-// truncated). On success `*out` receives a new lattice (free with `dlsm_lattice_free`); on
-// failure `*out` is untouched.
+/**
+ * Make a new lattice from the checkpoint in `buf[len]` (bytes, as written by
+ * `dlsm_lattice_save_to_buffer` or read from a `dlsm_lattice_save` file). Refusals and
+ * messages as for `dlsm_lattice_load`; `buf` may be NULL only when `len` is 0 (then refused as
+ * truncated). On success `*out` receives a new lattice (free with `dlsm_lattice_free`); on
+ * failure `*out` is untouched.
+ */
 dlsm_status dlsm_lattice_load_from_buffer(const uint8_t *buf, size_t len, dlsm_lattice **out);
 
-// Runtime library version as major*10000 + minor*100 + patch.
-// Compare with the header macros to detect a header/library mismatch. Thread-safe.
+/**
+ * Runtime library version as major*10000 + minor*100 + patch.
+ * Compare with the header macros to detect a header/library mismatch. Thread-safe, no check,
+ * no cost.
+ */
 uint32_t dlsm_version(void);
 
-// Runtime ABI version; equal to `DLSM_ABI_VERSION` when header and library match. Thread-safe.
+/**
+ * Runtime ABI version of the loaded library (2 for this header); equal to the header's
+ * `DLSM_ABI_VERSION` when header and library match. Thread-safe, no check, no cost.
+ */
 uint32_t dlsm_abi_version(void);
 
-// A static, NUL-terminated name for a status code (any int32_t value is accepted) (never NULL, never to be freed). Thread-safe.
+/**
+ * A static, NUL-terminated name for a status code: any `int32_t` value is accepted (an
+ * unknown one gives "unknown status"). Never NULL, never to be freed. Thread-safe.
+ */
 const char *dlsm_status_str(int32_t status);
 
-// Copy the calling thread's last error message (empty after a successful call) into `buf`.
-//
-// Two-call pattern: `*needed` (if not NULL) receives the size in bytes including the final NUL.
-// With `buf == NULL` or `capacity < *needed` nothing is copied and
-// `DLSM_STATUS_BUFFER_TOO_SMALL` is returned. This function never changes the last error.
-// The message is per thread: it describes the last dlsm call made on this thread.
+/**
+ * Copy the calling thread's last error message (empty after a successful call) into
+ * `buf[capacity]` (bytes).
+ *
+ * Two-call pattern: `*needed` (required) receives the size in bytes including the final NUL.
+ * `buf` may be NULL only when `capacity` is 0; with `capacity < *needed` nothing is copied and
+ * `DLSM_STATUS_BUFFER_TOO_SMALL` is returned. A NULL `needed`, or a NULL `buf` with a
+ * non-zero `capacity`, returns DLSM_STATUS_NULL_ARGUMENT. This function never changes the
+ * last error (not even when it refuses its arguments). The message is per thread: it
+ * describes the last dlsm call made on this thread.
+ */
 dlsm_status dlsm_last_error_message(char *buf, size_t capacity, size_t *needed);
 
-// Give the lattice a cohesive law for its breakable bonds. The lattice keeps its own copy:
-// `law` (required) may be freed, or used elsewhere, right after the call.
-//
-// The law's k_n must equal the lattice's (`dlsm_lattice_micro_params`, within 1e-9 relative):
-// otherwise DLSM_STATUS_INVALID_ARGUMENT with both values in the message. Build it with
-// `dlsm_lattice_new_law` to get the lattice's k_n. Fracture stays as it was switched (off
-// until `dlsm_lattice_set_fracture`); if it is on, the law records of the intact breakable bonds
-// restart at the current deformation (what they had dissipated is kept in the audit).
-// A later `dlsm_lattice_set_material` changes k_n but not the law: until a new law is set,
-// steps with fracture on (and switching fracture on) return DLSM_STATUS_INVALID_STATE.
+/**
+ * Give the lattice a cohesive law for its breakable bonds. The lattice keeps its own copy:
+ * `law` (required) may be freed, or used elsewhere, right after the call.
+ *
+ * The law's k_n must equal the lattice's (`dlsm_lattice_micro_params`, within 1e-9 relative):
+ * otherwise DLSM_STATUS_INVALID_ARGUMENT with both values in the message. Build it with
+ * `dlsm_lattice_new_law` to get the lattice's k_n. Fracture stays as it was switched (off
+ * until `dlsm_lattice_set_fracture`); if it is on, the law records of the intact breakable bonds
+ * restart at the current deformation (what they had dissipated is kept in the audit).
+ * A later `dlsm_lattice_set_material` changes k_n but not the law: until a new law is set,
+ * steps with fracture on (and switching fracture on) return DLSM_STATUS_INVALID_STATE.
+ */
 dlsm_status dlsm_lattice_set_law(dlsm_lattice *lat, const dlsm_law *law);
 
-// Create a law from material properties (Eqs. 12-14) with this lattice's normal stiffness
-// k_n (N/m), Young's modulus E (Pa) and mean bond length l* = the spacing d (m), as
-// `dlsm_law_new_from_material` would with those three values.
-//
-// `kind`: a `dlsm_law_kind`. `sigma_max`: tensile strength (Pa, > 0). `gf`: fracture energy
-// (N/m, > 0). `delta2`: start of softening as a fraction of u*, in (0, 1). `delta1`: end of
-// the linear phase as a fraction of u*; a value `<= 0` means "derive it" from
-// delta1 u* = (sigma_max / E) l*; NaN/Inf is refused. `rate`: the Eq. 15 parameters, required
-// (non-NULL) for RDP and RDF, may be NULL for ELASTIC and RI (which ignore it).
-// On success `*out` (required) receives a new law, independent of the lattice (free it with
-// `dlsm_law_free`; it is immutable and may be shared between threads); on failure `*out` is
-// untouched. The lattice is not changed: pass the law to `dlsm_lattice_set_law`.
+/**
+ * Create a law from material properties (Eqs. 12-14) with this lattice's normal stiffness
+ * k_n (N/m), Young's modulus E (Pa) and mean bond length l* = the spacing d (m), as
+ * `dlsm_law_new_from_material` would with those three values.
+ *
+ * `kind`: a `dlsm_law_kind`. `sigma_max`: tensile strength (Pa, > 0). `gf`: fracture energy
+ * (N/m, > 0). `delta1`: end of the linear phase as a fraction of u*; a value `<= 0` means
+ * "derive it" from delta1 u* = (sigma_max / E) l*; NaN/Inf is refused. `delta2`: start of
+ * softening as a fraction of u*, in (0, 1). `rate`: the Eq. 15 parameters, required
+ * (non-NULL) for RDP and RDF, may be NULL for ELASTIC and RI (which ignore it).
+ * On success `*out` (required) receives a new law, independent of the lattice (free it with
+ * `dlsm_law_free`; it is immutable and may be shared between threads); on failure `*out` is
+ * untouched. The lattice is not changed: pass the law to `dlsm_lattice_set_law`. Cost: the
+ * solve of Eqs. 12-14 (a few hundred evaluations of the envelope), no allocation beyond the
+ * law.
+ */
 dlsm_status dlsm_lattice_new_law(const dlsm_lattice *lat,
                                  int32_t kind,
                                  double sigma_max,
                                  double gf,
-                                 double delta2,
                                  double delta1,
+                                 double delta2,
                                  const dlsm_rate_params *rate,
                                  dlsm_law **out);
 
-// Choose what the law reads as a bond's deformation (`variable`: a `dlsm_law_variable`; the
-// default is `DLSM_LAW_VARIABLE_NORM`). Takes effect from the next step; set it before
-// switching fracture on, since running law records are not restarted.
+/**
+ * Choose what the law reads as a bond's deformation (`variable`: a `dlsm_law_variable`; the
+ * default is `DLSM_LAW_VARIABLE_NORM`). Takes effect from the next step; set it before
+ * switching fracture on, since running law records are not restarted.
+ */
 dlsm_status dlsm_lattice_set_law_variable(dlsm_lattice *lat, int32_t variable);
 
-// Choose how a damaged bond's weight in the strain fit follows its damage (`weight`: a
-// `dlsm_fit_weight`). The default is `DLSM_FIT_WEIGHT_BINARY`: weight 1 until the bond breaks,
-// then 0 (the paper's DLSM); `DLSM_FIT_WEIGHT_FADE` makes the weight the damaged-secant ratio
-// k_sec / k_n, so a softening bond fades out of the fit; `DLSM_FIT_WEIGHT_ULTIMATE` keeps
-// weight 1 until the bond passes the static u*, then 0.
-// Takes effect from the next step.
+/**
+ * Choose how a damaged bond's weight in the strain fit follows its damage (`weight`: a
+ * `dlsm_fit_weight`). The default is `DLSM_FIT_WEIGHT_BINARY`: weight 1 until the bond breaks,
+ * then 0 (the paper's DLSM); `DLSM_FIT_WEIGHT_FADE` makes the weight the damaged-secant ratio
+ * k_sec / k_n, so a softening bond fades out of the fit; `DLSM_FIT_WEIGHT_ULTIMATE` keeps
+ * weight 1 until the bond passes the static u*, then 0.
+ * Takes effect from the next step.
+ */
 dlsm_status dlsm_lattice_set_fit_weight(dlsm_lattice *lat, int32_t weight);
 
-// Choose how a damaged bond's shear spring follows its damage when k_s < 0 (`mode`: a
-// `dlsm_damaged_shear`; default `DLSM_DAMAGED_SHEAR_SAME`). Takes effect from the next step;
-// a bond already past phase I follows the new rule from then on.
+/**
+ * Choose how a damaged bond's shear spring follows its damage when k_s < 0 (`mode`: a
+ * `dlsm_damaged_shear`; default `DLSM_DAMAGED_SHEAR_SAME`). Takes effect from the next step;
+ * a bond already past phase I follows the new rule from then on.
+ */
 dlsm_status dlsm_lattice_set_damaged_shear(dlsm_lattice *lat, int32_t mode);
 
-// Pay back the energy the law bonds create (`on`: 1) or not (0, the default). With k_s < 0 a
-// damaged bond's fading or dropped negative shear spring releases energy no work paid for
-// (`dlsm_lattice_energy_created`). With payback on, the change of each bond's net creation
-// (the negative part of its net dissipation) in a step becomes a debt, or a credit when the
-// bond pays it back from its fracture work, of its two particles, half each; a particle in
-// debt feels the damping force -c m (v - v_nbr) (v_nbr: its lattice neighbours' mean velocity,
-// so rigid motion is not damped), with c (1/s) set each step to remove the debt within it, at
-// most c dt = 1/2 (prescribed DOFs feel none). What it removes is counted in the audit's
-// `damping_work` and in `dlsm_lattice_energy_payback`. A numerical remedy, not the paper's:
-// the force jump that created the energy is unchanged. Takes effect from the next step.
+/**
+ * Pay back the energy the law bonds create (`on`: 1) or not (0, the default). With k_s < 0 a
+ * damaged bond's fading or dropped negative shear spring releases energy no work paid for
+ * (`dlsm_lattice_energy_created`). With payback on, the change of each bond's net creation
+ * (the negative part of its net dissipation) in a step becomes a debt, or a credit when the
+ * bond pays it back from its fracture work, of its two particles, half each; a particle in
+ * debt feels the damping force -c m (v - v_nbr) (v_nbr: its lattice neighbours' mean velocity,
+ * so rigid motion is not damped), with c (1/s) set each step to remove the debt within it, at
+ * most c dt = 1/2 (prescribed DOFs feel none). What it removes is counted in the audit's
+ * `damping_work` and in `dlsm_lattice_energy_payback`. A numerical remedy, not the paper's:
+ * the force jump that created the energy is unchanged. Takes effect from the next step.
+ */
 dlsm_status dlsm_lattice_set_energy_payback(dlsm_lattice *lat, int32_t on);
 
-// Choose what the strain fit does with the weight a bond loses (`update`: a
-// `dlsm_fit_update`). The default is `DLSM_FIT_UPDATE_FREEZE_MIDSTEP` (the lost part of the
-// bond's relative displacement stays in the fit, frozen: continuous strains, no energy created
-// but for an error of order dt^2; `DLSM_FIT_UPDATE_FREEZE` freezes it half a step earlier,
-// with an error of order dt); `DLSM_FIT_UPDATE_REFIT` removes it and refits (the literal
-// formulation, which creates energy when k_s < 0). Set it before any bond loses weight:
-// changing the rule once bonds have left the fit or broken returns DLSM_STATUS_INVALID_STATE
-// (setting the rule in force is always accepted).
+/**
+ * Choose what the strain fit does with the weight a bond loses (`update`: a
+ * `dlsm_fit_update`). The default is `DLSM_FIT_UPDATE_FREEZE_MIDSTEP` (the lost part of the
+ * bond's relative displacement stays in the fit, frozen: continuous strains, no energy created
+ * but for an error of order dt^2; `DLSM_FIT_UPDATE_FREEZE` freezes it half a step earlier,
+ * with an error of order dt); `DLSM_FIT_UPDATE_REFIT` removes it and refits (the literal
+ * formulation, which creates energy when k_s < 0). Set it before any bond loses weight:
+ * changing the rule once bonds have left the fit or broken returns DLSM_STATUS_INVALID_STATE
+ * (setting the rule in force is always accepted).
+ */
 dlsm_status dlsm_lattice_set_fit_update(dlsm_lattice *lat, int32_t update);
 
-// Switch fracture on (`on` = 1) or off (`on` = 0; other values are refused).
-//
-// On: from the next step the breakable bonds follow the lattice's law; each intact breakable
-// bond's record starts at its current deformation, so the first step sees no rate spike.
-// Without a law (`dlsm_lattice_set_law`) this returns DLSM_STATUS_INVALID_STATE. Off: every
-// bond is elastic again; broken bonds stay broken. Fracture is off when a lattice is created.
-dlsm_status dlsm_lattice_set_fracture(dlsm_lattice *lat, uint8_t on);
+/**
+ * Switch fracture on (`on` = 1) or off (`on` = 0; other values are refused with
+ * DLSM_STATUS_INVALID_ARGUMENT).
+ *
+ * On: from the next step the breakable bonds follow the lattice's law; each intact breakable
+ * bond's record starts at its current deformation, so the first step sees no rate spike.
+ * Without a law (`dlsm_lattice_set_law`) this returns DLSM_STATUS_INVALID_STATE. Off: every
+ * bond is elastic again; broken bonds stay broken. Fracture is off when a lattice is created.
+ */
+dlsm_status dlsm_lattice_set_fracture(dlsm_lattice *lat, int32_t on);
 
-// Make every bond breakable (the default of a new lattice). Bonds already broken or cut stay
-// so. If fracture is on, the records of intact breakable bonds restart at the current
-// deformation.
+/**
+ * Make every bond breakable (the default of a new lattice). Bonds already broken or cut stay
+ * so. If fracture is on, the records of intact breakable bonds restart at the current
+ * deformation.
+ */
 dlsm_status dlsm_lattice_set_breakable_all(dlsm_lattice *lat);
 
-// Make breakable only the bonds that cross the plane x[`axis`] = `value` (`axis`: a
-// `dlsm_axis`; `value` in m, finite): those whose two reference positions lie strictly on
-// opposite sides of it. Every other bond stays elastic. Replaces the previous choice; bonds
-// already broken or cut stay so. Records restart as for `dlsm_lattice_set_breakable_all`.
-// A bond with an end on the plane is not admitted: pick a plane between particle rows.
+/**
+ * Make breakable only the bonds that cross the plane x[`axis`] = `value` (`axis`: a
+ * `dlsm_axis`; `value` in m, finite): those whose two reference positions lie strictly on
+ * opposite sides of it. Every other bond stays elastic. Replaces the previous choice; bonds
+ * already broken or cut stay so. Records restart as for `dlsm_lattice_set_breakable_all`.
+ * A bond with an end on the plane is not admitted: pick a plane between particle rows.
+ */
 dlsm_status dlsm_lattice_set_breakable_plane(dlsm_lattice *lat, int32_t axis, double value);
 
-// Make breakable only the bonds whose reference midpoint lies in the box [lo, hi] (m, bounds
-// included): `lo[3]`, `hi[3]` required, finite, lo <= hi on every axis. Every other bond stays
-// elastic. Replaces the previous choice; bonds already broken or cut stay so. Records restart
-// as for `dlsm_lattice_set_breakable_all`.
+/**
+ * Make breakable only the bonds whose reference midpoint lies in the box [lo, hi] (m, bounds
+ * included): `lo[3]`, `hi[3]` required, finite, lo <= hi on every axis. Every other bond stays
+ * elastic. Replaces the previous choice; bonds already broken or cut stay so. Records restart
+ * as for `dlsm_lattice_set_breakable_all`.
+ */
 dlsm_status dlsm_lattice_set_breakable_box(dlsm_lattice *lat, const double *lo, const double *hi);
 
-// Cut a pre-crack: every intact bond that crosses the plane x[`axis`] = `value` (`axis`: a
-// `dlsm_axis`; `value` in m, finite) at a point inside the rectangle spanned by `lo[3]` and
-// `hi[3]` (m, required, finite) on the two other axes (bounds included; the components of
-// `lo` and `hi` on `axis` itself are ignored, and lo <= hi is required on the other two).
-//
-// Cut bonds are broken from the start: they leave the strain fit and keep only compression
-// contact. They count in `dlsm_lattice_num_cut`, the broken mask and the damage, but not in
-// `dlsm_lattice_num_broken` nor in the broken-bond log. `*n_cut` (may be NULL) receives the
-// number of bonds this call cut. Cut before switching fracture on.
+/**
+ * Cut a pre-crack: every intact bond that crosses the plane x[`axis`] = `value` (`axis`: a
+ * `dlsm_axis`; `value` in m, finite) at a point inside the rectangle spanned by `lo[3]` and
+ * `hi[3]` (m, required, finite) on the two other axes (bounds included; the components of
+ * `lo` and `hi` on `axis` itself are ignored, and lo <= hi is required on the other two).
+ *
+ * Cut bonds are broken from the start: they leave the strain fit and keep only compression
+ * contact. They count in `dlsm_lattice_num_cut`, the broken mask and the damage, but not in
+ * `dlsm_lattice_num_broken` nor in the broken-bond log. `*n_cut` (may be NULL) receives the
+ * number of bonds this call cut. Cut before switching fracture on.
+ */
 dlsm_status dlsm_lattice_cut_rectangle(dlsm_lattice *lat,
                                        int32_t axis,
                                        double value,
@@ -743,14 +1063,16 @@ dlsm_status dlsm_lattice_cut_rectangle(dlsm_lattice *lat,
                                        const double *hi,
                                        size_t *n_cut);
 
-// Cut a crack into a loaded lattice (the rectangle and its checks as in
-// `dlsm_lattice_cut_rectangle`), the way a strip test seeds its crack in a plate already
-// strained: each cut bond leaves the strain fit as a bond that breaks does (with the default
-// fit update, FREEZE, its relative displacement stays in the fit, so no particle's strain jumps
-// and no energy is created), and the energy it stored is removed with it and counted as
-// dissipated. Cut bonds count as in `dlsm_lattice_cut_rectangle`. `*n_cut` and `*energy` (may
-// be NULL) receive the number of bonds cut and the energy removed with them (J). Any time,
-// fracture on or off.
+/**
+ * Cut a crack into a loaded lattice (the rectangle and its checks as in
+ * `dlsm_lattice_cut_rectangle`), the way a strip test seeds its crack in a plate already
+ * strained: each cut bond leaves the strain fit as a bond that breaks does (with the default
+ * fit update, FREEZE_MIDSTEP, its relative displacement stays in the fit, so no particle's strain jumps
+ * and no energy is created), and the energy it stored is removed with it and counted as
+ * dissipated. Cut bonds count as in `dlsm_lattice_cut_rectangle`. `*n_cut` and `*energy` (may
+ * be NULL) receive the number of bonds cut and the energy removed with them (J). Any time,
+ * fracture on or off.
+ */
 dlsm_status dlsm_lattice_cut_rectangle_loaded(dlsm_lattice *lat,
                                               int32_t axis,
                                               double value,
@@ -759,62 +1081,84 @@ dlsm_status dlsm_lattice_cut_rectangle_loaded(dlsm_lattice *lat,
                                               size_t *n_cut,
                                               double *energy);
 
-// The number of bonds broken by the law so far (`n` required); pre-crack cuts are not counted.
-// Equal to the length of the broken-bond log read by `dlsm_lattice_broken_bonds`.
+/**
+ * The number of bonds broken by the law so far (`n` required); pre-crack cuts are not counted.
+ * Equal to the length of the broken-bond log read by `dlsm_lattice_broken_bonds`.
+ */
 dlsm_status dlsm_lattice_num_broken(const dlsm_lattice *lat, size_t *n);
 
-// The number of bonds cut by pre-cracks (`dlsm_lattice_cut_rectangle`) so far (`n` required).
+/**
+ * The number of bonds cut by pre-cracks (`dlsm_lattice_cut_rectangle`) so far (`n` required).
+ */
 dlsm_status dlsm_lattice_num_cut(const dlsm_lattice *lat, size_t *n);
 
-// Read the bonds broken by the law, in the order they broke, through a caller-kept cursor.
-//
-// The log grows by the bonds each step breaks and never shrinks. Start with `*cursor` = 0
-// and pass the same cursor back each time: every broken bond is then returned exactly once.
-// Each call copies the bonds `log[*cursor .. *cursor + w]` into `buf[capacity]`, with
-// w = min(`capacity`, pending) and pending = `dlsm_lattice_num_broken` - `*cursor`; advances
-// `*cursor` by w; writes w to `*written` and pending - w to `*remaining` (may be NULL): call
-// again while it is non-zero. `capacity` 0 (then `buf` may be NULL) writes no bond and reports
-// in `*remaining` how many are pending (the two-call pattern). A small buffer is not an error.
-// `cursor` and `written` are required; a `*cursor` beyond the log returns
-// DLSM_STATUS_INVALID_ARGUMENT. Pre-crack cuts are not in the log. Outputs, `*cursor`
-// included, are written only on success.
+/**
+ * Read the bonds broken by the law, in the order they broke, from the record `first` on.
+ *
+ * The log grows by the bonds each step breaks and never shrinks, so a record keeps its index:
+ * a host that has read `k` records passes `first` = `k` to get only the newer ones (start at
+ * 0). Two-call pattern: `*needed` (required) receives the number of records from `first` on,
+ * `dlsm_lattice_num_broken` - `first`; with `capacity` below it nothing is written to `buf`
+ * and DLSM_STATUS_BUFFER_TOO_SMALL is returned with a message giving the number; otherwise
+ * records `first .. first + *needed` are copied to `buf[0 .. *needed]`. `buf` may be NULL
+ * only when `capacity` is 0. A `first` beyond the log returns DLSM_STATUS_INVALID_ARGUMENT.
+ * Pre-crack cuts are not in the log. Cost: a copy of the records asked for.
+ */
 dlsm_status dlsm_lattice_broken_bonds(const dlsm_lattice *lat,
-                                      uint64_t *cursor,
+                                      size_t first,
                                       dlsm_broken_bond *buf,
                                       size_t capacity,
-                                      size_t *written,
-                                      size_t *remaining);
+                                      size_t *needed);
 
-// Per-bond broken flags into `buf[capacity]`: `dlsm_lattice_num_bonds` bytes are needed (a
-// smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size), 1 for a bond
-// broken by the law or cut by a pre-crack, 0 otherwise. Bond b is the b-th pair of
-// `dlsm_lattice_bonds`.
-dlsm_status dlsm_lattice_broken_mask(const dlsm_lattice *lat, uint8_t *buf, size_t capacity);
+/**
+ * Per-bond broken flags (`int32_t`) into `buf[capacity]`: 1 for a bond broken by the law or
+ * cut by a pre-crack, 0 otherwise. Bond b is the b-th pair of `dlsm_lattice_bonds`.
+ * Two-call pattern: `*needed` (required) receives `dlsm_lattice_num_bonds`; a smaller
+ * `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size and writes nothing to
+ * `buf`, which may be NULL only when `capacity` is 0. Cost: a copy.
+ */
+dlsm_status dlsm_lattice_broken_mask(const dlsm_lattice *lat,
+                                     int32_t *buf,
+                                     size_t capacity,
+                                     size_t *needed);
 
-// Per-bond breakable flags into `buf[capacity]`: `dlsm_lattice_num_bonds` bytes are needed (a
-// smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size), 1 for a bond that
-// follows the law when fracture is on, 0 for one that stays elastic. A flag stays 1 after its
-// bond broke or was cut.
-dlsm_status dlsm_lattice_breakable_mask(const dlsm_lattice *lat, uint8_t *buf, size_t capacity);
+/**
+ * Per-bond breakable flags (`int32_t`) into `buf[capacity]`: 1 for a bond that follows the
+ * law when fracture is on, 0 for one that stays elastic. A flag stays 1 after its bond broke
+ * or was cut. Two-call pattern as for `dlsm_lattice_broken_mask` (`dlsm_lattice_num_bonds`
+ * flags needed). Cost: a copy.
+ */
+dlsm_status dlsm_lattice_breakable_mask(const dlsm_lattice *lat,
+                                        int32_t *buf,
+                                        size_t capacity,
+                                        size_t *needed);
 
-// Per-particle damage (dimensionless, in [0, 1]) into `buf[capacity]`:
-// `dlsm_lattice_num_particles` doubles are needed (a smaller `capacity` returns
-// DLSM_STATUS_BUFFER_TOO_SMALL stating the size). The damage of a particle is the fraction of
-// its bonds broken by the law or cut (0 for a particle without bonds).
-dlsm_status dlsm_lattice_damage(const dlsm_lattice *lat, double *buf, size_t capacity);
+/**
+ * Per-particle damage (dimensionless, in [0, 1]) into `buf[capacity]`. The damage of a
+ * particle is the fraction of its bonds broken by the law or cut (0 for a particle without
+ * bonds). Two-call pattern: `*needed` (required) receives `dlsm_lattice_num_particles`; a
+ * smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size and writes nothing
+ * to `buf`, which may be NULL only when `capacity` is 0. Cost: one pass over the bonds.
+ */
+dlsm_status dlsm_lattice_damage(const dlsm_lattice *lat,
+                                double *buf,
+                                size_t capacity,
+                                size_t *needed);
 
-// The energy account (J) at the last completed integer time level, t - dt (t itself before
-// the first step). Each output may be NULL (not wanted).
-//
-// `kinetic`: 1/2 sum m v(t-3dt/2) . v(t-dt/2). `elastic`: energy the springs store (damaged
-// bonds at their secant). `dissipated`: energy the cohesive law dissipated, the work done on
-// the law-following bonds beyond what they store. `external_work`: work done by prescribed
-// DOFs and external forces since creation. `damping_work`: energy removed by damping.
-// Audit: kinetic + elastic + dissipated + damping_work - external_work stays constant up to
-// the step error. `dlsm_lattice_static_solve` sets displacements without adding their work to
-// `external_work`, and prescribed-velocity DOFs start with kinetic energy, so audit a dynamic
-// stage against the energies at its own start (as `fracture_demo.c` does). An energy that is
-// NaN or Inf returns DLSM_STATUS_NUMERICAL ("the state is not finite") and writes no output.
+/**
+ * The energy account (J) at the last completed integer time level, t - dt (t itself before
+ * the first step). Each output may be NULL (not wanted).
+ *
+ * `kinetic`: 1/2 sum m v(t-3dt/2) . v(t-dt/2). `elastic`: energy the springs store (damaged
+ * bonds at their secant). `dissipated`: energy the cohesive law dissipated, the work done on
+ * the law-following bonds beyond what they store. `external_work`: work done by prescribed
+ * DOFs and external forces since creation. `damping_work`: energy removed by damping.
+ * Audit: kinetic + elastic + dissipated + damping_work - external_work stays constant up to
+ * the step error. `dlsm_lattice_static_solve` sets displacements without adding their work to
+ * `external_work`, and prescribed-velocity DOFs start with kinetic energy, so audit a dynamic
+ * stage against the energies at its own start (as `fracture_demo.c` does). An energy that is
+ * NaN or Inf returns DLSM_STATUS_NUMERICAL ("the state is not finite") and writes no output.
+ */
 dlsm_status dlsm_lattice_energy_audit(dlsm_lattice *lat,
                                       double *kinetic,
                                       double *elastic,
@@ -822,161 +1166,197 @@ dlsm_status dlsm_lattice_energy_audit(dlsm_lattice *lat,
                                       double *external_work,
                                       double *damping_work);
 
-// Energy the law bonds created since the lattice was built (J, >= 0) into `*created`
-// (required): for each bond and step, the negative part of its dissipation increment (work
-// done on it over the step less the change of what it stores), summed. The energy audit
-// cannot show it (a law bond's dissipation is defined as its work less what it stores). An
-// energy-honest law gives 0; the time integration adds a little with a rate-dependent law
-// (the step in which a bond on the rate-boosted envelope starts to unload). With k_s < 0 it
-// counts the negative shear energy a damaged bond's shear spring releases as it fades
-// (`DLSM_DAMAGED_SHEAR_SAME`) or is dropped (`DLSM_DAMAGED_SHEAR_OFF`), at the moment it is
-// released, even when the bond pays it back later from its fracture work. A failed
-// `dlsm_lattice_step` call puts it back with the rest of the state.
+/**
+ * Energy the law bonds created since the lattice was built (J, >= 0) into `*created`
+ * (required): for each bond and step, the negative part of its dissipation increment (work
+ * done on it over the step less the change of what it stores), summed. The energy audit
+ * cannot show it (a law bond's dissipation is defined as its work less what it stores). An
+ * energy-honest law gives 0; the time integration adds a little with a rate-dependent law
+ * (the step in which a bond on the rate-boosted envelope starts to unload). With k_s < 0 it
+ * counts the negative shear energy a damaged bond's shear spring releases as it fades
+ * (`DLSM_DAMAGED_SHEAR_SAME`) or is dropped (`DLSM_DAMAGED_SHEAR_OFF`), at the moment it is
+ * released, even when the bond pays it back later from its fracture work. A failed
+ * `dlsm_lattice_step` call puts it back with the rest of the state.
+ */
 dlsm_status dlsm_lattice_energy_created(const dlsm_lattice *lat, double *created);
 
-// What the energy payback (`dlsm_lattice_set_energy_payback`) has removed so far into
-// `*paid` (J, >= 0; part of the audit's `damping_work`), what the particles still owe, net,
-// into `*owed` (J; negative where bonds paid back more than was still owed), and the same
-// without those credits into `*unpaid` (J, >= 0). Each output may be NULL (not wanted). All
-// are 0 while payback was never on.
+/**
+ * What the energy payback (`dlsm_lattice_set_energy_payback`) has removed so far into
+ * `*paid` (J, >= 0; part of the audit's `damping_work`), what the particles still owe, net,
+ * into `*owed` (J; negative where bonds paid back more than was still owed), and the same
+ * without those credits into `*unpaid` (J, >= 0). Each output may be NULL (not wanted). All
+ * are 0 while payback was never on.
+ */
 dlsm_status dlsm_lattice_energy_payback(const dlsm_lattice *lat,
                                         double *paid,
                                         double *owed,
                                         double *unpaid);
 
-// Create a simple-cubic box of `nx` x `ny` x `nz` particles (each >= 1) at spacing `spacing`
-// (m, finite, > 0), 18 neighbours per interior particle (3 axial bonds at d, 6 face diagonals
-// at sqrt(2) d, each counted from both ends).
-//
-// Particle `ix + nx (iy + ny iz)` sits at (ix d, iy d, iz d) (m): x fastest, then y, then z.
-// The material defaults to PMMA (E = 3.09e9 Pa, nu = 0.35, rho = 1180 kg/m^3) with
-// `DLSM_ALPHA_MODEL`; change it with `dlsm_lattice_set_material`. The model starts at rest at
-// t = 0, every DOF free, no external force, no damping, multi-body shear, one thread, and a
-// time step of 0.5 x the critical one.
-// Refused with DLSM_STATUS_INVALID_ARGUMENT: a dimension 0, 2^31 particles or more, a
-// spacing whose box extent or squared bond length 2 d^2 is not a finite normal double (d from
-// about 1.5e-154 to 1.3e154 m), and a spacing at which the particle mass rho d^3, k_n, k_s or
-// the critical time step come out NaN, Inf, 0 or subnormal (the message names which: with
-// PMMA, d = 1e-120 gives a mass of 0, d = 1e102 an infinite one). A box whose lattice and state
-// need more memory than is available (MemAvailable + SwapFree) returns
-// DLSM_STATUS_OUT_OF_MEMORY with the bytes needed, before anything is allocated (about 1.6 kB a
-// particle).
-// On success `*out` receives a new lattice (free with `dlsm_lattice_free`); on failure `*out`
-// is untouched. The new lattice belongs to the caller and may be used from any one thread.
+/**
+ * Create a simple-cubic box of `nx` x `ny` x `nz` particles (each >= 1) at spacing `spacing`
+ * (m, finite, > 0), 18 neighbours per interior particle (3 axial bonds at d, 6 face diagonals
+ * at sqrt(2) d, each counted from both ends).
+ *
+ * Particle `ix + nx (iy + ny iz)` sits at (ix d, iy d, iz d) (m): x fastest, then y, then z.
+ * The material defaults to PMMA (E = 3.09e9 Pa, nu = 0.35, rho = 1180 kg/m^3) with
+ * `DLSM_ALPHA_MODEL`; change it with `dlsm_lattice_set_material`. The model starts at rest at
+ * t = 0, every DOF free, no external force, no damping, multi-body shear, one thread, and a
+ * time step of 0.5 x the critical one.
+ * Refused with DLSM_STATUS_INVALID_ARGUMENT: a dimension 0, 2^31 particles or more, a
+ * spacing whose box extent or squared bond length 2 d^2 is not a finite normal double (d from
+ * about 1.5e-154 to 1.3e154 m), and a spacing at which the particle mass rho d^3, k_n, k_s or
+ * the critical time step come out NaN, Inf, 0 or subnormal (the message names which: with
+ * PMMA, d = 1e-120 gives a mass of 0, d = 1e102 an infinite one). A box whose lattice and state
+ * need more memory than is available (MemAvailable + SwapFree) returns
+ * DLSM_STATUS_OUT_OF_MEMORY with the bytes needed, before anything is allocated (about 1.6 kB a
+ * particle).
+ * On success `*out` receives a new lattice (free with `dlsm_lattice_free`); on failure `*out`
+ * is untouched. The new lattice belongs to the caller and may be used from any one thread.
+ */
 dlsm_status dlsm_lattice_new_box(size_t nx,
                                  size_t ny,
                                  size_t nz,
                                  double spacing,
                                  dlsm_lattice **out);
 
-// Create a lattice from `n_points` (>= 1) host-given particle positions `xyz[3 n_points]`
-// (m, finite, interleaved x0,y0,z0,x1,...; no two coincident). A bond joins every pair closer
-// than `radius` (m); `radius <= 0` means the default 1.5 x `spacing` (the 18 simple-cubic
-// neighbours on a cubic arrangement); NaN/Inf is refused. `spacing` (m, > 0) is the particle
-// size d: each particle has mass rho d^3.
-//
-// Particles keep the order of `xyz`. Material defaults as for `dlsm_lattice_new_box` (PMMA,
-// `DLSM_ALPHA_MODEL`, here alpha = sum(l^2) / (N d^3) over the bonds found).
-// Points so far apart that the cell grid of the bond search would exceed 64 cells a point
-// (the extent over the radius, per axis, multiplied) are refused with
-// DLSM_STATUS_INVALID_ARGUMENT before anything is allocated, as are a spacing or radius
-// whose square is not a normal double and the derived quantities `dlsm_lattice_new_box`
-// checks; DLSM_STATUS_OUT_OF_MEMORY when the lattice does not fit in memory.
-// On success `*out` receives a new lattice (free with `dlsm_lattice_free`); on failure `*out`
-// is untouched.
+/**
+ * Create a lattice from `n_points` (>= 1) host-given particle positions `xyz[3 n_points]`
+ * (m, finite, interleaved x0,y0,z0,x1,...; no two coincident). A bond joins every pair closer
+ * than `radius` (m); `radius <= 0` means the default 1.5 x `spacing` (the 18 simple-cubic
+ * neighbours on a cubic arrangement); NaN/Inf is refused. `spacing` (m, > 0) is the particle
+ * size d: each particle has mass rho d^3.
+ *
+ * Particles keep the order of `xyz`. Material defaults as for `dlsm_lattice_new_box` (PMMA,
+ * `DLSM_ALPHA_MODEL`, here alpha = sum(l^2) / (N d^3) over the bonds found).
+ * Points so far apart that the cell grid of the bond search would exceed 64 cells a point
+ * (the extent over the radius, per axis, multiplied) are refused with
+ * DLSM_STATUS_INVALID_ARGUMENT before anything is allocated, as are a spacing or radius
+ * whose square is not a normal double and the derived quantities `dlsm_lattice_new_box`
+ * checks; DLSM_STATUS_OUT_OF_MEMORY when the lattice does not fit in memory.
+ * On success `*out` receives a new lattice (free with `dlsm_lattice_free`); on failure `*out`
+ * is untouched.
+ */
 dlsm_status dlsm_lattice_new_from_points(const double *xyz,
                                          size_t n_points,
                                          double spacing,
                                          double radius,
                                          dlsm_lattice **out);
 
-// Release a lattice. NULL is accepted and ignored. Never changes the thread's last error
-// message, so it is safe in cleanup code before reading it. The lattice must not be in use on
-// another thread.
+/**
+ * Release a lattice. NULL is accepted and ignored. Never changes the thread's last error
+ * message, so it is safe in cleanup code before reading it. The lattice must not be in use on
+ * another thread.
+ */
 void dlsm_lattice_free(dlsm_lattice *lat);
 
-// Set the material: Young's modulus `e` (Pa, > 0), Poisson ratio `nu` (in (-1, 0.5)), density
-// `rho` (kg/m^3, > 0), and `alpha_convention` (a `dlsm_alpha_convention`). Recomputes k_n, k_s
-// (Eq. 2), the particle mass rho d^3 and the critical time step; if the current time step
-// exceeds the new critical one it is lowered to 0.5 x critical (read it with
-// `dlsm_lattice_get_dt`). Displacements, velocities and boundary conditions are kept.
-// Refused, the lattice unchanged, when the mass, k_n, k_s or the critical step derived come
-// out NaN, Inf, 0 or subnormal (rho = 5e-324 gives a mass of 0, E = 5e-324 a subnormal k_n).
+/**
+ * Set the material: Young's modulus `e` (Pa, > 0), Poisson ratio `nu` (in (-1, 0.5)), density
+ * `rho` (kg/m^3, > 0), and `alpha_convention` (a `dlsm_alpha_convention`). Recomputes k_n, k_s
+ * (Eq. 2), the particle mass rho d^3 and the critical time step; if the current time step
+ * exceeds the new critical one it is lowered to 0.5 x critical (read it with
+ * `dlsm_lattice_get_dt`). Displacements, velocities and boundary conditions are kept.
+ * Refused, the lattice unchanged, when the mass, k_n, k_s or the critical step derived come
+ * out NaN, Inf, 0 or subnormal (rho = 5e-324 gives a mass of 0, E = 5e-324 a subnormal k_n).
+ */
 dlsm_status dlsm_lattice_set_material(dlsm_lattice *lat,
                                       double e,
                                       double nu,
                                       double rho,
                                       int32_t alpha_convention);
 
-// The material: `e` (Pa), `nu` (-), `rho` (kg/m^3), `alpha_convention`. Each output may be
-// NULL (not wanted).
+/**
+ * The material: `e` (Pa), `nu` (-), `rho` (kg/m^3), `alpha_convention`. Each output may be
+ * NULL (not wanted).
+ */
 dlsm_status dlsm_lattice_get_material(const dlsm_lattice *lat,
                                       double *e,
                                       double *nu,
                                       double *rho,
                                       dlsm_alpha_convention *alpha_convention);
 
-// The DLSM micro-parameters derived from the material (Eq. 2). Each output may be NULL.
-// `kn`: normal spring stiffness (N/m). `ks`: shear spring stiffness (N/m; negative for
-// nu > 0.25). `alpha`: alpha^3D of Eq. 3 (1/m). `mass`: particle mass rho d^3 (kg).
+/**
+ * The DLSM micro-parameters derived from the material (Eq. 2). Each output may be NULL.
+ * `kn`: normal spring stiffness (N/m). `ks`: shear spring stiffness (N/m; negative for
+ * nu > 0.25). `alpha`: alpha^3D of Eq. 3 (1/m). `mass`: particle mass rho d^3 (kg).
+ */
 dlsm_status dlsm_lattice_micro_params(const dlsm_lattice *lat,
                                       double *kn,
                                       double *ks,
                                       double *alpha,
                                       double *mass);
 
-// Override the spring stiffnesses Eq. 2 derived: `kn` (N/m, finite, > 0) and `ks` (N/m,
-// finite), for example springs from `dlsm_plate_matched_springs`. The critical time step
-// follows; a time step above the new critical one is lowered to 0.5 x critical. A law set for
-// the old k_n is refused by fracture steps until a law is set again. A later
-// `dlsm_lattice_set_material` derives them from Eq. 2 again. Refused, the lattice unchanged,
-// when the critical step they give is 0, subnormal or not finite (k_n = DBL_MAX).
+/**
+ * Override the spring stiffnesses Eq. 2 derived: `kn` (N/m, finite, > 0) and `ks` (N/m,
+ * finite), for example springs from `dlsm_plate_matched_springs`. The critical time step
+ * follows; a time step above the new critical one is lowered to 0.5 x critical. A law set for
+ * the old k_n is refused by fracture steps until a law is set again. A later
+ * `dlsm_lattice_set_material` derives them from Eq. 2 again. Refused, the lattice unchanged,
+ * when the critical step they give is 0, subnormal or not finite (k_n = DBL_MAX).
+ */
 dlsm_status dlsm_lattice_set_stiffness(dlsm_lattice *lat, double kn, double ks);
 
-// Choose the shear spring (`shear_model`: a `dlsm_shear_model`). The default is
-// `DLSM_SHEAR_MULTIBODY`. The critical time step does not change.
+/**
+ * Choose the shear spring (`shear_model`: a `dlsm_shear_model`). The default is
+ * `DLSM_SHEAR_MULTIBODY`. The critical time step does not change.
+ */
 dlsm_status dlsm_lattice_set_shear_model(dlsm_lattice *lat, int32_t shear_model);
 
-// The shear spring in use (`shear_model` required).
+/**
+ * The shear spring in use (`shear_model` required).
+ */
 dlsm_status dlsm_lattice_get_shear_model(const dlsm_lattice *lat, dlsm_shear_model *shear_model);
 
-// The critical time step of the explicit integration (s; `dt` required): 2 / omega_max from a
-// bound on the highest eigenfrequency, so every step up to it is stable.
+/**
+ * The critical time step of the explicit integration (s; `dt` required): 2 / omega_max from a
+ * bound on the highest eigenfrequency, so every step up to it is stable.
+ */
 dlsm_status dlsm_lattice_critical_dt(const dlsm_lattice *lat, double *dt);
 
-// Set the time step `dt` (s, finite, > 0, not subnormal, at most `dlsm_lattice_critical_dt`; a larger one is
-// refused with DLSM_STATUS_INVALID_ARGUMENT and a message giving the critical step).
+/**
+ * Set the time step `dt` (s, finite, > 0, not subnormal, at most `dlsm_lattice_critical_dt`; a larger one is
+ * refused with DLSM_STATUS_INVALID_ARGUMENT and a message giving the critical step).
+ */
 dlsm_status dlsm_lattice_set_dt(dlsm_lattice *lat,
                                 double dt);
 
-// The time step in use (s; `dt` required).
+/**
+ * The time step in use (s; `dt` required).
+ */
 dlsm_status dlsm_lattice_get_dt(const dlsm_lattice *lat, double *dt);
 
-// Set the damping of the free DOFs (both 0 by default: undamped, energy-conserving).
-// `mass_proportional`: coefficient c (1/s, finite, >= 0) of the force -c m v.
-// `local`: Cundall local damping coefficient (dimensionless, in [0, 1)) of the force
-// -local |F| sign(v), per component.
+/**
+ * Set the damping of the free DOFs (both 0 by default: undamped, energy-conserving).
+ * `mass_proportional`: coefficient c (1/s, finite, >= 0) of the force -c m v.
+ * `local`: Cundall local damping coefficient (dimensionless, in [0, 1)) of the force
+ * -local |F| sign(v), per component.
+ */
 dlsm_status dlsm_lattice_set_damping(dlsm_lattice *lat, double mass_proportional, double local);
 
-// Size of the lattice's own thread pool: `threads` >= 1, or 0 for one thread per core.
-// The default is 1, so a host that runs its own MPI ranks or OpenMP threads is not
-// oversubscribed. Results are bit-identical for any thread count. The pool belongs to this
-// lattice; it is used only inside calls on the lattice.
+/**
+ * Size of the lattice's own thread pool: `threads` >= 1, or 0 for one thread per core.
+ * The default is 1, so a host that runs its own MPI ranks or OpenMP threads is not
+ * oversubscribed. Results are bit-identical for any thread count. The pool belongs to this
+ * lattice; it is used only inside calls on the lattice.
+ */
 dlsm_status dlsm_lattice_set_threads(dlsm_lattice *lat, size_t threads);
 
-// The number of threads of the lattice's pool (`threads` required; 0 was resolved to the
-// core count when set).
+/**
+ * The number of threads of the lattice's pool (`threads` required; 0 was resolved to the
+ * core count when set).
+ */
 dlsm_status dlsm_lattice_get_threads(const dlsm_lattice *lat, size_t *threads);
 
-// Prescribe (or free) the DOF `axis` (a `dlsm_axis`) of each of the `n` particles
-// `particles[n]` (indices < `dlsm_lattice_num_particles`).
-//
-// `kind` (a `dlsm_bc_kind`): `DLSM_BC_FREE` frees the DOF; `DLSM_BC_VALUE` holds it at
-// `value` (m) and moves the particle there now (its velocity on that axis is zeroed);
-// `DLSM_BC_VELOCITY` moves it at `value` (m/s) from its current displacement. `value` must be
-// finite (FREE ignores it). Call again at any time to change a prescription (e.g. a VALUE
-// re-prescribed every step drives a DOF along a curve). Every index and argument is checked
-// before anything changes: on failure no DOF is touched. With `n == 0` `particles` may be NULL.
+/**
+ * Prescribe (or free) the DOF `axis` (a `dlsm_axis`) of each of the `n` particles
+ * `particles[n]` (indices < `dlsm_lattice_num_particles`).
+ *
+ * `kind` (a `dlsm_bc_kind`): `DLSM_BC_FREE` frees the DOF; `DLSM_BC_VALUE` holds it at
+ * `value` (m) and moves the particle there now (its velocity on that axis is zeroed);
+ * `DLSM_BC_VELOCITY` moves it at `value` (m/s) from its current displacement. `value` must be
+ * finite (FREE ignores it). Call again at any time to change a prescription (e.g. a VALUE
+ * re-prescribed every step drives a DOF along a curve). Every index and argument is checked
+ * before anything changes: on failure no DOF is touched. With `n == 0` `particles` may be NULL.
+ */
 dlsm_status dlsm_lattice_prescribe(dlsm_lattice *lat,
                                    const size_t *particles,
                                    size_t n,
@@ -984,166 +1364,235 @@ dlsm_status dlsm_lattice_prescribe(dlsm_lattice *lat,
                                    int32_t kind,
                                    double value);
 
-// Select the particles of a box face: those whose coordinate on `axis` (a `dlsm_axis`) lies
-// within d/4 of the lattice's minimum (`upper` = 0) or maximum (`upper` = 1; other values are
-// refused). Indices are written in increasing order into `particles[capacity]`.
-//
-// Two-call pattern: `*count` (required) always receives the number of particles selected;
-// when `capacity` is smaller, nothing is written to `particles` and
-// DLSM_STATUS_BUFFER_TOO_SMALL is returned with a message giving the size needed.
-// `particles` may be NULL when `capacity` is 0.
+/**
+ * Select the particles of a box face: those whose coordinate on `axis` (a `dlsm_axis`) lies
+ * within d/4 of the lattice's minimum (`upper` = 0) or maximum (`upper` = 1; other values are
+ * refused with DLSM_STATUS_INVALID_ARGUMENT). Indices are written in increasing order into
+ * `particles[capacity]`.
+ *
+ * Two-call pattern: `*needed` (required) receives the number of particles selected; when
+ * `capacity` is smaller, nothing is written to `particles` and DLSM_STATUS_BUFFER_TOO_SMALL
+ * is returned with a message giving the size needed. `particles` may be NULL only when
+ * `capacity` is 0. Cost: one pass over the particles, each call.
+ */
 dlsm_status dlsm_lattice_select_face(const dlsm_lattice *lat,
                                      int32_t axis,
-                                     uint8_t upper,
+                                     int32_t upper,
                                      size_t *particles,
                                      size_t capacity,
-                                     size_t *count);
+                                     size_t *needed);
 
-// Select the particles whose reference position lies in the axis-aligned box
-// [lo, hi] (m, bounds included): `lo[3]` and `hi[3]` (required; not NaN, +-infinity allowed
-// for an open side; lo <= hi on every axis). Indices are written in increasing order.
-// Two-call pattern as for `dlsm_lattice_select_face`; `*count` may be 0.
+/**
+ * Select the particles whose reference position lies in the axis-aligned box
+ * [lo, hi] (m, bounds included): `lo[3]` and `hi[3]` (required; not NaN, +-infinity allowed
+ * for an open side; lo <= hi on every axis). Indices are written in increasing order.
+ * Two-call pattern as for `dlsm_lattice_select_face` (`*needed` may be 0). Cost: one pass
+ * over the particles, each call.
+ */
 dlsm_status dlsm_lattice_select_box(const dlsm_lattice *lat,
                                     const double *lo,
                                     const double *hi,
                                     size_t *particles,
                                     size_t capacity,
-                                    size_t *count);
+                                    size_t *needed);
 
-// Set the external force on each of the `n` particles `particles[n]` to
-// `forces[3 n]` (N, finite, interleaved fx0,fy0,fz0,...). Forces are held until changed (set
-// 0 to remove one) and act on free DOFs only. A particle listed twice gets its last force.
-// Every index and force is checked before anything changes. With `n == 0` both arrays may be
-// NULL.
+/**
+ * Set the external force on each of the `n` particles `particles[n]` to
+ * `forces[3 n]` (N, finite, interleaved fx0,fy0,fz0,...). Forces are held until changed (set
+ * 0 to remove one) and act on free DOFs only. A particle listed twice gets its last force.
+ * Every index and force is checked before anything changes. With `n == 0` both arrays may be
+ * NULL.
+ */
 dlsm_status dlsm_lattice_set_external_forces(dlsm_lattice *lat,
                                              const size_t *particles,
                                              size_t n,
                                              const double *forces);
 
-// Replace every displacement with `u[3 n]` (m, finite, interleaved); `n` must equal
-// `dlsm_lattice_num_particles`. Prescriptions are kept (a prescribed DOF returns to its
-// prescribed path at the next step). Velocities are not changed.
+/**
+ * Replace every displacement with `u[3 n]` (m, finite, interleaved); `n` must equal
+ * `dlsm_lattice_num_particles`. Prescriptions are kept (a prescribed DOF returns to its
+ * prescribed path at the next step). Velocities are not changed.
+ */
 dlsm_status dlsm_lattice_set_displacements(dlsm_lattice *lat, const double *u, size_t n);
 
-// Replace every velocity with `v[3 n]` (m/s, finite, interleaved); `n` must equal
-// `dlsm_lattice_num_particles`. Taken as the velocity at both half steps around the current
-// time.
+/**
+ * Replace every velocity with `v[3 n]` (m/s, finite, interleaved); `n` must equal
+ * `dlsm_lattice_num_particles`. Taken as the velocity at both half steps around the current
+ * time.
+ */
 dlsm_status dlsm_lattice_set_velocities(dlsm_lattice *lat, const double *v, size_t n);
 
-// Static equilibrium of the linear-elastic lattice under the current prescriptions and
-// external forces: Jacobi-preconditioned conjugate gradients on the free DOFs until the
-// out-of-balance force is at most `tol` (finite, > 0) times the internal force norm, within
-// `max_iter` iterations. On success the displacements hold the solution and velocities are
-// zeroed (prescribed-velocity DOFs keep their velocity); `*iterations` (may be NULL) and
-// `*residual` (relative, dimensionless; may be NULL) are written. Not converging, or a model
-// not constrained against rigid motion, returns DLSM_STATUS_NUMERICAL with the reached residual
-// in the message; so does a residual that is NaN or Inf (displacements, prescribed values or
-// external forces whose forces overflow), the outputs then unwritten. Time does not advance.
+/**
+ * Static equilibrium of the linear-elastic lattice under the current prescriptions and
+ * external forces: Jacobi-preconditioned conjugate gradients on the free DOFs until the
+ * out-of-balance force is at most `tol` (finite, > 0) times the internal force norm, within
+ * `max_iter` iterations. On success the displacements hold the solution and velocities are
+ * zeroed (prescribed-velocity DOFs keep their velocity); `*iterations` (may be NULL) and
+ * `*residual` (relative, dimensionless; may be NULL) are written. Not converging, or a model
+ * not constrained against rigid motion, returns DLSM_STATUS_NUMERICAL with the reached residual
+ * in the message; so does a residual that is NaN or Inf (displacements, prescribed values or
+ * external forces whose forces overflow), the outputs then unwritten. Time does not advance.
+ */
 dlsm_status dlsm_lattice_static_solve(dlsm_lattice *lat,
                                       double tol,
                                       size_t max_iter,
                                       size_t *iterations,
                                       double *residual);
 
-// Advance `n_steps` explicit central-difference steps of `dlsm_lattice_get_dt` each.
-//
-// When a step goes unstable (a particle moving more than 0.1 spacing in one step, or a
-// displacement, velocity or energy turning NaN or infinite) the call stops and returns
-// DLSM_STATUS_NUMERICAL with the failed step's number and time in the message, and the
-// lattice is back EXACTLY at its state before the call, bit for bit: displacements,
-// velocities, law records, broken bonds, strain fit, broken-bond log, energy accounts, time
-// and step count (the steps of the call before the failed one are undone too). Read the
-// failure with `dlsm_lattice_last_failure`. A further step is then refused with
-// DLSM_STATUS_INVALID_STATE until a setter changes something (a smaller dt, damping, the
-// material, loads, ...). For this, each call first copies the state a step changes: with
-// fracture on about 72 bytes per particle and 104 per bond, once per call, so a call of many
-// steps spreads the cost and one step per call pays it every step (measured in docs/c-api.md,
-// "When a step fails").
-// `n_steps == 0` does nothing. Uses the lattice's thread pool.
+/**
+ * Advance `n_steps` explicit central-difference steps of `dlsm_lattice_get_dt` each.
+ *
+ * When a step goes unstable (a particle moving more than 0.1 spacing in one step, or a
+ * displacement, velocity or energy turning NaN or infinite) the call stops and returns
+ * DLSM_STATUS_NUMERICAL with the failed step's number and time in the message, and the
+ * lattice is back EXACTLY at its state before the call, bit for bit: displacements,
+ * velocities, law records, broken bonds, strain fit, broken-bond log, energy accounts, time
+ * and step count (the steps of the call before the failed one are undone too). Read the
+ * failure with `dlsm_lattice_last_failure`. A further step is then refused with
+ * DLSM_STATUS_INVALID_STATE until a setter changes something (a smaller dt, damping, the
+ * material, loads, ...). For this, each call first copies the state a step changes: with
+ * fracture on about 72 bytes per particle and 104 per bond, once per call, so a call of many
+ * steps spreads the cost and one step per call pays it every step (measured in docs/c-api.md,
+ * "When a step fails").
+ * `n_steps == 0` does nothing. Uses the lattice's thread pool.
+ */
 dlsm_status dlsm_lattice_step(dlsm_lattice *lat, uint64_t n_steps);
 
-// The failed step of the last `dlsm_lattice_step` call: `*reason` (required) its
-// `dlsm_failure_reason` (DLSM_FAILURE_NONE when the last call succeeded or none was made;
-// then `*step` and `*time` are 0), `*step` (may be NULL) its number (the steps taken before
-// it plus one: the lattice is back at step `*step - 1` or earlier, where the call started),
-// `*time` (may be NULL) the time at its start (s).
+/**
+ * The failed step of the last `dlsm_lattice_step` call: `*reason` (required) its
+ * `dlsm_failure_reason` (DLSM_FAILURE_NONE when the last call succeeded or none was made;
+ * then `*step` and `*time` are 0), `*step` (may be NULL) its number (the steps taken before
+ * it plus one: the lattice is back at step `*step - 1` or earlier, where the call started),
+ * `*time` (may be NULL) the time at its start (s).
+ */
 dlsm_status dlsm_lattice_last_failure(const dlsm_lattice *lat,
                                       dlsm_failure_reason *reason,
                                       uint64_t *step,
                                       double *time);
 
-// The number of particles N (`n` required).
+/**
+ * The number of particles N (`n` required).
+ */
 dlsm_status dlsm_lattice_num_particles(const dlsm_lattice *lat, size_t *n);
 
-// The number of bonds (`n` required).
+/**
+ * The number of bonds (`n` required).
+ */
 dlsm_status dlsm_lattice_num_bonds(const dlsm_lattice *lat, size_t *n);
 
-// The particle spacing d (m; `spacing` required).
+/**
+ * The particle spacing d (m; `spacing` required).
+ */
 dlsm_status dlsm_lattice_spacing(const dlsm_lattice *lat, double *spacing);
 
-// The bonds' particle pairs into `ij[capacity]`, interleaved i0,j0,i1,j1,... with i < j:
-// 2 x `dlsm_lattice_num_bonds` values are needed (a smaller `capacity` returns
-// DLSM_STATUS_BUFFER_TOO_SMALL stating the size). Bond b's index is its position here.
-dlsm_status dlsm_lattice_bonds(const dlsm_lattice *lat, uint32_t *ij, size_t capacity);
+/**
+ * The bonds' particle pairs (particle indices, `size_t`) into `ij[capacity]`, interleaved
+ * i0,j0,i1,j1,... with i < j. Bond b's index is its position here. Two-call pattern:
+ * `*needed` (required) receives 2 x `dlsm_lattice_num_bonds`; a smaller `capacity` returns
+ * DLSM_STATUS_BUFFER_TOO_SMALL stating the size and writes nothing to `ij`, which may be NULL
+ * only when `capacity` is 0. Cost: a copy.
+ */
+dlsm_status dlsm_lattice_bonds(const dlsm_lattice *lat,
+                               size_t *ij,
+                               size_t capacity,
+                               size_t *needed);
 
-// Reference positions (m) into `buf[capacity]`, interleaved x0,y0,z0,...: 3N doubles are
-// needed (a smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size).
-dlsm_status dlsm_lattice_positions(const dlsm_lattice *lat, double *buf, size_t capacity);
+/**
+ * Reference positions (m) into `buf[capacity]` (doubles), interleaved x0,y0,z0,...
+ * Two-call pattern: `*needed` (required)
+ * receives 3N; a smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size and
+ * writes nothing to `buf`, which may be NULL only when `capacity` is 0. Cost: a copy.
+ */
+dlsm_status dlsm_lattice_positions(const dlsm_lattice *lat,
+                                   double *buf,
+                                   size_t capacity,
+                                   size_t *needed);
 
-// Displacements at the current time (m) into `buf[capacity]`, interleaved: 3N doubles needed
-// (a smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size).
-dlsm_status dlsm_lattice_displacements(const dlsm_lattice *lat, double *buf, size_t capacity);
+/**
+ * Displacements at the current time (m) into `buf[capacity]` (doubles), interleaved.
+ * Two-call pattern: `*needed` (required)
+ * receives 3N; a smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size and
+ * writes nothing to `buf`, which may be NULL only when `capacity` is 0. Cost: a copy.
+ */
+dlsm_status dlsm_lattice_displacements(const dlsm_lattice *lat,
+                                       double *buf,
+                                       size_t capacity,
+                                       size_t *needed);
 
-// Velocities (m/s) of the last half step (t - dt/2, the leapfrog velocity) into
-// `buf[capacity]`, interleaved: 3N doubles needed (a smaller `capacity` returns
-// DLSM_STATUS_BUFFER_TOO_SMALL stating the size).
-dlsm_status dlsm_lattice_velocities(const dlsm_lattice *lat, double *buf, size_t capacity);
+/**
+ * Velocities (m/s) of the last half step (t - dt/2, the leapfrog velocity) into
+ * `buf[capacity]` (doubles), interleaved. Two-call pattern: `*needed` (required) receives 3N; a smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size and
+ * writes nothing to `buf`, which may be NULL only when `capacity` is 0. Cost: a copy.
+ */
+dlsm_status dlsm_lattice_velocities(const dlsm_lattice *lat,
+                                    double *buf,
+                                    size_t capacity,
+                                    size_t *needed);
 
-// Internal (bond) force on each particle (N) at the current displacements into
-// `buf[capacity]`, interleaved: 3N doubles needed. At a held DOF in equilibrium, minus this
-// force is the support reaction. Computed on demand (one force pass). A force that is NaN or
-// Inf returns DLSM_STATUS_NUMERICAL ("the state is not finite", naming the particle) and
-// leaves `buf` untouched.
-dlsm_status dlsm_lattice_internal_forces(dlsm_lattice *lat, double *buf, size_t capacity);
+/**
+ * Internal (bond) force on each particle (N) at the current displacements into
+ * `buf[capacity]` (doubles), interleaved. At a held DOF in equilibrium, minus this force is
+ * the support reaction. Two-call pattern: `*needed`
+ * (required) receives 3N; a smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size and
+ * writes nothing to `buf`, which may be NULL only when `capacity` is 0. Cost: computed on demand, one force pass over every bond (about a third of a step) and a
+ * temporary of 3N doubles. A force that is NaN or Inf returns DLSM_STATUS_NUMERICAL ("the
+ * state is not finite", naming the particle) and leaves `buf` untouched.
+ */
+dlsm_status dlsm_lattice_internal_forces(dlsm_lattice *lat,
+                                         double *buf,
+                                         size_t capacity,
+                                         size_t *needed);
 
-// Least-squares particle strains (dimensionless) of the current displacements into
-// `buf[capacity]`: 6N doubles needed, per particle [xx, yy, zz, yz, xz, xy] (tensor shear
-// components, not engineering ones). Computed on demand; a smaller `capacity` returns
-// DLSM_STATUS_BUFFER_TOO_SMALL stating the size.
-dlsm_status dlsm_lattice_strains(dlsm_lattice *lat, double *buf, size_t capacity);
+/**
+ * Least-squares particle strains (dimensionless) of the current displacements into
+ * `buf[capacity]` (doubles), per particle [xx, yy, zz, yz, xz, xy] (tensor shear components,
+ * not engineering ones). Two-call pattern: `*needed` (required) receives 6N; a smaller
+ * `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size and writes nothing to
+ * `buf`, which may be NULL only when `capacity` is 0. Cost: computed on demand, one strain
+ * fit over every particle's bonds (a part of a step).
+ */
+dlsm_status dlsm_lattice_strains(dlsm_lattice *lat, double *buf, size_t capacity, size_t *needed);
 
-// Energies (J) at the last completed integer time level, t - dt (t itself before the first
-// step). Each output may be NULL. `kinetic`: 1/2 sum m v(t-3dt/2) . v(t-dt/2), the kinetic
-// energy central differences conserve. `elastic`: spring energy. `external_work`: work done
-// on the lattice by prescribed DOFs and external forces since creation. `damping_work`:
-// energy removed by damping. Undamped, kinetic + elastic = external_work up to round-off,
-// except that `dlsm_lattice_static_solve` sets displacements without counting their work.
-// An energy that is NaN or Inf returns DLSM_STATUS_NUMERICAL ("the state is not finite",
-// naming it) and writes no output.
+/**
+ * Energies (J) at the last completed integer time level, t - dt (t itself before the first
+ * step). Each output may be NULL. `kinetic`: 1/2 sum m v(t-3dt/2) . v(t-dt/2), the kinetic
+ * energy central differences conserve. `elastic`: spring energy. `external_work`: work done
+ * on the lattice by prescribed DOFs and external forces since creation. `damping_work`:
+ * energy removed by damping. Undamped, kinetic + elastic = external_work up to round-off,
+ * except that `dlsm_lattice_static_solve` sets displacements without counting their work.
+ * An energy that is NaN or Inf returns DLSM_STATUS_NUMERICAL ("the state is not finite",
+ * naming it) and writes no output.
+ */
 dlsm_status dlsm_lattice_energies(dlsm_lattice *lat,
                                   double *kinetic,
                                   double *elastic,
                                   double *external_work,
                                   double *damping_work);
 
-// The simulated time t (s; `t` required): steps taken x their time steps.
+/**
+ * The simulated time t (s; `t` required): steps taken x their time steps.
+ */
 dlsm_status dlsm_lattice_time(const dlsm_lattice *lat, double *t);
 
-// The number of steps taken since creation (`n` required).
+/**
+ * The number of steps taken since creation (`n` required).
+ */
 dlsm_status dlsm_lattice_steps(const dlsm_lattice *lat, uint64_t *n);
 
-// Create a law from its own parameters.
-//
-// `kind`: a `dlsm_law_kind` value. `kn`: normal stiffness (N/m, > 0). `u_ult`: static ultimate
-// deformation u* (m, > 0). `delta1`, `delta2`: phase limits as fractions of u*,
-// 0 < delta1 < delta2 < 1. `kred`: static initial softening stiffness (N/m, > 0).
-// ELASTIC reads only `kn`. `rate`: Eq. 15 parameters, required (non-NULL) for RDP (udot_ref_u,
-// eta > 0) and RDF (all four > 0); may be NULL for ELASTIC and RI, which ignore it. The
-// exponents read (eta; xi for RDF) must lie in (0, 100]. The law evaluates rates up to its
-// highest rate, where Eq. 15 raises u* or k_red 1e12 times (udot_ref_u 1e12^(1/eta), for RDF
-// also udot_ref_k 1e12^(1/xi)); parameters whose forces or work to break overflow there are
-// refused.
-// On success `*out` receives a new law (free with `dlsm_law_free`); on failure `*out` is untouched.
+/**
+ * Create a law from its own parameters.
+ *
+ * `kind`: a `dlsm_law_kind` value. `kn`: normal stiffness (N/m, > 0). `u_ult`: static ultimate
+ * deformation u* (m, > 0). `delta1`, `delta2`: phase limits as fractions of u*,
+ * 0 < delta1 < delta2 < 1. `kred`: static initial softening stiffness (N/m, > 0).
+ * ELASTIC reads only `kn`. `rate`: Eq. 15 parameters, required (non-NULL) for RDP (udot_ref_u,
+ * eta > 0) and RDF (all four > 0); may be NULL for ELASTIC and RI, which ignore it. The
+ * exponents read (eta; xi for RDF) must lie in (0, 100]. The law evaluates rates up to its
+ * highest rate, where Eq. 15 raises u* or k_red 1e12 times (udot_ref_u 1e12^(1/eta), for RDF
+ * also udot_ref_k 1e12^(1/xi)); parameters whose forces or work to break overflow there are
+ * refused.
+ * On success `*out` receives a new law (free with `dlsm_law_free`); on failure `*out` is untouched.
+ */
 dlsm_status dlsm_law_new(int32_t kind,
                          double kn,
                          double u_ult,
@@ -1153,39 +1602,48 @@ dlsm_status dlsm_law_new(int32_t kind,
                          const dlsm_rate_params *rate,
                          dlsm_law **out);
 
-// Create a law from material properties by Eqs. 12-14 (u* and k_red; delta1 too unless given).
-//
-// `kn`: normal stiffness (N/m). `e`: Young's modulus (Pa). `sigma_max`: tensile strength (Pa).
-// `gf`: fracture energy (N/m). `l_star`: mean bond length (m). `delta2`: start of softening as a
-// fraction of u*, in (0, 1). `delta1`: end of the linear phase as a fraction of u*; a value
-// `<= 0` means "derive it" from delta1 u* = (sigma_max / E) l*; NaN/Inf is refused.
-// `rate`: as for `dlsm_law_new`. The equations and how they are solved:
-// `docs/formulation.md`. Inputs with no solution (delta1 >= delta2) are refused with a message.
-// On success `*out` receives a new law; on failure `*out` is untouched.
+/**
+ * Create a law from material properties by Eqs. 12-14 (u* and k_red; delta1 too unless given).
+ *
+ * `kn`: normal stiffness (N/m). `e`: Young's modulus (Pa). `sigma_max`: tensile strength (Pa).
+ * `gf`: fracture energy (N/m). `l_star`: mean bond length (m). `delta1`: end of the linear
+ * phase as a fraction of u*; a value `<= 0` means "derive it" from
+ * delta1 u* = (sigma_max / E) l*; NaN/Inf is refused. `delta2`: start of softening as a
+ * fraction of u*, in (0, 1). `rate`: as for `dlsm_law_new`. The equations and how they are
+ * solved: `docs/formulation.md`. Inputs with no solution (delta1 >= delta2) are refused with
+ * a message. On success `*out` receives a new law; on failure `*out` is untouched. Cost: the
+ * solve of Eqs. 12-14 (a few hundred evaluations of the envelope).
+ */
 dlsm_status dlsm_law_new_from_material(int32_t kind,
                                        double kn,
                                        double e,
                                        double sigma_max,
                                        double gf,
                                        double l_star,
-                                       double delta2,
                                        double delta1,
+                                       double delta2,
                                        const dlsm_rate_params *rate,
                                        dlsm_law **out);
 
-// Release a law. NULL is accepted and ignored. Never changes the thread's last error message,
-// so it is safe in cleanup code before reading it.
+/**
+ * Release a law. NULL is accepted and ignored. Never changes the thread's last error message,
+ * so it is safe in cleanup code before reading it.
+ */
 void dlsm_law_free(dlsm_law *law);
 
-// The law's kind (`kind` required).
+/**
+ * The law's kind (`kind` required).
+ */
 dlsm_status dlsm_law_get_kind(const dlsm_law *law, dlsm_law_kind *kind);
 
-// The law's static parameters. Each output may be NULL (not wanted).
-//
-// `u_ult`: u* (m; infinity for ELASTIC). `delta1`, `delta2`: fractions of u*. `kred`: static
-// k_red (N/m). `kn`: N/m. `alpha_eq13`: the Eq. 13 coefficient (dimensionless; G_f of Eq. 12 is
-// alpha E u*^2 / (2 l*)). `peak_force_static`: the highest force of the rate-independent
-// envelope, max(k_n delta1 u*, k_red delta2 u*) (N; infinity for ELASTIC).
+/**
+ * The law's static parameters. Each output may be NULL (not wanted).
+ *
+ * `u_ult`: u* (m; infinity for ELASTIC). `delta1`, `delta2`: fractions of u*. `kred`: static
+ * k_red (N/m). `kn`: N/m. `alpha_eq13`: the Eq. 13 coefficient (dimensionless; G_f of Eq. 12 is
+ * alpha E u*^2 / (2 l*)). `peak_force_static`: the highest force of the rate-independent
+ * envelope, max(k_n delta1 u*, k_red delta2 u*) (N; infinity for ELASTIC).
+ */
 dlsm_status dlsm_law_params(const dlsm_law *law,
                             double *u_ult,
                             double *delta1,
@@ -1195,32 +1653,38 @@ dlsm_status dlsm_law_params(const dlsm_law *law,
                             double *alpha_eq13,
                             double *peak_force_static);
 
-// Eq. 15 values at a deformation rate `rate` (m/s, finite, at most the law's highest rate,
-// see `dlsm_law_new`; negative counts as 0; a higher rate is refused, it would overflow).
-// Each output may be NULL. `u_ult_hat`: u*-hat (m). `kred_hat`: k_red-hat (N/m).
-// `peak_force`: the highest envelope force at that rate (N).
+/**
+ * Eq. 15 values at a deformation rate `rate` (m/s, finite, at most the law's highest rate,
+ * see `dlsm_law_new`; negative counts as 0; a higher rate is refused, it would overflow).
+ * Each output may be NULL. `u_ult_hat`: u*-hat (m). `kred_hat`: k_red-hat (N/m).
+ * `peak_force`: the highest envelope force at that rate (N).
+ */
 dlsm_status dlsm_law_rate_values(const dlsm_law *law,
                                  double rate,
                                  double *u_ult_hat,
                                  double *kred_hat,
                                  double *peak_force);
 
-// Work (J) to break a virgin bond pulled at the constant rate `rate` (m/s, finite, at most the
-// law's highest rate; negative counts as 0): the integral of Eq. 16 from 0 to u*-hat. `work_J` required.
+/**
+ * Work (J) to break a virgin bond pulled at the constant rate `rate` (m/s, finite, at most the
+ * law's highest rate; negative counts as 0): the integral of Eq. 16 from 0 to u*-hat. `work_J` required.
+ */
 dlsm_status dlsm_law_work_to_break(const dlsm_law *law,
                                    double rate,
                                    double *work_J);
 
-// Evaluate one bond at the law variable `u` (m, finite, > 0 opening) after a step `dt`
-// (s, finite, > 0, not subnormal) from the record `old`; the rate is
-// max(0, (u - old->u_prev) / dt) (filtered over the rate window). Refused with
-// DLSM_STATUS_INVALID_ARGUMENT, nothing written, when k_n u overflows or the rate exceeds the
-// law's highest rate (see `dlsm_law_new`): the force or the rate would be infinite.
-//
-// Outputs: `force` (N, > 0 tension; required), `secant` (N/m), `tangent` (N/m),
-// `new_state` (required), `broke_now` (1 if the bond broke in this call). `secant`, `tangent`
-// and `broke_now` may be NULL. `old` and `new_state` MAY be the same pointer (update in place).
-// Outputs are written only on success.
+/**
+ * Evaluate one bond at the law variable `u` (m, finite, > 0 opening) after a step `dt`
+ * (s, finite, > 0, not subnormal) from the record `old`; the rate is
+ * max(0, (u - old->u_prev) / dt) (filtered over the rate window). Refused with
+ * DLSM_STATUS_INVALID_ARGUMENT, nothing written, when k_n u overflows or the rate exceeds the
+ * law's highest rate (see `dlsm_law_new`): the force or the rate would be infinite.
+ *
+ * Outputs: `force` (N, > 0 tension; required), `secant` (N/m), `tangent` (N/m),
+ * `new_state` (required), `broke_now` (1 if the bond broke in this call, else 0). `secant`, `tangent`
+ * and `broke_now` may be NULL. `old` and `new_state` MAY be the same pointer (update in place).
+ * Outputs are written only on success.
+ */
 dlsm_status dlsm_law_eval(const dlsm_law *law,
                           const dlsm_bond_state *old,
                           double u,
@@ -1229,10 +1693,12 @@ dlsm_status dlsm_law_eval(const dlsm_law *law,
                           double *secant,
                           double *tangent,
                           dlsm_bond_state *new_state,
-                          uint8_t *broke_now);
+                          int32_t *broke_now);
 
-// As `dlsm_law_eval`, with the deformation rate `rate` (m/s, finite, at most the law's highest
-// rate; negative counts as 0) given instead of taken from `old->u_prev` and a step.
+/**
+ * As `dlsm_law_eval`, with the deformation rate `rate` (m/s, finite, at most the law's highest
+ * rate; negative counts as 0) given instead of taken from `old->u_prev` and a step.
+ */
 dlsm_status dlsm_law_eval_rate(const dlsm_law *law,
                                const dlsm_bond_state *old,
                                double u,
@@ -1241,18 +1707,22 @@ dlsm_status dlsm_law_eval_rate(const dlsm_law *law,
                                double *secant,
                                double *tangent,
                                dlsm_bond_state *new_state,
-                               uint8_t *broke_now);
+                               int32_t *broke_now);
 
-// Evaluate `n` bonds as `dlsm_law_eval` would one at a time (bit for bit the same results),
-// all with the same step `dt` (s, finite, > 0, not subnormal), each bond refused as
-// `dlsm_law_eval` refuses it (the message names the bond).
-//
-// Inputs: `old[n]`, `u[n]` (m, all finite). Outputs: `new_state[n]`, `force[n]` (N),
-// `tangent[n]` (N/m; may be NULL), `broke[n]` (1 where the bond broke in this call; may be NULL).
-// Output arrays must not overlap each other or the inputs (in particular `old` and `new_state`
-// must be distinct arrays); overlapping buffers are refused with DLSM_STATUS_INVALID_ARGUMENT.
-// Every input is checked before anything is written: on failure no output is touched.
-// No allocation. With `n == 0` the array pointers may be NULL.
+/**
+ * Evaluate `n` bonds as `dlsm_law_eval` would one at a time (bit for bit the same results),
+ * all with the same step `dt` (s, finite, > 0, not subnormal), each bond refused as
+ * `dlsm_law_eval` refuses it (the message names the bond).
+ *
+ * Inputs: `old[n]`, `u[n]` (m, all finite). Outputs: `new_state[n]`, `force[n]` (N),
+ * `tangent[n]` (N/m; may be NULL), `broke[n]` (1 where the bond broke in this call, else 0;
+ * may be NULL). In place: `new_state` may be the same array as `old` (each record is read
+ * before it is written). Any other overlap (a `new_state` that starts inside `old` elsewhere
+ * than at its start, or outputs overlapping each other or the inputs) is refused with
+ * DLSM_STATUS_INVALID_ARGUMENT. Every input is checked before anything is written: on failure
+ * no output is touched. Cost: two passes over the bonds (check, then evaluate), no
+ * allocation. With `n == 0` the array pointers may be NULL.
+ */
 dlsm_status dlsm_law_eval_batch(const dlsm_law *law,
                                 size_t n,
                                 const dlsm_bond_state *old,
@@ -1261,47 +1731,54 @@ dlsm_status dlsm_law_eval_batch(const dlsm_law *law,
                                 dlsm_bond_state *new_state,
                                 double *force,
                                 double *tangent,
-                                uint8_t *broke);
+                                int32_t *broke);
 
-// Reset a bond record to a virgin bond at rest (all fields zero). `state` required.
+/**
+ * Reset a bond record to a virgin bond at rest (all fields zero). `state` required.
+ */
 dlsm_status dlsm_law_state_init(dlsm_bond_state *state);
 
-// In-plane moduli of an infinite plate of the lattice, `layers` particle layers thick (>= 1) at
-// spacing `spacing` (m, > 0), with normal and shear spring stiffnesses `kn` (N/m, > 0) and
-// `ks` (N/m, finite; negative for nu > 0.25). Plane stress, per unit of the modelled
-// thickness layers x spacing; axes x and y of the lattice. Written to `moduli` (required,
-// `len` >= 4; DLSM_STATUS_BUFFER_TOO_SMALL otherwise) as C11, C22, C12, C66 (Pa).
-//
-// Computed from the energy of the central 8 x 8 cells of a 24 x 24 x `layers` block moved
-// affinely in x and y with z relaxed by a static solve (held at one layer, as the PMMA scene
-// holds it), so the free faces count. A thin plate with Eq. 2's springs is not the material:
-// compare these moduli with the material's to see how far it is (`docs/formulation.md`).
-// DLSM_STATUS_NUMERICAL when, with more than one layer, the springs leave the plate without a
-// positive-definite stiffness. The block is checked as `dlsm_lattice_new_box` checks it: a
-// spacing out of range or springs whose critical step is not finite and > 0 give
-// DLSM_STATUS_INVALID_ARGUMENT, a `layers` whose block does not fit in memory
-// DLSM_STATUS_OUT_OF_MEMORY, before it is allocated.
-dlsm_status dlsm_plate_moduli(size_t layers,
-                              double spacing,
-                              double kn,
-                              double ks,
-                              double *moduli,
-                              size_t len);
+/**
+ * In-plane moduli of an infinite plate of the lattice, `layers` particle layers thick (>= 1) at
+ * spacing `spacing` (m, > 0), with normal and shear spring stiffnesses `kn` (N/m, > 0) and
+ * `ks` (N/m, finite; negative for nu > 0.25). Plane stress, per unit of the modelled
+ * thickness layers x spacing; axes x and y of the lattice. Written to `moduli[4]` (required,
+ * a fixed-size output) as C11, C22, C12, C66 (Pa).
+ *
+ * Computed from the energy of the central 8 x 8 cells of a 24 x 24 x `layers` block moved
+ * affinely in x and y with z relaxed by a static solve (held at one layer, as the PMMA scene
+ * holds it), so the free faces count. A thin plate with Eq. 2's springs is not the material:
+ * compare these moduli with the material's to see how far it is (`docs/formulation.md`).
+ * DLSM_STATUS_NUMERICAL when, with more than one layer, the springs leave the plate without a
+ * positive-definite stiffness. The block is checked as `dlsm_lattice_new_box` checks it: a
+ * spacing out of range or springs whose critical step is not finite and > 0 give
+ * DLSM_STATUS_INVALID_ARGUMENT, a `layers` whose block does not fit in memory
+ * DLSM_STATUS_OUT_OF_MEMORY, before it is allocated. Cost: four 24 x 24 x `layers` lattices
+ * built, with more than one layer each strained one relaxed by a static solve (up to 20000
+ * conjugate-gradient iterations each).
+ */
+dlsm_status dlsm_plate_moduli(size_t layers, double spacing, double kn, double ks, double *moduli);
 
-// Speed (m/s) of a Rayleigh wave along x on a free face normal to y of a medium with the
-// in-plane moduli `moduli` (C11, C22, C12, C66 in Pa, as `dlsm_plate_moduli` writes them;
-// `len` >= 4) and density `rho` (kg/m^3, > 0), into `*speed` (required): the speed that bounds
-// a crack running along x. DLSM_STATUS_NUMERICAL when the moduli admit no surface wave below
-// the shear-wave speed.
-dlsm_status dlsm_plate_rayleigh_speed(const double *moduli, size_t len, double rho, double *speed);
+/**
+ * Speed (m/s) of a Rayleigh wave along x on a free face normal to y of a medium with the
+ * in-plane moduli `moduli[4]` (required: C11, C22, C12, C66 in Pa, finite, as
+ * `dlsm_plate_moduli` writes them) and density `rho` (kg/m^3, > 0), into `*speed` (required): the speed that bounds
+ * a crack running along x. DLSM_STATUS_NUMERICAL when the moduli admit no surface wave below
+ * the shear-wave speed.
+ */
+dlsm_status dlsm_plate_rayleigh_speed(const double *moduli,
+                                      double rho,
+                                      double *speed);
 
-// Spring stiffnesses that give a plate of `layers` layers (>= 1) at spacing `spacing` (m)
-// the material's Young's modulus `e` (Pa) and Poisson ratio `nu` in plane stress, loaded
-// along y: Eq. 2's two conditions taken on the plate, free faces included, instead of the
-// bulk. `*kn` and `*ks` (N/m, both required) receive them; set them with
-// `dlsm_lattice_set_stiffness`. Why a thin plate needs other springs than Eq. 2's:
-// `docs/formulation.md`. DLSM_STATUS_INVALID_ARGUMENT when no ratio k_s / k_n in (-0.5, 1)
-// gives nu.
+/**
+ * Spring stiffnesses that give a plate of `layers` layers (>= 1) at spacing `spacing` (m)
+ * the material's Young's modulus `e` (Pa) and Poisson ratio `nu` in plane stress, loaded
+ * along y: Eq. 2's two conditions taken on the plate, free faces included, instead of the
+ * bulk. `*kn` and `*ks` (N/m, both required) receive them; set them with
+ * `dlsm_lattice_set_stiffness`. Why a thin plate needs other springs than Eq. 2's:
+ * `docs/formulation.md`. DLSM_STATUS_INVALID_ARGUMENT when no ratio k_s / k_n in (-0.5, 1)
+ * gives nu.
+ */
 dlsm_status dlsm_plate_matched_springs(double e,
                                        double nu,
                                        size_t layers,
@@ -1309,169 +1786,211 @@ dlsm_status dlsm_plate_matched_springs(double e,
                                        double *kn,
                                        double *ks);
 
-// Create a configuration of the paper's PMMA strip test at one load.
-//
-// `law_kind`: a `dlsm_law_kind` of a breaking law (DLSM_LAW_RI, DLSM_LAW_RDP or DLSM_LAW_RDF;
-// DLSM_LAW_ELASTIC is refused). `delta`: the y displacement prescribed on the top row (+Delta)
-// and the bottom row (-Delta) (m, finite, > 0; the paper's loads are 0.06e-3 to 0.16e-3 m).
-//
-// The paper's defaults: spacing d = 1e-4 m, 10 particle layers, a 32e-3 x 16e-3 m plate with a
-// 4e-3 m edge crack on its centre plane, PMMA (E = 3.09e9 Pa, nu = 0.35, rho = 1180 kg/m^3),
-// sigma_max = 75e6 Pa, G_f = 300 N/m, delta2 = 0.536, the paper's Eq. 15 parameters, a rate
-// filter over d / c_S (`dlsm_pmma_config_set_rate_window`), the norm of normal plus shear
-// deformation as the law variable (DLSM_LAW_VARIABLE_NORM), the paper's strain-fit and
-// damaged-shear rules (DLSM_FIT_WEIGHT_BINARY, DLSM_DAMAGED_SHEAR_SAME; a dropped fit weight
-// frozen by DLSM_FIT_UPDATE_FREEZE_MIDSTEP), the static pre-crack, the paper's breakable
-// set, a fixed time step of 1e-8 s, a speed window from 8e-3 to 28e-3 m, at most 250e-6 s
-// simulated, one thread. On success `*out` (required) receives a new configuration (free it
-// with `dlsm_pmma_config_free`); on failure `*out` is untouched.
+/**
+ * Create a configuration of the paper's PMMA strip test at one load.
+ *
+ * `law_kind`: a `dlsm_law_kind` of a breaking law (DLSM_LAW_RI, DLSM_LAW_RDP or DLSM_LAW_RDF;
+ * DLSM_LAW_ELASTIC is refused). `delta`: the y displacement prescribed on the top row (+Delta)
+ * and the bottom row (-Delta) (m, finite, > 0; the paper's loads are 0.06e-3 to 0.16e-3 m).
+ *
+ * The paper's defaults: spacing d = 1e-4 m, 10 particle layers, a 32e-3 x 16e-3 m plate with a
+ * 4e-3 m edge crack on its centre plane, PMMA (E = 3.09e9 Pa, nu = 0.35, rho = 1180 kg/m^3),
+ * sigma_max = 75e6 Pa, G_f = 300 N/m, delta2 = 0.536, the paper's Eq. 15 parameters, a rate
+ * filter over d / c_S (`dlsm_pmma_config_set_rate_window`), the norm of normal plus shear
+ * deformation as the law variable (DLSM_LAW_VARIABLE_NORM), the paper's strain-fit and
+ * damaged-shear rules (DLSM_FIT_WEIGHT_BINARY, DLSM_DAMAGED_SHEAR_SAME; a dropped fit weight
+ * frozen by DLSM_FIT_UPDATE_FREEZE_MIDSTEP), the static pre-crack, the paper's breakable
+ * set, a fixed time step of 1e-8 s, a speed window from 8e-3 to 28e-3 m, at most 250e-6 s
+ * simulated, one thread. On success `*out` (required) receives a new configuration (free it
+ * with `dlsm_pmma_config_free`); on failure `*out` is untouched.
+ */
 dlsm_status dlsm_pmma_config_new(int32_t law_kind, double delta, dlsm_pmma_config **out);
 
-// Release a configuration. NULL is accepted and ignored. Never changes the thread's last error
-// message, so it is safe in cleanup code before reading it. Lattices built from the
-// configuration are independent of it and stay valid.
+/**
+ * Release a configuration. NULL is accepted and ignored. Never changes the thread's last error
+ * message, so it is safe in cleanup code before reading it. Lattices built from the
+ * configuration are independent of it and stay valid.
+ */
 void dlsm_pmma_config_free(dlsm_pmma_config *cfg);
 
-// Set the particle spacing d (m, finite, > 0; default 1e-4). The plate has
-// round(length / d) x round(height / d) particles per layer, at least 8 x 4 (checked by
-// `dlsm_pmma_build` and `dlsm_pmma_run`). The time step is not rescaled: at a finer spacing
-// choose one with `dlsm_pmma_config_set_dt` or `dlsm_pmma_config_set_dt_fraction`.
+/**
+ * Set the particle spacing d (m, finite, > 0; default 1e-4). The plate has
+ * round(length / d) x round(height / d) particles per layer, at least 8 x 4 (checked by
+ * `dlsm_pmma_build` and `dlsm_pmma_run`). The time step is not rescaled: at a finer spacing
+ * choose one with `dlsm_pmma_config_set_dt` or `dlsm_pmma_config_set_dt_fraction`.
+ */
 dlsm_status dlsm_pmma_config_set_spacing(dlsm_pmma_config *cfg, double spacing);
 
-// Set the number of particle layers through the thickness (>= 1; default 10). The plate is
-// layers x d thick. A single layer has its z displacements held at zero (plane stress in 2-D).
+/**
+ * Set the number of particle layers through the thickness (>= 1; default 10). The plate is
+ * layers x d thick. A single layer has its z displacements held at zero (plane stress in 2-D).
+ */
 dlsm_status dlsm_pmma_config_set_layers(dlsm_pmma_config *cfg, size_t layers);
 
-// Set the plate: its `length` in x and `height` in y (m, finite, > 0; defaults 32e-3 and
-// 16e-3) and the length of the edge crack cut from the left edge along the centre plane
-// (`crack_length`, m, finite, 0 < crack_length < length; default 4e-3). The speed window
-// (`dlsm_pmma_config_set_window`) is not changed: keep it inside the plate.
+/**
+ * Set the plate: its `length` in x and `height` in y (m, finite, > 0; defaults 32e-3 and
+ * 16e-3) and the length of the edge crack cut from the left edge along the centre plane
+ * (`crack_length`, m, finite, 0 < crack_length < length; default 4e-3). The speed window
+ * (`dlsm_pmma_config_set_window`) is not changed: keep it inside the plate.
+ */
 dlsm_status dlsm_pmma_config_set_plate(dlsm_pmma_config *cfg,
                                        double length,
                                        double height,
                                        double crack_length);
 
-// Set the window of the speed fit: the tip samples with the tip between `a` and `b` (m from
-// the left edge, finite, 0 <= a < b; default 8e-3 and 28e-3) are fitted by a least-squares
-// line; fewer than 3 such samples make the run SHORT.
+/**
+ * Set the window of the speed fit: the tip samples with the tip between `a` and `b` (m from
+ * the left edge, finite, 0 <= a < b; default 8e-3 and 28e-3) are fitted by a least-squares
+ * line; fewer than 3 such samples make the run SHORT.
+ */
 dlsm_status dlsm_pmma_config_set_window(dlsm_pmma_config *cfg, double a, double b);
 
-// Set the time step of the dynamic stage: `dt` > 0 is a fixed step (s, finite, at most the
-// lattice's critical step, which `dlsm_pmma_run` checks; default 1e-8, the paper's);
-// `dt` <= 0 selects 0.9 x the lattice's critical step (the `dlsm pmma` command line's default;
-// another fraction: `dlsm_pmma_config_set_dt_fraction`). NaN/Inf is refused. The last call of
-// this function or `dlsm_pmma_config_set_dt_fraction` wins.
+/**
+ * Set the time step of the dynamic stage: `dt` > 0 is a fixed step (s, finite, at most the
+ * lattice's critical step, which `dlsm_pmma_run` checks; default 1e-8, the paper's);
+ * `dt` <= 0 selects 0.9 x the lattice's critical step (the `dlsm pmma` command line's default;
+ * another fraction: `dlsm_pmma_config_set_dt_fraction`). NaN/Inf is refused. The last call of
+ * this function or `dlsm_pmma_config_set_dt_fraction` wins.
+ */
 dlsm_status dlsm_pmma_config_set_dt(dlsm_pmma_config *cfg, double dt);
 
-// Set the time step of the dynamic stage to the fraction `f` (dimensionless, finite,
-// 0 < f <= 1) of the lattice's critical step. The last call of this function or
-// `dlsm_pmma_config_set_dt` wins.
+/**
+ * Set the time step of the dynamic stage to the fraction `f` (dimensionless, finite,
+ * 0 < f <= 1) of the lattice's critical step. The last call of this function or
+ * `dlsm_pmma_config_set_dt` wins.
+ */
 dlsm_status dlsm_pmma_config_set_dt_fraction(dlsm_pmma_config *cfg, double f);
 
-// Perturb the preloaded plate before its dynamic stage, to measure how far a run's result
-// depends on its initial state (a crack that splits can be chaotic: each seed is then one
-// draw of an ensemble; `docs/validation.md`). Every displacement component
-// of each particle off the loaded rows moves by `amplitude` (m) times a number in [-1, 1)
-// drawn from `seed` (any value), the same at any thread count. `amplitude` must be finite
-// and not negative; 0 removes the perturbation (the default). `dlsm_pmma_build` and
-// `dlsm_pmma_run` refuse an amplitude above 1 % of the spacing with
-// DLSM_STATUS_INVALID_ARGUMENT; 1e-9 of the spacing is plenty. `dlsm_pmma_build` returns the
-// unperturbed plate: `dlsm_pmma_run` applies the perturbation after the static stage.
+/**
+ * Perturb the preloaded plate before its dynamic stage, to measure how far a run's result
+ * depends on its initial state (a crack that splits can be chaotic: each seed is then one
+ * draw of an ensemble; `docs/validation.md`). Every displacement component
+ * of each particle off the loaded rows moves by `amplitude` (m) times a number in [-1, 1)
+ * drawn from `seed` (any value), the same at any thread count. `amplitude` must be finite
+ * and not negative; 0 removes the perturbation (the default). `dlsm_pmma_build` and
+ * `dlsm_pmma_run` refuse an amplitude above 1 % of the spacing with
+ * DLSM_STATUS_INVALID_ARGUMENT; 1e-9 of the spacing is plenty. `dlsm_pmma_build` returns the
+ * unperturbed plate: `dlsm_pmma_run` applies the perturbation after the static stage.
+ */
 dlsm_status dlsm_pmma_config_set_perturbation(dlsm_pmma_config *cfg,
                                               uint64_t seed,
                                               double amplitude);
 
-// Set the size of the thread pool of the scene's lattice: `threads` >= 1, or 0 for one per
-// core (default 1). Results are bit-identical for any thread count. A count above 1024 is
-// refused.
+/**
+ * Set the size of the thread pool of the scene's lattice: `threads` >= 1, or 0 for one per
+ * core (default 1). Results are bit-identical for any thread count. A count above 1024 is
+ * refused.
+ */
 dlsm_status dlsm_pmma_config_set_threads(dlsm_pmma_config *cfg, size_t threads);
 
-// Set the longest simulated time of the dynamic stage (s, finite, > 0; default 250e-6): a run
-// still going after it ends with DLSM_PMMA_STATUS_TIMEOUT.
+/**
+ * Set the longest simulated time of the dynamic stage (s, finite, > 0; default 250e-6): a run
+ * still going after it ends with DLSM_PMMA_STATUS_TIMEOUT.
+ */
 dlsm_status dlsm_pmma_config_set_max_time(dlsm_pmma_config *cfg, double max_time);
 
-// Choose what the law reads as a bond's deformation (`variable`: a `dlsm_law_variable`;
-// default DLSM_LAW_VARIABLE_NORM, the paper's "u represents the norm of u"), as
-// `dlsm_lattice_set_law_variable` does on a lattice.
+/**
+ * Choose what the law reads as a bond's deformation (`variable`: a `dlsm_law_variable`;
+ * default DLSM_LAW_VARIABLE_NORM, the paper's "u represents the norm of u"), as
+ * `dlsm_lattice_set_law_variable` does on a lattice.
+ */
 dlsm_status dlsm_pmma_config_set_law_variable(dlsm_pmma_config *cfg, int32_t variable);
 
-// Choose how a damaged bond's weight in the strain fit follows its damage (`weight`: a
-// `dlsm_fit_weight`; default DLSM_FIT_WEIGHT_BINARY, the paper's), as
-// `dlsm_lattice_set_fit_weight` does on a lattice. `dlsm pmma` runs with
-// DLSM_FIT_WEIGHT_ULTIMATE and DLSM_DAMAGED_SHEAR_OFF on two layers by default.
+/**
+ * Choose how a damaged bond's weight in the strain fit follows its damage (`weight`: a
+ * `dlsm_fit_weight`; default DLSM_FIT_WEIGHT_BINARY, the paper's), as
+ * `dlsm_lattice_set_fit_weight` does on a lattice. `dlsm pmma` runs with
+ * DLSM_FIT_WEIGHT_ULTIMATE and DLSM_DAMAGED_SHEAR_OFF on two layers by default.
+ */
 dlsm_status dlsm_pmma_config_set_fit_weight(dlsm_pmma_config *cfg, int32_t weight);
 
-// Choose how a damaged bond's shear spring follows its damage (`mode`: a
-// `dlsm_damaged_shear`; default DLSM_DAMAGED_SHEAR_SAME, the paper's), as
-// `dlsm_lattice_set_damaged_shear` does on a lattice.
+/**
+ * Choose how a damaged bond's shear spring follows its damage (`mode`: a
+ * `dlsm_damaged_shear`; default DLSM_DAMAGED_SHEAR_SAME, the paper's), as
+ * `dlsm_lattice_set_damaged_shear` does on a lattice.
+ */
 dlsm_status dlsm_pmma_config_set_damaged_shear(dlsm_pmma_config *cfg, int32_t mode);
 
-// Pay back the energy the law bonds create (`on`: 1) or not (0, the default), as
-// `dlsm_lattice_set_energy_payback` does on a lattice; `energy_paid_pct` of the result says
-// how much was paid.
+/**
+ * Pay back the energy the law bonds create (`on`: 1) or not (0, the default), as
+ * `dlsm_lattice_set_energy_payback` does on a lattice; `energy_paid_pct` of the result says
+ * how much was paid.
+ */
 dlsm_status dlsm_pmma_config_set_energy_payback(dlsm_pmma_config *cfg, int32_t on);
 
-// Choose where the plate's spring stiffnesses come from (`springs`: a `dlsm_pmma_springs`;
-// default DLSM_PMMA_SPRINGS_EQ2, the paper's).
+/**
+ * Choose where the plate's spring stiffnesses come from (`springs`: a `dlsm_pmma_springs`;
+ * default DLSM_PMMA_SPRINGS_EQ2, the paper's).
+ */
 dlsm_status dlsm_pmma_config_set_springs(dlsm_pmma_config *cfg, int32_t springs);
 
-// Choose the bonds' rate filter (`kind`: a `dlsm_pmma_rate_window`; default
-// DLSM_PMMA_RATE_WINDOW_SHEAR_CROSSING). `seconds` (s, finite and > 0) is read only with
-// DLSM_PMMA_RATE_WINDOW_SECONDS.
+/**
+ * Choose the bonds' rate filter (`kind`: a `dlsm_pmma_rate_window`; default
+ * DLSM_PMMA_RATE_WINDOW_SHEAR_CROSSING). `seconds` (s, finite and > 0) is read only with
+ * DLSM_PMMA_RATE_WINDOW_SECONDS.
+ */
 dlsm_status dlsm_pmma_config_set_rate_window(dlsm_pmma_config *cfg, int32_t kind, double seconds);
 
-// Choose which bonds may break (`breakable`: a `dlsm_pmma_breakable`; default
-// DLSM_PMMA_BREAKABLE_PAPER).
+/**
+ * Choose which bonds may break (`breakable`: a `dlsm_pmma_breakable`; default
+ * DLSM_PMMA_BREAKABLE_PAPER).
+ */
 dlsm_status dlsm_pmma_config_set_breakable(dlsm_pmma_config *cfg, int32_t breakable);
 
-// Choose when the pre-crack is cut (`precrack`: a `dlsm_pmma_precrack`; default
-// DLSM_PMMA_PRECRACK_STATIC).
+/**
+ * Choose when the pre-crack is cut (`precrack`: a `dlsm_pmma_precrack`; default
+ * DLSM_PMMA_PRECRACK_STATIC).
+ */
 dlsm_status dlsm_pmma_config_set_precrack(dlsm_pmma_config *cfg, int32_t precrack);
 
-// Build the scene's lattice, ready for its static stage, for a host that runs the stages
-// itself: a box of round(length / d) x round(height / d) x layers particles at spacing d
-// (particle `ix + nx (iy + ny iz)` at (ix d, iy d, iz d) m), the configured material and
-// law variable, the crack (bonds crossing y = y_mid for x < crack_length cut; with
-// DLSM_PMMA_PRECRACK_DYNAMIC not cut: the host cuts the same rectangle with
-// `dlsm_lattice_cut_rectangle_loaded` after the static stage, before fracture on), the breakable
-// bonds, -Delta / +Delta prescribed in y on the bottom / top rows (and z held at 0 on a single
-// layer), the cohesive law set, fracture off, the uncracked plate's uniform plane-stress strain
-// as the displacements (a starting guess for `dlsm_lattice_static_solve`), t = 0. The time
-// step is the lattice's default (0.5 x critical): the configured one is applied by
-// `dlsm_pmma_run` only.
-//
-// What `dlsm_pmma_run` then does, and a host can do with the lattice functions: static solve
-// with fracture off (tolerance 1e-8, at most 50000 iterations), set the time step, the loaded
-// cut if the pre-crack is DYNAMIC, the perturbation if one is set
-// (`dlsm_pmma_config_set_perturbation`), fracture on,
-// steps in blocks of 10, the tip after each block = the largest midpoint x of the bonds broken
-// within d/4 of y_mid (of any broken bond when every bond is breakable), starting at
-// crack_length.
-//
-// On success `*out` (required) receives a new lattice (free it with `dlsm_lattice_free`;
-// independent of `cfg`) and `*y_mid` (may be NULL) the y of the crack plane (m), halfway
-// between the two middle rows; on failure neither is written. A plate whose lattice does not
-// fit in the memory available (a fine spacing: 2e-6 m asks for about 200 GB) returns
-// DLSM_STATUS_OUT_OF_MEMORY with the bytes needed, before anything is allocated.
+/**
+ * Build the scene's lattice, ready for its static stage, for a host that runs the stages
+ * itself: a box of round(length / d) x round(height / d) x layers particles at spacing d
+ * (particle `ix + nx (iy + ny iz)` at (ix d, iy d, iz d) m), the configured material and
+ * law variable, the crack (bonds crossing y = y_mid for x < crack_length cut; with
+ * DLSM_PMMA_PRECRACK_DYNAMIC not cut: the host cuts the same rectangle with
+ * `dlsm_lattice_cut_rectangle_loaded` after the static stage, before fracture on), the breakable
+ * bonds, -Delta / +Delta prescribed in y on the bottom / top rows (and z held at 0 on a single
+ * layer), the cohesive law set, fracture off, the uncracked plate's uniform plane-stress strain
+ * as the displacements (a starting guess for `dlsm_lattice_static_solve`), t = 0. The time
+ * step is the lattice's default (0.5 x critical): the configured one is applied by
+ * `dlsm_pmma_run` only.
+ *
+ * What `dlsm_pmma_run` then does, and a host can do with the lattice functions: static solve
+ * with fracture off (tolerance 1e-8, at most 50000 iterations), set the time step, the loaded
+ * cut if the pre-crack is DYNAMIC, the perturbation if one is set
+ * (`dlsm_pmma_config_set_perturbation`), fracture on,
+ * steps in blocks of 10, the tip after each block = the largest midpoint x of the bonds broken
+ * within d/4 of y_mid (of any broken bond when every bond is breakable), starting at
+ * crack_length.
+ *
+ * On success `*out` (required) receives a new lattice (free it with `dlsm_lattice_free`;
+ * independent of `cfg`) and `*y_mid` (may be NULL) the y of the crack plane (m), halfway
+ * between the two middle rows; on failure neither is written. A plate whose lattice does not
+ * fit in the memory available (a fine spacing: 2e-6 m asks for about 200 GB) returns
+ * DLSM_STATUS_OUT_OF_MEMORY with the bytes needed, before anything is allocated.
+ */
 dlsm_status dlsm_pmma_build(const dlsm_pmma_config *cfg, dlsm_lattice **out, double *y_mid);
 
-// Run the whole experiment on a lattice of its own: build (as `dlsm_pmma_build`), static
-// preload with fracture off, then dynamics with fracture on until the tip reaches the far edge
-// less 1.5 d, the crack arrests, the run turns unstable or runs away, or the maximum time
-// passes; then fit the speed. Uses the configured thread count; blocks until done.
-//
-// `result` (required) must have `struct_size` = `sizeof(dlsm_pmma_result)` or the size of an
-// earlier version that `dlsm_pmma_result` lists (then only that version's fields are written;
-// versioned structs: `docs/c-api.md`); otherwise DLSM_STATUS_INVALID_ARGUMENT naming the
-// sizes. On success it is filled and DLSM_STATUS_OK is returned whatever the physics did:
-// read `result->status` (a `dlsm_pmma_status`). A configuration the scene cannot build (a
-// spacing too coarse for the plate, a fixed time step above the critical one, ...) returns
-// DLSM_STATUS_INVALID_ARGUMENT, a static stage that does not converge DLSM_STATUS_NUMERICAL;
-// on failure `*result` is untouched.
+/**
+ * Run the whole experiment on a lattice of its own: build (as `dlsm_pmma_build`), static
+ * preload with fracture off, then dynamics with fracture on until the tip reaches the far edge
+ * less 1.5 d, the crack arrests, the run turns unstable or runs away, or the maximum time
+ * passes; then fit the speed. Uses the configured thread count; blocks until done.
+ *
+ * `result` (required) must have `struct_size` = `sizeof(dlsm_pmma_result)` or the size of an
+ * earlier version that `dlsm_pmma_result` lists (then only that version's fields are written;
+ * versioned structs: `docs/c-api.md`); otherwise DLSM_STATUS_INVALID_ARGUMENT naming the
+ * sizes. On success it is filled and DLSM_STATUS_OK is returned whatever the physics did:
+ * read `result->status` (a `dlsm_pmma_status`). A configuration the scene cannot build (a
+ * spacing too coarse for the plate, a fixed time step above the critical one, ...) returns
+ * DLSM_STATUS_INVALID_ARGUMENT, a static stage that does not converge DLSM_STATUS_NUMERICAL;
+ * on failure `*result` is untouched.
+ */
 dlsm_status dlsm_pmma_run(const dlsm_pmma_config *cfg, dlsm_pmma_result *result);
 
 #ifdef __cplusplus
-}  // extern "C"
-#endif  // __cplusplus
+} /* extern "C" */
+#endif /* __cplusplus */
 
 #endif  /* DLSM_H */

@@ -167,10 +167,11 @@ pub struct dlsm_bond_state {
     pub f_max: f64,
     /// Deformation rate used by the last evaluation (m/s, >= 0): the filter's memory.
     pub rate: f64,
-    /// 0 intact, 1 broken for good.
-    pub broken: u32,
-    /// 1 once the bond has entered softening (phase III, `u_max > delta2 u*`).
-    pub past_peak: u32,
+    /// 0 intact, 1 broken for good (a boolean: any other value is refused).
+    pub broken: i32,
+    /// 1 once the bond has entered softening (phase III, `u_max > delta2 u*`), else 0 (a
+    /// boolean: any other value is refused).
+    pub past_peak: i32,
 }
 
 /// Rust name of [`dlsm_bond_state`].
@@ -217,8 +218,8 @@ pub struct CohesiveLaw {
     max_rate: f64,
 }
 
-/// The largest factor by which Eq. 15 may raise `u*` or `k_red`: it sets the highest rate a
-/// law evaluates ([`CohesiveLaw::max_rate`]), so that no force or rate overflows.
+/// The largest factor by which Eq. 15 may raise `u*` or `k_red` (dimensionless): it sets the
+/// highest rate a law evaluates, so that no force or rate overflows.
 pub const MAX_RATE_BOOST: f64 = 1e12;
 
 /// The largest exponent `eta`, `xi` of Eq. 15 a law accepts (beyond it the rate term is a step
@@ -255,7 +256,7 @@ pub(crate) fn check_state(s: &BondState, what: &str) -> Result<()> {
             s.u_max, s.f_max
         )));
     }
-    if s.broken > 1 || s.past_peak > 1 {
+    if !(0..=1).contains(&s.broken) || !(0..=1).contains(&s.past_peak) {
         return Err(Error::invalid(format!(
             "{what}: broken and past_peak must be 0 or 1, got {}, {}",
             s.broken, s.past_peak

@@ -6,7 +6,7 @@
 #![allow(clippy::missing_safety_doc)]
 
 use super::lattice::{dlsm_lattice, model};
-use super::{check_capacity, deref, deref_mut, dlsm_status, give, put, slice, FfiError};
+use super::{deref, deref_mut, dlsm_status, give, slice, two_call, FfiError};
 use crate::error::Error;
 use crate::model::Model;
 use std::ffi::{c_char, CStr};
@@ -81,10 +81,11 @@ pub unsafe extern "C" fn dlsm_lattice_load(
 /// Write the checkpoint of `lat` (the bytes `dlsm_lattice_save` writes to a file) into
 /// `buf[capacity]` (bytes).
 ///
-/// Two-call pattern: `*needed` (if not NULL) always receives the checkpoint's size in bytes;
-/// with `buf == NULL` or `capacity < *needed` nothing is written to `buf` and
-/// DLSM_STATUS_BUFFER_TOO_SMALL is returned with a message giving the size needed. `buf` may be
-/// NULL when `capacity` is 0. `lat` is not changed.
+/// Two-call pattern: `*needed` (required) receives the checkpoint's size in bytes; with
+/// `capacity < *needed` nothing is written to `buf` and DLSM_STATUS_BUFFER_TOO_SMALL is
+/// returned with a message giving the size needed. `buf` may be NULL only when `capacity` is 0.
+/// `lat` is not changed. Cost: each call, the sizing one included, encodes the whole state in
+/// memory (a temporary copy of the checkpoint's size) and checksums it.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_save_to_buffer(
     lat: *const dlsm_lattice,
@@ -94,10 +95,11 @@ pub unsafe extern "C" fn dlsm_lattice_save_to_buffer(
 ) -> dlsm_status {
     export!({
         let m = model(lat)?;
+        if needed.is_null() {
+            return Err(FfiError::Null("needed"));
+        }
         let bytes = m.checkpoint_bytes();
-        put(needed, bytes.len());
-        check_capacity("buf", if buf.is_null() { 0 } else { capacity }, bytes.len())?;
-        std::ptr::copy_nonoverlapping(bytes.as_ptr(), buf, bytes.len());
+        two_call(buf, capacity, needed, bytes.len(), "buf")?.copy_from_slice(&bytes);
         Ok(())
     })
 }

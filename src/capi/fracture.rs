@@ -15,7 +15,7 @@
 use super::lattice::dlsm_lattice;
 use super::lattice::{axis_of, model, model_mut, query};
 use super::law::{delta1_of, dlsm_law, dlsm_rate_params, kind_and_rate};
-use super::{check_capacity, deref, deref_mut, dlsm_status, slice, slice_mut, CEnum, FfiError};
+use super::{deref, deref_mut, dlsm_status, slice, two_call, CEnum, FfiError};
 use super::{flag_of, give, put};
 use crate::error::Error;
 use crate::fracture::{Breakable, DamagedShear, LawVariable};
@@ -130,10 +130,10 @@ c_enum!(dlsm_fit_update => FitUpdate {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct dlsm_broken_bond {
-    /// First particle of the bond (i < j).
-    pub i: u32,
-    /// Second particle of the bond.
-    pub j: u32,
+    /// First particle of the bond (index, i < j).
+    pub i: usize,
+    /// Second particle of the bond (index).
+    pub j: usize,
     /// Time of the step in which the bond broke (s): the time level the law was evaluated at.
     pub time: f64,
     /// Midpoint of the bond's reference positions (m), x, y, z.
@@ -167,12 +167,17 @@ fn check_ordered(
     Ok(())
 }
 
-/// Copy a per-bond 0/1 mask into a caller buffer of `capacity` bytes (`num_bonds` needed).
-unsafe fn mask_out(mask: &[u8], buf: *mut u8, capacity: usize) -> Result<(), FfiError> {
-    check_capacity("buf", capacity, mask.len())?;
-    let out = slice_mut(buf, mask.len(), "buf")?;
+/// Copy a per-bond 0/1 mask into a caller buffer of `int32_t` flags, two-call pattern
+/// (`num_bonds` needed).
+unsafe fn mask_out(
+    mask: &[u8],
+    buf: *mut i32,
+    capacity: usize,
+    needed: *mut usize,
+) -> Result<(), FfiError> {
+    let out = two_call(buf, capacity, needed, mask.len(), "buf")?;
     for (o, &m) in out.iter_mut().zip(mask) {
-        *o = (m != 0) as u8;
+        *o = (m != 0) as i32;
     }
     Ok(())
 }
@@ -207,21 +212,23 @@ pub unsafe extern "C" fn dlsm_lattice_set_law(
 /// `dlsm_law_new_from_material` would with those three values.
 ///
 /// `kind`: a `dlsm_law_kind`. `sigma_max`: tensile strength (Pa, > 0). `gf`: fracture energy
-/// (N/m, > 0). `delta2`: start of softening as a fraction of u*, in (0, 1). `delta1`: end of
-/// the linear phase as a fraction of u*; a value `<= 0` means "derive it" from
-/// delta1 u* = (sigma_max / E) l*; NaN/Inf is refused. `rate`: the Eq. 15 parameters, required
+/// (N/m, > 0). `delta1`: end of the linear phase as a fraction of u*; a value `<= 0` means
+/// "derive it" from delta1 u* = (sigma_max / E) l*; NaN/Inf is refused. `delta2`: start of
+/// softening as a fraction of u*, in (0, 1). `rate`: the Eq. 15 parameters, required
 /// (non-NULL) for RDP and RDF, may be NULL for ELASTIC and RI (which ignore it).
 /// On success `*out` (required) receives a new law, independent of the lattice (free it with
 /// `dlsm_law_free`; it is immutable and may be shared between threads); on failure `*out` is
-/// untouched. The lattice is not changed: pass the law to `dlsm_lattice_set_law`.
+/// untouched. The lattice is not changed: pass the law to `dlsm_lattice_set_law`. Cost: the
+/// solve of Eqs. 12-14 (a few hundred evaluations of the envelope), no allocation beyond the
+/// law.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_new_law(
     lat: *const dlsm_lattice,
     kind: i32,
     sigma_max: f64,
     gf: f64,
-    delta2: f64,
     delta1: f64,
+    delta2: f64,
     rate: *const dlsm_rate_params,
     out: *mut *mut dlsm_law,
 ) -> dlsm_status {
@@ -333,14 +340,15 @@ pub unsafe extern "C" fn dlsm_lattice_set_fit_update(
     })
 }
 
-/// Switch fracture on (`on` = 1) or off (`on` = 0; other values are refused).
+/// Switch fracture on (`on` = 1) or off (`on` = 0; other values are refused with
+/// DLSM_STATUS_INVALID_ARGUMENT).
 ///
 /// On: from the next step the breakable bonds follow the lattice's law; each intact breakable
 /// bond's record starts at its current deformation, so the first step sees no rate spike.
 /// Without a law (`dlsm_lattice_set_law`) this returns DLSM_STATUS_INVALID_STATE. Off: every
 /// bond is elastic again; broken bonds stay broken. Fracture is off when a lattice is created.
 #[no_mangle]
-pub unsafe extern "C" fn dlsm_lattice_set_fracture(lat: *mut dlsm_lattice, on: u8) -> dlsm_status {
+pub unsafe extern "C" fn dlsm_lattice_set_fracture(lat: *mut dlsm_lattice, on: i32) -> dlsm_status {
     export!({
         let m = model_mut(lat)?;
         m.set_fracture(flag_of("on", on)?)?;
@@ -441,7 +449,7 @@ pub unsafe extern "C" fn dlsm_lattice_cut_rectangle(
 /// Cut a crack into a loaded lattice (the rectangle and its checks as in
 /// `dlsm_lattice_cut_rectangle`), the way a strip test seeds its crack in a plate already
 /// strained: each cut bond leaves the strain fit as a bond that breaks does (with the default
-/// fit update, FREEZE, its relative displacement stays in the fit, so no particle's strain jumps
+/// fit update, FREEZE_MIDSTEP, its relative displacement stays in the fit, so no particle's strain jumps
 /// and no energy is created), and the energy it stored is removed with it and counted as
 /// dissipated. Cut bonds count as in `dlsm_lattice_cut_rectangle`. `*n_cut` and `*energy` (may
 /// be NULL) receive the number of bonds cut and the energy removed with them (J). Any time,
@@ -487,109 +495,95 @@ pub unsafe extern "C" fn dlsm_lattice_num_cut(
     export!({ query(lat, n, "n", Model::num_cut) })
 }
 
-/// Read the bonds broken by the law, in the order they broke, through a caller-kept cursor.
+/// Read the bonds broken by the law, in the order they broke, from the record `first` on.
 ///
-/// The log grows by the bonds each step breaks and never shrinks. Start with `*cursor` = 0
-/// and pass the same cursor back each time: every broken bond is then returned exactly once.
-/// Each call copies the bonds `log[*cursor .. *cursor + w]` into `buf[capacity]`, with
-/// w = min(`capacity`, pending) and pending = `dlsm_lattice_num_broken` - `*cursor`; advances
-/// `*cursor` by w; writes w to `*written` and pending - w to `*remaining` (may be NULL): call
-/// again while it is non-zero. `capacity` 0 (then `buf` may be NULL) writes no bond and reports
-/// in `*remaining` how many are pending (the two-call pattern). A small buffer is not an error.
-/// `cursor` and `written` are required; a `*cursor` beyond the log returns
-/// DLSM_STATUS_INVALID_ARGUMENT. Pre-crack cuts are not in the log. Outputs, `*cursor`
-/// included, are written only on success.
+/// The log grows by the bonds each step breaks and never shrinks, so a record keeps its index:
+/// a host that has read `k` records passes `first` = `k` to get only the newer ones (start at
+/// 0). Two-call pattern: `*needed` (required) receives the number of records from `first` on,
+/// `dlsm_lattice_num_broken` - `first`; with `capacity` below it nothing is written to `buf`
+/// and DLSM_STATUS_BUFFER_TOO_SMALL is returned with a message giving the number; otherwise
+/// records `first .. first + *needed` are copied to `buf[0 .. *needed]`. `buf` may be NULL
+/// only when `capacity` is 0. A `first` beyond the log returns DLSM_STATUS_INVALID_ARGUMENT.
+/// Pre-crack cuts are not in the log. Cost: a copy of the records asked for.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_broken_bonds(
     lat: *const dlsm_lattice,
-    cursor: *mut u64,
+    first: usize,
     buf: *mut dlsm_broken_bond,
     capacity: usize,
-    written: *mut usize,
-    remaining: *mut usize,
+    needed: *mut usize,
 ) -> dlsm_status {
     export!({
         let m = model(lat)?;
-        if cursor.is_null() {
-            return Err(FfiError::Null("cursor"));
-        }
-        if written.is_null() {
-            return Err(FfiError::Null("written"));
-        }
-        if capacity > 0 && buf.is_null() {
-            return Err(FfiError::Null("buf"));
+        if needed.is_null() {
+            return Err(FfiError::Null("needed"));
         }
         let log = m.broken_log();
-        let cur = *cursor;
-        let start = usize::try_from(cur)
-            .ok()
-            .filter(|&c| c <= log.len())
-            .ok_or_else(|| {
-                Error::invalid(format!(
-                    "*cursor = {cur} is beyond the broken-bond log ({} bonds so far); start at 0 \
-                     and pass back the cursor this function advanced",
-                    log.len()
-                ))
-            })?;
-        let pending = log.len() - start;
-        let w = pending.min(capacity);
-        let out = slice_mut(buf, w, "buf")?;
-        for (o, b) in out.iter_mut().zip(&log[start..start + w]) {
+        if first > log.len() {
+            return Err(Error::invalid(format!(
+                "first = {first} is beyond the broken-bond log ({} bonds so far)",
+                log.len()
+            ))
+            .into());
+        }
+        let out = two_call(buf, capacity, needed, log.len() - first, "buf")?;
+        for (o, b) in out.iter_mut().zip(&log[first..]) {
             *o = dlsm_broken_bond {
-                i: b.i,
-                j: b.j,
+                i: b.i as usize,
+                j: b.j as usize,
                 time: b.time,
                 midpoint: b.midpoint,
             };
         }
-        *cursor = cur + w as u64;
-        *written = w;
-        put(remaining, pending - w);
         Ok(())
     })
 }
 
-/// Per-bond broken flags into `buf[capacity]`: `dlsm_lattice_num_bonds` bytes are needed (a
-/// smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size), 1 for a bond
-/// broken by the law or cut by a pre-crack, 0 otherwise. Bond b is the b-th pair of
-/// `dlsm_lattice_bonds`.
+/// Per-bond broken flags (`int32_t`) into `buf[capacity]`: 1 for a bond broken by the law or
+/// cut by a pre-crack, 0 otherwise. Bond b is the b-th pair of `dlsm_lattice_bonds`.
+/// Two-call pattern: `*needed` (required) receives `dlsm_lattice_num_bonds`; a smaller
+/// `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size and writes nothing to
+/// `buf`, which may be NULL only when `capacity` is 0. Cost: a copy.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_broken_mask(
     lat: *const dlsm_lattice,
-    buf: *mut u8,
+    buf: *mut i32,
     capacity: usize,
+    needed: *mut usize,
 ) -> dlsm_status {
-    export!({ mask_out(model(lat)?.broken_mask(), buf, capacity) })
+    export!({ mask_out(model(lat)?.broken_mask(), buf, capacity, needed) })
 }
 
-/// Per-bond breakable flags into `buf[capacity]`: `dlsm_lattice_num_bonds` bytes are needed (a
-/// smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size), 1 for a bond that
-/// follows the law when fracture is on, 0 for one that stays elastic. A flag stays 1 after its
-/// bond broke or was cut.
+/// Per-bond breakable flags (`int32_t`) into `buf[capacity]`: 1 for a bond that follows the
+/// law when fracture is on, 0 for one that stays elastic. A flag stays 1 after its bond broke
+/// or was cut. Two-call pattern as for `dlsm_lattice_broken_mask` (`dlsm_lattice_num_bonds`
+/// flags needed). Cost: a copy.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_breakable_mask(
     lat: *const dlsm_lattice,
-    buf: *mut u8,
+    buf: *mut i32,
     capacity: usize,
+    needed: *mut usize,
 ) -> dlsm_status {
-    export!({ mask_out(model(lat)?.breakable_mask(), buf, capacity) })
+    export!({ mask_out(model(lat)?.breakable_mask(), buf, capacity, needed) })
 }
 
-/// Per-particle damage (dimensionless, in [0, 1]) into `buf[capacity]`:
-/// `dlsm_lattice_num_particles` doubles are needed (a smaller `capacity` returns
-/// DLSM_STATUS_BUFFER_TOO_SMALL stating the size). The damage of a particle is the fraction of
-/// its bonds broken by the law or cut (0 for a particle without bonds).
+/// Per-particle damage (dimensionless, in [0, 1]) into `buf[capacity]`. The damage of a
+/// particle is the fraction of its bonds broken by the law or cut (0 for a particle without
+/// bonds). Two-call pattern: `*needed` (required) receives `dlsm_lattice_num_particles`; a
+/// smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size and writes nothing
+/// to `buf`, which may be NULL only when `capacity` is 0. Cost: one pass over the bonds.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_damage(
     lat: *const dlsm_lattice,
     buf: *mut f64,
     capacity: usize,
+    needed: *mut usize,
 ) -> dlsm_status {
     export!({
         let m = model(lat)?;
-        check_capacity("buf", capacity, m.num_particles())?;
-        let d = m.damage();
-        slice_mut(buf, d.len(), "buf")?.copy_from_slice(&d);
+        let out = two_call(buf, capacity, needed, m.num_particles(), "buf")?;
+        out.copy_from_slice(&m.damage());
         Ok(())
     })
 }

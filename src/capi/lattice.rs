@@ -4,15 +4,14 @@
 //! Rust API; this file converts pointers, validates C enums and buffer sizes, and maps errors.
 //!
 //! Conventions (`docs/c-api.md`): SI units, caller-owned buffers sized in elements, vectors
-//! interleaved x0,y0,z0,x1,..., outputs written only on success (except the `*count` of the
-//! two-call selection functions, which always receives the size needed).
+//! interleaved x0,y0,z0,x1,..., outputs written only on success (except the `*needed` of the
+//! two-call outputs, which also receives the size when the buffer is too small).
 
 // The pointer contracts are stated in each function's C documentation (cbindgen copies it).
 #![allow(clippy::missing_safety_doc)]
 
 use super::{
-    check_capacity, deref, deref_mut, dlsm_status, flag_of, give, put, release, slice, slice_mut,
-    CEnum, FfiError,
+    deref, deref_mut, dlsm_status, flag_of, give, put, release, slice, two_call, CEnum, FfiError,
 };
 use crate::boundary::Prescribed;
 use crate::error::{check_finite, Error};
@@ -159,27 +158,18 @@ unsafe fn vec3_in(p: *const f64, n: usize, name: &'static str) -> Result<Vec<[f6
     Ok(s.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect())
 }
 
-/// Copy vectors into a caller buffer of `capacity` doubles (3 per vector needed).
-unsafe fn vec3_out(buf: *mut f64, capacity: usize, data: &[[f64; 3]]) -> Result<(), FfiError> {
-    let need = 3 * data.len();
-    check_capacity("buf", capacity, need)?;
-    let out = slice_mut(buf, need, "buf")?;
+/// Copy vectors into a caller buffer of `capacity` doubles, two-call pattern (3 doubles per
+/// vector needed).
+unsafe fn vec3_out(
+    buf: *mut f64,
+    capacity: usize,
+    needed: *mut usize,
+    data: &[[f64; 3]],
+) -> Result<(), FfiError> {
+    let out = two_call(buf, capacity, needed, 3 * data.len(), "buf")?;
     for (o, v) in out.chunks_exact_mut(3).zip(data) {
         o.copy_from_slice(v);
     }
-    Ok(())
-}
-
-/// The two-call pattern of the selections: `*count` gets the size, then the buffer is filled.
-unsafe fn selection_out(
-    sel: &[usize],
-    particles: *mut usize,
-    capacity: usize,
-    count: &mut usize,
-) -> Result<(), FfiError> {
-    *count = sel.len();
-    check_capacity("particles", capacity, sel.len())?;
-    slice_mut(particles, sel.len(), "particles")?.copy_from_slice(sel);
     Ok(())
 }
 
@@ -507,35 +497,40 @@ pub unsafe extern "C" fn dlsm_lattice_prescribe(
 
 /// Select the particles of a box face: those whose coordinate on `axis` (a `dlsm_axis`) lies
 /// within d/4 of the lattice's minimum (`upper` = 0) or maximum (`upper` = 1; other values are
-/// refused). Indices are written in increasing order into `particles[capacity]`.
+/// refused with DLSM_STATUS_INVALID_ARGUMENT). Indices are written in increasing order into
+/// `particles[capacity]`.
 ///
-/// Two-call pattern: `*count` (required) always receives the number of particles selected;
-/// when `capacity` is smaller, nothing is written to `particles` and
-/// DLSM_STATUS_BUFFER_TOO_SMALL is returned with a message giving the size needed.
-/// `particles` may be NULL when `capacity` is 0.
+/// Two-call pattern: `*needed` (required) receives the number of particles selected; when
+/// `capacity` is smaller, nothing is written to `particles` and DLSM_STATUS_BUFFER_TOO_SMALL
+/// is returned with a message giving the size needed. `particles` may be NULL only when
+/// `capacity` is 0. Cost: one pass over the particles, each call.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_select_face(
     lat: *const dlsm_lattice,
     axis: i32,
-    upper: u8,
+    upper: i32,
     particles: *mut usize,
     capacity: usize,
-    count: *mut usize,
+    needed: *mut usize,
 ) -> dlsm_status {
     export!({
         let m = model(lat)?;
         let axis = axis_of(axis)?;
         let upper = flag_of("upper", upper)?;
-        let count = deref_mut(count, "count")?;
+        if needed.is_null() {
+            return Err(FfiError::Null("needed"));
+        }
         let sel = m.lattice().face(axis, upper);
-        selection_out(&sel, particles, capacity, count)
+        two_call(particles, capacity, needed, sel.len(), "particles")?.copy_from_slice(&sel);
+        Ok(())
     })
 }
 
 /// Select the particles whose reference position lies in the axis-aligned box
 /// [lo, hi] (m, bounds included): `lo[3]` and `hi[3]` (required; not NaN, +-infinity allowed
 /// for an open side; lo <= hi on every axis). Indices are written in increasing order.
-/// Two-call pattern as for `dlsm_lattice_select_face`; `*count` may be 0.
+/// Two-call pattern as for `dlsm_lattice_select_face` (`*needed` may be 0). Cost: one pass
+/// over the particles, each call.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_select_box(
     lat: *const dlsm_lattice,
@@ -543,13 +538,15 @@ pub unsafe extern "C" fn dlsm_lattice_select_box(
     hi: *const f64,
     particles: *mut usize,
     capacity: usize,
-    count: *mut usize,
+    needed: *mut usize,
 ) -> dlsm_status {
     export!({
         let m = model(lat)?;
         let lo = slice(lo, 3, "lo")?;
         let hi = slice(hi, 3, "hi")?;
-        let count = deref_mut(count, "count")?;
+        if needed.is_null() {
+            return Err(FfiError::Null("needed"));
+        }
         let (mut l, mut h) = ([0.0; 3], [0.0; 3]);
         for a in 0..3 {
             if lo[a].is_nan() || hi[a].is_nan() {
@@ -566,7 +563,8 @@ pub unsafe extern "C" fn dlsm_lattice_select_box(
             h[a] = hi[a];
         }
         let sel = m.lattice().inside(l, h);
-        selection_out(&sel, particles, capacity, count)
+        two_call(particles, capacity, needed, sel.len(), "particles")?.copy_from_slice(&sel);
+        Ok(())
     })
 }
 
@@ -769,76 +767,89 @@ pub unsafe extern "C" fn dlsm_lattice_spacing(
     export!({ query(lat, spacing, "spacing", |m| m.lattice().spacing) })
 }
 
-/// The bonds' particle pairs into `ij[capacity]`, interleaved i0,j0,i1,j1,... with i < j:
-/// 2 x `dlsm_lattice_num_bonds` values are needed (a smaller `capacity` returns
-/// DLSM_STATUS_BUFFER_TOO_SMALL stating the size). Bond b's index is its position here.
+/// The bonds' particle pairs (particle indices, `size_t`) into `ij[capacity]`, interleaved
+/// i0,j0,i1,j1,... with i < j. Bond b's index is its position here. Two-call pattern:
+/// `*needed` (required) receives 2 x `dlsm_lattice_num_bonds`; a smaller `capacity` returns
+/// DLSM_STATUS_BUFFER_TOO_SMALL stating the size and writes nothing to `ij`, which may be NULL
+/// only when `capacity` is 0. Cost: a copy.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_bonds(
     lat: *const dlsm_lattice,
-    ij: *mut u32,
+    ij: *mut usize,
     capacity: usize,
+    needed: *mut usize,
 ) -> dlsm_status {
     export!({
         let l = model(lat)?.lattice();
-        let need = 2 * l.num_bonds();
-        check_capacity("ij", capacity, need)?;
-        let out = slice_mut(ij, need, "ij")?;
+        let need = elements::<usize>(l.num_bonds(), 2, "the bond count")?;
+        let out = two_call(ij, capacity, needed, need, "ij")?;
         for (b, o) in out.chunks_exact_mut(2).enumerate() {
-            o[0] = l.bond_i[b];
-            o[1] = l.bond_j[b];
+            o[0] = l.bond_i[b] as usize;
+            o[1] = l.bond_j[b] as usize;
         }
         Ok(())
     })
 }
 
-/// Reference positions (m) into `buf[capacity]`, interleaved x0,y0,z0,...: 3N doubles are
-/// needed (a smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size).
+/// Reference positions (m) into `buf[capacity]` (doubles), interleaved x0,y0,z0,...
+/// Two-call pattern: `*needed` (required)
+/// receives 3N; a smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size and
+/// writes nothing to `buf`, which may be NULL only when `capacity` is 0. Cost: a copy.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_positions(
     lat: *const dlsm_lattice,
     buf: *mut f64,
     capacity: usize,
+    needed: *mut usize,
 ) -> dlsm_status {
-    export!({ vec3_out(buf, capacity, model(lat)?.positions()) })
+    export!({ vec3_out(buf, capacity, needed, model(lat)?.positions()) })
 }
 
-/// Displacements at the current time (m) into `buf[capacity]`, interleaved: 3N doubles needed
-/// (a smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size).
+/// Displacements at the current time (m) into `buf[capacity]` (doubles), interleaved.
+/// Two-call pattern: `*needed` (required)
+/// receives 3N; a smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size and
+/// writes nothing to `buf`, which may be NULL only when `capacity` is 0. Cost: a copy.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_displacements(
     lat: *const dlsm_lattice,
     buf: *mut f64,
     capacity: usize,
+    needed: *mut usize,
 ) -> dlsm_status {
-    export!({ vec3_out(buf, capacity, model(lat)?.displacements()) })
+    export!({ vec3_out(buf, capacity, needed, model(lat)?.displacements()) })
 }
 
 /// Velocities (m/s) of the last half step (t - dt/2, the leapfrog velocity) into
-/// `buf[capacity]`, interleaved: 3N doubles needed (a smaller `capacity` returns
-/// DLSM_STATUS_BUFFER_TOO_SMALL stating the size).
+/// `buf[capacity]` (doubles), interleaved. Two-call pattern: `*needed` (required) receives 3N; a smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size and
+/// writes nothing to `buf`, which may be NULL only when `capacity` is 0. Cost: a copy.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_velocities(
     lat: *const dlsm_lattice,
     buf: *mut f64,
     capacity: usize,
+    needed: *mut usize,
 ) -> dlsm_status {
-    export!({ vec3_out(buf, capacity, model(lat)?.velocities()) })
+    export!({ vec3_out(buf, capacity, needed, model(lat)?.velocities()) })
 }
 
 /// Internal (bond) force on each particle (N) at the current displacements into
-/// `buf[capacity]`, interleaved: 3N doubles needed. At a held DOF in equilibrium, minus this
-/// force is the support reaction. Computed on demand (one force pass). A force that is NaN or
-/// Inf returns DLSM_STATUS_NUMERICAL ("the state is not finite", naming the particle) and
-/// leaves `buf` untouched.
+/// `buf[capacity]` (doubles), interleaved. At a held DOF in equilibrium, minus this force is
+/// the support reaction. Two-call pattern: `*needed`
+/// (required) receives 3N; a smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size and
+/// writes nothing to `buf`, which may be NULL only when `capacity` is 0. Cost: computed on demand, one force pass over every bond (about a third of a step) and a
+/// temporary of 3N doubles. A force that is NaN or Inf returns DLSM_STATUS_NUMERICAL ("the
+/// state is not finite", naming the particle) and leaves `buf` untouched.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_internal_forces(
     lat: *mut dlsm_lattice,
     buf: *mut f64,
     capacity: usize,
+    needed: *mut usize,
 ) -> dlsm_status {
     export!({
         let m = model_mut(lat)?;
-        check_capacity("buf", capacity, 3 * m.num_particles())?;
+        let need = elements::<f64>(m.num_particles(), 3, "N")?;
+        two_call(buf, capacity, needed, need, "buf")?;
         let f = m.internal_forces();
         if let Some(p) = f.iter().position(|x| x.iter().any(|c| !c.is_finite())) {
             return Err(Error::numerical(format!(
@@ -847,25 +858,27 @@ pub unsafe extern "C" fn dlsm_lattice_internal_forces(
             ))
             .into());
         }
-        vec3_out(buf, capacity, &f)
+        vec3_out(buf, capacity, needed, &f)
     })
 }
 
 /// Least-squares particle strains (dimensionless) of the current displacements into
-/// `buf[capacity]`: 6N doubles needed, per particle [xx, yy, zz, yz, xz, xy] (tensor shear
-/// components, not engineering ones). Computed on demand; a smaller `capacity` returns
-/// DLSM_STATUS_BUFFER_TOO_SMALL stating the size.
+/// `buf[capacity]` (doubles), per particle [xx, yy, zz, yz, xz, xy] (tensor shear components,
+/// not engineering ones). Two-call pattern: `*needed` (required) receives 6N; a smaller
+/// `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size and writes nothing to
+/// `buf`, which may be NULL only when `capacity` is 0. Cost: computed on demand, one strain
+/// fit over every particle's bonds (a part of a step).
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_strains(
     lat: *mut dlsm_lattice,
     buf: *mut f64,
     capacity: usize,
+    needed: *mut usize,
 ) -> dlsm_status {
     export!({
         let m = model_mut(lat)?;
         let need = elements::<f64>(m.num_particles(), 6, "N")?;
-        check_capacity("buf", capacity, need)?;
-        let out = slice_mut(buf, need, "buf")?;
+        let out = two_call(buf, capacity, needed, need, "buf")?;
         for (o, e) in out.chunks_exact_mut(6).zip(m.strains()) {
             o.copy_from_slice(e);
         }

@@ -4,8 +4,8 @@
 // The pointer contracts are stated in each function's C documentation (cbindgen copies it).
 #![allow(clippy::missing_safety_doc)]
 
-use super::{deref, deref_mut, dlsm_status, give, put, release, slice, slice_mut, CEnum, FfiError};
-use crate::error::{check_finite, Error};
+use super::{deref, deref_mut, dlsm_status, give, put, release, CEnum, FfiError};
+use crate::error::{check_finite, check_normal_positive, Error};
 use crate::law::{
     check_state, dlsm_bond_state, CohesiveLaw, Eval, LawKind, LawParams, MaterialLawInputs,
     RateParams,
@@ -139,12 +139,13 @@ pub unsafe extern "C" fn dlsm_law_new(
 /// Create a law from material properties by Eqs. 12-14 (u* and k_red; delta1 too unless given).
 ///
 /// `kn`: normal stiffness (N/m). `e`: Young's modulus (Pa). `sigma_max`: tensile strength (Pa).
-/// `gf`: fracture energy (N/m). `l_star`: mean bond length (m). `delta2`: start of softening as a
-/// fraction of u*, in (0, 1). `delta1`: end of the linear phase as a fraction of u*; a value
-/// `<= 0` means "derive it" from delta1 u* = (sigma_max / E) l*; NaN/Inf is refused.
-/// `rate`: as for `dlsm_law_new`. The equations and how they are solved:
-/// `docs/formulation.md`. Inputs with no solution (delta1 >= delta2) are refused with a message.
-/// On success `*out` receives a new law; on failure `*out` is untouched.
+/// `gf`: fracture energy (N/m). `l_star`: mean bond length (m). `delta1`: end of the linear
+/// phase as a fraction of u*; a value `<= 0` means "derive it" from
+/// delta1 u* = (sigma_max / E) l*; NaN/Inf is refused. `delta2`: start of softening as a
+/// fraction of u*, in (0, 1). `rate`: as for `dlsm_law_new`. The equations and how they are
+/// solved: `docs/formulation.md`. Inputs with no solution (delta1 >= delta2) are refused with
+/// a message. On success `*out` receives a new law; on failure `*out` is untouched. Cost: the
+/// solve of Eqs. 12-14 (a few hundred evaluations of the envelope).
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_law_new_from_material(
     kind: i32,
@@ -153,8 +154,8 @@ pub unsafe extern "C" fn dlsm_law_new_from_material(
     sigma_max: f64,
     gf: f64,
     l_star: f64,
-    delta2: f64,
     delta1: f64,
+    delta2: f64,
     rate: *const dlsm_rate_params,
     out: *mut *mut dlsm_law,
 ) -> dlsm_status {
@@ -278,7 +279,7 @@ unsafe fn eval_one(
     secant: *mut f64,
     tangent: *mut f64,
     new_state: *mut dlsm_bond_state,
-    broke_now: *mut u8,
+    broke_now: *mut i32,
     check_step: impl FnOnce(&CohesiveLaw, &dlsm_bond_state) -> Result<(), FfiError>,
     run: impl FnOnce(&CohesiveLaw, &dlsm_bond_state) -> Eval,
 ) -> Result<(), FfiError> {
@@ -298,7 +299,7 @@ unsafe fn eval_one(
     *force = e.force;
     put(secant, e.secant);
     put(tangent, e.tangent);
-    put(broke_now, e.broke_now as u8);
+    put(broke_now, e.broke_now as i32);
     Ok(())
 }
 
@@ -309,7 +310,7 @@ unsafe fn eval_one(
 /// law's highest rate (see `dlsm_law_new`): the force or the rate would be infinite.
 ///
 /// Outputs: `force` (N, > 0 tension; required), `secant` (N/m), `tangent` (N/m),
-/// `new_state` (required), `broke_now` (1 if the bond broke in this call). `secant`, `tangent`
+/// `new_state` (required), `broke_now` (1 if the bond broke in this call, else 0). `secant`, `tangent`
 /// and `broke_now` may be NULL. `old` and `new_state` MAY be the same pointer (update in place).
 /// Outputs are written only on success.
 #[no_mangle]
@@ -322,7 +323,7 @@ pub unsafe extern "C" fn dlsm_law_eval(
     secant: *mut f64,
     tangent: *mut f64,
     new_state: *mut dlsm_bond_state,
-    broke_now: *mut u8,
+    broke_now: *mut i32,
 ) -> dlsm_status {
     export!({
         eval_one(
@@ -352,7 +353,7 @@ pub unsafe extern "C" fn dlsm_law_eval_rate(
     secant: *mut f64,
     tangent: *mut f64,
     new_state: *mut dlsm_bond_state,
-    broke_now: *mut u8,
+    broke_now: *mut i32,
 ) -> dlsm_status {
     export!({
         eval_one(
@@ -381,11 +382,13 @@ fn span<T>(p: *const T, n: usize) -> (usize, usize) {
 /// `dlsm_law_eval` refuses it (the message names the bond).
 ///
 /// Inputs: `old[n]`, `u[n]` (m, all finite). Outputs: `new_state[n]`, `force[n]` (N),
-/// `tangent[n]` (N/m; may be NULL), `broke[n]` (1 where the bond broke in this call; may be NULL).
-/// Output arrays must not overlap each other or the inputs (in particular `old` and `new_state`
-/// must be distinct arrays); overlapping buffers are refused with DLSM_STATUS_INVALID_ARGUMENT.
-/// Every input is checked before anything is written: on failure no output is touched.
-/// No allocation. With `n == 0` the array pointers may be NULL.
+/// `tangent[n]` (N/m; may be NULL), `broke[n]` (1 where the bond broke in this call, else 0;
+/// may be NULL). In place: `new_state` may be the same array as `old` (each record is read
+/// before it is written). Any other overlap (a `new_state` that starts inside `old` elsewhere
+/// than at its start, or outputs overlapping each other or the inputs) is refused with
+/// DLSM_STATUS_INVALID_ARGUMENT. Every input is checked before anything is written: on failure
+/// no output is touched. Cost: two passes over the bonds (check, then evaluate), no
+/// allocation. With `n == 0` the array pointers may be NULL.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_law_eval_batch(
     law: *const dlsm_law,
@@ -396,72 +399,84 @@ pub unsafe extern "C" fn dlsm_law_eval_batch(
     new_state: *mut dlsm_bond_state,
     force: *mut f64,
     tangent: *mut f64,
-    broke: *mut u8,
+    broke: *mut i32,
 ) -> dlsm_status {
     export!({
         let law = &deref(law, "law")?.inner;
         if n > isize::MAX as usize / std::mem::size_of::<dlsm_bond_state>() {
             return Err(Error::invalid(format!("n = {n} is too large")).into());
         }
-        let old_s = slice(old, n, "old")?;
-        let u_s = slice(u, n, "u")?;
-        if n > 0 {
-            if new_state.is_null() {
-                return Err(FfiError::Null("new_state"));
+        if n == 0 {
+            check_normal_positive("dt", dt)?;
+            return Ok(());
+        }
+        for (p, name) in [(old.is_null(), "old"), (u.is_null(), "u")] {
+            if p {
+                return Err(FfiError::Null(name));
             }
-            if force.is_null() {
-                return Err(FfiError::Null("force"));
-            }
-            let table: [(&str, bool, (usize, usize)); 6] = [
-                ("old", true, span(old, n)),
-                ("u", true, span(u, n)),
-                (
-                    "new_state",
-                    true,
-                    span(new_state as *const dlsm_bond_state, n),
-                ),
-                ("force", true, span(force as *const f64, n)),
-                (
-                    "tangent",
-                    !tangent.is_null(),
-                    span(tangent as *const f64, n),
-                ),
-                ("broke", !broke.is_null(), span(broke as *const u8, n)),
-            ];
-            // Every output against every input and every other output.
-            for i in 2..table.len() {
-                for j in 0..i {
-                    let (ni, ui, (a0, a1)) = table[i];
-                    let (nj, uj, (b0, b1)) = table[j];
-                    if ui && uj && a0 < b1 && b0 < a1 {
-                        return Err(Error::invalid(format!(
-                            "buffers `{ni}` and `{nj}` overlap; outputs must be distinct \
-                             from each other and from the inputs"
-                        ))
-                        .into());
-                    }
+        }
+        if new_state.is_null() {
+            return Err(FfiError::Null("new_state"));
+        }
+        if force.is_null() {
+            return Err(FfiError::Null("force"));
+        }
+        let in_place = std::ptr::eq(old, new_state);
+        let table: [(&str, bool, (usize, usize)); 6] = [
+            ("old", !in_place, span(old, n)),
+            ("u", true, span(u, n)),
+            (
+                "new_state",
+                true,
+                span(new_state as *const dlsm_bond_state, n),
+            ),
+            ("force", true, span(force as *const f64, n)),
+            (
+                "tangent",
+                !tangent.is_null(),
+                span(tangent as *const f64, n),
+            ),
+            ("broke", !broke.is_null(), span(broke as *const i32, n)),
+        ];
+        // Every output against every input and every other output (`old` against `new_state`
+        // only when they are not the very same array).
+        for i in 2..table.len() {
+            for j in 0..i {
+                let (ni, ui, (a0, a1)) = table[i];
+                let (nj, uj, (b0, b1)) = table[j];
+                if ui && uj && a0 < b1 && b0 < a1 {
+                    return Err(Error::invalid(format!(
+                        "buffers `{ni}` and `{nj}` overlap; outputs must be distinct from each \
+                         other and from the inputs (`new_state` may only be `old` itself)"
+                    ))
+                    .into());
                 }
             }
         }
-        let new_s = slice_mut(new_state, n, "new_state")?;
-        let force_s = slice_mut(force, n, "force")?;
-        let tangent_s = if tangent.is_null() {
-            None
-        } else {
-            Some(slice_mut(tangent, n, "tangent")?)
-        };
-        let broke_s = if broke.is_null() {
-            None
-        } else {
-            Some(slice_mut(broke, n, "broke")?)
-        };
-        let out = crate::law::BatchOut {
-            new: new_s,
-            force: force_s,
-            tangent: tangent_s,
-            broke: broke_s,
-        };
-        law.eval_batch_impl(old_s, u_s, dt, out)?;
+        check_normal_positive("dt", dt)?;
+        // The records are read element by element (never as a slice), since `new_state` may
+        // be `old`: each is read before its slot is written.
+        for i in 0..n {
+            let s = old.add(i).read();
+            let ui = u.add(i).read();
+            if !ui.is_finite() {
+                return Err(Error::invalid(format!("u[{i}] must be finite, got {ui}")).into());
+            }
+            check_state(&s, "old")
+                .and_then(|()| law.check_eval(&s, ui, dt))
+                .map_err(|e| Error::invalid(format!("bond {i}: {}", e.message)))?;
+        }
+        for i in 0..n {
+            let e = law.eval(&old.add(i).read(), u.add(i).read(), dt);
+            new_state.add(i).write(e.state);
+            force.add(i).write(e.force);
+            if !tangent.is_null() {
+                tangent.add(i).write(e.tangent);
+            }
+            if !broke.is_null() {
+                broke.add(i).write(e.broke_now as i32);
+            }
+        }
         Ok(())
     })
 }

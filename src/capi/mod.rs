@@ -369,7 +369,7 @@ pub(crate) fn flag_of(name: &str, v: impl Into<i64>) -> Result<bool, FfiError> {
     }
 }
 
-/// Check a caller capacity against what is needed; write the need to `needed` when given.
+/// Check a caller capacity against what is needed (a fixed-size input array).
 pub(crate) fn check_capacity(name: &str, capacity: usize, need: usize) -> Result<(), FfiError> {
     if capacity < need {
         Err(FfiError::Rust(Error::buffer(format!(
@@ -378,6 +378,27 @@ pub(crate) fn check_capacity(name: &str, capacity: usize, need: usize) -> Result
     } else {
         Ok(())
     }
+}
+
+/// The two-call pattern of every variable-length output, `(T *buf, size_t capacity,
+/// size_t *needed)`: `needed` is required; `buf` may be NULL only with `capacity` 0. `*needed`
+/// receives `need` (elements of T), then a `capacity` below it is refused with
+/// DLSM_STATUS_BUFFER_TOO_SMALL (nothing written to `buf`, a message giving the size). On
+/// success the caller's first `need` elements, to be filled.
+pub(crate) unsafe fn two_call<'a, T>(
+    buf: *mut T,
+    capacity: usize,
+    needed: *mut usize,
+    need: usize,
+    name: &'static str,
+) -> Result<&'a mut [T], FfiError> {
+    let needed = deref_mut(needed, "needed")?;
+    if buf.is_null() && capacity > 0 {
+        return Err(FfiError::Null(name));
+    }
+    *needed = need;
+    check_capacity(name, capacity, need)?;
+    slice_mut(buf, need, name)
 }
 
 #[cfg(test)]

@@ -4,13 +4,12 @@
 // lengths given.
 #![allow(clippy::missing_safety_doc)]
 
-use super::{check_capacity, deref_mut, dlsm_status, slice, slice_mut, FfiError};
+use super::{deref_mut, dlsm_status, slice, slice_mut, FfiError};
 use crate::error::Error;
 use crate::material::Material;
 use crate::plate::{matched_springs, PlateModuli};
 
 fn moduli_of(m: &[f64]) -> Result<PlateModuli, FfiError> {
-    check_capacity("moduli", m.len(), 4)?;
     if m[..4].iter().any(|x| !x.is_finite()) {
         return Err(Error::invalid("moduli must be finite").into());
     }
@@ -25,8 +24,8 @@ fn moduli_of(m: &[f64]) -> Result<PlateModuli, FfiError> {
 /// In-plane moduli of an infinite plate of the lattice, `layers` particle layers thick (>= 1) at
 /// spacing `spacing` (m, > 0), with normal and shear spring stiffnesses `kn` (N/m, > 0) and
 /// `ks` (N/m, finite; negative for nu > 0.25). Plane stress, per unit of the modelled
-/// thickness layers x spacing; axes x and y of the lattice. Written to `moduli` (required,
-/// `len` >= 4; DLSM_STATUS_BUFFER_TOO_SMALL otherwise) as C11, C22, C12, C66 (Pa).
+/// thickness layers x spacing; axes x and y of the lattice. Written to `moduli[4]` (required,
+/// a fixed-size output) as C11, C22, C12, C66 (Pa).
 ///
 /// Computed from the energy of the central 8 x 8 cells of a 24 x 24 x `layers` block moved
 /// affinely in x and y with z relaxed by a static solve (held at one layer, as the PMMA scene
@@ -36,7 +35,9 @@ fn moduli_of(m: &[f64]) -> Result<PlateModuli, FfiError> {
 /// positive-definite stiffness. The block is checked as `dlsm_lattice_new_box` checks it: a
 /// spacing out of range or springs whose critical step is not finite and > 0 give
 /// DLSM_STATUS_INVALID_ARGUMENT, a `layers` whose block does not fit in memory
-/// DLSM_STATUS_OUT_OF_MEMORY, before it is allocated.
+/// DLSM_STATUS_OUT_OF_MEMORY, before it is allocated. Cost: four 24 x 24 x `layers` lattices
+/// built, with more than one layer each strained one relaxed by a static solve (up to 20000
+/// conjugate-gradient iterations each).
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_plate_moduli(
     layers: usize,
@@ -44,14 +45,9 @@ pub unsafe extern "C" fn dlsm_plate_moduli(
     kn: f64,
     ks: f64,
     moduli: *mut f64,
-    len: usize,
 ) -> dlsm_status {
     export!({
-        if moduli.is_null() {
-            return Err(FfiError::Null("moduli"));
-        }
-        check_capacity("moduli", len, 4)?;
-        let out = slice_mut(moduli, len, "moduli")?;
+        let out = slice_mut(moduli, 4, "moduli")?;
         let c = PlateModuli::measure(layers, spacing, kn, ks)?;
         out[..4].copy_from_slice(&[c.c11, c.c22, c.c12, c.c66]);
         Ok(())
@@ -59,23 +55,19 @@ pub unsafe extern "C" fn dlsm_plate_moduli(
 }
 
 /// Speed (m/s) of a Rayleigh wave along x on a free face normal to y of a medium with the
-/// in-plane moduli `moduli` (C11, C22, C12, C66 in Pa, as `dlsm_plate_moduli` writes them;
-/// `len` >= 4) and density `rho` (kg/m^3, > 0), into `*speed` (required): the speed that bounds
+/// in-plane moduli `moduli[4]` (required: C11, C22, C12, C66 in Pa, finite, as
+/// `dlsm_plate_moduli` writes them) and density `rho` (kg/m^3, > 0), into `*speed` (required): the speed that bounds
 /// a crack running along x. DLSM_STATUS_NUMERICAL when the moduli admit no surface wave below
 /// the shear-wave speed.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_plate_rayleigh_speed(
     moduli: *const f64,
-    len: usize,
     rho: f64,
     speed: *mut f64,
 ) -> dlsm_status {
     export!({
-        if moduli.is_null() {
-            return Err(FfiError::Null("moduli"));
-        }
+        let c = moduli_of(slice(moduli, 4, "moduli")?)?;
         let out = deref_mut(speed, "speed")?;
-        let c = moduli_of(slice(moduli, len, "moduli")?)?;
         if !(rho > 0.0 && rho.is_finite()) {
             return Err(Error::invalid(format!("rho must be finite and > 0, got {rho}")).into());
         }

@@ -161,7 +161,8 @@ pub enum dlsm_pmma_status {
 /// (`offsetof(dlsm_pmma_result, c_rayleigh)`), version 3 at `c_rayleigh`
 /// (`offsetof(dlsm_pmma_result, v_path)`), version 4 at `final_path`
 /// (`offsetof(dlsm_pmma_result, branch_above)`), version 5 at `branch_below_from_x`
-/// (`offsetof(dlsm_pmma_result, energy_paid_pct)`), and a caller compiled against any of them
+/// (`offsetof(dlsm_pmma_result, energy_paid_pct)`), version 6, this header's, at
+/// `energy_unpaid_pct` (`sizeof(dlsm_pmma_result)`); a caller compiled against any of them
 /// gets those fields only (versioned structs: `docs/c-api.md`). Written only when the call
 /// succeeds.
 #[repr(C)]
@@ -200,10 +201,10 @@ pub struct dlsm_pmma_result {
     /// Number of bonds of the plate.
     pub bonds: usize,
     /// 1 when the tip stopped advancing for longer than max(2 h / c_S, 20 us), 0 otherwise.
-    pub arrested: u8,
+    pub arrested: i32,
     /// 1 when every bond was breakable and the broken bonds formed two or more separate fronts
     /// over at least 1 mm of x, 0 otherwise.
-    pub branched: u8,
+    pub branched: i32,
     /// How the run ended: a `dlsm_pmma_status`.
     pub status: i32,
     // ---- version 2 ----
@@ -221,8 +222,9 @@ pub struct dlsm_pmma_result {
     /// more separate fronts (m; 0 when the crack stayed single, and with only the crack plane
     /// breakable).
     pub split_length: f64,
-    /// Where (m from the left edge) and when (s) two fronts first appear; 0 when they do not.
+    /// Where two fronts first appear (m from the left edge); 0 when they do not.
     pub onset_x: f64,
+    /// When two fronts first appear (s); 0 when they do not.
     pub onset_t: f64,
     /// Tip speed over the 3 us before the onset (m/s); 0 without an onset.
     pub speed_before: f64,
@@ -256,11 +258,13 @@ pub struct dlsm_pmma_result {
     /// they joined the crack. NaN without a branch, with fewer than 3 join times, when it
     /// grew only by link-ups, and as `v_sim`.
     pub branch_above_speed: f64,
-    /// The same on the main crack's right (below) (m, m/s).
+    /// As `branch_above`, on the main crack's right (below) (m).
     pub branch_below: f64,
+    /// As `branch_above_speed`, for the branch below (m/s).
     pub branch_below_speed: f64,
-    /// x of each one's junction with the main crack (m); NaN without a branch.
+    /// x of the branch above's junction with the main crack (m); NaN without a branch.
     pub branch_above_from_x: f64,
+    /// x of the branch below's junction with the main crack (m); NaN without a branch.
     pub branch_below_from_x: f64,
     // ---- version 6 ----
     /// Energy the payback damping removed over the run
@@ -337,8 +341,8 @@ fn result_of(r: &PmmaResult, struct_size: usize) -> dlsm_pmma_result {
         steps: r.steps,
         particles: r.particles,
         bonds: r.bonds,
-        arrested: r.arrested as u8,
-        branched: r.branched as u8,
+        arrested: r.arrested as i32,
+        branched: r.branched as i32,
         status: status_of_scene(&r.status) as i32,
         negative_dissipation_pct: r.negative_dissipation_pct,
         energy_created_pct: r.energy_created_pct,
@@ -818,8 +822,9 @@ pub unsafe extern "C" fn dlsm_pmma_run(
         {
             return Err(Error::invalid(format!(
                 "result->struct_size = {size} bytes, but this library's dlsm_pmma_result has \
-                 {ours} (version 1: {PMMA_RESULT_V1_SIZE}, 2: {PMMA_RESULT_V2_SIZE}, 3: \
-                 {PMMA_RESULT_V3_SIZE}, 4: {PMMA_RESULT_V4_SIZE}, 5: {PMMA_RESULT_V5_SIZE}): set it to sizeof(dlsm_pmma_result) (is the header from \
+                 {ours} (version 6; the earlier versions 1: {PMMA_RESULT_V1_SIZE}, 2: \
+                 {PMMA_RESULT_V2_SIZE}, 3: {PMMA_RESULT_V3_SIZE}, 4: {PMMA_RESULT_V4_SIZE}, 5: \
+                 {PMMA_RESULT_V5_SIZE}): set it to sizeof(dlsm_pmma_result) (is the header from \
                  another version?)"
             ))
             .into());

@@ -254,7 +254,7 @@ macro_rules! persist_le {
         }
     )*};
 }
-persist_le!(u8, u32, u64, f32, f64);
+persist_le!(u8, u32, i32, u64, f32, f64);
 
 impl Persist for usize {
     fn put(&self, w: &mut Vec<u8>) {

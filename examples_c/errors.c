@@ -285,17 +285,17 @@ static void law_cases(void) {
     dlsm_law *law = NULL;
 
     /* l* = 0.4 mm: delta1 = s / u* comes out above delta2, so Eqs. 12-14 have no solution. */
-    expect(dlsm_law_new_from_material(DLSM_LAW_RDF, kn, E, smax, gf, 4e-4, d2, 0.0, &rdf, &law),
+    expect(dlsm_law_new_from_material(DLSM_LAW_RDF, kn, E, smax, gf, 4e-4, 0.0, d2, &rdf, &law),
            DLSM_STATUS_INVALID_ARGUMENT, "law_delta1_ge_delta2");
-    expect(dlsm_law_new_from_material(DLSM_LAW_RDF, kn, E, smax, -gf, l, d2, 0.0, &rdf, &law),
+    expect(dlsm_law_new_from_material(DLSM_LAW_RDF, kn, E, smax, -gf, l, 0.0, d2, &rdf, &law),
            DLSM_STATUS_INVALID_ARGUMENT, "law_negative_gf");
-    expect(dlsm_law_new_from_material(DLSM_LAW_RDF, kn, E, NAN, gf, l, d2, 0.0, &rdf, &law),
+    expect(dlsm_law_new_from_material(DLSM_LAW_RDF, kn, E, NAN, gf, l, 0.0, d2, &rdf, &law),
            DLSM_STATUS_INVALID_ARGUMENT, "law_nan_sigma_max");
-    expect(dlsm_law_new_from_material(DLSM_LAW_RDF, kn, E, smax, gf, l, d2, 0.0, &zero_ref, &law),
+    expect(dlsm_law_new_from_material(DLSM_LAW_RDF, kn, E, smax, gf, l, 0.0, d2, &zero_ref, &law),
            DLSM_STATUS_INVALID_ARGUMENT, "law_zero_reference_rate");
-    expect(dlsm_law_new_from_material(9, kn, E, smax, gf, l, d2, 0.0, &rdf, &law),
+    expect(dlsm_law_new_from_material(9, kn, E, smax, gf, l, 0.0, d2, &rdf, &law),
            DLSM_STATUS_INVALID_ARGUMENT, "law_bad_kind");
-    expect(dlsm_law_new_from_material(DLSM_LAW_RDF, kn, E, smax, gf, l, d2, 0.0, NULL, &law),
+    expect(dlsm_law_new_from_material(DLSM_LAW_RDF, kn, E, smax, gf, l, 0.0, d2, NULL, &law),
            DLSM_STATUS_NULL_ARGUMENT, "law_null_rate");
     check(law == NULL, "failed_law_creation_leaves_out_untouched", "");
     dlsm_law_free(law);

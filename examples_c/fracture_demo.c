@@ -100,7 +100,7 @@ int main(void) {
     /* The notch, then the breakable plane, then the law. */
     CHECK(dlsm_lattice_cut_rectangle(lat, DLSM_AXIS_Y, ymid, notch_lo, notch_hi, &n_cut));
     CHECK(dlsm_lattice_set_breakable_plane(lat, DLSM_AXIS_Y, ymid));
-    CHECK(dlsm_lattice_new_law(lat, DLSM_LAW_RDF, 75e6, 300.0, 0.536, 0.0, &rdf, &law));
+    CHECK(dlsm_lattice_new_law(lat, DLSM_LAW_RDF, 75e6, 300.0, 0.0, 0.536, &rdf, &law));
     CHECK(dlsm_lattice_set_law(lat, law));
     dlsm_law_free(law); /* the lattice keeps its own copy */
     law = NULL;

@@ -122,7 +122,7 @@ int main(void) {
     dlsm_law *law = NULL;
     double u_ult = 0.0, alpha = 0.0;
     int r;
-    check(dlsm_law_new_from_material(DLSM_LAW_RDF, kn, 3.09e9, 75e6, 300.0, 1e-4, 0.536, 0.0,
+    check(dlsm_law_new_from_material(DLSM_LAW_RDF, kn, 3.09e9, 75e6, 300.0, 1e-4, 0.0, 0.536,
                                      &rdf, &law),
           "dlsm_law_new_from_material");
     check(dlsm_law_params(law, &u_ult, NULL, NULL, NULL, NULL, &alpha, NULL), "dlsm_law_params");

@@ -18,7 +18,7 @@ static void check(dlsm_status st, const char *what) {
 int main() {
     const dlsm_rate_params rdf = {40.0, 5.0, 4.0, 0.2, 0.0};
     dlsm_law *law = nullptr;
-    check(dlsm_law_new_from_material(DLSM_LAW_RDF, 2.204e5, 3.09e9, 75e6, 300.0, 1e-4, 0.536, 0.0,
+    check(dlsm_law_new_from_material(DLSM_LAW_RDF, 2.204e5, 3.09e9, 75e6, 300.0, 1e-4, 0.0, 0.536,
                                      &rdf, &law),
           "dlsm_law_new_from_material");
     double us = 0.0;

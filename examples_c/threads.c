@@ -99,7 +99,7 @@ static int make_lattice(job *j) {
     CHECK(dlsm_lattice_set_threads(j->lat, j->threads));
     CHECK(dlsm_lattice_cut_rectangle(j->lat, DLSM_AXIS_Y, ymid, lo, hi, &n_cut));
     CHECK(dlsm_lattice_set_breakable_plane(j->lat, DLSM_AXIS_Y, ymid));
-    CHECK(dlsm_lattice_new_law(j->lat, DLSM_LAW_RDF, 75e6, 300.0, 0.536, 0.0, &rdf, &law));
+    CHECK(dlsm_lattice_new_law(j->lat, DLSM_LAW_RDF, 75e6, 300.0, 0.0, 0.536, &rdf, &law));
     CHECK(dlsm_lattice_set_law(j->lat, law));
     dlsm_law_free(law);
     law = NULL;
@@ -254,8 +254,8 @@ int main(void) {
     same_state &= !same_outcome(&conc[0].out, &conc[1].out); /* the two runs differ */
 
     /* 2. One law: serial batches, then the same batches from two threads at once. */
-    CHECK(dlsm_law_new_from_material(DLSM_LAW_RDF, 2.204e5, 3.09e9, 75e6, 300.0, 1e-4, 0.536,
-                                     0.0, &rdf, &law));
+    CHECK(dlsm_law_new_from_material(DLSM_LAW_RDF, 2.204e5, 3.09e9, 75e6, 300.0, 1e-4, 0.0,
+                                     0.536, &rdf, &law));
     for (i = 0; i < 2; ++i) {
         law_serial[i].law = law_conc[i].law = law;
         law_serial[i].rate = law_conc[i].rate = i == 0 ? 20.0 : 60.0;

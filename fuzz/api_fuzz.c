@@ -561,7 +561,7 @@ static void call(in_t *in) {
         dlsm_rate_params r = arg_rate(in);
         dlsm_law *l = NULL;
         if (ST(dlsm_lattice_new_law(pick_lat(in), arg_enum(in, DLSM_LAW_RDF), arg_f(in, 75e6),
-                                 arg_f(in, 300.0), arg_f(in, 0.536), arg_f(in, 0.0),
+                                 arg_f(in, 300.0), arg_f(in, 0.0), arg_f(in, 0.536),
                                  null(in) ? NULL : &r, null(in) ? NULL : &l)) == DLSM_STATUS_OK)
             put_law(in, l);
         break;
@@ -674,7 +674,7 @@ static void call(in_t *in) {
         dlsm_law *l = NULL;
         if (ST(dlsm_law_new_from_material(arg_enum(in, DLSM_LAW_RDF), arg_f(in, 2.204e5),
                                        arg_f(in, 3.09e9), arg_f(in, 75e6), arg_f(in, 300.0),
-                                       arg_f(in, 1e-4), arg_f(in, 0.536), arg_f(in, 0.0),
+                                       arg_f(in, 1e-4), arg_f(in, 0.0), arg_f(in, 0.536),
                                        null(in) ? NULL : &r, null(in) ? NULL : &l)) == DLSM_STATUS_OK)
             put_law(in, l);
         break;

@@ -106,7 +106,7 @@ fn huge_spacings_are_refused_not_panicking() {
     assert!(l.0.is_null());
     let mut moduli = [0.0; 4];
     // SAFETY: `moduli` holds 4 doubles.
-    let s = unsafe { dlsm_plate_moduli(2, 1e308, 1e5, 1e4, moduli.as_mut_ptr(), 4) };
+    let s = unsafe { dlsm_plate_moduli(2, 1e308, 1e5, 1e4, moduli.as_mut_ptr()) };
     refused(
         s,
         DLSM_STATUS_INVALID_ARGUMENT,
@@ -206,6 +206,7 @@ fn energies_and_forces_of_a_non_finite_state_are_refused() {
     let l = overflowing_box();
     let mut e = [-1.0; 5];
     let mut f = vec![-1.0; 81];
+    let mut need = 0usize;
     // SAFETY: a live lattice and valid outputs.
     unsafe {
         let s = dlsm_lattice_energies(l.0, &mut e[0], &mut e[1], &mut e[2], &mut e[3]);
@@ -223,7 +224,7 @@ fn energies_and_forces_of_a_non_finite_state_are_refused() {
             &["dlsm_lattice_energy_audit", "state is not finite"],
         );
         assert_eq!(e, [-1.0; 5]);
-        let s = dlsm_lattice_internal_forces(l.0, f.as_mut_ptr(), 81);
+        let s = dlsm_lattice_internal_forces(l.0, f.as_mut_ptr(), 81, &mut need);
         refused(
             s,
             DLSM_STATUS_NUMERICAL,
@@ -238,7 +239,7 @@ fn energies_and_forces_of_a_non_finite_state_are_refused() {
         let s = dlsm_lattice_energies(l.0, &mut e[0], &mut e[1], &mut e[2], &mut e[3]);
         assert_eq!(s, DLSM_STATUS_OK);
         assert_eq!(
-            dlsm_lattice_internal_forces(l.0, f.as_mut_ptr(), 81),
+            dlsm_lattice_internal_forces(l.0, f.as_mut_ptr(), 81, &mut need),
             DLSM_STATUS_OK
         );
     }
@@ -266,7 +267,7 @@ fn law_evaluations_that_would_overflow_are_refused() {
     assert_eq!(s, DLSM_STATUS_OK, "{}", message());
     let old = dlsm_bond_state::default();
     let mut st = dlsm_bond_state::default();
-    let (mut f, mut sec, mut tan, mut broke) = (-1.0, -1.0, -1.0, 9u8);
+    let (mut f, mut sec, mut tan, mut broke) = (-1.0, -1.0, -1.0, 9i32);
     // SAFETY: a live law and valid pointers throughout.
     unsafe {
         let s = dlsm_law_eval(
@@ -380,7 +381,7 @@ fn sizes_that_do_not_fit_in_memory_fail_with_a_status() {
     assert!(l.0.is_null());
     let mut moduli = [0.0; 4];
     // SAFETY: `moduli` holds 4 doubles.
-    let s = unsafe { dlsm_plate_moduli(1_000_000, 1e-4, 2e5, 1e4, moduli.as_mut_ptr(), 4) };
+    let s = unsafe { dlsm_plate_moduli(1_000_000, 1e-4, 2e5, 1e4, moduli.as_mut_ptr()) };
     refused(
         s,
         DLSM_STATUS_OUT_OF_MEMORY,

@@ -103,7 +103,11 @@ fn committed_header_is_fresh() {
 #[test]
 fn header_compiles_alone_as_c_and_cpp() {
     let header = manifest_dir().join("include/dlsm.h");
-    let cases: [(bool, &[&str]); 4] = [
+    let cases: [(bool, &[&str]); 5] = [
+        (
+            false,
+            &["-std=c89", "-Wall", "-Wextra", "-Werror", "-pedantic"],
+        ),
         (
             false,
             &["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"],
@@ -128,6 +132,102 @@ fn header_compiles_alone_as_c_and_cpp() {
             &format!("compiling include/dlsm.h alone with {flags:?}"),
         );
     }
+}
+
+/// A host's translation unit: the header included and a few of its names used (a function,
+/// a struct, an enum constant and the version macro), compiled as strict C89, C99 and C++11
+/// with warnings as errors.
+#[test]
+fn a_host_unit_compiles_as_c89_c99_and_cpp() {
+    let dir = work_dir();
+    let src = dir.join("host_unit.c");
+    std::fs::write(
+        &src,
+        "#include \"dlsm.h\"\n\
+         int host_check(void);\n\
+         int host_check(void) {\n\
+         \x20   dlsm_broken_bond b;\n\
+         \x20   size_t needed = 0;\n\
+         \x20   b.i = 0;\n\
+         \x20   if (dlsm_last_error_message(NULL, 0, &needed) != DLSM_STATUS_OK) return 1;\n\
+         \x20   return (int)b.i + (dlsm_abi_version() == DLSM_ABI_VERSION ? 0 : 1);\n\
+         }\n",
+    )
+    .unwrap();
+    let include = manifest_dir().join("include");
+    for (cpp, std) in [(false, "-std=c89"), (false, "-std=c99"), (true, "-std=c++11")] {
+        let mut cmd = compiler(cpp);
+        cmd.args([std, "-pedantic", "-Wall", "-Wextra", "-Werror", "-fsyntax-only"])
+            .args(["-x", if cpp { "c++" } else { "c" }])
+            .arg("-I")
+            .arg(&include)
+            .arg(&src);
+        run_ok(cmd, &format!("compiling a host unit with {std}"));
+    }
+}
+
+/// The name of the function a header line declares (`... dlsm_name(`), if it is one.
+fn declared_function(line: &str) -> Option<&str> {
+    if line.starts_with(' ') || line.starts_with('#') || line.starts_with('/') {
+        return None;
+    }
+    let open = line.find('(')?;
+    let name = line[..open].rsplit([' ', '*']).next()?;
+    name.starts_with("dlsm_").then_some(name)
+}
+
+/// Every exported function and every struct field of the header has a doc comment right above
+/// it, and the header has no `//` comment (a C89 host rejects them).
+#[test]
+fn every_function_and_field_has_a_doc_comment() {
+    let h = committed_header();
+    let lines: Vec<&str> = h.lines().collect();
+    let documented = |k: usize| {
+        lines[..k]
+            .iter()
+            .rev()
+            .find(|l| !l.trim().is_empty())
+            .is_some_and(|l| l.trim_end().ends_with("*/"))
+    };
+    let mut missing = Vec::new();
+    let mut functions = 0;
+    for (k, l) in lines.iter().enumerate() {
+        if let Some(name) = declared_function(l) {
+            functions += 1;
+            if !documented(k) {
+                missing.push(format!("function {name}"));
+            }
+        }
+    }
+    assert!(functions > 80, "only {functions} functions found in the header");
+    let mut fields = 0;
+    for (name, _) in header_structs(&h) {
+        // The struct's lines: from its `typedef struct {` to the `} name;` that closes it.
+        let end = lines
+            .iter()
+            .position(|l| l.trim() == format!("}} {name};"))
+            .unwrap_or_else(|| panic!("struct {name} has no closing line"));
+        let start = lines[..end]
+            .iter()
+            .rposition(|l| l.trim_end().ends_with('{'))
+            .unwrap();
+        for k in start + 1..end {
+            let t = lines[k].trim();
+            if t.ends_with(';') && !t.starts_with('*') && !t.starts_with("/*") {
+                fields += 1;
+                if !documented(k) {
+                    missing.push(format!("field {name}.{t}"));
+                }
+            }
+        }
+    }
+    assert!(fields > 40, "only {fields} struct fields found in the header");
+    assert!(missing.is_empty(), "no doc comment: {missing:#?}");
+    let slashes: Vec<_> = lines
+        .iter()
+        .filter(|l| l.contains("//") && !l.trim_start().starts_with('*'))
+        .collect();
+    assert!(slashes.is_empty(), "`//` comments in the header: {slashes:#?}");
 }
 
 /// The value of `#define NAME value` in the header.

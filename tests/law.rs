@@ -412,7 +412,7 @@ fn random_states(law: &CohesiveLaw, n: usize) -> (Vec<BondState>, Vec<f64>) {
     for i in 0..n {
         let u_max = if i % 7 == 0 { 0.0 } else { 1.2 * us * r.next() };
         let f_env = law.envelope(u_max, 0.0).max(law.envelope(u_max, 50.0));
-        let broken = (r.next() < 0.1) as u32;
+        let broken = (r.next() < 0.1) as i32;
         old.push(BondState {
             u_prev: us * (1.7 * r.next() - 0.5),
             u_max,
@@ -423,7 +423,7 @@ fn random_states(law: &CohesiveLaw, n: usize) -> (Vec<BondState>, Vec<f64>) {
             },
             rate: 50.0 * r.next(),
             broken,
-            past_peak: (u_max > p.delta2 * us || broken == 1) as u32,
+            past_peak: (u_max > p.delta2 * us || broken == 1) as i32,
         });
         u.push(us * (2.0 * r.next() - 0.5));
     }
@@ -596,7 +596,7 @@ fn c_pmma_rdf() -> *mut dlsm_law {
     let mut law: *mut dlsm_law = std::ptr::null_mut();
     let st = unsafe {
         dlsm_law_new_from_material(
-            3, KN, 3.09e9, 75e6, 300.0, 1e-4, 0.536, 0.0, &rate, &mut law,
+            3, KN, 3.09e9, 75e6, 300.0, 1e-4, 0.0, 0.536, &rate, &mut law,
         )
     };
     assert_eq!(st, dlsm_status::DLSM_STATUS_OK);
@@ -648,7 +648,7 @@ fn c_api_matches_rust() {
         loop {
             k += 1;
             let u = k as f64 * du;
-            let (mut f, mut broke) = (0.0, 0u8);
+            let (mut f, mut broke) = (0.0, 0i32);
             let ps: *mut dlsm_bond_state = &mut s;
             let st = dlsm_law_eval(law, ps, u, dt, &mut f, null, null, ps, &mut broke);
             assert_eq!(st, dlsm_status::DLSM_STATUS_OK);
@@ -702,8 +702,8 @@ fn c_api_refuses_bad_calls() {
             75e6,
             300.0,
             1e-4,
-            0.536,
             f64::NAN,
+            0.536,
             std::ptr::null(),
             &mut out,
         );
@@ -715,8 +715,8 @@ fn c_api_refuses_bad_calls() {
             75e6,
             300.0,
             4e-4,
-            0.536,
             0.0,
+            0.536,
             std::ptr::null(),
             &mut out,
         );
@@ -771,22 +771,51 @@ fn c_api_refuses_bad_calls() {
         assert_eq!(st, dlsm_status::DLSM_STATUS_NULL_ARGUMENT);
         assert_eq!((f, ns.u_prev), (5.0, 9.0));
 
-        // Batch: overlapping buffers, NULL arrays, n == 0 with NULLs.
+        // Batch: in place (new_state == old) gives what separate arrays give, bit for bit,
+        // flags included; a new_state that overlaps old elsewhere than exactly is refused.
         let (old, u) = random_states(&pmma(LawKind::RdF), 8);
         let mut new = [dlsm_bond_state::default(); 8];
         let mut force = [0.0f64; 8];
+        let mut in_place = old.clone();
+        let (mut f_in, mut t_in, mut b_in) = ([0.0f64; 8], [0.0f64; 8], [7i32; 8]);
         let st = dlsm_law_eval_batch(
             law,
             8,
-            old.as_ptr(),
+            in_place.as_ptr(),
             u.as_ptr(),
             1e-8,
-            old.as_ptr() as *mut _,
+            in_place.as_mut_ptr(),
+            f_in.as_mut_ptr(),
+            t_in.as_mut_ptr(),
+            b_in.as_mut_ptr(),
+        );
+        assert_eq!(st, dlsm_status::DLSM_STATUS_OK);
+        let mut broke_any = false;
+        for i in 0..8 {
+            let e = pmma(LawKind::RdF).eval(&old[i], u[i], 1e-8);
+            assert_eq!(in_place[i], e.state, "bond {i} in place");
+            assert_eq!(f_in[i].to_bits(), e.force.to_bits());
+            assert_eq!(t_in[i].to_bits(), e.tangent.to_bits());
+            assert_eq!(b_in[i], e.broke_now as i32);
+            broke_any |= e.broke_now;
+            assert_ne!(old[i], in_place[i], "bond {i}: the record moved on");
+        }
+        let _ = broke_any;
+        let mut shifted = [dlsm_bond_state::default(); 9];
+        shifted[..8].copy_from_slice(&old);
+        let st = dlsm_law_eval_batch(
+            law,
+            8,
+            shifted.as_ptr(),
+            u.as_ptr(),
+            1e-8,
+            shifted.as_mut_ptr().add(1),
             force.as_mut_ptr(),
             null,
             null as _,
         );
         assert_eq!(st, dlsm_status::DLSM_STATUS_INVALID_ARGUMENT);
+        assert_eq!(&shifted[..8], &old[..], "a refused call writes nothing");
         let st = dlsm_law_eval_batch(
             law,
             8,

@@ -40,24 +40,28 @@ unsafe fn state(lat: *mut dlsm_lattice) -> String {
     let mut v3 = vec![0.0; 3 * n];
     let mut v6 = vec![0.0; 6 * n];
     let mut d = vec![0.0; n];
-    let mut mask = vec![0u8; nb];
+    let mut mask = vec![0i32; nb];
+    let mut need = 0usize;
     for q in [
         dlsm_lattice_positions,
         dlsm_lattice_displacements,
         dlsm_lattice_velocities,
     ] {
-        assert_eq!(q(lat, v3.as_mut_ptr(), v3.len()), OK);
+        assert_eq!(q(lat, v3.as_mut_ptr(), v3.len(), &mut need), OK);
         s += &format!("{v3:?}\n");
     }
     assert_eq!(
-        dlsm_lattice_internal_forces(lat, v3.as_mut_ptr(), v3.len()),
+        dlsm_lattice_internal_forces(lat, v3.as_mut_ptr(), v3.len(), &mut need),
         OK
     );
-    assert_eq!(dlsm_lattice_strains(lat, v6.as_mut_ptr(), v6.len()), OK);
-    assert_eq!(dlsm_lattice_damage(lat, d.as_mut_ptr(), d.len()), OK);
+    assert_eq!(
+        dlsm_lattice_strains(lat, v6.as_mut_ptr(), v6.len(), &mut need),
+        OK
+    );
+    assert_eq!(dlsm_lattice_damage(lat, d.as_mut_ptr(), d.len(), &mut need), OK);
     s += &format!("{v3:?}\n{v6:?}\n{d:?}\n");
     for q in [dlsm_lattice_broken_mask, dlsm_lattice_breakable_mask] {
-        assert_eq!(q(lat, mask.as_mut_ptr(), mask.len()), OK);
+        assert_eq!(q(lat, mask.as_mut_ptr(), mask.len(), &mut need), OK);
         s += &format!("{mask:?}\n");
     }
     let mut x = [0.0f64; 8];
@@ -104,14 +108,14 @@ unsafe fn lattice() -> *mut dlsm_lattice {
     assert_eq!(dlsm_lattice_new_box(6, 5, 3, 1e-4, &mut lat), OK);
     let mut law: *mut dlsm_law = null_mut();
     assert_eq!(
-        dlsm_lattice_new_law(lat, 1, 75e6, 300.0, 0.536, 0.0, null(), &mut law),
+        dlsm_lattice_new_law(lat, 1, 75e6, 300.0, 0.0, 0.536, null(), &mut law),
         OK
     );
     assert_eq!(dlsm_lattice_set_law(lat, law), OK);
     dlsm_law_free(law);
     assert_eq!(dlsm_lattice_set_fracture(lat, 1), OK);
     let (mut n, mut sel) = (0usize, vec![0usize; 64]);
-    for (upper, vel) in [(0u8, -2.0), (1, 2.0)] {
+    for (upper, vel) in [(0i32, -2.0), (1, 2.0)] {
         assert_eq!(
             dlsm_lattice_select_face(lat, 1, upper, sel.as_mut_ptr(), sel.len(), &mut n),
             OK
@@ -311,8 +315,8 @@ fn lattice_table() -> Vec<(&'static str, &'static str, LatSetter, Vec<f64>)> {
         (
             "set_fracture",
             "on",
-            |l, x| unsafe { dlsm_lattice_set_fracture(l, x as u8) },
-            vec![2.0, 255.0],
+            |l, x| unsafe { dlsm_lattice_set_fracture(l, x as i32) },
+            vec![-1.0, 2.0, 255.0],
         ),
         (
             "set_breakable_plane axis",

@@ -39,7 +39,7 @@ static int failed(dlsm_status st, const char *what) {
         if (failed((call), #call)) goto fail; \
     } while (0)
 
-static int pull_face(dlsm_lattice *lat, uint8_t upper, double vel) {
+static int pull_face(dlsm_lattice *lat, int32_t upper, double vel) {
     size_t n = 0, *face = NULL;
     int rc = 1;
     if (dlsm_lattice_select_face(lat, DLSM_AXIS_Y, upper, NULL, 0, &n) !=
@@ -58,9 +58,9 @@ static int pull_face(dlsm_lattice *lat, uint8_t upper, double vel) {
 /* The state compared: displacements, velocities (3N each), then 5 energies and the count of
  * broken bonds. */
 static int snapshot(dlsm_lattice *lat, size_t n, double *out) {
-    size_t broken = 0;
-    if (failed(dlsm_lattice_displacements(lat, out, 3 * n), "displacements") ||
-        failed(dlsm_lattice_velocities(lat, out + 3 * n, 3 * n), "velocities") ||
+    size_t broken = 0, needed = 0;
+    if (failed(dlsm_lattice_displacements(lat, out, 3 * n, &needed), "displacements") ||
+        failed(dlsm_lattice_velocities(lat, out + 3 * n, 3 * n, &needed), "velocities") ||
         failed(dlsm_lattice_energy_audit(lat, out + 6 * n, out + 6 * n + 1, out + 6 * n + 2,
                                          out + 6 * n + 3, out + 6 * n + 4),
                "energy_audit") ||

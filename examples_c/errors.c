@@ -100,7 +100,7 @@ static void lattice_cases(void) {
     const double d = 1e-4;
     dlsm_lattice *lat = NULL, *unused = NULL;
     double small[3], dt_crit = 0.0, *pos = NULL, *u = NULL;
-    size_t n = 0, count = 0, bad_idx[2], one[1] = {0};
+    size_t n = 0, count = 0, needed = 0, bad_idx[2], one[1] = {0};
     char *msg, detail[256];
     uint64_t steps = 1;
 
@@ -155,13 +155,20 @@ static void lattice_cases(void) {
     expect(dlsm_lattice_critical_dt(lat, NULL), DLSM_STATUS_NULL_ARGUMENT, "critical_dt_null_out");
 
     /* Undersized buffer: the message states the size needed (3 N doubles). */
-    msg = report("positions_buffer_too_small", dlsm_lattice_positions(lat, small, 3),
+    msg = report("positions_buffer_too_small", dlsm_lattice_positions(lat, small, 3, &needed),
                  DLSM_STATUS_BUFFER_TOO_SMALL);
     snprintf(detail, sizeof detail, "%zu", 3 * n);
     check(msg != NULL && strstr(msg, detail) != NULL, "buffer_message_states_size", detail);
     free(msg);
-    expect(dlsm_lattice_positions(lat, NULL, 3 * n), DLSM_STATUS_NULL_ARGUMENT,
+    snprintf(detail, sizeof detail, "needed = %zu", needed);
+    check(needed == 3 * n, "buffer_too_small_sets_needed", detail);
+    expect(dlsm_lattice_positions(lat, NULL, 3 * n, &needed), DLSM_STATUS_NULL_ARGUMENT,
            "positions_null_buffer");
+    expect(dlsm_lattice_positions(lat, small, 3, NULL), DLSM_STATUS_NULL_ARGUMENT,
+           "positions_null_needed");
+    /* ABI 2 booleans are int32_t 0 or 1: anything else is refused. */
+    expect(dlsm_lattice_set_fracture(lat, 2), DLSM_STATUS_INVALID_ARGUMENT,
+           "set_fracture_not_a_flag");
 
     /* The two-call pattern of a selection: capacity 0 gives the count. */
     msg = report("select_face_count", dlsm_lattice_select_face(lat, DLSM_AXIS_X, 1, NULL, 0, &count),
@@ -192,7 +199,7 @@ static void lattice_cases(void) {
     u = (double *)malloc(3 * n * sizeof *u);
     pos = (double *)malloc(3 * n * sizeof *pos);
     if (u == NULL || pos == NULL) goto done;
-    if (!setup_ok(dlsm_lattice_displacements(lat, u, 3 * n), "dlsm_lattice_displacements"))
+    if (!setup_ok(dlsm_lattice_displacements(lat, u, 3 * n, &needed), "dlsm_lattice_displacements"))
         goto done;
     check(u[0] == 0.0, "failed_prescribe_changed_nothing", "");
     expect(dlsm_lattice_set_displacements(lat, u, n - 1), DLSM_STATUS_INVALID_ARGUMENT,
@@ -210,7 +217,7 @@ static void lattice_cases(void) {
         if (!setup_ok(dlsm_lattice_set_velocities(lat, u, n), "dlsm_lattice_set_velocities"))
             goto done;
         expect(dlsm_lattice_step(lat, 10), DLSM_STATUS_NUMERICAL, "step_instability");
-        if (!setup_ok(dlsm_lattice_displacements(lat, pos, 3 * n), "dlsm_lattice_displacements") ||
+        if (!setup_ok(dlsm_lattice_displacements(lat, pos, 3 * n, &needed), "dlsm_lattice_displacements") ||
             !setup_ok(dlsm_lattice_steps(lat, &steps), "dlsm_lattice_steps"))
             goto done;
         snprintf(detail, sizeof detail, "steps = %llu", (unsigned long long)steps);

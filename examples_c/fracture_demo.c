@@ -28,7 +28,6 @@
 #define NZ 2
 #define BLOCK 50
 #define MAX_STEPS 60000
-#define FETCH_CAPACITY 7
 
 /* On failure: print the status and the thread's last error message, and say so. */
 static int failed(dlsm_status st, const char *what) {
@@ -51,7 +50,7 @@ static int cmp_u64(const void *a, const void *b) {
 }
 
 /* Select a y face (two-call pattern) and prescribe its y velocity (m/s). */
-static int pull_face(dlsm_lattice *lat, uint8_t upper, double vel) {
+static int pull_face(dlsm_lattice *lat, int32_t upper, double vel) {
     size_t n = 0, *face = NULL;
     dlsm_status st = dlsm_lattice_select_face(lat, DLSM_AXIS_Y, upper, NULL, 0, &n);
     int rc = 1;
@@ -80,14 +79,13 @@ int main(void) {
     const dlsm_rate_params rdf = {40.0, 5.0, 4.0, 0.2, 0.0};
     dlsm_lattice *lat = NULL;
     dlsm_law *law = NULL;
-    uint8_t *breakable = NULL, *broken_mask = NULL;
+    int32_t *breakable = NULL, *broken_mask = NULL;
     double *damage = NULL;
     dlsm_broken_bond *fetched = NULL;
     uint64_t *keys = NULL;
-    dlsm_broken_bond chunk[FETCH_CAPACITY];
     size_t n_particles = 0, n_bonds = 0, n_breakable = 0, n_cut = 0, n_cut_total = 0;
-    size_t n_broken = 0, n_fetched = 0, n_dup = 0, n_off_plane = 0, b;
-    uint64_t cursor = 0, steps = 0;
+    size_t n_broken = 0, n_fetched = 0, n_dup = 0, n_off_plane = 0, b, needed = 0;
+    uint64_t steps = 0;
     double dt_crit = 0.0, k0 = 0.0, el0 = 0.0, start = 0.0;
     double kin = 0.0, el = 0.0, diss = 0.0, ext = 0.0, damp = 0.0;
     double w_max = 0.0, worst = 0.0, audit_pct, t = 0.0, max_damage = 0.0;
@@ -110,41 +108,41 @@ int main(void) {
     CHECK(dlsm_lattice_critical_dt(lat, &dt_crit));
     CHECK(dlsm_lattice_set_dt(lat, 0.5 * dt_crit));
 
-    breakable = (uint8_t *)malloc(n_bonds);
-    broken_mask = (uint8_t *)malloc(n_bonds);
+    breakable = (int32_t *)malloc(n_bonds * sizeof *breakable);
+    broken_mask = (int32_t *)malloc(n_bonds * sizeof *broken_mask);
     damage = (double *)malloc(n_particles * sizeof *damage);
     fetched = (dlsm_broken_bond *)malloc(n_bonds * sizeof *fetched);
     if (breakable == NULL || broken_mask == NULL || damage == NULL || fetched == NULL) {
         fprintf(stderr, "fracture_demo: out of memory\n");
         goto fail;
     }
-    CHECK(dlsm_lattice_breakable_mask(lat, breakable, n_bonds));
-    for (b = 0; b < n_bonds; ++b) n_breakable += breakable[b];
+    CHECK(dlsm_lattice_breakable_mask(lat, breakable, n_bonds, &needed));
+    for (b = 0; b < n_bonds; ++b) n_breakable += (size_t)breakable[b];
     printf("breakable = %zu particles = %zu bonds = %zu\n", n_breakable, n_particles, n_bonds);
 
     CHECK(dlsm_lattice_energy_audit(lat, &k0, &el0, NULL, NULL, NULL));
     start = k0 + el0;
 
     while (steps < MAX_STEPS) {
-        size_t done = 0, probe = 0, remaining = 0, pending = 0;
+        size_t done = 0, pending = 0;
+        dlsm_status st;
         double bal;
         CHECK(dlsm_lattice_step(lat, BLOCK));
         steps += BLOCK;
 
-        /* The two-call pattern: how many are pending, then read them 7 at a time. */
-        CHECK(dlsm_lattice_broken_bonds(lat, &cursor, NULL, 0, &probe, &pending));
-        do {
-            size_t written = 0;
-            CHECK(dlsm_lattice_broken_bonds(lat, &cursor, chunk, FETCH_CAPACITY, &written,
-                                            &remaining));
-            if (n_fetched + written > n_bonds) {
-                fprintf(stderr, "fracture_demo: more bonds fetched than the lattice has\n");
+        /* The two-call pattern: how many records are new since the last read (the log from
+         * record n_fetched on), then read them into the rest of `fetched`. */
+        st = dlsm_lattice_broken_bonds(lat, n_fetched, NULL, 0, &pending);
+        if (st != DLSM_STATUS_OK && st != DLSM_STATUS_BUFFER_TOO_SMALL) CHECK(st);
+        if (pending > 0) {
+            if (n_fetched + pending > n_bonds) {
+                fprintf(stderr, "fracture_demo: more bonds broke than the lattice has\n");
                 goto fail;
             }
-            memcpy(fetched + n_fetched, chunk, written * sizeof *chunk);
-            n_fetched += written;
-            done += written;
-        } while (remaining > 0);
+            CHECK(dlsm_lattice_broken_bonds(lat, n_fetched, fetched + n_fetched,
+                                            n_bonds - n_fetched, &done));
+            n_fetched += done;
+        }
         if (done != pending) {
             fprintf(stderr, "fracture_demo: %zu bonds were pending but %zu were read\n", pending,
                     done);
@@ -157,16 +155,16 @@ int main(void) {
         if (fabs(bal) > worst) worst = fabs(bal);
 
         /* Separated when every breakable bond is broken or cut. */
-        CHECK(dlsm_lattice_broken_mask(lat, broken_mask, n_bonds));
+        CHECK(dlsm_lattice_broken_mask(lat, broken_mask, n_bonds, &needed));
         done = 0;
-        for (b = 0; b < n_bonds; ++b) done += (breakable[b] && broken_mask[b]);
+        for (b = 0; b < n_bonds; ++b) done += (size_t)(breakable[b] && broken_mask[b]);
         if (done >= n_breakable) break;
     }
 
     CHECK(dlsm_lattice_num_broken(lat, &n_broken));
     CHECK(dlsm_lattice_num_cut(lat, &n_cut_total));
     CHECK(dlsm_lattice_time(lat, &t));
-    CHECK(dlsm_lattice_damage(lat, damage, n_particles));
+    CHECK(dlsm_lattice_damage(lat, damage, n_particles, &needed));
     for (b = 0; b < n_particles; ++b)
         if (damage[b] > max_damage) max_damage = damage[b];
 

@@ -43,7 +43,7 @@ static double single_drive(const dlsm_law *law, double u_ult, double rate, doubl
     for (k = 1; k < MAX_STEPS; ++k) {
         const double u = (double)k * du;
         double f = 0.0;
-        uint8_t broke = 0;
+        int32_t broke = 0;
         check(dlsm_law_eval(law, &s, u, dt, &f, NULL, NULL, &s, &broke), "dlsm_law_eval");
         w += 0.5 * (f_prev + f) * (u - u_prev);
         if (broke) {
@@ -68,7 +68,7 @@ typedef struct {
 static bar_result bar_run(const dlsm_law *law, double m, double kn, double V) {
     static double x[N], v[N], u[NE], u_old[NE], f[NE], f_old[NE], work[NE];
     static dlsm_bond_state s[NE], s_new[NE];
-    static uint8_t broke[NE];
+    static int32_t broke[NE];
     const double dt = 0.2 * 2.0 * sqrt(m / kn);
     bar_result res = {0.0, 0.0, 0.0, 0.0, 0.0, 0, -1};
     double x_drv_old = 0.0;

@@ -47,7 +47,7 @@ int main() {
 
     dlsm_bond_state new_b[n], new_1[n];
     double f_b[n], f_1[n], t_b[n], t_1[n];
-    uint8_t k_b[n], k_1[n];
+    int32_t k_b[n], k_1[n];
     check(dlsm_law_eval_batch(law, n, old, u, dt, new_b, f_b, t_b, k_b), "dlsm_law_eval_batch");
     int n_broke = 0;
     for (size_t i = 0; i < n; ++i) {
@@ -69,10 +69,23 @@ int main() {
         dlsm_law_free(law);
         return 1;
     }
-    // Overlapping buffers are refused.
-    if (dlsm_law_eval_batch(law, n, old, u, dt, const_cast<dlsm_bond_state *>(old), f_b, nullptr,
+    // In place (ABI 2): new_state may be old itself, with the same results bit for bit.
+    dlsm_bond_state in_place[n];
+    double f_i[n];
+    int32_t k_i[n];
+    std::memcpy(in_place, old, sizeof in_place);
+    check(dlsm_law_eval_batch(law, n, in_place, u, dt, in_place, f_i, nullptr, k_i),
+          "dlsm_law_eval_batch (in place)");
+    if (std::memcmp(in_place, new_1, sizeof in_place) != 0 ||
+        std::memcmp(f_i, f_1, sizeof f_i) != 0 || std::memcmp(k_i, k_1, sizeof k_i) != 0) {
+        std::fprintf(stderr, "law_batch_cpp: in-place batch differs from one at a time\n");
+        dlsm_law_free(law);
+        return 1;
+    }
+    // Outputs overlapping the inputs (force over u) are refused.
+    if (dlsm_law_eval_batch(law, n, old, u, dt, new_b, const_cast<double *>(u), nullptr,
                             nullptr) != DLSM_STATUS_INVALID_ARGUMENT) {
-        std::fprintf(stderr, "law_batch_cpp: aliased old/new_state not refused\n");
+        std::fprintf(stderr, "law_batch_cpp: force aliasing u not refused\n");
         dlsm_law_free(law);
         return 1;
     }

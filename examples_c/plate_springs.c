@@ -63,7 +63,7 @@ int main(void) {
     /* 1. One layer, k_s = 0: exact. */
     {
         const double want[4] = {2.0, 2.0, 1.0, 1.0};
-        CHECK(dlsm_plate_moduli(1, D, 2.0e5, 0.0, c, 4));
+        CHECK(dlsm_plate_moduli(1, D, 2.0e5, 0.0, c));
         for (k = 0; k < 4; ++k) {
             if (!(fabs(c[k] / (2.0e5 / D) - want[k]) < 1e-9)) {
                 fprintf(stderr, "plate_springs: one layer, k_s = 0: C[%d] = %g, expected %g\n", k,
@@ -77,15 +77,15 @@ int main(void) {
     iso[0] = iso[1] = E / (1.0 - NU * NU);
     iso[2] = NU * iso[0];
     iso[3] = E / (2.0 * (1.0 + NU));
-    CHECK(dlsm_plate_rayleigh_speed(iso, 4, RHO, &c_r_pmma));
+    CHECK(dlsm_plate_rayleigh_speed(iso, RHO, &c_r_pmma));
     printf("c_r_pmma_m_s = %.2f\n", c_r_pmma);
 
     /* 2. The two-layer PMMA plate with Eq. 2's springs (model-wide alpha). */
     CHECK(dlsm_lattice_new_box(320, 160, 2, D, &lat));
     CHECK(dlsm_lattice_set_material(lat, E, NU, RHO, DLSM_ALPHA_MODEL));
     CHECK(dlsm_lattice_micro_params(lat, &kn, &ks, NULL, NULL));
-    CHECK(dlsm_plate_moduli(2, D, kn, ks, c, 4));
-    CHECK(dlsm_plate_rayleigh_speed(c, 4, RHO, &c_r));
+    CHECK(dlsm_plate_moduli(2, D, kn, ks, c));
+    CHECK(dlsm_plate_rayleigh_speed(c, RHO, &c_r));
     print_plate("eq2", kn, ks, c, c_r);
 
     /* 3. Matched springs, set on the lattice. */
@@ -94,8 +94,8 @@ int main(void) {
     CHECK(dlsm_lattice_set_stiffness(lat, kn, ks));
     CHECK(dlsm_lattice_micro_params(lat, &kn_set, &ks_set, NULL, NULL));
     CHECK(dlsm_lattice_critical_dt(lat, &dt1));
-    CHECK(dlsm_plate_moduli(2, D, kn, ks, c, 4));
-    CHECK(dlsm_plate_rayleigh_speed(c, 4, RHO, &c_r));
+    CHECK(dlsm_plate_moduli(2, D, kn, ks, c));
+    CHECK(dlsm_plate_rayleigh_speed(c, RHO, &c_r));
     print_plate("matched", kn, ks, c, c_r);
     printf("critical_dt_eq2_s = %.4e critical_dt_matched_s = %.4e\n", dt0, dt1);
     if (kn_set != kn || ks_set != ks || !(dt1 > dt0)) {
@@ -109,16 +109,14 @@ int main(void) {
     }
 
     /* 4. Refusals. */
-    EXPECT(dlsm_plate_moduli(0, D, kn, ks, c, 4), DLSM_STATUS_INVALID_ARGUMENT);
-    EXPECT(dlsm_plate_moduli(2, -D, kn, ks, c, 4), DLSM_STATUS_INVALID_ARGUMENT);
-    EXPECT(dlsm_plate_moduli(2, D, -kn, ks, c, 4), DLSM_STATUS_INVALID_ARGUMENT);
-    EXPECT(dlsm_plate_moduli(2, D, kn, NAN, c, 4), DLSM_STATUS_INVALID_ARGUMENT);
-    EXPECT(dlsm_plate_moduli(2, D, kn, ks, NULL, 4), DLSM_STATUS_NULL_ARGUMENT);
-    EXPECT(dlsm_plate_moduli(2, D, kn, ks, c, 3), DLSM_STATUS_BUFFER_TOO_SMALL);
-    EXPECT(dlsm_plate_rayleigh_speed(c, 4, 0.0, &c_r), DLSM_STATUS_INVALID_ARGUMENT);
-    EXPECT(dlsm_plate_rayleigh_speed(c, 4, RHO, NULL), DLSM_STATUS_NULL_ARGUMENT);
-    EXPECT(dlsm_plate_rayleigh_speed(NULL, 4, RHO, &c_r), DLSM_STATUS_NULL_ARGUMENT);
-    EXPECT(dlsm_plate_rayleigh_speed(c, 2, RHO, &c_r), DLSM_STATUS_BUFFER_TOO_SMALL);
+    EXPECT(dlsm_plate_moduli(0, D, kn, ks, c), DLSM_STATUS_INVALID_ARGUMENT);
+    EXPECT(dlsm_plate_moduli(2, -D, kn, ks, c), DLSM_STATUS_INVALID_ARGUMENT);
+    EXPECT(dlsm_plate_moduli(2, D, -kn, ks, c), DLSM_STATUS_INVALID_ARGUMENT);
+    EXPECT(dlsm_plate_moduli(2, D, kn, NAN, c), DLSM_STATUS_INVALID_ARGUMENT);
+    EXPECT(dlsm_plate_moduli(2, D, kn, ks, NULL), DLSM_STATUS_NULL_ARGUMENT);
+    EXPECT(dlsm_plate_rayleigh_speed(c, 0.0, &c_r), DLSM_STATUS_INVALID_ARGUMENT);
+    EXPECT(dlsm_plate_rayleigh_speed(c, RHO, NULL), DLSM_STATUS_NULL_ARGUMENT);
+    EXPECT(dlsm_plate_rayleigh_speed(NULL, RHO, &c_r), DLSM_STATUS_NULL_ARGUMENT);
     EXPECT(dlsm_plate_matched_springs(E, 0.7, 2, D, &kn, &ks), DLSM_STATUS_INVALID_ARGUMENT);
     EXPECT(dlsm_plate_matched_springs(E, NU, 0, D, &kn, &ks), DLSM_STATUS_INVALID_ARGUMENT);
     EXPECT(dlsm_plate_matched_springs(E, NU, 2, D, NULL, &ks), DLSM_STATUS_NULL_ARGUMENT);

@@ -14,7 +14,7 @@
  *
  * By hand: dlsm_pmma_build -> fracture off -> static solve (tol 1e-8, 50000 iterations) ->
  * dt = 0.9 x critical -> fracture on -> steps in blocks of 10; after each block the new broken
- * bonds are read through the cursor, the tip is the largest midpoint x of those within d/4 of
+ * bonds are read (the broken-bond log from the first unread record on), the tip is the largest midpoint x of those within d/4 of
  * the crack plane (starting at the crack length), and (t, tip) is recorded when it advances.
  * Stops when the tip passes the last column less 1.5 d, when it has not advanced for 20e-6 s
  * (arrest), or after 100e-6 s. The speed is the least-squares slope of tip against t over the
@@ -50,7 +50,6 @@
 #include <string.h>
 
 #define BLOCK 10
-#define FETCH_CAPACITY 64
 
 /* On failure: print the status and the thread's last error message, and say so. */
 static int failed(dlsm_status st, const char *what) {
@@ -108,11 +107,11 @@ int main(void) {
     dlsm_pmma_config *cfg = NULL;
     dlsm_lattice *lat = NULL;
     double *pos = NULL, *ts = NULL, *tips = NULL;
-    dlsm_broken_bond chunk[FETCH_CAPACITY];
+    dlsm_broken_bond *chunk = NULL;
     dlsm_pmma_result res;
     size_t n_particles = 0, n_bonds = 0, iterations = 0, n_samples = 0, cap = 0, i;
-    size_t written = 0, remaining = 0;
-    uint64_t cursor = 0, steps = 0;
+    size_t n_read = 0, pending = 0, chunk_cap = 0, needed = 0;
+    uint64_t steps = 0;
     double y_mid = 0.0, residual = 0.0, dt_crit = 0.0, dt = 0.0, x_max = -INFINITY;
     double x_end, tip = crack, t = 0.0, last_advance_t = 0.0, v_c, v_run, rel_diff;
     double stored = 0.0, created = -1.0;
@@ -198,7 +197,7 @@ int main(void) {
         fprintf(stderr, "pmma_plate: out of memory\n");
         goto fail;
     }
-    CHECK(dlsm_lattice_positions(lat, pos, 3 * n_particles));
+    CHECK(dlsm_lattice_positions(lat, pos, 3 * n_particles, &needed));
     for (i = 0; i < n_particles; i++)
         if (pos[3 * i] > x_max) x_max = pos[3 * i];
     x_end = x_max - 1.5 * d;
@@ -228,13 +227,27 @@ int main(void) {
         double new_tip = tip;
         CHECK(dlsm_lattice_step(lat, BLOCK));
         CHECK(dlsm_lattice_time(lat, &t));
-        do {
-            CHECK(dlsm_lattice_broken_bonds(lat, &cursor, chunk, FETCH_CAPACITY, &written,
-                                            &remaining));
-            for (i = 0; i < written; i++)
+        {
+            /* The two-call pattern: the number of new records, then the records. */
+            const dlsm_status st = dlsm_lattice_broken_bonds(lat, n_read, NULL, 0, &pending);
+            if (st != DLSM_STATUS_OK && st != DLSM_STATUS_BUFFER_TOO_SMALL) CHECK(st);
+        }
+        if (pending > chunk_cap) {
+            dlsm_broken_bond *grown = (dlsm_broken_bond *)realloc(chunk, pending * sizeof *chunk);
+            if (grown == NULL) {
+                fprintf(stderr, "pmma_plate: out of memory\n");
+                goto fail;
+            }
+            chunk = grown;
+            chunk_cap = pending;
+        }
+        if (pending > 0) {
+            CHECK(dlsm_lattice_broken_bonds(lat, n_read, chunk, chunk_cap, &pending));
+            for (i = 0; i < pending; i++)
                 if (fabs(chunk[i].midpoint[1] - y_mid) < 0.25 * d && chunk[i].midpoint[0] > new_tip)
                     new_tip = chunk[i].midpoint[0];
-        } while (remaining > 0);
+            n_read += pending;
+        }
         if (new_tip > tip) {
             tip = new_tip;
             last_advance_t = t;
@@ -363,8 +376,8 @@ int main(void) {
         CHECK(dlsm_pmma_build(cfg, &plate, NULL));
         CHECK(dlsm_lattice_micro_params(plate, &kn, &ks, NULL, NULL));
         dlsm_lattice_free(plate);
-        CHECK(dlsm_plate_moduli(1, d, kn, ks, moduli, 4));
-        CHECK(dlsm_plate_rayleigh_speed(moduli, 4, 1180.0, &c_r));
+        CHECK(dlsm_plate_moduli(1, d, kn, ks, moduli));
+        CHECK(dlsm_plate_rayleigh_speed(moduli, 1180.0, &c_r));
         printf("c_rayleigh_m_s = %.2f c_r_from_moduli_m_s = %.2f\n", res.c_rayleigh, c_r);
         if (!(res.c_rayleigh == c_r && c_r > 1.2 * 906.0)) {
             fprintf(stderr, "pmma_plate: c_rayleigh %g m/s, from the moduli %g m/s (one layer "
@@ -412,6 +425,7 @@ int main(void) {
     free(pos);
     free(ts);
     free(tips);
+    free(chunk);
     dlsm_pmma_config_free(cfg);
     if (!ok) return 1;
     printf("pmma_plate: OK\n");
@@ -423,5 +437,6 @@ fail:
     free(pos);
     free(ts);
     free(tips);
+    free(chunk);
     return 1;
 }

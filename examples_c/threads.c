@@ -70,7 +70,7 @@ static void outcome_free(outcome *o) {
     memset(o, 0, sizeof *o);
 }
 
-static int pull_face(dlsm_lattice *lat, uint8_t upper, double vel) {
+static int pull_face(dlsm_lattice *lat, int32_t upper, double vel) {
     size_t n = 0, *face = NULL;
     int rc = 1;
     if (dlsm_lattice_select_face(lat, DLSM_AXIS_Y, upper, NULL, 0, &n) !=
@@ -119,8 +119,7 @@ fail:
 static void *run_job(void *arg) {
     job *j = (job *)arg;
     outcome *o = &j->out;
-    uint64_t cursor = 0;
-    size_t written = 0;
+    size_t written = 0, needed = 0;
     j->rc = 1;
     CHECK(dlsm_lattice_step(j->lat, STEPS));
     CHECK(dlsm_lattice_num_particles(j->lat, &o->n));
@@ -130,9 +129,9 @@ static void *run_job(void *arg) {
     o->v = (double *)malloc(3 * o->n * sizeof(double));
     o->log = (dlsm_broken_bond *)calloc(o->n_broken + 1, sizeof(dlsm_broken_bond));
     if (o->u == NULL || o->v == NULL || o->log == NULL) goto fail;
-    CHECK(dlsm_lattice_displacements(j->lat, o->u, 3 * o->n));
-    CHECK(dlsm_lattice_velocities(j->lat, o->v, 3 * o->n));
-    CHECK(dlsm_lattice_broken_bonds(j->lat, &cursor, o->log, o->n_broken, &written, NULL));
+    CHECK(dlsm_lattice_displacements(j->lat, o->u, 3 * o->n, &needed));
+    CHECK(dlsm_lattice_velocities(j->lat, o->v, 3 * o->n, &needed));
+    CHECK(dlsm_lattice_broken_bonds(j->lat, 0, o->log, o->n_broken, &written));
     if (written != o->n_broken) goto fail;
     CHECK(dlsm_lattice_energy_audit(j->lat, &o->energy[0], &o->energy[1], &o->energy[2],
                                     &o->energy[3], &o->energy[4]));
@@ -143,8 +142,8 @@ static void *run_job(void *arg) {
         size_t it = 0;
         double res = 0.0;
         if (buf == NULL) goto fail;
-        if (failed(dlsm_lattice_strains(j->lat, buf, 6 * o->n), "strains") ||
-            failed(dlsm_lattice_internal_forces(j->lat, buf, 3 * o->n), "internal_forces") ||
+        if (failed(dlsm_lattice_strains(j->lat, buf, 6 * o->n, &needed), "strains") ||
+            failed(dlsm_lattice_internal_forces(j->lat, buf, 3 * o->n, &needed), "internal_forces") ||
             failed(dlsm_lattice_energies(j->lat, &e[0], &e[1], &e[2], &e[3]), "energies")) {
             free(buf);
             goto fail;
@@ -183,7 +182,7 @@ static void *run_law(void *arg) {
     const double dt = 1e-8;
     double u_ult = 0.0, u[BOND_BATCH], tangent[BOND_BATCH];
     dlsm_bond_state next[BOND_BATCH];
-    uint8_t broke[BOND_BATCH];
+    int32_t broke[BOND_BATCH];
     int r, b;
     j->rc = 1;
     j->broke = 0;

@@ -49,7 +49,7 @@ int main(void) {
     dlsm_lattice *lat = NULL;
     size_t *all = NULL, *face = NULL;
     double *u = NULL;
-    size_t n = 0, n_face = 0, i;
+    size_t n = 0, n_face = 0, i, needed = 0;
     double dt_crit = 0.0, dt = 0.0, t = 0.0;
     double t_cross[2] = {-1.0, -1.0}, prev[2] = {0.0, 0.0};
     uint64_t steps = 0;
@@ -110,7 +110,7 @@ int main(void) {
         val = amp * 0.5 * (1.0 - cos(PI * s));
         CHECK(dlsm_lattice_prescribe(lat, face, n_face, DLSM_AXIS_X, DLSM_BC_VALUE, val));
         CHECK(dlsm_lattice_step(lat, 1));
-        CHECK(dlsm_lattice_displacements(lat, u, 3 * n));
+        CHECK(dlsm_lattice_displacements(lat, u, 3 * n, &needed));
         for (k = 0; k < 2; ++k) {
             const double x = u[3 * centre_line(stations[k])];
             if (t_cross[k] < 0.0 && x >= 0.5 * amp) {

@@ -262,8 +262,8 @@ static dlsm_bond_state arg_state(in_t *in) {
     s.u_max = arg_f(in, 2e-7);
     s.f_max = arg_f(in, 0.05);
     s.rate = arg_f(in, 1.0);
-    s.broken = (uint32_t)arg_enum(in, 0);
-    s.past_peak = (uint32_t)arg_enum(in, 0);
+    s.broken = arg_enum(in, 0);
+    s.past_peak = arg_enum(in, 0);
     return s;
 }
 
@@ -431,10 +431,10 @@ static void call(in_t *in) {
     case 20: {
         dlsm_lattice *l = pick_lat(in);
         int32_t axis = arg_enum(in, u8(in) % 3);
-        uint8_t upper = (uint8_t)arg_enum(in, u8(in) & 1);
+        int32_t upper = arg_enum(in, u8(in) & 1);
         size_t np = particles_of(l), cap = arg_cap(in, np), count;
         size_t *b = buf(in, cap, sizeof(size_t));
-        ST(dlsm_lattice_select_face(l, axis, upper, b, cap, null(in) ? NULL : &count));
+        ST(dlsm_lattice_select_face(l, axis, upper, b, cap, null(in) ? NULL : &count)); /* needed */
         free(b);
         break;
     }
@@ -515,8 +515,9 @@ static void call(in_t *in) {
     case 31: {
         dlsm_lattice *l = pick_lat(in);
         size_t cap = arg_cap(in, 2 * bonds_of(l));
-        uint32_t *b = buf(in, cap, sizeof(uint32_t));
-        ST(dlsm_lattice_bonds(l, b, cap));
+        size_t need;
+        size_t *b = buf(in, cap, sizeof(size_t));
+        ST(dlsm_lattice_bonds(l, b, cap, null(in) ? NULL : &need));
         free(b);
         break;
     }
@@ -529,12 +530,13 @@ static void call(in_t *in) {
         size_t per = op % 97 == 36 ? 6 : 3;
         size_t cap = arg_cap(in, per * particles_of(l));
         double *b = buf(in, cap, sizeof(double));
+        size_t need, *np = null(in) ? NULL : &need;
         switch (op % 97) {
-        case 32: ST(dlsm_lattice_positions(l, b, cap)); break;
-        case 33: ST(dlsm_lattice_displacements(l, b, cap)); break;
-        case 34: ST(dlsm_lattice_velocities(l, b, cap)); break;
-        case 35: ST(dlsm_lattice_internal_forces(l, b, cap)); break;
-        default: ST(dlsm_lattice_strains(l, b, cap)); break;
+        case 32: ST(dlsm_lattice_positions(l, b, cap, np)); break;
+        case 33: ST(dlsm_lattice_displacements(l, b, cap, np)); break;
+        case 34: ST(dlsm_lattice_velocities(l, b, cap, np)); break;
+        case 35: ST(dlsm_lattice_internal_forces(l, b, cap, np)); break;
+        default: ST(dlsm_lattice_strains(l, b, cap, np)); break;
         }
         free(b);
         break;
@@ -571,7 +573,7 @@ static void call(in_t *in) {
     case 44: ST(dlsm_lattice_set_damaged_shear(pick_lat(in), arg_enum(in, 2))); break;
     case 45: ST(dlsm_lattice_set_energy_payback(pick_lat(in), arg_enum(in, 1))); break;
     case 46: ST(dlsm_lattice_set_fit_update(pick_lat(in), arg_enum(in, 2))); break;
-    case 47: ST(dlsm_lattice_set_fracture(pick_lat(in), (uint8_t)arg_enum(in, 1))); break;
+    case 47: ST(dlsm_lattice_set_fracture(pick_lat(in), arg_enum(in, 1))); break;
     case 48: ST(dlsm_lattice_set_breakable_all(pick_lat(in))); break;
     case 49:
         ST(dlsm_lattice_set_breakable_plane(pick_lat(in), arg_enum(in, 0), arg_f(in, 2.5e-3)));
@@ -613,11 +615,10 @@ static void call(in_t *in) {
     case 55: {
         dlsm_lattice *l = pick_lat(in);
         size_t nb = broken_of(l);
-        uint64_t cursor = u8(in) < 200 ? (uint64_t)(u8(in) % (nb + 2)) : u64(in);
-        size_t cap = arg_cap(in, nb), written, remaining;
+        size_t first = u8(in) < 200 ? (size_t)(u8(in) % (nb + 2)) : (size_t)u64(in);
+        size_t cap = arg_cap(in, nb), needed;
         dlsm_broken_bond *b = buf(in, cap, sizeof(dlsm_broken_bond));
-        ST(dlsm_lattice_broken_bonds(l, null(in) ? NULL : &cursor, b, cap,
-                                        null(in) ? NULL : &written, null(in) ? NULL : &remaining));
+        ST(dlsm_lattice_broken_bonds(l, first, b, cap, null(in) ? NULL : &needed));
         free(b);
         break;
     }
@@ -625,11 +626,12 @@ static void call(in_t *in) {
     case 57: {
         dlsm_lattice *l = pick_lat(in);
         size_t cap = arg_cap(in, bonds_of(l));
-        uint8_t *b = buf(in, cap, 1);
+        int32_t *b = buf(in, cap, sizeof(int32_t));
+        size_t need, *np = null(in) ? NULL : &need;
         if (op % 97 == 56)
-            ST(dlsm_lattice_broken_mask(l, b, cap));
+            ST(dlsm_lattice_broken_mask(l, b, cap, np));
         else
-            ST(dlsm_lattice_breakable_mask(l, b, cap));
+            ST(dlsm_lattice_breakable_mask(l, b, cap, np));
         free(b);
         break;
     }
@@ -637,7 +639,8 @@ static void call(in_t *in) {
         dlsm_lattice *l = pick_lat(in);
         size_t cap = arg_cap(in, bonds_of(l));
         double *b = buf(in, cap, sizeof(double));
-        ST(dlsm_lattice_damage(l, b, cap));
+        size_t need;
+        ST(dlsm_lattice_damage(l, b, cap, null(in) ? NULL : &need));
         free(b);
         break;
     }
@@ -714,7 +717,7 @@ static void call(in_t *in) {
         dlsm_law *l = pick_law(in);
         dlsm_bond_state old = arg_state(in), nw;
         double f, s, t;
-        uint8_t broke;
+        int32_t broke;
         double u = arg_f(in, 2e-4);
         double x = arg_f(in, op % 97 == 69 ? 1e-8 : 10.0);
         int inplace = u8(in) < 32; /* new_state may be old itself */
@@ -733,15 +736,18 @@ static void call(in_t *in) {
         dlsm_law *l = pick_law(in);
         size_t n = arg_small(in, 8, MAX_BATCH);
         size_t m = n ? n : 1;
-        dlsm_bond_state *old = calloc(m, sizeof *old), *nw = calloc(m, sizeof *nw);
+        /* One record more than the batch: room for a new_state that starts at old + 1. */
+        dlsm_bond_state *old = calloc(m + 1, sizeof *old), *nw = calloc(m, sizeof *nw);
         double *u = calloc(m, sizeof *u), *f = calloc(m, sizeof *f), *t = calloc(m, sizeof *t);
-        uint8_t *k = calloc(m, 1);
+        int32_t *k = calloc(m, sizeof *k);
         for (size_t i = 0; i < n; i++) {
             old[i] = arg_state(in);
             u[i] = arg_f(in, 1e-4 * (double)(i % 6));
         }
         uint8_t alias = u8(in);
-        dlsm_bond_state *ns = alias < 16 ? old : nw; /* aliased buffers must be refused */
+        /* new_state == old is the in-place update ABI 2 allows; old + 1 overlaps it elsewhere and
+         * must be refused. */
+        dlsm_bond_state *ns = alias < 16 ? old : alias < 24 ? old + 1 : nw;
         ST(dlsm_law_eval_batch(l, n, null(in) ? NULL : old, null(in) ? NULL : u, arg_f(in, 1e-8),
                                   null(in) ? NULL : ns, null(in) ? NULL : f, null(in) ? NULL : t,
                                   null(in) ? NULL : k));
@@ -762,19 +768,20 @@ static void call(in_t *in) {
 #if DLSM_FUZZ_UNALLOCATABLE
         if (k == 255) layers = 1000000;
 #endif
-        size_t len = arg_small(in, 4, 8);
-        double *m = buf(in, len, sizeof(double));
-        ST(dlsm_plate_moduli(layers, arg_f(in, 1e-4), arg_f(in, 2.2e5), arg_f(in, -2e4), m, len));
+        size_t len = arg_small(in, 4, 8); /* ABI 1's length argument: a fixed 4 in ABI 2 */
+        double *m = buf(in, len < 4 ? 4 : len, sizeof(double));
+        ST(dlsm_plate_moduli(layers, arg_f(in, 1e-4), arg_f(in, 2.2e5), arg_f(in, -2e4), m));
         free(m);
         break;
     }
     case 74: {
-        size_t len = arg_small(in, 4, 8);
+        size_t len = arg_small(in, 4, 8); /* ABI 1's length argument: a fixed 4 in ABI 2 */
+        if (len < 4) len = 4;
         double *m = buf(in, len, sizeof(double));
         if (m)
             for (size_t i = 0; i < len; i++) m[i] = arg_f(in, i == 3 ? 1.1e9 : 4e9);
         double sp;
-        ST(dlsm_plate_rayleigh_speed(m, len, arg_f(in, 1180.0), null(in) ? NULL : &sp));
+        ST(dlsm_plate_rayleigh_speed(m, arg_f(in, 1180.0), null(in) ? NULL : &sp));
         free(m);
         break;
     }

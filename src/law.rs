@@ -756,7 +756,8 @@ impl CohesiveLaw {
         self.eval_batch_impl(old, u, dt, out)
     }
 
-    /// [`eval_batch`](Self::eval_batch) with `broke` optional too (for the C layer).
+    /// [`eval_batch`](Self::eval_batch) on its outputs gathered. (The C layer, whose `new_state`
+    /// may alias `old`, runs its own element-by-element loop over the same checks and `eval`.)
     pub(crate) fn eval_batch_impl(
         &self,
         old: &[BondState],

@@ -155,13 +155,24 @@ fn a_host_unit_compiles_as_c89_c99_and_cpp() {
     )
     .unwrap();
     let include = manifest_dir().join("include");
-    for (cpp, std) in [(false, "-std=c89"), (false, "-std=c99"), (true, "-std=c++11")] {
+    for (cpp, std) in [
+        (false, "-std=c89"),
+        (false, "-std=c99"),
+        (true, "-std=c++11"),
+    ] {
         let mut cmd = compiler(cpp);
-        cmd.args([std, "-pedantic", "-Wall", "-Wextra", "-Werror", "-fsyntax-only"])
-            .args(["-x", if cpp { "c++" } else { "c" }])
-            .arg("-I")
-            .arg(&include)
-            .arg(&src);
+        cmd.args([
+            std,
+            "-pedantic",
+            "-Wall",
+            "-Wextra",
+            "-Werror",
+            "-fsyntax-only",
+        ])
+        .args(["-x", if cpp { "c++" } else { "c" }])
+        .arg("-I")
+        .arg(&include)
+        .arg(&src);
         run_ok(cmd, &format!("compiling a host unit with {std}"));
     }
 }
@@ -199,7 +210,10 @@ fn every_function_and_field_has_a_doc_comment() {
             }
         }
     }
-    assert!(functions > 80, "only {functions} functions found in the header");
+    assert!(
+        functions > 80,
+        "only {functions} functions found in the header"
+    );
     let mut fields = 0;
     for (name, _) in header_structs(&h) {
         // The struct's lines: from its `typedef struct {` to the `} name;` that closes it.
@@ -211,8 +225,8 @@ fn every_function_and_field_has_a_doc_comment() {
             .iter()
             .rposition(|l| l.trim_end().ends_with('{'))
             .unwrap();
-        for k in start + 1..end {
-            let t = lines[k].trim();
+        for (k, line) in lines.iter().enumerate().take(end).skip(start + 1) {
+            let t = line.trim();
             if t.ends_with(';') && !t.starts_with('*') && !t.starts_with("/*") {
                 fields += 1;
                 if !documented(k) {
@@ -221,13 +235,19 @@ fn every_function_and_field_has_a_doc_comment() {
             }
         }
     }
-    assert!(fields > 40, "only {fields} struct fields found in the header");
+    assert!(
+        fields > 40,
+        "only {fields} struct fields found in the header"
+    );
     assert!(missing.is_empty(), "no doc comment: {missing:#?}");
     let slashes: Vec<_> = lines
         .iter()
         .filter(|l| l.contains("//") && !l.trim_start().starts_with('*'))
         .collect();
-    assert!(slashes.is_empty(), "`//` comments in the header: {slashes:#?}");
+    assert!(
+        slashes.is_empty(),
+        "`//` comments in the header: {slashes:#?}"
+    );
 }
 
 /// The value of `#define NAME value` in the header.

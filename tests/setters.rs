@@ -58,7 +58,10 @@ unsafe fn state(lat: *mut dlsm_lattice) -> String {
         dlsm_lattice_strains(lat, v6.as_mut_ptr(), v6.len(), &mut need),
         OK
     );
-    assert_eq!(dlsm_lattice_damage(lat, d.as_mut_ptr(), d.len(), &mut need), OK);
+    assert_eq!(
+        dlsm_lattice_damage(lat, d.as_mut_ptr(), d.len(), &mut need),
+        OK
+    );
     s += &format!("{v3:?}\n{v6:?}\n{d:?}\n");
     for q in [dlsm_lattice_broken_mask, dlsm_lattice_breakable_mask] {
         assert_eq!(q(lat, mask.as_mut_ptr(), mask.len(), &mut need), OK);

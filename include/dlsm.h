@@ -1499,9 +1499,9 @@ dlsm_status dlsm_lattice_bonds(const dlsm_lattice *lat,
 
 /**
  * Reference positions (m) into `buf[capacity]` (doubles), interleaved x0,y0,z0,...
- * Two-call pattern: `*needed` (required)
- * receives 3N; a smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size and
- * writes nothing to `buf`, which may be NULL only when `capacity` is 0. Cost: a copy.
+ * Two-call pattern: `*needed` (required) receives 3N; a smaller `capacity` returns
+ * DLSM_STATUS_BUFFER_TOO_SMALL stating the size and writes nothing to `buf`, which may be NULL
+ * only when `capacity` is 0. Cost: a copy.
  */
 dlsm_status dlsm_lattice_positions(const dlsm_lattice *lat,
                                    double *buf,
@@ -1510,9 +1510,9 @@ dlsm_status dlsm_lattice_positions(const dlsm_lattice *lat,
 
 /**
  * Displacements at the current time (m) into `buf[capacity]` (doubles), interleaved.
- * Two-call pattern: `*needed` (required)
- * receives 3N; a smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size and
- * writes nothing to `buf`, which may be NULL only when `capacity` is 0. Cost: a copy.
+ * Two-call pattern: `*needed` (required) receives 3N; a smaller `capacity` returns
+ * DLSM_STATUS_BUFFER_TOO_SMALL stating the size and writes nothing to `buf`, which may be NULL
+ * only when `capacity` is 0. Cost: a copy.
  */
 dlsm_status dlsm_lattice_displacements(const dlsm_lattice *lat,
                                        double *buf,
@@ -1521,8 +1521,9 @@ dlsm_status dlsm_lattice_displacements(const dlsm_lattice *lat,
 
 /**
  * Velocities (m/s) of the last half step (t - dt/2, the leapfrog velocity) into
- * `buf[capacity]` (doubles), interleaved. Two-call pattern: `*needed` (required) receives 3N; a smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size and
- * writes nothing to `buf`, which may be NULL only when `capacity` is 0. Cost: a copy.
+ * `buf[capacity]` (doubles), interleaved. Two-call pattern: `*needed` (required) receives 3N;
+ * a smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size and writes
+ * nothing to `buf`, which may be NULL only when `capacity` is 0. Cost: a copy.
  */
 dlsm_status dlsm_lattice_velocities(const dlsm_lattice *lat,
                                     double *buf,
@@ -1532,11 +1533,12 @@ dlsm_status dlsm_lattice_velocities(const dlsm_lattice *lat,
 /**
  * Internal (bond) force on each particle (N) at the current displacements into
  * `buf[capacity]` (doubles), interleaved. At a held DOF in equilibrium, minus this force is
- * the support reaction. Two-call pattern: `*needed`
- * (required) receives 3N; a smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size and
- * writes nothing to `buf`, which may be NULL only when `capacity` is 0. Cost: computed on demand, one force pass over every bond (about a third of a step) and a
- * temporary of 3N doubles. A force that is NaN or Inf returns DLSM_STATUS_NUMERICAL ("the
- * state is not finite", naming the particle) and leaves `buf` untouched.
+ * the support reaction. Two-call pattern: `*needed` (required) receives 3N; a smaller
+ * `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size and writes nothing to
+ * `buf`, which may be NULL only when `capacity` is 0. Cost: computed on demand, one force pass
+ * over every bond (the force part of a step) and a temporary of 3N doubles. A force that is
+ * NaN or Inf returns DLSM_STATUS_NUMERICAL ("the state is not finite", naming the particle)
+ * and leaves `buf` untouched.
  */
 dlsm_status dlsm_lattice_internal_forces(dlsm_lattice *lat,
                                          double *buf,

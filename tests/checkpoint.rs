@@ -430,10 +430,21 @@ fn the_c_functions_check_their_arguments() {
         );
         assert!(need > 32, "{need}");
         let mut buf = vec![0u8; need];
+        // ABI 2: `needed` is required, and a NULL buffer goes with a zero capacity only.
         assert_eq!(
-            dlsm_lattice_save_to_buffer(lat, buf.as_mut_ptr(), need - 1, null_mut()),
+            dlsm_lattice_save_to_buffer(lat, buf.as_mut_ptr(), need, null_mut()),
+            DLSM_STATUS_NULL_ARGUMENT
+        );
+        assert_eq!(
+            dlsm_lattice_save_to_buffer(lat, null_mut(), need, &mut need),
+            DLSM_STATUS_NULL_ARGUMENT
+        );
+        let mut again = 0usize;
+        assert_eq!(
+            dlsm_lattice_save_to_buffer(lat, buf.as_mut_ptr(), need - 1, &mut again),
             DLSM_STATUS_BUFFER_TOO_SMALL
         );
+        assert_eq!(again, need, "`needed` is set on BUFFER_TOO_SMALL");
         assert!(
             message().contains(&format!("{need} are needed")),
             "{}",

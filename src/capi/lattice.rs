@@ -792,9 +792,9 @@ pub unsafe extern "C" fn dlsm_lattice_bonds(
 }
 
 /// Reference positions (m) into `buf[capacity]` (doubles), interleaved x0,y0,z0,...
-/// Two-call pattern: `*needed` (required)
-/// receives 3N; a smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size and
-/// writes nothing to `buf`, which may be NULL only when `capacity` is 0. Cost: a copy.
+/// Two-call pattern: `*needed` (required) receives 3N; a smaller `capacity` returns
+/// DLSM_STATUS_BUFFER_TOO_SMALL stating the size and writes nothing to `buf`, which may be NULL
+/// only when `capacity` is 0. Cost: a copy.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_positions(
     lat: *const dlsm_lattice,
@@ -806,9 +806,9 @@ pub unsafe extern "C" fn dlsm_lattice_positions(
 }
 
 /// Displacements at the current time (m) into `buf[capacity]` (doubles), interleaved.
-/// Two-call pattern: `*needed` (required)
-/// receives 3N; a smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size and
-/// writes nothing to `buf`, which may be NULL only when `capacity` is 0. Cost: a copy.
+/// Two-call pattern: `*needed` (required) receives 3N; a smaller `capacity` returns
+/// DLSM_STATUS_BUFFER_TOO_SMALL stating the size and writes nothing to `buf`, which may be NULL
+/// only when `capacity` is 0. Cost: a copy.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_displacements(
     lat: *const dlsm_lattice,
@@ -820,8 +820,9 @@ pub unsafe extern "C" fn dlsm_lattice_displacements(
 }
 
 /// Velocities (m/s) of the last half step (t - dt/2, the leapfrog velocity) into
-/// `buf[capacity]` (doubles), interleaved. Two-call pattern: `*needed` (required) receives 3N; a smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size and
-/// writes nothing to `buf`, which may be NULL only when `capacity` is 0. Cost: a copy.
+/// `buf[capacity]` (doubles), interleaved. Two-call pattern: `*needed` (required) receives 3N;
+/// a smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size and writes
+/// nothing to `buf`, which may be NULL only when `capacity` is 0. Cost: a copy.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_velocities(
     lat: *const dlsm_lattice,
@@ -834,11 +835,12 @@ pub unsafe extern "C" fn dlsm_lattice_velocities(
 
 /// Internal (bond) force on each particle (N) at the current displacements into
 /// `buf[capacity]` (doubles), interleaved. At a held DOF in equilibrium, minus this force is
-/// the support reaction. Two-call pattern: `*needed`
-/// (required) receives 3N; a smaller `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size and
-/// writes nothing to `buf`, which may be NULL only when `capacity` is 0. Cost: computed on demand, one force pass over every bond (about a third of a step) and a
-/// temporary of 3N doubles. A force that is NaN or Inf returns DLSM_STATUS_NUMERICAL ("the
-/// state is not finite", naming the particle) and leaves `buf` untouched.
+/// the support reaction. Two-call pattern: `*needed` (required) receives 3N; a smaller
+/// `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL stating the size and writes nothing to
+/// `buf`, which may be NULL only when `capacity` is 0. Cost: computed on demand, one force pass
+/// over every bond (the force part of a step) and a temporary of 3N doubles. A force that is
+/// NaN or Inf returns DLSM_STATUS_NUMERICAL ("the state is not finite", naming the particle)
+/// and leaves `buf` untouched.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_internal_forces(
     lat: *mut dlsm_lattice,

@@ -57,7 +57,8 @@ pub unsafe extern "C" fn dlsm_lattice_save(
 /// Make a new lattice from the checkpoint file `path` (written by `dlsm_lattice_save` or the
 /// bytes of `dlsm_lattice_save_to_buffer`). The lattice continues bit for bit as the saved one
 /// would have; its thread count is the saved one (change it with `dlsm_lattice_set_threads`:
-/// results do not depend on it). A cursor over the broken-bond log kept by the host stays valid.
+/// results do not depend on it). The number of broken-bond records a host has read (the
+/// `first` of `dlsm_lattice_broken_bonds`) stays valid.
 ///
 /// A file that is not a valid checkpoint returns DLSM_STATUS_INVALID_ARGUMENT with a message
 /// saying what is wrong: a bad magic number, format version N unsupported, the other byte

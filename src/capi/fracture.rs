@@ -1,6 +1,6 @@
 //! C API of fracture in a lattice (`crate::model::Model`, section "fracture"): give the lattice
 //! a cohesive law, choose which bonds may break, cut pre-cracks, switch fracture on, and read
-//! back what broke (a cursor over the broken-bond log), the broken and breakable masks, the
+//! back what broke (the broken-bond log from a record on), the broken and breakable masks, the
 //! per-particle damage and the energy audit. A thin layer: every check that belongs to the
 //! physics is made by the Rust API; this file converts pointers, validates C enums and buffer
 //! sizes, and maps errors.

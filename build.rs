@@ -12,6 +12,13 @@ fn main() {
     println!("cargo:rerun-if-changed=Cargo.toml");
     println!("cargo:rerun-if-env-changed=DLSM_UPDATE_HEADER");
 
+    // The shared library's SONAME is libdlsm.so.<ABI version>, so that hosts linked against one
+    // ABI never load another; the version is read from its one definition, src/capi/common.rs.
+    let abi = abi_version(&crate_dir.join("src/capi/common.rs"));
+    if std::env::var("CARGO_CFG_TARGET_OS").as_deref() == Ok("linux") {
+        println!("cargo:rustc-cdylib-link-arg=-Wl,-soname,libdlsm.so.{abi}");
+    }
+
     let config =
         cbindgen::Config::from_file(crate_dir.join("cbindgen.toml")).expect("cbindgen.toml");
     let generated = out_dir.join("dlsm.h");
@@ -40,4 +47,14 @@ fn main() {
         std::fs::create_dir_all(crate_dir.join("include")).unwrap();
         std::fs::copy(&generated, crate_dir.join("include/dlsm.h")).unwrap();
     }
+}
+
+/// `N` of `pub const DLSM_ABI_VERSION: u32 = N;` in `path`.
+fn abi_version(path: &std::path::Path) -> u32 {
+    let text = std::fs::read_to_string(path).expect("read src/capi/common.rs");
+    let line = text
+        .lines()
+        .find(|l| l.trim_start().starts_with("pub const DLSM_ABI_VERSION: u32 ="))
+        .expect("src/capi/common.rs defines `pub const DLSM_ABI_VERSION: u32 = N;`");
+    line.split('=').nth(1).unwrap().trim().trim_end_matches(';').trim().parse().expect("DLSM_ABI_VERSION is an integer")
 }

@@ -54,7 +54,17 @@ fn abi_version(path: &std::path::Path) -> u32 {
     let text = std::fs::read_to_string(path).expect("read src/capi/common.rs");
     let line = text
         .lines()
-        .find(|l| l.trim_start().starts_with("pub const DLSM_ABI_VERSION: u32 ="))
+        .find(|l| {
+            l.trim_start()
+                .starts_with("pub const DLSM_ABI_VERSION: u32 =")
+        })
         .expect("src/capi/common.rs defines `pub const DLSM_ABI_VERSION: u32 = N;`");
-    line.split('=').nth(1).unwrap().trim().trim_end_matches(';').trim().parse().expect("DLSM_ABI_VERSION is an integer")
+    line.split('=')
+        .nth(1)
+        .unwrap()
+        .trim()
+        .trim_end_matches(';')
+        .trim()
+        .parse()
+        .expect("DLSM_ABI_VERSION is an integer")
 }

@@ -199,7 +199,11 @@ fn parse_header(text: &str) -> Header {
         if let Some(rest) = s.strip_prefix("typedef int32_t ") {
             enums.push(rest.trim().to_string());
         } else if let Some(rest) = s.strip_prefix("typedef struct ") {
-            if let Some(name) = rest.split_whitespace().next().filter(|_| !rest.contains('{')) {
+            if let Some(name) = rest
+                .split_whitespace()
+                .next()
+                .filter(|_| !rest.contains('{'))
+            {
                 handles.push(name.to_string());
             }
         }
@@ -224,7 +228,12 @@ fn parse_header(text: &str) -> Header {
         rest = &rest[i + "typedef struct {".len()..];
         let close = rest.find('}').unwrap();
         let body = &rest[..close];
-        let name = rest[close + 1..].split(';').next().unwrap().trim().to_string();
+        let name = rest[close + 1..]
+            .split(';')
+            .next()
+            .unwrap()
+            .trim()
+            .to_string();
         struct_bodies.push((name, body.to_string()));
         rest = &rest[close..];
     }
@@ -244,11 +253,16 @@ fn parse_header(text: &str) -> Header {
     let mut functions = BTreeMap::new();
     for stmt in code[start..].split(';') {
         let s = stmt.split_whitespace().collect::<Vec<_>>().join(" ");
-        let Some(open) = s.find("dlsm_").and_then(|i| s[i..].find('(').map(|j| i + j)) else {
+        let Some(open) = s
+            .find("dlsm_")
+            .and_then(|i| s[i..].find('(').map(|j| i + j))
+        else {
             continue;
         };
         let head = &s[..open];
-        let name_at = head.rfind(|c: char| !(c.is_alphanumeric() || c == '_')).map_or(0, |i| i + 1);
+        let name_at = head
+            .rfind(|c: char| !(c.is_alphanumeric() || c == '_'))
+            .map_or(0, |i| i + 1);
         let name = head[name_at..].to_string();
         let ret = head[..name_at]
             .trim()
@@ -353,7 +367,13 @@ fn fortran_decl(line: &str) -> Vec<(String, Slot)> {
             ',' if depth == 0 => {
                 let n = name.split(['(', '=']).next().unwrap().trim().to_string();
                 if !n.is_empty() {
-                    out.push((n, Slot { ty: ty.clone(), by_value }));
+                    out.push((
+                        n,
+                        Slot {
+                            ty: ty.clone(),
+                            by_value,
+                        },
+                    ));
                 }
                 name.clear();
                 continue;
@@ -387,7 +407,9 @@ fn parse_module(text: &str) -> Module {
                 i += 1;
             }
             types.insert(name, fields);
-        } else if (l.starts_with("function ") || l.starts_with("subroutine ")) && l.contains("bind(c") {
+        } else if (l.starts_with("function ") || l.starts_with("subroutine "))
+            && l.contains("bind(c")
+        {
             let is_fn = l.starts_with("function ");
             let open = l.find('(').unwrap();
             let close = open + l[open..].find(')').unwrap();
@@ -431,7 +453,9 @@ fn parse_module(text: &str) -> Module {
                 None
             };
             assert!(
-                interfaces.insert(bind_name.clone(), (args, decls, result)).is_none(),
+                interfaces
+                    .insert(bind_name.clone(), (args, decls, result))
+                    .is_none(),
                 "{bind_name} bound twice"
             );
         }
@@ -499,10 +523,14 @@ fn drift(module_src: &str, header_src: &str) -> Vec<String> {
             Some(_) if lenient(name, ABI1_DIFFERS_STRUCTS) => {}
             Some(want) => {
                 // Fortran fields are never `value`; compare names and types.
-                let got: Vec<(String, String)> =
-                    fields.iter().map(|(n, s)| (n.clone(), s.ty.clone())).collect();
-                let want: Vec<(String, String)> =
-                    want.iter().map(|(n, s)| (n.clone(), s.ty.clone())).collect();
+                let got: Vec<(String, String)> = fields
+                    .iter()
+                    .map(|(n, s)| (n.clone(), s.ty.clone()))
+                    .collect();
+                let want: Vec<(String, String)> = want
+                    .iter()
+                    .map(|(n, s)| (n.clone(), s.ty.clone()))
+                    .collect();
                 if got != want {
                     errors.push(format!("type {name}: fields {got:?}, header {want:?}"));
                 }
@@ -520,7 +548,9 @@ fn drift(module_src: &str, header_src: &str) -> Vec<String> {
     }
     for name in m.constants.keys() {
         if !h.constants.contains_key(name) {
-            errors.push(format!("{name}: a Fortran parameter the header does not define"));
+            errors.push(format!(
+                "{name}: a Fortran parameter the header does not define"
+            ));
         }
     }
     errors
@@ -614,7 +644,11 @@ fn umat_example_runs() {
         eprintln!("skipped: no Fortran compiler {fc} (set FC or install gfortran)");
         return;
     }
-    let deps = std::env::current_exe().unwrap().parent().unwrap().to_path_buf();
+    let deps = std::env::current_exe()
+        .unwrap()
+        .parent()
+        .unwrap()
+        .to_path_buf();
     let work = deps
         .parent()
         .unwrap()
@@ -647,7 +681,11 @@ fn umat_example_runs() {
         String::from_utf8_lossy(&run.stderr)
     );
     // Five lines of checks (one point, four batched) and the bit-for-bit comparison.
-    assert_eq!(stdout.lines().filter(|l| l.ends_with(" ok")).count(), 5, "{stdout}");
+    assert_eq!(
+        stdout.lines().filter(|l| l.ends_with(" ok")).count(),
+        5,
+        "{stdout}"
+    );
     assert!(stdout.contains("bit for bit: T"), "{stdout}");
     let _ = std::fs::remove_dir_all(&work);
 }

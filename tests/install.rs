@@ -81,7 +81,13 @@ fn readelf_dynamic(file: &Path) -> String {
 /// The DT_NEEDED entries that name libdlsm, and the RUNPATH/RPATH, of an executable.
 fn needed_and_runpath(exe: &Path) -> (Vec<String>, String) {
     let d = readelf_dynamic(exe);
-    let bracket = |l: &str| l.split('[').nth(1).unwrap_or("").trim_end_matches(']').to_string();
+    let bracket = |l: &str| {
+        l.split('[')
+            .nth(1)
+            .unwrap_or("")
+            .trim_end_matches(']')
+            .to_string()
+    };
     let needed = d
         .lines()
         .filter(|l| l.contains("(NEEDED)") && l.contains("dlsm"))
@@ -100,12 +106,22 @@ fn soname(lib: &Path) -> String {
     readelf_dynamic(lib)
         .lines()
         .find(|l| l.contains("(SONAME)"))
-        .map(|l| l.split('[').nth(1).unwrap().trim_end_matches(']').to_string())
+        .map(|l| {
+            l.split('[')
+                .nth(1)
+                .unwrap()
+                .trim_end_matches(']')
+                .to_string()
+        })
         .unwrap_or_else(|| panic!("{} has no SONAME", lib.display()))
 }
 
 fn has_debug_info(file: &Path) -> bool {
-    run(Command::new("readelf").arg("-S").arg("-W").arg(file), "readelf -S").contains(".debug_info")
+    run(
+        Command::new("readelf").arg("-S").arg("-W").arg(file),
+        "readelf -S",
+    )
+    .contains(".debug_info")
 }
 
 /// A fresh folder under the target directory for this test.
@@ -157,7 +173,12 @@ fn install_then_cmake_pkg_config_and_fortran_hosts() {
         "libdlsm.so.{abi}.{}",
         version.split_once('.').expect("x.y.z").1
     );
-    let link = |p: &str| std::fs::read_link(lib.join(p)).unwrap().display().to_string();
+    let link = |p: &str| {
+        std::fs::read_link(lib.join(p))
+            .unwrap()
+            .display()
+            .to_string()
+    };
     assert_eq!(link("libdlsm.so"), format!("libdlsm.so.{abi}"));
     assert_eq!(link(&format!("libdlsm.so.{abi}")), real);
     assert_eq!(soname(&lib.join(&real)), format!("libdlsm.so.{abi}"));
@@ -219,7 +240,11 @@ fn install_then_cmake_pkg_config_and_fortran_hosts() {
         "cmake --build",
     );
     let (needed, runpath) = needed_and_runpath(&build.join("law_bar"));
-    assert_eq!(needed, vec![format!("libdlsm.so.{abi}")], "DT_NEEDED of law_bar");
+    assert_eq!(
+        needed,
+        vec![format!("libdlsm.so.{abi}")],
+        "DT_NEEDED of law_bar"
+    );
     assert!(
         runpath.contains(&lib.display().to_string()),
         "CMake's build rpath should name {}: {runpath}",
@@ -253,11 +278,16 @@ fn install_then_cmake_pkg_config_and_fortran_hosts() {
             .arg(examples.join("law_bar.c"))
             .args(&flags)
             .arg(&rpath)
+            // law_bar.c calls sqrt itself.
+            .arg("-lm")
             .arg("-o")
             .arg(&exe),
         "cc $(pkg-config --cflags --libs dlsm)",
     );
-    assert_eq!(needed_and_runpath(&exe).0, vec![format!("libdlsm.so.{abi}")]);
+    assert_eq!(
+        needed_and_runpath(&exe).0,
+        vec![format!("libdlsm.so.{abi}")]
+    );
     run_ok(&exe, "law_bar");
 
     let fexe = work.join("umat_cohesive");

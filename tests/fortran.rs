@@ -304,9 +304,13 @@ fn split_decl(decl: &str) -> (String, String) {
     (decl[..=at].trim().to_string(), decl[at + 1..].to_string())
 }
 
+/// One `bind(C)` interface: the argument names in order, their declarations, the result type
+/// (None for a subroutine).
+type Interface = (Vec<String>, BTreeMap<String, Slot>, Option<String>);
+
 struct Module {
-    /// bind(C) name -> (Fortran argument names, their declarations, result type or None).
-    interfaces: BTreeMap<String, (Vec<String>, BTreeMap<String, Slot>, Option<String>)>,
+    /// bind(C) name -> its interface.
+    interfaces: BTreeMap<String, Interface>,
     types: BTreeMap<String, Vec<(String, Slot)>>,
     constants: BTreeMap<String, i64>,
 }

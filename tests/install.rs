@@ -2,7 +2,8 @@
 //! built with into a temporary prefix, the prefix is moved (the pkg-config file and the CMake
 //! package must not hold the path they were installed at), and then
 //! - a CMake project outside the repository finds the package with `find_package(dlsm CONFIG
-//!   REQUIRED)` and links one C example with `dlsm::dlsm` and one with `dlsm::dlsm_static`;
+//!   REQUIRED)` and links one C example with `dlsm::dlsm`, one with `dlsm::dlsm_static`, and
+//!   the UMAT Fortran example with the installed module source (`dlsm_FORTRAN_MODULE_SOURCE`);
 //! - one C example is compiled with `cc $(pkg-config --cflags --libs dlsm)` and an rpath to the
 //!   prefix's `lib/` (what a host installing outside the loader's paths does);
 //! - the UMAT Fortran example is compiled from the installed module source the same way;
@@ -214,13 +215,17 @@ fn install_then_cmake_pkg_config_and_fortran_hosts() {
         project.join("CMakeLists.txt"),
         format!(
             "cmake_minimum_required(VERSION 3.13)\n\
-             project(dlsm_host C)\n\
+             project(dlsm_host C Fortran)\n\
              find_package(dlsm 0.1 CONFIG REQUIRED)\n\
              add_executable(law_bar \"{0}/law_bar.c\")\n\
-             target_link_libraries(law_bar dlsm::dlsm)\n\
+             target_link_libraries(law_bar dlsm::dlsm m)\n\
              add_executable(fracture_demo \"{0}/fracture_demo.c\")\n\
-             target_link_libraries(fracture_demo dlsm::dlsm_static)\n",
-            examples.display()
+             target_link_libraries(fracture_demo dlsm::dlsm_static)\n\
+             add_library(dlsm_fortran STATIC \"${{dlsm_FORTRAN_MODULE_SOURCE}}\")\n\
+             add_executable(umat_cohesive \"{1}\")\n\
+             target_link_libraries(umat_cohesive dlsm_fortran dlsm::dlsm)\n",
+            examples.display(),
+            root().join("examples_f/umat_cohesive.f90").display()
         ),
     )
     .unwrap();
@@ -254,6 +259,7 @@ fn install_then_cmake_pkg_config_and_fortran_hosts() {
     let (needed, _) = needed_and_runpath(&build.join("fracture_demo"));
     assert!(needed.is_empty(), "the static build needs {needed:?}");
     run_ok(&build.join("fracture_demo"), "fracture_demo");
+    run_ok(&build.join("umat_cohesive"), "umat_cohesive");
 
     // pkg-config with a plain cc, and the Fortran module from the installed source.
     let pc = |args: &[&str]| -> Vec<String> {

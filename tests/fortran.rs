@@ -9,6 +9,9 @@
 //!   against the static library of this build; the example checks its own physics (peak force
 //!   and work to break against the law's queries, batch equal to per-point calls) and must end
 //!   with `umat_cohesive: OK`. Skipped without gfortran, failed when `CI` is set.
+//! - `readme_fortran_sample_runs`: the README's Fortran sample, wrapped in a program, compiles
+//!   (as strictly) and runs.
+//! - `drift_check_catches_wrong_interfaces`: the checker reports each of five deliberate errors.
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -633,39 +636,42 @@ fn drift_check_catches_wrong_interfaces() {
     }
 }
 
-#[test]
-fn umat_example_runs() {
+/// The Fortran compiler (`FC`, else gfortran), or None (skip) when it is missing outside CI.
+fn fortran_compiler() -> Option<String> {
     let fc = std::env::var("FC").unwrap_or_else(|_| "gfortran".into());
     let found = Command::new(&fc)
         .arg("--version")
         .output()
         .map(|o| o.status.success())
         .unwrap_or(false);
-    if !found {
-        if std::env::var_os("CI").is_some() {
-            panic!("CI is set but the Fortran compiler {fc} is missing: .ci/run installs gfortran");
-        }
-        eprintln!("skipped: no Fortran compiler {fc} (set FC or install gfortran)");
-        return;
+    if found {
+        return Some(fc);
     }
-    let deps = std::env::current_exe()
+    if std::env::var_os("CI").is_some() {
+        panic!("CI is set but the Fortran compiler {fc} is missing: .ci/run installs gfortran");
+    }
+    eprintln!("skipped: no Fortran compiler {fc} (set FC or install gfortran)");
+    None
+}
+
+/// `target/<profile>/deps`, where this build's `libdlsm.a` is (see `tests/c_examples.rs`).
+fn deps_dir() -> PathBuf {
+    std::env::current_exe()
         .unwrap()
         .parent()
         .unwrap()
-        .to_path_buf();
-    let work = deps
-        .parent()
-        .unwrap()
-        .join("fortran-test")
-        .join(std::process::id().to_string());
-    std::fs::create_dir_all(&work).unwrap();
-    let exe = work.join("umat_cohesive");
-    let out = Command::new(&fc)
+        .to_path_buf()
+}
+
+/// Compiles the module and `sources` into `work/name` against this build's static library.
+fn build_fortran(fc: &str, work: &std::path::Path, sources: &[PathBuf], name: &str) -> PathBuf {
+    let exe = work.join(name);
+    let out = Command::new(fc)
         .args(["-std=f2018", "-Wall", "-Wextra", "-Werror", "-O2", "-J"])
-        .arg(&work)
+        .arg(work)
         .arg(root().join("fortran/dlsm.f90"))
-        .arg(root().join("examples_f/umat_cohesive.f90"))
-        .arg(deps.join("libdlsm.a"))
+        .args(sources)
+        .arg(deps_dir().join("libdlsm.a"))
         .args(["-lgcc_s", "-lutil", "-lrt", "-lpthread", "-lm", "-ldl"])
         .arg("-o")
         .arg(&exe)
@@ -673,8 +679,70 @@ fn umat_example_runs() {
         .unwrap();
     assert!(
         out.status.success(),
-        "{fc} failed:\n{}",
+        "{fc} failed on {sources:?}:\n{}",
         String::from_utf8_lossy(&out.stderr)
+    );
+    exe
+}
+
+/// A fresh scratch folder under the target directory.
+fn scratch(name: &str) -> PathBuf {
+    let work = deps_dir()
+        .parent()
+        .unwrap()
+        .join("fortran-test")
+        .join(format!("{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&work);
+    std::fs::create_dir_all(&work).unwrap();
+    work
+}
+
+/// The README's Fortran sample, wrapped in a program, compiles, runs and exits 0.
+#[test]
+fn readme_fortran_sample_runs() {
+    let Some(fc) = fortran_compiler() else {
+        return;
+    };
+    let readme = read("README.md");
+    let start = readme
+        .find("```fortran\n")
+        .expect("the README has a ```fortran sample")
+        + "```fortran\n".len();
+    let body = &readme[start..start + readme[start..].find("```").unwrap()];
+    let (uses, rest) = body.split_once('\n').unwrap();
+    let work = scratch("readme");
+    let src = work.join("readme_sample.f90");
+    std::fs::write(
+        &src,
+        format!(
+            "program readme_sample\n{uses}\nimplicit none\n{rest}\
+             print '(a)', 'readme_sample: OK'\nend program readme_sample\n"
+        ),
+    )
+    .unwrap();
+    let exe = build_fortran(&fc, &work, &[src], "readme_sample");
+    let run = Command::new(&exe).output().unwrap();
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        run.status.success() && stdout.trim_end().ends_with("readme_sample: OK"),
+        "the README's Fortran sample failed ({}):\n{stdout}\n{}",
+        run.status,
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let _ = std::fs::remove_dir_all(&work);
+}
+
+#[test]
+fn umat_example_runs() {
+    let Some(fc) = fortran_compiler() else {
+        return;
+    };
+    let work = scratch("umat");
+    let exe = build_fortran(
+        &fc,
+        &work,
+        &[root().join("examples_f/umat_cohesive.f90")],
+        "umat_cohesive",
     );
     let run = Command::new(&exe).output().unwrap();
     let stdout = String::from_utf8_lossy(&run.stdout);

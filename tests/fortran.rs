@@ -5,10 +5,12 @@
 //!   derived type against the header's struct (field names, order and types), every constant
 //!   against the header's enum value, and that the module binds the whole law API and lattice
 //!   life cycle (`REQUIRED`). Plain std: a small parser of both files' regular layout.
-//! - `umat_example_runs`: gfortran compiles the module and `examples_f/umat_cohesive.f90`
-//!   against the static library of this build; the example checks its own physics (peak force
-//!   and work to break against the law's queries, batch equal to per-point calls) and must end
-//!   with `umat_cohesive: OK`. Skipped without gfortran, failed when `CI` is set.
+//! - `umat_example_runs`, `lattice_example_runs`: gfortran compiles the module and
+//!   `examples_f/umat_cohesive.f90` (or `lattice_pull.f90`, the lattice life cycle)
+//!   against the static library of this build; each example checks its own physics (peak force
+//!   and work to break against the law's queries, batch equal to per-point calls; face motion,
+//!   energy balance, checkpoint round trip) and must end with `<name>: OK`. Skipped without
+//!   gfortran, failed when `CI` is set.
 //! - `readme_fortran_sample_runs`: the README's Fortran sample, wrapped in a program, compiles
 //!   (as strictly) and runs.
 //! - `drift_check_catches_wrong_interfaces`: the checker reports each of five deliberate errors.
@@ -732,26 +734,34 @@ fn readme_fortran_sample_runs() {
     let _ = std::fs::remove_dir_all(&work);
 }
 
-#[test]
-fn umat_example_runs() {
-    let Some(fc) = fortran_compiler() else {
-        return;
-    };
-    let work = scratch("umat");
+/// Builds `examples_f/<name>.f90`, runs it in a scratch folder and checks its last line is
+/// `<name>: OK`; returns its stdout.
+fn run_example(name: &str) -> Option<String> {
+    let fc = fortran_compiler()?;
+    let work = scratch(name);
     let exe = build_fortran(
         &fc,
         &work,
-        &[root().join("examples_f/umat_cohesive.f90")],
-        "umat_cohesive",
+        &[root().join(format!("examples_f/{name}.f90"))],
+        name,
     );
-    let run = Command::new(&exe).output().unwrap();
-    let stdout = String::from_utf8_lossy(&run.stdout);
+    let run = Command::new(&exe).current_dir(&work).output().unwrap();
+    let stdout = String::from_utf8_lossy(&run.stdout).into_owned();
     assert!(
-        run.status.success() && stdout.lines().last() == Some("umat_cohesive: OK"),
-        "umat_cohesive failed ({}):\n{stdout}\n{}",
+        run.status.success() && stdout.lines().last() == Some(&format!("{name}: OK")),
+        "{name} failed ({}):\n{stdout}\n{}",
         run.status,
         String::from_utf8_lossy(&run.stderr)
     );
+    let _ = std::fs::remove_dir_all(&work);
+    Some(stdout)
+}
+
+#[test]
+fn umat_example_runs() {
+    let Some(stdout) = run_example("umat_cohesive") else {
+        return;
+    };
     // Five lines of checks (one point, four batched) and the bit-for-bit comparison.
     assert_eq!(
         stdout.lines().filter(|l| l.ends_with(" ok")).count(),
@@ -759,5 +769,15 @@ fn umat_example_runs() {
         "{stdout}"
     );
     assert!(stdout.contains("bit for bit: T"), "{stdout}");
-    let _ = std::fs::remove_dir_all(&work);
+}
+
+/// The lattice life cycle from Fortran: new_box, material, prescribe on selected faces, step,
+/// queries, save and load (the example checks the face motion, the energy balance and the
+/// reloaded state).
+#[test]
+fn lattice_example_runs() {
+    let Some(stdout) = run_example("lattice_pull") else {
+        return;
+    };
+    assert!(stdout.contains("particles = 216 "), "{stdout}");
 }

@@ -17,6 +17,7 @@ fn main() {
     let abi = abi_version(&crate_dir.join("src/capi/common.rs"));
     if std::env::var("CARGO_CFG_TARGET_OS").as_deref() == Ok("linux") {
         println!("cargo:rustc-cdylib-link-arg=-Wl,-soname,libdlsm.so.{abi}");
+        soname_links(&out_dir, abi);
     }
 
     let config =
@@ -67,4 +68,22 @@ fn abi_version(path: &std::path::Path) -> u32 {
         .trim()
         .parse()
         .expect("DLSM_ABI_VERSION is an integer")
+}
+
+/// A program linked with `-L target/<profile> -ldlsm` records the SONAME `libdlsm.so.<abi>` and
+/// asks the loader for that name: give the build tree the name too, a symlink to the
+/// `libdlsm.so` cargo writes after this script, in `target/<profile>/` and its `deps/`
+/// (OUT_DIR is `target/<profile>/build/dlsm-<hash>/out`). A failure here only loses the link.
+fn soname_links(out_dir: &std::path::Path, abi: u32) {
+    #[cfg(unix)]
+    if let Some(profile) = out_dir.ancestors().nth(3) {
+        for dir in [profile.to_path_buf(), profile.join("deps")] {
+            let link = dir.join(format!("libdlsm.so.{abi}"));
+            if dir.is_dir() && std::fs::symlink_metadata(&link).is_err() {
+                let _ = std::os::unix::fs::symlink("libdlsm.so", &link);
+            }
+        }
+    }
+    #[cfg(not(unix))]
+    let _ = (out_dir, abi);
 }

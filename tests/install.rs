@@ -137,13 +137,41 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
+/// The build tree's library has the SONAME, and a program linked from the build tree with
+/// `-L<dir> -ldlsm` and an rpath runs: `build.rs` gives the tree the name `libdlsm.so.<ABI>`
+/// the program asks for.
 #[test]
 fn ordinary_build_has_the_abi_soname() {
-    if tools_or_skip(&["readelf"]).is_none() {
+    if tools_or_skip(&["readelf", "cc"]).is_none() {
         return;
     }
-    let want = format!("libdlsm.so.{}", dlsm::capi::common::dlsm_abi_version());
-    assert_eq!(soname(&build_dir().join("libdlsm.so")), want);
+    let abi = dlsm::capi::common::dlsm_abi_version();
+    assert_eq!(
+        soname(&build_dir().join("libdlsm.so")),
+        format!("libdlsm.so.{abi}")
+    );
+    let work = scratch("build-tree");
+    let exe = work.join("law_bar");
+    let dir = build_dir();
+    run(
+        Command::new("cc")
+            .arg("-std=c99")
+            .arg(format!("-I{}", root().join("include").display()))
+            .arg(root().join("examples_c/law_bar.c"))
+            .arg(format!("-L{}", dir.display()))
+            .arg("-ldlsm")
+            .arg(format!("-Wl,-rpath,{}", dir.display()))
+            .arg("-lm")
+            .arg("-o")
+            .arg(&exe),
+        "cc -Ltarget/... -ldlsm",
+    );
+    assert_eq!(
+        needed_and_runpath(&exe).0,
+        vec![format!("libdlsm.so.{abi}")]
+    );
+    run_ok(&exe, "law_bar");
+    let _ = std::fs::remove_dir_all(&work);
 }
 
 #[test]

@@ -17,8 +17,8 @@
 #
 # Why a script and not cargo-c (`cargo cinstall`), the tool Rust C libraries use: Debian 12's
 # cargo-c (0.9.14, built with cargo 0.66) cannot read this crate's Cargo.lock (version 4), and
-# `cargo install cargo-c` compiles cargo itself, which costs CI far more than this script
-# (docs/install.md has the measurements).
+# `cargo install cargo-c` compiles cargo itself (not done after 25 minutes on a shared 2-core
+# machine), where this script takes a second (docs/install.md has the measurements).
 set -euo pipefail
 cd "$(dirname "$0")"
 

@@ -355,7 +355,7 @@ module dlsm
       integer(c_int32_t) :: r
     end function dlsm_lattice_broken_bonds
 
-    ! Per-bond broken flags into `buf[capacity]`: `dlsm_lattice_num_bonds` bytes are needed ...
+    ! Per-bond broken flags (0/1, one per bond) into `buf[capacity]`, two-call pattern.
     function dlsm_lattice_broken_mask(lat, buf, capacity, needed) bind(C, &
         name="dlsm_lattice_broken_mask") result(r)
       import :: c_int32_t, c_ptr, c_size_t
@@ -366,7 +366,7 @@ module dlsm
       integer(c_int32_t) :: r
     end function dlsm_lattice_broken_mask
 
-    ! Per-bond breakable flags into `buf[capacity]`: `dlsm_lattice_num_bonds` bytes are ...
+    ! Per-bond breakable flags (0/1, one per bond) into `buf[capacity]`, two-call pattern.
     function dlsm_lattice_breakable_mask(lat, buf, capacity, needed) bind(C, &
         name="dlsm_lattice_breakable_mask") result(r)
       import :: c_int32_t, c_ptr, c_size_t

@@ -12,6 +12,14 @@ fn main() {
     println!("cargo:rerun-if-changed=Cargo.toml");
     println!("cargo:rerun-if-env-changed=DLSM_UPDATE_HEADER");
 
+    // The shared library's SONAME is libdlsm.so.<ABI version>, so that hosts linked against one
+    // ABI never load another; the version is read from its one definition, src/capi/common.rs.
+    let abi = abi_version(&crate_dir.join("src/capi/common.rs"));
+    if std::env::var("CARGO_CFG_TARGET_OS").as_deref() == Ok("linux") {
+        println!("cargo:rustc-cdylib-link-arg=-Wl,-soname,libdlsm.so.{abi}");
+        soname_links(&out_dir, abi);
+    }
+
     let config =
         cbindgen::Config::from_file(crate_dir.join("cbindgen.toml")).expect("cbindgen.toml");
     let generated = out_dir.join("dlsm.h");
@@ -81,4 +89,42 @@ fn c89_comments(text: &str) -> String {
     let mut out = lines.join("\n");
     out.push('\n');
     out
+}
+
+/// `N` of `pub const DLSM_ABI_VERSION: u32 = N;` in `path`.
+fn abi_version(path: &std::path::Path) -> u32 {
+    let text = std::fs::read_to_string(path).expect("read src/capi/common.rs");
+    let line = text
+        .lines()
+        .find(|l| {
+            l.trim_start()
+                .starts_with("pub const DLSM_ABI_VERSION: u32 =")
+        })
+        .expect("src/capi/common.rs defines `pub const DLSM_ABI_VERSION: u32 = N;`");
+    line.split('=')
+        .nth(1)
+        .unwrap()
+        .trim()
+        .trim_end_matches(';')
+        .trim()
+        .parse()
+        .expect("DLSM_ABI_VERSION is an integer")
+}
+
+/// A program linked with `-L target/<profile> -ldlsm` records the SONAME `libdlsm.so.<abi>` and
+/// asks the loader for that name: give the build tree the name too, a symlink to the
+/// `libdlsm.so` cargo writes after this script, in `target/<profile>/` and its `deps/`
+/// (OUT_DIR is `target/<profile>/build/dlsm-<hash>/out`). A failure here only loses the link.
+fn soname_links(out_dir: &std::path::Path, abi: u32) {
+    #[cfg(unix)]
+    if let Some(profile) = out_dir.ancestors().nth(3) {
+        for dir in [profile.to_path_buf(), profile.join("deps")] {
+            let link = dir.join(format!("libdlsm.so.{abi}"));
+            if dir.is_dir() && std::fs::symlink_metadata(&link).is_err() {
+                let _ = std::os::unix::fs::symlink("libdlsm.so", &link);
+            }
+        }
+    }
+    #[cfg(not(unix))]
+    let _ = (out_dir, abi);
 }

@@ -342,16 +342,16 @@ module dlsm
       integer(c_int32_t) :: r
     end function dlsm_lattice_num_cut
 
-    ! Read the bonds broken by the law, in the order they broke, through a caller-kept cursor.
-    function dlsm_lattice_broken_bonds(lat, cursor, buf, capacity, written, remaining) bind(C, &
+    ! Read the bonds broken by the law, in the order they broke, from record `first` (0-based) on;
+    ! two-call pattern: `needed` receives num_broken - first.
+    function dlsm_lattice_broken_bonds(lat, first, buf, capacity, needed) bind(C, &
         name="dlsm_lattice_broken_bonds") result(r)
-      import :: c_int32_t, c_int64_t, c_ptr, c_size_t, dlsm_broken_bond
+      import :: c_int32_t, c_ptr, c_size_t, dlsm_broken_bond
       type(c_ptr), value :: lat
-      integer(c_int64_t), intent(inout) :: cursor
+      integer(c_size_t), value :: first
       type(dlsm_broken_bond), intent(inout) :: buf(*)
       integer(c_size_t), value :: capacity
-      integer(c_size_t), intent(out) :: written
-      integer(c_size_t), intent(out) :: remaining
+      integer(c_size_t), intent(out) :: needed
       integer(c_int32_t) :: r
     end function dlsm_lattice_broken_bonds
 

@@ -38,6 +38,16 @@
 // function of the rate in all but name).
 #define MAX_RATE_EXPONENT 100.0
 
+// The smallest suggested time-step ratio [`CohesiveLaw::eval_point`] returns.
+#define MIN_DT_RATIO 0.1
+
+// The rate changed by more than the host's limit relative to the previous one, where the
+// rate sets the force (see [`CohesiveLaw::eval_point`]).
+#define PointFlags_RATE_JUMP 1
+
+// The opening crossed more than one kink of the law in this step.
+#define PointFlags_PHASES_CROSSED 2
+
 // How alpha^3D = sum(l^2) / V of Eq. 3 (1/m) is taken when spring stiffnesses are derived
 // from E and nu. Functions take it as an `int32_t` and refuse other values.
 enum dlsm_alpha_convention
@@ -203,6 +213,48 @@ enum dlsm_law_kind
 };
 #ifndef __cplusplus
 typedef int32_t dlsm_law_kind;
+#endif // __cplusplus
+
+// Where on the law an integration-point evaluation ended (`dlsm_law_point_result.phase`).
+enum dlsm_law_phase
+#ifdef __cplusplus
+  : int32_t
+#endif // __cplusplus
+ {
+  // u < 0: contact k_n u, no damage.
+  DLSM_LAW_PHASE_COMPRESSION = 0,
+  // Phase I (u <= delta1 u*), an undamaged bond below its maximum, or the ELASTIC law.
+  DLSM_LAW_PHASE_LINEAR = 1,
+  // Phase II of Eq. 16 on the loading envelope (delta1 u* < u <= delta2 u*).
+  DLSM_LAW_PHASE_HARDENING = 2,
+  // Phase III of Eq. 16 on the loading envelope (delta2 u* < u < u*-hat).
+  DLSM_LAW_PHASE_SOFTENING = 3,
+  // Below the history maximum of a damaged bond: on the secant to the origin.
+  DLSM_LAW_PHASE_UNLOADING = 4,
+  // Broken (in this call or before), u >= 0: no force.
+  DLSM_LAW_PHASE_BROKEN = 5,
+};
+#ifndef __cplusplus
+typedef int32_t dlsm_law_phase;
+#endif // __cplusplus
+
+// The bits of `dlsm_law_point_result.flags` (0: the step is fine).
+enum dlsm_law_point_flag
+#ifdef __cplusplus
+  : int32_t
+#endif // __cplusplus
+ {
+  // RDP/RDF, where the rate sets the force (softening, RDF hardening, the call that breaks
+  // the bond at u*-hat): |rate - old->rate| / max(old->rate, r_ref) > max_rate_jump, with
+  // r_ref = udot_ref_u (RDP) or min(udot_ref_u, udot_ref_k) (RDF).
+  DLSM_LAW_POINT_RATE_JUMP = 1,
+  // More than one kink of the law at this history lies between old->u_prev and u: the
+  // origin (damaged or broken bonds), u_max (damaged), delta1 u* and delta2 u* (above
+  // u_max), u*-hat.
+  DLSM_LAW_POINT_PHASES_CROSSED = 2,
+};
+#ifndef __cplusplus
+typedef int32_t dlsm_law_point_flag;
 #endif // __cplusplus
 
 // What the cohesive law reads as a bond's deformation u (`dlsm_lattice_set_law_variable`).
@@ -377,6 +429,25 @@ enum dlsm_status
 typedef int32_t dlsm_status;
 #endif // __cplusplus
 
+// Which stiffness `dlsm_law_eval_point` and `dlsm_law_eval_traction` return as the tangent.
+// Functions take it as an `int32_t` and refuse other values.
+enum dlsm_tangent
+#ifdef __cplusplus
+  : int32_t
+#endif // __cplusplus
+ {
+  // k_n whatever the state (modified Newton: never zero or negative, linear convergence).
+  DLSM_TANGENT_ELASTIC = 0,
+  // The damaged secant force / u (>= 0; never the negative slope of softening).
+  DLSM_TANGENT_SECANT = 1,
+  // The consistent tangent dF/du at the same history and dt, the rate's dependence on u
+  // through u_prev, dt and the rate window included (quadratic Newton convergence).
+  DLSM_TANGENT_CONSISTENT = 2,
+};
+#ifndef __cplusplus
+typedef int32_t dlsm_tangent;
+#endif // __cplusplus
+
 // An opaque lattice model: geometry, material, boundary conditions, state and time step.
 //
 // Threads: a lattice may move between threads but must not be used from two threads at once
@@ -447,6 +518,66 @@ typedef struct {
   // 1 once the bond has entered softening (phase III, `u_max > delta2 u*`).
   uint32_t past_peak;
 } dlsm_bond_state;
+
+// Result of `dlsm_law_eval_point`. Versioned by its size: set `struct_size` to
+// `sizeof(dlsm_law_point_result)` before the call (versioned structs: `docs/c-api.md`); a
+// later version that grows it will keep accepting this size and fill only these fields.
+typedef struct {
+  // Set by the caller to `sizeof(dlsm_law_point_result)` (bytes); left as it is.
+  size_t struct_size;
+  // Force (N, > 0 tension).
+  double force;
+  // The stiffness the call asked for (a `dlsm_tangent`), N/m.
+  double tangent;
+  // The damaged secant force / u (N/m; at u = 0 the stiffness of the branch).
+  double secant;
+  // The rate used (m/s, >= 0).
+  double rate;
+  // Suggested ratio of the next (or the retried) step to dt: 1 when `flags` is 0, else in
+  // [0.1, 1): the smallest of max_rate_jump / rate_jump (RATE_JUMP) and
+  // 1 / phases_crossed (PHASES_CROSSED), at least 0.1.
+  double dt_ratio;
+  // |rate - old->rate| / max(old->rate, r_ref) (dimensionless; 0 for ELASTIC and RI).
+  double rate_jump;
+  // How many kinks of the law lie between old->u_prev and u.
+  size_t phases_crossed;
+  // A `dlsm_law_phase`.
+  int32_t phase;
+  // Bit set of `dlsm_law_point_flag` values.
+  int32_t flags;
+  // 1 if the bond broke in this call, else 0.
+  int32_t broke_now;
+} dlsm_law_point_result;
+
+// Result of `dlsm_law_eval_traction`. Versioned by its size like `dlsm_law_point_result`.
+typedef struct {
+  // Set by the caller to `sizeof(dlsm_law_traction_result)` (bytes); left as it is.
+  size_t struct_size;
+  // Traction: normal, tangential 1, tangential 2 (the law's force unit per the opening's
+  // area unit: Pa when k_n is in Pa/m).
+  double traction[3];
+  // The stiffness asked for, row-major: tangent[3 i + j] = dT_i / d delta_j for the
+  // consistent one (units of k_n).
+  double tangent[9];
+  // The law variable: the effective opening lambda when dn >= 0, dn in compression (m).
+  double opening;
+  // The scalar law's force f at `opening` (units of k_n times m).
+  double force;
+  // The rate used (m/s, >= 0).
+  double rate;
+  // As in `dlsm_law_point_result`.
+  double dt_ratio;
+  // As in `dlsm_law_point_result`.
+  double rate_jump;
+  // As in `dlsm_law_point_result`.
+  size_t phases_crossed;
+  // A `dlsm_law_phase` of the scalar law at `opening`.
+  int32_t phase;
+  // Bit set of `dlsm_law_point_flag` values.
+  int32_t flags;
+  // 1 if the bond broke in this call, else 0.
+  int32_t broke_now;
+} dlsm_law_traction_result;
 
 // The outcome of `dlsm_pmma_run`.
 //
@@ -1265,6 +1396,72 @@ dlsm_status dlsm_law_eval_batch(const dlsm_law *law,
 
 // Reset a bond record to a virgin bond at rest (all fields zero). `state` required.
 dlsm_status dlsm_law_state_init(dlsm_bond_state *state);
+
+// Evaluate one integration point: the law at `u` (m, finite) after the step `dt` (s) from
+// the record `old`, the force and new history bit for bit those of `dlsm_law_eval`, with the
+// stiffness `tangent` asks for (a `dlsm_tangent`) and a warning when the step cannot be
+// integrated reliably. For an implicit host: iterate on u from the same `old` (the converged
+// record of the previous step) and the same dt, and keep `new_state` once converged.
+//
+// The law at a point (also in `docs/c-api.md`, "The law at an integration point"):
+// - rate: inst = max(0, (u - old->u_prev) / dt); without a window (window = 0) rate = inst,
+//   with one rate = old->rate + min(dt / window, 1) (inst - old->rate), an exponential
+//   average over `window` seconds. The consistent tangent differentiates through it:
+//   d rate / d u = min(dt / window, 1) / dt (1 / dt without a window) while
+//   u > old->u_prev, else 0.
+// - loading (u >= u_max): the Eq. 16 envelope at that rate; break for good at u >= u*-hat.
+// - unloading (0 <= u < u_max): the secant to the origin through the rate-independent
+//   envelope at u_max, f = (f_max / u_max) u; damage never heals; a bond whose u_max passed
+//   the static u* breaks when it unloads.
+// - compression (u < 0): contact k_n u, intact or broken, no damage (the history is kept).
+// - broken, u >= 0: no force, tangent 0.
+//
+// `max_rate_jump` (> 0, dimensionless; INFINITY turns the warning off) is the host's limit
+// for DLSM_LAW_POINT_RATE_JUMP. `result` (required) must have `struct_size` =
+// `sizeof(dlsm_law_point_result)`. `new_state` required; it MAY be `old` (in place).
+// Refused with DLSM_STATUS_INVALID_ARGUMENT, nothing written: `dt` not finite, <= 0 or
+// subnormal; `u` not finite or k_n u overflowing; a rate above the law's highest rate (see
+// `dlsm_law_new`); a consistent tangent that overflows; a record the law cannot produce;
+// `max_rate_jump` NaN or <= 0; an unknown `tangent`. Cost: one `dlsm_law_eval`.
+dlsm_status dlsm_law_eval_point(const dlsm_law *law,
+                                const dlsm_bond_state *old,
+                                double u,
+                                double dt,
+                                int32_t tangent,
+                                double max_rate_jump,
+                                dlsm_bond_state *new_state,
+                                dlsm_law_point_result *result);
+
+// Evaluate the law as a traction-separation law of a cohesive element: `opening` (3 doubles,
+// m, finite) = (dn, dt1, dt2), the normal and two tangential openings, after the step `dt`
+// (s) from the record `old`.
+//
+// - dn >= 0 (opening; dn = 0 is pure mode II): the law variable is the effective opening
+//   lambda = sqrt(dn^2 + dt1^2 + dt2^2), the lattice's DLSM_LAW_VARIABLE_NORM reading, and
+//   the traction is central, T = (f(lambda) / lambda) (dn, dt1, dt2), f the scalar law of
+//   `dlsm_law_eval_point` (its rate, unloading and breaking rules). The shear penalty is k_n,
+//   so the work to separate is the same in every mode: G_f for a law built with k_n = E / l*
+//   (Pa/m) by `dlsm_law_new_from_material`.
+// - dn < 0 (compression): penalty T_n = k_n dn, no damage from compression; the tangential
+//   traction is d k_n dt with d = (f_max / u_max) / k_n of the history (1 undamaged, 0
+//   broken): shear while pressed neither damages nor heals; the scalar law is evaluated at
+//   u = dn (its contact branch), so `old->u_prev` becomes dn. The tangential traction jumps
+//   when dn crosses 0 while sheared (as in the lattice).
+//
+// `result->tangent` (row-major 3x3): ELASTIC k_n I; SECANT (f / lambda) I (compression:
+// diag(k_n, d k_n, d k_n)); CONSISTENT (f / lambda) I + (f' - f / lambda) n n^T, n = opening /
+// lambda, f' the scalar consistent tangent (compression: as SECANT, exact there); at
+// lambda = 0 the scalar stiffness of that kind times I. Arguments and refusals as for
+// `dlsm_law_eval_point` (`result->struct_size` = `sizeof(dlsm_law_traction_result)`), and an
+// effective opening that overflows is refused. Cost: one `dlsm_law_eval` and a 3x3 product.
+dlsm_status dlsm_law_eval_traction(const dlsm_law *law,
+                                   const dlsm_bond_state *old,
+                                   const double *opening,
+                                   double dt,
+                                   int32_t tangent,
+                                   double max_rate_jump,
+                                   dlsm_bond_state *new_state,
+                                   dlsm_law_traction_result *result);
 
 // In-plane moduli of an infinite plate of the lattice, `layers` particle layers thick (>= 1) at
 // spacing `spacing` (m, > 0), with normal and shear spring stiffnesses `kn` (N/m, > 0) and

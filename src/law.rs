@@ -30,6 +30,11 @@
 
 use crate::error::{check_finite, check_normal_positive, check_positive, Error, Result};
 
+mod point;
+mod traction;
+pub use point::{Phase, PointEval, PointFlags, TangentKind};
+pub use traction::TractionEval;
+
 /// Refuse an exponent of Eq. 15 outside (0, MAX_RATE_EXPONENT].
 fn check_exponent(name: &str, v: f64) -> Result<()> {
     check_positive(name, v)?;
@@ -184,7 +189,10 @@ pub struct Eval {
     /// Secant stiffness `force / u` (N/m); at `u == 0` the stiffness of the branch taken
     /// (`k_n` for an undamaged bond, `f_max / u_max` for a damaged one, 0 for a broken one).
     pub secant: f64,
-    /// Tangent stiffness `d force / d u` on the branch taken (N/m).
+    /// Consistent tangent `d force / d u` (N/m) at the same `old` record and step: for
+    /// [`CohesiveLaw::eval`] it includes the rate's dependence on `u` through `u_prev`, `dt`
+    /// and the rate window (`docs/formulation.md`); for [`CohesiveLaw::eval_with_rate`] the rate
+    /// is held fixed. 0 on a broken bond in tension and in the evaluation that breaks it.
     pub tangent: f64,
     /// The bond's history after this evaluation.
     pub state: BondState,
@@ -420,12 +428,26 @@ impl CohesiveLaw {
     /// filtered over the rate window.
     #[inline(always)]
     fn rate_of(&self, old: &BondState, u: f64, dt: f64) -> f64 {
-        let inst = clip_rate((u - old.u_prev) / dt);
+        self.rate_and_slope(old, u, dt).0
+    }
+
+    /// The rate [`eval`](Self::eval) uses (m/s) and its derivative `d rate / d u` (1/s) at the
+    /// same `old` and `dt`: with `inst = (u - u_prev) / dt` and the filter weight
+    /// `w = min(dt / window, 1)` (1 without a window), `rate = old.rate + w (max(inst, 0) -
+    /// old.rate)`, so `d rate / d u = w / dt` while `inst > 0` and 0 where it is clipped
+    /// (`inst <= 0`: the derivative from the closing side at `inst == 0`).
+    #[inline(always)]
+    pub(crate) fn rate_and_slope(&self, old: &BondState, u: f64, dt: f64) -> (f64, f64) {
+        let raw = (u - old.u_prev) / dt;
+        let inst = clip_rate(raw);
         let tau = self.params.rate.window;
+        let opening = raw > 0.0;
         if tau > 0.0 {
-            old.rate + (inst - old.rate) * (dt / tau).min(1.0)
+            let w = (dt / tau).min(1.0);
+            let slope = if opening { w / dt } else { 0.0 };
+            (old.rate + (inst - old.rate) * w, slope)
         } else {
-            inst
+            (inst, if opening { 1.0 / dt } else { 0.0 })
         }
     }
 
@@ -654,8 +676,8 @@ impl CohesiveLaw {
     #[inline]
     pub fn eval(&self, old: &BondState, u: f64, dt: f64) -> Eval {
         debug_assert!(dt > 0.0, "dt must be > 0, got {dt}");
-        let rate = self.rate_of(old, u, dt);
-        self.eval_with_rate(old, u, rate)
+        let (rate, drate_du) = self.rate_and_slope(old, u, dt);
+        self.eval_core(old, u, rate, drate_du)
     }
 
     /// Evaluate at `u` (m) with the deformation rate given (m/s; negative and NaN count as 0).
@@ -671,9 +693,50 @@ impl CohesiveLaw {
     ///    `k_n` at high rates, as Eq. 16 says).
     ///
     /// `state.u_prev` is always set to `u`; on branch 6 `u_max = u` and `f_max` = the static
-    /// envelope at `u`; `past_peak` is set once `u_max > delta2 u*`.
+    /// envelope at `u`; `past_peak` is set once `u_max > delta2 u*`. The tangent is
+    /// `d force / d u` at this fixed rate.
     #[inline(always)]
     pub fn eval_with_rate(&self, old: &BondState, u: f64, rate: f64) -> Eval {
+        self.eval_core(old, u, rate, 0.0)
+    }
+
+    /// `d force / d rate` (N s/m) on the loading envelope at `u` (phases II and III, `u1 < u <
+    /// uh`) for `rate > 0`: Eq. 16 moves with `k_red-hat` (RD-F) and `u*-hat` (RD-P, RD-F).
+    /// With `g_k = d k_red-hat / d rate = k_red xi (rate / udot_ref_k)^xi / rate` and
+    /// `g_u = d u*-hat / d rate = u* eta (rate / udot_ref_u)^eta / rate`:
+    /// phase II `f = f1 + (k_red-hat u2 - f1) (u - u1) / (u2 - u1)` gives
+    /// `u2 (u - u1) / (u2 - u1) g_k`; phase III `f = k_red-hat u2 (uh - u) / (uh - u2)` gives
+    /// `u2 (uh - u) / (uh - u2) g_k + k_red-hat u2 (u - u2) / (uh - u2)^2 g_u`.
+    #[inline(always)]
+    fn env_rate_slope(&self, u: f64, rate: f64, uh: f64, kh: f64) -> f64 {
+        let p = &self.params;
+        if !(rate > 0.0) || !uh.is_finite() {
+            return 0.0;
+        }
+        let g_k = match p.kind {
+            LawKind::RdF => p.kred * p.rate.xi * (rate / p.rate.udot_ref_k).powf(p.rate.xi) / rate,
+            _ => 0.0,
+        };
+        let g_u = match p.kind {
+            LawKind::RdP | LawKind::RdF => {
+                p.u_ult * p.rate.eta * (rate / p.rate.udot_ref_u).powf(p.rate.eta) / rate
+            }
+            _ => 0.0,
+        };
+        let (u1, u2) = (self.u1, self.u2);
+        if u <= u2 {
+            u2 * (u - u1) / (u2 - u1) * g_k
+        } else {
+            let span = uh - u2;
+            u2 * (uh - u) / span * g_k + kh * u2 * (u - u2) / (span * span) * g_u
+        }
+    }
+
+    /// The body of [`eval`](Self::eval) and [`eval_with_rate`](Self::eval_with_rate):
+    /// `drate_du` is `d rate / d u` (1/s; 0 at a given rate), which the tangent includes on the
+    /// loading envelope past phase I, the only branch whose force depends on the rate.
+    #[inline(always)]
+    fn eval_core(&self, old: &BondState, u: f64, rate: f64, drate_du: f64) -> Eval {
         let rate = clip_rate(rate);
         let kn = self.params.kn;
         let mut st = *old;
@@ -720,7 +783,12 @@ impl CohesiveLaw {
             let k = old.f_max / old.u_max;
             return done(k * u, k, k, st, false);
         }
-        let (force, tangent) = self.env(u, uh, kh);
+        let (force, slope) = self.env(u, uh, kh);
+        let tangent = if drate_du != 0.0 && u > self.u1 {
+            slope + self.env_rate_slope(u, rate, uh, kh) * drate_du
+        } else {
+            slope
+        };
         st.u_max = u;
         st.f_max = self.env(u, self.params.u_ult, self.params.kred).0;
         if u > self.u2 {

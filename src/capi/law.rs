@@ -8,7 +8,7 @@ use super::{deref, deref_mut, dlsm_status, give, put, release, slice, slice_mut,
 use crate::error::{check_finite, Error};
 use crate::law::{
     check_state, dlsm_bond_state, CohesiveLaw, Eval, LawKind, LawParams, MaterialLawInputs,
-    RateParams,
+    Phase, RateParams, TangentKind,
 };
 
 /// An opaque cohesive bond law (Eqs. 11-16 of Kazerani, Zhao & Zhao).
@@ -308,10 +308,13 @@ unsafe fn eval_one(
 /// DLSM_STATUS_INVALID_ARGUMENT, nothing written, when k_n u overflows or the rate exceeds the
 /// law's highest rate (see `dlsm_law_new`): the force or the rate would be infinite.
 ///
-/// Outputs: `force` (N, > 0 tension; required), `secant` (N/m), `tangent` (N/m),
-/// `new_state` (required), `broke_now` (1 if the bond broke in this call). `secant`, `tangent`
-/// and `broke_now` may be NULL. `old` and `new_state` MAY be the same pointer (update in place).
-/// Outputs are written only on success.
+/// Outputs: `force` (N, > 0 tension; required), `secant` (the damaged secant force / u, N/m),
+/// `tangent` (the consistent tangent dF/du at the same `old` and `dt`, N/m: the rate's
+/// dependence on u through u_prev, dt and the rate window included, as `dlsm_law_eval_point`
+/// with DLSM_TANGENT_CONSISTENT; 0 when broken), `new_state` (required), `broke_now` (1 if the
+/// bond broke in this call). `secant`, `tangent` and `broke_now` may be NULL. `old` and
+/// `new_state` MAY be the same pointer (update in place). Outputs are written only on success.
+/// The unloading, compression and rate rules: `dlsm_law_eval_point`.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_law_eval(
     law: *const dlsm_law,
@@ -341,7 +344,8 @@ pub unsafe extern "C" fn dlsm_law_eval(
 }
 
 /// As `dlsm_law_eval`, with the deformation rate `rate` (m/s, finite, at most the law's highest
-/// rate; negative counts as 0) given instead of taken from `old->u_prev` and a step.
+/// rate; negative counts as 0) given instead of taken from `old->u_prev` and a step; `tangent`
+/// is dF/du at that fixed rate.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_law_eval_rate(
     law: *const dlsm_law,
@@ -381,7 +385,7 @@ fn span<T>(p: *const T, n: usize) -> (usize, usize) {
 /// `dlsm_law_eval` refuses it (the message names the bond).
 ///
 /// Inputs: `old[n]`, `u[n]` (m, all finite). Outputs: `new_state[n]`, `force[n]` (N),
-/// `tangent[n]` (N/m; may be NULL), `broke[n]` (1 where the bond broke in this call; may be NULL).
+/// `tangent[n]` (the consistent tangent of `dlsm_law_eval`, N/m; may be NULL), `broke[n]` (1 where the bond broke in this call; may be NULL).
 /// Output arrays must not overlap each other or the inputs (in particular `old` and `new_state`
 /// must be distinct arrays); overlapping buffers are refused with DLSM_STATUS_INVALID_ARGUMENT.
 /// Every input is checked before anything is written: on failure no output is touched.
@@ -472,6 +476,286 @@ pub unsafe extern "C" fn dlsm_law_state_init(state: *mut dlsm_bond_state) -> dls
     export!({
         let state = deref_mut(state, "state")?;
         *state = dlsm_bond_state::default();
+        Ok(())
+    })
+}
+
+// ---- the law at an integration point ---------------------------------------------------------
+
+/// Which stiffness `dlsm_law_eval_point` and `dlsm_law_eval_traction` return as the tangent.
+/// Functions take it as an `int32_t` and refuse other values.
+#[repr(i32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum dlsm_tangent {
+    /// k_n whatever the state (modified Newton: never zero or negative, linear convergence).
+    DLSM_TANGENT_ELASTIC = 0,
+    /// The damaged secant force / u (>= 0; never the negative slope of softening).
+    DLSM_TANGENT_SECANT = 1,
+    /// The consistent tangent dF/du at the same history and dt, the rate's dependence on u
+    /// through u_prev, dt and the rate window included (quadratic Newton convergence).
+    DLSM_TANGENT_CONSISTENT = 2,
+}
+
+c_enum!(dlsm_tangent => TangentKind {
+    DLSM_TANGENT_ELASTIC => Elastic,
+    DLSM_TANGENT_SECANT => Secant,
+    DLSM_TANGENT_CONSISTENT => Consistent,
+});
+
+/// Where on the law an integration-point evaluation ended (`dlsm_law_point_result.phase`).
+#[repr(i32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum dlsm_law_phase {
+    /// u < 0: contact k_n u, no damage.
+    DLSM_LAW_PHASE_COMPRESSION = 0,
+    /// Phase I (u <= delta1 u*), an undamaged bond below its maximum, or the ELASTIC law.
+    DLSM_LAW_PHASE_LINEAR = 1,
+    /// Phase II of Eq. 16 on the loading envelope (delta1 u* < u <= delta2 u*).
+    DLSM_LAW_PHASE_HARDENING = 2,
+    /// Phase III of Eq. 16 on the loading envelope (delta2 u* < u < u*-hat).
+    DLSM_LAW_PHASE_SOFTENING = 3,
+    /// Below the history maximum of a damaged bond: on the secant to the origin.
+    DLSM_LAW_PHASE_UNLOADING = 4,
+    /// Broken (in this call or before), u >= 0: no force.
+    DLSM_LAW_PHASE_BROKEN = 5,
+}
+
+c_enum!(dlsm_law_phase <=> Phase {
+    DLSM_LAW_PHASE_COMPRESSION <=> Compression,
+    DLSM_LAW_PHASE_LINEAR <=> Linear,
+    DLSM_LAW_PHASE_HARDENING <=> Hardening,
+    DLSM_LAW_PHASE_SOFTENING <=> Softening,
+    DLSM_LAW_PHASE_UNLOADING <=> Unloading,
+    DLSM_LAW_PHASE_BROKEN <=> Broken,
+});
+
+/// The bits of `dlsm_law_point_result.flags` (0: the step is fine).
+#[repr(i32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum dlsm_law_point_flag {
+    /// RDP/RDF, where the rate sets the force (softening, RDF hardening, the call that breaks
+    /// the bond at u*-hat): |rate - old->rate| / max(old->rate, r_ref) > max_rate_jump, with
+    /// r_ref = udot_ref_u (RDP) or min(udot_ref_u, udot_ref_k) (RDF).
+    DLSM_LAW_POINT_RATE_JUMP = 1,
+    /// More than one kink of the law at this history lies between old->u_prev and u: the
+    /// origin (damaged or broken bonds), u_max (damaged), delta1 u* and delta2 u* (above
+    /// u_max), u*-hat.
+    DLSM_LAW_POINT_PHASES_CROSSED = 2,
+}
+
+/// Result of `dlsm_law_eval_point`. Versioned by its size: set `struct_size` to
+/// `sizeof(dlsm_law_point_result)` before the call (versioned structs: `docs/c-api.md`); a
+/// later version that grows it will keep accepting this size and fill only these fields.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct dlsm_law_point_result {
+    /// Set by the caller to `sizeof(dlsm_law_point_result)` (bytes); left as it is.
+    pub struct_size: usize,
+    /// Force (N, > 0 tension).
+    pub force: f64,
+    /// The stiffness the call asked for (a `dlsm_tangent`), N/m.
+    pub tangent: f64,
+    /// The damaged secant force / u (N/m; at u = 0 the stiffness of the branch).
+    pub secant: f64,
+    /// The rate used (m/s, >= 0).
+    pub rate: f64,
+    /// Suggested ratio of the next (or the retried) step to dt: 1 when `flags` is 0, else in
+    /// [0.1, 1): the smallest of max_rate_jump / rate_jump (RATE_JUMP) and
+    /// 1 / phases_crossed (PHASES_CROSSED), at least 0.1.
+    pub dt_ratio: f64,
+    /// |rate - old->rate| / max(old->rate, r_ref) (dimensionless; 0 for ELASTIC and RI).
+    pub rate_jump: f64,
+    /// How many kinks of the law lie between old->u_prev and u.
+    pub phases_crossed: usize,
+    /// A `dlsm_law_phase`.
+    pub phase: i32,
+    /// Bit set of `dlsm_law_point_flag` values.
+    pub flags: i32,
+    /// 1 if the bond broke in this call, else 0.
+    pub broke_now: i32,
+}
+
+/// Result of `dlsm_law_eval_traction`. Versioned by its size like `dlsm_law_point_result`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct dlsm_law_traction_result {
+    /// Set by the caller to `sizeof(dlsm_law_traction_result)` (bytes); left as it is.
+    pub struct_size: usize,
+    /// Traction: normal, tangential 1, tangential 2 (the law's force unit per the opening's
+    /// area unit: Pa when k_n is in Pa/m).
+    pub traction: [f64; 3],
+    /// The stiffness asked for, row-major: tangent[3 i + j] = dT_i / d delta_j for the
+    /// consistent one (units of k_n).
+    pub tangent: [f64; 9],
+    /// The law variable: the effective opening lambda when dn >= 0, dn in compression (m).
+    pub opening: f64,
+    /// The scalar law's force f at `opening` (units of k_n times m).
+    pub force: f64,
+    /// The rate used (m/s, >= 0).
+    pub rate: f64,
+    /// As in `dlsm_law_point_result`.
+    pub dt_ratio: f64,
+    /// As in `dlsm_law_point_result`.
+    pub rate_jump: f64,
+    /// As in `dlsm_law_point_result`.
+    pub phases_crossed: usize,
+    /// A `dlsm_law_phase` of the scalar law at `opening`.
+    pub phase: i32,
+    /// Bit set of `dlsm_law_point_flag` values.
+    pub flags: i32,
+    /// 1 if the bond broke in this call, else 0.
+    pub broke_now: i32,
+}
+
+/// Read the caller's `struct_size` (the leading field) and refuse one this library does not
+/// write.
+unsafe fn struct_size_of<T>(p: *mut T, name: &str, what: &str) -> Result<(), FfiError> {
+    if p.is_null() {
+        return Err(FfiError::Null("result"));
+    }
+    let size = std::ptr::read(p as *const usize);
+    let ours = std::mem::size_of::<T>();
+    if size != ours {
+        return Err(Error::invalid(format!(
+            "{name}->struct_size = {size} bytes, but this library's {what} has {ours}: set it to \
+             sizeof({what}) (is the header from another version?)"
+        ))
+        .into());
+    }
+    Ok(())
+}
+
+/// Evaluate one integration point: the law at `u` (m, finite) after the step `dt` (s) from
+/// the record `old`, the force and new history bit for bit those of `dlsm_law_eval`, with the
+/// stiffness `tangent` asks for (a `dlsm_tangent`) and a warning when the step cannot be
+/// integrated reliably. For an implicit host: iterate on u from the same `old` (the converged
+/// record of the previous step) and the same dt, and keep `new_state` once converged.
+///
+/// The law at a point (also in `docs/c-api.md`, "The law at an integration point"):
+/// - rate: inst = max(0, (u - old->u_prev) / dt); without a window (window = 0) rate = inst,
+///   with one rate = old->rate + min(dt / window, 1) (inst - old->rate), an exponential
+///   average over `window` seconds. The consistent tangent differentiates through it:
+///   d rate / d u = min(dt / window, 1) / dt (1 / dt without a window) while
+///   u > old->u_prev, else 0.
+/// - loading (u >= u_max): the Eq. 16 envelope at that rate; break for good at u >= u*-hat.
+/// - unloading (0 <= u < u_max): the secant to the origin through the rate-independent
+///   envelope at u_max, f = (f_max / u_max) u; damage never heals; a bond whose u_max passed
+///   the static u* breaks when it unloads.
+/// - compression (u < 0): contact k_n u, intact or broken, no damage (the history is kept).
+/// - broken, u >= 0: no force, tangent 0.
+///
+/// `max_rate_jump` (> 0, dimensionless; INFINITY turns the warning off) is the host's limit
+/// for DLSM_LAW_POINT_RATE_JUMP. `result` (required) must have `struct_size` =
+/// `sizeof(dlsm_law_point_result)`. `new_state` required; it MAY be `old` (in place).
+/// Refused with DLSM_STATUS_INVALID_ARGUMENT, nothing written: `dt` not finite, <= 0 or
+/// subnormal; `u` not finite or k_n u overflowing; a rate above the law's highest rate (see
+/// `dlsm_law_new`); a consistent tangent that overflows; a record the law cannot produce;
+/// `max_rate_jump` NaN or <= 0; an unknown `tangent`. Cost: one `dlsm_law_eval`.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_law_eval_point(
+    law: *const dlsm_law,
+    old: *const dlsm_bond_state,
+    u: f64,
+    dt: f64,
+    tangent: i32,
+    max_rate_jump: f64,
+    new_state: *mut dlsm_bond_state,
+    result: *mut dlsm_law_point_result,
+) -> dlsm_status {
+    export!({
+        let law = &deref(law, "law")?.inner;
+        let old: dlsm_bond_state = *deref(old, "old")?;
+        if new_state.is_null() {
+            return Err(FfiError::Null("new_state"));
+        }
+        struct_size_of(result, "result", "dlsm_law_point_result")?;
+        let kind = dlsm_tangent::from_c("tangent", tangent)?.into();
+        check_finite("u", u)?;
+        let p = law.eval_point(&old, u, dt, kind, max_rate_jump)?;
+        *new_state = p.eval.state;
+        *result = dlsm_law_point_result {
+            struct_size: std::mem::size_of::<dlsm_law_point_result>(),
+            force: p.eval.force,
+            tangent: p.tangent,
+            secant: p.eval.secant,
+            rate: p.eval.rate,
+            dt_ratio: p.dt_ratio,
+            rate_jump: p.rate_jump,
+            phases_crossed: p.phases_crossed,
+            phase: dlsm_law_phase::from(p.phase) as i32,
+            flags: p.flags.0 as i32,
+            broke_now: p.eval.broke_now as i32,
+        };
+        Ok(())
+    })
+}
+
+/// Evaluate the law as a traction-separation law of a cohesive element: `opening` (3 doubles,
+/// m, finite) = (dn, dt1, dt2), the normal and two tangential openings, after the step `dt`
+/// (s) from the record `old`.
+///
+/// - dn >= 0 (opening; dn = 0 is pure mode II): the law variable is the effective opening
+///   lambda = sqrt(dn^2 + dt1^2 + dt2^2), the lattice's DLSM_LAW_VARIABLE_NORM reading, and
+///   the traction is central, T = (f(lambda) / lambda) (dn, dt1, dt2), f the scalar law of
+///   `dlsm_law_eval_point` (its rate, unloading and breaking rules). The shear penalty is k_n,
+///   so the work to separate is the same in every mode: G_f for a law built with k_n = E / l*
+///   (Pa/m) by `dlsm_law_new_from_material`.
+/// - dn < 0 (compression): penalty T_n = k_n dn, no damage from compression; the tangential
+///   traction is d k_n dt with d = (f_max / u_max) / k_n of the history (1 undamaged, 0
+///   broken): shear while pressed neither damages nor heals; the scalar law is evaluated at
+///   u = dn (its contact branch), so `old->u_prev` becomes dn. The tangential traction jumps
+///   when dn crosses 0 while sheared (as in the lattice).
+///
+/// `result->tangent` (row-major 3x3): ELASTIC k_n I; SECANT (f / lambda) I (compression:
+/// diag(k_n, d k_n, d k_n)); CONSISTENT (f / lambda) I + (f' - f / lambda) n n^T, n = opening /
+/// lambda, f' the scalar consistent tangent (compression: as SECANT, exact there); at
+/// lambda = 0 the scalar stiffness of that kind times I. Arguments and refusals as for
+/// `dlsm_law_eval_point` (`result->struct_size` = `sizeof(dlsm_law_traction_result)`), and an
+/// effective opening that overflows is refused. Cost: one `dlsm_law_eval` and a 3x3 product.
+#[no_mangle]
+pub unsafe extern "C" fn dlsm_law_eval_traction(
+    law: *const dlsm_law,
+    old: *const dlsm_bond_state,
+    opening: *const f64,
+    dt: f64,
+    tangent: i32,
+    max_rate_jump: f64,
+    new_state: *mut dlsm_bond_state,
+    result: *mut dlsm_law_traction_result,
+) -> dlsm_status {
+    export!({
+        let law = &deref(law, "law")?.inner;
+        let old: dlsm_bond_state = *deref(old, "old")?;
+        let d = slice(opening, 3, "opening")?;
+        let delta = [d[0], d[1], d[2]];
+        if new_state.is_null() {
+            return Err(FfiError::Null("new_state"));
+        }
+        struct_size_of(result, "result", "dlsm_law_traction_result")?;
+        let kind = dlsm_tangent::from_c("tangent", tangent)?.into();
+        let t = law.eval_traction(&old, delta, dt, kind, max_rate_jump)?;
+        let mut k = [0.0; 9];
+        for i in 0..3 {
+            for j in 0..3 {
+                k[3 * i + j] = t.tangent[i][j];
+            }
+        }
+        let p = &t.point;
+        *new_state = p.eval.state;
+        *result = dlsm_law_traction_result {
+            struct_size: std::mem::size_of::<dlsm_law_traction_result>(),
+            traction: t.traction,
+            tangent: k,
+            opening: t.opening,
+            force: p.eval.force,
+            rate: p.eval.rate,
+            dt_ratio: p.dt_ratio,
+            rate_jump: p.rate_jump,
+            phases_crossed: p.phases_crossed,
+            phase: dlsm_law_phase::from(p.phase) as i32,
+            flags: p.flags.0 as i32,
+            broke_now: p.eval.broke_now as i32,
+        };
         Ok(())
     })
 }

@@ -36,6 +36,7 @@ const CHECKS: &[(&str, Check)] = &[
     ("plate_springs", check_plate_springs),
     ("checkpoint_restart", check_checkpoint_restart),
     ("threads", check_threads),
+    ("law_newton", check_law_newton),
 ];
 
 // ---- build and run ------------------------------------------------------------------------
@@ -623,6 +624,33 @@ fn check_law_bar(stdout: &str) -> Result<(), String> {
         Ok(())
     } else {
         Err(problems.join("\n"))
+    }
+}
+
+/// law_newton: the Newton iteration on the consistent tangent converges quadratically (every
+/// measured order at least 1.8, median within 0.05 of 2, from at least 10 iterations), and
+/// the rate-blind secant does not converge on the same steps (what the consistent tangent is
+/// for).
+fn check_law_newton(stdout: &str) -> Result<(), String> {
+    let n = value_of(stdout, "orders")?;
+    let min = value_of(stdout, "order_min")?;
+    let median = value_of(stdout, "order_median")?;
+    let mut problems = Vec::new();
+    if !(n >= 10.0) {
+        problems.push(format!("only {n} orders measured"));
+    }
+    if !(min >= 1.8 && (median - 2.0).abs() < 0.05) {
+        problems.push(format!("orders min {min}, median {median}: not quadratic"));
+    }
+    if !stdout.lines().any(|l| l.starts_with("secant: step")) {
+        problems.push("the secant iteration converged: the example no longer shows why the \
+                       consistent tangent is needed"
+            .to_string());
+    }
+    if problems.is_empty() {
+        Ok(())
+    } else {
+        Err(problems.join("; "))
     }
 }
 

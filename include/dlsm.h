@@ -484,7 +484,8 @@ typedef struct {
   // Exponent of the softening stiffness (dimensionless); read by RDF only.
   double xi;
   // Time constant of the rate filter (s); 0 = the instantaneous backward difference (the
-  // paper's reading). C initialisers that leave it out get 0.
+  // paper's reading). C initialisers that leave it out get 0. The filter's formula:
+  // `dlsm_law_eval_point`.
   double window;
 } dlsm_rate_params;
 
@@ -1348,10 +1349,13 @@ dlsm_status dlsm_law_work_to_break(const dlsm_law *law,
 // DLSM_STATUS_INVALID_ARGUMENT, nothing written, when k_n u overflows or the rate exceeds the
 // law's highest rate (see `dlsm_law_new`): the force or the rate would be infinite.
 //
-// Outputs: `force` (N, > 0 tension; required), `secant` (N/m), `tangent` (N/m),
-// `new_state` (required), `broke_now` (1 if the bond broke in this call). `secant`, `tangent`
-// and `broke_now` may be NULL. `old` and `new_state` MAY be the same pointer (update in place).
-// Outputs are written only on success.
+// Outputs: `force` (N, > 0 tension; required), `secant` (the damaged secant force / u, N/m),
+// `tangent` (the consistent tangent dF/du at the same `old` and `dt`, N/m: the rate's
+// dependence on u through u_prev, dt and the rate window included, as `dlsm_law_eval_point`
+// with DLSM_TANGENT_CONSISTENT; 0 when broken), `new_state` (required), `broke_now` (1 if the
+// bond broke in this call). `secant`, `tangent` and `broke_now` may be NULL. `old` and
+// `new_state` MAY be the same pointer (update in place). Outputs are written only on success.
+// The unloading, compression and rate rules: `dlsm_law_eval_point`.
 dlsm_status dlsm_law_eval(const dlsm_law *law,
                           const dlsm_bond_state *old,
                           double u,
@@ -1363,7 +1367,8 @@ dlsm_status dlsm_law_eval(const dlsm_law *law,
                           uint8_t *broke_now);
 
 // As `dlsm_law_eval`, with the deformation rate `rate` (m/s, finite, at most the law's highest
-// rate; negative counts as 0) given instead of taken from `old->u_prev` and a step.
+// rate; negative counts as 0) given instead of taken from `old->u_prev` and a step; `tangent`
+// is dF/du at that fixed rate.
 dlsm_status dlsm_law_eval_rate(const dlsm_law *law,
                                const dlsm_bond_state *old,
                                double u,
@@ -1379,7 +1384,7 @@ dlsm_status dlsm_law_eval_rate(const dlsm_law *law,
 // `dlsm_law_eval` refuses it (the message names the bond).
 //
 // Inputs: `old[n]`, `u[n]` (m, all finite). Outputs: `new_state[n]`, `force[n]` (N),
-// `tangent[n]` (N/m; may be NULL), `broke[n]` (1 where the bond broke in this call; may be NULL).
+// `tangent[n]` (the consistent tangent of `dlsm_law_eval`, N/m; may be NULL), `broke[n]` (1 where the bond broke in this call; may be NULL).
 // Output arrays must not overlap each other or the inputs (in particular `old` and `new_state`
 // must be distinct arrays); overlapping buffers are refused with DLSM_STATUS_INVALID_ARGUMENT.
 // Every input is checked before anything is written: on failure no output is touched.

@@ -643,9 +643,11 @@ fn check_law_newton(stdout: &str) -> Result<(), String> {
         problems.push(format!("orders min {min}, median {median}: not quadratic"));
     }
     if !stdout.lines().any(|l| l.starts_with("secant: step")) {
-        problems.push("the secant iteration converged: the example no longer shows why the \
+        problems.push(
+            "the secant iteration converged: the example no longer shows why the \
                        consistent tangent is needed"
-            .to_string());
+                .to_string(),
+        );
     }
     if problems.is_empty() {
         Ok(())

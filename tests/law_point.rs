@@ -145,11 +145,17 @@ fn consistent_tangent_equals_central_difference_in_every_phase() {
         // Compression and broken: exact.
         let s = pulled(&law, 0.75 * us, du);
         let r = eval(&s, -0.1 * us);
-        assert_eq!((r.phase, r.tangent, r.eval.force), (Phase::Compression, KN, KN * (-0.1 * us)));
+        assert_eq!(
+            (r.phase, r.tangent, r.eval.force),
+            (Phase::Compression, KN, KN * (-0.1 * us))
+        );
         let broken = pulled(&law, 2.0 * us, du);
         assert_eq!(broken.broken, 1, "{name}");
         let r = eval(&broken, 0.5 * us);
-        assert_eq!((r.phase, r.tangent, r.eval.force), (Phase::Broken, 0.0, 0.0));
+        assert_eq!(
+            (r.phase, r.tangent, r.eval.force),
+            (Phase::Broken, 0.0, 0.0)
+        );
         let f = |x: f64| law.eval(&broken, x, DT).force;
         assert_eq!(f(0.5 * us + 1e-9) - f(0.5 * us - 1e-9), 0.0);
     }
@@ -167,7 +173,11 @@ fn rdf_consistent_tangent_is_the_finite_difference_the_issue_reported() {
     let fd = (law.eval(&s, u + 1e-7 + 1e-12, DT).force - law.eval(&s, u + 1e-7 - 1e-12, DT).force)
         / 2e-12;
     assert!(e.tangent > 5.0 * KN, "tangent {} k_n", e.tangent / KN);
-    assert!(((e.tangent - fd) / fd).abs() < 1e-5, "{} vs {fd}", e.tangent);
+    assert!(
+        ((e.tangent - fd) / fd).abs() < 1e-5,
+        "{} vs {fd}",
+        e.tangent
+    );
 }
 
 fn rdf_slope_at_fixed_rate(law: &CohesiveLaw, s: &BondState, u: f64) -> f64 {
@@ -197,7 +207,10 @@ fn tangent_kinds() {
     assert!(rdf_slope_at_fixed_rate(&law, &s, u) < 0.0);
     assert!(se.tangent > 0.0 && se.tangent < KN);
     // The same force and history whatever the tangent.
-    assert_eq!((el.eval.force, el.eval.state), (co.eval.force, co.eval.state));
+    assert_eq!(
+        (el.eval.force, el.eval.state),
+        (co.eval.force, co.eval.state)
+    );
 }
 
 #[test]
@@ -221,13 +234,25 @@ fn step_warnings_and_suggested_ratio() {
     assert!((r.dt_ratio - 0.5).abs() < 1e-6, "{}", r.dt_ratio);
     // Off with an infinite limit; never for RI, whose force ignores the rate.
     let r = rdf
-        .eval_point(&s, 0.75 * us + 1.5 * du, DT, TangentKind::Consistent, f64::INFINITY)
+        .eval_point(
+            &s,
+            0.75 * us + 1.5 * du,
+            DT,
+            TangentKind::Consistent,
+            f64::INFINITY,
+        )
         .unwrap();
     assert_eq!(r.flags.0, 0);
     let ri = law(LawKind::Ri, 0.0);
     let sr = pulled(&ri, 0.75 * us, du);
     let r = ri
-        .eval_point(&sr, 0.75 * us + 10.0 * du, DT, TangentKind::Consistent, 0.01)
+        .eval_point(
+            &sr,
+            0.75 * us + 10.0 * du,
+            DT,
+            TangentKind::Consistent,
+            0.01,
+        )
         .unwrap();
     assert_eq!((r.flags.0, r.rate_jump), (0, 0.0));
     // Not where the rate does not set the force (phase I).
@@ -238,20 +263,38 @@ fn step_warnings_and_suggested_ratio() {
     assert_eq!(r.flags.0, 0);
     // From rest through phases I, II into III in one step: two kinks crossed.
     let r = ri
-        .eval_point(&BondState::default(), 0.75 * us, DT, TangentKind::Consistent, 1.0)
+        .eval_point(
+            &BondState::default(),
+            0.75 * us,
+            DT,
+            TangentKind::Consistent,
+            1.0,
+        )
         .unwrap();
     assert_eq!(r.phases_crossed, 2);
     assert!(r.flags.has(PointFlags::PHASES_CROSSED));
     assert_eq!(r.dt_ratio, 0.5);
     // Through everything to breaking: three, ratio 1/3.
     let r = ri
-        .eval_point(&BondState::default(), 1.5 * us, DT, TangentKind::Consistent, 1.0)
+        .eval_point(
+            &BondState::default(),
+            1.5 * us,
+            DT,
+            TangentKind::Consistent,
+            1.0,
+        )
         .unwrap();
     assert_eq!((r.phases_crossed, r.phase), (3, Phase::Broken));
     assert!((r.dt_ratio - 1.0 / 3.0).abs() < 1e-15);
     // One kink is fine.
     let r = ri
-        .eval_point(&BondState::default(), 0.4 * us, DT, TangentKind::Consistent, 1.0)
+        .eval_point(
+            &BondState::default(),
+            0.4 * us,
+            DT,
+            TangentKind::Consistent,
+            1.0,
+        )
         .unwrap();
     assert_eq!((r.phases_crossed, r.flags.0, r.dt_ratio), (1, 0, 1.0));
     // A huge jump is capped at the smallest ratio.
@@ -294,7 +337,11 @@ fn bad_steps_and_limits_are_refused() {
     assert!(law
         .eval_point(&bad, 0.1 * us, DT, TangentKind::Consistent, 1.0)
         .is_err());
-    for d in [[f64::NAN, 0.0, 0.0], [0.0, f64::INFINITY, 0.0], [1e300, 1e300, 1e300]] {
+    for d in [
+        [f64::NAN, 0.0, 0.0],
+        [0.0, f64::INFINITY, 0.0],
+        [1e300, 1e300, 1e300],
+    ] {
         assert!(law
             .eval_traction(&s, d, DT, TangentKind::Consistent, 1.0)
             .is_err());
@@ -347,7 +394,10 @@ fn work_to_separate_in_modes_i_and_ii_is_gf() {
         ("mixed", [c, 0.5, 0.5]),
     ] {
         let w = separate(&ri, dir, du, 1e-6);
-        assert!(((w - gf) / gf).abs() < 0.01, "mode {mode}: {w} J/m^2 vs G_f {gf}");
+        assert!(
+            ((w - gf) / gf).abs() < 0.01,
+            "mode {mode}: {w} J/m^2 vs G_f {gf}"
+        );
     }
     // RD-F at a constant rate: the rate's work to break in every mode.
     let (rdf, _) = cohesive(LawKind::RdF);
@@ -367,7 +417,11 @@ fn traction_tangent_equals_central_difference() {
         let du = 1e-7;
         // Opening directions: mixed, and with the effective opening in phases I, II, III.
         let dir = [0.8, 0.36, -0.48];
-        for (what, lam) in [("linear", 0.2 * us), ("hardening", 0.45 * us), ("softening", 0.75 * us)] {
+        for (what, lam) in [
+            ("linear", 0.2 * us),
+            ("hardening", 0.45 * us),
+            ("softening", 0.75 * us),
+        ] {
             let old = pulled(&law, lam, du);
             let lam1 = lam + du;
             let d = [lam1 * dir[0], lam1 * dir[1], lam1 * dir[2]];
@@ -375,7 +429,11 @@ fn traction_tangent_equals_central_difference() {
                 .eval_traction(&old, d, DT, TangentKind::Consistent, f64::INFINITY)
                 .unwrap();
             assert!((r.opening - lam1).abs() < 1e-15 * lam1);
-            let kmax = r.tangent.iter().flatten().fold(0.0f64, |a, &b| a.max(b.abs()));
+            let kmax = r
+                .tangent
+                .iter()
+                .flatten()
+                .fold(0.0f64, |a, &b| a.max(b.abs()));
             let h = 1e-4 * du;
             for j in 0..3 {
                 let at = |x: f64| {
@@ -404,14 +462,26 @@ fn traction_tangent_equals_central_difference() {
         let old = pulled(&law, 0.75 * us, du);
         let d = (old.f_max / old.u_max) / KN;
         let r = law
-            .eval_traction(&old, [-0.1 * us, 0.2 * us, 0.0], DT, TangentKind::Consistent, 1.0)
+            .eval_traction(
+                &old,
+                [-0.1 * us, 0.2 * us, 0.0],
+                DT,
+                TangentKind::Consistent,
+                1.0,
+            )
             .unwrap();
         assert_eq!(r.point.phase, Phase::Compression);
         assert_eq!(r.traction, [KN * (-0.1 * us), d * KN * (0.2 * us), 0.0]);
         assert_eq!(r.tangent[0][0], KN);
-        assert_eq!((r.tangent[1][1], r.tangent[2][2], r.tangent[0][1]), (d * KN, d * KN, 0.0));
+        assert_eq!(
+            (r.tangent[1][1], r.tangent[2][2], r.tangent[0][1]),
+            (d * KN, d * KN, 0.0)
+        );
         // No damage from compression: the history maximum is kept.
-        assert_eq!((r.point.eval.state.u_max, r.point.eval.state.f_max), (old.u_max, old.f_max));
+        assert_eq!(
+            (r.point.eval.state.u_max, r.point.eval.state.f_max),
+            (old.u_max, old.f_max)
+        );
     }
 }
 
@@ -421,7 +491,12 @@ fn traction_opening_is_the_lattice_norm_reading() {
     let (law, _) = cohesive(LawKind::Ri);
     let us = law.params().u_ult;
     let s = BondState::default();
-    for d in [[0.1, 0.2, 0.05], [0.0, 0.3, 0.1], [-0.1, 0.2, 0.3], [0.3, 0.0, 0.0]] {
+    for d in [
+        [0.1, 0.2, 0.05],
+        [0.0, 0.3, 0.1],
+        [-0.1, 0.2, 0.3],
+        [0.3, 0.0, 0.0],
+    ] {
         let d = [d[0] * us, d[1] * us, d[2] * us];
         let r = law
             .eval_traction(&s, d, DT, TangentKind::Consistent, f64::INFINITY)
@@ -452,7 +527,9 @@ fn c_law() -> *mut dlsm_law {
     };
     let mut law: *mut dlsm_law = std::ptr::null_mut();
     let st = unsafe {
-        dlsm_law_new_from_material(3, KN, 3.09e9, 75e6, 300.0, 1e-4, 0.536, 0.0, &rate, &mut law)
+        dlsm_law_new_from_material(
+            3, KN, 3.09e9, 75e6, 300.0, 1e-4, 0.536, 0.0, &rate, &mut law,
+        )
     };
     assert_eq!(st, dlsm_status::DLSM_STATUS_OK);
     law
@@ -478,17 +555,25 @@ fn c_point_matches_rust_and_refuses_bad_calls() {
     let mut r = point_result();
     let mut st = old;
     // In place: new_state is old.
-    let s = unsafe {
-        dlsm_law_eval_point(claw, &st, u, DT, 2, 0.5, &mut st, &mut r)
-    };
+    let s = unsafe { dlsm_law_eval_point(claw, &st, u, DT, 2, 0.5, &mut st, &mut r) };
     assert_eq!(s, DLSM_STATUS_OK);
     assert_eq!(st, want.eval.state);
-    assert_eq!((r.force, r.tangent, r.secant, r.rate), (want.eval.force, want.tangent, want.eval.secant, want.eval.rate));
+    assert_eq!(
+        (r.force, r.tangent, r.secant, r.rate),
+        (
+            want.eval.force,
+            want.tangent,
+            want.eval.secant,
+            want.eval.rate
+        )
+    );
     assert_eq!((r.phase, r.flags, r.broke_now, r.dt_ratio), (3, 0, 0, 1.0));
     // dlsm_law_eval's tangent is the same consistent tangent.
     let (mut f, mut sec, mut tan, mut ns, mut broke) = (0.0, 0.0, 0.0, old, 0u8);
     let s = unsafe {
-        dlsm_law_eval(claw, &old, u, DT, &mut f, &mut sec, &mut tan, &mut ns, &mut broke)
+        dlsm_law_eval(
+            claw, &old, u, DT, &mut f, &mut sec, &mut tan, &mut ns, &mut broke,
+        )
     };
     assert_eq!(s, DLSM_STATUS_OK);
     assert_eq!(tan, want.tangent);
@@ -504,11 +589,21 @@ fn c_point_matches_rust_and_refuses_bad_calls() {
     };
     let mut r = point_result();
     for dt in [5e-324, 0.0, -1.0, f64::NAN, f64::INFINITY] {
-        assert_eq!(call(u, dt, 2, 0.5, &mut r), DLSM_STATUS_INVALID_ARGUMENT, "dt {dt}");
+        assert_eq!(
+            call(u, dt, 2, 0.5, &mut r),
+            DLSM_STATUS_INVALID_ARGUMENT,
+            "dt {dt}"
+        );
     }
     assert_eq!(r.force, 0.0, "untouched");
-    assert_eq!(call(u, 1e-300, 2, 0.5, &mut r), DLSM_STATUS_INVALID_ARGUMENT);
-    assert_eq!(call(f64::NAN, DT, 2, 0.5, &mut r), DLSM_STATUS_INVALID_ARGUMENT);
+    assert_eq!(
+        call(u, 1e-300, 2, 0.5, &mut r),
+        DLSM_STATUS_INVALID_ARGUMENT
+    );
+    assert_eq!(
+        call(f64::NAN, DT, 2, 0.5, &mut r),
+        DLSM_STATUS_INVALID_ARGUMENT
+    );
     assert_eq!(call(u, DT, 3, 0.5, &mut r), DLSM_STATUS_INVALID_ARGUMENT);
     assert_eq!(call(u, DT, -1, 0.5, &mut r), DLSM_STATUS_INVALID_ARGUMENT);
     assert_eq!(call(u, DT, 2, 0.0, &mut r), DLSM_STATUS_INVALID_ARGUMENT);
@@ -556,7 +651,10 @@ fn c_traction_matches_rust() {
             assert_eq!(r.tangent[3 * i + j], want.tangent[i][j]);
         }
     }
-    assert_eq!((r.opening, r.force, ns), (want.opening, want.point.eval.force, want.point.eval.state));
+    assert_eq!(
+        (r.opening, r.force, ns),
+        (want.opening, want.point.eval.force, want.point.eval.state)
+    );
     unsafe {
         assert_eq!(
             dlsm_law_eval_traction(claw, &old, std::ptr::null(), DT, 2, 1.0, &mut ns, &mut r),

@@ -7,8 +7,8 @@
 use super::{deref, deref_mut, dlsm_status, give, put, release, slice, slice_mut, CEnum, FfiError};
 use crate::error::{check_finite, Error};
 use crate::law::{
-    check_state, dlsm_bond_state, CohesiveLaw, Eval, LawKind, LawParams, MaterialLawInputs,
-    Phase, RateParams, TangentKind,
+    check_state, dlsm_bond_state, CohesiveLaw, Eval, LawKind, LawParams, MaterialLawInputs, Phase,
+    RateParams, TangentKind,
 };
 
 /// An opaque cohesive bond law (Eqs. 11-16 of Kazerani, Zhao & Zhao).
@@ -52,7 +52,8 @@ pub struct dlsm_rate_params {
     /// Exponent of the softening stiffness (dimensionless); read by RDF only.
     pub xi: f64,
     /// Time constant of the rate filter (s); 0 = the instantaneous backward difference (the
-    /// paper's reading). C initialisers that leave it out get 0.
+    /// paper's reading). C initialisers that leave it out get 0. The filter's formula:
+    /// `dlsm_law_eval_point`.
     pub window: f64,
 }
 

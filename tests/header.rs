@@ -225,6 +225,33 @@ fn rust_layouts() -> Vec<Layout> {
             xi,
             window
         }),
+        layout!(dlsm::capi::law::dlsm_law_point_result {
+            struct_size,
+            force,
+            tangent,
+            secant,
+            rate,
+            dt_ratio,
+            rate_jump,
+            phases_crossed,
+            phase,
+            flags,
+            broke_now
+        }),
+        layout!(dlsm::capi::law::dlsm_law_traction_result {
+            struct_size,
+            traction,
+            tangent,
+            opening,
+            force,
+            rate,
+            dt_ratio,
+            rate_jump,
+            phases_crossed,
+            phase,
+            flags,
+            broke_now
+        }),
         layout!(dlsm::capi::fracture::dlsm_broken_bond {
             i,
             j,

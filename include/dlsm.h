@@ -1458,7 +1458,7 @@ dlsm_status dlsm_law_eval_point(const dlsm_law *law,
 // lambda, f' the scalar consistent tangent (compression: as SECANT, exact there); at
 // lambda = 0 the scalar stiffness of that kind times I. Arguments and refusals as for
 // `dlsm_law_eval_point` (`result->struct_size` = `sizeof(dlsm_law_traction_result)`), and an
-// effective opening that overflows is refused. Cost: one `dlsm_law_eval` and a 3x3 product.
+// opening whose k_n opening[i] or effective opening overflows is refused. Cost: one `dlsm_law_eval` and a 3x3 product.
 dlsm_status dlsm_law_eval_traction(const dlsm_law *law,
                                    const dlsm_bond_state *old,
                                    const double *opening,

@@ -672,3 +672,95 @@ fn c_traction_matches_rust() {
         dlsm_law_free(claw);
     }
 }
+
+/// Every combination of hostile values (NaN, infinities, zeros, subnormals, huge and tiny
+/// numbers) for the openings, the step, the rate limit and the record: a status, never a
+/// panic (DLSM_STATUS_INTERNAL), and finite outputs whenever the call succeeds.
+#[test]
+fn hostile_inputs_return_a_status_and_finite_outputs() {
+    use dlsm_status::*;
+    let hostile = [
+        f64::NAN,
+        f64::INFINITY,
+        -f64::INFINITY,
+        0.0,
+        -0.0,
+        5e-324,
+        f64::MIN_POSITIVE,
+        1e-300,
+        1e-12,
+        3e-6,
+        -3e-6,
+        1e-3,
+        1.0,
+        1e300,
+        f64::MAX,
+        -f64::MAX,
+    ];
+    let claw = c_law();
+    let rust = law(LawKind::RdF, 0.0);
+    let us = rust.params().u_ult;
+    let records = [
+        BondState::default(),
+        pulled(&rust, 0.5 * us, 1e-7),
+        pulled(&rust, 0.9 * us, 1e-7),
+        pulled(&rust, 2.0 * us, 1e-7),
+        BondState {
+            u_prev: 1e300,
+            u_max: 1e300,
+            f_max: 1e300,
+            rate: 1e300,
+            broken: 0,
+            past_peak: 1,
+        },
+        BondState {
+            rate: f64::NAN,
+            ..BondState::default()
+        },
+    ];
+    let (mut ok, mut refused) = (0, 0);
+    for old in &records {
+        for &u in &hostile {
+            for &dt in &hostile {
+                for (k, &lim) in [0.5, f64::INFINITY, f64::NAN, 0.0].iter().enumerate() {
+                    let mut r = point_result();
+                    let mut ns = BondState::default();
+                    let s = unsafe {
+                        dlsm_law_eval_point(claw, old, u, dt, (k % 3) as i32, lim, &mut ns, &mut r)
+                    };
+                    assert_ne!(s, DLSM_STATUS_INTERNAL, "u {u} dt {dt} lim {lim} {old:?}");
+                    if s == DLSM_STATUS_OK {
+                        ok += 1;
+                        for v in [
+                            r.force,
+                            r.tangent,
+                            r.secant,
+                            r.rate,
+                            r.dt_ratio,
+                            r.rate_jump,
+                        ] {
+                            assert!(v.is_finite(), "u {u} dt {dt}: {r:?}");
+                        }
+                    } else {
+                        refused += 1;
+                    }
+                    let d = [u, 0.5 * u, -dt];
+                    let mut t: dlsm_law_traction_result = unsafe { std::mem::zeroed() };
+                    t.struct_size = std::mem::size_of::<dlsm_law_traction_result>();
+                    let s = unsafe {
+                        dlsm_law_eval_traction(claw, old, d.as_ptr(), dt, 2, lim, &mut ns, &mut t)
+                    };
+                    assert_ne!(s, DLSM_STATUS_INTERNAL, "opening {d:?} dt {dt} {old:?}");
+                    if s == DLSM_STATUS_OK {
+                        assert!(
+                            t.traction.iter().chain(&t.tangent).all(|v| v.is_finite()),
+                            "opening {d:?} dt {dt}: {t:?}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+    assert!(ok > 100 && refused > 100, "ok {ok}, refused {refused}");
+    unsafe { dlsm_law_free(claw) };
+}

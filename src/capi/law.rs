@@ -712,7 +712,7 @@ pub unsafe extern "C" fn dlsm_law_eval_point(
 /// lambda, f' the scalar consistent tangent (compression: as SECANT, exact there); at
 /// lambda = 0 the scalar stiffness of that kind times I. Arguments and refusals as for
 /// `dlsm_law_eval_point` (`result->struct_size` = `sizeof(dlsm_law_traction_result)`), and an
-/// effective opening that overflows is refused. Cost: one `dlsm_law_eval` and a 3x3 product.
+/// opening whose k_n opening[i] or effective opening overflows is refused. Cost: one `dlsm_law_eval` and a 3x3 product.
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_law_eval_traction(
     law: *const dlsm_law,

@@ -38,12 +38,14 @@ impl CohesiveLaw {
     /// Evaluate the traction at the openings `delta = (dn, dt1, dt2)` (m) after the step `dt`
     /// (s) from `old` (see the module's rules). The history and the warnings are those of
     /// [`eval_point`](Self::eval_point) at the law variable, which refuses what it refuses;
-    /// openings that are not finite or whose effective opening overflows are refused too.
+    /// openings that are not finite, whose `k_n delta_i` or whose effective opening overflows
+    /// are refused too.
     ///
     /// Tangents: elastic `k_n I`; secant `(f / lambda) I` (compression: `diag(k_n, d k_n,
     /// d k_n)`); consistent `(f / lambda) I + (f' - f / lambda) n n^T` with `n = delta /
     /// lambda` and `f'` the scalar consistent tangent (compression: as the secant, which is
-    /// then exact). At `lambda = 0` the secant and consistent tangents are `f' I`.
+    /// then exact). At `lambda = 0` the secant and consistent tangents are the scalar law's
+    /// stiffness of that kind times `I`.
     pub fn eval_traction(
         &self,
         old: &BondState,
@@ -52,11 +54,17 @@ impl CohesiveLaw {
         kind: TangentKind,
         max_rate_jump: f64,
     ) -> Result<TractionEval> {
+        let kn = self.params.kn;
         for (name, v) in ["dn", "dt1", "dt2"].iter().zip(delta) {
             check_finite(name, v)?;
+            if !(kn * v).is_finite() {
+                return Err(Error::invalid(format!(
+                    "{name} = {v:e} m: the traction k_n {name} = {} would overflow",
+                    kn * v
+                )));
+            }
         }
         let [dn, t1, t2] = delta;
-        let kn = self.params.kn;
         let diag = |a: f64, b: f64| [[a, 0.0, 0.0], [0.0, b, 0.0], [0.0, 0.0, b]];
         if dn < 0.0 {
             let p = self.eval_point(old, dn, dt, kind, max_rate_jump)?;

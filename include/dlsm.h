@@ -1347,7 +1347,8 @@ dlsm_status dlsm_law_work_to_break(const dlsm_law *law,
 // (s, finite, > 0, not subnormal) from the record `old`; the rate is
 // max(0, (u - old->u_prev) / dt) (filtered over the rate window). Refused with
 // DLSM_STATUS_INVALID_ARGUMENT, nothing written, when k_n u overflows or the rate exceeds the
-// law's highest rate (see `dlsm_law_new`): the force or the rate would be infinite.
+// law's highest rate (see `dlsm_law_new`): the force or the rate would be infinite; and, when
+// `tangent` is not NULL, when the consistent tangent overflows.
 //
 // Outputs: `force` (N, > 0 tension; required), `secant` (the damaged secant force / u, N/m),
 // `tangent` (the consistent tangent dF/du at the same `old` and `dt`, N/m: the rate's

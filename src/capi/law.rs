@@ -295,6 +295,14 @@ unsafe fn eval_one(
     check_state(&old, "old")?;
     check_step(law, &old)?;
     let e = run(law, &old);
+    if !e.tangent.is_finite() && !tangent.is_null() {
+        return Err(Error::invalid(format!(
+            "the consistent tangent at u = {u:e} m overflows ({}): the step is too small for \
+             the rate's derivative (1 / dt)",
+            e.tangent
+        ))
+        .into());
+    }
     *new_state = e.state;
     *force = e.force;
     put(secant, e.secant);
@@ -307,7 +315,8 @@ unsafe fn eval_one(
 /// (s, finite, > 0, not subnormal) from the record `old`; the rate is
 /// max(0, (u - old->u_prev) / dt) (filtered over the rate window). Refused with
 /// DLSM_STATUS_INVALID_ARGUMENT, nothing written, when k_n u overflows or the rate exceeds the
-/// law's highest rate (see `dlsm_law_new`): the force or the rate would be infinite.
+/// law's highest rate (see `dlsm_law_new`): the force or the rate would be infinite; and, when
+/// `tangent` is not NULL, when the consistent tangent overflows.
 ///
 /// Outputs: `force` (N, > 0 tension; required), `secant` (the damaged secant force / u, N/m),
 /// `tangent` (the consistent tangent dF/du at the same `old` and `dt`, N/m: the rate's

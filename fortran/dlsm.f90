@@ -50,6 +50,20 @@ module dlsm
   integer(c_int32_t), parameter :: DLSM_FIT_UPDATE_REFIT = 0
   integer(c_int32_t), parameter :: DLSM_FIT_UPDATE_FREEZE = 1
   integer(c_int32_t), parameter :: DLSM_FIT_UPDATE_FREEZE_MIDSTEP = 2
+  ! Tangent returned by dlsm_law_eval_point / _eval_traction (dlsm_tangent).
+  integer(c_int32_t), parameter :: DLSM_TANGENT_ELASTIC = 0
+  integer(c_int32_t), parameter :: DLSM_TANGENT_SECANT = 1
+  integer(c_int32_t), parameter :: DLSM_TANGENT_CONSISTENT = 2
+  ! Phase of the law after an evaluation (dlsm_law_phase).
+  integer(c_int32_t), parameter :: DLSM_LAW_PHASE_COMPRESSION = 0
+  integer(c_int32_t), parameter :: DLSM_LAW_PHASE_LINEAR = 1
+  integer(c_int32_t), parameter :: DLSM_LAW_PHASE_HARDENING = 2
+  integer(c_int32_t), parameter :: DLSM_LAW_PHASE_SOFTENING = 3
+  integer(c_int32_t), parameter :: DLSM_LAW_PHASE_UNLOADING = 4
+  integer(c_int32_t), parameter :: DLSM_LAW_PHASE_BROKEN = 5
+  ! Warning bits of dlsm_law_point_result%flags (dlsm_law_point_flag).
+  integer(c_int32_t), parameter :: DLSM_LAW_POINT_RATE_JUMP = 1
+  integer(c_int32_t), parameter :: DLSM_LAW_POINT_PHASES_CROSSED = 2
   ! dlsm_fit_weight
   integer(c_int32_t), parameter :: DLSM_FIT_WEIGHT_BINARY = 0
   integer(c_int32_t), parameter :: DLSM_FIT_WEIGHT_FADE = 1
@@ -106,6 +120,37 @@ module dlsm
     real(c_double) :: xi = 0.0_c_double
     real(c_double) :: window = 0.0_c_double
   end type dlsm_rate_params
+
+  ! Result of dlsm_law_eval_point; set struct_size = c_sizeof(result) before the call.
+  type, bind(C) :: dlsm_law_point_result
+    integer(c_size_t) :: struct_size = 0
+    real(c_double) :: force = 0.0_c_double
+    real(c_double) :: tangent = 0.0_c_double
+    real(c_double) :: secant = 0.0_c_double
+    real(c_double) :: rate = 0.0_c_double
+    real(c_double) :: dt_ratio = 0.0_c_double
+    real(c_double) :: rate_jump = 0.0_c_double
+    integer(c_size_t) :: phases_crossed = 0
+    integer(c_int32_t) :: phase = 0
+    integer(c_int32_t) :: flags = 0
+    integer(c_int32_t) :: broke_now = 0
+  end type dlsm_law_point_result
+
+  ! Result of dlsm_law_eval_traction (traction N, tangent N/m row-major 3x3); set struct_size.
+  type, bind(C) :: dlsm_law_traction_result
+    integer(c_size_t) :: struct_size = 0
+    real(c_double) :: traction(3) = 0.0_c_double
+    real(c_double) :: tangent(9) = 0.0_c_double
+    real(c_double) :: opening = 0.0_c_double
+    real(c_double) :: force = 0.0_c_double
+    real(c_double) :: rate = 0.0_c_double
+    real(c_double) :: dt_ratio = 0.0_c_double
+    real(c_double) :: rate_jump = 0.0_c_double
+    integer(c_size_t) :: phases_crossed = 0
+    integer(c_int32_t) :: phase = 0
+    integer(c_int32_t) :: flags = 0
+    integer(c_int32_t) :: broke_now = 0
+  end type dlsm_law_traction_result
 
   ! One broken bond (dlsm_broken_bond): its particles i < j (0-based), the time it broke (s)
   ! and the midpoint of its reference positions (m).
@@ -885,6 +930,38 @@ module dlsm
       integer(c_int32_t), intent(out), optional :: broke_now
       integer(c_int32_t) :: r
     end function dlsm_law_eval
+
+    ! One integration point: force, the tangent of kind `tangent` (DLSM_TANGENT_*), phase and
+    ! step warnings with a suggested dt ratio (header: dlsm_law_eval_point).
+    function dlsm_law_eval_point(law, old, u, dt, tangent, max_rate_jump, new_state, result) &
+        bind(C, name="dlsm_law_eval_point") result(r)
+      import :: c_double, c_int32_t, c_ptr, dlsm_bond_state, dlsm_law_point_result
+      type(c_ptr), value :: law
+      type(dlsm_bond_state), intent(in) :: old
+      real(c_double), value :: u
+      real(c_double), value :: dt
+      integer(c_int32_t), value :: tangent
+      real(c_double), value :: max_rate_jump
+      type(dlsm_bond_state), intent(inout) :: new_state
+      type(dlsm_law_point_result), intent(inout) :: result
+      integer(c_int32_t) :: r
+    end function dlsm_law_eval_point
+
+    ! A cohesive element: openings (normal, tangential 1, tangential 2) in m, traction vector and
+    ! its 3x3 tangent out (header: dlsm_law_eval_traction).
+    function dlsm_law_eval_traction(law, old, opening, dt, tangent, max_rate_jump, new_state, &
+        result) bind(C, name="dlsm_law_eval_traction") result(r)
+      import :: c_double, c_int32_t, c_ptr, dlsm_bond_state, dlsm_law_traction_result
+      type(c_ptr), value :: law
+      type(dlsm_bond_state), intent(in) :: old
+      real(c_double), intent(in) :: opening(3)
+      real(c_double), value :: dt
+      integer(c_int32_t), value :: tangent
+      real(c_double), value :: max_rate_jump
+      type(dlsm_bond_state), intent(inout) :: new_state
+      type(dlsm_law_traction_result), intent(inout) :: result
+      integer(c_int32_t) :: r
+    end function dlsm_law_eval_traction
 
     ! As `dlsm_law_eval`, with the deformation rate `rate` (m/s, finite, at most the law's ...
     function dlsm_law_eval_rate(law, old, u, rate, force, secant, tangent, new_state, &

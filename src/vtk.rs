@@ -1,18 +1,20 @@
-//! Legacy VTK output of particle fields (`# vtk DataFile Version 3.0`, POLYDATA of vertices),
-//! ASCII or binary (big-endian, as the legacy format requires), and a small reader for the same
-//! subset, used by the tests and handy for scripts.
+//! Legacy VTK output of particle fields (`# vtk DataFile Version 3.0`, an UNSTRUCTURED_GRID of
+//! one vertex cell per particle and one line cell per broken bond), ASCII or binary (big-endian,
+//! as the legacy format requires), and a small reader for the same subset, used by the tests
+//! and handy for scripts. ParaView, VTK and meshio read it.
 //!
 //! Point data written by [`write_particles`](crate::vtk::write_particles): `displacement` and
-//! `velocity` (VECTORS, m and m/s), `strain` (TENSORS, the full symmetric 3 x 3), the six
-//! components again as SCALARS `eps_xx`, `eps_yy`, `eps_zz`, `eps_yz`, `eps_xz`, `eps_xy` (easy
-//! to colour by in ParaView), and `damage` (SCALARS, fraction of a particle's bonds broken).
-//! Field data `TIME` holds the simulated time (s).
+//! `velocity` (VECTORS, m and m/s), `strain` and `stress` (TENSORS, the full symmetric 3 x 3;
+//! dimensionless and Pa), the six components of each again as SCALARS `eps_xx`, `eps_yy`,
+//! `eps_zz`, `eps_yz`, `eps_xz`, `eps_xy` and `sig_xx`, ... `sig_xy` (easy to colour by in
+//! ParaView), and `damage` (SCALARS, fraction of a particle's bonds broken). Cell data
+//! `cell_kind` (int): 0 for a particle's vertex, 1 for a bond broken by the law, 2 for a bond
+//! cut by a pre-crack. Field data `TIME` holds the simulated time (s).
 
 use crate::error::{Error, Result};
 use crate::strain::Sym3;
 use std::collections::BTreeMap;
-use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::Path;
 
 /// ASCII or binary legacy VTK.
@@ -32,7 +34,11 @@ pub struct Particles<'a> {
     pub velocity: &'a [[f64; 3]],
     /// [xx, yy, zz, yz, xz, xy].
     pub strain: &'a [Sym3],
+    /// Stress (Pa), [xx, yy, zz, yz, xz, xy].
+    pub stress: &'a [Sym3],
     pub damage: &'a [f64],
+    /// Line cells: (i, j, kind) for each broken bond, kind 1 by the law, 2 cut.
+    pub lines: &'a [(usize, usize, i32)],
 }
 
 fn io(path: &Path, e: std::io::Error) -> Error {
@@ -90,24 +96,46 @@ impl<W: Write> Out<W> {
     }
 }
 
-/// Write one snapshot as a legacy VTK POLYDATA file of vertices (one per particle).
+/// Write one snapshot as a legacy VTK file (see the module doc), atomically: to a temporary
+/// file in the same directory, flushed and renamed over `path`.
 pub fn write_particles(path: &Path, title: &str, p: &Particles, fmt: Format) -> Result<()> {
+    let bytes = encode(title, p, fmt)?;
+    crate::model::checkpoint::write_atomic(path, &bytes).map_err(|e| io(path, e))
+}
+
+/// [xx, yy, zz, yz, xz, xy] -> row-major 3 x 3.
+fn full(e: &Sym3) -> [f64; 9] {
+    [e[0], e[5], e[4], e[5], e[1], e[3], e[4], e[3], e[2]]
+}
+
+/// One snapshot as the bytes of a legacy VTK file (see the module doc).
+pub fn encode(title: &str, p: &Particles, fmt: Format) -> Result<Vec<u8>> {
     let n = p.positions.len();
     if p.displacement.len() != n
         || p.velocity.len() != n
         || p.strain.len() != n
+        || p.stress.len() != n
         || p.damage.len() != n
     {
         return Err(Error::invalid(
             "VTK: every field needs one entry per particle",
         ));
     }
-    let f = File::create(path).map_err(|e| io(path, e))?;
-    let mut o = Out {
-        w: BufWriter::new(f),
-        fmt,
-    };
-    let body = |o: &mut Out<BufWriter<File>>| -> std::io::Result<()> {
+    if let Some(l) = p.lines.iter().find(|l| l.0 >= n || l.1 >= n) {
+        return Err(Error::invalid(format!(
+            "VTK: line ({}, {}) names a particle beyond the {n}",
+            l.0, l.1
+        )));
+    }
+    let ncells = n + p.lines.len();
+    if n > i32::MAX as usize || 2 * n + 3 * p.lines.len() > i32::MAX as usize {
+        return Err(Error::invalid(format!(
+            "VTK: {n} particles and {} lines do not fit the legacy format's 32-bit indices",
+            p.lines.len()
+        )));
+    }
+    let mut o = Out { w: Vec::new(), fmt };
+    let body = |o: &mut Out<Vec<u8>>| -> std::io::Result<()> {
         o.line("# vtk DataFile Version 3.0")?;
         // The title line is at most 256 characters and one line.
         let t: String = title
@@ -121,7 +149,7 @@ pub fn write_particles(path: &Path, title: &str, p: &Particles, fmt: Format) -> 
         } else {
             "BINARY"
         })?;
-        o.line("DATASET POLYDATA")?;
+        o.line("DATASET UNSTRUCTURED_GRID")?;
         o.line("FIELD FieldData 1")?;
         o.line("TIME 1 1 double")?;
         match fmt {
@@ -133,35 +161,53 @@ pub fn write_particles(path: &Path, title: &str, p: &Particles, fmt: Format) -> 
         }
         o.line(&format!("POINTS {n} float"))?;
         o.floats(p.positions.iter().flat_map(|x| x.iter().copied()), 3)?;
-        o.line(&format!("VERTICES {n} {}", 2 * n))?;
-        o.ints((0..n as i32).flat_map(|i| [1, i]), 2)?;
+        o.line(&format!("CELLS {ncells} {}", 2 * n + 3 * p.lines.len()))?;
+        // One block (a binary block ends with a newline): the vertices, then the lines.
+        o.ints(
+            (0..n as i32)
+                .flat_map(|i| [1, i])
+                .chain(p.lines.iter().flat_map(|l| [2, l.0 as i32, l.1 as i32])),
+            9,
+        )?;
+        o.line(&format!("CELL_TYPES {ncells}"))?;
+        // VTK_VERTEX = 1, VTK_LINE = 3.
+        o.ints((0..n).map(|_| 1).chain(p.lines.iter().map(|_| 3)), 9)?;
+        o.line(&format!("CELL_DATA {ncells}"))?;
+        o.line("SCALARS cell_kind int 1")?;
+        o.line("LOOKUP_TABLE default")?;
+        o.ints((0..n).map(|_| 0).chain(p.lines.iter().map(|l| l.2)), 9)?;
         o.line(&format!("POINT_DATA {n}"))?;
         o.line("VECTORS displacement float")?;
         o.floats(p.displacement.iter().flat_map(|x| x.iter().copied()), 3)?;
         o.line("VECTORS velocity float")?;
         o.floats(p.velocity.iter().flat_map(|x| x.iter().copied()), 3)?;
-        o.line("TENSORS strain float")?;
-        // [xx, yy, zz, yz, xz, xy] -> row-major 3 x 3.
-        o.floats(
-            p.strain
-                .iter()
-                .flat_map(|e| [e[0], e[5], e[4], e[5], e[1], e[3], e[4], e[3], e[2]]),
-            3,
-        )?;
-        for (k, name) in ["eps_xx", "eps_yy", "eps_zz", "eps_yz", "eps_xz", "eps_xy"]
-            .iter()
-            .enumerate()
-        {
-            o.line(&format!("SCALARS {name} float 1"))?;
-            o.line("LOOKUP_TABLE default")?;
-            o.floats(p.strain.iter().map(|e| e[k]), 9)?;
+        for (field, names, tensor) in [
+            (
+                p.strain,
+                ["eps_xx", "eps_yy", "eps_zz", "eps_yz", "eps_xz", "eps_xy"],
+                "strain",
+            ),
+            (
+                p.stress,
+                ["sig_xx", "sig_yy", "sig_zz", "sig_yz", "sig_xz", "sig_xy"],
+                "stress",
+            ),
+        ] {
+            o.line(&format!("TENSORS {tensor} float"))?;
+            o.floats(field.iter().flat_map(full), 3)?;
+            for (k, name) in names.iter().enumerate() {
+                o.line(&format!("SCALARS {name} float 1"))?;
+                o.line("LOOKUP_TABLE default")?;
+                o.floats(field.iter().map(|e| e[k]), 9)?;
+            }
         }
         o.line("SCALARS damage float 1")?;
         o.line("LOOKUP_TABLE default")?;
         o.floats(p.damage.iter().copied(), 9)?;
-        o.w.flush()
+        Ok(())
     };
-    body(&mut o).map_err(|e| io(path, e))
+    body(&mut o).map_err(|e| Error::invalid(format!("VTK: {e}")))?;
+    Ok(o.w)
 }
 
 /// What [`read`] found in a legacy VTK file.
@@ -174,9 +220,14 @@ pub struct Parsed {
     /// Field data arrays (name -> values).
     pub field: BTreeMap<String, Vec<f64>>,
     pub points: Vec<[f64; 3]>,
+    /// Vertex cells (POLYDATA VERTICES, or CELLS of type 1).
     pub vertices: usize,
+    /// Line cells (CELLS of type 3): their two points.
+    pub lines: Vec<[usize; 2]>,
     /// Point data arrays: name -> (components per point, values).
     pub point_data: BTreeMap<String, (usize, Vec<f64>)>,
+    /// Cell data arrays: name -> (components per cell, values).
+    pub cell_data: BTreeMap<String, (usize, Vec<f64>)>,
 }
 
 struct Cursor<'a> {
@@ -272,8 +323,8 @@ impl<'a> Cursor<'a> {
 }
 
 /// Read the subset of legacy VTK that [`write_particles`] writes (POLYDATA or UNSTRUCTURED_GRID
-/// points, VERTICES/CELLS skipped over, FIELD, and SCALARS/VECTORS/TENSORS point data), checking
-/// every array's length.
+/// points, VERTICES, CELLS of vertices and lines, FIELD, and SCALARS/VECTORS/TENSORS point and
+/// cell data), checking every array's length.
 pub fn read(bytes: &[u8]) -> std::result::Result<Parsed, String> {
     let mut c = Cursor { b: bytes, i: 0 };
     let mut p = Parsed {
@@ -296,6 +347,7 @@ pub fn read(bytes: &[u8]) -> std::result::Result<Parsed, String> {
         .trim()
         .to_string();
     let mut npoint_data: Option<usize> = None;
+    let (mut ncell_data, mut on_cells, mut cells) = (None::<usize>, false, Vec::new());
     while let Some(l) = c.keyword_line() {
         let w: Vec<&str> = l.split_whitespace().collect();
         let num = |k: usize| -> std::result::Result<usize, String> {
@@ -326,17 +378,38 @@ pub fn read(bytes: &[u8]) -> std::result::Result<Parsed, String> {
             }
             "VERTICES" | "CELLS" => {
                 let (n, size) = (num(1)?, num(2)?);
-                c.values(size, "int", p.binary)?;
+                let v = c.values(size, "int", p.binary)?;
                 if w[0] == "VERTICES" {
                     p.vertices = n;
+                } else {
+                    cells = v;
                 }
             }
             "CELL_TYPES" => {
-                c.values(num(1)?, "int", p.binary)?;
+                let types = c.values(num(1)?, "int", p.binary)?;
+                let mut at = 0;
+                for t in types {
+                    let k = *cells.get(at).ok_or("CELLS shorter than CELL_TYPES")? as usize;
+                    let ids = cells.get(at + 1..at + 1 + k).ok_or("CELLS truncated")?;
+                    match (t as i32, k) {
+                        (1, 1) => p.vertices += 1,
+                        (3, 2) => p.lines.push([ids[0] as usize, ids[1] as usize]),
+                        _ => return Err(format!("unsupported cell type {t} of {k} points")),
+                    }
+                    at += 1 + k;
+                }
             }
-            "POINT_DATA" => npoint_data = Some(num(1)?),
+            "POINT_DATA" => {
+                npoint_data = Some(num(1)?);
+                on_cells = false;
+            }
+            "CELL_DATA" => {
+                ncell_data = Some(num(1)?);
+                on_cells = true;
+            }
             "SCALARS" | "VECTORS" | "TENSORS" => {
-                let n = npoint_data.ok_or_else(|| format!("`{l}` before POINT_DATA"))?;
+                let n = if on_cells { ncell_data } else { npoint_data }
+                    .ok_or_else(|| format!("`{l}` before POINT_DATA or CELL_DATA"))?;
                 let name = w
                     .get(1)
                     .ok_or_else(|| format!("bad line `{l}`"))?
@@ -355,7 +428,11 @@ pub fn read(bytes: &[u8]) -> std::result::Result<Parsed, String> {
                     _ => 9,
                 };
                 let v = c.values(n * comps, ty, p.binary)?;
-                p.point_data.insert(name, (comps, v));
+                if on_cells {
+                    p.cell_data.insert(name, (comps, v));
+                } else {
+                    p.point_data.insert(name, (comps, v));
+                }
             }
             other => return Err(format!("unsupported keyword `{other}`")),
         }
@@ -378,13 +455,16 @@ mod tests {
         let v = [[1.0, 0.0, 0.0], [0.0, -2.0, 0.0], [0.0, 0.0, 3.0]];
         let e = [[1e-3, 2e-3, 0.0, 0.0, 0.0, 5e-4]; 3];
         let d = [0.0, 0.25, 1.0];
+        let sig = [[1e6, -2e6, 0.0, 3e5, 0.0, 0.0]; 3];
         let p = Particles {
             time: 5e-6,
             positions: &pos,
             displacement: &u,
             velocity: &v,
             strain: &e,
+            stress: &sig,
             damage: &d,
+            lines: &[(0, 2, 1)],
         };
         let dir = std::env::temp_dir().join(format!("dlsm_vtk_{}_{:?}", std::process::id(), fmt));
         std::fs::create_dir_all(&dir).unwrap();
@@ -400,9 +480,13 @@ mod tests {
         for fmt in [Format::Ascii, Format::Binary] {
             let p = sample(fmt);
             assert_eq!(p.binary, fmt == Format::Binary);
-            assert_eq!(p.dataset, "POLYDATA");
+            assert_eq!(p.dataset, "UNSTRUCTURED_GRID");
             assert_eq!(p.points.len(), 3);
             assert_eq!(p.vertices, 3);
+            assert_eq!(p.lines, vec![[0, 2]]);
+            assert_eq!(p.cell_data["cell_kind"].1, vec![0.0, 0.0, 0.0, 1.0]);
+            assert_eq!(p.point_data["stress"].1[5], 3e5, "yz lands at (1, 2)");
+            assert_eq!(p.point_data["sig_yy"].1[1], -2e6);
             assert!((p.field["TIME"][0] - 5e-6).abs() < 1e-18);
             assert_eq!(p.point_data["displacement"].1.len(), 9);
             assert_eq!(p.point_data["strain"].1.len(), 27);

@@ -13,7 +13,7 @@ use std::ffi::{c_char, CStr};
 use std::path::PathBuf;
 
 /// A caller's NUL-terminated path (bytes as given on Unix; UTF-8 elsewhere).
-unsafe fn path_of(p: *const c_char) -> Result<PathBuf, FfiError> {
+pub(crate) unsafe fn path_of(p: *const c_char) -> Result<PathBuf, FfiError> {
     let s = CStr::from_ptr(deref(p, "path")?);
     if s.is_empty() {
         return Err(Error::invalid("path is empty").into());

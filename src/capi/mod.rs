@@ -81,6 +81,7 @@ pub mod common;
 pub mod fracture;
 pub mod lattice;
 pub mod law;
+pub mod outputs;
 pub mod plate;
 pub mod scene;
 

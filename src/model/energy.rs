@@ -5,8 +5,8 @@
 
 use super::Model;
 use crate::fracture::{
-    broken_response, elastic_response, stored_energy, BondRecord, DamagedShear, LawVariable,
-    RecordIndex,
+    broken_response, elastic_response, law_variable, secant_ratio, shear_damage, stored_energy,
+    BondRecord, DamagedShear, LawVariable, RecordIndex,
 };
 use crate::lattice::Lattice;
 use crate::law::CohesiveLaw;
@@ -269,6 +269,29 @@ impl<'a> BondEnergy<'a> {
     /// Bond b's kinematics.
     fn kin(&self, b: usize) -> BondKinematics {
         bond_kin(self.lat, self.shear, self.u, self.eps, b)
+    }
+
+    /// Bond b's kinematics, normal force (N, > 0 in tension) and factor on k_s u_s at the
+    /// displacements and strains it was made with, a law bond at the damaged secant of its
+    /// current state (no state change): the response `stored_energy` stores.
+    pub(super) fn secant(&self, b: usize) -> (BondKinematics, f64, f64) {
+        let k = self.kin(b);
+        let r = match self.law_of(b).zip(self.rec(b)) {
+            None if self.broken[b] != 0 => broken_response(self.kn, &k),
+            None => elastic_response(self.kn, self.ks, &k),
+            Some((_, r)) if r.state.broken != 0 => broken_response(self.kn, &k),
+            Some((law, r)) if law.undamaged(&r.state) => elastic_response(self.kn, self.ks, &k),
+            Some((_, r)) => {
+                let d = secant_ratio(self.kn, &r.state);
+                let fnorm = if law_variable(self.var, &k) > 0.0 && k.un > 0.0 {
+                    d * self.kn * k.un
+                } else {
+                    self.kn * k.un
+                };
+                return (k, fnorm, shear_damage(self.ds, self.ks, d) * d);
+            }
+        };
+        (k, r.fnorm, r.shear_scale)
     }
 
     pub(super) fn at(&self, b: usize) -> (f64, f64) {

@@ -12,11 +12,13 @@ pub mod checkpoint;
 mod energy;
 mod forces;
 mod fracture;
+mod outputs;
 mod static_solve;
 
 pub use crate::fracture::{FitUpdate, FitWeight};
 pub(crate) use energy::chunked_sum;
 pub use energy::Energies;
+pub use outputs::{BOND_BROKEN_BY_LAW, BOND_CUT};
 pub use static_solve::SolveInfo;
 
 use crate::boundary::{Boundary, Prescribed};

@@ -782,7 +782,8 @@ fn run_job(job: &Job, ctx: &JobCtx) -> Outcome {
     }
 }
 
-/// One VTK snapshot of the particles.
+/// One VTK snapshot of the particles and the broken bonds (`Model::write_vtk`, the writer of
+/// the C API's `dlsm_lattice_write_vtk`).
 fn write_vtk(
     path: &Path,
     tag: &str,
@@ -790,18 +791,10 @@ fn write_vtk(
     model: &mut dlsm::Model,
     format: vtk::Format,
 ) -> R<()> {
-    let strain = model.strains().to_vec();
-    let damage = model.damage();
-    let p = vtk::Particles {
-        time: t,
-        positions: model.positions(),
-        displacement: model.displacements(),
-        velocity: model.velocities(),
-        strain: &strain,
-        damage: &damage,
-    };
     let title = format!("dlsm pmma {tag} t = {:.3} us", t * 1e6);
-    vtk::write_particles(path, &title, &p, format).map_err(|e| e.to_string())
+    model
+        .write_vtk(path, &title, t, format)
+        .map_err(|e| e.to_string())
 }
 
 fn mid_layer_eps_yy(m: &mut dlsm::Model, t: f64) -> FieldGrid {

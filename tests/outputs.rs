@@ -70,33 +70,264 @@ fn audit_cost() {
     }
 }
 
+
+/// An 11 x 11 x 11 block (bulk alpha) under the homogeneous uniaxial-stress stretch
+/// u = e (x, -nu y, -nu z): every particle two or more spacings inside reads
+/// sigma_xx = E e and no other stress, within 2 % of E e.
 #[test]
-#[ignore]
-fn audit_parts() {
-    let mut m = bench_plate(BreakableSet::Paper);
-    m.set_threads(1).unwrap();
-    let mut best = [f64::INFINITY; 3];
-    for _ in 0..5 {
-        let t = std::time::Instant::now();
-        for _ in 0..20 {
-            m.strains();
+fn virial_stress_is_the_applied_uniaxial_stress() {
+    let n = 11usize;
+    let e = 1e-4;
+    for nu in [0.2, 0.35] {
+        let mut m = block([n; 3], nu, AlphaConvention::Bulk);
+        let u: Vec<[f64; 3]> = m
+            .positions()
+            .iter()
+            .map(|x| [e * x[0], -nu * e * x[1], -nu * e * x[2]])
+            .collect();
+        m.set_displacements(&u).unwrap();
+        let sig = m.particle_stresses();
+        let want = m.material().youngs_modulus * e;
+        let mut inner = 0;
+        for (p, s) in sig.iter().enumerate() {
+            let c = [p % n, (p / n) % n, p / (n * n)];
+            if !c.iter().all(|&k| (2..n - 2).contains(&k)) {
+                continue;
+            }
+            inner += 1;
+            assert!(
+                (s[0] / want - 1.0).abs() < 0.02,
+                "nu = {nu}, particle {p}: sigma_xx = {} Pa, E e = {want} Pa",
+                s[0]
+            );
+            for (a, v) in s.iter().enumerate().skip(1) {
+                assert!(
+                    v.abs() < 0.02 * want,
+                    "nu = {nu}, particle {p}: component {a} = {v} Pa"
+                );
+            }
         }
-        best[0] = best[0].min(t.elapsed().as_secs_f64() / 20.0);
-        let t = std::time::Instant::now();
-        for _ in 0..20 {
-            m.bond_energies();
+        assert_eq!(inner, (n - 4).pow(3));
+        // Bond normal forces: k_n (n . eps n) l in the homogeneous strain.
+        let f = m.bond_normal_forces();
+        let (kn, lat) = (m.micro().kn, m.lattice());
+        for b in 0..lat.num_bonds() {
+            let (dir, l) = lat.geom(b);
+            let un = l * (e * dir[0] * dir[0] - nu * e * (dir[1] * dir[1] + dir[2] * dir[2]));
+            assert!(
+                (f[b] - kn * un).abs() <= 1e-9 * kn * e * l,
+                "bond {b}: {} N, want {} N",
+                f[b],
+                kn * un
+            );
         }
-        best[1] = best[1].min(t.elapsed().as_secs_f64() / 20.0);
-        let t = std::time::Instant::now();
-        for _ in 0..20 {
-            m.energies();
-        }
-        best[2] = best[2].min(t.elapsed().as_secs_f64() / 20.0);
+        assert!(m.bond_damage().iter().all(|&d| d == 0.0));
     }
-    println!(
-        "strains {:.2} ms, bond_energies {:.2} ms, energies {:.2} ms",
-        best[0] * 1e3,
-        best[1] * 1e3,
-        best[2] * 1e3
+}
+
+/// A 24 x 12 x 1 block, notched on its centre plane (the only breakable bonds), RD-F, pulled
+/// apart until some bonds broke and some are damaged but not yet broken. Returns the model and
+/// the number of bonds cut.
+fn partly_broken() -> (Model, usize) {
+    let (nx, ny, d) = (24usize, 12usize, 1e-4);
+    let mut m = Model::new(
+        Lattice::new_box(nx, ny, 1, d).unwrap(),
+        Material::pmma(),
+        AlphaConvention::Model,
+    )
+    .unwrap();
+    let ymid = 0.5 * (ny - 1) as f64 * d;
+    m.cut_rectangle(1, ymid, [-1.0, 0.0, -1.0], [5.5 * d, 0.0, 1.0])
+        .unwrap();
+    m.set_breakable(Breakable::CrossingPlane {
+        axis: 1,
+        value: ymid,
+    })
+    .unwrap();
+    let law = m
+        .law_from_material(
+            LawKind::RdF,
+            &MaterialLawInputs::pmma(),
+            RateParams::paper_rdf(),
+        )
+        .unwrap();
+    m.set_law(law).unwrap();
+    m.set_fracture(true).unwrap();
+    for (upper, v) in [(false, -2.0), (true, 2.0)] {
+        for p in m.lattice().face(1, upper) {
+            m.prescribe(p, 1, Prescribed::Velocity(v)).unwrap();
+        }
+    }
+    m.set_dt(0.5 * m.critical_dt()).unwrap();
+    let breakable = m.breakable_mask().iter().filter(|&&b| b != 0).count();
+    let cut = m.num_cut();
+    let mut damaged_seen = false;
+    for _ in 0..400 {
+        m.step(10).unwrap();
+        let dmg = m.bond_damage();
+        damaged_seen |= dmg.iter().any(|&x| x > 0.0 && x < 1.0);
+        if m.num_broken() > 0 && damaged_seen {
+            break;
+        }
+    }
+    assert!(
+        m.num_broken() > 0 && m.num_broken() + cut < breakable,
+        "partly broken: {} broken, {cut} cut, {breakable} breakable",
+        m.num_broken()
     );
+    assert!(damaged_seen, "no bond was ever damaged but not broken");
+    (m, cut)
+}
+
+/// Over a fracturing run, each bond's damage, normal force and state agree with one another and
+/// with the broken mask.
+#[test]
+fn bond_outputs_agree_over_a_fracturing_run() {
+    let (mut m, cut) = partly_broken();
+    let dmg = m.bond_damage();
+    let states = m.bond_states();
+    let f = m.bond_normal_forces();
+    let kn = m.micro().kn;
+    let u = m.displacements().to_vec();
+    let broken = m.broken_mask().to_vec();
+    let lat = m.lattice();
+    let (mut damaged, mut broken_n) = (0, 0);
+    for b in 0..lat.num_bonds() {
+        assert!((0.0..=1.0).contains(&dmg[b]), "bond {b}: damage {}", dmg[b]);
+        assert_eq!(states[b].broken != 0, broken[b] != 0, "bond {b}: state and mask");
+        assert_eq!(dmg[b] == 1.0, broken[b] != 0, "bond {b}: damage {}", dmg[b]);
+        let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
+        let (dir, _) = lat.geom(b);
+        let un: f64 = (0..3).map(|a| (u[j][a] - u[i][a]) * dir[a]).sum();
+        let want = if broken[b] != 0 {
+            broken_n += 1;
+            kn * un.min(0.0)
+        } else if un > 0.0 {
+            kn * (1.0 - dmg[b]) * un
+        } else {
+            kn * un
+        };
+        damaged += (dmg[b] > 0.0 && dmg[b] < 1.0) as usize;
+        assert!(
+            (f[b] - want).abs() <= 1e-9 * kn * un.abs().max(1e-12),
+            "bond {b}: force {} N, want {want} N (damage {})",
+            f[b],
+            dmg[b]
+        );
+        if dmg[b] > 0.0 && dmg[b] < 1.0 {
+            let s = &states[b];
+            assert!(
+                (1.0 - s.f_max / s.u_max / kn - dmg[b]).abs() < 1e-12,
+                "bond {b}: damage from its state"
+            );
+        }
+    }
+    assert_eq!(broken_n, m.num_broken() + cut);
+    assert!(damaged + broken_n > cut, "nothing damaged");
+}
+
+/// A Python with meshio, or None (then the test fails when `CI` is set: CI installs it).
+fn meshio_python() -> Option<&'static str> {
+    let found = ["python3", "/usr/bin/python3"].into_iter().find(|py| {
+        std::process::Command::new(py)
+            .args(["-c", "import meshio"])
+            .output()
+            .is_ok_and(|o| o.status.success())
+    });
+    if found.is_none() {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI is set and no python3 imports meshio (Debian: apt-get install python3-meshio)"
+        );
+        eprintln!("skipped: no python3 with meshio (apt-get install python3-meshio)");
+    }
+    found
+}
+
+/// Read `path` with meshio and return its arrays by name: `points`, `vertex` and `line`
+/// (connectivity), and every point and cell data array, flattened.
+fn read_with_meshio(py: &str, path: &std::path::Path) -> std::collections::HashMap<String, Vec<f64>> {
+    let script = r#"
+import sys, meshio
+m = meshio.read(sys.argv[1], file_format="vtk")
+def put(name, a):
+    print(name, *[repr(float(x)) for x in a.ravel()])
+put("points", m.points)
+for c in m.cells:
+    put(c.type, c.data)
+for k, v in m.point_data.items():
+    put(k, v)
+for k, v in m.cell_data.items():
+    import numpy
+    put(k, numpy.concatenate([x.ravel() for x in v]))
+"#;
+    let out = std::process::Command::new(py)
+        .args(["-c", script])
+        .arg(path)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "meshio failed on {}: {}",
+        path.display(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let mut w = l.split_whitespace();
+            let name = w.next().unwrap().to_string();
+            (name, w.map(|x| x.parse::<f64>().unwrap()).collect())
+        })
+        .collect()
+}
+
+/// The VTK snapshot of a partly broken block, binary (as `dlsm_lattice_write_vtk` writes it)
+/// and ASCII, read back by meshio: the points, displacements, damage, stress, strain and the
+/// broken bonds' lines equal the model's queries (to the file's 32-bit floats).
+#[test]
+fn vtk_snapshot_reads_back_with_meshio() {
+    let Some(py) = meshio_python() else { return };
+    let (mut m, _) = partly_broken();
+    let dir = std::env::temp_dir().join(format!("dlsm_outputs_vtk_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let n = m.num_particles();
+    let u: Vec<f64> = m.displacements().iter().flatten().copied().collect();
+    let pos: Vec<f64> = m.positions().iter().flatten().copied().collect();
+    let damage = m.damage();
+    let stress = m.particle_stresses();
+    let strain = m.strains().to_vec();
+    let lines = m.broken_bond_cells();
+    assert!(!lines.is_empty());
+    let f32s = |v: &[f64]| v.iter().map(|&x| x as f32 as f64).collect::<Vec<_>>();
+    for fmt in [dlsm::vtk::Format::Binary, dlsm::vtk::Format::Ascii] {
+        let path = dir.join(format!("snap_{fmt:?}.vtk"));
+        m.write_vtk(&path, "test", m.time(), fmt).unwrap();
+        let r = read_with_meshio(py, &path);
+        assert_eq!(r["points"], f32s(&pos), "{fmt:?}: points");
+        assert_eq!(r["vertex"].len(), n, "{fmt:?}: one vertex a particle");
+        let want_lines: Vec<f64> = lines
+            .iter()
+            .flat_map(|l| [l.0 as f64, l.1 as f64])
+            .collect();
+        assert_eq!(r["line"], want_lines, "{fmt:?}: broken bonds");
+        assert_eq!(r["displacement"], f32s(&u), "{fmt:?}: displacement");
+        assert_eq!(r["damage"], f32s(&damage), "{fmt:?}: damage");
+        let sxx: Vec<f64> = stress.iter().map(|s| s[0]).collect();
+        assert_eq!(r["sig_xx"], f32s(&sxx), "{fmt:?}: sig_xx");
+        let syz: Vec<f64> = stress.iter().map(|s| s[3]).collect();
+        assert_eq!(r["sig_yz"], f32s(&syz), "{fmt:?}: sig_yz");
+        // The tensor's (0, 1) entry is the xy component.
+        let exy: Vec<f64> = strain.iter().map(|s| s[5]).collect();
+        let t: Vec<f64> = r["strain"].chunks(9).map(|c| c[1]).collect();
+        assert_eq!(t, f32s(&exy), "{fmt:?}: strain xy");
+        let kinds: Vec<f64> = (0..n)
+            .map(|_| 0.0)
+            .chain(lines.iter().map(|l| l.2 as f64))
+            .collect();
+        assert_eq!(r["cell_kind"], kinds, "{fmt:?}: cell kinds");
+        assert!(kinds.contains(&1.0) && kinds.contains(&2.0));
+    }
+    std::fs::remove_dir_all(&dir).ok();
 }

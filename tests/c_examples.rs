@@ -36,6 +36,7 @@ const CHECKS: &[(&str, Check)] = &[
     ("plate_springs", check_plate_springs),
     ("checkpoint_restart", check_checkpoint_restart),
     ("threads", check_threads),
+    ("outputs", check_outputs),
 ];
 
 // ---- build and run ------------------------------------------------------------------------
@@ -880,4 +881,16 @@ fn readme_c_sample_compiles() {
         file.display(),
         String::from_utf8_lossy(&out.stderr)
     );
+}
+
+fn check_outputs(stdout: &str) -> Result<(), String> {
+    let ratio = value_of(stdout, "sigma_xx_over_Ee")?;
+    let other = value_of(stdout, "other_over_Ee")?;
+    let cut = value_of(stdout, "cut")?;
+    if !((ratio - 1.0).abs() < 0.02) || !(other < 0.02) || !(cut > 0.0) {
+        return Err(format!(
+            "sigma_xx / (E e) = {ratio}, other / (E e) = {other}, cut = {cut}"
+        ));
+    }
+    Ok(())
 }

@@ -38,38 +38,63 @@ fn bench_plate(breakable: BreakableSet) -> Model {
     m
 }
 
-/// The energy audit's cost against a step's, one thread, on the bench plate: best of 5 rounds
-/// of 20 steps and of 20 audits, interleaved.
-/// `cargo test --release --test outputs -- --ignored --nocapture audit_cost`
+/// The cost of the energy audit and of each output against a step's, one thread, on the bench
+/// plate with the paper's breakable bonds (the crack plane) and with every bond breakable:
+/// each the best of 5 rounds of 10 calls, the rounds interleaved.
+/// `cargo test --release --test outputs -- --ignored --nocapture output_costs`
 #[test]
 #[ignore]
-fn audit_cost() {
-    for breakable in [BreakableSet::All, BreakableSet::Paper] {
+fn output_costs() {
+    let dir = std::env::temp_dir().join(format!("dlsm_output_costs_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("snap.vtk");
+    for breakable in [BreakableSet::Paper, BreakableSet::All] {
         let mut m = bench_plate(breakable);
         m.set_threads(1).unwrap();
-        let (mut step, mut audit) = (f64::INFINITY, f64::INFINITY);
+        type Call = fn(&mut Model, &std::path::Path) -> f64;
+        let calls: [(&str, Call); 7] = [
+            ("step", |m, _| {
+                m.step(1).unwrap();
+                0.0
+            }),
+            ("energy audit", |m, _| m.energies().elastic),
+            ("bond normal forces", |m, _| m.bond_normal_forces()[0]),
+            ("bond damage", |m, _| m.bond_damage()[0]),
+            ("bond states", |m, _| m.bond_states()[0].u_max),
+            ("stresses", |m, _| m.particle_stresses()[0][0]),
+            ("write vtk", |m, p| {
+                m.write_vtk(p, "cost", 0.0, dlsm::vtk::Format::Binary)
+                    .unwrap();
+                0.0
+            }),
+        ];
+        let mut best = [f64::INFINITY; 7];
         let mut sink = 0.0;
         for _ in 0..5 {
-            let t = std::time::Instant::now();
-            m.step(20).unwrap();
-            step = step.min(t.elapsed().as_secs_f64() / 20.0);
-            let t = std::time::Instant::now();
-            for _ in 0..20 {
-                sink += m.energies().elastic;
+            for (k, (_, f)) in calls.iter().enumerate() {
+                let t = std::time::Instant::now();
+                for _ in 0..10 {
+                    sink += f(&mut m, &path);
+                }
+                best[k] = best[k].min(t.elapsed().as_secs_f64() / 10.0);
             }
-            audit = audit.min(t.elapsed().as_secs_f64() / 20.0);
         }
         assert!(sink.is_finite());
         println!(
-            "{breakable:?}: {} particles: step {:.2} ms, energy audit {:.2} ms = {:.2} steps",
+            "{breakable:?}: {} particles, {} bonds",
             m.num_particles(),
-            step * 1e3,
-            audit * 1e3,
-            audit / step
+            m.num_bonds()
         );
+        for (k, (name, _)) in calls.iter().enumerate() {
+            println!(
+                "  {name:>20}: {:7.2} ms = {:5.2} steps",
+                best[k] * 1e3,
+                best[k] / best[0]
+            );
+        }
     }
+    std::fs::remove_dir_all(&dir).ok();
 }
-
 
 /// An 11 x 11 x 11 block (bulk alpha) under the homogeneous uniaxial-stress stretch
 /// u = e (x, -nu y, -nu z): every particle two or more spacings inside reads
@@ -194,7 +219,11 @@ fn bond_outputs_agree_over_a_fracturing_run() {
     let (mut damaged, mut broken_n) = (0, 0);
     for b in 0..lat.num_bonds() {
         assert!((0.0..=1.0).contains(&dmg[b]), "bond {b}: damage {}", dmg[b]);
-        assert_eq!(states[b].broken != 0, broken[b] != 0, "bond {b}: state and mask");
+        assert_eq!(
+            states[b].broken != 0,
+            broken[b] != 0,
+            "bond {b}: state and mask"
+        );
         assert_eq!(dmg[b] == 1.0, broken[b] != 0, "bond {b}: damage {}", dmg[b]);
         let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
         let (dir, _) = lat.geom(b);
@@ -246,7 +275,10 @@ fn meshio_python() -> Option<&'static str> {
 
 /// Read `path` with meshio and return its arrays by name: `points`, `vertex` and `line`
 /// (connectivity), and every point and cell data array, flattened.
-fn read_with_meshio(py: &str, path: &std::path::Path) -> std::collections::HashMap<String, Vec<f64>> {
+fn read_with_meshio(
+    py: &str,
+    path: &std::path::Path,
+) -> std::collections::HashMap<String, Vec<f64>> {
     let script = r#"
 import sys, meshio
 m = meshio.read(sys.argv[1], file_format="vtk")

@@ -276,6 +276,14 @@ impl<'a> BondEnergy<'a> {
     /// current state (no state change): the response `stored_energy` stores.
     pub(super) fn secant(&self, b: usize) -> (BondKinematics, f64, f64) {
         let k = self.kin(b);
+        let (fnorm, scale) = self.secant_at(b, &k);
+        (k, fnorm, scale)
+    }
+
+    /// `secant` at the kinematics `k` of bond b (only `k.un` is read for a bond that is not a
+    /// law bond, or whose law variable is the normal elongation).
+    pub(super) fn secant_at(&self, b: usize, k: &BondKinematics) -> (f64, f64) {
+        let k = *k;
         let r = match self.law_of(b).zip(self.rec(b)) {
             None if self.broken[b] != 0 => broken_response(self.kn, &k),
             None => elastic_response(self.kn, self.ks, &k),
@@ -288,10 +296,16 @@ impl<'a> BondEnergy<'a> {
                 } else {
                     self.kn * k.un
                 };
-                return (k, fnorm, shear_damage(self.ds, self.ks, d) * d);
+                return (fnorm, shear_damage(self.ds, self.ks, d) * d);
             }
         };
-        (k, r.fnorm, r.shear_scale)
+        (r.fnorm, r.shear_scale)
+    }
+
+    /// Whether the law variable is the normal elongation: then a bond's normal force needs
+    /// no strain (`secant_at` reads `k.un` only).
+    pub(super) fn normal_variable(&self) -> bool {
+        self.var == LawVariable::Normal
     }
 
     pub(super) fn at(&self, b: usize) -> (f64, f64) {

@@ -11,6 +11,7 @@ use super::energy::BondEnergy;
 use super::Model;
 use crate::error::Result;
 use crate::law::BondState;
+use crate::springs::BondKinematics;
 use crate::strain::Sym3;
 use crate::vtk;
 use rayon::prelude::*;
@@ -24,17 +25,35 @@ impl Model {
     /// Per bond, the force of its normal spring (N, > 0 in tension) at the current
     /// displacements: k_n u_n for an intact elastic or undamaged law bond, d k_n u_n in tension
     /// for a damaged law bond (d its secant ratio f_max / (u_max k_n)), k_n min(u_n, 0) (contact
-    /// only) for a broken or cut one. One strain fit and one pass over the bonds.
+    /// only) for a broken or cut one. One pass over the bonds, after a strain fit only where
+    /// the law variable is not the normal elongation (it then needs the shear opening).
     pub fn bond_normal_forces(&mut self) -> Vec<f64> {
         let u = std::mem::take(&mut self.u);
-        self.strains_of(&u);
+        let normal = self.law_var == crate::fracture::LawVariable::Normal;
+        if !normal {
+            self.strains_of(&u);
+        }
         let out = {
             let e = BondEnergy::of(self, &u);
+            let lat = &self.lat;
             self.pool.install(|| {
-                (0..self.lat.num_bonds())
+                (0..lat.num_bonds())
                     .into_par_iter()
                     .with_min_len(4096)
-                    .map(|b| e.secant(b).1)
+                    .map(|b| {
+                        if e.normal_variable() {
+                            let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
+                            let (n, _) = lat.geom(b);
+                            let du = [u[j][0] - u[i][0], u[j][1] - u[i][1], u[j][2] - u[i][2]];
+                            let k = BondKinematics {
+                                un: crate::springs::dot(&du, n),
+                                us: [0.0; 3],
+                            };
+                            e.secant_at(b, &k).0
+                        } else {
+                            e.secant(b).1
+                        }
+                    })
                     .collect()
             })
         };
@@ -69,17 +88,18 @@ impl Model {
 
     /// Per bond, its law state: the record of a bond that holds one, else a virgin state; `broken`
     /// is 1 for every bond broken by the law or cut (a cut bond's record may not say so).
+    /// A copy: the records are placed by their bond list, not searched bond by bond.
     pub fn bond_states(&self) -> Vec<BondState> {
-        let rec = self.rec_index();
-        (0..self.lat.num_bonds())
-            .map(|b| {
-                let mut s = rec.get(b).map(|s| self.recs[s].state).unwrap_or_default();
-                if self.broken[b] != 0 {
-                    s.broken = 1;
-                }
-                s
-            })
-            .collect()
+        let mut out = vec![BondState::default(); self.lat.num_bonds()];
+        for (r, &b) in self.recs.iter().zip(&self.rec_bond) {
+            out[b as usize] = r.state;
+        }
+        for (s, &x) in out.iter_mut().zip(&self.broken) {
+            if x != 0 {
+                s.broken = 1;
+            }
+        }
+        out
     }
 
     /// Per particle, the virial stress (Pa, > 0 in tension) at the current displacements:

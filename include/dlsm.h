@@ -815,6 +815,9 @@ dlsm_status dlsm_lattice_damage(const dlsm_lattice *lat, double *buf, size_t cap
 // `external_work`, and prescribed-velocity DOFs start with kinetic energy, so audit a dynamic
 // stage against the energies at its own start (as `fracture_demo.c` does). An energy that is
 // NaN or Inf returns DLSM_STATUS_NUMERICAL ("the state is not finite") and writes no output.
+// Cost: a strain fit of every particle at t - dt and a pass over the bonds, each bond's stored
+// energy (several steps of a lattice with few law bonds; docs/c-api.md, "Outputs", has the
+// time).
 dlsm_status dlsm_lattice_energy_audit(dlsm_lattice *lat,
                                       double *kinetic,
                                       double *elastic,
@@ -1119,7 +1122,7 @@ dlsm_status dlsm_lattice_strains(dlsm_lattice *lat, double *buf, size_t capacity
 // energy removed by damping. Undamped, kinetic + elastic = external_work up to round-off,
 // except that `dlsm_lattice_static_solve` sets displacements without counting their work.
 // An energy that is NaN or Inf returns DLSM_STATUS_NUMERICAL ("the state is not finite",
-// naming it) and writes no output.
+// naming it) and writes no output. Cost: as `dlsm_lattice_energy_audit` (the same pass).
 dlsm_status dlsm_lattice_energies(dlsm_lattice *lat,
                                   double *kinetic,
                                   double *elastic,

@@ -136,13 +136,12 @@ fn virial_stress_is_the_applied_uniaxial_stress() {
         // Bond normal forces: k_n (n . eps n) l in the homogeneous strain.
         let f = m.bond_normal_forces();
         let (kn, lat) = (m.micro().kn, m.lattice());
-        for b in 0..lat.num_bonds() {
+        for (b, &fb) in f.iter().enumerate() {
             let (dir, l) = lat.geom(b);
             let un = l * (e * dir[0] * dir[0] - nu * e * (dir[1] * dir[1] + dir[2] * dir[2]));
             assert!(
-                (f[b] - kn * un).abs() <= 1e-9 * kn * e * l,
-                "bond {b}: {} N, want {} N",
-                f[b],
+                (fb - kn * un).abs() <= 1e-9 * kn * e * l,
+                "bond {b}: {fb} N, want {} N",
                 kn * un
             );
         }

@@ -606,6 +606,9 @@ pub unsafe extern "C" fn dlsm_lattice_damage(
 /// `external_work`, and prescribed-velocity DOFs start with kinetic energy, so audit a dynamic
 /// stage against the energies at its own start (as `fracture_demo.c` does). An energy that is
 /// NaN or Inf returns DLSM_STATUS_NUMERICAL ("the state is not finite") and writes no output.
+/// Cost: a strain fit of every particle at t - dt and a pass over the bonds, each bond's stored
+/// energy (several steps of a lattice with few law bonds; docs/c-api.md, "Outputs", has the
+/// time).
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_energy_audit(
     lat: *mut dlsm_lattice,

@@ -880,7 +880,7 @@ pub unsafe extern "C" fn dlsm_lattice_strains(
 /// energy removed by damping. Undamped, kinetic + elastic = external_work up to round-off,
 /// except that `dlsm_lattice_static_solve` sets displacements without counting their work.
 /// An energy that is NaN or Inf returns DLSM_STATUS_NUMERICAL ("the state is not finite",
-/// naming it) and writes no output.
+/// naming it) and writes no output. Cost: as `dlsm_lattice_energy_audit` (the same pass).
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_energies(
     lat: *mut dlsm_lattice,

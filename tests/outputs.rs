@@ -362,3 +362,153 @@ fn vtk_snapshot_reads_back_with_meshio() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The C functions: the two-call pattern (`needed` required and set on OK and on
+/// BUFFER_TOO_SMALL, which writes nothing else; `buf` NULL only with capacity 0), NULL
+/// arguments, and `dlsm_lattice_write_vtk`'s refusals and atomic write.
+#[test]
+fn the_c_functions_follow_the_two_call_pattern() {
+    use dlsm::capi::common::dlsm_last_error_message;
+    use dlsm::capi::dlsm_status::{self, *};
+    use dlsm::capi::lattice::{
+        dlsm_lattice_free, dlsm_lattice_new_box, dlsm_lattice_num_bonds,
+        dlsm_lattice_num_particles, dlsm_lattice_step,
+    };
+    use dlsm::capi::outputs::*;
+    use std::ptr::{null, null_mut};
+    let message = || {
+        let mut buf = [0 as std::ffi::c_char; 512];
+        let mut need = 0usize;
+        // SAFETY: a 512-byte buffer and a valid out-pointer.
+        unsafe { dlsm_last_error_message(buf.as_mut_ptr(), buf.len(), &mut need) };
+        // SAFETY: the library NUL-terminates the message.
+        unsafe { std::ffi::CStr::from_ptr(buf.as_ptr()) }
+            .to_string_lossy()
+            .into_owned()
+    };
+    // SAFETY: every pointer passed is valid or NULL, as each call's contract allows.
+    unsafe {
+        let mut lat = null_mut();
+        assert_eq!(
+            dlsm_lattice_new_box(4, 3, 2, 1e-4, &mut lat),
+            DLSM_STATUS_OK
+        );
+        assert_eq!(dlsm_lattice_step(lat, 3), DLSM_STATUS_OK);
+        let (mut nb, mut np) = (0usize, 0usize);
+        assert_eq!(dlsm_lattice_num_bonds(lat, &mut nb), DLSM_STATUS_OK);
+        assert_eq!(dlsm_lattice_num_particles(lat, &mut np), DLSM_STATUS_OK);
+        type F = unsafe fn(
+            *mut dlsm::capi::lattice::dlsm_lattice,
+            *mut f64,
+            usize,
+            *mut usize,
+        ) -> dlsm_status;
+        let calls: [(&str, F, usize); 3] = [
+            (
+                "dlsm_lattice_bond_normal_forces",
+                |l, b, c, n| dlsm_lattice_bond_normal_forces(l, b, c, n),
+                nb,
+            ),
+            (
+                "dlsm_lattice_bond_damage",
+                |l, b, c, n| dlsm_lattice_bond_damage(l, b, c, n),
+                nb,
+            ),
+            (
+                "dlsm_lattice_stresses",
+                |l, b, c, n| dlsm_lattice_stresses(l, b, c, n),
+                6 * np,
+            ),
+        ];
+        for (name, f, want) in calls {
+            let mut need = 7usize;
+            assert_eq!(
+                f(lat, null_mut(), 0, &mut need),
+                DLSM_STATUS_BUFFER_TOO_SMALL,
+                "{name}"
+            );
+            assert_eq!(need, want, "{name}");
+            assert!(
+                message().contains(&format!("{want} are needed")),
+                "{name}: {}",
+                message()
+            );
+            let mut buf = vec![-1.0f64; want];
+            assert_eq!(
+                f(lat, buf.as_mut_ptr(), want - 1, &mut need),
+                DLSM_STATUS_BUFFER_TOO_SMALL
+            );
+            assert!(
+                buf.iter().all(|&x| x == -1.0),
+                "{name}: BUFFER_TOO_SMALL wrote the buffer"
+            );
+            assert_eq!(
+                f(lat, buf.as_mut_ptr(), want, null_mut()),
+                DLSM_STATUS_NULL_ARGUMENT
+            );
+            assert_eq!(message(), format!("{name}: argument `needed` is NULL"));
+            assert_eq!(
+                f(lat, null_mut(), want, &mut need),
+                DLSM_STATUS_NULL_ARGUMENT
+            );
+            assert_eq!(
+                f(null_mut(), buf.as_mut_ptr(), want, &mut need),
+                DLSM_STATUS_NULL_ARGUMENT
+            );
+            need = 0;
+            assert_eq!(
+                f(lat, buf.as_mut_ptr(), want + 5, &mut need),
+                DLSM_STATUS_OK,
+                "{name}"
+            );
+            assert_eq!(need, want);
+            assert!(buf.iter().all(|x| *x != -1.0 && x.is_finite()), "{name}");
+        }
+        let mut states = vec![dlsm::law::dlsm_bond_state::default(); nb];
+        let mut need = 0usize;
+        assert_eq!(
+            dlsm_lattice_bond_states(lat, states.as_mut_ptr(), nb - 1, &mut need),
+            DLSM_STATUS_BUFFER_TOO_SMALL
+        );
+        assert_eq!(need, nb);
+        assert_eq!(
+            dlsm_lattice_bond_states(lat, states.as_mut_ptr(), nb, &mut need),
+            DLSM_STATUS_OK
+        );
+
+        let dir = std::env::temp_dir().join(format!("dlsm_capi_vtk_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = std::ffi::CString::new(dir.join("a.vtk").to_str().unwrap()).unwrap();
+        assert_eq!(
+            dlsm_lattice_write_vtk(null_mut(), path.as_ptr()),
+            DLSM_STATUS_NULL_ARGUMENT
+        );
+        assert_eq!(
+            dlsm_lattice_write_vtk(lat, null()),
+            DLSM_STATUS_NULL_ARGUMENT
+        );
+        assert_eq!(message(), "dlsm_lattice_write_vtk: argument `path` is NULL");
+        assert_eq!(
+            dlsm_lattice_write_vtk(lat, c"".as_ptr()),
+            DLSM_STATUS_INVALID_ARGUMENT
+        );
+        let bad = std::ffi::CString::new(dir.join("missing/a.vtk").to_str().unwrap()).unwrap();
+        assert_eq!(
+            dlsm_lattice_write_vtk(lat, bad.as_ptr()),
+            DLSM_STATUS_INVALID_ARGUMENT
+        );
+        assert!(
+            message().contains("cannot write") && message().contains("missing/a.vtk"),
+            "{}",
+            message()
+        );
+        assert_eq!(dlsm_lattice_write_vtk(lat, path.as_ptr()), DLSM_STATUS_OK);
+        let bytes = std::fs::read(dir.join("a.vtk")).unwrap();
+        let p = dlsm::vtk::read(&bytes).unwrap();
+        assert_eq!((p.points.len(), p.vertices), (np, np));
+        // Only the file itself: the temporary was renamed over it.
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
+        std::fs::remove_dir_all(&dir).ok();
+        dlsm_lattice_free(lat);
+    }
+}

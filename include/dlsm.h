@@ -1277,9 +1277,9 @@ dlsm_status dlsm_law_state_init(dlsm_bond_state *state);
 // is the normal elongation (m) along the reference direction from bond_i to bond_j.
 // Two-call pattern: `needed` (required) receives `dlsm_lattice_num_bonds`; a smaller
 // `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL and writes only `*needed`; `buf` may be NULL
-// only with `capacity` 0. Cost: one strain fit and one pass over the bonds (docs/c-api.md,
+// only with `capacity` 0. Cost: one pass over the bonds, no strain fit (docs/c-api.md,
 // "Outputs", has the time).
-dlsm_status dlsm_lattice_bond_normal_forces(dlsm_lattice *lat,
+dlsm_status dlsm_lattice_bond_normal_forces(const dlsm_lattice *lat,
                                             double *buf,
                                             size_t capacity,
                                             size_t *needed);

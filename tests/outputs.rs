@@ -207,7 +207,7 @@ fn partly_broken() -> (Model, usize) {
 /// with the broken mask.
 #[test]
 fn bond_outputs_agree_over_a_fracturing_run() {
-    let (mut m, cut) = partly_broken();
+    let (m, cut) = partly_broken();
     let dmg = m.bond_damage();
     let states = m.bond_states();
     let f = m.bond_normal_forces();

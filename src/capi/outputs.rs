@@ -46,17 +46,17 @@ unsafe fn two_call<T>(
 /// is the normal elongation (m) along the reference direction from bond_i to bond_j.
 /// Two-call pattern: `needed` (required) receives `dlsm_lattice_num_bonds`; a smaller
 /// `capacity` returns DLSM_STATUS_BUFFER_TOO_SMALL and writes only `*needed`; `buf` may be NULL
-/// only with `capacity` 0. Cost: one strain fit and one pass over the bonds (docs/c-api.md,
+/// only with `capacity` 0. Cost: one pass over the bonds, no strain fit (docs/c-api.md,
 /// "Outputs", has the time).
 #[no_mangle]
 pub unsafe extern "C" fn dlsm_lattice_bond_normal_forces(
-    lat: *mut dlsm_lattice,
+    lat: *const dlsm_lattice,
     buf: *mut f64,
     capacity: usize,
     needed: *mut usize,
 ) -> dlsm_status {
     export!({
-        let m = model_mut(lat)?;
+        let m = model(lat)?;
         two_call(buf, capacity, needed, m.num_bonds(), |out| {
             out.copy_from_slice(&m.bond_normal_forces())
         })

@@ -280,8 +280,9 @@ impl<'a> BondEnergy<'a> {
         (k, fnorm, scale)
     }
 
-    /// `secant` at the kinematics `k` of bond b (only `k.un` is read for a bond that is not a
-    /// law bond, or whose law variable is the normal elongation).
+    /// `secant` at the kinematics `k` of bond b. The normal force reads only `k.un`: a damaged
+    /// bond is in tension (law variable > 0 and u_n > 0) exactly when u_n > 0, whatever the
+    /// law variable (each is > 0 only when u_n > 0 or, `TensileNorm`, with a shear opening).
     pub(super) fn secant_at(&self, b: usize, k: &BondKinematics) -> (f64, f64) {
         let k = *k;
         let r = match self.law_of(b).zip(self.rec(b)) {
@@ -300,12 +301,6 @@ impl<'a> BondEnergy<'a> {
             }
         };
         (r.fnorm, r.shear_scale)
-    }
-
-    /// Whether the law variable is the normal elongation: then a bond's normal force needs
-    /// no strain (`secant_at` reads `k.un` only).
-    pub(super) fn normal_variable(&self) -> bool {
-        self.var == LawVariable::Normal
     }
 
     pub(super) fn at(&self, b: usize) -> (f64, f64) {

@@ -11,7 +11,7 @@ use super::energy::BondEnergy;
 use super::Model;
 use crate::error::Result;
 use crate::law::BondState;
-use crate::springs::BondKinematics;
+use crate::springs::{dot, BondKinematics};
 use crate::strain::Sym3;
 use crate::vtk;
 use rayon::prelude::*;
@@ -25,40 +25,27 @@ impl Model {
     /// Per bond, the force of its normal spring (N, > 0 in tension) at the current
     /// displacements: k_n u_n for an intact elastic or undamaged law bond, d k_n u_n in tension
     /// for a damaged law bond (d its secant ratio f_max / (u_max k_n)), k_n min(u_n, 0) (contact
-    /// only) for a broken or cut one. One pass over the bonds, after a strain fit only where
-    /// the law variable is not the normal elongation (it then needs the shear opening).
-    pub fn bond_normal_forces(&mut self) -> Vec<f64> {
-        let u = std::mem::take(&mut self.u);
-        let normal = self.law_var == crate::fracture::LawVariable::Normal;
-        if !normal {
-            self.strains_of(&u);
-        }
-        let out = {
-            let e = BondEnergy::of(self, &u);
-            let lat = &self.lat;
-            self.pool.install(|| {
-                (0..lat.num_bonds())
-                    .into_par_iter()
-                    .with_min_len(4096)
-                    .map(|b| {
-                        if e.normal_variable() {
-                            let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
-                            let (n, _) = lat.geom(b);
-                            let du = [u[j][0] - u[i][0], u[j][1] - u[i][1], u[j][2] - u[i][2]];
-                            let k = BondKinematics {
-                                un: crate::springs::dot(&du, n),
-                                us: [0.0; 3],
-                            };
-                            e.secant_at(b, &k).0
-                        } else {
-                            e.secant(b).1
-                        }
-                    })
-                    .collect()
-            })
-        };
-        self.u = u;
-        out
+    /// only) for a broken or cut one. It reads only the normal elongation u_n (`secant_at`),
+    /// so no strain is fitted: one pass over the bonds.
+    pub fn bond_normal_forces(&self) -> Vec<f64> {
+        let (lat, u) = (&self.lat, &self.u[..]);
+        let e = BondEnergy::of(self, u);
+        self.pool.install(|| {
+            (0..lat.num_bonds())
+                .into_par_iter()
+                .with_min_len(4096)
+                .map(|b| {
+                    let (i, j) = (lat.bond_i[b] as usize, lat.bond_j[b] as usize);
+                    let (n, _) = lat.geom(b);
+                    let du = [u[j][0] - u[i][0], u[j][1] - u[i][1], u[j][2] - u[i][2]];
+                    let k = BondKinematics {
+                        un: dot(&du, n),
+                        us: [0.0; 3],
+                    };
+                    e.secant_at(b, &k).0
+                })
+                .collect()
+        })
     }
 
     /// Per bond, its damage in [0, 1]: 1 - (f_max / u_max) / k_n, the loss of its secant

@@ -27,6 +27,9 @@ module dlsm
   implicit none
 
   ! Enumerations and statuses (the header's values; C int32_t).
+  ! The ABI (DLSM_ABI_VERSION of dlsm.h) this module was written for: compare with
+  ! dlsm_abi_version() at run time.
+  integer(c_int32_t), parameter :: DLSM_MODULE_ABI_VERSION = 2
   ! dlsm_alpha_convention
   integer(c_int32_t), parameter :: DLSM_ALPHA_MODEL = 0
   integer(c_int32_t), parameter :: DLSM_ALPHA_BULK = 1

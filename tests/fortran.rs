@@ -70,31 +70,6 @@ const REQUIRED: &[&str] = &[
     "dlsm_lattice_load",
 ];
 
-/// The module was written to ABI 2 while the header of this branch may still be ABI 1: these
-/// functions' ABI 1 prototypes differ from their ABI 2 ones (a boolean as `uint8_t`, bond ends
-/// as `uint32_t`, delta2 before delta1, no `needed` of the two-call pattern), so while the
-/// header's `DLSM_ABI_VERSION` is 1 only their names are checked. From ABI 2 on everything is.
-const ABI1_DIFFERS: &[&str] = &[
-    "dlsm_lattice_new_law",
-    "dlsm_lattice_set_fracture",
-    "dlsm_lattice_broken_mask",
-    "dlsm_lattice_breakable_mask",
-    "dlsm_lattice_damage",
-    "dlsm_lattice_select_face",
-    "dlsm_lattice_bonds",
-    "dlsm_lattice_positions",
-    "dlsm_lattice_displacements",
-    "dlsm_lattice_velocities",
-    "dlsm_lattice_internal_forces",
-    "dlsm_lattice_strains",
-    "dlsm_law_new_from_material",
-    "dlsm_law_eval",
-    "dlsm_law_eval_rate",
-    "dlsm_law_eval_batch",
-];
-/// The header's structs whose ABI 1 layout differs from ABI 2 (bool and index fields).
-const ABI1_DIFFERS_STRUCTS: &[&str] = &["dlsm_broken_bond", "dlsm_bond_state"];
-
 /// One argument or struct field as the Fortran side must declare it: the type with its kind
 /// (`real(c_double)`, `integer(c_size_t)`, `type(c_ptr)`, `type(dlsm_bond_state)`, ...) and
 /// whether it is passed by value.
@@ -482,7 +457,6 @@ fn drift(module_src: &str, header_src: &str) -> Vec<String> {
     let h = parse_header(header_src);
     let m = parse_module(module_src);
     let mut errors = Vec::new();
-    let lenient = |name: &str, list: &[&str]| h.abi < 2 && list.contains(&name);
     for name in REQUIRED {
         if !m.interfaces.contains_key(*name) {
             errors.push(format!("{name}: not bound by the module"));
@@ -493,9 +467,6 @@ fn drift(module_src: &str, header_src: &str) -> Vec<String> {
             errors.push(format!("{name}: bound by the module, not in the header"));
             continue;
         };
-        if lenient(name, ABI1_DIFFERS) {
-            continue;
-        }
         if result != &proto.result {
             errors.push(format!(
                 "{name}: result {result:?} in the module, {:?} in the header",
@@ -529,7 +500,6 @@ fn drift(module_src: &str, header_src: &str) -> Vec<String> {
     for (name, fields) in &m.types {
         match h.structs.get(name) {
             None => errors.push(format!("type {name}: not a struct of the header")),
-            Some(_) if lenient(name, ABI1_DIFFERS_STRUCTS) => {}
             Some(want) => {
                 // Fortran fields are never `value`; compare names and types.
                 let got: Vec<(String, String)> = fields
@@ -555,8 +525,16 @@ fn drift(module_src: &str, header_src: &str) -> Vec<String> {
             _ => {}
         }
     }
+    // The module's ABI must be the header's (a #define, not an enum constant).
+    match m.constants.get("DLSM_MODULE_ABI_VERSION") {
+        Some(&v) if v == i64::from(h.abi) => {}
+        got => errors.push(format!(
+            "DLSM_MODULE_ABI_VERSION: {got:?} in the module, DLSM_ABI_VERSION {} in the header",
+            h.abi
+        )),
+    }
     for name in m.constants.keys() {
-        if !h.constants.contains_key(name) {
+        if name != "DLSM_MODULE_ABI_VERSION" && !h.constants.contains_key(name) {
             errors.push(format!(
                 "{name}: a Fortran parameter the header does not define"
             ));

@@ -16,6 +16,9 @@ pub enum ErrorKind {
     /// The arrays of the requested size do not fit in the memory available; the message names
     /// the bytes needed. Checked before the allocation, so nothing aborts.
     OutOfMemory,
+    /// The build lacks what the call needs (an MPI entry point in a build without the `mpi`
+    /// feature).
+    Unsupported,
 }
 
 /// An error with a readable message.

@@ -5,6 +5,7 @@
 // every other module is marked `cbindgen:ignore`.
 
 pub mod capi;
+pub mod dist;
 /// cbindgen:ignore
 pub mod error;
 pub mod law;

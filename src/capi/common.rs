@@ -38,6 +38,7 @@ pub extern "C" fn dlsm_status_str(status: i32) -> *const c_char {
         Some(DLSM_STATUS_NUMERICAL) => b"numerical failure\0",
         Some(DLSM_STATUS_INTERNAL) => b"internal error\0",
         Some(DLSM_STATUS_OUT_OF_MEMORY) => b"out of memory\0",
+        Some(DLSM_STATUS_UNSUPPORTED) => b"unsupported by this build\0",
         None => b"unknown status\0",
     };
     s.as_ptr() as *const c_char

@@ -81,6 +81,7 @@ pub mod common;
 pub mod fracture;
 pub mod lattice;
 pub mod law;
+pub mod mpi;
 pub mod plate;
 pub mod scene;
 
@@ -106,6 +107,9 @@ pub enum dlsm_status {
     /// The size asked for does not fit in the memory available: refused before allocating,
     /// with the bytes needed in the message.
     DLSM_STATUS_OUT_OF_MEMORY = 7,
+    /// This build of dlsm lacks what the call needs: an MPI entry point of a library built
+    /// without MPI (the message says so and how to rebuild).
+    DLSM_STATUS_UNSUPPORTED = 8,
 }
 
 c_enum!(dlsm_status {
@@ -117,6 +121,7 @@ c_enum!(dlsm_status {
     DLSM_STATUS_NUMERICAL,
     DLSM_STATUS_INTERNAL,
     DLSM_STATUS_OUT_OF_MEMORY,
+    DLSM_STATUS_UNSUPPORTED,
 });
 
 thread_local! {
@@ -173,6 +178,7 @@ pub(crate) fn status_of(err: &Error) -> dlsm_status {
         ErrorKind::InvalidState => dlsm_status::DLSM_STATUS_INVALID_STATE,
         ErrorKind::Numerical => dlsm_status::DLSM_STATUS_NUMERICAL,
         ErrorKind::OutOfMemory => dlsm_status::DLSM_STATUS_OUT_OF_MEMORY,
+        ErrorKind::Unsupported => dlsm_status::DLSM_STATUS_UNSUPPORTED,
     }
 }
 

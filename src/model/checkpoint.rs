@@ -687,6 +687,7 @@ macro_rules! decode_model {
                 backup: Default::default(),
                 last_failure: None,
                 step_blocked: false,
+                dist: Default::default(),
                 pool: make_pool(1)?,
             };
             if m.threads == 0 || m.threads > 1024 {

@@ -9,6 +9,7 @@
 //! the table of a step's stages are in docs/architecture.md.
 
 pub mod checkpoint;
+mod distribute;
 mod energy;
 mod forces;
 mod fracture;
@@ -125,6 +126,8 @@ pub struct Model {
     pub(crate) last_failure: Option<StepFailure>,
     /// A step failed and no setter changed anything since: steps are refused.
     pub(crate) step_blocked: bool,
+    /// The distribution over MPI ranks (`crate::dist`), or none: a serial model.
+    pub(crate) dist: crate::dist::DistSlot,
 }
 
 /// A model's own rayon pool with the worker threads it spawned. Dropping it (the last `Arc`,
@@ -327,6 +330,7 @@ impl Model {
             backup: Backup::default(),
             last_failure: None,
             step_blocked: false,
+            dist: Default::default(),
             lat,
         };
         m.refresh_fit();

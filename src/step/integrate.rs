@@ -134,6 +134,10 @@ pub(crate) struct Integrate<'a> {
     pub damping: Damping,
     /// The energy payback's debts (`Model::set_energy_payback`).
     pub payback: Option<Payback<'a>>,
+    /// The chunks this call steps (all of them, but on a distributed lattice: the rank's own,
+    /// `crate::dist`); the others' u_new, v_new and paid are left as they are and their work
+    /// is zero.
+    pub chunks: std::ops::Range<usize>,
 }
 
 impl Integrate<'_> {
@@ -167,12 +171,16 @@ impl Integrate<'_> {
             &self.damping,
         );
         let damped = damping.local > 0.0 || damping.mass_proportional > 0.0;
+        let own = self.chunks.clone();
         u_new
             .par_chunks_mut(CHUNK)
             .zip(v.par_chunks(CHUNK))
             .zip(v_new.par_chunks_mut(CHUNK))
             .enumerate()
             .map(|(c, ((unc, vc), vnc))| {
+                if !own.contains(&c) {
+                    return (0.0, 0.0, 0.0, false);
+                }
                 let mut w_ext = 0.0;
                 let mut w_damp = 0.0;
                 let mut w_pay = 0.0;

@@ -15,7 +15,9 @@ mod stages;
 
 use crate::error::{Error, Result};
 use crate::model::Model;
+pub(crate) use kernel::CHUNK;
 pub use rollback::{FailureReason, StepFailure};
+pub(crate) use stages::ChunkWork;
 use std::sync::Arc;
 
 /// A particle whose displacement grows by more than this fraction of the spacing in one step
@@ -95,12 +97,18 @@ impl Model {
     fn step_once(&mut self) -> Option<FailureReason> {
         let plan = self.plan_step();
         let pool = Arc::clone(&self.pool);
-        let (law, chunks) = pool.install(|| {
+        let (law, mut chunks) = pool.install(|| {
             self.fit_stage(&plan);
             let law = self.law_stage(&plan);
             let chunks = self.force_and_integrate_stage(&plan);
             (law, chunks)
         });
+        // A distributed lattice: each rank stepped its own chunks; every rank now gets the
+        // others' new u and v and chunk work (on the calling thread, outside the pool).
+        if let Some(d) = self.dist.0.as_deref_mut() {
+            let paid = plan.payback.then_some(&mut self.scratch.paid[..]);
+            d.exchange_step(&mut self.scratch.u_new, &mut self.v_prev, paid, &mut chunks);
+        }
         let created_ok = law.created.is_finite();
         if let Some(reason) = self.commit(chunks, &plan, created_ok) {
             return Some(reason);

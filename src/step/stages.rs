@@ -35,7 +35,7 @@ pub(super) struct StepLaw {
 }
 
 /// Per chunk of particles: (external work, damping work, energy paid back, unstable).
-pub(super) type ChunkWork = Vec<(f64, f64, f64, bool)>;
+pub(crate) type ChunkWork = Vec<(f64, f64, f64, bool)>;
 
 impl Model {
     /// Plan. Reads the shear model, the law and the switches. Writes the kernel's
@@ -137,6 +137,7 @@ impl Model {
         let (lat, u, v, kn, ks) = (&self.lat, &self.u, &self.v, self.micro.kn, self.micro.ks);
         let paid = SharedMut::of(&mut self.scratch.paid);
         let integ = Integrate {
+            chunks: self.own_chunks(),
             bc: &self.bc,
             f_ext: &self.f_ext,
             f_ext_zero: self.f_ext_zero,

@@ -372,6 +372,9 @@ enum dlsm_status
   // The size asked for does not fit in the memory available: refused before allocating,
   // with the bytes needed in the message.
   DLSM_STATUS_OUT_OF_MEMORY = 7,
+  // This build of dlsm lacks what the call needs: an MPI entry point of a library built
+  // without MPI (the message says so and how to rebuild).
+  DLSM_STATUS_UNSUPPORTED = 8,
 };
 #ifndef __cplusplus
 typedef int32_t dlsm_status;
@@ -1265,6 +1268,35 @@ dlsm_status dlsm_law_eval_batch(const dlsm_law *law,
 
 // Reset a bond record to a virgin bond at rest (all fields zero). `state` required.
 dlsm_status dlsm_law_state_init(dlsm_bond_state *state);
+
+// Distribute `lat`'s time steps over the ranks of the host's communicator `fcomm`, given as
+// `MPI_Comm_c2f(comm)`. Collective: every rank of `comm` calls it on its copy of the same
+// lattice (built with the same arguments). dlsm duplicates `comm` (MPI_Comm_dup), keeps the
+// duplicate until `dlsm_lattice_free` and frees only it; it never calls MPI_Init or
+// MPI_Finalize. Each rank then steps a slab of the particles (blocks of 4096 in index order,
+// z planes on a box lattice) and the ranks exchange the new displacements and velocities
+// every step (48 bytes a particle of each slab, to every other rank); results stay those of
+// the serial build bit for bit. Errors, on every rank of `comm`, no abort: a build without
+// MPI (DLSM_STATUS_UNSUPPORTED), MPI not initialised (DLSM_STATUS_INVALID_STATE),
+// MPI_COMM_NULL or a handle that is no intracommunicator, ranks whose lattices differ in
+// particle or bond count or box size, fewer 4096-particle blocks than ranks
+// (DLSM_STATUS_INVALID_ARGUMENT), a lattice already distributed (DLSM_STATUS_INVALID_STATE).
+// On an error the lattice stays serial. Cost: one all-gather of 5 integers.
+dlsm_status dlsm_lattice_distribute(dlsm_lattice *lat, int32_t fcomm);
+
+// This process's rank in the lattice's communicator (`*rank`) and the number of ranks
+// (`*ranks`), both required: 0 and 1 for a lattice that is not distributed (and in a build
+// without MPI). Its slab is particles `*first` to `*end` - 1 (`first`, `end` may be NULL):
+// the particles this rank steps; queries still return every particle.
+dlsm_status dlsm_lattice_get_rank(const dlsm_lattice *lat,
+                                  size_t *rank,
+                                  size_t *ranks,
+                                  size_t *first,
+                                  size_t *end);
+
+// Whether this build of dlsm has MPI (`*available` required: 1 with the cargo feature `mpi`,
+// 0 without). Needs no MPI initialised.
+dlsm_status dlsm_mpi_available(int32_t *available);
 
 // In-plane moduli of an infinite plate of the lattice, `layers` particle layers thick (>= 1) at
 // spacing `spacing` (m, > 0), with normal and shear spring stiffnesses `kn` (N/m, > 0) and

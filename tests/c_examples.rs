@@ -4,7 +4,8 @@
 //! that its stdout ends with the line `<name>: OK` (`<stem>` for C, `<stem>_cpp` or `<stem>`
 //! for C++). Examples listed in `CHECKS` also get their printed values checked.
 //!
-//! Adding an example: drop the file into `examples_c/`; it is picked up automatically.
+//! Adding an example: drop the file into `examples_c/`; it is picked up automatically
+//! (`mpi_*` examples excepted: they need MPI, and `.ci/mpi` builds and runs them).
 //! Adding a check: write `fn check_<name>(stdout: &str) -> Result<(), String>` and add one line
 //! to `CHECKS`.
 //!
@@ -187,6 +188,11 @@ fn examples() -> Vec<Example> {
                 _ => return None,
             };
             let stem = p.file_stem()?.to_str()?.to_string();
+            // The MPI examples need mpicc, mpirun and the `mpi` feature: .ci/mpi builds and
+            // runs them.
+            if stem.starts_with("mpi_") {
+                return None;
+            }
             Some(Example { src: p, stem, cpp })
         })
         .collect();

@@ -30,6 +30,7 @@ pub use paper::*;
 pub use perturbation::Perturbation;
 pub use result::{Branching, Event, PmmaResult, PmmaStatus, TipSample};
 pub use run::{
-    result_bytes, result_from_bytes, run, run_cached, run_checkpointed, run_prepared, Checkpoints,
+    result_bytes, result_from_bytes, run, run_cached, run_checkpointed, run_prepared,
+    set_distribute_runs, Checkpoints,
     StaticCache,
 };

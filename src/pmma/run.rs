@@ -346,6 +346,26 @@ pub fn run_checkpointed(
     Ok(finish(cfg, s, t_start))
 }
 
+/// Whether `run` steps each run's dynamics decomposed over the ranks of MPI_COMM_WORLD
+/// (`set_distribute_runs`).
+static DISTRIBUTE_RUNS: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+fn distribute_runs() -> bool {
+    DISTRIBUTE_RUNS.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+/// Step every run's dynamics decomposed over the ranks of MPI_COMM_WORLD (`mpirun -np N dlsm
+/// pmma`: every rank runs the same runs in the same order, one at a time; the results are the
+/// serial build's bits). MPI must be initialised. Refused (Unsupported) in a build without the
+/// `mpi` feature.
+pub fn set_distribute_runs(on: bool) -> Result<()> {
+    if on && !cfg!(feature = "mpi") {
+        return Err(crate::dist::unsupported());
+    }
+    DISTRIBUTE_RUNS.store(on, std::sync::atomic::Ordering::Relaxed);
+    Ok(())
+}
+
 /// The static stage, the cut, the perturbation, fracture switched on: the dynamic stage at t = 0.
 fn start_dynamics(cfg: &PmmaConfig, cache: &StaticCache) -> Result<Dynamics> {
     let (mut m, y_mid) = build(cfg)?;
@@ -397,6 +417,14 @@ fn start_dynamics(cfg: &PmmaConfig, cache: &StaticCache) -> Result<Dynamics> {
             loaded[q] = true;
         }
         p.apply(&mut m, &loaded, cfg.layers)?;
+    }
+    if distribute_runs() {
+        // Every rank of the world ran the same static stage (the same bits); the dynamics is
+        // stepped decomposed over them (`crate::dist`).
+        #[cfg(feature = "mpi")]
+        m.distribute(mpi::topology::Communicator::duplicate(
+            &mpi::topology::SimpleCommunicator::world(),
+        ))?;
     }
     m.set_fracture(true)?;
     let created_base = m.energy_created();

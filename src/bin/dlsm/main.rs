@@ -10,6 +10,7 @@ mod bench;
 mod calibrate;
 mod opts;
 mod params;
+mod mpi;
 mod pmma;
 mod progress;
 mod report;

@@ -94,6 +94,10 @@ options:
                               pmma_ensemble.csv and a second table give each load's mean speed,
                               its spread and its standard error (perturbation_seed and
                               perturbation_m in pmma_extra.csv)
+  --ensemble-ranks            under mpirun (a dlsm built with --features mpi): spread the runs
+                              over the ranks, whole runs, one per rank at a time, rank 0 writing
+                              every row (without it, `mpirun -np N dlsm pmma` steps each run
+                              decomposed over the N ranks; the same rows bit for bit either way)
   --perturb F                 the largest displacement --seed adds, as a fraction of the spacing
                               (default 1e-9, at most 0.01)
   --shear multibody|literal|twobody
@@ -213,9 +217,39 @@ struct Settings {
 }
 
 pub fn main(args: &[String]) -> R<()> {
-    let o = Opts::parse_with_flags(args, KNOWN, &["quiet"])?;
-    let progress = Progress::new(o.flag("quiet"));
-    let s = settings(&o)?;
+    let o = Opts::parse_with_flags(args, KNOWN, &["quiet", "ensemble-ranks"])?;
+    let ranks = crate::mpi::init()?;
+    let ensemble = o.flag("ensemble-ranks");
+    if ensemble && !cfg!(feature = "mpi") {
+        return Err("--ensemble-ranks needs MPI, and this dlsm was built without it: rebuild \
+                    with `cargo build --release --features mpi` and launch it with mpirun"
+            .into());
+    }
+    let mut s = settings(&o)?;
+    // Under mpirun: rank 0 prints and writes the outputs; the other ranks step their share
+    // (each run decomposed over every rank, or with --ensemble-ranks whole runs of their own),
+    // print nothing and write into a scratch folder they remove at the end.
+    let scratch = (ranks.rank > 0).then(|| {
+        std::env::temp_dir().join(format!("dlsm-rank{}-{}", ranks.rank, std::process::id()))
+    });
+    if let Some(dir) = &scratch {
+        crate::mpi::silence_stdout();
+        s.out = dir.clone();
+    }
+    if ranks.size > 1 && !ensemble {
+        dlsm::pmma::set_distribute_runs(true).map_err(|e| e.to_string())?;
+        // Collective steps: one run at a time on every rank.
+        s.jobs = 1;
+    }
+    let progress = Progress::new(o.flag("quiet") || ranks.rank > 0);
+    let r = run_main(&s, &progress, &ranks, ensemble);
+    if let Some(dir) = &scratch {
+        let _ = fs::remove_dir_all(dir);
+    }
+    r
+}
+
+fn run_main(s: &Settings, progress: &Progress, ranks: &crate::mpi::Ranks, ensemble: bool) -> R<()> {
     fs::create_dir_all(&s.out).map_err(|e| format!("cannot create {}: {e}", s.out.display()))?;
     if let Some(dir) = &s.ckpt_dir {
         fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
@@ -229,7 +263,7 @@ pub fn main(args: &[String]) -> R<()> {
     let extra = s.out.join("pmma_extra.csv");
     report::write_csv(&csv, report::PMMA_HEADER, std::iter::empty())?;
     report::write_csv(&extra, report::PMMA_EXTRA_HEADER, std::iter::empty())?;
-    let list = jobs(&s);
+    let list = jobs(s);
     let (cache, prepared) = prepare(&list, &progress)?;
     let ctx = JobCtx {
         progress: &progress,
@@ -248,7 +282,7 @@ pub fn main(args: &[String]) -> R<()> {
         let _ = std::io::stdout().flush();
     });
     let mut table = Table {
-        s: &s,
+        s,
         list: &list,
         prepared: &prepared,
         progress: &progress,
@@ -258,7 +292,11 @@ pub fn main(args: &[String]) -> R<()> {
         printed: 0,
         failures: 0,
     };
-    run_all(&list, s.jobs, &ctx, &mut table)?;
+    if ensemble && ranks.size > 1 {
+        run_ranks(&list, ranks, &ctx, &mut table)?;
+    } else {
+        run_all(&list, s.jobs, &ctx, &mut table)?;
+    }
     progress.note(&format!("dlsm pmma: wrote {}", s.out.display()));
     if table.failures > 0 {
         return Err(format!("{} run(s) failed", table.failures));
@@ -692,6 +730,55 @@ fn run_all(list: &[Job], jobs: usize, ctx: &JobCtx, table: &mut Table) -> R<()> 
             None => table.finish(),
         }
     })
+}
+
+/// `--ensemble-ranks` under mpirun: rank r runs the jobs k with k mod size = r, one at a time
+/// (its eps_yy maps and VTK files stay on that rank and are not written); the others send each
+/// result to rank 0, which writes every row in the table's order once all have come.
+#[cfg(feature = "mpi")]
+fn run_ranks(list: &[Job], ranks: &crate::mpi::Ranks, ctx: &JobCtx, table: &mut Table) -> R<()> {
+    let mine = (0..list.len()).filter(|k| k % ranks.size == ranks.rank);
+    let encode = |r: &dlsm::Result<PmmaResult>| match r {
+        Ok(r) => [&[0u8][..], &pmma::result_bytes(r)].concat(),
+        Err(e) => [&[1u8][..], e.message.as_bytes()].concat(),
+    };
+    let decode = |b: Vec<u8>| match b.split_first() {
+        Some((0, rest)) => pmma::result_from_bytes(rest),
+        Some((_, rest)) => Err(dlsm::Error::state(String::from_utf8_lossy(rest).into_owned())),
+        None => Err(dlsm::Error::state("an empty result message")),
+    };
+    let mut first_err = None;
+    for k in mine {
+        let got = run_job(&list[k], ctx);
+        if ranks.rank > 0 {
+            crate::mpi::send_to_root(&encode(&got.result));
+        } else if let Err(e) = table.take(k, got) {
+            first_err.get_or_insert(e);
+        }
+    }
+    if ranks.rank == 0 {
+        for k in (0..list.len()).filter(|k| k % ranks.size != 0) {
+            let got = Outcome {
+                result: decode(crate::mpi::receive_from(k % ranks.size)),
+                read_back: false,
+                maps: Vec::new(),
+                snap_err: None,
+            };
+            if let Err(e) = table.take(k, got) {
+                first_err.get_or_insert(e);
+            }
+        }
+    }
+    match first_err {
+        Some(e) => Err(e),
+        None if ranks.rank == 0 => table.finish(),
+        None => Ok(()),
+    }
+}
+
+#[cfg(not(feature = "mpi"))]
+fn run_ranks(_: &[Job], _: &crate::mpi::Ranks, _: &JobCtx, _: &mut Table) -> R<()> {
+    Err("--ensemble-ranks needs a dlsm built with MPI".into())
 }
 
 /// One run, its VTK snapshots written as they come (its own files), its progress reported.

@@ -29,7 +29,13 @@ fn plate(n: [usize; 3]) -> Model {
     let u: Vec<[f64; 3]> = m
         .positions()
         .iter()
-        .map(|x| [0.0, cfg.delta * (2.0 * (x[1] - lo[1]) / (hi[1] - lo[1]) - 1.0), 0.0])
+        .map(|x| {
+            [
+                0.0,
+                cfg.delta * (2.0 * (x[1] - lo[1]) / (hi[1] - lo[1]) - 1.0),
+                0.0,
+            ]
+        })
         .collect();
     m.set_displacements(&u).unwrap();
     m.set_dt(defaults::DT_FRAC * m.critical_dt()).unwrap();
@@ -54,10 +60,17 @@ fn main() {
     let universe = mpi::initialize().unwrap();
     let w = universe.world();
     let (rank, size) = (w.rank(), w.size());
-    let a: Vec<usize> = std::env::args().skip(1).map(|s| s.parse().unwrap()).collect();
+    let a: Vec<usize> = std::env::args()
+        .skip(1)
+        .map(|s| s.parse().unwrap())
+        .collect();
     let steps = *a.first().unwrap_or(&20) as u64;
     let rounds = *a.get(1).unwrap_or(&5);
-    let n = if a.len() >= 5 { [a[2], a[3], a[4]] } else { [320, 160, 10] };
+    let n = if a.len() >= 5 {
+        [a[2], a[3], a[4]]
+    } else {
+        [320, 160, 10]
+    };
     let mut dist = plate(n);
     let mut serial = (rank == 0).then(|| plate(n));
     dist.distribute(w.duplicate()).unwrap();

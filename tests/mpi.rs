@@ -105,7 +105,11 @@ fn distributed_lattice_equals_the_serial_build_bit_for_bit() {
         assert_eq!(dist.rank(), (world.rank() as usize, ranks));
         let pieces: &[u64] = if payback { &[150] } else { &[100, 50, 50] };
         same_run(&mut serial, &mut dist, pieces, what);
-        assert!(serial.num_broken() > 20, "{what}: {} broken", serial.num_broken());
+        assert!(
+            serial.num_broken() > 20,
+            "{what}: {} broken",
+            serial.num_broken()
+        );
         let log = |m: &Model| -> Vec<(u32, u32, u64)> {
             m.broken_log()
                 .iter()
@@ -146,7 +150,11 @@ fn distributed_lattice_equals_the_serial_build_bit_for_bit() {
         assert_eq!(m.steps_taken(), 50);
     }
     assert_eq!(serial.last_failure(), dist.last_failure());
-    assert_eq!(serial.checkpoint_bytes(), dist.checkpoint_bytes(), "rollback");
+    assert_eq!(
+        serial.checkpoint_bytes(),
+        dist.checkpoint_bytes(),
+        "rollback"
+    );
 
     // The static preload (fracture off), then steps from it.
     let preload = |m: &mut Model| {
@@ -163,7 +171,11 @@ fn distributed_lattice_equals_the_serial_build_bit_for_bit() {
     let mut dist = block(false);
     dist.distribute(world.duplicate()).unwrap();
     assert_eq!(preload(&mut serial), preload(&mut dist));
-    assert_eq!(serial.checkpoint_bytes(), dist.checkpoint_bytes(), "preload");
+    assert_eq!(
+        serial.checkpoint_bytes(),
+        dist.checkpoint_bytes(),
+        "preload"
+    );
     same_run(&mut serial, &mut dist, &[50], "after the preload");
 
     // Bad input, on every rank, no hang: a second distribute, more ranks than blocks, ranks

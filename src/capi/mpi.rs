@@ -9,6 +9,9 @@
 //! on every rank and the same as a serial build. Every rank must make the same calls with the
 //! same arguments in the same order; a host writes its files from one rank.
 
+// The pointer contract of every function is its C documentation.
+#![allow(clippy::missing_safety_doc)]
+
 use super::lattice::{model, model_mut};
 use super::{deref_mut, dlsm_status, FfiError};
 use crate::capi::lattice::dlsm_lattice;

@@ -21,7 +21,9 @@ pub fn world_is_usable() -> Result<()> {
         ));
     }
     if mpi::environment::is_finalized() {
-        return Err(Error::state("MPI is already finalised: no communicator can be used"));
+        return Err(Error::state(
+            "MPI is already finalised: no communicator can be used",
+        ));
     }
     Ok(())
 }
@@ -61,7 +63,9 @@ pub fn comm_from_fint(fcomm: i32) -> Result<SimpleCommunicator> {
     // SAFETY: as above; MPI_Comm_dup writes the new handle into dup.
     let rc = unsafe { ffi::MPI_Comm_dup(raw, &mut dup) };
     if rc != 0 || dup == null {
-        return Err(Error::state(format!("MPI_Comm_dup failed (error code {rc})")));
+        return Err(Error::state(format!(
+            "MPI_Comm_dup failed (error code {rc})"
+        )));
     }
     // SAFETY: dup is a new live intracommunicator used by nothing else.
     Ok(unsafe { SimpleCommunicator::from_raw(dup) })
@@ -86,7 +90,13 @@ impl Dist {
     pub fn new(comm: SimpleCommunicator, n: usize, nb: usize, dims: [usize; 3]) -> Result<Dist> {
         let size = comm.size() as usize;
         let rank = comm.rank() as usize;
-        let mine = [n as u64, nb as u64, dims[0] as u64, dims[1] as u64, dims[2] as u64];
+        let mine = [
+            n as u64,
+            nb as u64,
+            dims[0] as u64,
+            dims[1] as u64,
+            dims[2] as u64,
+        ];
         let mut all = vec![0u64; 5 * size];
         comm.all_gather_into(&mine[..], &mut all[..]);
         let rows: Vec<&[u64]> = all.chunks(5).collect();
@@ -123,7 +133,10 @@ impl Dist {
         let (lo, len) = (displs[self.rank] as usize, counts[self.rank] as usize);
         let send = full[lo..lo + len].to_vec();
         let t = Instant::now();
-        let comm = self.comm.as_ref().expect("a live Dist has its communicator");
+        let comm = self
+            .comm
+            .as_ref()
+            .expect("a live Dist has its communicator");
         comm.all_gather_varcount_into(
             &send[..],
             &mut PartitionMut::new(full, &counts[..], &displs[..]),

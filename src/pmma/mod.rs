@@ -31,6 +31,5 @@ pub use perturbation::Perturbation;
 pub use result::{Branching, Event, PmmaResult, PmmaStatus, TipSample};
 pub use run::{
     result_bytes, result_from_bytes, run, run_cached, run_checkpointed, run_prepared,
-    set_distribute_runs, Checkpoints,
-    StaticCache,
+    set_distribute_runs, Checkpoints, StaticCache,
 };

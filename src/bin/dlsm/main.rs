@@ -8,9 +8,9 @@
 
 mod bench;
 mod calibrate;
+mod mpi;
 mod opts;
 mod params;
-mod mpi;
 mod pmma;
 mod progress;
 mod report;

@@ -221,9 +221,11 @@ pub fn main(args: &[String]) -> R<()> {
     let ranks = crate::mpi::init()?;
     let ensemble = o.flag("ensemble-ranks");
     if ensemble && !cfg!(feature = "mpi") {
-        return Err("--ensemble-ranks needs MPI, and this dlsm was built without it: rebuild \
+        return Err(
+            "--ensemble-ranks needs MPI, and this dlsm was built without it: rebuild \
                     with `cargo build --release --features mpi` and launch it with mpirun"
-            .into());
+                .into(),
+        );
     }
     let mut s = settings(&o)?;
     // Under mpirun: rank 0 prints and writes the outputs; the other ranks step their share
@@ -264,9 +266,9 @@ fn run_main(s: &Settings, progress: &Progress, ranks: &crate::mpi::Ranks, ensemb
     report::write_csv(&csv, report::PMMA_HEADER, std::iter::empty())?;
     report::write_csv(&extra, report::PMMA_EXTRA_HEADER, std::iter::empty())?;
     let list = jobs(s);
-    let (cache, prepared) = prepare(&list, &progress)?;
+    let (cache, prepared) = prepare(&list, progress)?;
     let ctx = JobCtx {
-        progress: &progress,
+        progress,
         spacing: s.spacing,
         layers: s.layers,
         threads: s.threads,
@@ -285,7 +287,7 @@ fn run_main(s: &Settings, progress: &Progress, ranks: &crate::mpi::Ranks, ensemb
         s,
         list: &list,
         prepared: &prepared,
-        progress: &progress,
+        progress,
         csv,
         extra,
         done: vec![None; list.len()],
@@ -744,7 +746,9 @@ fn run_ranks(list: &[Job], ranks: &crate::mpi::Ranks, ctx: &JobCtx, table: &mut 
     };
     let decode = |b: Vec<u8>| match b.split_first() {
         Some((0, rest)) => pmma::result_from_bytes(rest),
-        Some((_, rest)) => Err(dlsm::Error::state(String::from_utf8_lossy(rest).into_owned())),
+        Some((_, rest)) => Err(dlsm::Error::state(
+            String::from_utf8_lossy(rest).into_owned(),
+        )),
         None => Err(dlsm::Error::state("an empty result message")),
     };
     let mut first_err = None;

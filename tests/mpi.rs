@@ -84,6 +84,12 @@ fn same_run(serial: &mut Model, dist: &mut Model, pieces: &[u64], what: &str) {
 
 #[test]
 fn distributed_lattice_equals_the_serial_build_bit_for_bit() {
+    // Before MPI_Init: refused with a status and a message, nothing called in MPI.
+    let mut early = block(false);
+    let e = early.distribute_fint(0).unwrap_err();
+    assert_eq!(e.kind, ErrorKind::InvalidState, "{}", e.message);
+    assert!(e.message.contains("not initialised"), "{}", e.message);
+    drop(early);
     let universe = mpi::initialize().expect("MPI initialises once");
     let world = universe.world();
     let ranks = world.size() as usize;

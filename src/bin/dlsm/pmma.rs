@@ -228,6 +228,14 @@ pub fn main(args: &[String]) -> R<()> {
         );
     }
     let mut s = settings(&o)?;
+    if ranks.size > 1 && s.ckpt_dir.is_some() {
+        // Every rank would write (or read back) the same checkpoint files.
+        return Err(
+            "--checkpoint-every and --resume do not run under mpirun with more than one \
+                    rank yet"
+                .into(),
+        );
+    }
     // Under mpirun: rank 0 prints and writes the outputs; the other ranks step their share
     // (each run decomposed over every rank, or with --ensemble-ranks whole runs of their own),
     // print nothing and write into a scratch folder they remove at the end.

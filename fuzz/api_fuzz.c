@@ -306,7 +306,7 @@ static void arg_box(in_t *in, size_t *nx, size_t *ny, size_t *nz) {
 
 static void call(in_t *in) {
     uint8_t op = u8(in);
-    switch (op % 97) {
+    switch (op % 100) {
     /* -- common -- */
     case 0: (void)dlsm_version(); (void)dlsm_abi_version(); break;
     case 1: {
@@ -470,9 +470,9 @@ static void call(in_t *in) {
         size_t np = particles_of(l);
         size_t n = arg_small(in, np, 4 * MAX_SIDE * MAX_SIDE * MAX_SIDE);
         double *u = calloc(3 * (n ? n : 1), sizeof(double));
-        double sane = op % 97 == 23 ? 1e-7 : 1e-3;
+        double sane = op % 100 == 23 ? 1e-7 : 1e-3;
         for (size_t i = 0; i < 3 * n; i++) u[i] = u8(in) < 240 ? sane * (double)(i % 5) : arg_f(in, sane);
-        if (op % 97 == 23)
+        if (op % 100 == 23)
             ST(dlsm_lattice_set_displacements(l, null(in) ? NULL : u, n));
         else
             ST(dlsm_lattice_set_velocities(l, null(in) ? NULL : u, n));
@@ -526,10 +526,10 @@ static void call(in_t *in) {
     case 35:
     case 36: {
         dlsm_lattice *l = pick_lat(in);
-        size_t per = op % 97 == 36 ? 6 : 3;
+        size_t per = op % 100 == 36 ? 6 : 3;
         size_t cap = arg_cap(in, per * particles_of(l));
         double *b = buf(in, cap, sizeof(double));
-        switch (op % 97) {
+        switch (op % 100) {
         case 32: ST(dlsm_lattice_positions(l, b, cap)); break;
         case 33: ST(dlsm_lattice_displacements(l, b, cap)); break;
         case 34: ST(dlsm_lattice_velocities(l, b, cap)); break;
@@ -591,7 +591,7 @@ static void call(in_t *in) {
         double v = arg_f(in, 2.5e-3);
         size_t n_cut;
         double e;
-        if (op % 97 == 51)
+        if (op % 100 == 51)
             ST(dlsm_lattice_cut_rectangle(l, axis, v, null(in) ? NULL : lo, null(in) ? NULL : hi,
                                              null(in) ? NULL : &n_cut));
         else
@@ -626,7 +626,7 @@ static void call(in_t *in) {
         dlsm_lattice *l = pick_lat(in);
         size_t cap = arg_cap(in, bonds_of(l));
         uint8_t *b = buf(in, cap, 1);
-        if (op % 97 == 56)
+        if (op % 100 == 56)
             ST(dlsm_lattice_broken_mask(l, b, cap));
         else
             ST(dlsm_lattice_breakable_mask(l, b, cap));
@@ -716,10 +716,10 @@ static void call(in_t *in) {
         double f, s, t;
         uint8_t broke;
         double u = arg_f(in, 2e-4);
-        double x = arg_f(in, op % 97 == 69 ? 1e-8 : 10.0);
+        double x = arg_f(in, op % 100 == 69 ? 1e-8 : 10.0);
         int inplace = u8(in) < 32; /* new_state may be old itself */
         dlsm_bond_state *out = inplace ? &old : &nw;
-        if (op % 97 == 69)
+        if (op % 100 == 69)
             ST(dlsm_law_eval(l, null(in) ? NULL : &old, u, x, null(in) ? NULL : &f,
                                 null(in) ? NULL : &s, null(in) ? NULL : &t, null(in) ? NULL : out,
                                 null(in) ? NULL : &broke));
@@ -859,6 +859,19 @@ static void call(in_t *in) {
     case 92: ST(dlsm_pmma_config_set_rate_window(pick_cfg(in), arg_enum(in, 0), arg_f(in, 1e-7))); break;
     case 93: ST(dlsm_pmma_config_set_breakable(pick_cfg(in), arg_enum(in, 0))); break;
     case 94: ST(dlsm_pmma_config_set_precrack(pick_cfg(in), arg_enum(in, 0))); break;
+    /* -- MPI (the fuzzed build has no MPI: DLSM_STATUS_UNSUPPORTED, any handle) -- */
+    case 97: ST(dlsm_lattice_distribute(pick_lat(in), (int32_t)(u8(in) % 8) - 1)); break;
+    case 98: {
+        size_t r, n, first, end;
+        ST(dlsm_lattice_get_rank(pick_lat(in), null(in) ? NULL : &r, null(in) ? NULL : &n,
+                                 null(in) ? NULL : &first, null(in) ? NULL : &end));
+        break;
+    }
+    case 99: {
+        int32_t yes;
+        ST(dlsm_mpi_available(null(in) ? NULL : &yes));
+        break;
+    }
     case 95:
     case 96: {
         /* The harness's estimate of the plate: build and run only small ones (the checks of a
@@ -868,9 +881,9 @@ static void call(in_t *in) {
         /* dt_crit is about 0.3 d / c_P, c_P about 2,400 m/s; estimated low on purpose. */
         double dt = cfg_dt > 0.0 ? cfg_dt : cfg_frac * 0.1 * cfg_spacing / 2400.0;
         double work = parts * (cfg_max_time / dt);
-        int small = cfg == NULL || (parts <= MAX_PMMA_PARTICLES && (op % 97 == 95 || work <= MAX_PMMA_WORK));
+        int small = cfg == NULL || (parts <= MAX_PMMA_PARTICLES && (op % 100 == 95 || work <= MAX_PMMA_WORK));
         dlsm_pmma_config *c = small ? pick_cfg(in) : NULL;
-        if (op % 97 == 95) {
+        if (op % 100 == 95) {
             dlsm_lattice *l = NULL;
             double y;
             if (ST(dlsm_pmma_build(c, null(in) ? NULL : &l, null(in) ? NULL : &y)) == DLSM_STATUS_OK)

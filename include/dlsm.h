@@ -1278,7 +1278,9 @@ dlsm_status dlsm_law_state_init(dlsm_bond_state *state);
 // every step (48 bytes a particle of each slab, to every other rank); results stay those of
 // the serial build bit for bit. Errors, on every rank of `comm`, no abort: a build without
 // MPI (DLSM_STATUS_UNSUPPORTED), MPI not initialised (DLSM_STATUS_INVALID_STATE),
-// MPI_COMM_NULL or a handle that is no intracommunicator, ranks whose lattices differ in
+// MPI_COMM_NULL or an intercommunicator (a garbage handle is refused under OpenMPI, whose
+// MPI_Comm_f2c checks it; MPICH's handles are not checkable and MPI's own error handler
+// sees it), ranks whose lattices differ in
 // particle or bond count or box size, fewer 4096-particle blocks than ranks
 // (DLSM_STATUS_INVALID_ARGUMENT), a lattice already distributed (DLSM_STATUS_INVALID_STATE).
 // On an error the lattice stays serial. Cost: one all-gather of 5 integers.

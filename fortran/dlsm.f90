@@ -113,6 +113,7 @@ module dlsm
   integer(c_int32_t), parameter :: DLSM_STATUS_NUMERICAL = 5
   integer(c_int32_t), parameter :: DLSM_STATUS_INTERNAL = 6
   integer(c_int32_t), parameter :: DLSM_STATUS_OUT_OF_MEMORY = 7
+  integer(c_int32_t), parameter :: DLSM_STATUS_UNSUPPORTED = 8
 
   ! Eq. 15 parameters of a rate-dependent law (dlsm_rate_params). window: time constant of the
   ! rate filter (s), 0 = the instantaneous backward difference.

@@ -8,6 +8,7 @@
 
 mod bench;
 mod calibrate;
+mod mpi;
 mod opts;
 mod params;
 mod pmma;

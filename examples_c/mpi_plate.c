@@ -59,7 +59,7 @@ static dlsm_lattice *plate(void) {
     CHECK(dlsm_lattice_new_box(NX, NY, NZ, d, &lat));
     CHECK(dlsm_lattice_cut_rectangle(lat, DLSM_AXIS_Y, ymid, lo, hi, &cut));
     CHECK(dlsm_lattice_set_breakable_plane(lat, DLSM_AXIS_Y, ymid));
-    CHECK(dlsm_lattice_new_law(lat, DLSM_LAW_RDF, 75e6, 300.0, 0.536, 0.0, &rdf, &law));
+    CHECK(dlsm_lattice_new_law(lat, DLSM_LAW_RDF, 75e6, 300.0, 0.0, 0.536, &rdf, &law));
     CHECK(dlsm_lattice_set_law(lat, law));
     dlsm_law_free(law);
     CHECK(dlsm_lattice_set_fracture(lat, 1));

@@ -175,6 +175,87 @@ pub fn particle_strains(
         });
 }
 
+/// `particle_strains` on a box lattice (`Lattice::dir_table`), the same bits: a particle whose
+/// bonds all have fit weight 1 (so no frozen data) takes `gradient_box`, any other particle
+/// `gradient_at`. Falls back to `particle_strains` off box lattices.
+pub fn particle_strains_box(
+    lat: &Lattice,
+    fit: FitData,
+    inv: &[Sym3],
+    ok: &[bool],
+    u: &[[f64; 3]],
+    eps: &mut [Sym3],
+) {
+    let Some(dx) = box_dx(lat) else {
+        return particle_strains(lat, fit, inv, ok, u, eps);
+    };
+    eps.par_iter_mut()
+        .enumerate()
+        .with_min_len(512)
+        .for_each(|(p, e)| {
+            *e = sym_part(&gradient_box(lat, &dx, fit, &inv[p], ok[p], u, p));
+        });
+}
+
+/// Per box direction code and orientation (0: p is the bond's i, 1: its j), the vector
+/// `gradient_term` weights du with at fit weight 1: (sign l w) n with w = 1, the same
+/// operations, so the same bits.
+type BoxDx = [[[f64; 3]; 2]; 9];
+
+fn box_dx(lat: &Lattice) -> Option<BoxDx> {
+    let table = lat.dir_table.as_ref()?;
+    let mut dx = [[[0.0; 3]; 2]; 9];
+    for (d, (n, l)) in table.iter().enumerate().take(9) {
+        for (o, sign) in [1.0f64, -1.0].into_iter().enumerate() {
+            let w = 1.0f64;
+            let s = sign * l * w;
+            dx[d][o] = [s * n[0], s * n[1], s * n[2]];
+        }
+    }
+    Some(dx)
+}
+
+/// `gradient_at` for a particle whose bonds all have fit weight 1, bit for bit: the bonds in
+/// the same (adjacency) order, each adding du dx^T over all nine entries. The entries
+/// `gradient_at` leaves out are du_r times a zero component of dx, +-0 for a finite du, and
+/// adding +-0 to a sum started at +0.0 changes no bit; a non-finite du or product makes A
+/// non-finite, and such a particle (or one with a bond of another weight) is redone by
+/// `gradient_at`.
+#[inline(always)]
+fn gradient_box(
+    lat: &Lattice,
+    dx: &BoxDx,
+    fit: FitData,
+    inv: &Sym3,
+    ok: bool,
+    u: &[[f64; 3]],
+    p: usize,
+) -> [[f64; 3]; 3] {
+    if !ok {
+        return [[0.0; 3]; 3];
+    }
+    let mut a = [[0.0f64; 3]; 3];
+    let up = u[p];
+    for k in lat.adj(p) {
+        let b = lat.adj_bond[k] as usize;
+        if fit.weight[b] != 1.0 {
+            return gradient_at(lat, fit, inv, ok, u, p);
+        }
+        let o = lat.adj_other[k] as usize;
+        let x = &dx[lat.bond_dir[b] as usize][(o < p) as usize];
+        let du = [u[o][0] - up[0], u[o][1] - up[1], u[o][2] - up[2]];
+        for r in 0..3 {
+            for c in 0..3 {
+                a[r][c] += du[r] * x[c];
+            }
+        }
+    }
+    if !a.iter().flatten().all(|v| v.is_finite()) {
+        return gradient_at(lat, fit, inv, ok, u, p);
+    }
+    times_sym(&a, inv)
+}
+
 /// Fitted displacement gradient G = A B^-1 of particle p (zero where the fit is singular).
 #[inline]
 pub fn gradient_at(

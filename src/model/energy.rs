@@ -15,6 +15,32 @@ use crate::step::kernel::CHUNK;
 use crate::strain::Sym3;
 use rayon::prelude::*;
 
+thread_local! {
+    /// `with_generic_audit` is running on this thread.
+    static GENERIC_AUDIT: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Whether the audit and the outputs take the generic strain fit and bond-energy pass
+/// (`with_generic_audit`) instead of the box lattice's (the same bits).
+pub(crate) fn generic_audit() -> bool {
+    GENERIC_AUDIT.with(|g| g.get())
+}
+
+/// Run `f` with the energy audit, the per-bond energies and the outputs that fit strains on
+/// the generic paths (adjacency fit with per-bond normal patterns, the per-bond energy through
+/// `BondEnergy::at`), for the tests that check the box lattice's paths against them bit for bit.
+#[doc(hidden)]
+pub fn with_generic_audit<R>(f: impl FnOnce() -> R) -> R {
+    struct Reset(bool);
+    impl Drop for Reset {
+        fn drop(&mut self) {
+            GENERIC_AUDIT.with(|g| g.set(self.0));
+        }
+    }
+    let _reset = Reset(GENERIC_AUDIT.with(|g| g.replace(true)));
+    f()
+}
+
 /// Energies of the lattice at the last completed integer time level t_n (J).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Energies {
@@ -111,11 +137,28 @@ impl Model {
         self.strains_of(u);
         let banked = self.dissipated_banked;
         let e = BondEnergy::of(self, u);
+        let generic = generic_audit();
         self.pool.install(|| {
-            let [stored, dissipated] = chunked_sum2(e.lat.num_bonds(), |b| {
-                let (s, d) = e.at(b);
-                [s, d]
-            });
+            let n = e.lat.num_bonds();
+            let [stored, dissipated] = if generic {
+                chunked_sum2(n, |b| {
+                    let (s, d) = e.at(b);
+                    [s, d]
+                })
+            } else {
+                // `at` with the shear model fixed outside the loop and the law bonds out of
+                // line: the same operations per bond, in the same chunks and order.
+                match e.shear {
+                    ShearModel::TwoBody => chunked_sum2(n, |b| {
+                        let (s, d) = e.at_with(b, e.kin_of(ShearModel::TwoBody, b));
+                        [s, d]
+                    }),
+                    _ => chunked_sum2(n, |b| {
+                        let (s, d) = e.at_with(b, e.kin_of(ShearModel::MultiBody, b));
+                        [s, d]
+                    }),
+                }
+            };
             (stored, banked + dissipated)
         })
     }
@@ -304,7 +347,34 @@ impl<'a> BondEnergy<'a> {
     }
 
     pub(super) fn at(&self, b: usize) -> (f64, f64) {
-        let k = self.kin(b);
+        self.at_law(b, self.kin(b))
+    }
+
+    /// Bond b's kinematics with the shear model `shear` (the model's, or `MultiBody` for
+    /// `MultiBodyLiteral`, whose kinematics are the same), fixed by the caller.
+    #[inline(always)]
+    fn kin_of(&self, shear: ShearModel, b: usize) -> BondKinematics {
+        bond_kin(self.lat, shear, self.u, self.eps, b)
+    }
+
+    /// `at` at bond b's kinematics `k`: a bond that follows no law inline, a law bond through
+    /// `at_law` (the same result).
+    #[inline(always)]
+    fn at_with(&self, b: usize, k: BondKinematics) -> (f64, f64) {
+        if self.law.is_some() && self.breakable[b] != 0 {
+            return self.at_law(b, k);
+        }
+        let stored = if self.broken[b] != 0 {
+            broken_response(self.kn, &k).stored
+        } else {
+            elastic_response(self.kn, self.ks, &k).stored
+        };
+        (stored, 0.0)
+    }
+
+    /// `at` at bond b's kinematics `k`.
+    #[inline(never)]
+    fn at_law(&self, b: usize, k: BondKinematics) -> (f64, f64) {
         let law = match self.law_of(b) {
             Some(law) => law,
             None => {

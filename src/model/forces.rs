@@ -29,8 +29,14 @@ impl Model {
         // The particle strains outside a step: scratch in the kernel (`eps_scratch_mut`),
         // sized even for two-body shear, whose kinematics index but do not read them.
         let eps = self.kern.eps_scratch_mut(self.lat.num_particles());
-        self.pool
-            .install(|| fit_strains(lat, shear, fit, inv, ok, u, eps));
+        if shear == ShearModel::TwoBody || super::energy::generic_audit() {
+            self.pool
+                .install(|| fit_strains(lat, shear, fit, inv, ok, u, eps));
+        } else {
+            // The box lattice's fit, the same bits (tests/audit_box.rs).
+            self.pool
+                .install(|| strain::particle_strains_box(lat, fit, inv, ok, u, eps));
+        }
     }
 
     /// Fill `eps` with the particle strains of the current displacements (for any shear model).

@@ -17,6 +17,8 @@ mod static_solve;
 
 pub use crate::fracture::{FitUpdate, FitWeight};
 pub(crate) use energy::chunked_sum;
+#[doc(hidden)]
+pub use energy::with_generic_audit;
 pub use energy::Energies;
 pub use outputs::{BOND_BROKEN_BY_LAW, BOND_CUT};
 pub use static_solve::SolveInfo;

@@ -11,6 +11,7 @@ use crate::fracture::{
 use crate::lattice::Lattice;
 use crate::law::CohesiveLaw;
 use crate::springs::{bond_kin, BondKinematics, ShearModel};
+use crate::step::kernel::lane::{Lane, F4, LANES};
 use crate::step::kernel::CHUNK;
 use crate::strain::Sym3;
 use rayon::prelude::*;
@@ -146,18 +147,18 @@ impl Model {
                     [s, d]
                 })
             } else {
-                // `at` with the shear model fixed outside the loop and the law bonds out of
-                // line: the same operations per bond, in the same chunks and order.
-                match e.shear {
-                    ShearModel::TwoBody => chunked_sum2(n, |b| {
-                        let (s, d) = e.at_with(b, e.kin_of(ShearModel::TwoBody, b));
-                        [s, d]
-                    }),
-                    _ => chunked_sum2(n, |b| {
-                        let (s, d) = e.at_with(b, e.kin_of(ShearModel::MultiBody, b));
-                        [s, d]
-                    }),
-                }
+                // `at` with the shear model fixed outside the loop, four elastic bonds at a
+                // time (one per lane) and the law bonds out of line: the same operations per
+                // bond, summed in the same chunks and order.
+                let avx2 = self.kern.avx2();
+                let two = e.shear == ShearModel::TwoBody;
+                chunked_sum2_by(n, |first, end| match (two, avx2) {
+                    (true, false) => e.sum_range::<false>(first, end),
+                    (false, false) => e.sum_range::<true>(first, end),
+                    // SAFETY: `avx2` only where the CPU has it (`Kernel::avx2`).
+                    (true, true) => unsafe { e.sum_range_avx2::<false>(first, end) },
+                    (false, true) => unsafe { e.sum_range_avx2::<true>(first, end) },
+                })
             };
             (stored, banked + dissipated)
         })
@@ -372,6 +373,122 @@ impl<'a> BondEnergy<'a> {
         (stored, 0.0)
     }
 
+    /// Bond b follows no law and is not broken: its energy is the linear spring's.
+    #[inline(always)]
+    fn elastic(&self, b: usize) -> bool {
+        (self.law.is_none() || self.breakable[b] == 0) && self.broken[b] == 0
+    }
+
+    /// The sums of `at` over bonds first..end, from 0.0, in bond order: four elastic bonds at
+    /// a time through `elastic_stored` (MB: multi-body shear, else two-body), the others
+    /// through `at_with`.
+    #[inline(always)]
+    fn sum_range<const MB: bool>(&self, first: usize, end: usize) -> [f64; 2] {
+        let shear = if MB {
+            ShearModel::MultiBody
+        } else {
+            ShearModel::TwoBody
+        };
+        let (lat, u, eps) = (self.lat, self.u, self.eps);
+        let (hkn, hks) = (F4::splat(0.5 * self.kn), F4::splat(0.5 * self.ks));
+        let mut s = [0.0f64; 2];
+        let mut b = first;
+        while b < end {
+            if b + LANES <= end
+                && self.elastic(b)
+                && self.elastic(b + 1)
+                && self.elastic(b + 2)
+                && self.elastic(b + 3)
+            {
+                let (i0, i1, i2, i3) = (
+                    lat.bond_i[b] as usize,
+                    lat.bond_i[b + 1] as usize,
+                    lat.bond_i[b + 2] as usize,
+                    lat.bond_i[b + 3] as usize,
+                );
+                let (j0, j1, j2, j3) = (
+                    lat.bond_j[b] as usize,
+                    lat.bond_j[b + 1] as usize,
+                    lat.bond_j[b + 2] as usize,
+                    lat.bond_j[b + 3] as usize,
+                );
+                let (g0, g1, g2, g3) = (
+                    lat.geom(b),
+                    lat.geom(b + 1),
+                    lat.geom(b + 2),
+                    lat.geom(b + 3),
+                );
+                macro_rules! lanes {
+                    ($v:expr, $c:expr, $a:expr, $b2:expr, $c2:expr, $d:expr) => {
+                        F4([$v[$a][$c], $v[$b2][$c], $v[$c2][$c], $v[$d][$c]])
+                    };
+                }
+                let mut g = Gathered {
+                    n: [
+                        F4([g0.0[0], g1.0[0], g2.0[0], g3.0[0]]),
+                        F4([g0.0[1], g1.0[1], g2.0[1], g3.0[1]]),
+                        F4([g0.0[2], g1.0[2], g2.0[2], g3.0[2]]),
+                    ],
+                    l: F4([g0.1, g1.1, g2.1, g3.1]),
+                    ui: [
+                        lanes!(u, 0, i0, i1, i2, i3),
+                        lanes!(u, 1, i0, i1, i2, i3),
+                        lanes!(u, 2, i0, i1, i2, i3),
+                    ],
+                    uj: [
+                        lanes!(u, 0, j0, j1, j2, j3),
+                        lanes!(u, 1, j0, j1, j2, j3),
+                        lanes!(u, 2, j0, j1, j2, j3),
+                    ],
+                    ei: Default::default(),
+                    ej: Default::default(),
+                };
+                if MB {
+                    g.ei = [
+                        lanes!(eps, 0, i0, i1, i2, i3),
+                        lanes!(eps, 1, i0, i1, i2, i3),
+                        lanes!(eps, 2, i0, i1, i2, i3),
+                        lanes!(eps, 3, i0, i1, i2, i3),
+                        lanes!(eps, 4, i0, i1, i2, i3),
+                        lanes!(eps, 5, i0, i1, i2, i3),
+                    ];
+                    g.ej = [
+                        lanes!(eps, 0, j0, j1, j2, j3),
+                        lanes!(eps, 1, j0, j1, j2, j3),
+                        lanes!(eps, 2, j0, j1, j2, j3),
+                        lanes!(eps, 3, j0, j1, j2, j3),
+                        lanes!(eps, 4, j0, j1, j2, j3),
+                        lanes!(eps, 5, j0, j1, j2, j3),
+                    ];
+                }
+                let v = elastic_stored::<MB>(&g, hkn, hks);
+                for q in 0..LANES {
+                    s[0] += v.0[q];
+                    s[1] += 0.0;
+                }
+                b += LANES;
+            } else {
+                let (st, d) = self.at_with(b, self.kin_of(shear, b));
+                s[0] += st;
+                s[1] += d;
+                b += 1;
+            }
+        }
+        s
+    }
+
+    /// `sum_range` compiled for AVX2. SAFETY: the CPU has AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn sum_range_avx2<const MB: bool>(&self, first: usize, end: usize) -> [f64; 2] {
+        self.sum_range::<MB>(first, end)
+    }
+
+    #[cfg(not(target_arch = "x86_64"))]
+    unsafe fn sum_range_avx2<const MB: bool>(&self, first: usize, end: usize) -> [f64; 2] {
+        self.sum_range::<MB>(first, end)
+    }
+
     /// `at` at bond b's kinematics `k`.
     #[inline(never)]
     fn at_law(&self, b: usize, k: BondKinematics) -> (f64, f64) {
@@ -397,6 +514,68 @@ impl<'a> BondEnergy<'a> {
         }
         (stored, r.work - stored)
     }
+}
+
+/// Four bonds' inputs of `elastic_stored`, one per lane, component by component.
+#[derive(Default)]
+struct Gathered {
+    n: [F4; 3],
+    l: F4,
+    ui: [F4; 3],
+    uj: [F4; 3],
+    ei: [F4; 6],
+    ej: [F4; 6],
+}
+
+/// The stored energy of an intact linear spring, `kinematics` (MB: multi-body shear, else
+/// two-body) then `elastic_response(..).stored`, written out with the same operations in the
+/// same order, one bond per lane (`hkn`, `hks`: 0.5 k_n, 0.5 k_s), so each lane's value is the
+/// scalar one bit for bit.
+#[inline(always)]
+fn elastic_stored<const MB: bool>(g: &Gathered, hkn: F4, hks: F4) -> F4 {
+    let (n, l, ui, uj, ei, ej) = (g.n, g.l, g.ui, g.uj, g.ei, g.ej);
+    let du = [uj[0] - ui[0], uj[1] - ui[1], uj[2] - ui[2]];
+    let un = du[0] * n[0] + du[1] * n[1] + du[2] * n[2];
+    let us = if MB {
+        let h = F4::splat(0.5);
+        let eb = [
+            h * (ei[0] + ej[0]),
+            h * (ei[1] + ej[1]),
+            h * (ei[2] + ej[2]),
+            h * (ei[3] + ej[3]),
+            h * (ei[4] + ej[4]),
+            h * (ei[5] + ej[5]),
+        ];
+        let t = [
+            eb[0] * n[0] + eb[5] * n[1] + eb[4] * n[2],
+            eb[5] * n[0] + eb[1] * n[1] + eb[3] * n[2],
+            eb[4] * n[0] + eb[3] * n[1] + eb[2] * n[2],
+        ];
+        let tn = t[0] * n[0] + t[1] * n[1] + t[2] * n[2];
+        [
+            l * (t[0] - tn * n[0]),
+            l * (t[1] - tn * n[1]),
+            l * (t[2] - tn * n[2]),
+        ]
+    } else {
+        [du[0] - un * n[0], du[1] - un * n[1], du[2] - un * n[2]]
+    };
+    let us2 = us[0] * us[0] + us[1] * us[1] + us[2] * us[2];
+    hkn * un * un + hks * us2
+}
+
+/// `chunked_sum2` with each chunk's sums from `f(first, end)` (which must add its bonds' two
+/// quantities from 0.0 in order, as `chunked_sum2` does).
+fn chunked_sum2_by<F: Fn(usize, usize) -> [f64; 2] + Sync>(n: usize, f: F) -> [f64; 2] {
+    let nchunks = n.div_ceil(CHUNK);
+    let parts: Vec<[f64; 2]> = (0..nchunks)
+        .into_par_iter()
+        .map(|c| f(c * CHUNK, ((c + 1) * CHUNK).min(n)))
+        .collect();
+    [
+        parts.iter().map(|p| p[0]).sum(),
+        parts.iter().map(|p| p[1]).sum(),
+    ]
 }
 
 /// Deterministic parallel sum: fixed chunks summed in parallel, then in order.

@@ -27,7 +27,7 @@ impl Lane for f64 {
 }
 
 /// Four particles, one per lane (compiled to one AVX register, or two SSE2 ones).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 #[repr(C, align(32))]
 pub(crate) struct F4(pub [f64; 4]);
 

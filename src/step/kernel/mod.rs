@@ -40,7 +40,7 @@ use rayon::prelude::*;
 
 mod field;
 mod generic;
-mod lane;
+pub(crate) mod lane;
 mod stride;
 use field::{Aos, AosOut, Comps, Field, Out, Soa, SoaOut};
 pub(crate) use generic::Bonds;

@@ -52,12 +52,16 @@ fn output_costs() {
         let mut m = bench_plate(breakable);
         m.set_threads(1).unwrap();
         type Call = fn(&mut Model, &std::path::Path) -> f64;
-        let calls: [(&str, Call); 7] = [
+        let calls: [(&str, Call); 8] = [
             ("step", |m, _| {
                 m.step(1).unwrap();
                 0.0
             }),
             ("energy audit", |m, _| m.energies().elastic),
+            // The same audit through the generic strain fit and bond pass (the same bits).
+            ("audit, generic paths", |m, _| {
+                dlsm::model::with_generic_audit(|| m.energies().elastic)
+            }),
             ("bond normal forces", |m, _| m.bond_normal_forces()[0]),
             ("bond damage", |m, _| m.bond_damage()[0]),
             ("bond states", |m, _| m.bond_states()[0].u_max),
@@ -68,7 +72,7 @@ fn output_costs() {
                 0.0
             }),
         ];
-        let mut best = [f64::INFINITY; 7];
+        let mut best = [f64::INFINITY; 8];
         let mut sink = 0.0;
         for _ in 0..5 {
             for (k, (_, f)) in calls.iter().enumerate() {

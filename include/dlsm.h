@@ -1376,8 +1376,8 @@ dlsm_status dlsm_lattice_damage(const dlsm_lattice *lat,
  * stage against the energies at its own start (as `fracture_demo.c` does). An energy that is
  * NaN or Inf returns DLSM_STATUS_NUMERICAL ("the state is not finite") and writes no output.
  * Cost: a strain fit of every particle at t - dt and a pass over the bonds, each bond's stored
- * energy (several steps of a lattice with few law bonds; docs/c-api.md, "Outputs", has the
- * time).
+ * energy (about two steps of a box lattice with few law bonds, half a step where every bond
+ * is breakable; docs/c-api.md, "Outputs", has the times).
  */
 dlsm_status dlsm_lattice_energy_audit(dlsm_lattice *lat,
                                       double *kinetic,

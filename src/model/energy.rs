@@ -174,11 +174,21 @@ impl Model {
         let u = self.u_integer_level();
         self.strains_of(&u);
         let e = BondEnergy::of(self, &u);
+        // As `bond_energies_of`: the shear model fixed outside the loop (the same bits).
+        let generic = generic_audit();
+        let shear = match e.shear {
+            ShearModel::TwoBody => ShearModel::TwoBody,
+            _ => ShearModel::MultiBody,
+        };
         self.pool.install(|| {
             (0..e.lat.num_bonds())
                 .into_par_iter()
                 .map(|b| {
-                    let (s, d) = e.at(b);
+                    let (s, d) = if generic {
+                        e.at(b)
+                    } else {
+                        e.at_with(b, e.kin_of(shear, b))
+                    };
                     [s, d]
                 })
                 .collect()

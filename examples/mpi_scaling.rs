@@ -25,19 +25,7 @@ fn plate(n: [usize; 3]) -> Model {
     cfg.delta = 0.1e-3 * cfg.height / 16e-3;
     let (mut m, _) = pmma::build(&cfg).unwrap();
     m.set_fracture(false).unwrap();
-    let (lo, hi) = m.lattice().bounds();
-    let u: Vec<[f64; 3]> = m
-        .positions()
-        .iter()
-        .map(|x| {
-            [
-                0.0,
-                cfg.delta * (2.0 * (x[1] - lo[1]) / (hi[1] - lo[1]) - 1.0),
-                0.0,
-            ]
-        })
-        .collect();
-    m.set_displacements(&u).unwrap();
+    pmma::set_affine_preload(&mut m, cfg.delta).unwrap();
     m.set_dt(defaults::DT_FRAC * m.critical_dt()).unwrap();
     m.set_fracture(true).unwrap();
     m.set_threads(1).unwrap();

@@ -107,6 +107,26 @@ pub fn build(cfg: &PmmaConfig) -> Result<(Model, f64)> {
     Ok((m, y_mid))
 }
 
+/// The affine field of the load: u_y = `delta` (2 (y - y_lo) / (y_hi - y_lo) - 1), u_x = u_z =
+/// 0, set as the displacements of `m` (the plate stretched uniformly to its prescribed rows'
+/// Delta, the static preload's answer without a crack). Benchmarks and measurements use it in
+/// place of the static solve: the step costs the same from it.
+pub fn set_affine_preload(m: &mut Model, delta: f64) -> Result<()> {
+    let (lo, hi) = m.lattice().bounds();
+    let u: Vec<[f64; 3]> = m
+        .positions()
+        .iter()
+        .map(|x| {
+            [
+                0.0,
+                delta * (2.0 * (x[1] - lo[1]) / (hi[1] - lo[1]) - 1.0),
+                0.0,
+            ]
+        })
+        .collect();
+    m.set_displacements(&u)
+}
+
 #[cfg(test)]
 mod tests {
     use super::build;

@@ -23,7 +23,7 @@ mod result;
 mod run;
 
 pub use analysis::{fit_speed, front_speed};
-pub use build::build;
+pub use build::{build, set_affine_preload};
 pub use config::{defaults, BreakableSet, PmmaConfig, Precrack, RateWindow, Springs, TimeStep};
 pub use front::{BranchRun, BranchSample, BranchTip};
 pub use paper::*;

@@ -113,19 +113,7 @@ fn time_size(n: [usize; 3], plan: &Plan) -> dlsm::Result<Vec<String>> {
     // +Delta between the loaded rows), so the rows do not jump by Delta in the first step;
     // the step costs the same.
     let static_s = if plan.no_static {
-        let (lo, hi) = m.lattice().bounds();
-        let u: Vec<[f64; 3]> = m
-            .positions()
-            .iter()
-            .map(|x| {
-                [
-                    0.0,
-                    cfg.delta * (2.0 * (x[1] - lo[1]) / (hi[1] - lo[1]) - 1.0),
-                    0.0,
-                ]
-            })
-            .collect();
-        m.set_displacements(&u)?;
+        dlsm::pmma::set_affine_preload(&mut m, cfg.delta)?;
         f64::NAN
     } else {
         m.static_solve(1e-8, 50_000)?;

@@ -2,6 +2,8 @@
 //! run that was never interrupted, bit for bit, at any thread count; every damaged file is
 //! refused with a message, never a crash.
 
+mod common;
+
 use dlsm::*;
 
 const D: f64 = 1e-4;
@@ -26,14 +28,7 @@ fn fracturing(all: bool, payback: bool, threads: usize) -> Model {
         }
     })
     .unwrap();
-    let law = m
-        .law_from_material(
-            LawKind::RdF,
-            &MaterialLawInputs::pmma(),
-            RateParams::paper_rdf(),
-        )
-        .unwrap();
-    m.set_law(law).unwrap();
+    common::set_pmma_rdf(&mut m);
     m.set_energy_payback(payback);
     let u: Vec<[f64; 3]> = m
         .positions()
@@ -172,14 +167,7 @@ fn the_file_path_saves_atomically_and_loads_the_same() {
 fn small_checkpoint() -> Vec<u8> {
     let lat = Lattice::new_box(4, 4, 1, D).unwrap();
     let mut m = Model::new(lat, Material::pmma(), AlphaConvention::Model).unwrap();
-    let law = m
-        .law_from_material(
-            LawKind::RdF,
-            &MaterialLawInputs::pmma(),
-            RateParams::paper_rdf(),
-        )
-        .unwrap();
-    m.set_law(law).unwrap();
+    common::set_pmma_rdf(&mut m);
     m.set_energy_payback(true);
     let u: Vec<[f64; 3]> = m
         .positions()
@@ -343,14 +331,7 @@ fn resealed_damaged_payloads_never_panic() {
 fn checkpoint_cost() {
     let lat = Lattice::new_box(320, 160, 2, D).unwrap();
     let mut m = Model::new(lat, Material::pmma(), AlphaConvention::Model).unwrap();
-    let law = m
-        .law_from_material(
-            LawKind::RdF,
-            &MaterialLawInputs::pmma(),
-            RateParams::paper_rdf(),
-        )
-        .unwrap();
-    m.set_law(law).unwrap();
+    common::set_pmma_rdf(&mut m);
     m.set_fracture(true).unwrap();
     for p in m.lattice().face(1, true) {
         m.prescribe(p, 1, Prescribed::Velocity(1.0)).unwrap();

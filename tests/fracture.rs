@@ -399,14 +399,7 @@ fn fast_paths_are_bit_identical_to_the_plain_step() {
             }
         })
         .unwrap();
-        let law = m
-            .law_from_material(
-                LawKind::RdF,
-                &MaterialLawInputs::pmma(),
-                RateParams::paper_rdf(),
-            )
-            .unwrap();
-        m.set_law(law).unwrap();
+        common::set_pmma_rdf(&mut m);
         let u: Vec<[f64; 3]> = m
             .positions()
             .iter()

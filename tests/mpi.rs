@@ -6,9 +6,10 @@
 //! states, records, fit weights, the broken-bond log in order, counters), and the energies.
 #![cfg(feature = "mpi")]
 
+mod common;
+
 use dlsm::{
-    AlphaConvention, Breakable, DamagedShear, ErrorKind, Lattice, LawKind, Material,
-    MaterialLawInputs, Model, Prescribed, RateParams,
+    AlphaConvention, Breakable, DamagedShear, ErrorKind, Lattice, Material, Model, Prescribed,
 };
 use mpi::topology::Communicator;
 
@@ -25,14 +26,7 @@ fn block(payback: bool) -> Model {
     m.cut_rectangle(1, ymid, [-1.0, 0.0, -1.0], [8.5 * D, 0.0, 1.0])
         .unwrap();
     m.set_breakable(Breakable::All).unwrap();
-    let law = m
-        .law_from_material(
-            LawKind::RdF,
-            &MaterialLawInputs::pmma(),
-            RateParams::paper_rdf(),
-        )
-        .unwrap();
-    m.set_law(law).unwrap();
+    common::set_pmma_rdf(&mut m);
     if payback {
         m.set_damaged_shear(DamagedShear::NegativeOff);
         m.set_energy_payback(true);

@@ -160,20 +160,9 @@ fn partly_broken() -> (Model, usize) {
         value: ymid,
     })
     .unwrap();
-    let law = m
-        .law_from_material(
-            LawKind::RdF,
-            &MaterialLawInputs::pmma(),
-            RateParams::paper_rdf(),
-        )
-        .unwrap();
-    m.set_law(law).unwrap();
+    common::set_pmma_rdf(&mut m);
     m.set_fracture(true).unwrap();
-    for (upper, v) in [(false, -2.0), (true, 2.0)] {
-        for p in m.lattice().face(1, upper) {
-            m.prescribe(p, 1, Prescribed::Velocity(v)).unwrap();
-        }
-    }
+    common::pull_y_faces(&mut m, 2.0);
     m.set_dt(0.5 * m.critical_dt()).unwrap();
     let breakable = m.breakable_mask().iter().filter(|&&b| b != 0).count();
     let cut = m.num_cut();

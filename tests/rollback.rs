@@ -2,6 +2,8 @@
 //! equals its value before the call, bit for bit; a further step is refused until a setter
 //! changes something; and the run then goes on as one that never failed.
 
+mod common;
+
 use dlsm::capi::dlsm_status;
 use dlsm::model::FailureReason;
 use dlsm::*;
@@ -22,20 +24,9 @@ fn block(payback: bool) -> Model {
         m.set_damaged_shear(DamagedShear::NegativeOff);
         m.set_energy_payback(true);
     }
-    let law = m
-        .law_from_material(
-            LawKind::RdF,
-            &MaterialLawInputs::pmma(),
-            RateParams::paper_rdf(),
-        )
-        .unwrap();
-    m.set_law(law).unwrap();
+    common::set_pmma_rdf(&mut m);
     m.set_fracture(true).unwrap();
-    for (top, vel) in [(false, -3.0), (true, 3.0)] {
-        for p in m.lattice().face(1, top) {
-            m.prescribe(p, 1, Prescribed::Velocity(vel)).unwrap();
-        }
-    }
+    common::pull_y_faces(&mut m, 3.0);
     // A step whose time does not come back from (t + dt) - dt.
     m.set_dt(0.4567 * m.critical_dt()).unwrap();
     m

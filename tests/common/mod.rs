@@ -40,3 +40,26 @@ pub fn perturb(m: &mut Model, amp: f64, seed: u64) {
 pub fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs()
 }
+
+/// The paper's RD-F law for PMMA (Eqs. 12-16, `RateParams::paper_rdf`) built for `m`'s springs
+/// and set on it.
+pub fn set_pmma_rdf(m: &mut Model) {
+    let law = m
+        .law_from_material(
+            LawKind::RdF,
+            &MaterialLawInputs::pmma(),
+            RateParams::paper_rdf(),
+        )
+        .unwrap();
+    m.set_law(law).unwrap();
+}
+
+/// Prescribe velocity -v on the lower and +v on the upper y face (m/s): the block is pulled
+/// apart in y.
+pub fn pull_y_faces(m: &mut Model, v: f64) {
+    for (upper, vel) in [(false, -v), (true, v)] {
+        for p in m.lattice().face(1, upper) {
+            m.prescribe(p, 1, Prescribed::Velocity(vel)).unwrap();
+        }
+    }
+}

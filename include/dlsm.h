@@ -45,13 +45,13 @@
  * The largest factor by which Eq. 15 may raise `u*` or `k_red` (dimensionless): it sets the
  * highest rate a law evaluates, so that no force or rate overflows.
  */
-#define MAX_RATE_BOOST 1e12
+#define DLSM_MAX_RATE_BOOST 1e12
 
 /**
  * The largest exponent `eta`, `xi` of Eq. 15 a law accepts (beyond it the rate term is a step
  * function of the rate in all but name).
  */
-#define MAX_RATE_EXPONENT 100.0
+#define DLSM_MAX_RATE_EXPONENT 100.0
 
 /**
  * The smallest suggested time-step ratio [`CohesiveLaw::eval_point`] returns.

@@ -1,4 +1,4 @@
-//! The install step as a host uses it: `install.sh` installs the libraries this test binary was
+//! The install step as a host uses it: `scripts/install.sh` installs the libraries this test binary was
 //! built with into a temporary prefix, the prefix is moved (the pkg-config file and the CMake
 //! package must not hold the path they were installed at), and then
 //! - a CMake project outside the repository finds the package with `find_package(dlsm CONFIG
@@ -184,7 +184,7 @@ fn install_then_cmake_pkg_config_and_fortran_hosts() {
     let staged = work.join("staged");
     run(
         Command::new("bash")
-            .arg(root().join("install.sh"))
+            .arg(root().join("scripts/install.sh"))
             .arg("--prefix")
             .arg(&staged)
             .arg("--from")

@@ -10,7 +10,8 @@
 # The installed libraries carry no debug information (strip); the pkg-config file and the CMake
 # package compute every path from their own location, so a prefix may be moved or packaged.
 #
-# usage: ./install.sh [--prefix DIR] [--from DIR]
+# usage: scripts/install.sh [--prefix DIR] [--from DIR]   (from any folder; relative paths are
+#        taken from the folder it is called in)
 #   --prefix DIR  where to install (default /usr/local); DESTDIR is honoured for staging
 #   --from DIR    install the libdlsm.so and libdlsm.a already built in DIR instead of running
 #                 `cargo build --release --lib` first (the tests install from their own build)
@@ -20,7 +21,6 @@
 # `cargo install cargo-c` compiles cargo itself (not done after 25 minutes on a shared 2-core
 # machine), where this script takes a second (docs/install.md has the measurements).
 set -euo pipefail
-cd "$(dirname "$0")"
 
 prefix=/usr/local
 from=""
@@ -34,7 +34,10 @@ while [ $# -gt 0 ]; do
     *) echo "install.sh: unknown argument '$1' (try --help)" >&2; exit 2 ;;
   esac
 done
+# Relative paths are the caller's; then work from the repository root (this script's parent).
 case "$prefix" in /*) ;; *) prefix="$PWD/$prefix" ;; esac
+case "$from" in ""|/*) ;; *) from="$PWD/$from" ;; esac
+cd "$(dirname "$0")/.."
 
 if [ -z "$from" ]; then
   cargo build --release --lib
